@@ -1,0 +1,261 @@
+// The state recursion of many runs, one invocation per run, over one chunk of time steps:
+//   x̃_{n+1} = x̃_n + (Φ − I) x̃_n + Γ w_n,   y_n = C̃ x̃_n + D̃ w_n,
+// with the per-window sums of y² accumulated (Kahan, f32) for steps in the evaluation range.
+//
+// Matrices are 4×4 f32 blocks: the states padded to 4·NB, the outputs to 4·PB, w = [η; η̇] is two
+// vec4. Φ is stored as Φ − I: its f32 rounding then perturbs the eigenvalues ~|Φ − I| times
+// less than rounding Φ itself, which matters for the lightly damped carbody modes over 1e5 steps.
+// All runs of a workgroup share one system; its blocks are copied into workgroup memory at the
+// start of each dispatch.
+//
+// w_n comes from the nodes of shaders/track_nodes.wgsl: a quintic Hermite between the two nodes
+// around each wheelset, times the smoothing ramp. Every loop has a short constant trip count
+// except the step loop; the host sizes the chunk (step1 - step0) from llvmpipe's per-invocation
+// loop budget (see src/gpu/layout.rs `steps_per_dispatch`). Each invocation adds the steps it
+// executed to `status.x`, and a final 2-iteration loop proves the budget was not exhausted
+// (`status.y` counts invocations where it was), so a truncated loop is reported, not silent.
+//
+// CPU mirror: src/gpu/mirror.rs (`simulate`). Keep `Dispatch`, `Stream` and `Run` in sync with
+// src/gpu/layout.rs and shaders/track_nodes.wgsl.
+
+// State blocks (states padded to 4·NB) and output blocks; set per pipeline.
+override NB: u32 = 10u;
+override PB: u32 = 2u;
+
+const NB_MAX: u32 = 10u;
+const WG: u32 = 64u;
+// NB_MAX² (Φ − I) + 2·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 2·PB_MAX (D̃), PB_MAX = 2.
+const MAT_MAX: u32 = 144u;
+
+struct Dispatch {
+    step0: u32,
+    step1: u32,
+    wg_first: u32,
+    line_first: u32,
+    line_end: u32,
+    accumulate: u32,
+    node_ring: u32,
+    node_new: u32,
+    two: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+struct Stream {
+    delay_steps: vec4<i32>,
+    delay_frac: vec4<f32>,
+    line_offset: u32,
+    line_count: u32,
+    node_g: u32,
+    pad0: u32,
+    delay_min: i32,
+    delay_max: i32,
+    speed_mps: f32,
+    step_m: f32,
+    inv_g: f32,
+    inv_node_m: f32,
+    ramp_m: f32,
+    pad1: u32,
+}
+
+struct Run {
+    stream: u32,
+    eval_start: u32,
+    eval_end: u32,
+    window_steps: u32,
+    n_windows: u32,
+    sums_offset: u32,
+    mat_offset: u32,
+    active: u32,
+}
+
+@group(0) @binding(0) var<uniform> disp: Dispatch;
+@group(0) @binding(1) var<storage, read> streams: array<Stream>;
+@group(0) @binding(2) var<storage, read> runs: array<Run>;
+@group(0) @binding(3) var<storage, read> matrices: array<mat4x4<f32>>;
+@group(0) @binding(4) var<storage, read> nodes: array<vec4<f32>>;
+// NB_MAX vec4 per slot.
+@group(0) @binding(5) var<storage, read_write> state: array<vec4<f32>>;
+// Per run and window, per output block: (Kahan sum, Kahan compensation).
+@group(0) @binding(6) var<storage, read_write> sums: array<vec4<f32>>;
+// Per slot: (steps executed, invocations that exhausted the loop budget).
+@group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
+
+var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
+
+// (η, η̇) under wheelset j at step n.
+fn wheel_input(s: Stream, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
+    let m = i32(n) - s.delay_steps[j];
+    if (m < 0) {
+        return vec2<f32>(0.0);
+    }
+    let mu = u32(m);
+    let frac = s.delay_frac[j];
+    let x_m = (f32(mu) + frac) * s.step_m;
+    if (x_m <= 0.0) {
+        return vec2<f32>(0.0);
+    }
+    let i = mu / s.node_g;
+    let r = mu - i * s.node_g;
+    let a = nodes[ring_base + i % disp.node_ring];
+    let b = nodes[ring_base + (i + 1u) % disp.node_ring];
+    let t = (f32(r) + frac) * s.inv_g;
+    // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
+    let dp = b.x - a.x;
+    let c3 = 10.0 * dp - 6.0 * a.y - 4.0 * b.y - 1.5 * a.z + 0.5 * b.z;
+    let c4 = -15.0 * dp + 8.0 * a.y + 7.0 * b.y + 1.5 * a.z - b.z;
+    let c5 = 6.0 * dp - 3.0 * (a.y + b.y) - 0.5 * (a.z - b.z);
+    let v = a.x + t * (a.y + t * (0.5 * a.z + t * (c3 + t * (c4 + t * c5))));
+    let dv = a.y + t * (a.z + t * (3.0 * c3 + t * (4.0 * c4 + t * (5.0 * c5))));
+    // Smoothing ramp f = 10u³ − 15u⁴ + 6u⁵ over [0, ramp_m].
+    var f = 1.0;
+    var df = 0.0;
+    if (x_m < s.ramp_m) {
+        let u = x_m / s.ramp_m;
+        let u2 = u * u;
+        f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
+        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / s.ramp_m;
+    }
+    return vec2<f32>(f * v, s.speed_mps * (df * v + f * dv * s.inv_node_m));
+}
+
+fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<f32>) {
+    let y = v - *comp;
+    let t = *sum + y;
+    *comp = (t - *sum) - y;
+    *sum = t;
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let wg = disp.wg_first + wid.x;
+    let slot = wg * WG + li;
+    // Block offsets in `mats`.
+    let gam = NB * NB;
+    let cm = gam + 2u * NB;
+    let dm = cm + PB * NB;
+    let n_mats = dm + 2u * PB;
+    let mat_base = runs[wg * WG].mat_offset;
+    for (var k = li; k < n_mats; k += WG) {
+        mats[k] = matrices[mat_base + k];
+    }
+    workgroupBarrier();
+
+    let run = runs[slot];
+    if (run.active == 0u) {
+        return;
+    }
+    let n0 = disp.step0;
+    let n1 = min(disp.step1, run.eval_end);
+    if (n0 >= n1) {
+        return;
+    }
+    let s = streams[run.stream];
+    let ring_base = run.stream * disp.node_ring;
+    let st = slot * NB_MAX;
+
+    var x: array<vec4<f32>, NB_MAX>;
+    if (n0 > 0u) {
+        for (var ib = 0u; ib < NB; ib++) {
+            x[ib] = state[st + ib];
+        }
+    }
+    // Window bookkeeping: `win` is the current window, `pos` the samples already in it.
+    var win = 0u;
+    var pos = 0u;
+    var s0 = vec4<f32>(0.0);
+    var c0 = vec4<f32>(0.0);
+    var s1 = vec4<f32>(0.0);
+    var c1 = vec4<f32>(0.0);
+    if (n0 > run.eval_start) {
+        let off = n0 - run.eval_start;
+        win = off / run.window_steps;
+        pos = off - win * run.window_steps;
+        if (pos != 0u) {
+            let b = run.sums_offset + win * PB * 2u;
+            s0 = sums[b];
+            c0 = sums[b + 1u];
+            if (PB > 1u) {
+                s1 = sums[b + 2u];
+                c1 = sums[b + 3u];
+            }
+        }
+    }
+
+    var done = 0u;
+    for (var n = n0; n < n1; n++) {
+        var w0 = vec4<f32>(0.0);
+        var w1 = vec4<f32>(0.0);
+        for (var j = 0u; j < 4u; j++) {
+            let e = wheel_input(s, ring_base, n, j);
+            w0[j] = e.x;
+            w1[j] = e.y;
+        }
+        if (n >= run.eval_start) {
+            var y0 = mats[dm] * w0 + mats[dm + 1u] * w1;
+            for (var jb = 0u; jb < NB; jb++) {
+                y0 += mats[cm + jb] * x[jb];
+            }
+            kahan(&s0, &c0, y0 * y0);
+            if (PB > 1u) {
+                var y1 = mats[dm + 2u] * w0 + mats[dm + 3u] * w1;
+                for (var jb = 0u; jb < NB; jb++) {
+                    y1 += mats[cm + NB + jb] * x[jb];
+                }
+                kahan(&s1, &c1, y1 * y1);
+            }
+            pos += 1u;
+            if (pos == run.window_steps) {
+                let b = run.sums_offset + win * PB * 2u;
+                sums[b] = s0;
+                sums[b + 1u] = c0;
+                if (PB > 1u) {
+                    sums[b + 2u] = s1;
+                    sums[b + 3u] = c1;
+                }
+                s0 = vec4<f32>(0.0);
+                c0 = vec4<f32>(0.0);
+                s1 = vec4<f32>(0.0);
+                c1 = vec4<f32>(0.0);
+                win += 1u;
+                pos = 0u;
+            }
+        }
+        var xn: array<vec4<f32>, NB_MAX>;
+        for (var ib = 0u; ib < NB; ib++) {
+            var a = mats[gam + 2u * ib] * w0 + mats[gam + 2u * ib + 1u] * w1;
+            for (var jb = 0u; jb < NB; jb++) {
+                a += mats[ib * NB + jb] * x[jb];
+            }
+            xn[ib] = x[ib] + a;
+        }
+        x = xn;
+        done += 1u;
+    }
+
+    // Runs 2 iterations unless the loop budget is spent (then at most 1).
+    var sentinel = 0u;
+    for (var k = 0u; k < disp.two; k++) {
+        sentinel += 1u;
+    }
+
+    for (var ib = 0u; ib < NB; ib++) {
+        state[st + ib] = x[ib];
+    }
+    if (pos != 0u) {
+        let b = run.sums_offset + win * PB * 2u;
+        sums[b] = s0;
+        sums[b + 1u] = c0;
+        if (PB > 1u) {
+            sums[b + 2u] = s1;
+            sums[b + 3u] = c1;
+        }
+    }
+    var st_now = status[slot];
+    st_now.x += done;
+    if (sentinel != 2u) {
+        st_now.y += 1u;
+    }
+    status[slot] = st_now;
+}

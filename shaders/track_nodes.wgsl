@@ -1,0 +1,136 @@
+// Track-input nodes: for every input stream (one track realization at one speed), the raw
+// irregularity S(x) = Σ U_k cos(Ω_k x + φ_k) and its first two derivatives at the nodes
+// x_i = i·Δx, scaled to the node spacing: (S, Δx·S', Δx²·S''). shaders/step.wgsl interpolates
+// them with a quintic Hermite for every wheelset and step.
+//
+// Phases are u32 fixed point in turns (2^32 = one turn), so wrap-around is exact:
+// θ_i = φ_k + i·δ_k with δ_k = Ω_k Δx / 2π held in 64 bits (hi, lo). The 64-bit product is
+// exact up to the dropped carry of the low word (≤ 2 units of 2^-32 turn, 3e-9 rad); the angle
+// reaches f32 only after reduction to a quarter turn (≤ 2.4e-8 rad), and sin/cos are
+// polynomials accurate to ~1e-7 (the built-ins only promise 2^-11 absolute in Vulkan).
+//
+// Nodes live in a ring of `node_ring` entries per stream (node i at i mod node_ring); each
+// chunk computes only the nodes it adds. CPU mirror: src/gpu/mirror.rs (`stream_nodes`).
+//
+// Keep `Dispatch` and `Stream` in sync with src/gpu/layout.rs and shaders/step.wgsl.
+
+struct Dispatch {
+    step0: u32,
+    step1: u32,
+    wg_first: u32,
+    line_first: u32,
+    line_end: u32,
+    accumulate: u32,
+    node_ring: u32,
+    node_new: u32,
+    two: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+struct Stream {
+    delay_steps: vec4<i32>,
+    delay_frac: vec4<f32>,
+    line_offset: u32,
+    line_count: u32,
+    node_g: u32,
+    pad0: u32,
+    delay_min: i32,
+    delay_max: i32,
+    speed_mps: f32,
+    step_m: f32,
+    inv_g: f32,
+    inv_node_m: f32,
+    ramp_m: f32,
+    pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> disp: Dispatch;
+@group(0) @binding(1) var<storage, read> streams: array<Stream>;
+// Per line: (φ_k in turns, δ_k hi, δ_k lo, 0).
+@group(0) @binding(2) var<storage, read> line_phase: array<vec4<u32>>;
+// Per line: (U_k, U_k·Ω_kΔx, U_k·(Ω_kΔx)², 0).
+@group(0) @binding(3) var<storage, read> line_amp: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> nodes: array<vec4<f32>>;
+
+// floor(a / b) for b > 0.
+fn floor_div(a: i32, b: i32) -> i32 {
+    let q = a / b;
+    return select(q, q - 1, (a % b != 0) && (a < 0));
+}
+
+// Last node the steps [0, step_end) need (the upper node of the last interval), or -1.
+fn node_hi(s: Stream, step_end: u32) -> i32 {
+    let m = i32(step_end) - 1 - s.delay_min;
+    if (m < 0) {
+        return -1;
+    }
+    return floor_div(m, i32(s.node_g)) + 1;
+}
+
+// High 32 bits of the 64-bit product a·b.
+fn mul_hi(a: u32, b: u32) -> u32 {
+    let a0 = a & 0xffffu;
+    let a1 = a >> 16u;
+    let b0 = b & 0xffffu;
+    let b1 = b >> 16u;
+    let p01 = a0 * b1;
+    let p10 = a1 * b0;
+    let mid = ((a0 * b0) >> 16u) + (p01 & 0xffffu) + (p10 & 0xffffu);
+    return a1 * b1 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
+}
+
+// (sin, cos) of an angle in u32 turns.
+fn sincos_turns(theta: u32) -> vec2<f32> {
+    let q = (theta + 0x20000000u) >> 30u;
+    let r = bitcast<i32>(theta - (q << 30u));
+    let a = f32(r) * 1.4629180792671596e-9; // 2π / 2^32
+    let a2 = a * a;
+    let s = a * (1.0 + a2 * (-1.6666666666666666e-1 + a2 * (8.333333333333333e-3
+        + a2 * (-1.984126984126984e-4 + a2 * 2.7557319223985893e-6))));
+    let c = 1.0 + a2 * (-0.5 + a2 * (4.1666666666666664e-2 + a2 * (-1.388888888888889e-3
+        + a2 * (2.48015873015873e-5 - a2 * 2.755731922398589e-7))));
+    switch q {
+        case 0u: { return vec2<f32>(s, c); }
+        case 1u: { return vec2<f32>(c, -s); }
+        case 2u: { return vec2<f32>(-s, -c); }
+        default: { return vec2<f32>(-c, s); }
+    }
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let si = gid.x / disp.node_new;
+    let k = gid.x - si * disp.node_new;
+    if (si >= arrayLength(&streams)) {
+        return;
+    }
+    let s = streams[si];
+    // The nodes this chunk adds: (hi of the previous chunk, hi of this one].
+    var first = 0;
+    if (disp.step0 > 0u) {
+        first = node_hi(s, disp.step0) + 1;
+    }
+    let last = node_hi(s, disp.step1);
+    let i = first + i32(k);
+    if (i > last) {
+        return;
+    }
+    let iu = u32(i);
+    let l_end = min(disp.line_end, s.line_count);
+    var acc = vec3<f32>(0.0);
+    for (var l = disp.line_first; l < l_end; l++) {
+        let ph = line_phase[s.line_offset + l];
+        let am = line_amp[s.line_offset + l];
+        let theta = ph.x + iu * ph.y + mul_hi(iu, ph.z);
+        let sc = sincos_turns(theta);
+        acc += vec3<f32>(am.x * sc.y, -am.y * sc.x, -am.z * sc.y);
+    }
+    let at = si * disp.node_ring + iu % disp.node_ring;
+    if (disp.accumulate != 0u) {
+        nodes[at] += vec4<f32>(acc, 0.0);
+    } else {
+        nodes[at] = vec4<f32>(acc, 0.0);
+    }
+}

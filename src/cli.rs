@@ -1,0 +1,310 @@
+//! Command-line interface: clap definitions and their conversion into validated library values.
+//! No clap type leaves this module.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::app::{self, BackendChoice, Format, Method};
+use crate::scenario::{Scenario, STUDY_TOML};
+
+/// Monte Carlo detectability of primary-suspension damper faults from bogie accelerometers
+/// (vehicle–track models after Dumitriu, Sensors 2022, 22, 3290).
+#[derive(Parser, Debug)]
+#[command(name = "railfault", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Natural frequencies, damping ratios and dominant DOFs of the model.
+    Modes {
+        #[command(flatten)]
+        common: Common,
+        #[arg(long, value_enum, default_value_t = FormatArg::Table)]
+        format: FormatArg,
+    },
+    /// RMS accelerations at the measurement points (exact stationary spectral method by default).
+    Rms {
+        #[command(flatten)]
+        common: Common,
+        /// spectral: exact stationary RMS over the synthesis lines; time: one simulated realization.
+        #[arg(long, value_enum, default_value_t = MethodArg::Spectral)]
+        method: MethodArg,
+        #[arg(long, value_enum, default_value_t = FormatArg::Table)]
+        format: FormatArg,
+        #[command(flatten)]
+        backend: BackendArgs,
+    },
+    /// One run's accelerations (and track input) to CSV, optionally an SVG plot.
+    Simulate {
+        #[command(flatten)]
+        common: Common,
+        /// CSV output file.
+        #[arg(long, default_value = "simulate.csv")]
+        out: PathBuf,
+        /// Also draw the accelerations to this SVG file.
+        #[arg(long)]
+        svg: Option<PathBuf>,
+    },
+    /// Regenerates the paper's Table 2 and Figs 13, 16–20 side by side with hers.
+    Reproduce {
+        #[command(flatten)]
+        common: Common,
+        #[arg(long, default_value = "results/paper")]
+        out: PathBuf,
+    },
+    /// Runs a Monte Carlo sweep into DIR/runs.csv.
+    Sweep {
+        #[command(flatten)]
+        common: Common,
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        backend: BackendArgs,
+        /// Run only shard K of N (runs whose index % N == K−1); merge the shards afterwards.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Complete an interrupted sweep in DIR.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar or messages.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Detection statistics (ROC, AUC, Pd at Pfa, sensitivity, isolation) from a runs.csv.
+    Roc {
+        #[arg(long)]
+        runs: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Merges the runs.csv of shards of one sweep into DIR.
+    Merge {
+        /// runs.csv files (or their folders).
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The main job: the embedded default scenario → sweep → detection statistics → report.
+    Study {
+        #[command(flatten)]
+        common: Common,
+        #[arg(long, default_value = "results/study")]
+        out: PathBuf,
+        #[command(flatten)]
+        backend: BackendArgs,
+        #[arg(long)]
+        resume: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Throughput of the engines (system-steps/s, fraction of the measured ceiling).
+    Bench {
+        #[command(flatten)]
+        common: Common,
+        /// Runs per engine (full-length 20-DOF runs).
+        #[arg(long, default_value_t = 8)]
+        runs: usize,
+        #[command(flatten)]
+        backend: BackendArgs,
+        /// Also write the table here (markdown).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// Options shared by most commands.
+#[derive(Args, Debug, Clone, Default)]
+pub struct Common {
+    /// Scenario TOML file (defaults: the paper).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Override a scenario value, e.g. --set track.sigma_mm=1.5 (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Model: 15 or 20 degrees of freedom.
+    #[arg(long, value_parser = ["15", "20"])]
+    pub model: Option<String>,
+    /// Track quality (UIC 518): QN1 (σ = 1.4 mm) or QN2 (1.7 mm).
+    #[arg(long, value_parser = ["QN1", "QN2"], ignore_case = true)]
+    pub quality: Option<String>,
+    /// σ of the track irregularities over 3–25 m [mm] (overrides --quality).
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    pub sigma_mm: Option<f64>,
+    /// Speed [km/h].
+    #[arg(long, value_name = "KMH", allow_hyphen_values = true)]
+    pub speed: Option<f64>,
+    /// Damping factors of c_b, e.g. c11=0.5,c21=1.
+    #[arg(long, value_name = "cJK=F,...")]
+    pub damping: Option<String>,
+    /// Seed of the random track phases.
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BackendArgs {
+    /// auto: a hardware GPU if present, else the CPU engine.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackendArg {
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FormatArg {
+    Table,
+    Csv,
+    Json,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MethodArg {
+    Spectral,
+    Time,
+}
+
+/// A `--flag` turned into a scenario override, so every value goes through one validation.
+fn flag_sets(c: &Common, sweep: bool) -> anyhow::Result<Vec<String>> {
+    let mut sets = c.sets.clone();
+    if let Some(m) = &c.model {
+        sets.push(format!("run.model=\"{m}\""));
+        if sweep {
+            sets.push(format!("sweep.model=\"{m}\""));
+        }
+    }
+    if let Some(q) = &c.quality {
+        sets.push(format!("track.quality=\"{}\"", q.to_ascii_uppercase()));
+    }
+    if let Some(s) = c.sigma_mm {
+        sets.push(format!("track.sigma_mm={s:?}"));
+        if sweep {
+            sets.push(format!("sweep.sigma_mm={s:?}"));
+        }
+    }
+    if let Some(v) = c.speed {
+        sets.push(format!("run.speed_kmh={v:?}"));
+        if sweep {
+            sets.push(format!("sweep.speed_kmh={v:?}"));
+        }
+    }
+    if let Some(d) = &c.damping {
+        for part in d.split(',').filter(|p| !p.trim().is_empty()) {
+            let (k, v) = part.split_once('=').ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--damping {d}: expected cJK=FACTOR pairs such as c11=0.5,c21=1 (dampers \
+                     c11, c12, c21, c22; factors 0..=1 of c_b)"
+                )
+            })?;
+            let k = k.trim();
+            if crate::model::DampingFactors::index_of(k).is_none() {
+                anyhow::bail!("--damping {d}: unknown damper `{k}` (allowed: c11, c12, c21, c22)");
+            }
+            let f: f64 = v.trim().parse().map_err(|_| {
+                anyhow::anyhow!("--damping {d}: `{}` is not a number (allowed: 0..=1)", v.trim())
+            })?;
+            sets.push(format!("damping.{k}={f:?}"));
+        }
+    }
+    if let Some(s) = c.seed {
+        sets.push(format!("run.seed={s}"));
+        if sweep {
+            sets.push(format!("sweep.seed={s}"));
+        }
+    }
+    Ok(sets)
+}
+
+/// Loads the scenario named by the common options (`default_text` when no file is given).
+fn scenario(c: &Common, sweep: bool, default_text: &str) -> anyhow::Result<Scenario> {
+    let sets = flag_sets(c, sweep)?;
+    let (text, origin) = match &c.scenario {
+        Some(p) => (
+            std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--scenario {}: {e}", p.display()))?,
+            p.display().to_string(),
+        ),
+        None => (default_text.to_string(), "defaults".to_string()),
+    };
+    Ok(Scenario::from_toml(&text, &origin, &sets)?)
+}
+
+fn backend(b: &BackendArgs) -> BackendChoice {
+    match b.backend {
+        BackendArg::Auto => BackendChoice::Auto,
+        BackendArg::Cpu => BackendChoice::Cpu,
+        BackendArg::Gpu => BackendChoice::Gpu,
+    }
+}
+
+fn format(f: FormatArg) -> Format {
+    match f {
+        FormatArg::Table => Format::Table,
+        FormatArg::Csv => Format::Csv,
+        FormatArg::Json => Format::Json,
+    }
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Modes { common, format: f } => app::modes(&scenario(&common, false, "")?, format(f)),
+        Command::Rms {
+            common,
+            method,
+            format: f,
+            backend: b,
+        } => {
+            let m = match method {
+                MethodArg::Spectral => Method::Spectral,
+                MethodArg::Time => Method::Time,
+            };
+            app::rms(&scenario(&common, false, "")?, m, format(f), backend(&b))
+        }
+        Command::Simulate { common, out, svg } => {
+            app::simulate(&scenario(&common, false, "")?, &out, svg.as_deref())
+        }
+        Command::Reproduce { common, out } => {
+            app::reproduce(&scenario(&common, false, "")?, &out)
+        }
+        Command::Sweep {
+            common,
+            out,
+            backend: b,
+            shard,
+            resume,
+            quiet,
+        } => {
+            let sc = scenario(&common, true, "")?;
+            let shard = match shard {
+                Some(s) => crate::sweep::Shard::parse(&s)?,
+                None => crate::sweep::Shard::ALL,
+            };
+            app::sweep(&sc, &out, backend(&b), shard, resume, quiet).map(|_| ())
+        }
+        Command::Roc { runs, out } => app::roc(&runs, &out),
+        Command::Merge { inputs, out } => app::merge(&inputs, &out),
+        Command::Study {
+            common,
+            out,
+            backend: b,
+            resume,
+            quiet,
+        } => app::study(&scenario(&common, true, STUDY_TOML)?, &out, backend(&b), resume, quiet),
+        Command::Bench {
+            common,
+            runs,
+            backend: b,
+            out,
+        } => app::bench(&scenario(&common, false, "")?, runs, backend(&b), out.as_deref()),
+    }
+}

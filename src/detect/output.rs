@@ -1,0 +1,300 @@
+//! CSV files of [`DetectResults`], each written atomically (`<name>.tmp`, then rename).
+//! Floats use Rust's shortest round-trip `Display`; +inf is written `inf`; absent values are empty.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::Path;
+
+use super::{DetectError, DetectResults, FeatureResult};
+
+/// The files [`write_outputs`] writes, in order.
+pub const OUTPUT_FILES: [&str; 7] = [
+    "roc.csv",
+    "auc.csv",
+    "sensitivity.csv",
+    "min_detectable.csv",
+    "paper_rule.csv",
+    "confusion.csv",
+    "isolation.csv",
+];
+
+type Rows = Vec<Vec<String>>;
+
+fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map(num).unwrap_or_default()
+}
+
+fn damper_reduction(f: &FeatureResult) -> [String; 2] {
+    [
+        f.fault.damper().map(|d| d.to_string()).unwrap_or_default(),
+        opt(f.fault.reduction()),
+    ]
+}
+
+fn roc_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![vec![
+        "feature",
+        "config",
+        "label",
+        "fpr",
+        "tpr",
+        "threshold",
+        "pair",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect()];
+    for f in &r.features {
+        let Some(roc) = &f.roc else { continue };
+        let (name, pair) = (f.kind.name(), f.kind.pair());
+        for i in 0..roc.fpr.len() {
+            rows.push(vec![
+                name.clone(),
+                f.config.to_string(),
+                f.label.clone(),
+                num(roc.fpr[i]),
+                num(roc.tpr[i]),
+                num(roc.thresholds[i]),
+                pair.clone(),
+            ]);
+        }
+    }
+    rows
+}
+
+fn auc_rows(r: &DetectResults) -> Rows {
+    let mut header: Vec<String> = ["feature", "config", "label", "damper", "reduction", "auc"]
+        .into_iter()
+        .map(String::from)
+        .collect();
+    for prefix in ["pd_at_pfa", "threshold_at_pfa", "achieved_pfa"] {
+        header.extend(r.options.pfas.iter().map(|p| format!("{prefix}_{p}")));
+    }
+    header.extend(["pair", "n_pos", "n_neg"].map(String::from));
+    let mut rows = vec![header];
+    for f in &r.features {
+        let mut row = vec![f.kind.name(), f.config.to_string(), f.label.clone()];
+        row.extend(damper_reduction(f));
+        row.push(num(f.auc));
+        row.extend(f.at_pfa.iter().map(|op| num(op.pd)));
+        row.extend(f.at_pfa.iter().map(|op| num(op.threshold)));
+        row.extend(f.at_pfa.iter().map(|op| num(op.pfa)));
+        row.extend([f.kind.pair(), f.n_pos.to_string(), f.n_neg.to_string()]);
+        rows.push(row);
+    }
+    rows
+}
+
+fn sensitivity_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![[
+        "damper",
+        "feature",
+        "reduction",
+        "pd",
+        "pfa_target",
+        "achieved_pfa",
+        "threshold",
+        "config",
+        "pair",
+    ]
+    .map(String::from)
+    .to_vec()];
+    for c in &r.sensitivity {
+        for p in &c.points {
+            rows.push(vec![
+                c.damper.to_string(),
+                c.feature.clone(),
+                num(p.reduction),
+                num(p.op.pd),
+                num(p.op.pfa_target),
+                num(p.op.pfa),
+                num(p.op.threshold),
+                p.config.to_string(),
+                p.pair.clone(),
+            ]);
+        }
+    }
+    rows
+}
+
+fn min_detectable_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![[
+        "damper",
+        "feature",
+        "pd_target",
+        "pfa",
+        "min_reduction_tested",
+        "min_reduction_interpolated",
+    ]
+    .map(String::from)
+    .to_vec()];
+    for c in &r.sensitivity {
+        rows.push(vec![
+            c.damper.to_string(),
+            c.feature.clone(),
+            num(r.options.pd_target),
+            num(r.options.sensitivity_pfa),
+            opt(c.min_reduction_tested),
+            opt(c.min_reduction_interpolated),
+        ]);
+    }
+    rows
+}
+
+fn paper_rule_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![[
+        "rule",
+        "limits_m_s2",
+        "config",
+        "label",
+        "damper",
+        "reduction",
+        "metric",
+        "n",
+        "alarms",
+        "rate",
+    ]
+    .map(String::from)
+    .to_vec()];
+    for rule in &r.paper_rule {
+        let limits: Vec<String> = rule
+            .limits
+            .iter()
+            .map(|(p, l)| format!("{p}={l}"))
+            .collect();
+        let limits = limits.join(";");
+        rows.push(vec![
+            rule.rule.clone(),
+            limits.clone(),
+            String::new(),
+            "healthy (pooled)".to_string(),
+            String::new(),
+            String::new(),
+            "pfa".to_string(),
+            rule.n_healthy.to_string(),
+            rule.false_alarms.to_string(),
+            num(rule.false_alarm_rate),
+        ]);
+        for d in &rule.per_config {
+            let metric = if d.fault == super::ConfigKind::Healthy {
+                "pfa"
+            } else {
+                "pd"
+            };
+            rows.push(vec![
+                rule.rule.clone(),
+                limits.clone(),
+                d.config.to_string(),
+                d.label.clone(),
+                d.fault.damper().map(|x| x.to_string()).unwrap_or_default(),
+                opt(d.fault.reduction()),
+                metric.to_string(),
+                d.n.to_string(),
+                d.alarms.to_string(),
+                num(d.rate),
+            ]);
+        }
+    }
+    rows
+}
+
+fn confusion_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![["reduction", "true", "predicted", "count"]
+        .map(String::from)
+        .to_vec()];
+    let Some(iso) = &r.isolation else {
+        return rows;
+    };
+    let mut push = |level: String, confusion: &[Vec<usize>], only_present: bool| {
+        for (t, counts) in confusion.iter().enumerate() {
+            if only_present && counts.iter().sum::<usize>() == 0 {
+                continue;
+            }
+            for (p, &n) in counts.iter().enumerate() {
+                rows.push(vec![
+                    level.clone(),
+                    iso.classes[t].to_string(),
+                    iso.classes[p].to_string(),
+                    n.to_string(),
+                ]);
+            }
+        }
+    };
+    push("all".to_string(), &iso.confusion, false);
+    for level in &iso.by_reduction {
+        push(num(level.reduction), &level.confusion, true);
+    }
+    rows
+}
+
+fn isolation_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![["reduction", "n_test", "accuracy"]
+        .map(String::from)
+        .to_vec()];
+    if let Some(iso) = &r.isolation {
+        rows.push(vec![
+            "all".to_string(),
+            iso.n_test.to_string(),
+            num(iso.accuracy),
+        ]);
+        for level in &iso.by_reduction {
+            rows.push(vec![
+                num(level.reduction),
+                level.n_test.to_string(),
+                num(level.accuracy),
+            ]);
+        }
+    }
+    rows
+}
+
+/// Write `rows` to `dir/name` via `dir/name.tmp` and a rename, removing the temporary on error.
+fn write_atomic(dir: &Path, name: &str, rows: &Rows) -> Result<(), DetectError> {
+    let path = dir.join(name);
+    let tmp = dir.join(format!("{name}.tmp"));
+    let write = || -> io::Result<()> {
+        let file = File::create(&tmp)?;
+        let mut w = csv::Writer::from_writer(BufWriter::new(file));
+        for row in rows {
+            w.write_record(row)?;
+        }
+        let mut buf = w.into_inner().map_err(|e| e.into_error())?;
+        buf.flush()?;
+        let file = buf.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, &path)
+    };
+    write().map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        DetectError::Write {
+            path: path.clone(),
+            source,
+        }
+    })
+}
+
+/// Write every CSV of [`OUTPUT_FILES`] into `dir` (created if missing), each atomically.
+/// Files with no content (e.g. isolation when it was skipped) get their header only.
+pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectError> {
+    std::fs::create_dir_all(dir).map_err(|source| DetectError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let makers: [fn(&DetectResults) -> Rows; 7] = [
+        roc_rows,
+        auc_rows,
+        sensitivity_rows,
+        min_detectable_rows,
+        paper_rule_rows,
+        confusion_rows,
+        isolation_rows,
+    ];
+    for (name, make) in OUTPUT_FILES.iter().zip(makers) {
+        write_atomic(dir, name, &make(results))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,268 @@
+//! ROC curve, AUC and the operating point at a false-alarm rate (rules in the module docs of
+//! `detect`). Scores must not be NaN (callers guarantee it); higher score = fault.
+
+use serde::Serialize;
+
+/// A ROC curve as scikit-learn's `roc_curve(y, score, drop_intermediate=False)` returns it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct RocCurve {
+    /// False-positive rate at each threshold, non-decreasing from 0 to 1.
+    pub fpr: Vec<f64>,
+    /// True-positive rate at each threshold, non-decreasing from 0 to 1.
+    pub tpr: Vec<f64>,
+    /// Thresholds (alarm when score ≥ threshold), strictly descending; the first is +inf.
+    pub thresholds: Vec<f64>,
+}
+
+/// Cumulative counts at each distinct score, from the highest down, with the (0, 0) start.
+struct Counts {
+    fps: Vec<u64>,
+    tps: Vec<u64>,
+    thresholds: Vec<f64>,
+}
+
+fn counts(neg: &[f64], pos: &[f64]) -> Counts {
+    // `+ 0.0` turns -0.0 into 0.0 so that total_cmp groups them as NumPy's `==` does.
+    let mut all: Vec<(f64, bool)> = neg
+        .iter()
+        .map(|&s| (s + 0.0, false))
+        .chain(pos.iter().map(|&s| (s + 0.0, true)))
+        .collect();
+    all.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+    let mut c = Counts {
+        fps: vec![0],
+        tps: vec![0],
+        thresholds: vec![f64::INFINITY],
+    };
+    let (mut fp, mut tp) = (0u64, 0u64);
+    for (i, &(s, is_pos)) in all.iter().enumerate() {
+        if is_pos {
+            tp += 1;
+        } else {
+            fp += 1;
+        }
+        let last_of_group = all.get(i + 1).is_none_or(|next| next.0 != s);
+        if last_of_group {
+            c.fps.push(fp);
+            c.tps.push(tp);
+            c.thresholds.push(s);
+        }
+    }
+    c
+}
+
+/// ROC curve of healthy scores `neg` against faulty scores `pos`, point for point as
+/// scikit-learn's `roc_curve(..., drop_intermediate=False)`. Rates are NaN if a class is empty.
+pub fn roc_curve(neg: &[f64], pos: &[f64]) -> RocCurve {
+    let c = counts(neg, pos);
+    let (n_neg, n_pos) = (neg.len() as f64, pos.len() as f64);
+    RocCurve {
+        fpr: c.fps.iter().map(|&f| f as f64 / n_neg).collect(),
+        tpr: c.tps.iter().map(|&t| t as f64 / n_pos).collect(),
+        thresholds: c.thresholds,
+    }
+}
+
+/// Area under the ROC curve: Mann–Whitney U / (n_pos·n_neg), ties counting half, as
+/// scikit-learn's `roc_auc_score`. NaN if a class is empty.
+pub fn auc(neg: &[f64], pos: &[f64]) -> f64 {
+    let c = counts(neg, pos);
+    // Trapezoids in integer counts: 2U = Σ Δfp·(tp_i + tp_{i-1}), exact.
+    let twice_u: u128 = c
+        .fps
+        .windows(2)
+        .zip(c.tps.windows(2))
+        .map(|(f, t)| u128::from(f[1] - f[0]) * u128::from(t[1] + t[0]))
+        .sum();
+    twice_u as f64 / (2.0 * neg.len() as f64 * pos.len() as f64)
+}
+
+/// A detector's operating point at a target false-alarm rate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OperatingPoint {
+    /// The false-alarm rate asked for.
+    pub pfa_target: f64,
+    /// Threshold t (alarm when score > t), one of the healthy scores.
+    pub threshold: f64,
+    /// Achieved false-alarm rate #(healthy > t)/n_neg, ≤ pfa_target.
+    pub pfa: f64,
+    /// Detection probability #(faulty > t)/n_pos.
+    pub pd: f64,
+}
+
+/// Pd at false-alarm rate `pfa`: t is the smallest healthy score with #(healthy > t) ≤
+/// ⌊pfa·n_neg + 1e-9⌋, and the alarm rule is score > t. NaN fields if a class is empty.
+pub fn operating_point(neg: &[f64], pos: &[f64], pfa: f64) -> OperatingPoint {
+    if neg.is_empty() {
+        return OperatingPoint {
+            pfa_target: pfa,
+            threshold: f64::NAN,
+            pfa: f64::NAN,
+            pd: f64::NAN,
+        };
+    }
+    let mut sorted = neg.to_vec();
+    sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+    let k_max = (pfa * neg.len() as f64 + 1e-9).floor().max(0.0) as usize;
+    // In descending order every score above sorted[k] sits before index k, so at most k of
+    // them exceed it; any smaller healthy score has more than k above it.
+    let t = sorted[k_max.min(sorted.len() - 1)];
+    let above = |xs: &[f64]| xs.iter().filter(|&&x| x > t).count() as f64;
+    OperatingPoint {
+        pfa_target: pfa,
+        threshold: t,
+        pfa: above(neg) / neg.len() as f64,
+        pd: above(pos) / pos.len() as f64,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// P(pos > neg) + ½ P(pos = neg) by counting every pair.
+    fn brute_auc(neg: &[f64], pos: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for &p in pos {
+            for &n in neg {
+                s += if p > n {
+                    1.0
+                } else if p == n {
+                    0.5
+                } else {
+                    0.0
+                };
+            }
+        }
+        s / (pos.len() * neg.len()) as f64
+    }
+
+    #[test]
+    fn auc_matches_pair_count_with_ties() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for trial in 0..50 {
+            let (n, m) = (rng.gen_range(1..60), rng.gen_range(1..60));
+            // Integer-valued scores on a small grid force many ties.
+            let grid = if trial % 2 == 0 { 5 } else { 1000 };
+            let neg: Vec<f64> = (0..n).map(|_| rng.gen_range(0..grid) as f64).collect();
+            let pos: Vec<f64> = (0..m).map(|_| rng.gen_range(1..grid + 1) as f64).collect();
+            // Exact rationals with the same denominator: equal up to one rounding.
+            assert!((auc(&neg, &pos) - brute_auc(&neg, &pos)).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn auc_extremes() {
+        let neg = [0.1, 0.2, 0.3, 0.3];
+        assert_eq!(auc(&neg, &[0.4, 0.5]), 1.0);
+        assert_eq!(auc(&neg, &[0.0, 0.05]), 0.0);
+        assert_eq!(auc(&neg, &neg), 0.5);
+        assert_eq!(auc(&[2.0; 7], &[2.0; 3]), 0.5);
+    }
+
+    #[test]
+    fn roc_is_monotone_from_origin_to_one() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        for _ in 0..20 {
+            let neg: Vec<f64> = (0..40).map(|_| (rng.gen::<f64>() * 10.0).round()).collect();
+            let pos: Vec<f64> = (0..25).map(|_| (rng.gen::<f64>() * 12.0).round()).collect();
+            let r = roc_curve(&neg, &pos);
+            assert_eq!((r.fpr[0], r.tpr[0]), (0.0, 0.0));
+            assert_eq!((*r.fpr.last().unwrap(), *r.tpr.last().unwrap()), (1.0, 1.0));
+            assert_eq!(r.thresholds[0], f64::INFINITY);
+            for i in 1..r.fpr.len() {
+                assert!(r.fpr[i] >= r.fpr[i - 1] && r.tpr[i] >= r.tpr[i - 1]);
+                assert!(r.thresholds[i] < r.thresholds[i - 1]);
+                // Each point is the rate of scores ≥ its threshold.
+                let t = r.thresholds[i];
+                let ge = |xs: &[f64]| xs.iter().filter(|&&x| x >= t).count() as f64;
+                assert_eq!(r.fpr[i], ge(&neg) / 40.0);
+                assert_eq!(r.tpr[i], ge(&pos) / 25.0);
+            }
+        }
+    }
+
+    #[derive(serde::Deserialize)]
+    struct Fixture {
+        cases: Vec<Case>,
+    }
+
+    #[derive(serde::Deserialize)]
+    struct Case {
+        name: String,
+        scores: Vec<f64>,
+        labels: Vec<u8>,
+        auc: f64,
+        fpr: Vec<f64>,
+        tpr: Vec<f64>,
+        thresholds: Vec<String>,
+    }
+
+    /// scikit-learn's own numbers (tests/data/make_sklearn_fixture.py), to 1e-12.
+    #[test]
+    fn matches_scikit_learn() {
+        let fx: Fixture =
+            serde_json::from_str(include_str!("../../tests/data/sklearn_roc_fixture.json"))
+                .unwrap();
+        assert!(!fx.cases.is_empty());
+        for c in &fx.cases {
+            let split = |label| -> Vec<f64> {
+                c.scores
+                    .iter()
+                    .zip(&c.labels)
+                    .filter(|(_, &l)| l == label)
+                    .map(|(&s, _)| s)
+                    .collect()
+            };
+            let (neg, pos) = (split(0), split(1));
+            let a = auc(&neg, &pos);
+            assert!(
+                (a - c.auc).abs() < 1e-12,
+                "{}: auc {a} vs sklearn {}",
+                c.name,
+                c.auc
+            );
+            let r = roc_curve(&neg, &pos);
+            assert_eq!(r.fpr.len(), c.fpr.len(), "{}: number of ROC points", c.name);
+            let thresholds: Vec<f64> = c.thresholds.iter().map(|t| t.parse().unwrap()).collect();
+            for (name, ours, theirs) in [
+                ("fpr", &r.fpr, &c.fpr),
+                ("tpr", &r.tpr, &c.tpr),
+                ("threshold", &r.thresholds, &thresholds),
+            ] {
+                for (i, (x, y)) in ours.iter().zip(theirs.iter()).enumerate() {
+                    assert!(
+                        x == y || (x - y).abs() < 1e-12,
+                        "{}: {name}[{i}] {x} vs sklearn {y}",
+                        c.name
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn operating_point_known_answers() {
+        // Healthy 1..=100: at Pfa 0.05 exactly 5 healthy scores (96..=100) may exceed t = 95.
+        let neg: Vec<f64> = (1..=100).map(f64::from).collect();
+        let pos: Vec<f64> = (90..=110).map(f64::from).collect();
+        let op = operating_point(&neg, &pos, 0.05);
+        assert_eq!((op.threshold, op.pfa, op.pd), (95.0, 0.05, 15.0 / 21.0));
+        // Pfa 0.01 → one healthy score above t = 99; Pfa 0 → t = max.
+        assert_eq!(operating_point(&neg, &pos, 0.01).threshold, 99.0);
+        let op0 = operating_point(&neg, &pos, 0.0);
+        assert_eq!((op0.threshold, op0.pfa, op0.pd), (100.0, 0.0, 10.0 / 21.0));
+        // 0.29·100 rounds to 28.999…; the count limit is still 29.
+        assert_eq!(operating_point(&neg, &pos, 0.29).threshold, 71.0);
+        // Ties at the top: 10 healthy 5s and 90 1s. t = 1 would give 10% false alarms, so at
+        // 5% only t = 5 qualifies, with no false alarm at all.
+        let mut tied = vec![5.0; 10];
+        tied.extend(vec![1.0; 90]);
+        let op = operating_point(&tied, &[5.0, 6.0, 0.5, 3.0], 0.05);
+        assert_eq!((op.threshold, op.pfa, op.pd), (5.0, 0.0, 0.25));
+        // At 10% t = 1 is allowed: exactly the ten 5s exceed it.
+        let op = operating_point(&tied, &[5.0, 6.0, 0.5, 3.0], 0.10);
+        assert_eq!((op.threshold, op.pfa, op.pd), (1.0, 0.1, 0.75));
+    }
+}

@@ -1,0 +1,637 @@
+//! `runs.csv`: reading, validation and classification of damping configurations.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::io::Read;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::DetectError;
+
+/// Leading columns of `runs.csv`, in order; every later column is a measurement point.
+pub const LEADING_COLUMNS: [&str; 9] = [
+    "config",
+    "realization",
+    "window",
+    "c11",
+    "c12",
+    "c21",
+    "c22",
+    "sigma_mm",
+    "speed_kmh",
+];
+
+/// Damping-factor column names, in [`RunRow::damping`] order.
+pub(crate) const DAMPER_COLUMNS: [&str; 4] = ["c11", "c12", "c21", "c22"];
+
+/// One of the four primary dampers (`c11 c12 c21 c22`: bogie 1/2 × wheel 1/2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub enum Damper {
+    /// Column `c11`.
+    C11,
+    /// Column `c12`.
+    C12,
+    /// Column `c21`.
+    C21,
+    /// Column `c22`.
+    C22,
+}
+
+impl Damper {
+    /// All dampers in [`RunRow::damping`] order.
+    pub const ALL: [Damper; 4] = [Damper::C11, Damper::C12, Damper::C21, Damper::C22];
+
+    /// Position in [`RunRow::damping`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Column name: `c11`, `c12`, `c21`, `c22`.
+    pub fn name(self) -> &'static str {
+        DAMPER_COLUMNS[self.index()]
+    }
+}
+
+impl fmt::Display for Damper {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One row of `runs.csv`: one window of one track realization under one damping configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunRow {
+    /// Damping configuration id.
+    pub config: u32,
+    /// Track realization index (even ones train, odd ones test).
+    pub realization: u64,
+    /// Window index within the realization.
+    pub window: u32,
+    /// Damping factors c11, c12, c21, c22 (fractions of cb; 1 = healthy, 0 = removed).
+    pub damping: [f64; 4],
+    /// Track irregularity standard deviation, mm.
+    pub sigma_mm: f64,
+    /// Vehicle speed, km/h.
+    pub speed_kmh: f64,
+    /// RMS acceleration at each point of [`RunTable::points`], m/s².
+    pub rms: Vec<f64>,
+}
+
+/// A whole `runs.csv`: point names and rows.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct RunTable {
+    /// Measurement point names (the columns after `speed_kmh`).
+    pub points: Vec<String>,
+    /// The rows, in file order.
+    pub rows: Vec<RunRow>,
+}
+
+/// What a damping configuration is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum ConfigKind {
+    /// All four factors are 1.
+    Healthy,
+    /// Exactly one factor is below 1.
+    Single {
+        /// The damper with the reduced factor.
+        damper: Damper,
+        /// 1 − factor (rounded to 1e-12).
+        reduction: f64,
+    },
+    /// Two or more factors below 1.
+    Multi,
+}
+
+impl ConfigKind {
+    /// Classify four damping factors (c11, c12, c21, c22).
+    pub fn classify(damping: &[f64; 4]) -> ConfigKind {
+        let reduced: Vec<Damper> = Damper::ALL
+            .into_iter()
+            .filter(|d| damping[d.index()] < 1.0)
+            .collect();
+        match reduced.as_slice() {
+            [] => ConfigKind::Healthy,
+            [d] => ConfigKind::Single {
+                damper: *d,
+                reduction: round12(1.0 - damping[d.index()]),
+            },
+            _ => ConfigKind::Multi,
+        }
+    }
+
+    /// The damper of a single-damper fault.
+    pub fn damper(&self) -> Option<Damper> {
+        match self {
+            ConfigKind::Single { damper, .. } => Some(*damper),
+            _ => None,
+        }
+    }
+
+    /// The reduction of a single-damper fault.
+    pub fn reduction(&self) -> Option<f64> {
+        match self {
+            ConfigKind::Single { reduction, .. } => Some(*reduction),
+            _ => None,
+        }
+    }
+}
+
+/// Round to 1e-12 so that 1 − 0.9 reads 0.1 (a non-zero value never rounds to zero).
+fn round12(x: f64) -> f64 {
+    let r = (x * 1e12).round() / 1e12;
+    if r == 0.0 {
+        x
+    } else {
+        r
+    }
+}
+
+/// A factor with two decimals when that is exact, else in full.
+fn fmt_factor(f: f64) -> String {
+    let short = format!("{f:.2}");
+    if short.parse::<f64>().is_ok_and(|s| (s - f).abs() < 1e-9) {
+        short
+    } else {
+        format!("{}", round12(f))
+    }
+}
+
+/// Label of a configuration: `healthy`, `c11=0.50`, or `multi:c11=0.50,c22=0.75`.
+pub fn config_label(damping: &[f64; 4]) -> String {
+    let parts: Vec<String> = Damper::ALL
+        .into_iter()
+        .filter(|d| damping[d.index()] < 1.0)
+        .map(|d| format!("{}={}", d.name(), fmt_factor(damping[d.index()])))
+        .collect();
+    match parts.len() {
+        0 => "healthy".to_string(),
+        1 => parts[0].clone(),
+        _ => format!("multi:{}", parts.join(",")),
+    }
+}
+
+/// Read and validate a `runs.csv` file (see the module docs for the format).
+///
+/// Every malformed input is an error naming the file, the 1-based line and, where it applies, the
+/// column and the offending text; no input makes this panic.
+pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
+    let file = std::fs::File::open(path).map_err(|source| DetectError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_runs(std::io::BufReader::new(file), path)
+}
+
+/// [`read_runs`] on any reader; `path` is used in messages only.
+pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, DetectError> {
+    let p = || path.to_path_buf();
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(reader);
+    let mut record = csv::ByteRecord::new();
+    let mut last_line = 0u64;
+    let mut next = |record: &mut csv::ByteRecord| -> Result<Option<u64>, DetectError> {
+        match rdr.read_byte_record(record) {
+            Ok(false) => Ok(None),
+            Ok(true) => {
+                last_line = record.position().map_or(last_line + 1, |pos| pos.line());
+                Ok(Some(last_line))
+            }
+            Err(source) => Err(DetectError::Csv {
+                path: p(),
+                line: source.position().map_or(last_line + 1, |pos| pos.line()),
+                source,
+            }),
+        }
+    };
+
+    let Some(header_line) = next(&mut record)? else {
+        return Err(DetectError::NoHeader { path: p() });
+    };
+    let mut names = Vec::with_capacity(record.len());
+    for (i, field) in record.iter().enumerate() {
+        let field = if i == 0 {
+            field.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(field)
+        } else {
+            field
+        };
+        let name = std::str::from_utf8(field).map_err(|_| DetectError::NotUtf8 {
+            path: p(),
+            line: header_line,
+            index: i + 1,
+        })?;
+        names.push(name.trim().to_string());
+    }
+    for (i, expected) in LEADING_COLUMNS.into_iter().enumerate() {
+        match names.get(i) {
+            None => {
+                return Err(DetectError::MissingColumn {
+                    path: p(),
+                    line: header_line,
+                    index: i + 1,
+                    expected,
+                })
+            }
+            Some(found) if found != expected => {
+                return Err(DetectError::MisnamedColumn {
+                    path: p(),
+                    line: header_line,
+                    index: i + 1,
+                    expected,
+                    found: found.clone(),
+                })
+            }
+            Some(_) => {}
+        }
+    }
+    let points: Vec<String> = names[LEADING_COLUMNS.len()..].to_vec();
+    if points.is_empty() {
+        return Err(DetectError::NoPoints {
+            path: p(),
+            line: header_line,
+        });
+    }
+    for (i, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(DetectError::EmptyColumnName {
+                path: p(),
+                line: header_line,
+                index: i + 1,
+            });
+        }
+        if names[..i].contains(name) {
+            return Err(DetectError::DuplicateColumn {
+                path: p(),
+                line: header_line,
+                column: name.clone(),
+            });
+        }
+    }
+
+    let ncols = names.len();
+    let mut rows = Vec::new();
+    let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
+    let mut config_damping: HashMap<u32, ([f64; 4], u64)> = HashMap::new();
+    while let Some(line) = next(&mut record)? {
+        if record.len() != ncols {
+            return Err(DetectError::FieldCount {
+                path: p(),
+                line,
+                expected: ncols,
+                found: record.len(),
+            });
+        }
+        let mut text = Vec::with_capacity(ncols);
+        for (i, field) in record.iter().enumerate() {
+            text.push(
+                std::str::from_utf8(field).map_err(|_| DetectError::NotUtf8 {
+                    path: p(),
+                    line,
+                    index: i + 1,
+                })?,
+            );
+        }
+        let column = |i: usize| names[i].clone();
+        let integer = |i: usize| -> Result<u64, DetectError> {
+            text[i].parse::<u64>().map_err(|_| DetectError::BadInteger {
+                path: p(),
+                line,
+                column: column(i),
+                text: text[i].to_string(),
+            })
+        };
+        let small = |i: usize| -> Result<u32, DetectError> {
+            u32::try_from(integer(i)?).map_err(|_| DetectError::BadInteger {
+                path: p(),
+                line,
+                column: column(i),
+                text: text[i].to_string(),
+            })
+        };
+        let real = |i: usize| -> Result<f64, DetectError> {
+            match text[i].parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(DetectError::BadNumber {
+                    path: p(),
+                    line,
+                    column: column(i),
+                    text: text[i].to_string(),
+                }),
+            }
+        };
+        let non_negative = |i: usize| -> Result<f64, DetectError> {
+            let v = real(i)?;
+            if v < 0.0 {
+                return Err(DetectError::Negative {
+                    path: p(),
+                    line,
+                    column: column(i),
+                    text: text[i].to_string(),
+                });
+            }
+            Ok(v)
+        };
+        let config = small(0)?;
+        let realization = integer(1)?;
+        let window = small(2)?;
+        let mut damping = [0.0; 4];
+        for (k, d) in damping.iter_mut().enumerate() {
+            let v = real(3 + k)?;
+            if !(0.0..=1.0).contains(&v) {
+                return Err(DetectError::DampingOutOfRange {
+                    path: p(),
+                    line,
+                    column: column(3 + k),
+                    text: text[3 + k].to_string(),
+                });
+            }
+            *d = v;
+        }
+        let sigma_mm = non_negative(7)?;
+        let speed_kmh = non_negative(8)?;
+        let rms = (LEADING_COLUMNS.len()..ncols)
+            .map(non_negative)
+            .collect::<Result<Vec<f64>, _>>()?;
+        if let Some(&first_line) = seen.get(&(config, realization, window)) {
+            return Err(DetectError::DuplicateRow {
+                path: p(),
+                line,
+                first_line,
+                config,
+                realization,
+                window,
+            });
+        }
+        seen.insert((config, realization, window), line);
+        match config_damping.get(&config) {
+            Some(&(d, first_line)) if d != damping => {
+                return Err(DetectError::InconsistentConfig {
+                    path: p(),
+                    line,
+                    first_line,
+                    config,
+                })
+            }
+            Some(_) => {}
+            None => {
+                config_damping.insert(config, (damping, line));
+            }
+        }
+        rows.push(RunRow {
+            config,
+            realization,
+            window,
+            damping,
+            sigma_mm,
+            speed_kmh,
+            rms,
+        });
+    }
+    if rows.is_empty() {
+        return Err(DetectError::Empty { path: p() });
+    }
+    Ok(RunTable { points, rows })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    const HEADER: &str =
+        "config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh,B1,B2,Bw1,Bw2";
+
+    fn valid() -> String {
+        let mut s = format!("{HEADER}\n");
+        for config in 0..2u32 {
+            let c11 = if config == 0 { "1" } else { "0.5" };
+            for real in 0..4 {
+                s += &format!("{config},{real},0,{c11},1,1,1,1.4,137,1.68,1.55,3.1,3.0\n");
+            }
+        }
+        s
+    }
+
+    fn parse(text: &str) -> Result<RunTable, DetectError> {
+        parse_runs(text.as_bytes(), Path::new("runs.csv"))
+    }
+
+    /// The 1-based line of a malformed-row error.
+    fn line_of(e: &DetectError) -> u64 {
+        match e {
+            DetectError::FieldCount { line, .. }
+            | DetectError::BadInteger { line, .. }
+            | DetectError::BadNumber { line, .. }
+            | DetectError::Negative { line, .. }
+            | DetectError::DampingOutOfRange { line, .. }
+            | DetectError::DuplicateRow { line, .. }
+            | DetectError::InconsistentConfig { line, .. }
+            | DetectError::MissingColumn { line, .. }
+            | DetectError::MisnamedColumn { line, .. }
+            | DetectError::NoPoints { line, .. } => *line,
+            other => panic!("unexpected error kind: {other}"),
+        }
+    }
+
+    /// Replace field `col` of data row `row` (0-based; line = row + 2).
+    fn with_field(row: usize, col: usize, value: &str) -> String {
+        let mut lines: Vec<String> = valid().lines().map(str::to_string).collect();
+        let mut fields: Vec<&str> = lines[row + 1].split(',').collect();
+        fields[col] = value;
+        lines[row + 1] = fields.join(",");
+        lines.join("\n") + "\n"
+    }
+
+    #[test]
+    fn valid_file_parses() {
+        let t = parse(&valid()).unwrap();
+        assert_eq!(t.points, ["B1", "B2", "Bw1", "Bw2"]);
+        assert_eq!(t.rows.len(), 8);
+        assert_eq!(t.rows[5].damping, [0.5, 1.0, 1.0, 1.0]);
+        assert_eq!(t.rows[5].rms, [1.68, 1.55, 3.1, 3.0]);
+        assert_eq!(t.rows[5].realization, 1);
+    }
+
+    #[test]
+    fn missing_file_is_an_io_error_naming_the_file() {
+        let e = read_runs(Path::new("/nonexistent/dir/runs.csv")).unwrap_err();
+        assert!(matches!(e, DetectError::Io { .. }));
+        assert!(e.to_string().contains("/nonexistent/dir/runs.csv"), "{e}");
+    }
+
+    #[test]
+    fn header_errors() {
+        let e = parse("").unwrap_err();
+        assert!(matches!(e, DetectError::NoHeader { .. }), "{e}");
+        let e = parse("config,realization\n0,0\n").unwrap_err();
+        assert!(
+            matches!(
+                e,
+                DetectError::MissingColumn {
+                    index: 3,
+                    expected: "window",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = parse(&valid().replacen("realization", "realisation", 1)).unwrap_err();
+        assert!(
+            matches!(&e, DetectError::MisnamedColumn { index: 2, found, .. } if found == "realisation"),
+            "{e}"
+        );
+        assert_eq!(line_of(&e), 1);
+        let e =
+            parse("config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh\n").unwrap_err();
+        assert!(matches!(e, DetectError::NoPoints { line: 1, .. }), "{e}");
+        let e = parse(&valid().replacen("Bw1,Bw2", "Bw1,Bw1", 1)).unwrap_err();
+        assert!(matches!(e, DetectError::DuplicateColumn { .. }), "{e}");
+        let e = parse(&format!("{HEADER}\n")).unwrap_err();
+        assert!(matches!(e, DetectError::Empty { .. }), "{e}");
+    }
+
+    #[test]
+    fn row_errors_carry_line_column_and_text() {
+        // Truncated last line (data row 7 = line 9).
+        let mut t = valid();
+        t.truncate(t.len() - 9);
+        let e = parse(&t).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                DetectError::FieldCount {
+                    line: 9,
+                    expected: 13,
+                    found: 11,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+
+        let e = parse(&with_field(2, 10, "abc")).unwrap_err();
+        assert!(
+            matches!(&e, DetectError::BadNumber { line: 4, column, text, .. } if column == "B2" && text == "abc"),
+            "{e}"
+        );
+        let e = parse(&with_field(5, 11, "nan")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "runs.csv line 7: column \"Bw1\": \"nan\" is not a finite number"
+        );
+        let e = parse(&with_field(0, 12, "inf")).unwrap_err();
+        assert!(matches!(e, DetectError::BadNumber { line: 2, .. }), "{e}");
+        let e = parse(&with_field(3, 9, "-0.1")).unwrap_err();
+        assert!(
+            matches!(&e, DetectError::Negative { line: 5, column, .. } if column == "B1"),
+            "{e}"
+        );
+        let e = parse(&with_field(6, 4, "1.2")).unwrap_err();
+        assert!(
+            matches!(&e, DetectError::DampingOutOfRange { line: 8, column, .. } if column == "c12"),
+            "{e}"
+        );
+        let e = parse(&with_field(6, 3, "-0.5")).unwrap_err();
+        assert!(
+            matches!(e, DetectError::DampingOutOfRange { line: 8, .. }),
+            "{e}"
+        );
+        let e = parse(&with_field(1, 0, "x1")).unwrap_err();
+        assert!(matches!(e, DetectError::BadInteger { line: 3, .. }), "{e}");
+        let e = parse(&with_field(1, 1, "0")).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                DetectError::DuplicateRow {
+                    line: 3,
+                    first_line: 2,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let e = parse(&with_field(1, 3, "0.9")).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                DetectError::InconsistentConfig {
+                    line: 3,
+                    first_line: 2,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        // Every row error's message names the file and the same line as the variant.
+        for (e, line) in [
+            (parse(&with_field(2, 10, "abc")).unwrap_err(), 4),
+            (parse(&with_field(3, 9, "-0.1")).unwrap_err(), 5),
+            (parse(&with_field(6, 4, "1.2")).unwrap_err(), 8),
+            (parse(&t).unwrap_err(), 9),
+        ] {
+            assert_eq!(line_of(&e), line);
+            let msg = e.to_string();
+            assert!(msg.starts_with(&format!("runs.csv line {line}: ")), "{msg}");
+        }
+    }
+
+    #[test]
+    fn classification_and_labels() {
+        assert_eq!(ConfigKind::classify(&[1.0; 4]), ConfigKind::Healthy);
+        assert_eq!(
+            ConfigKind::classify(&[1.0, 1.0, 0.9, 1.0]),
+            ConfigKind::Single {
+                damper: Damper::C21,
+                reduction: 0.1
+            }
+        );
+        assert_eq!(
+            ConfigKind::classify(&[0.5, 1.0, 1.0, 0.75]),
+            ConfigKind::Multi
+        );
+        assert_eq!(
+            config_label(&[0.5, 1.0, 1.0, 0.75]),
+            "multi:c11=0.50,c22=0.75"
+        );
+        assert_eq!(config_label(&[1.0, 0.0, 1.0, 1.0]), "c12=0.00");
+        assert_eq!(config_label(&[1.0; 4]), "healthy");
+        assert_eq!(config_label(&[1.0, 1.0, 1.0, 0.125]), "c22=0.125");
+    }
+
+    /// Random byte edits of a valid file: the reader returns Ok or Err, never panics.
+    #[test]
+    fn random_mutations_never_panic() {
+        let base = valid().into_bytes();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let alphabet = b"0123456789.,-+eEinfa\"\n\r \xff\xef";
+        let mut n_ok = 0;
+        for _ in 0..3000 {
+            let mut bytes = base.clone();
+            for _ in 0..rng.gen_range(1..4) {
+                let len = bytes.len();
+                let at = rng.gen_range(0..len.max(1));
+                let byte = if rng.gen_bool(0.5) {
+                    alphabet[rng.gen_range(0..alphabet.len())]
+                } else {
+                    rng.gen()
+                };
+                match rng.gen_range(0..4) {
+                    0 if len > 0 => bytes[at.min(len - 1)] = byte,
+                    1 => bytes.insert(at.min(len), byte),
+                    2 if len > 0 => {
+                        bytes.remove(at.min(len - 1));
+                    }
+                    _ => bytes.truncate(at),
+                }
+            }
+            if parse_runs(bytes.as_slice(), Path::new("runs.csv")).is_ok() {
+                n_ok += 1;
+            }
+        }
+        // Some edits (e.g. a digit changed inside an RMS value) leave a valid file.
+        assert!(n_ok > 0);
+    }
+}

@@ -1,0 +1,133 @@
+//! The CPU f64 reference engine: the exact discrete system stepped sample by sample, runs in
+//! parallel with rayon.
+
+use rayon::prelude::*;
+
+use super::input::InputGen;
+use super::{Backend, EngineError, RunJob, RunOutput};
+
+/// Row-major copies of the discrete matrices for a tight loop.
+struct Flat {
+    n: usize,
+    m2: usize,
+    p: usize,
+    phi: Vec<f64>,
+    gamma: Vec<f64>,
+    c: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl Flat {
+    fn new(sys: &super::DiscreteSystem) -> Self {
+        let row_major = |m: &nalgebra::DMatrix<f64>| -> Vec<f64> {
+            (0..m.nrows())
+                .flat_map(|i| (0..m.ncols()).map(move |j| (i, j)))
+                .map(|(i, j)| m[(i, j)])
+                .collect()
+        };
+        Self {
+            n: sys.n_states(),
+            m2: 2 * sys.n_inputs(),
+            p: sys.n_outputs(),
+            phi: row_major(&sys.phi),
+            gamma: row_major(&sys.gamma),
+            c: row_major(&sys.c),
+            d: row_major(&sys.d),
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// What [`simulate`] records per sample.
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    /// Time [s] of each recorded sample.
+    pub t_s: Vec<f64>,
+    /// Accelerations `y[sample][point]` [m/s²].
+    pub y: Vec<Vec<f64>>,
+    /// Irregularity under each wheelset `eta[sample][wheelset]` [m].
+    pub eta: Vec<[f64; 4]>,
+}
+
+/// Integrates one run; returns the windowed mean squares and, if `record`, the history.
+pub fn simulate(
+    job: &RunJob,
+    run: usize,
+    record: bool,
+) -> Result<(RunOutput, History), EngineError> {
+    let f = Flat::new(&job.system);
+    let plan = job.plan;
+    let dt = job.system.dt_s;
+    let mut gen = InputGen::new(&job.track, job.speed_mps, dt, job.delays_m);
+    let mut x = vec![0.0; f.n];
+    let mut xn = vec![0.0; f.n];
+    let mut w = vec![0.0; f.m2];
+    let mut y = vec![0.0; f.p];
+    let mut sums = vec![vec![0.0; f.p]; plan.n_windows];
+    let mut hist = History::default();
+    let eval_end = plan.eval_start + plan.n_windows * plan.window_steps;
+    let last = if record { plan.n_steps } else { eval_end };
+    for step in 0..last {
+        gen.next_into(&mut w);
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = dot(&f.c[i * f.n..(i + 1) * f.n], &x) + dot(&f.d[i * f.m2..(i + 1) * f.m2], &w);
+        }
+        if step >= plan.eval_start && step < eval_end {
+            let win = (step - plan.eval_start) / plan.window_steps;
+            for (s, yi) in sums[win].iter_mut().zip(&y) {
+                *s += yi * yi;
+            }
+        }
+        if record {
+            hist.t_s.push(step as f64 * dt);
+            hist.y.push(y.clone());
+            hist.eta.push([w[0], w[1], w[2], w[3]]);
+        }
+        for (i, xi) in xn.iter_mut().enumerate() {
+            *xi = dot(&f.phi[i * f.n..(i + 1) * f.n], &x)
+                + dot(&f.gamma[i * f.m2..(i + 1) * f.m2], &w);
+        }
+        std::mem::swap(&mut x, &mut xn);
+        if step % 4096 == 4095 && !x.iter().all(|v| v.is_finite()) {
+            return Err(EngineError::Diverged {
+                run,
+                t_s: step as f64 * dt,
+            });
+        }
+    }
+    if !sums.iter().flatten().all(|v| v.is_finite()) {
+        return Err(EngineError::Diverged {
+            run,
+            t_s: plan.n_steps as f64 * dt,
+        });
+    }
+    let inv = 1.0 / plan.window_steps as f64;
+    let mean_square = sums
+        .into_iter()
+        .map(|s| s.into_iter().map(|v| v * inv).collect())
+        .collect();
+    Ok((RunOutput { mean_square }, hist))
+}
+
+/// The CPU f64 backend: one run per rayon task.
+#[derive(Debug, Default, Clone)]
+pub struct CpuBackend;
+
+impl Backend for CpuBackend {
+    fn describe(&self) -> String {
+        format!(
+            "CPU f64 reference engine, {} threads",
+            rayon::current_num_threads()
+        )
+    }
+
+    fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
+        jobs.par_iter()
+            .enumerate()
+            .map(|(i, job)| simulate(job, i, false).map(|(o, _)| o))
+            .collect()
+    }
+}

@@ -1,0 +1,179 @@
+//! Engines that turn a model and a track realization into accelerations and their RMS.
+//!
+//! Owns: the discretisation ([`discretize`]), the run plan (steps, evaluation start, windows),
+//! the CPU f64 time-stepping reference ([`cpu`]), the closed-form steady state and the exact
+//! stationary spectral RMS ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement
+//! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
+
+pub mod cpu;
+pub mod discretize;
+pub mod input;
+pub mod spectral;
+
+use std::sync::Arc;
+
+pub use discretize::{discretize, DiscreteSystem};
+
+use crate::track::Realization;
+
+/// Errors of the engines, carrying the facts.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    #[error("run {run}: the response diverged (non-finite state) at t = {t_s:.3} s")]
+    Diverged { run: usize, t_s: f64 },
+    #[error("run.dt_s = {dt_s} s is too coarse: {why}; use dt_s <= {limit_s:.3e} s")]
+    StepTooCoarse {
+        dt_s: f64,
+        limit_s: f64,
+        why: String,
+    },
+    #[error("the run is too short: {why}")]
+    TooShort { why: String },
+    #[error("GPU backend: {0}")]
+    Gpu(String),
+}
+
+/// Time grid of a run: samples t_n = n·dt for n < n_steps; RMS over windows after the ramp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunPlan {
+    /// Number of samples (the leading wheelset covers the track length).
+    pub n_steps: usize,
+    /// First sample of the evaluation (all wheelsets past the ramp, plus the settling time).
+    pub eval_start: usize,
+    /// Samples per window.
+    pub window_steps: usize,
+    /// Number of windows (1 when the whole evaluation interval is one window).
+    pub n_windows: usize,
+}
+
+/// Inputs of [`RunPlan::new`].
+#[derive(Debug, Clone, Copy)]
+pub struct PlanSpec {
+    pub length_m: f64,
+    pub speed_mps: f64,
+    pub dt_s: f64,
+    pub ramp_m: f64,
+    pub delay_max_m: f64,
+    pub settle_s: f64,
+    /// Window length [s]; 0 = the whole evaluation interval as one window.
+    pub window_s: f64,
+}
+
+impl RunPlan {
+    /// Lays out the samples, refusing runs too short for one window.
+    pub fn new(s: &PlanSpec) -> Result<Self, EngineError> {
+        let n_steps = (s.length_m / (s.speed_mps * s.dt_s)).floor() as usize + 1;
+        let start_s = (s.ramp_m + s.delay_max_m) / s.speed_mps + s.settle_s;
+        let eval_start = (start_s / s.dt_s).ceil() as usize;
+        if eval_start + 2 > n_steps {
+            return Err(EngineError::TooShort {
+                why: format!(
+                    "track.length_m = {} m at {:.1} km/h leaves no samples after the ramp, the \
+                     wheelset delays and run.settle_s (evaluation starts at {:.1} m)",
+                    s.length_m,
+                    s.speed_mps * 3.6,
+                    start_s * s.speed_mps
+                ),
+            });
+        }
+        let avail = n_steps - eval_start;
+        let (window_steps, n_windows) = if s.window_s > 0.0 {
+            let w = (s.window_s / s.dt_s).round().max(1.0) as usize;
+            if w > avail {
+                return Err(EngineError::TooShort {
+                    why: format!(
+                        "window_s = {} s is longer than the {:.2} s evaluated after the ramp",
+                        s.window_s,
+                        avail as f64 * s.dt_s
+                    ),
+                });
+            }
+            (w, avail / w)
+        } else {
+            (avail, 1)
+        };
+        Ok(Self {
+            n_steps,
+            eval_start,
+            window_steps,
+            n_windows,
+        })
+    }
+
+    /// The sample range of window `w`.
+    pub fn window(&self, w: usize) -> std::ops::Range<usize> {
+        let a = self.eval_start + w * self.window_steps;
+        a..a + self.window_steps
+    }
+}
+
+/// One run to integrate: a system (shared across runs of the same damping), a track, a speed.
+#[derive(Debug, Clone)]
+pub struct RunJob {
+    pub system: Arc<DiscreteSystem>,
+    pub track: Arc<Realization>,
+    pub speed_mps: f64,
+    /// Distance behind the leading wheelset for each wheelset [m].
+    pub delays_m: [f64; 4],
+    pub plan: RunPlan,
+}
+
+/// The reduced result of a run: mean square of every output point per window [(m/s²)²].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutput {
+    /// `mean_square[window][point]`.
+    pub mean_square: Vec<Vec<f64>>,
+}
+
+impl RunOutput {
+    /// RMS per window and point [m/s²].
+    pub fn rms(&self) -> Vec<Vec<f64>> {
+        self.mean_square
+            .iter()
+            .map(|w| w.iter().map(|v| v.sqrt()).collect())
+            .collect()
+    }
+}
+
+/// Something that integrates batches of runs.
+pub trait Backend: Send + Sync {
+    /// A one-line description (e.g. "CPU f64 reference, 2 threads").
+    fn describe(&self) -> String;
+    /// Integrates every job; results in job order.
+    fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError>;
+}
+
+/// Refuses a step that cannot resolve the model or the excitation.
+///
+/// The exact discretisation is stable for any step, but the stiffest mode (rail on contact
+/// stiffness, ~711 Hz) must stay below the Nyquist frequency to be represented, and the cubic hold
+/// needs ≥ 25 samples per period of the highest excitation frequency.
+pub fn check_step(
+    dt_s: f64,
+    spectral_radius_rad_s: f64,
+    max_excitation_rad_s: f64,
+) -> Result<(), EngineError> {
+    let nyquist_limit = std::f64::consts::PI / spectral_radius_rad_s;
+    if dt_s > nyquist_limit {
+        return Err(EngineError::StepTooCoarse {
+            dt_s,
+            limit_s: nyquist_limit,
+            why: format!(
+                "the stiffest mode ({:.0} Hz) would lie above the Nyquist frequency",
+                spectral_radius_rad_s / (2.0 * std::f64::consts::PI)
+            ),
+        });
+    }
+    let input_limit = 2.0 * std::f64::consts::PI / (25.0 * max_excitation_rad_s);
+    if dt_s > input_limit {
+        return Err(EngineError::StepTooCoarse {
+            dt_s,
+            limit_s: input_limit,
+            why: format!(
+                "the highest excitation frequency ({:.2} Hz) needs at least 25 samples per period",
+                max_excitation_rad_s / (2.0 * std::f64::consts::PI)
+            ),
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,113 @@
+//! Frequency-domain truths: the frequency response H(iω), the closed-form steady state of a given
+//! realization, and the exact stationary RMS over the synthesis lines.
+//!
+//! For η_j(t) = Σ_k U_k cos(Ω_k(Vt − d_j) + φ_k) the steady state is
+//! y(t) = Re Σ_k U_k e^{iφ_k} [Σ_j H_j(iΩ_kV) e^{−iΩ_k d_j}] e^{iΩ_kVt}; its mean square over
+//! random phases is Σ_k U_k² |Σ_j H_j e^{−iΩ_k d_j}|² / 2 — what the Monte Carlo mean of the
+//! time-domain mean square converges to.
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use crate::model::StateSpace;
+use crate::track::Realization;
+
+/// H(iω) = C (iωI − A)⁻¹ B + D, p × m.
+pub fn frequency_response(ss: &StateSpace, omega_rad_s: f64) -> DMatrix<Complex<f64>> {
+    let n = ss.n_states();
+    let mut m: DMatrix<Complex<f64>> = ss.a.map(|v| Complex::new(-v, 0.0));
+    for i in 0..n {
+        m[(i, i)] += Complex::new(0.0, omega_rad_s);
+    }
+    let b = ss.b.map(|v| Complex::new(v, 0.0));
+    let x = m
+        .lu()
+        .solve(&b)
+        .expect("iωI − A is singular only on an undamped mode");
+    ss.c.map(|v| Complex::new(v, 0.0)) * x + ss.d.map(|v| Complex::new(v, 0.0))
+}
+
+/// Complex output phasor per line (without U_k e^{iφ_k}): Σ_j H_j(iΩ_kV) e^{−iΩ_k d_j}, p entries.
+pub fn line_gains(
+    ss: &StateSpace,
+    omega_rad_m: &[f64],
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+) -> Vec<DVector<Complex<f64>>> {
+    omega_rad_m
+        .iter()
+        .map(|&w| {
+            let h = frequency_response(ss, w * speed_mps);
+            let mut g = DVector::zeros(ss.n_outputs());
+            for (j, &d) in delays_m.iter().enumerate() {
+                let e = Complex::from_polar(1.0, -w * d);
+                for p in 0..ss.n_outputs() {
+                    g[p] += h[(p, j)] * e;
+                }
+            }
+            g
+        })
+        .collect()
+}
+
+/// Exact stationary RMS of every output point for lines with amplitudes `amp_m` [m/s²].
+pub fn stationary_rms(
+    ss: &StateSpace,
+    omega_rad_m: &[f64],
+    amp_m: &[f64],
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+) -> Vec<f64> {
+    let gains = line_gains(ss, omega_rad_m, speed_mps, delays_m);
+    let mut ms = vec![0.0; ss.n_outputs()];
+    for (g, u) in gains.iter().zip(amp_m) {
+        for (p, v) in ms.iter_mut().enumerate() {
+            *v += 0.5 * u * u * g[p].norm_sqr();
+        }
+    }
+    ms.into_iter().map(f64::sqrt).collect()
+}
+
+/// The closed-form steady state of one realization (ramp ignored), sampled at t = n·dt for n in
+/// `range`; returns `y[sample][point]`.
+pub fn steady_state(
+    ss: &StateSpace,
+    track: &Realization,
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+    dt_s: f64,
+    range: std::ops::Range<usize>,
+) -> Vec<Vec<f64>> {
+    let gains = line_gains(ss, &track.omega_rad_m, speed_mps, delays_m);
+    let p = ss.n_outputs();
+    let k = gains.len();
+    // Phasors Y_k e^{iω_k t}, advanced by rotation and re-anchored every 256 samples.
+    let y0: Vec<Vec<Complex<f64>>> = (0..k)
+        .map(|i| {
+            let a = Complex::from_polar(track.amp_m[i], track.phase_rad[i]);
+            (0..p).map(|q| gains[i][q] * a).collect()
+        })
+        .collect();
+    let omega_t: Vec<f64> = track.omega_rad_m.iter().map(|w| w * speed_mps).collect();
+    let rot: Vec<Complex<f64>> = omega_t
+        .iter()
+        .map(|w| Complex::from_polar(1.0, w * dt_s))
+        .collect();
+    let mut phasor = vec![Complex::new(0.0, 0.0); k];
+    let mut out = Vec::with_capacity(range.len());
+    for (count, n) in range.enumerate() {
+        if count % 256 == 0 {
+            for i in 0..k {
+                phasor[i] = Complex::from_polar(1.0, omega_t[i] * dt_s * n as f64);
+            }
+        }
+        let mut y = vec![0.0; p];
+        for i in 0..k {
+            for q in 0..p {
+                y[q] += (y0[i][q] * phasor[i]).re;
+            }
+            phasor[i] *= rot[i];
+        }
+        out.push(y);
+    }
+    out
+}

@@ -1,0 +1,102 @@
+//! Errors of the GPU engine, carrying the facts.
+
+use crate::engine::{EngineError, RunOutput};
+
+/// What can go wrong on the GPU side.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter of the kind asked for.
+    #[error(
+        "no {wanted} Vulkan device found (adapters seen: {found}); railfault's GPU engine needs \
+         Vulkan: install a GPU driver, or for a CPU Vulkan device (llvmpipe) \
+         `apt-get install mesa-vulkan-drivers libvulkan1`{hint}"
+    )]
+    NoAdapter {
+        /// "hardware" or "hardware or software".
+        wanted: &'static str,
+        /// The adapters that were found, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) [Cpu]`, or `none`.
+        found: String,
+        /// Extra advice (e.g. how to accept a software adapter).
+        hint: &'static str,
+    },
+    /// The adapter refused to open a device.
+    #[error("could not open a device on {adapter}: {source}")]
+    RequestDevice {
+        adapter: String,
+        #[source]
+        source: wgpu::RequestDeviceError,
+    },
+    /// A system or job the GPU kernels cannot take.
+    #[error("run {run}: not supported by the GPU engine: {why}")]
+    Unsupported { run: usize, why: String },
+    /// Allocation failed (captured by an error scope).
+    #[error(
+        "out of GPU memory while {what} ({bytes} bytes); use fewer runs per batch \
+         (GpuOptions::max_runs_per_batch)"
+    )]
+    OutOfMemory { what: String, bytes: u64 },
+    /// wgpu rejected a call: a bug in railfault, or a limit of this adapter.
+    #[error("GPU validation error while {what}: {message}")]
+    Validation { what: String, message: String },
+    /// The device went away (driver reset, GPU removed, watchdog).
+    #[error("the GPU device was lost ({reason}) while {what}: {message}")]
+    DeviceLost {
+        what: String,
+        reason: String,
+        message: String,
+    },
+    /// Waiting for the GPU failed.
+    #[error("waiting for the GPU failed while {what}: {message}")]
+    Poll { what: String, message: String },
+    /// Mapping the result buffer for reading failed.
+    #[error("mapping the GPU result buffer failed: {message}")]
+    Map { message: String },
+    /// A shader invocation ran fewer steps than asked: its loops were cut short (llvmpipe's loop
+    /// budget) or it never ran. Its numbers would be wrong, so none are returned.
+    #[error(
+        "run {run}: the GPU executed {done} of {expected} steps{budget} — the shader's loops were \
+         cut short; lower GpuOptions::steps_per_dispatch"
+    )]
+    Truncated {
+        run: usize,
+        done: u64,
+        expected: u64,
+        /// Non-empty when the loop-budget sentinel fired.
+        budget: &'static str,
+    },
+    /// A window's sum was never written (still the NaN poison) although every step ran.
+    #[error("run {run}, window {window}: the GPU never wrote this result")]
+    NotWritten { run: usize, window: usize },
+    /// The response left the finite range.
+    #[error("run {run}: the response diverged (non-finite mean square in window {window})")]
+    Diverged { run: usize, window: usize, t_s: f64 },
+}
+
+/// A batch run that stopped early: the results of the runs that finished before the error
+/// (jobs `0..finished.len()`, in job order) and the error.
+#[derive(Debug, thiserror::Error)]
+#[error("{error} ({} of {total} runs had finished)", finished.len())]
+pub struct PartialRun {
+    pub finished: Vec<RunOutput>,
+    pub total: usize,
+    #[source]
+    pub error: GpuError,
+}
+
+impl From<GpuError> for EngineError {
+    fn from(e: GpuError) -> Self {
+        match e {
+            GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
+            other => EngineError::Gpu(other.to_string()),
+        }
+    }
+}
+
+impl From<PartialRun> for EngineError {
+    fn from(p: PartialRun) -> Self {
+        match p.error {
+            GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
+            _ => EngineError::Gpu(p.to_string()),
+        }
+    }
+}

@@ -1,0 +1,186 @@
+//! CPU mirrors of the shaders, in f32, loop for loop: `stream_node` mirrors
+//! shaders/track_nodes.wgsl, `wheel_input` and `simulate` mirror shaders/step.wgsl.
+//!
+//! They let tests check the GPU algorithm (fixed-point phases, polynomial sin/cos, node
+//! interpolation, f32 state recursion, Kahan sums) against the f64 engine without a GPU, and
+//! compare a GPU result with the same algorithm element by element. Summation order inside a
+//! 4×4 block may differ from a GPU's, so the two agree to f32 rounding, not bit for bit.
+
+use super::layout::{self, PackedStream, PackedSystem, Stream};
+use crate::engine::{RunJob, RunOutput};
+
+/// Mirrors `mul_hi` in shaders/track_nodes.wgsl.
+pub fn mul_hi(a: u32, b: u32) -> u32 {
+    ((a as u64 * b as u64) >> 32) as u32
+}
+
+/// Mirrors `sincos_turns`: (sin, cos) of an angle in u32 turns.
+pub fn sincos_turns(theta: u32) -> (f32, f32) {
+    let q = theta.wrapping_add(0x2000_0000) >> 30;
+    let r = theta.wrapping_sub(q << 30) as i32;
+    let a = r as f32 * 1.462_918_1e-9_f32;
+    let a2 = a * a;
+    let s = a
+        * (1.0
+            + a2 * (-1.666_666_7e-1
+                + a2 * (8.333_333e-3 + a2 * (-1.984_127e-4 + a2 * 2.755_732e-6))));
+    let c = 1.0
+        + a2 * (-0.5
+            + a2 * (4.166_666_8e-2
+                + a2 * (-1.388_888_9e-3 + a2 * (2.480_158_7e-5 - a2 * 2.755_732e-7))));
+    match q {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// Mirrors the node kernel for node `i` of a stream: (S, Δx S', Δx² S'').
+pub fn stream_node(ps: &PackedStream, i: u32) -> [f32; 3] {
+    let mut acc = [0f32; 3];
+    for (ph, am) in ps.phase.iter().zip(&ps.amp) {
+        let theta = ph[0]
+            .wrapping_add(i.wrapping_mul(ph[1]))
+            .wrapping_add(mul_hi(i, ph[2]));
+        let (sn, cs) = sincos_turns(theta);
+        acc[0] += am[0] * cs;
+        acc[1] += -am[1] * sn;
+        acc[2] += -am[2] * cs;
+    }
+    acc
+}
+
+/// Mirrors `wheel_input`: (η, η̇) under wheelset `j` at step `n`; `node(i)` gives node i.
+pub fn wheel_input(s: &Stream, node: &dyn Fn(u32) -> [f32; 3], n: u32, j: usize) -> (f32, f32) {
+    let m = n as i32 - s.delay_steps[j];
+    if m < 0 {
+        return (0.0, 0.0);
+    }
+    let mu = m as u32;
+    let frac = s.delay_frac[j];
+    let x_m = (mu as f32 + frac) * s.step_m;
+    if x_m <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let i = mu / s.node_g;
+    let r = mu - i * s.node_g;
+    let a = node(i);
+    let b = node(i + 1);
+    let t = (r as f32 + frac) * s.inv_g;
+    let dp = b[0] - a[0];
+    let c3 = 10.0 * dp - 6.0 * a[1] - 4.0 * b[1] - 1.5 * a[2] + 0.5 * b[2];
+    let c4 = -15.0 * dp + 8.0 * a[1] + 7.0 * b[1] + 1.5 * a[2] - b[2];
+    let c5 = 6.0 * dp - 3.0 * (a[1] + b[1]) - 0.5 * (a[2] - b[2]);
+    let v = a[0] + t * (a[1] + t * (0.5 * a[2] + t * (c3 + t * (c4 + t * c5))));
+    let dv = a[1] + t * (a[2] + t * (3.0 * c3 + t * (4.0 * c4 + t * (5.0 * c5))));
+    let (mut f, mut df) = (1.0f32, 0.0f32);
+    if x_m < s.ramp_m {
+        let u = x_m / s.ramp_m;
+        let u2 = u * u;
+        f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
+        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / s.ramp_m;
+    }
+    (f * v, s.speed_mps * (df * v + f * dv * s.inv_node_m))
+}
+
+type V4 = [f32; 4];
+
+/// WGSL `m * v` for a column-major 4×4 block: Σ_c column_c · v_c.
+fn mat_vec(m: &[f32; 16], v: V4) -> V4 {
+    let mut r = [0f32; 4];
+    for (c, vc) in v.iter().enumerate() {
+        for (k, rk) in r.iter_mut().enumerate() {
+            *rk += m[4 * c + k] * vc;
+        }
+    }
+    r
+}
+
+fn add(a: V4, b: V4) -> V4 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+}
+
+fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
+    for k in 0..4 {
+        let y = v[k] - comp[k];
+        let t = sum[k] + y;
+        comp[k] = (t - sum[k]) - y;
+        sum[k] = t;
+    }
+}
+
+/// Mirrors the whole GPU pipeline for one job in f32 (nodes on demand instead of a ring, one
+/// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
+pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
+    let sys: PackedSystem = layout::pack_system(&job.system)?;
+    let ps = layout::pack_stream(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
+    let s = ps.params;
+    let (nb, pb) = (sys.nb as usize, sys.pb as usize);
+    let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
+    let plan = job.plan;
+    let eval_end = layout::job_steps(job) as u32;
+    let n_nodes = (layout::node_hi(&s, eval_end) + 1).max(0) as usize;
+    let nodes: Vec<[f32; 3]> = (0..n_nodes as u32).map(|i| stream_node(&ps, i)).collect();
+    let node = |i: u32| nodes[i as usize];
+    let m = &sys.blocks;
+    let mut x = vec![[0f32; 4]; nb];
+    let mut xn = vec![[0f32; 4]; nb];
+    let mut sums = vec![[[0f32; 4]; 4]; plan.n_windows]; // [window][s0, c0, s1, c1]
+    let (mut win, mut pos) = (0usize, 0usize);
+    let (mut s0, mut c0, mut s1, mut c1) = ([0f32; 4], [0f32; 4], [0f32; 4], [0f32; 4]);
+    for n in 0..eval_end {
+        let (mut w0, mut w1) = ([0f32; 4], [0f32; 4]);
+        for j in 0..4 {
+            let (e, de) = wheel_input(&s, &node, n, j);
+            w0[j] = e;
+            w1[j] = de;
+        }
+        if n as usize >= plan.eval_start {
+            let mut y0 = add(mat_vec(&m[dm], w0), mat_vec(&m[dm + 1], w1));
+            for (jb, xj) in x.iter().enumerate() {
+                y0 = add(y0, mat_vec(&m[cm + jb], *xj));
+            }
+            kahan(&mut s0, &mut c0, y0.map(|v| v * v));
+            if pb > 1 {
+                let mut y1 = add(mat_vec(&m[dm + 2], w0), mat_vec(&m[dm + 3], w1));
+                for (jb, xj) in x.iter().enumerate() {
+                    y1 = add(y1, mat_vec(&m[cm + nb + jb], *xj));
+                }
+                kahan(&mut s1, &mut c1, y1.map(|v| v * v));
+            }
+            pos += 1;
+            if pos == plan.window_steps {
+                sums[win] = [s0, c0, s1, c1];
+                (s0, c0, s1, c1) = ([0f32; 4], [0f32; 4], [0f32; 4], [0f32; 4]);
+                win += 1;
+                pos = 0;
+            }
+        }
+        for (ib, xi) in xn.iter_mut().enumerate() {
+            let mut a = add(
+                mat_vec(&m[gam + 2 * ib], w0),
+                mat_vec(&m[gam + 2 * ib + 1], w1),
+            );
+            for (jb, xj) in x.iter().enumerate() {
+                a = add(a, mat_vec(&m[ib * nb + jb], *xj));
+            }
+            *xi = add(x[ib], a);
+        }
+        std::mem::swap(&mut x, &mut xn);
+    }
+    let p = job.system.n_outputs();
+    let inv = 1.0 / plan.window_steps as f64;
+    let mean_square = sums
+        .iter()
+        .map(|w| {
+            (0..p)
+                .map(|q| {
+                    let (b, k) = (2 * (q / 4), q % 4);
+                    (w[b][k] as f64 - w[b + 1][k] as f64) * inv
+                })
+                .collect()
+        })
+        .collect();
+    Ok(RunOutput { mean_square })
+}

@@ -1,0 +1,5 @@
+//! GPU batch engine (work in progress).
+mod error;
+pub mod layout;
+pub mod mirror;
+pub use error::{GpuError, PartialRun};

@@ -1,0 +1,21 @@
+//! The railfault binary: parse, run, print errors with their chain, map them to exit codes
+//! (0 ok, 2 bad input or missing device, 130 interrupted, 1 anything else).
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = railfault::cli::Cli::parse();
+    railfault::app::install_interrupt_handler();
+    match railfault::cli::run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::from(railfault::app::exit_code(&e))
+        }
+    }
+}

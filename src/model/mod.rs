@@ -1,0 +1,335 @@
+//! The vehicle–track models: 15 DOF (Dumitriu §2) and 20 DOF (§5, front bogie with roll).
+//!
+//! Owns the assembly of symmetric M, C, K, the input matrix F (track irregularity under each
+//! wheelset) and the selection of the measurement points, and their first-order state-space form.
+//! Pure functions of the parameters: no I/O, no GPU. The derivation is in docs/model.md.
+
+pub mod beam;
+pub mod modes;
+pub mod params;
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+pub use params::{DampingFactors, VehicleParams};
+
+/// Which of the paper's two models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ModelKind {
+    /// 15 DOF: carbody bounce/pitch/bending, two bogies bounce/pitch, 4 wheelsets, 4 track masses.
+    #[serde(rename = "15")]
+    Dof15,
+    /// 20 DOF: as 15, with roll of bogie 1 and its wheelsets and one track mass per rail under them.
+    #[serde(rename = "20")]
+    Dof20,
+}
+
+impl ModelKind {
+    /// Parses "15" or "20".
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim() {
+            "15" => Some(Self::Dof15),
+            "20" => Some(Self::Dof20),
+            _ => None,
+        }
+    }
+    /// Number of degrees of freedom.
+    pub fn dofs(self) -> usize {
+        match self {
+            Self::Dof15 => 15,
+            Self::Dof20 => 20,
+        }
+    }
+    /// Names of the measurement points, in output order (DESIGN.md).
+    pub fn point_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Dof15 => &["B1", "B2", "Bw1", "Bw2"],
+            Self::Dof20 => &["B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22"],
+        }
+    }
+    /// Names of the generalised coordinates, in DOF order.
+    pub fn dof_names(self) -> &'static [&'static str] {
+        match self {
+            Self::Dof15 => &[
+                "zc", "thc", "Tc", "zb1", "thb1", "zb2", "thb2", "zw1", "zw2", "zw3", "zw4", "zr1",
+                "zr2", "zr3", "zr4",
+            ],
+            Self::Dof20 => &[
+                "zc", "thc", "Tc", "zb1", "thb1", "phb1", "zb2", "thb2", "zw1", "phw1", "zw2",
+                "phw2", "zw3", "zw4", "zr11", "zr12", "zr21", "zr22", "zr3", "zr4",
+            ],
+        }
+    }
+    /// Label such as "15".
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Dof15 => "15",
+            Self::Dof20 => "20",
+        }
+    }
+}
+
+/// Number of track inputs: the irregularity under each of the four wheelsets.
+pub const N_INPUTS: usize = 4;
+
+/// Second-order model M q̈ + C q̇ + K q = F η, with measurement accelerations y = S q̈.
+#[derive(Debug, Clone)]
+pub struct Model {
+    pub kind: ModelKind,
+    /// Mass matrix (diagonal) [kg, kg m²].
+    pub m: DMatrix<f64>,
+    /// Damping matrix.
+    pub c: DMatrix<f64>,
+    /// Stiffness matrix.
+    pub k: DMatrix<f64>,
+    /// Input matrix: column j is the generalised force per metre of irregularity under wheelset j.
+    pub f: DMatrix<f64>,
+    /// Point selection: row p gives the vertical displacement of measurement point p.
+    pub s: DMatrix<f64>,
+}
+
+/// First-order form ẋ = A x + B η, y = C x + D η with x = [q; q̇].
+#[derive(Debug, Clone)]
+pub struct StateSpace {
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+    pub d: DMatrix<f64>,
+}
+
+impl StateSpace {
+    /// Number of states.
+    pub fn n_states(&self) -> usize {
+        self.a.nrows()
+    }
+    /// Number of outputs.
+    pub fn n_outputs(&self) -> usize {
+        self.c.nrows()
+    }
+}
+
+/// A two-node spring or damper: relative deflection δ = Σ g_i q_i (minus η for a contact).
+struct Assembler {
+    n: usize,
+    m: DMatrix<f64>,
+    c: DMatrix<f64>,
+    k: DMatrix<f64>,
+    f: DMatrix<f64>,
+}
+
+impl Assembler {
+    fn new(n: usize) -> Self {
+        Self {
+            n,
+            m: DMatrix::zeros(n, n),
+            c: DMatrix::zeros(n, n),
+            k: DMatrix::zeros(n, n),
+            f: DMatrix::zeros(n, N_INPUTS),
+        }
+    }
+    fn mass(&mut self, i: usize, value: f64) {
+        self.m[(i, i)] += value;
+    }
+    fn outer(mat: &mut DMatrix<f64>, g: &[(usize, f64)], value: f64) {
+        for &(i, gi) in g {
+            for &(j, gj) in g {
+                mat[(i, j)] += value * gi * gj;
+            }
+        }
+    }
+    /// Kelvin–Voigt element between the points δ = gᵀq.
+    fn kelvin(&mut self, g: &[(usize, f64)], stiffness: f64, damping: f64) {
+        Self::outer(&mut self.k, g, stiffness);
+        Self::outer(&mut self.c, g, damping);
+    }
+    /// Contact spring δ = gᵀq − η_j: potential ½k(gᵀq − η_j)² gives F[:, j] += k g.
+    fn contact(&mut self, g: &[(usize, f64)], wheelset: usize, stiffness: f64) {
+        Self::outer(&mut self.k, g, stiffness);
+        for &(i, gi) in g {
+            self.f[(i, wheelset)] += stiffness * gi;
+        }
+    }
+    fn finish(self, kind: ModelKind, s: DMatrix<f64>) -> Model {
+        debug_assert_eq!(self.n, kind.dofs());
+        Model {
+            kind,
+            m: self.m,
+            c: self.c,
+            k: self.k,
+            f: self.f,
+            s,
+        }
+    }
+}
+
+/// Assembles the chosen model. `damping` scales c_b of the four dampers of bogie 1; the 15-DOF
+/// model has one damper pair per wheelset and accepts only equal factors per wheelset
+/// (use the 20-DOF model for asymmetric faults): it uses the mean of c11, c12 (and of c21, c22).
+pub fn assemble(kind: ModelKind, p: &VehicleParams, damping: &DampingFactors) -> Model {
+    match kind {
+        ModelKind::Dof15 => assemble15(p, damping),
+        ModelKind::Dof20 => assemble20(p, damping),
+    }
+}
+
+/// Carbody (zc, θc, Tc at DOFs 0–2), secondary suspensions to the bogie bounce DOFs `zb`.
+fn carbody(a: &mut Assembler, p: &VehicleParams, zb: [usize; 2]) {
+    let (ac, eps) = (p.ac_m(), p.epsilon());
+    a.mass(0, p.carbody_mass);
+    a.mass(1, p.carbody_pitch_inertia);
+    a.mass(2, p.bending_modal_mass);
+    a.k[(2, 2)] += p.bending_modal_stiffness;
+    a.c[(2, 2)] += p.bending_modal_damping;
+    // Bogie 1 under the carbody point at +a_c, bogie 2 at −a_c.
+    for (i, &zbi) in zb.iter().enumerate() {
+        let x = if i == 0 { ac } else { -ac };
+        a.kelvin(
+            &[(zbi, 1.0), (0, -1.0), (1, -x), (2, -eps)],
+            p.secondary_stiffness,
+            p.secondary_damping,
+        );
+    }
+}
+
+/// One bogie of the 15-DOF kind (bounce `zb`, pitch `th`), its two wheelsets and their track
+/// masses, wheelset j under bogie position ±a_b. `factors` scale 2c_b per wheelset.
+#[allow(clippy::too_many_arguments)]
+fn planar_bogie(
+    a: &mut Assembler,
+    p: &VehicleParams,
+    zb: usize,
+    th: usize,
+    zw: [usize; 2],
+    zr: [usize; 2],
+    inputs: [usize; 2],
+    factors: [f64; 2],
+) {
+    let ab = p.ab_m();
+    a.mass(zb, p.bogie_mass);
+    a.mass(th, p.bogie_pitch_inertia);
+    for w in 0..2 {
+        let x = if w == 0 { ab } else { -ab };
+        a.mass(zw[w], p.wheelset_mass);
+        a.mass(zr[w], p.track_mass);
+        a.kelvin(
+            &[(zb, 1.0), (th, x), (zw[w], -1.0)],
+            2.0 * p.primary_stiffness,
+            2.0 * p.primary_damping * factors[w],
+        );
+        a.contact(
+            &[(zw[w], 1.0), (zr[w], -1.0)],
+            inputs[w],
+            2.0 * p.contact_stiffness,
+        );
+        a.kelvin(
+            &[(zr[w], 1.0)],
+            2.0 * p.track_stiffness,
+            2.0 * p.track_damping,
+        );
+    }
+}
+
+fn assemble15(p: &VehicleParams, d: &DampingFactors) -> Model {
+    let mut a = Assembler::new(15);
+    carbody(&mut a, p, [3, 5]);
+    let f1 = 0.5 * (d.c11 + d.c12);
+    let f2 = 0.5 * (d.c21 + d.c22);
+    planar_bogie(&mut a, p, 3, 4, [7, 8], [11, 12], [0, 1], [f1, f2]);
+    planar_bogie(&mut a, p, 5, 6, [9, 10], [13, 14], [2, 3], [1.0, 1.0]);
+    let ab = p.ab_m();
+    let mut s = DMatrix::zeros(4, 15);
+    s[(0, 3)] = 1.0; // B1 = zb1 + a_b θb1
+    s[(0, 4)] = ab;
+    s[(1, 3)] = 1.0; // B2 = zb1 − a_b θb1
+    s[(1, 4)] = -ab;
+    s[(2, 7)] = 1.0; // Bw1 = zw1
+    s[(3, 8)] = 1.0; // Bw2 = zw2
+    a.finish(ModelKind::Dof15, s)
+}
+
+/// Lateral coordinate of side k (0 = wheel "1", 1 = wheel "2") at half-base `half`.
+fn side(k: usize, half: f64) -> f64 {
+    if k == 0 {
+        -half
+    } else {
+        half
+    }
+}
+
+fn assemble20(p: &VehicleParams, d: &DampingFactors) -> Model {
+    // DOFs: 0 zc, 1 θc, 2 Tc, 3 zb1, 4 θb1, 5 φb1, 6 zb2, 7 θb2, 8 zw1, 9 φw1, 10 zw2, 11 φw2,
+    // 12 zw3, 13 zw4, 14 zr11, 15 zr12, 16 zr21, 17 zr22, 18 zr3, 19 zr4.
+    let mut a = Assembler::new(20);
+    carbody(&mut a, p, [3, 6]);
+    planar_bogie(&mut a, p, 6, 7, [12, 13], [18, 19], [2, 3], [1.0, 1.0]);
+    let (ab, b, e) = (p.ab_m(), p.b_m(), p.e_m());
+    let (zb, th, ph) = (3, 4, 5);
+    a.mass(zb, p.bogie_mass);
+    a.mass(th, p.bogie_pitch_inertia);
+    a.mass(ph, p.bogie_roll_inertia);
+    let factors = [[d.c11, d.c12], [d.c21, d.c22]];
+    let wheel = [(8, 9), (10, 11)];
+    let rails = [[14, 15], [16, 17]];
+    for w in 0..2 {
+        let x = if w == 0 { ab } else { -ab };
+        let (zw, phw) = wheel[w];
+        a.mass(zw, p.wheelset_mass);
+        a.mass(phw, p.wheelset_roll_inertia);
+        for k in 0..2 {
+            let (yb, ye) = (side(k, b), side(k, e));
+            // Primary suspension between the frame and the axle box, both at lateral ±b.
+            a.kelvin(
+                &[(zb, 1.0), (th, x), (ph, yb), (zw, -1.0), (phw, -yb)],
+                p.primary_stiffness,
+                p.primary_damping * factors[w][k],
+            );
+            let zr = rails[w][k];
+            a.mass(zr, 0.5 * p.track_mass);
+            a.contact(&[(zw, 1.0), (phw, ye), (zr, -1.0)], w, p.contact_stiffness);
+            a.kelvin(&[(zr, 1.0)], p.track_stiffness, p.track_damping);
+        }
+    }
+    let mut s = DMatrix::zeros(8, 20);
+    // B11 B21 Bw11 Bw21 B12 B22 Bw12 Bw22: frame points above wheel jk, axle boxes of wheel jk.
+    for k in 0..2 {
+        let yb = side(k, b);
+        for w in 0..2 {
+            let x = if w == 0 { ab } else { -ab };
+            let frame_row = 4 * k + w;
+            s[(frame_row, zb)] = 1.0;
+            s[(frame_row, th)] = x;
+            s[(frame_row, ph)] = yb;
+            let (zw, phw) = wheel[w];
+            let box_row = 4 * k + 2 + w;
+            s[(box_row, zw)] = 1.0;
+            s[(box_row, phw)] = yb;
+        }
+    }
+    a.finish(ModelKind::Dof20, s)
+}
+
+impl Model {
+    /// Number of degrees of freedom.
+    pub fn n_dofs(&self) -> usize {
+        self.m.nrows()
+    }
+
+    /// The first-order form with x = [q; q̇]. Outputs are accelerations y = S M⁻¹(F η − K q − C q̇).
+    pub fn state_space(&self) -> StateSpace {
+        let n = self.n_dofs();
+        let minv = DMatrix::from_diagonal(&self.m.diagonal().map(|v| 1.0 / v));
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n)).fill_with_identity();
+        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
+        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
+        let mut b = DMatrix::zeros(2 * n, N_INPUTS);
+        b.view_mut((n, 0), (n, N_INPUTS))
+            .copy_from(&(&minv * &self.f));
+        let sa = &self.s * a.view((n, 0), (n, 2 * n));
+        let d = &self.s * &minv * &self.f;
+        StateSpace { a, b, c: sa, d }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,171 @@
+//! Vehicle–track parameters: the paper's Table 1, with the symbols it uses.
+//!
+//! Owns the numbers only; assembly lives in [`super::assemble`]. Every Table 1 value appears
+//! here once, in [`VehicleParams::default`].
+
+use serde::{Deserialize, Serialize};
+
+/// Physical parameters of the coach and the track (SI units throughout).
+///
+/// Field names follow the scenario keys of the `[vehicle]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleParams {
+    /// m_c, carbody mass [kg].
+    pub carbody_mass: f64,
+    /// m_b, bogie frame mass [kg].
+    pub bogie_mass: f64,
+    /// m_w, wheelset mass [kg].
+    pub wheelset_mass: f64,
+    /// m_r, equivalent track mass per wheelset [kg] (split into two rails of m_r/2 in the 20-DOF model).
+    pub track_mass: f64,
+    /// L_c, carbody length [m].
+    pub carbody_length: f64,
+    /// 2a_c, carbody wheelbase (bogie pivot distance) [m].
+    pub carbody_wheelbase: f64,
+    /// 2a_b, bogie wheelbase [m].
+    pub bogie_wheelbase: f64,
+    /// J_cθ, carbody pitch inertia [kg m²]. The paper prints 1.840×10³, a typo for 1.84×10⁶.
+    pub carbody_pitch_inertia: f64,
+    /// J_bθ, bogie pitch inertia [kg m²].
+    pub bogie_pitch_inertia: f64,
+    /// J_bφ, bogie roll inertia [kg m²]; not in the paper (see docs/model.md).
+    pub bogie_roll_inertia: f64,
+    /// J_wφ, wheelset roll inertia [kg m²]; not in the paper (see docs/model.md).
+    pub wheelset_roll_inertia: f64,
+    /// m_mc, carbody modal mass of the first vertical bending mode [kg].
+    pub bending_modal_mass: f64,
+    /// c_mc, carbody modal damping [N s/m].
+    pub bending_modal_damping: f64,
+    /// k_mc, carbody modal stiffness [N/m].
+    pub bending_modal_stiffness: f64,
+    /// 2k_c, secondary suspension stiffness per bogie [N/m].
+    pub secondary_stiffness: f64,
+    /// 2c_c, secondary suspension damping per bogie [N s/m].
+    pub secondary_damping: f64,
+    /// k_b, primary suspension stiffness per wheel [N/m].
+    pub primary_stiffness: f64,
+    /// c_b, primary suspension damping per wheel [N s/m] (the reference damping constant).
+    pub primary_damping: f64,
+    /// k_r, track stiffness per rail [N/m] (2k_r per wheelset).
+    pub track_stiffness: f64,
+    /// c_r, track damping per rail [N s/m] (2c_r per wheelset).
+    pub track_damping: f64,
+    /// k_H, linearised wheel–rail contact stiffness per wheel [N/m] (2k_H per wheelset).
+    pub contact_stiffness: f64,
+    /// 2b, lateral base of the primary suspension (axle boxes) [m].
+    pub suspension_lateral_base: f64,
+    /// 2e, lateral distance of the wheel–rail contact points [m].
+    pub contact_lateral_base: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            carbody_mass: 41_000.0,
+            bogie_mass: 2_700.0,
+            wheelset_mass: 1_400.0,
+            track_mass: 175.0,
+            carbody_length: 24.5,
+            carbody_wheelbase: 17.2,
+            bogie_wheelbase: 2.5,
+            carbody_pitch_inertia: 1.84e6,
+            bogie_pitch_inertia: 1_728.0,
+            bogie_roll_inertia: 1_700.0,
+            wheelset_roll_inertia: 900.0,
+            bending_modal_mass: 42_477.0,
+            bending_modal_damping: 64_053.0,
+            bending_modal_stiffness: 107.32e6,
+            secondary_stiffness: 1.14e6,
+            secondary_damping: 81.8e3,
+            primary_stiffness: 0.616e6,
+            primary_damping: 9.05e3,
+            track_stiffness: 70e6,
+            track_damping: 60e3,
+            contact_stiffness: 1_500e6,
+            suspension_lateral_base: 2.0,
+            contact_lateral_base: 1.5,
+        }
+    }
+}
+
+impl VehicleParams {
+    /// a_c, half the carbody wheelbase [m].
+    pub fn ac_m(&self) -> f64 {
+        0.5 * self.carbody_wheelbase
+    }
+    /// a_b, half the bogie wheelbase [m].
+    pub fn ab_m(&self) -> f64 {
+        0.5 * self.bogie_wheelbase
+    }
+    /// b, half the lateral base of the primary suspension [m].
+    pub fn b_m(&self) -> f64 {
+        0.5 * self.suspension_lateral_base
+    }
+    /// e, half the lateral distance of the contact points [m].
+    pub fn e_m(&self) -> f64 {
+        0.5 * self.contact_lateral_base
+    }
+    /// Distances behind the leading wheelset at which wheelsets 1–4 meet the same irregularity [m].
+    pub fn wheelset_delays_m(&self) -> [f64; 4] {
+        let (wb, wc) = (self.bogie_wheelbase, self.carbody_wheelbase);
+        [0.0, wb, wc, wc + wb]
+    }
+
+    /// ε = X_c(l_1): the bending eigenfunction at the secondary-suspension points.
+    pub fn epsilon(&self) -> f64 {
+        super::beam::epsilon(self.carbody_length, self.ac_m())
+    }
+}
+
+/// Damping factors of the four primary dampers of bogie 1, as fractions of c_b.
+///
+/// Wheel jk is wheel k (1 = left, 2 = right, see docs/model.md) of wheelset j of the front bogie.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DampingFactors {
+    pub c11: f64,
+    pub c12: f64,
+    pub c21: f64,
+    pub c22: f64,
+}
+
+impl Default for DampingFactors {
+    fn default() -> Self {
+        Self::HEALTHY
+    }
+}
+
+impl DampingFactors {
+    /// All dampers at their reference value c_b.
+    pub const HEALTHY: Self = Self {
+        c11: 1.0,
+        c12: 1.0,
+        c21: 1.0,
+        c22: 1.0,
+    };
+    /// Damper names in the order of [`Self::as_array`].
+    pub const NAMES: [&'static str; 4] = ["c11", "c12", "c21", "c22"];
+
+    /// The factors as `[c11, c12, c21, c22]`.
+    pub fn as_array(&self) -> [f64; 4] {
+        [self.c11, self.c12, self.c21, self.c22]
+    }
+    /// Builds the factors from `[c11, c12, c21, c22]`.
+    pub fn from_array(a: [f64; 4]) -> Self {
+        Self {
+            c11: a[0],
+            c12: a[1],
+            c21: a[2],
+            c22: a[3],
+        }
+    }
+    /// Whether every damper is at c_b.
+    pub fn is_healthy(&self) -> bool {
+        self.as_array().iter().all(|&c| c == 1.0)
+    }
+    /// Index (0..4) of a damper name such as `c21`.
+    pub fn index_of(name: &str) -> Option<usize> {
+        Self::NAMES.iter().position(|n| *n == name)
+    }
+}

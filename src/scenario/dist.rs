@@ -1,0 +1,83 @@
+//! Per-realization distributions of the sweep: a fixed number, uniform, or lognormal.
+
+use serde::{Deserialize, Serialize};
+
+use super::{range, ScenarioError};
+
+/// `x = 1.7`, `x = {dist = "uniform", min = 1.2, max = 2.2}` or
+/// `x = {dist = "lognormal", median = 1.6, cv = 0.15}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Dist {
+    Fixed(f64),
+    Tagged(Tagged),
+}
+
+/// The table forms of [`Dist`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Tagged {
+    Uniform { min: f64, max: f64 },
+    Lognormal { median: f64, cv: f64 },
+}
+
+impl Dist {
+    /// The value at a uniform number `u` ∈ [0, 1) (and a second independent `u2` for the normal).
+    pub fn sample(&self, u: f64, u2: f64) -> f64 {
+        match self {
+            Dist::Fixed(x) => *x,
+            Dist::Tagged(Tagged::Uniform { min, max }) => min + (max - min) * u,
+            Dist::Tagged(Tagged::Lognormal { median, cv }) => {
+                // Box–Muller; s² = ln(1 + cv²) makes cv the coefficient of variation.
+                let z = (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos();
+                let s = (1.0 + cv * cv).ln().sqrt();
+                median * (s * z).exp()
+            }
+        }
+    }
+
+    /// Checks the parameters (values must stay inside (lo, hi]).
+    pub fn validate(&self, key: &str, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        match self {
+            Dist::Fixed(x) => range(key, *x, lo, false, hi),
+            Dist::Tagged(Tagged::Uniform { min, max }) => {
+                range(&format!("{key}.min"), *min, lo, false, hi)?;
+                range(&format!("{key}.max"), *max, lo, false, hi)?;
+                if min > max {
+                    return Err(ScenarioError::Range {
+                        key: key.into(),
+                        value: format!("min = {min}, max = {max}"),
+                        allowed: "min must not exceed max".into(),
+                    });
+                }
+                Ok(())
+            }
+            Dist::Tagged(Tagged::Lognormal { median, cv }) => {
+                range(&format!("{key}.median"), *median, lo, false, hi)?;
+                range(&format!("{key}.cv"), *cv, 0.0, true, 2.0)
+            }
+        }
+    }
+
+    /// A value the draws practically never exceed (the lognormal's +4σ point).
+    pub fn upper_bound(&self) -> f64 {
+        match self {
+            Dist::Fixed(x) => *x,
+            Dist::Tagged(Tagged::Uniform { max, .. }) => *max,
+            Dist::Tagged(Tagged::Lognormal { median, cv }) => {
+                median * (4.0 * (1.0 + cv * cv).ln().sqrt()).exp()
+            }
+        }
+    }
+
+    /// A short description, e.g. "uniform 1.2–2.2".
+    pub fn describe(&self) -> String {
+        match self {
+            Dist::Fixed(x) => format!("{x}"),
+            Dist::Tagged(Tagged::Uniform { min, max }) => format!("uniform {min}–{max}"),
+            Dist::Tagged(Tagged::Lognormal { median, cv }) => {
+                format!("lognormal median {median}, cv {cv}")
+            }
+        }
+    }
+}

@@ -1,0 +1,590 @@
+//! The TOML scenario: defaults are the paper (Table 1, QN2 track, 137 km/h), a file overrides
+//! them, `--set section.key=value` overrides the file, and [`Scenario::validate`] checks every
+//! value against its physical range. Unknown keys are rejected naming the closest known key.
+//!
+//! Owns parsing and validation only; it builds no model and runs nothing.
+
+pub mod dist;
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+pub use dist::Dist;
+
+use crate::model::{DampingFactors, ModelKind, VehicleParams};
+use crate::track::{Quality, TrackSpec};
+
+/// The embedded default study scenario (the README's main job).
+pub const STUDY_TOML: &str = include_str!("study.toml");
+
+/// A scenario problem, naming the key, the value and what is allowed.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ScenarioError {
+    #[error("{origin}: malformed TOML: {message}")]
+    Syntax { origin: String, message: String },
+    #[error("{origin}: unknown key `{key}`{hint}")]
+    UnknownKey {
+        origin: String,
+        key: String,
+        hint: String,
+    },
+    #[error("{origin}: {message}")]
+    Type { origin: String, message: String },
+    #[error("{key} = {value}: {allowed}")]
+    Range {
+        key: String,
+        value: String,
+        allowed: String,
+    },
+    #[error("--set {arg}: {message}")]
+    Set { arg: String, message: String },
+}
+
+/// `[track]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackSection {
+    /// UIC 518 quality, "QN1" (σ = 1.4 mm) or "QN2" (1.7 mm); ignored when sigma_mm is given.
+    pub quality: String,
+    /// σ of the irregularities over sigma_band_m [mm]; overrides quality.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_mm: Option<f64>,
+    /// Wavelength band over which σ is defined [m].
+    pub sigma_band_m: [f64; 2],
+    /// Wavelength band of the synthesis [m].
+    pub wavelength_m: [f64; 2],
+    /// Number of spectral lines.
+    pub components: usize,
+    /// Track length run by the leading wheelset [m].
+    pub length_m: f64,
+    /// Smoothing ramp at the start [m].
+    pub ramp_m: f64,
+    /// Jitter each line within its bin (removes the ~920 m envelope period).
+    pub jitter: bool,
+}
+
+impl Default for TrackSection {
+    fn default() -> Self {
+        Self {
+            quality: "QN2".into(),
+            sigma_mm: None,
+            sigma_band_m: [3.0, 25.0],
+            wavelength_m: [3.0, 120.0],
+            components: 300,
+            length_m: 2000.0,
+            ramp_m: 50.0,
+            jitter: false,
+        }
+    }
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    /// Model: 15 or 20 degrees of freedom.
+    pub model: ModelKind,
+    /// Vehicle speed [km/h].
+    pub speed_kmh: f64,
+    /// Time step [s] (2048 samples/s as the measurement).
+    pub dt_s: f64,
+    /// Settling time after the last wheelset leaves the ramp, before RMS is taken [s].
+    pub settle_s: f64,
+    /// RMS window [s]; 0 = the whole run after the ramp.
+    pub window_s: f64,
+    /// Seed of the track phases.
+    pub seed: u64,
+    /// Realization index used by single-run commands (rms --method time, simulate).
+    pub realization: u64,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::Dof15,
+            speed_kmh: 137.0,
+            dt_s: 1.0 / 2048.0,
+            settle_s: 2.0,
+            window_s: 0.0,
+            seed: 1,
+            realization: 0,
+        }
+    }
+}
+
+/// One explicit fault configuration of `[sweep] configs`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigSpec {
+    #[serde(default = "one")]
+    pub c11: f64,
+    #[serde(default = "one")]
+    pub c12: f64,
+    #[serde(default = "one")]
+    pub c21: f64,
+    #[serde(default = "one")]
+    pub c22: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Random multi-damper degradation configurations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomDegradation {
+    /// Number of random configurations.
+    pub count: usize,
+    /// Each damper's factor is drawn uniform in [min_factor, 1].
+    pub min_factor: f64,
+}
+
+/// `[sweep]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepSection {
+    pub model: ModelKind,
+    /// Realizations per configuration (the same tracks for every configuration).
+    pub realizations: usize,
+    pub seed: u64,
+    /// Dampers that fail one at a time.
+    pub dampers: Vec<String>,
+    /// Reductions of c_b (1 = damper removed) applied to each damper in `dampers`.
+    pub reductions: Vec<f64>,
+    /// Extra explicit configurations (factors of c_b).
+    pub configs: Vec<ConfigSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomDegradation>,
+    /// σ of the track per realization [mm]: a number or a distribution.
+    pub sigma_mm: Dist,
+    /// Speed per realization [km/h]: a number or a distribution.
+    pub speed_kmh: Dist,
+    /// Parameter spread: `[vehicle]` key → ±fraction (uniform), drawn per realization.
+    pub spread: BTreeMap<String, f64>,
+    /// RMS window [s]; 0 = the whole run.
+    pub window_s: f64,
+    /// Runs per batch handed to the backend (memory and progress granularity).
+    pub batch: usize,
+}
+
+impl Default for SweepSection {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::Dof20,
+            realizations: 32,
+            seed: 1,
+            dampers: DampingFactors::NAMES.iter().map(|s| s.to_string()).collect(),
+            reductions: vec![0.25, 0.5, 0.75, 1.0],
+            configs: Vec::new(),
+            random: None,
+            sigma_mm: Dist::Fixed(1.7),
+            speed_kmh: Dist::Fixed(137.0),
+            spread: BTreeMap::new(),
+            window_s: 20.0,
+            batch: 64,
+        }
+    }
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    pub vehicle: VehicleParams,
+    pub track: TrackSection,
+    pub run: RunSection,
+    pub damping: DampingFactors,
+    pub sweep: SweepSection,
+}
+
+const SECTIONS: &[&str] = &["vehicle", "track", "run", "damping", "sweep"];
+
+/// Every known `section.key`.
+pub fn known_keys() -> Vec<String> {
+    let mut out = Vec::new();
+    let defaults = toml::Value::try_from(Scenario::default()).expect("defaults serialise");
+    if let toml::Value::Table(t) = defaults {
+        for (sec, v) in t {
+            if let toml::Value::Table(inner) = v {
+                for k in inner.keys() {
+                    out.push(format!("{sec}.{k}"));
+                }
+            }
+        }
+    }
+    for extra in ["track.sigma_mm", "sweep.random"] {
+        if !out.iter().any(|k| k == extra) {
+            out.push(extra.to_string());
+        }
+    }
+    out.sort();
+    out
+}
+
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The known key closest to `key` (full `section.key` or bare key), if reasonably close.
+pub fn closest_key(key: &str) -> Option<String> {
+    let keys = known_keys();
+    // With a section, compare whole keys (so the same section wins a tie); bare keys compare
+    // with the key part only.
+    let score = |k: &String| {
+        if key.contains('.') {
+            levenshtein(key, k)
+        } else {
+            levenshtein(key, k.split('.').nth(1).unwrap_or(k))
+        }
+    };
+    let best = keys.iter().min_by_key(|k| score(k))?;
+    (score(best) <= 3.max(key.len() / 3)).then(|| best.clone())
+}
+
+fn hint(key: &str) -> String {
+    match closest_key(key) {
+        Some(k) => format!(" (did you mean `{k}`?)"),
+        None => String::new(),
+    }
+}
+
+/// Checks the key structure of a parsed document against the known keys.
+fn check_keys(doc: &toml::Table, origin: &str) -> Result<(), ScenarioError> {
+    let known = known_keys();
+    for (sec, v) in doc {
+        if !SECTIONS.contains(&sec.as_str()) {
+            return Err(ScenarioError::UnknownKey {
+                origin: origin.into(),
+                key: sec.clone(),
+                hint: hint(sec),
+            });
+        }
+        let toml::Value::Table(inner) = v else {
+            return Err(ScenarioError::Type {
+                origin: origin.into(),
+                message: format!("`{sec}` must be a table ([{sec}])"),
+            });
+        };
+        for k in inner.keys() {
+            let full = format!("{sec}.{k}");
+            if sec == "sweep" && k == "spread" {
+                continue;
+            }
+            if !known.contains(&full) {
+                return Err(ScenarioError::UnknownKey {
+                    origin: origin.into(),
+                    key: full.clone(),
+                    hint: hint(&full),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses a `--set section.key=value` argument into the document.
+fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
+    let err = |m: &str| ScenarioError::Set {
+        arg: arg.into(),
+        message: m.into(),
+    };
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| err("expected section.key=value"))?;
+    let (sec, k) = key
+        .trim()
+        .split_once('.')
+        .ok_or_else(|| err("the key must be section.key, e.g. track.sigma_mm"))?;
+    let full = format!("{sec}.{k}");
+    let spread_key = sec == "sweep" && k.starts_with("spread.");
+    if !spread_key && !known_keys().contains(&full) {
+        return Err(ScenarioError::UnknownKey {
+            origin: "--set".into(),
+            key: full.clone(),
+            hint: hint(&full),
+        });
+    }
+    let raw = raw.trim();
+    // A TOML value if it parses as one, else a bare string (e.g. QN1).
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => {
+            if raw.is_empty() {
+                return Err(err("empty value"));
+            }
+            toml::Value::String(raw.to_string())
+        }
+    };
+    let section = doc
+        .entry(sec.to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let toml::Value::Table(t) = section else {
+        return Err(err("section is not a table"));
+    };
+    if let Some(sub) = k.strip_prefix("spread.") {
+        let spread = t
+            .entry("spread".to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(st) = spread {
+            st.insert(sub.to_string(), value);
+        }
+    } else {
+        t.insert(k.to_string(), value);
+    }
+    Ok(())
+}
+
+impl Scenario {
+    /// Parses TOML text (`origin` names it in messages), applies `--set` overrides, validates.
+    pub fn from_toml(text: &str, origin: &str, sets: &[String]) -> Result<Self, ScenarioError> {
+        let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            ScenarioError::Syntax {
+                origin: origin.into(),
+                message: e.message().to_string() + &span_line(text, e.span()),
+            }
+        })?;
+        check_keys(&doc, origin)?;
+        for s in sets {
+            apply_set(&mut doc, s)?;
+        }
+        let sc: Scenario = toml::Value::Table(doc)
+            .try_into()
+            .map_err(|e: toml::de::Error| ScenarioError::Type {
+                origin: origin.into(),
+                message: e.message().to_string(),
+            })?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// The defaults (the paper) with `--set` overrides.
+    pub fn defaults_with(sets: &[String]) -> Result<Self, ScenarioError> {
+        Self::from_toml("", "defaults", sets)
+    }
+
+    /// The fully resolved scenario as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a scenario serialises")
+    }
+
+    /// σ of the track in use [mm].
+    pub fn sigma_mm(&self) -> f64 {
+        self.track.sigma_mm.unwrap_or_else(|| {
+            Quality::parse(&self.track.quality)
+                .map(Quality::sigma_mm)
+                .unwrap_or(f64::NAN)
+        })
+    }
+
+    /// The track synthesis spec at σ = `sigma_mm`.
+    pub fn track_spec(&self, sigma_mm: f64) -> TrackSpec {
+        TrackSpec {
+            sigma_mm,
+            sigma_band_m: self.track.sigma_band_m,
+            wavelength_m: self.track.wavelength_m,
+            components: self.track.components,
+            ramp_m: self.track.ramp_m,
+            jitter: self.track.jitter,
+        }
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        let positive: [(&str, f64, f64); 23] = [
+            ("carbody_mass", v.carbody_mass, 1e6),
+            ("bogie_mass", v.bogie_mass, 1e5),
+            ("wheelset_mass", v.wheelset_mass, 1e5),
+            ("track_mass", v.track_mass, 1e5),
+            ("carbody_length", v.carbody_length, 100.0),
+            ("carbody_wheelbase", v.carbody_wheelbase, 100.0),
+            ("bogie_wheelbase", v.bogie_wheelbase, 10.0),
+            ("carbody_pitch_inertia", v.carbody_pitch_inertia, 1e9),
+            ("bogie_pitch_inertia", v.bogie_pitch_inertia, 1e7),
+            ("bogie_roll_inertia", v.bogie_roll_inertia, 1e7),
+            ("wheelset_roll_inertia", v.wheelset_roll_inertia, 1e7),
+            ("bending_modal_mass", v.bending_modal_mass, 1e7),
+            ("bending_modal_damping", v.bending_modal_damping, 1e9),
+            ("bending_modal_stiffness", v.bending_modal_stiffness, 1e12),
+            ("secondary_stiffness", v.secondary_stiffness, 1e10),
+            ("secondary_damping", v.secondary_damping, 1e9),
+            ("primary_stiffness", v.primary_stiffness, 1e10),
+            ("primary_damping", v.primary_damping, 1e9),
+            ("track_stiffness", v.track_stiffness, 1e12),
+            ("track_damping", v.track_damping, 1e10),
+            ("contact_stiffness", v.contact_stiffness, 1e13),
+            ("suspension_lateral_base", v.suspension_lateral_base, 5.0),
+            ("contact_lateral_base", v.contact_lateral_base, 5.0),
+        ];
+        for (k, x, max) in positive {
+            range(&format!("vehicle.{k}"), x, 0.0, false, max)?;
+        }
+        if v.carbody_wheelbase + v.bogie_wheelbase >= v.carbody_length {
+            return Err(ScenarioError::Range {
+                key: "vehicle.carbody_wheelbase".into(),
+                value: v.carbody_wheelbase.to_string(),
+                allowed: format!(
+                    "carbody_wheelbase + bogie_wheelbase must be shorter than carbody_length = {} m",
+                    v.carbody_length
+                ),
+            });
+        }
+        let t = &self.track;
+        if t.sigma_mm.is_none() && Quality::parse(&t.quality).is_none() {
+            return Err(ScenarioError::Range {
+                key: "track.quality".into(),
+                value: format!("{:?}", t.quality),
+                allowed: "allowed: \"QN1\" or \"QN2\" (or give track.sigma_mm)".into(),
+            });
+        }
+        if let Some(s) = t.sigma_mm {
+            range("track.sigma_mm", s, 0.0, false, 50.0)?;
+        }
+        band("track.sigma_band_m", t.sigma_band_m)?;
+        band("track.wavelength_m", t.wavelength_m)?;
+        if t.components < 1 || t.components > 100_000 {
+            return Err(ScenarioError::Range {
+                key: "track.components".into(),
+                value: t.components.to_string(),
+                allowed: "allowed: 1 ..= 100000".into(),
+            });
+        }
+        range("track.length_m", t.length_m, 0.0, false, 1e6)?;
+        range("track.ramp_m", t.ramp_m, 0.0, true, t.length_m.max(0.0))?;
+        let r = &self.run;
+        range("run.speed_kmh", r.speed_kmh, 0.0, false, 600.0)?;
+        range("run.dt_s", r.dt_s, 0.0, false, 0.01)?;
+        range("run.settle_s", r.settle_s, 0.0, true, 1000.0)?;
+        range("run.window_s", r.window_s, 0.0, true, 1e5)?;
+        for (name, c) in DampingFactors::NAMES.iter().zip(self.damping.as_array()) {
+            range(&format!("damping.{name}"), c, 0.0, true, 1.0)?;
+        }
+        self.validate_sweep()
+    }
+
+    fn validate_sweep(&self) -> Result<(), ScenarioError> {
+        let s = &self.sweep;
+        if s.realizations < 1 || s.realizations > 10_000_000 {
+            return Err(ScenarioError::Range {
+                key: "sweep.realizations".into(),
+                value: s.realizations.to_string(),
+                allowed: "allowed: 1 ..= 10000000".into(),
+            });
+        }
+        if s.batch < 1 || s.batch > 1_000_000 {
+            return Err(ScenarioError::Range {
+                key: "sweep.batch".into(),
+                value: s.batch.to_string(),
+                allowed: "allowed: 1 ..= 1000000".into(),
+            });
+        }
+        for d in &s.dampers {
+            if DampingFactors::index_of(d).is_none() {
+                return Err(ScenarioError::Range {
+                    key: "sweep.dampers".into(),
+                    value: format!("{d:?}"),
+                    allowed: "allowed damper names: c11, c12, c21, c22".into(),
+                });
+            }
+        }
+        for &x in &s.reductions {
+            range("sweep.reductions", x, 0.0, false, 1.0)?;
+        }
+        for c in &s.configs {
+            for (name, x) in DampingFactors::NAMES.iter().zip([c.c11, c.c12, c.c21, c.c22]) {
+                range(&format!("sweep.configs.{name}"), x, 0.0, true, 1.0)?;
+            }
+        }
+        if let Some(r) = &s.random {
+            range("sweep.random.min_factor", r.min_factor, 0.0, true, 1.0)?;
+            if r.count > 100_000 {
+                return Err(ScenarioError::Range {
+                    key: "sweep.random.count".into(),
+                    value: r.count.to_string(),
+                    allowed: "allowed: 0 ..= 100000".into(),
+                });
+            }
+        }
+        s.sigma_mm.validate("sweep.sigma_mm", 0.0, 50.0)?;
+        s.speed_kmh.validate("sweep.speed_kmh", 0.0, 600.0)?;
+        let vehicle_keys: Vec<String> = known_keys()
+            .into_iter()
+            .filter_map(|k| k.strip_prefix("vehicle.").map(str::to_string))
+            .collect();
+        for (k, &x) in &s.spread {
+            if !vehicle_keys.contains(k) {
+                let full = format!("vehicle.{k}");
+                return Err(ScenarioError::UnknownKey {
+                    origin: "sweep.spread".into(),
+                    key: k.clone(),
+                    hint: hint(&full),
+                });
+            }
+            range(&format!("sweep.spread.{k}"), x, 0.0, true, 0.5)?;
+        }
+        range("sweep.window_s", s.window_s, 0.0, true, 1e5)?;
+        Ok(())
+    }
+}
+
+fn span_line(text: &str, span: Option<std::ops::Range<usize>>) -> String {
+    match span {
+        Some(r) => {
+            let line = text[..r.start.min(text.len())].matches('\n').count() + 1;
+            format!(" (line {line})")
+        }
+        None => String::new(),
+    }
+}
+
+/// Checks `lo < x <= hi` (or `lo <= x` when `inclusive_lo`) and finiteness.
+pub(crate) fn range(
+    key: &str,
+    x: f64,
+    lo: f64,
+    inclusive_lo: bool,
+    hi: f64,
+) -> Result<(), ScenarioError> {
+    let ok = x.is_finite() && (if inclusive_lo { x >= lo } else { x > lo }) && x <= hi;
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::Range {
+            key: key.into(),
+            value: x.to_string(),
+            allowed: format!(
+                "allowed: {lo} {} value <= {hi}",
+                if inclusive_lo { "<=" } else { "<" }
+            ),
+        })
+    }
+}
+
+fn band(key: &str, b: [f64; 2]) -> Result<(), ScenarioError> {
+    range(key, b[0], 0.0, false, 1e4)?;
+    range(key, b[1], 0.0, false, 1e4)?;
+    if b[0] >= b[1] {
+        return Err(ScenarioError::Range {
+            key: key.into(),
+            value: format!("[{}, {}]", b[0], b[1]),
+            allowed: "the band must be [min, max] with min < max".into(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;
