@@ -23,7 +23,8 @@ override NB: u32 = 10u;
 override PB: u32 = 2u;
 
 const NB_MAX: u32 = 10u;
-const WG: u32 = 64u;
+// Runs per workgroup; set per adapter (src/gpu/context.rs `step_workgroup`).
+override WG: u32 = 64u;
 // NB_MAX² (Φ − I) + 2·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 2·PB_MAX (D̃), PB_MAX = 2.
 const MAT_MAX: u32 = 144u;
 
@@ -67,7 +68,7 @@ struct Run {
     n_windows: u32,
     sums_offset: u32,
     mat_offset: u32,
-    active: u32,
+    live: u32,
 }
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
@@ -127,7 +128,7 @@ fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<
     *sum = t;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let wg = disp.wg_first + wid.x;
     let slot = wg * WG + li;
@@ -143,7 +144,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     workgroupBarrier();
 
     let run = runs[slot];
-    if (run.active == 0u) {
+    if (run.live == 0u) {
         return;
     }
     let n0 = disp.step0;
@@ -224,11 +225,13 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         }
         var xn: array<vec4<f32>, NB_MAX>;
         for (var ib = 0u; ib < NB; ib++) {
-            var a = mats[gam + 2u * ib] * w0 + mats[gam + 2u * ib + 1u] * w1;
-            for (var jb = 0u; jb < NB; jb++) {
-                a += mats[ib * NB + jb] * x[jb];
+            xn[ib] = x[ib] + mats[gam + 2u * ib] * w0 + mats[gam + 2u * ib + 1u] * w1;
+        }
+        for (var jb = 0u; jb < NB; jb++) {
+            let xj = x[jb];
+            for (var ib = 0u; ib < NB; ib++) {
+                xn[ib] += mats[ib * NB + jb] * xj;
             }
-            xn[ib] = x[ib] + a;
         }
         x = xn;
         done += 1u;

@@ -490,7 +490,12 @@ pub fn study(
 }
 
 /// `railfault bench`.
-pub fn bench(sc: &Scenario, runs: usize, b: BackendChoice, out: Option<&Path>) -> anyhow::Result<()> {
+pub fn bench(
+    sc: &Scenario,
+    runs: usize,
+    b: BackendChoice,
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
     let table = crate::report::bench::run(sc, runs, b)?;
     print_stdout(&table)?;
     if let Some(p) = out {

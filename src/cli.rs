@@ -102,6 +102,16 @@ pub enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Exports the discrete matrices and the track inputs of N runs (for the peer benchmarks).
+    Export {
+        #[command(flatten)]
+        common: Common,
+        /// Realizations to export.
+        #[arg(long, default_value_t = 8)]
+        runs: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Throughput of the engines (system-steps/s, fraction of the measured ceiling).
     Bench {
         #[command(flatten)]
@@ -210,7 +220,10 @@ fn flag_sets(c: &Common, sweep: bool) -> anyhow::Result<Vec<String>> {
                 anyhow::bail!("--damping {d}: unknown damper `{k}` (allowed: c11, c12, c21, c22)");
             }
             let f: f64 = v.trim().parse().map_err(|_| {
-                anyhow::anyhow!("--damping {d}: `{}` is not a number (allowed: 0..=1)", v.trim())
+                anyhow::anyhow!(
+                    "--damping {d}: `{}` is not a number (allowed: 0..=1)",
+                    v.trim()
+                )
             })?;
             sets.push(format!("damping.{k}={f:?}"));
         }
@@ -257,7 +270,9 @@ fn format(f: FormatArg) -> Format {
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Modes { common, format: f } => app::modes(&scenario(&common, false, "")?, format(f)),
+        Command::Modes { common, format: f } => {
+            app::modes(&scenario(&common, false, "")?, format(f))
+        }
         Command::Rms {
             common,
             method,
@@ -273,9 +288,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate { common, out, svg } => {
             app::simulate(&scenario(&common, false, "")?, &out, svg.as_deref())
         }
-        Command::Reproduce { common, out } => {
-            app::reproduce(&scenario(&common, false, "")?, &out)
-        }
+        Command::Reproduce { common, out } => app::reproduce(&scenario(&common, false, "")?, &out),
         Command::Sweep {
             common,
             out,
@@ -299,12 +312,26 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             backend: b,
             resume,
             quiet,
-        } => app::study(&scenario(&common, true, STUDY_TOML)?, &out, backend(&b), resume, quiet),
+        } => app::study(
+            &scenario(&common, true, STUDY_TOML)?,
+            &out,
+            backend(&b),
+            resume,
+            quiet,
+        ),
+        Command::Export { common, runs, out } => {
+            crate::report::export::export(&scenario(&common, false, "")?, runs, &out)
+        }
         Command::Bench {
             common,
             runs,
             backend: b,
             out,
-        } => app::bench(&scenario(&common, false, "")?, runs, backend(&b), out.as_deref()),
+        } => app::bench(
+            &scenario(&common, false, "")?,
+            runs,
+            backend(&b),
+            out.as_deref(),
+        ),
     }
 }

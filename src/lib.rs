@@ -24,6 +24,9 @@
 //! - [`app`] and [`cli`]: the commands.
 //!
 //! Units are SI unless a name says otherwise (`speed_kmh`, `sigma_mm`).
+
+// Index loops mirror the equations (and the shaders) more clearly than iterator chains.
+#![allow(clippy::needless_range_loop)]
 pub mod app;
 pub mod cli;
 pub mod detect;

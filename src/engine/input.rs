@@ -67,7 +67,7 @@ impl<'a> InputGen<'a> {
     /// Writes w_n for the next sample into `w` (length 8) and advances.
     pub fn next_into(&mut self, w: &mut [f64]) {
         let n = self.next;
-        if n % REANCHOR_STEPS == 0 && n > 0 {
+        if n.is_multiple_of(REANCHOR_STEPS) && n > 0 {
             self.anchor(n);
         }
         let x = self.speed_mps * self.dt_s * n as f64;

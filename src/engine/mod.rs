@@ -5,6 +5,7 @@
 //! stationary spectral RMS ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement
 //! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
 
+pub mod batch;
 pub mod cpu;
 pub mod discretize;
 pub mod input;

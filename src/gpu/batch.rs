@@ -42,6 +42,8 @@ pub struct BatchPlan {
     pub runs: Vec<Run>,
     pub matrices: Vec<[f32; 16]>,
     pub classes: Vec<Class>,
+    /// Runs per step-kernel workgroup.
+    pub step_wg: u32,
     /// Slot of each job of the batch.
     pub slot_of_job: Vec<u32>,
     /// vec4s in the sums buffer.
@@ -96,7 +98,7 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<(u32, u32), GpuError> {
 /// The per-job share of each buffer, for sizing batches (an upper bound: no sharing assumed).
 pub fn job_bytes(job: &RunJob, class: (u32, u32)) -> [u64; 4] {
     let ps = layout::pack_stream(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
-    let l = layout::steps_per_dispatch(1, 1);
+    let l = layout::steps_per_dispatch(1, 1, 1);
     let lines = 16 * job.track.omega_rad_m.len() as u64;
     let nodes = 16 * layout::node_ring(&ps.params, l) as u64;
     let sums = 32 * (job.plan.n_windows as u64) * class.1 as u64;
@@ -109,13 +111,15 @@ pub fn job_bytes(job: &RunJob, class: (u32, u32)) -> [u64; 4] {
 pub fn split_batches(
     jobs: &[RunJob],
     max_runs: usize,
+    step_wg: u32,
     limits: &wgpu::Limits,
 ) -> Result<Vec<Range<usize>>, GpuError> {
     let cap = limits
         .max_storage_buffer_binding_size
         .min(limits.max_buffer_size)
         .min(u32::MAX as u64);
-    let max_slots = (limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP as u64) / 2;
+    // Padding to whole workgroups at most doubles the slots of a batch of distinct systems.
+    let max_slots = limits.max_compute_workgroups_per_dimension as u64 * step_wg as u64 / 2;
     let mut out = Vec::new();
     let mut start = 0;
     let mut acc = [0u64; 4];
@@ -130,7 +134,7 @@ pub fn split_batches(
         }
         let n = i - start;
         let fits = n < max_runs
-            && (n as u64 + 1) * WORKGROUP as u64 <= max_slots
+            && (n as u64 + 1) * step_wg as u64 <= max_slots
             && acc.iter().zip(&b).all(|(a, v)| a + v <= cap);
         if !fits {
             out.push(start..i);
@@ -148,11 +152,12 @@ pub fn split_batches(
 }
 
 impl BatchPlan {
-    /// Lays out `jobs` (indices in errors count from `first_run`). `chunk_steps` overrides the
-    /// budget-derived dispatch length.
+    /// Lays out `jobs` (indices in errors count from `first_run`) in workgroups of `step_wg`
+    /// runs. `chunk_steps` overrides the budget-derived dispatch length.
     pub fn new(
         jobs: &[RunJob],
         first_run: usize,
+        step_wg: u32,
         chunk_steps: Option<u32>,
     ) -> Result<Self, GpuError> {
         // Unique systems, in order of first use, with their runs.
@@ -205,7 +210,7 @@ impl BatchPlan {
         let mut slot_of_job = vec![0u32; jobs.len()];
         let mut sums_len = 0u32;
         for &(nb, pb) in &class_keys {
-            let wg_first = runs.len() as u32 / WORKGROUP;
+            let wg_first = runs.len() as u32 / step_wg;
             for (_, packed, members) in systems.iter().filter(|s| (s.1.nb, s.1.pb) == (nb, pb)) {
                 let mat_offset = matrices.len() as u32;
                 matrices.extend_from_slice(&packed.blocks);
@@ -220,11 +225,11 @@ impl BatchPlan {
                         n_windows: job.plan.n_windows as u32,
                         sums_offset: sums_len,
                         mat_offset,
-                        active: 1,
+                        live: 1,
                     });
                     sums_len += job.plan.n_windows as u32 * pb * 2;
                 }
-                while runs.len() as u32 % WORKGROUP != 0 {
+                while runs.len() as u32 % step_wg != 0 {
                     runs.push(Run {
                         mat_offset,
                         ..Run::default()
@@ -235,14 +240,14 @@ impl BatchPlan {
                 nb,
                 pb,
                 wg_first,
-                wg_count: runs.len() as u32 / WORKGROUP - wg_first,
+                wg_count: runs.len() as u32 / step_wg - wg_first,
             });
         }
         let chunk = chunk_steps
             .unwrap_or_else(|| {
                 class_keys
                     .iter()
-                    .map(|&(nb, pb)| layout::steps_per_dispatch(nb, pb))
+                    .map(|&(nb, pb)| layout::steps_per_dispatch(nb, pb, step_wg))
                     .min()
                     .unwrap_or(1)
             })
@@ -306,6 +311,7 @@ impl BatchPlan {
             runs,
             matrices,
             classes,
+            step_wg,
             slot_of_job,
             sums_len,
             chunk_steps: chunk,

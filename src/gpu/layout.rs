@@ -7,15 +7,17 @@ use std::f64::consts::TAU;
 
 use bytemuck::{Pod, Zeroable};
 
-use super::GpuError;
 use crate::engine::{DiscreteSystem, RunJob};
 use crate::track::Realization;
 
 /// llvmpipe's per-invocation loop budget (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`): every iteration
 /// of a loop its compiler did not unroll counts, inner loops included (DESIGN.md, GPU notes).
 pub const LOOP_BUDGET: u32 = 65_535;
-/// Invocations per workgroup of both kernels (`@workgroup_size` in shaders/*.wgsl).
+/// Invocations per workgroup of the node kernel (`@workgroup_size` in shaders/track_nodes.wgsl);
+/// the step kernel's is an override constant chosen per adapter.
 pub const WORKGROUP: u32 = 64;
+/// 4×4 blocks of the largest system (`MAT_MAX` in shaders/step.wgsl).
+pub const MAT_MAX: u32 = 144;
 /// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
 pub const NB_MAX: usize = 10;
 /// Largest number of 4-output blocks (8 outputs).
@@ -99,8 +101,8 @@ pub struct Run {
     pub sums_offset: u32,
     /// First 4×4 block of this run's system in the matrix buffer.
     pub mat_offset: u32,
-    /// 0 for padding slots.
-    pub active: u32,
+    /// 1 for a run, 0 for a padding slot.
+    pub live: u32,
 }
 
 /// A system as 4×4 f32 blocks (column-major, like WGSL's `mat4x4<f32>`), in the order the step
@@ -208,7 +210,10 @@ fn turns_fixed64(t: f64) -> (u32, u32) {
     let a = f * 4_294_967_296.0;
     let hi = a.floor();
     let lo = ((a - hi) * 4_294_967_296.0).floor();
-    (hi.min(4_294_967_295.0) as u32, lo.min(4_294_967_295.0) as u32)
+    (
+        hi.min(4_294_967_295.0) as u32,
+        lo.min(4_294_967_295.0) as u32,
+    )
 }
 
 /// `t` turns modulo one as u32 fixed point, rounded.
@@ -234,10 +239,7 @@ pub fn pack_stream(
     delays_m: [f64; 4],
 ) -> PackedStream {
     let step_m = speed_mps * dt_s;
-    let omega_max = track
-        .omega_rad_m
-        .iter()
-        .fold(0.0f64, |a, w| a.max(w.abs()));
+    let omega_max = track.omega_rad_m.iter().fold(0.0f64, |a, w| a.max(w.abs()));
     let g = node_g(omega_max, step_m);
     let node_m = g as f64 * step_m;
     let mut delay_steps = [0i32; 4];
@@ -326,14 +328,18 @@ pub fn step_iterations(nb: u32, pb: u32) -> u32 {
     1 + (4 + 2) + pb * (nb + 2) + (nb + 2) + nb * (nb + 2)
 }
 
-/// Loop iterations of one dispatch outside the step loop: the matrix copy, the state load and
-/// store, the sentinel, with slack.
-pub const DISPATCH_SETUP_ITERATIONS: u32 = 64;
+/// Loop iterations of one dispatch outside the step loop, counted as rolled: the matrix copy
+/// (`MAT_MAX / wg`), the wheelset set-up, the state load and store, the sentinel, plus slack.
+pub fn setup_iterations(nb: u32, wg: u32) -> u32 {
+    MAT_MAX.div_ceil(wg.max(1)) + 2 + (4 + 2) + 2 * (nb + 2) + (2 + 2) + 16
+}
 
-/// Steps per dispatch for systems of class (NB, PB): the loop budget, less the set-up, over the
-/// per-step bound, with a 10 % margin.
-pub fn steps_per_dispatch(nb: u32, pb: u32) -> u32 {
-    let usable = (LOOP_BUDGET - DISPATCH_SETUP_ITERATIONS) as u64 * 9 / 10;
+/// Steps per dispatch for systems of class (NB, PB) in workgroups of `wg`: the loop budget, less
+/// the set-up, over the per-step bound, with a 10 % margin (≈ 290 steps for 40 states, 8 outputs;
+/// llvmpipe actually unrolls the inner loops and spends ~23 iterations a step, so a chunk uses
+/// about a tenth of its budget).
+pub fn steps_per_dispatch(nb: u32, pb: u32, wg: u32) -> u32 {
+    let usable = LOOP_BUDGET.saturating_sub(setup_iterations(nb, wg)) as u64 * 9 / 10;
     (usable / step_iterations(nb, pb) as u64).max(1) as u32
 }
 

@@ -76,7 +76,16 @@ fn twenty_dof_with_equal_dampers_equals_fifteen_dof() {
         let s15 = assemble(ModelKind::Dof15, &p, &d);
         let s20 = assemble(ModelKind::Dof20, &p, &d);
         // B11/B12 ≡ B1, B21/B22 ≡ B2, Bw11/Bw12 ≡ Bw1, Bw21/Bw22 ≡ Bw2.
-        let map = [(0, 0), (1, 1), (2, 2), (3, 3), (4, 0), (5, 1), (6, 2), (7, 3)];
+        let map = [
+            (0, 0),
+            (1, 1),
+            (2, 2),
+            (3, 3),
+            (4, 0),
+            (5, 1),
+            (6, 2),
+            (7, 3),
+        ];
         for w in [0.5, 2.0, 8.0, 30.0, 80.0, 400.0, 4000.0] {
             let h15 = accel_response(&s15, w);
             let h20 = accel_response(&s20, w);
@@ -142,11 +151,13 @@ fn beam_constants_match_table1() {
 fn undamped_modes_match_symmetric_eigenproblem() {
     // With every damper removed the complex eigenvalues are ±iω with ω² the eigenvalues of
     // M^{-1/2} K M^{-1/2}: a second method for the modal frequencies.
-    let mut p = VehicleParams::default();
-    p.bending_modal_damping = 0.0;
-    p.secondary_damping = 0.0;
-    p.track_damping = 0.0;
-    p.primary_damping = 0.0;
+    let p = VehicleParams {
+        bending_modal_damping: 0.0,
+        secondary_damping: 0.0,
+        track_damping: 0.0,
+        primary_damping: 0.0,
+        ..Default::default()
+    };
     for kind in [ModelKind::Dof15, ModelKind::Dof20] {
         let m = assemble(kind, &p, &DampingFactors::from_array([0.0; 4]));
         let modes = modes::modes(&m);
@@ -160,7 +171,11 @@ fn undamped_modes_match_symmetric_eigenproblem() {
         w.sort_by(f64::total_cmp);
         assert_eq!(modes.len(), w.len());
         for (md, f) in modes.iter().zip(&w) {
-            assert!((md.frequency_hz / f - 1.0).abs() < 1e-6, "{} vs {f}", md.frequency_hz);
+            assert!(
+                (md.frequency_hz / f - 1.0).abs() < 1e-6,
+                "{} vs {f}",
+                md.frequency_hz
+            );
             assert!(md.damping_ratio.abs() < 1e-6);
         }
     }
@@ -168,11 +183,19 @@ fn undamped_modes_match_symmetric_eigenproblem() {
 
 #[test]
 fn stiffest_mode_is_the_rail_near_711_hz() {
-    let m = assemble(ModelKind::Dof20, &VehicleParams::default(), &DampingFactors::HEALTHY);
+    let m = assemble(
+        ModelKind::Dof20,
+        &VehicleParams::default(),
+        &DampingFactors::HEALTHY,
+    );
     let modes = modes::modes(&m);
     let top = modes.last().unwrap();
     // DESIGN.md: ~711 Hz, rail on the contact stiffness.
-    assert!((top.frequency_hz / 711.0 - 1.0).abs() < 0.01, "{}", top.frequency_hz);
+    assert!(
+        (top.frequency_hz / 711.0 - 1.0).abs() < 0.01,
+        "{}",
+        top.frequency_hz
+    );
     assert!(top.participation[0].0.starts_with("zr"));
     // The carbody bending mode: near sqrt(k_mc/m_mc)/2π = 7.99 Hz, dominated by Tc.
     let bending = modes

@@ -7,7 +7,9 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use super::svg::{Band, BarChart, BarGroup, LegendPosition, LineChart, RefLine, Series, SeriesStyle};
+use super::svg::{
+    palette, Band, BarChart, BarGroup, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
+};
 use crate::app;
 use crate::model::{DampingFactors, ModelKind};
 use crate::scenario::Scenario;
@@ -16,7 +18,8 @@ use crate::sweep::store::write_atomic;
 /// Measured means of §4 (band-passed, Fig. 13) [m/s²]: B1, B2, Bw1, Bw2.
 pub const MEASURED_MEAN: [f64; 4] = [1.56, 1.69, 1.44, 1.48];
 /// Measured dispersion intervals (normal operating area) of Fig. 13 [m/s²].
-pub const MEASURED_RANGE: [(f64, f64); 4] = [(1.38, 1.83), (1.38, 2.19), (1.09, 1.90), (1.13, 1.94)];
+pub const MEASURED_RANGE: [(f64, f64); 4] =
+    [(1.38, 1.83), (1.38, 2.19), (1.09, 1.90), (1.13, 1.94)];
 /// Table 2 as printed [%] (unsigned): QN1, QN2 per point.
 pub const TABLE2_QN1: [f64; 4] = [11.54, 10.65, 18.75, 20.27];
 pub const TABLE2_QN2: [f64; 4] = [7.69, 8.87, 1.39, 3.38];
@@ -44,7 +47,11 @@ pub fn paper_simulated(qn2: bool) -> [f64; 4] {
 }
 
 /// Our Table 2: (spectral RMS, one time-domain realization RMS) per point for QN1 or QN2.
-pub fn table2_ours(base: &Scenario, quality: &str, with_time: bool) -> anyhow::Result<(Vec<f64>, Option<Vec<f64>>)> {
+pub fn table2_ours(
+    base: &Scenario,
+    quality: &str,
+    with_time: bool,
+) -> anyhow::Result<(Vec<f64>, Option<Vec<f64>>)> {
     let mut sc = base.clone();
     sc.run.model = ModelKind::Dof15;
     sc.track.quality = quality.into();
@@ -64,7 +71,12 @@ pub fn table2_ours(base: &Scenario, quality: &str, with_time: bool) -> anyhow::R
 }
 
 /// 20-DOF spectral RMS of all 8 points for damper `d` (0..4) reduced by `r`.
-fn failure_rms(base: &Scenario, d: usize, r: f64, roll_inertia: Option<f64>) -> anyhow::Result<Vec<f64>> {
+fn failure_rms(
+    base: &Scenario,
+    d: usize,
+    r: f64,
+    roll_inertia: Option<f64>,
+) -> anyhow::Result<Vec<f64>> {
     let mut sc = base.clone();
     sc.run.model = ModelKind::Dof20;
     let mut a = [1.0; 4];
@@ -229,28 +241,59 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     let xs: Vec<f64> = REDUCTIONS.iter().map(|r| 100.0 * r).collect();
     for (ci, &(case, d, fig, wheel)) in cases.iter().enumerate() {
         let rows = &all[ci];
-        let series = |p: usize| -> Vec<(f64, f64)> { xs.iter().zip(rows).map(|(x, v)| (*x, v[p])).collect() };
+        let series = |p: usize| -> Vec<(f64, f64)> {
+            xs.iter().zip(rows).map(|(x, v)| (*x, v[p])).collect()
+        };
         let chart = LineChart::new(format!(
             "{fig} (case {case}): damper of {wheel} failing — bogie frame"
         ))
         .x_label("reduction of the damping constant [%]")
         .y_label("RMS acceleration [m/s²]")
-        .band(Band::new(MEASURED_RANGE[0].0, MEASURED_RANGE[0].1, "normal area B11 (acc. 1)"))
-        .band(Band::new(MEASURED_RANGE[1].0, MEASURED_RANGE[1].1, "normal area B21 (acc. 2)"))
-        .series(Series::new("B11", series(0)).style(SeriesStyle::LineMarkers))
-        .series(Series::new("B21", series(1)).style(SeriesStyle::LineMarkers))
+        .band(
+            Band::new(
+                MEASURED_RANGE[0].0,
+                MEASURED_RANGE[0].1,
+                "normal area B11 (acc. 1)",
+            )
+            .colour(palette(0))
+            .opacity(0.12),
+        )
+        .band(
+            Band::new(
+                MEASURED_RANGE[1].0,
+                MEASURED_RANGE[1].1,
+                "normal area B21 (acc. 2)",
+            )
+            .colour(palette(1))
+            .opacity(0.12),
+        )
+        .series(
+            Series::new("B11", series(0))
+                .style(SeriesStyle::LineMarkers)
+                .colour(palette(0)),
+        )
+        .series(
+            Series::new("B21", series(1))
+                .style(SeriesStyle::LineMarkers)
+                .colour(palette(1)),
+        )
         .x_range(0.0, 100.0)
         .y_range(1.2, 2.8);
         let name = format!("fig{}_{}.svg", 16 + ci, DampingFactors::NAMES[d]);
         write_atomic(&out.join(&name), chart.to_svg().as_bytes())?;
-        let first = REDUCTIONS.iter().zip(rows).find(|(_, v)| {
-            v[0] > MEASURED_RANGE[0].1 || v[1] > MEASURED_RANGE[1].1
-        });
+        let first = REDUCTIONS
+            .iter()
+            .zip(rows)
+            .find(|(_, v)| v[0] > MEASURED_RANGE[0].1 || v[1] > MEASURED_RANGE[1].1);
         let first = match first {
             Some((r, v)) => format!(
                 "{:.0} % ({})",
                 100.0 * r,
-                if v[0] > MEASURED_RANGE[0].1 { "B11" } else { "B21" }
+                if v[0] > MEASURED_RANGE[0].1 {
+                    "B11"
+                } else {
+                    "B21"
+                }
             ),
             None => "none up to 100 %".into(),
         };
@@ -266,7 +309,12 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
         );
     }
     for (ci, &(_, d, fig, _)) in cases.iter().enumerate() {
-        let _ = writeln!(md, "\n![{fig}](fig{}_{}.svg)", 16 + ci, DampingFactors::NAMES[d]);
+        let _ = writeln!(
+            md,
+            "\n![{fig}](fig{}_{}.svg)",
+            16 + ci,
+            DampingFactors::NAMES[d]
+        );
     }
     let _ = writeln!(
         md,
@@ -280,11 +328,18 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
          means, a few percent of the difference is realization scatter.\n"
     );
     // Fig. 20.
-    let _ = writeln!(md, "## Fig. 20: axle-box RMS against the loss of one damper\n");
+    let _ = writeln!(
+        md,
+        "## Fig. 20: axle-box RMS against the loss of one damper\n"
+    );
     let mut chart = LineChart::new("Fig. 20: axle boxes Bw11 and Bw21, the four cases")
         .x_label("reduction of the damping constant [%]")
         .y_label("RMS acceleration [m/s²]")
-        .band(Band::new(MEASURED_RANGE[2].0, MEASURED_RANGE[2].1, "normal area Bw11 (acc. 3)"))
+        .band(Band::new(
+            MEASURED_RANGE[2].0,
+            MEASURED_RANGE[2].1,
+            "normal area Bw11 (acc. 3)",
+        ))
         .x_range(0.0, 100.0);
     for (ci, &(case, d, _, _)) in cases.iter().enumerate() {
         let rows = &all[ci];
@@ -301,15 +356,22 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     }
     write_atomic(&out.join("fig20.svg"), chart.to_svg().as_bytes())?;
     let _ = writeln!(md, "![Fig. 20](fig20.svg)\n");
-    let _ = writeln!(md, "| case | Bw11 healthy → 100 % | Bw21 healthy → 100 % |\n|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| case | Bw11 healthy → 100 % | Bw21 healthy → 100 % |\n|---|---|---|"
+    );
     for (ci, &(case, d, _, _)) in cases.iter().enumerate() {
         let rows = &all[ci];
         let _ = writeln!(
             md,
             "| {case} ({}) | {:.3} → {:.3} ({:+.1} %) | {:.3} → {:.3} ({:+.1} %) |",
             DampingFactors::NAMES[d],
-            rows[0][2], rows[4][2], pct(rows[4][2], rows[0][2]),
-            rows[0][3], rows[4][3], pct(rows[4][3], rows[0][3]),
+            rows[0][2],
+            rows[4][2],
+            pct(rows[4][2], rows[0][2]),
+            rows[0][3],
+            rows[4][3],
+            pct(rows[4][3], rows[0][3]),
         );
     }
     let _ = writeln!(
@@ -323,12 +385,13 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     // Roll-inertia sensitivity.
     let inertias = [1200.0, 1500.0, 1700.0, 2000.0, 2300.0, 2600.0];
     let mut rcsv = String::from("bogie_roll_inertia,damper,point,increase_pct_at_100\n");
-    let mut rchart = LineChart::new("Sensitivity: RMS increase at 100 % loss vs bogie roll inertia")
-        .x_label("bogie roll inertia J_bφ [kg m²]")
-        .y_label("increase over healthy [%]")
-        .vline(RefLine::new(sc.vehicle.bogie_roll_inertia, "default").dashed(true))
-        .hline(RefLine::new(41.0, "paper: B11, damper 11").dashed(true))
-        .hline(RefLine::new(30.0, "paper: B11, damper 22").dashed(true));
+    let mut rchart =
+        LineChart::new("Sensitivity: RMS increase at 100 % loss vs bogie roll inertia")
+            .x_label("bogie roll inertia J_bφ [kg m²]")
+            .y_label("increase over healthy [%]")
+            .vline(RefLine::new(sc.vehicle.bogie_roll_inertia, "default").dashed(true))
+            .hline(RefLine::new(41.0, "paper: B11, damper 11").dashed(true))
+            .hline(RefLine::new(30.0, "paper: B11, damper 22").dashed(true));
     let healthy = failure_rms(&sc, 0, 0.0, None)?;
     let _ = writeln!(
         md,
@@ -343,7 +406,12 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
         for (k, &(d, p)) in pairs.iter().enumerate() {
             let v = failure_rms(&sc, d, 1.0, Some(j))?;
             let inc = pct(v[p], healthy[p]);
-            let _ = writeln!(rcsv, "{j},{},{},{inc}", DampingFactors::NAMES[d], ["B11", "B21"][p]);
+            let _ = writeln!(
+                rcsv,
+                "{j},{},{},{inc}",
+                DampingFactors::NAMES[d],
+                ["B11", "B21"][p]
+            );
             curves[k].push((j, inc));
             let _ = write!(line, " {inc:+.1} % |");
         }
@@ -352,7 +420,11 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     for (k, &(d, p)) in pairs.iter().enumerate() {
         rchart = rchart.series(
             Series::new(
-                format!("{} failed → {}", DampingFactors::NAMES[d], ["B11", "B21"][p]),
+                format!(
+                    "{} failed → {}",
+                    DampingFactors::NAMES[d],
+                    ["B11", "B21"][p]
+                ),
                 curves[k].clone(),
             )
             .style(SeriesStyle::LineMarkers),

@@ -1,14 +1,659 @@
-//! The study report (placeholder until detect lands).
+//! `railfault roc` and the study report: detection statistics from a runs.csv, their figures,
+//! and a report.md that answers the monitoring engineer's questions with numbers.
+
+use std::fmt::Write as _;
 use std::path::Path;
+
+use anyhow::Context;
+
+use super::svg::{
+    Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
+};
+use crate::detect::{self, ConfigKind, Damper, DetectOptions, DetectResults, RunTable};
+use crate::scenario::Scenario;
+use crate::sweep::store::write_atomic;
 
 /// What the study adds to a plain `roc` run.
 pub struct StudyContext {
-    pub scenario: crate::scenario::Scenario,
+    pub scenario: Scenario,
     pub sweep_seconds: f64,
     pub runs: u64,
 }
 
+/// The paper's measurement points (one side of the front bogie) under both naming schemes, with
+/// the upper limit of the normal operating area (Fig. 13) [m/s²].
+const PAPER_POINTS: [(&str, &str, f64, f64); 4] = [
+    ("B11", "B1", 1.38, 1.83),
+    ("B21", "B2", 1.38, 2.19),
+    ("Bw11", "Bw1", 1.09, 1.90),
+    ("Bw21", "Bw2", 1.13, 1.94),
+];
+
+/// The normal operating area (min, max) of a point, if it is one of the paper's.
+fn normal_area(point: &str) -> Option<(f64, f64)> {
+    PAPER_POINTS
+        .iter()
+        .find(|p| p.0 == point || p.1 == point)
+        .map(|p| (p.2, p.3))
+}
+
+/// Keeps only the columns named in `keep` (in table order); all when none match.
+fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
+    let idx: Vec<usize> = table
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| keep.contains(&p.as_str()))
+        .map(|(i, _)| i)
+        .collect();
+    if idx.is_empty() {
+        return table.clone();
+    }
+    let mut t = table.clone();
+    t.points = idx.iter().map(|&i| table.points[i].clone()).collect();
+    for r in &mut t.rows {
+        r.rms = idx.iter().map(|&i| r.rms[i]).collect();
+    }
+    t
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.0} %", 100.0 * x)
+}
+
 /// Detection statistics and figures of `runs` into `out`; returns a headline summary.
-pub fn roc_and_figures(_runs: &Path, _out: &Path, _ctx: Option<StudyContext>) -> anyhow::Result<String> {
-    anyhow::bail!("not yet")
+///
+/// The analysis uses the paper's four instrumented points (one side of the front bogie) when the
+/// table has them; runs.csv keeps all points.
+pub fn roc_and_figures(
+    runs: &Path,
+    out: &Path,
+    ctx: Option<StudyContext>,
+) -> anyhow::Result<String> {
+    let full = detect::read_runs(runs)?;
+    let names: Vec<&str> = PAPER_POINTS.iter().flat_map(|p| [p.0, p.1]).collect();
+    let table = select_points(&full, &names);
+    let opts = DetectOptions {
+        paper_limits: table
+            .points
+            .iter()
+            .filter_map(|p| normal_area(p).map(|(_, hi)| (p.clone(), hi)))
+            .collect(),
+        ..DetectOptions::default()
+    };
+    let res = detect::analyze(&table, &opts)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    detect::write_outputs(&res, out)?;
+    let figs = figures(&table, &res, out)?;
+    let md = report(&table, &res, &figs, ctx.as_ref());
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    Ok(headline(&res, ctx.as_ref()))
+}
+
+/// Feature names ranked by their mean AUC over the single-damper faults (best first).
+fn ranked_features(res: &DetectResults, points_only: bool) -> Vec<(String, f64)> {
+    let mut names: Vec<String> = Vec::new();
+    for f in &res.features {
+        let n = f.kind.name();
+        if !names.contains(&n) && (!points_only || matches!(f.kind, detect::Feature::Point(_))) {
+            names.push(n);
+        }
+    }
+    let mut out: Vec<(String, f64)> = names
+        .into_iter()
+        .map(|n| {
+            let v: Vec<f64> = res
+                .features
+                .iter()
+                .filter(|f| f.kind.name() == n && matches!(f.fault, ConfigKind::Single { .. }))
+                .map(|f| f.auc)
+                .collect();
+            let m = if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            };
+            (n, m)
+        })
+        .collect();
+    out.sort_by(|a, b| b.1.total_cmp(&a.1));
+    out
+}
+
+/// For damper `d`: (reduction, config id) of its single faults, increasing.
+fn levels(res: &DetectResults, d: Damper) -> Vec<(f64, u32)> {
+    let mut v: Vec<(f64, u32)> = res
+        .configs
+        .iter()
+        .filter_map(|c| match c.kind {
+            ConfigKind::Single { damper, reduction } if damper == d => Some((reduction, c.config)),
+            _ => None,
+        })
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    v
+}
+
+fn dampers(res: &DetectResults) -> Vec<Damper> {
+    Damper::ALL
+        .into_iter()
+        .filter(|d| !levels(res, *d).is_empty())
+        .collect()
+}
+
+/// The best feature for damper `d` by mean AUC over its levels.
+fn best_for(res: &DetectResults, d: Damper) -> Option<(String, f64)> {
+    let lv = levels(res, d);
+    let mut names: Vec<String> = res.features.iter().map(|f| f.kind.name()).collect();
+    names.dedup();
+    let mut best: Option<(String, f64)> = None;
+    let mut seen = std::collections::HashSet::new();
+    for n in names {
+        if !seen.insert(n.clone()) {
+            continue;
+        }
+        let aucs: Vec<f64> = lv
+            .iter()
+            .filter_map(|(_, c)| res.feature(&n, *c).map(|f| f.auc))
+            .collect();
+        if aucs.is_empty() {
+            continue;
+        }
+        let m = aucs.iter().sum::<f64>() / aucs.len() as f64;
+        if best.as_ref().is_none_or(|b| m > b.1) {
+            best = Some((n, m));
+        }
+    }
+    best
+}
+
+fn min_detectable(res: &DetectResults, d: Damper, feature: &str) -> (Option<f64>, Option<f64>) {
+    res.sensitivity
+        .iter()
+        .find(|s| s.damper == d && s.feature == feature)
+        .map(|s| (s.min_reduction_tested, s.min_reduction_interpolated))
+        .unwrap_or((None, None))
+}
+
+struct Figures {
+    files: Vec<(String, String)>,
+}
+
+fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<Figures> {
+    let mut files = Vec::new();
+    let mut save = |name: &str, caption: String, svg: String| -> anyhow::Result<()> {
+        write_atomic(&out.join(name), svg.as_bytes())?;
+        files.push((name.to_string(), caption));
+        Ok(())
+    };
+    for d in dampers(res) {
+        let lv = levels(res, d);
+        // ROC of the best single point and of best2, per reduction level.
+        let best_point = ranked_features(res, true)
+            .into_iter()
+            .max_by(|a, b| {
+                let score = |n: &str| {
+                    lv.iter()
+                        .filter_map(|(_, c)| res.feature(n, *c).map(|f| f.auc))
+                        .sum::<f64>()
+                };
+                score(&a.0).total_cmp(&score(&b.0))
+            })
+            .map(|x| x.0);
+        for feature in best_point
+            .into_iter()
+            .chain(std::iter::once("best2".to_string()))
+        {
+            let mut chart = LineChart::new(format!("ROC: damper {d} failing, feature {feature}"))
+                .x_label("false-alarm rate")
+                .y_label("detection probability")
+                .x_range(0.0, 1.0)
+                .y_range(0.0, 1.0)
+                .legend(LegendPosition::BottomRight)
+                .series(
+                    Series::new("chance", vec![(0.0, 0.0), (1.0, 1.0)])
+                        .dashed(true)
+                        .colour(super::svg::Rgb::GREY),
+                );
+            for (r, c) in &lv {
+                if let Some(f) = res.feature(&feature, *c) {
+                    if let Some(roc) = &f.roc {
+                        let pts = roc
+                            .fpr
+                            .iter()
+                            .zip(&roc.tpr)
+                            .map(|(a, b)| (*a, *b))
+                            .collect();
+                        let pair = if f.kind.pair().is_empty() {
+                            String::new()
+                        } else {
+                            format!(" [{}]", f.kind.pair())
+                        };
+                        chart = chart.series(
+                            Series::new(format!("−{} (AUC {:.3}){pair}", pct(*r), f.auc), pts)
+                                .style(SeriesStyle::StepPost),
+                        );
+                    }
+                }
+            }
+            let fname = format!("roc_{}_{}.svg", d.name(), feature.replace('/', "_over_"));
+            save(
+                &fname,
+                format!("ROC curves, damper {d}, feature {feature}"),
+                chart.to_svg(),
+            )?;
+        }
+        // Pd at Pfa 5 % against reduction, per feature.
+        let mut chart = LineChart::new(format!(
+            "Detection probability at Pfa {} — damper {d}",
+            pct(res.options.sensitivity_pfa)
+        ))
+        .x_label("reduction of the damping constant [%]")
+        .y_label("detection probability")
+        .y_range(0.0, 1.0)
+        .x_range(0.0, 100.0)
+        .hline(
+            RefLine::new(
+                res.options.pd_target,
+                format!("Pd {}", pct(res.options.pd_target)),
+            )
+            .dashed(true),
+        );
+        for n in table
+            .points
+            .iter()
+            .cloned()
+            .chain(std::iter::once("best2".to_string()))
+        {
+            if let Some(s) = res
+                .sensitivity
+                .iter()
+                .find(|s| s.damper == d && s.feature == n)
+            {
+                let mut pts = vec![(0.0, res.options.sensitivity_pfa)];
+                pts.extend(s.points.iter().map(|p| (100.0 * p.reduction, p.op.pd)));
+                chart = chart.series(Series::new(n.clone(), pts).style(SeriesStyle::LineMarkers));
+            }
+        }
+        save(
+            &format!("pd_{}.svg", d.name()),
+            format!(
+                "Pd at Pfa {} against damping loss, damper {d}",
+                pct(res.options.sensitivity_pfa)
+            ),
+            chart.to_svg(),
+        )?;
+    }
+    // RMS distributions per configuration with the normal operating area.
+    for (pi, point) in table.points.iter().enumerate() {
+        let mut chart = BoxChart::new(format!("RMS at {point} per configuration"))
+            .x_label("configuration")
+            .y_label("RMS acceleration [m/s²]")
+            .points(true);
+        if let Some((lo, hi)) = normal_area(point) {
+            chart = chart.band(Band::new(lo, hi, "normal operating area (paper, Fig. 13)"));
+        }
+        for c in &res.configs {
+            let v: Vec<f64> = table
+                .rows
+                .iter()
+                .filter(|r| r.config == c.config)
+                .map(|r| r.rms[pi])
+                .collect();
+            chart = chart.category(c.label.clone(), v);
+        }
+        save(
+            &format!("rms_{point}.svg"),
+            format!("RMS distribution at {point}"),
+            chart.to_svg(),
+        )?;
+    }
+    if let Some(iso) = &res.isolation {
+        let labels: Vec<String> = iso.classes.iter().map(|c| c.to_string()).collect();
+        let frac = |m: &Vec<Vec<usize>>| -> Vec<Vec<f64>> {
+            m.iter()
+                .map(|row| {
+                    let n: usize = row.iter().sum();
+                    row.iter()
+                        .map(|&v| {
+                            if n == 0 {
+                                f64::NAN
+                            } else {
+                                v as f64 / n as f64
+                            }
+                        })
+                        .collect()
+                })
+                .collect()
+        };
+        let chart = Heatmap::new(format!(
+            "Isolation: which damper failed (test half, accuracy {})",
+            pct(iso.accuracy)
+        ))
+        .rows(labels.clone())
+        .columns(labels.clone())
+        .row_label("true")
+        .column_label("predicted")
+        .values(frac(&iso.confusion))
+        .decimals(2);
+        save(
+            "confusion.svg",
+            "Confusion matrix, all reductions (row fractions)".into(),
+            chart.to_svg(),
+        )?;
+        if let Some(level) = iso
+            .by_reduction
+            .iter()
+            .find(|l| (l.reduction - 0.5).abs() < 1e-9)
+        {
+            let chart = Heatmap::new(format!(
+                "Isolation at 50 % loss (accuracy {})",
+                pct(level.accuracy)
+            ))
+            .rows(labels.clone())
+            .columns(labels)
+            .row_label("true")
+            .column_label("predicted")
+            .values(frac(&level.confusion))
+            .decimals(2);
+            save(
+                "confusion_50.svg",
+                "Confusion matrix at 50 % loss".into(),
+                chart.to_svg(),
+            )?;
+        }
+    }
+    Ok(Figures { files })
+}
+
+fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "detection (Pfa {}, Pd target {}):",
+        pct(res.options.sensitivity_pfa),
+        pct(res.options.pd_target)
+    );
+    for d in dampers(res) {
+        if let Some((f, auc)) = best_for(res, d) {
+            let (tested, interp) = min_detectable(res, d, &f);
+            let lv = levels(res, d);
+            let aucs: Vec<String> = lv
+                .iter()
+                .filter_map(|(r, c)| {
+                    res.feature(&f, *c)
+                        .map(|x| format!("{}: {:.3}", pct(*r), x.auc))
+                })
+                .collect();
+            let _ =
+                writeln!(
+                s,
+                "  {d}: best feature {f} (mean AUC {auc:.3}; {}); smallest detectable loss {}{}",
+                aucs.join(", "),
+                tested.map(pct).unwrap_or_else(|| "none tested".into()),
+                interp.map(|x| format!(" (interpolated {})", pct(x))).unwrap_or_default()
+            );
+        }
+    }
+    if let Some(iso) = &res.isolation {
+        let by: Vec<String> = iso
+            .by_reduction
+            .iter()
+            .map(|l| format!("{}: {}", pct(l.reduction), pct(l.accuracy)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  isolation accuracy {} ({})",
+            pct(iso.accuracy),
+            by.join(", ")
+        );
+    }
+    for r in &res.paper_rule {
+        if r.rule == "any" {
+            let _ = writeln!(
+                s,
+                "  paper rule (any point above its normal-area limit): false-alarm rate {:.1} %",
+                100.0 * r.false_alarm_rate
+            );
+        }
+    }
+    if let Some(c) = ctx {
+        let _ = write!(s, "  sweep: {} runs in {:.1} s", c.runs, c.sweep_seconds);
+    }
+    s
+}
+
+fn report(
+    table: &RunTable,
+    res: &DetectResults,
+    figs: &Figures,
+    ctx: Option<&StudyContext>,
+) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Damper-fault detectability study\n");
+    if let Some(c) = ctx {
+        let s = &c.scenario;
+        let _ = writeln!(
+            md,
+            "Generated by `railfault study` (railfault {}). {}-DOF model; {} realizations per \
+             configuration (common random tracks), each {} km of ORE B176 track with σ drawn as \
+             {} mm and the speed as {} km/h; RMS over {} s windows after the ramp (as the \
+             measurement's 20 s sequences). {} runs took {:.1} s on the sweep's backend.\n",
+            env!("CARGO_PKG_VERSION"),
+            s.sweep.model.label(),
+            s.sweep.realizations,
+            s.track.length_m / 1000.0,
+            s.sweep.sigma_mm.describe(),
+            s.sweep.speed_kmh.describe(),
+            s.sweep.window_s,
+            c.runs,
+            c.sweep_seconds
+        );
+    } else {
+        let _ = writeln!(
+            md,
+            "Generated by `railfault roc` (railfault {}).\n",
+            env!("CARGO_PKG_VERSION")
+        );
+    }
+    let _ = writeln!(
+        md,
+        "Sensors: the paper's four accelerometers on one side of the front bogie ({}). {} healthy \
+         samples; each fault configuration has as many. A sample is one window of one run; the \
+         healthy population spans the track-quality and speed spread, so false-alarm rates are \
+         honest for that spread. Alarm rule: score > threshold, the threshold set on the healthy \
+         samples for the stated false-alarm rate (Pfa).\n",
+        table.points.join(", "),
+        res.n_healthy
+    );
+    let _ = writeln!(md, "## How large a loss can be detected?\n");
+    let _ = writeln!(
+        md,
+        "| failed damper | best feature | AUC at 25 / 50 / 75 / 100 % loss | Pd at Pfa 5 %, 50 % loss | smallest loss with Pd ≥ {} at Pfa ≤ {} |\n|---|---|---|---|---|",
+        pct(res.options.pd_target),
+        pct(res.options.sensitivity_pfa)
+    );
+    for d in dampers(res) {
+        if let Some((f, _)) = best_for(res, d) {
+            let lv = levels(res, d);
+            let aucs: Vec<String> = lv
+                .iter()
+                .map(|(_, c)| {
+                    res.feature(&f, *c)
+                        .map(|x| format!("{:.3}", x.auc))
+                        .unwrap_or("–".into())
+                })
+                .collect();
+            let pd50 = lv
+                .iter()
+                .find(|(r, _)| (*r - 0.5).abs() < 1e-9)
+                .and_then(|(_, c)| res.feature(&f, *c))
+                .map(|x| pct(x.at_sensitivity_pfa.pd))
+                .unwrap_or("–".into());
+            let (tested, interp) = min_detectable(res, d, &f);
+            let pair = res
+                .features
+                .iter()
+                .find(|x| x.kind.name() == f && !x.kind.pair().is_empty())
+                .map(|x| format!(" ({})", x.kind.pair()))
+                .unwrap_or_default();
+            let _ = writeln!(
+                md,
+                "| {d} | {f}{pair} | {} | {pd50} | {}{} |",
+                aucs.join(" / "),
+                tested.map(pct).unwrap_or_else(|| "not reached".into()),
+                interp
+                    .map(|x| format!(" (≈ {})", pct(x)))
+                    .unwrap_or_default()
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nAUC by single feature and damper at 50 % loss (1 = perfect, 0.5 = chance):\n"
+    );
+    let mut header = String::from("| feature |");
+    let mut sep = String::from("|---|");
+    let ds = dampers(res);
+    for d in &ds {
+        let _ = write!(header, " {d} |");
+        sep += "---|";
+    }
+    let _ = writeln!(md, "{header}\n{sep}");
+    for (n, _) in ranked_features(res, false).iter().take(12) {
+        let mut line = format!("| {n} |");
+        for d in &ds {
+            let v = levels(res, *d)
+                .iter()
+                .find(|(r, _)| (*r - 0.5).abs() < 1e-9)
+                .and_then(|(_, c)| res.feature(n, *c))
+                .map(|x| format!("{:.3}", x.auc))
+                .unwrap_or("–".into());
+            let _ = write!(line, " {v} |");
+        }
+        let _ = writeln!(md, "{line}");
+    }
+    let _ = writeln!(md, "\nAll features and levels: [auc.csv](auc.csv), [sensitivity.csv](sensitivity.csv), [min_detectable.csv](min_detectable.csv), ROC points in [roc.csv](roc.csv).\n");
+    let _ = writeln!(
+        md,
+        "## The paper's rule: RMS above the upper limit of the normal operating area\n"
+    );
+    let _ = writeln!(md, "| rule | false-alarm rate on healthy samples | Pd at 50 % loss (c11 / c12 / c21 / c22) | Pd at 100 % loss |\n|---|---|---|---|");
+    for r in &res.paper_rule {
+        let at = |level: f64| -> String {
+            ds.iter()
+                .map(|d| {
+                    levels(res, *d)
+                        .iter()
+                        .find(|(x, _)| (*x - level).abs() < 1e-9)
+                        .and_then(|(_, c)| r.per_config.iter().find(|p| p.config == *c))
+                        .map(|p| pct(p.rate))
+                        .unwrap_or("–".into())
+                })
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} % | {} | {} |",
+            r.rule,
+            100.0 * r.false_alarm_rate,
+            at(0.5),
+            at(1.0)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe fixed limits come from 17 measured sequences; on a healthy population with this \
+         track-quality and speed spread they give the false-alarm rate above, and they ignore \
+         that the same spread moves every point together. Thresholds set on a healthy \
+         population for a stated Pfa, and ratios of points (which cancel the common track and \
+         speed factor), do better. Data: [paper_rule.csv](paper_rule.csv).\n"
+    );
+    if let Some(iso) = &res.isolation {
+        let _ = writeln!(md, "## Which damper failed?\n");
+        let _ = writeln!(
+            md,
+            "A Gaussian classifier with pooled covariance (LDA) on ln RMS of the four points, \
+             trained on the even realizations ({} samples) and tested on the odd ones ({}). \
+             Overall accuracy **{}**.\n\n| loss | test samples | accuracy |\n|---|---|---|",
+            iso.n_train,
+            iso.n_test,
+            pct(iso.accuracy)
+        );
+        for l in &iso.by_reduction {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} |",
+                if l.reduction == 0.0 {
+                    "healthy".to_string()
+                } else {
+                    pct(l.reduction)
+                },
+                l.n_test,
+                pct(l.accuracy)
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nData: [confusion.csv](confusion.csv), [isolation.csv](isolation.csv).\n"
+        );
+    }
+    let _ = writeln!(md, "## What a monitoring engineer should conclude\n");
+    let mut concl = Vec::new();
+    for d in &ds {
+        if let Some((f, _)) = best_for(res, *d) {
+            let (tested, _) = min_detectable(res, *d, &f);
+            concl.push(match tested {
+                Some(t) => format!(
+                    "a {} loss of damper {d} is caught with Pd ≥ {} at Pfa ≤ {} (feature {f})",
+                    pct(t),
+                    pct(res.options.pd_target),
+                    pct(res.options.sensitivity_pfa)
+                ),
+                None => format!(
+                    "no tested loss of damper {d} reaches Pd {} at Pfa {} (best feature {f})",
+                    pct(res.options.pd_target),
+                    pct(res.options.sensitivity_pfa)
+                ),
+            });
+        }
+    }
+    let _ = writeln!(
+        md,
+        "- With the paper's four sensors and this spread of track quality and speed, {}.",
+        concl.join("; ")
+    );
+    let frame_vs_box = ["B11", "B21", "B1", "B2"];
+    let best_single = ranked_features(res, true);
+    if let Some((top, auc)) = best_single.first() {
+        let _ = writeln!(
+            md,
+            "- Best single point over all faults: {top} (mean AUC {auc:.3}). {}",
+            if frame_vs_box.contains(&top.as_str()) {
+                "As the paper argues, the frame points carry the signature; the axle boxes barely react."
+            } else {
+                "Unlike the paper's argument, an axle-box point ranks first here."
+            }
+        );
+    }
+    let _ = writeln!(
+        md,
+        "- Absolute RMS thresholds suffer from the track-quality spread: features that compare \
+         points (ratios, the two-point discriminant) separate faults far better than any single \
+         RMS level.\n- The results depend on the bogie roll inertia, which the paper does not \
+         give (see results/paper/report.md); use the real bogie's value before relying on the \
+         numbers.\n"
+    );
+    let _ = writeln!(md, "## Figures\n");
+    for (f, cap) in &figs.files {
+        let _ = writeln!(md, "### {cap}\n\n![{cap}]({f})\n");
+    }
+    if !res.warnings.is_empty() {
+        let _ = writeln!(md, "## Notes\n");
+        for w in &res.warnings {
+            let _ = writeln!(md, "- {w}");
+        }
+    }
+    md
 }

@@ -175,7 +175,10 @@ impl Default for SweepSection {
             model: ModelKind::Dof20,
             realizations: 32,
             seed: 1,
-            dampers: DampingFactors::NAMES.iter().map(|s| s.to_string()).collect(),
+            dampers: DampingFactors::NAMES
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
             reductions: vec![0.25, 0.5, 0.75, 1.0],
             configs: Vec::new(),
             random: None,
@@ -350,12 +353,12 @@ fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
 impl Scenario {
     /// Parses TOML text (`origin` names it in messages), applies `--set` overrides, validates.
     pub fn from_toml(text: &str, origin: &str, sets: &[String]) -> Result<Self, ScenarioError> {
-        let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            ScenarioError::Syntax {
-                origin: origin.into(),
-                message: e.message().to_string() + &span_line(text, e.span()),
-            }
-        })?;
+        let mut doc: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| ScenarioError::Syntax {
+                    origin: origin.into(),
+                    message: e.message().to_string() + &span_line(text, e.span()),
+                })?;
         check_keys(&doc, origin)?;
         for s in sets {
             apply_set(&mut doc, s)?;
@@ -504,7 +507,10 @@ impl Scenario {
             range("sweep.reductions", x, 0.0, false, 1.0)?;
         }
         for c in &s.configs {
-            for (name, x) in DampingFactors::NAMES.iter().zip([c.c11, c.c12, c.c21, c.c22]) {
+            for (name, x) in DampingFactors::NAMES
+                .iter()
+                .zip([c.c11, c.c12, c.c21, c.c22])
+            {
                 range(&format!("sweep.configs.{name}"), x, 0.0, true, 1.0)?;
             }
         }

@@ -48,7 +48,10 @@ fn set_overrides_and_partial_sections() {
 fn unknown_keys_name_the_closest() {
     let e = Scenario::from_toml("[track]\nsigmamm = 1.0\n", "f.toml", &[]).unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains("track.sigmamm") && msg.contains("track.sigma_mm"), "{msg}");
+    assert!(
+        msg.contains("track.sigmamm") && msg.contains("track.sigma_mm"),
+        "{msg}"
+    );
     let e = Scenario::defaults_with(&["run.sped_kmh=100".into()]).unwrap_err();
     assert!(e.to_string().contains("run.speed_kmh"), "{e}");
     let e = Scenario::from_toml("[trak]\n", "f.toml", &[]).unwrap_err();
@@ -70,13 +73,19 @@ fn out_of_range_values_name_key_value_and_range() {
         ("sweep.dampers=[\"c13\"]", "sweep.dampers"),
         ("sweep.reductions=[0]", "sweep.reductions"),
         ("sweep.realizations=0", "sweep.realizations"),
-        ("sweep.speed_kmh={dist=\"uniform\", min=150, max=120}", "sweep.speed_kmh"),
+        (
+            "sweep.speed_kmh={dist=\"uniform\", min=150, max=120}",
+            "sweep.speed_kmh",
+        ),
         ("track.quality=QN7", "track.quality"),
     ] {
         let e = Scenario::defaults_with(&[set.into()]).unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains(key), "{set}: {msg}");
-        assert!(msg.contains("allowed") || msg.contains("must"), "{set}: {msg}");
+        assert!(
+            msg.contains("allowed") || msg.contains("must"),
+            "{set}: {msg}"
+        );
     }
 }
 
@@ -86,7 +95,10 @@ fn malformed_toml_and_types_are_errors() {
     assert!(matches!(e, ScenarioError::Syntax { .. }), "{e}");
     assert!(e.to_string().contains("bad.toml"));
     let e = Scenario::from_toml("[track]\ncomponents = \"many\"\n", "bad.toml", &[]).unwrap_err();
-    assert!(e.to_string().contains("components") || e.to_string().contains("invalid"), "{e}");
+    assert!(
+        e.to_string().contains("components") || e.to_string().contains("invalid"),
+        "{e}"
+    );
     let e = Scenario::defaults_with(&["trackcomponents=3".into()]).unwrap_err();
     assert!(matches!(e, ScenarioError::Set { .. }), "{e}");
 }

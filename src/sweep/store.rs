@@ -167,7 +167,10 @@ impl RunsFile {
                 dir.display()
             )));
         }
-        write_atomic(&mpath, serde_json::to_string_pretty(manifest).unwrap().as_bytes())?;
+        write_atomic(
+            &mpath,
+            serde_json::to_string_pretty(manifest).unwrap().as_bytes(),
+        )?;
         write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
         let (completed, rows, keep) = if path.exists() {
             scan_existing(&path, &head, windows)?
@@ -220,7 +223,15 @@ impl RunsFile {
                 let _ = write!(
                     buf,
                     "{},{},{},{},{},{},{},{},{}",
-                    p.config, p.realization, w, d[0], d[1], d[2], d[3], p.draw.sigma_mm, p.draw.speed_kmh
+                    p.config,
+                    p.realization,
+                    w,
+                    d[0],
+                    d[1],
+                    d[2],
+                    d[3],
+                    p.draw.sigma_mm,
+                    p.draw.speed_kmh
                 );
                 for v in ms {
                     let _ = write!(buf, ",{}", v.sqrt());
@@ -258,7 +269,10 @@ fn scan_existing(path: &Path, head: &str, windows: &[u64]) -> Result<(u64, u64, 
         return Err(SweepError::Parse {
             path: path.to_path_buf(),
             line: 1,
-            message: format!("the header does not match this sweep (expected {})", head.trim()),
+            message: format!(
+                "the header does not match this sweep (expected {})",
+                head.trim()
+            ),
         });
     }
     let mut pos = head.len();
@@ -382,14 +396,21 @@ pub(super) fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, 
                 return Err(bad(format!("{} fields, expected {ncols}", fields.len())));
             }
             let num = |j: usize| -> Result<u64, SweepError> {
-                fields[j]
-                    .parse()
-                    .map_err(|_| bad(format!("column {}: {:?} is not an integer", LEAD_COLUMNS[j], fields[j])))
+                fields[j].parse().map_err(|_| {
+                    bad(format!(
+                        "column {}: {:?} is not an integer",
+                        LEAD_COLUMNS[j], fields[j]
+                    ))
+                })
             };
             for (j, f) in fields.iter().enumerate().skip(3) {
                 let ok = f.parse::<f64>().map(f64::is_finite).unwrap_or(false);
                 if !ok {
-                    let name = if j < LEAD_COLUMNS.len() { LEAD_COLUMNS[j] } else { points[j - LEAD_COLUMNS.len()] };
+                    let name = if j < LEAD_COLUMNS.len() {
+                        LEAD_COLUMNS[j]
+                    } else {
+                        points[j - LEAD_COLUMNS.len()]
+                    };
                     return Err(bad(format!("column {name}: {f:?} is not a finite number")));
                 }
             }

@@ -24,7 +24,14 @@ pub struct Case {
     pub job: RunJob,
 }
 
-pub fn case(kind: ModelKind, damping: DampingFactors, sigma_mm: f64, realization: u64, length_m: f64, window_s: f64) -> Case {
+pub fn case(
+    kind: ModelKind,
+    damping: DampingFactors,
+    sigma_mm: f64,
+    realization: u64,
+    length_m: f64,
+    window_s: f64,
+) -> Case {
     let p = VehicleParams::default();
     let ss = model::assemble(kind, &p, &damping).state_space();
     let dt = 1.0 / 2048.0;
@@ -55,5 +62,8 @@ pub fn case(kind: ModelKind, damping: DampingFactors, sigma_mm: f64, realization
 #[track_caller]
 pub fn assert_rel(a: f64, b: f64, rtol: f64, what: &str) {
     let rel = (a / b - 1.0).abs();
-    assert!(rel <= rtol, "{what}: {a} vs {b} (relative {rel:.3e} > {rtol:.1e})");
+    assert!(
+        rel <= rtol,
+        "{what}: {a} vs {b} (relative {rel:.3e} > {rtol:.1e})"
+    );
 }

@@ -1,4 +1,6 @@
 //! The integration-test binary: one module per area.
+mod batch;
+mod cli;
 mod common;
 mod gpu;
 mod physics;

@@ -40,7 +40,9 @@ fn periodogram(sigma_mm: f64) -> (Vec<f64>, Vec<f64>, f64) {
     let d_bin = 2.0 * std::f64::consts::PI / period;
     let omega: Vec<f64> = (0..n / 2).map(|m| m as f64 * d_bin).collect();
     // One-sided power per bin: |X_m|²·2/n² is the variance carried by bin m.
-    let power: Vec<f64> = (0..n / 2).map(|m| 2.0 * buf[m].norm_sqr() / (n as f64).powi(2)).collect();
+    let power: Vec<f64> = (0..n / 2)
+        .map(|m| 2.0 * buf[m].norm_sqr() / (n as f64).powi(2))
+        .collect();
     (omega, power, d_bin)
 }
 
@@ -56,13 +58,23 @@ fn synthesized_sigma_over_3_to_25_m_is_the_requested_sigma() {
             .map(|(_, p)| p)
             .sum();
         // 300 lines approximate ∫Φ over the band to 0.8 % (endpoint weights of the line sum).
-        assert_rel(var.sqrt(), sigma * 1e-3, 0.01, "σ over 3–25 m from the periodogram");
+        assert_rel(
+            var.sqrt(),
+            sigma * 1e-3,
+            0.01,
+            "σ over 3–25 m from the periodogram",
+        );
     }
     // With 3000 lines the quadrature error vanishes: σ within 0.1 %.
     let mut spec = track_spec(1.7);
     spec.components = 3000;
     let r = track::realization(&spec, 1, 0);
-    assert_rel(r.band_variance([3.0, 25.0]).sqrt(), 1.7e-3, 1e-3, "σ with 3000 lines");
+    assert_rel(
+        r.band_variance([3.0, 25.0]).sqrt(),
+        1.7e-3,
+        1e-3,
+        "σ with 3000 lines",
+    );
 }
 
 #[test]
@@ -87,7 +99,12 @@ fn periodogram_follows_the_ore_b176_psd() {
             .map(|x| track::psd(x.0, a) * d_omega / (2.0 * std::f64::consts::PI))
             .sum::<f64>()
             / g.len() as f64;
-        assert_rel(measured, expected, 1e-6, &format!("periodogram near Ω = {w_mid:.3} rad/m"));
+        assert_rel(
+            measured,
+            expected,
+            1e-6,
+            &format!("periodogram near Ω = {w_mid:.3} rad/m"),
+        );
     }
 }
 
@@ -99,7 +116,9 @@ fn phases_are_reproducible_uniform_and_independent() {
     let c = track::realization(&spec, 3, 18);
     assert_eq!(a.phase_rad, b.phase_rad);
     assert_ne!(a.phase_rad, c.phase_rad);
-    let all: Vec<f64> = (0..200).flat_map(|r| track::realization(&spec, 3, r).phase_rad).collect();
+    let all: Vec<f64> = (0..200)
+        .flat_map(|r| track::realization(&spec, 3, r).phase_rad)
+        .collect();
     let n = all.len() as f64;
     let mean = all.iter().sum::<f64>() / n;
     let var = all.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / n;
@@ -134,16 +153,31 @@ fn time_engine_matches_closed_form_at_every_point() {
     // every point, axle boxes included (measured: ~1e-6).
     let cases = [
         (ModelKind::Dof15, DampingFactors::HEALTHY),
-        (ModelKind::Dof20, DampingFactors::from_array([0.0, 1.0, 1.0, 0.5])),
+        (
+            ModelKind::Dof20,
+            DampingFactors::from_array([0.0, 1.0, 1.0, 0.5]),
+        ),
     ];
     for (kind, d) in cases {
         let c = case(kind, d, 1.7, 2, 2000.0, 0.0);
         let (out, _) = cpu::simulate(&c.job, 0, false).unwrap();
         let w = c.job.plan.window(0);
-        let y = spectral::steady_state(&c.ss, &c.job.track, c.job.speed_mps, &c.job.delays_m, c.job.system.dt_s, w);
+        let y = spectral::steady_state(
+            &c.ss,
+            &c.job.track,
+            c.job.speed_mps,
+            &c.job.delays_m,
+            c.job.system.dt_s,
+            w,
+        );
         for (p, name) in kind.point_names().iter().enumerate() {
             let cf = (y.iter().map(|v| v[p] * v[p]).sum::<f64>() / y.len() as f64).sqrt();
-            assert_rel(out.rms()[0][p], cf, 1e-3, &format!("{kind:?} {name} time vs closed form"));
+            assert_rel(
+                out.rms()[0][p],
+                cf,
+                1e-3,
+                &format!("{kind:?} {name} time vs closed form"),
+            );
         }
     }
 }
@@ -162,7 +196,13 @@ fn monte_carlo_mean_converges_to_spectral_rms() {
         .collect();
     let c = case(kind, DampingFactors::HEALTHY, 1.4, 0, 2000.0, 0.0);
     let lines = track::lines(&track_spec(1.4));
-    let rms = spectral::stationary_rms(&c.ss, &lines.omega_rad_m, &lines.amp_m, c.job.speed_mps, &c.job.delays_m);
+    let rms = spectral::stationary_rms(
+        &c.ss,
+        &lines.omega_rad_m,
+        &lines.amp_m,
+        c.job.speed_mps,
+        &c.job.delays_m,
+    );
     for p in 0..4 {
         let v: Vec<f64> = runs.iter().map(|r| r[p]).collect();
         let mean = v.iter().sum::<f64>() / n as f64;
@@ -174,7 +214,11 @@ fn monte_carlo_mean_converges_to_spectral_rms() {
             "point {p}: MC mean square {mean} vs spectral {target} (SE {se})"
         );
         // And the scatter is the small one random phases give over 2 km (≈ ±0.4 % RMS).
-        assert!(sd / target < 0.03, "point {p}: relative SD of mean square {}", sd / target);
+        assert!(
+            sd / target < 0.03,
+            "point {p}: relative SD of mean square {}",
+            sd / target
+        );
     }
 }
 
@@ -187,9 +231,22 @@ fn paper_table2_within_one_percentage_point() {
         (1.7, [7.69, 8.87, 1.39, 3.38]),
     ];
     for (sigma, printed) in table {
-        let c = case(ModelKind::Dof15, DampingFactors::HEALTHY, sigma, 0, 2000.0, 0.0);
+        let c = case(
+            ModelKind::Dof15,
+            DampingFactors::HEALTHY,
+            sigma,
+            0,
+            2000.0,
+            0.0,
+        );
         let lines = track::lines(&track_spec(sigma));
-        let rms = spectral::stationary_rms(&c.ss, &lines.omega_rad_m, &lines.amp_m, c.job.speed_mps, &c.job.delays_m);
+        let rms = spectral::stationary_rms(
+            &c.ss,
+            &lines.omega_rad_m,
+            &lines.amp_m,
+            c.job.speed_mps,
+            &c.job.delays_m,
+        );
         for p in 0..4 {
             let pct = 100.0 * (rms[p] - measured[p]).abs() / measured[p];
             assert!(
@@ -204,7 +261,14 @@ fn paper_table2_within_one_percentage_point() {
 #[test]
 fn windows_partition_the_evaluation_interval() {
     // The mean of the window mean-squares (equal lengths) equals the mean square over their union.
-    let c = case(ModelKind::Dof15, DampingFactors::HEALTHY, 1.7, 4, 2000.0, 20.0);
+    let c = case(
+        ModelKind::Dof15,
+        DampingFactors::HEALTHY,
+        1.7,
+        4,
+        2000.0,
+        20.0,
+    );
     assert_eq!(c.job.plan.n_windows, 2);
     let (out, hist) = cpu::simulate(&c.job, 0, true).unwrap();
     for w in 0..2 {

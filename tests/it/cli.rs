@@ -1,0 +1,486 @@
+//! The binary as a user runs it: outputs, exit codes and messages for bad input, sweeps that are
+//! sharded, merged, killed and resumed.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_railfault"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin()
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("railfault runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A fresh empty folder under the target dir.
+fn scratch(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small but complete sweep: 5 configurations × 6 realizations, 400 m runs, 4 s windows.
+const SMALL: &[&str] = &[
+    "--set",
+    "sweep.realizations=6",
+    "--set",
+    "sweep.reductions=[1.0]",
+    "--set",
+    "track.length_m=400",
+    "--set",
+    "sweep.window_s=4",
+    "--set",
+    "sweep.batch=4",
+    "--set",
+    "sweep.speed_kmh={dist=\"uniform\", min=120, max=150}",
+    "--set",
+    "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
+];
+
+fn sweep(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "sweep",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(SMALL);
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+#[test]
+fn rms_json_gives_the_points_in_m_s2() {
+    let o = run(&[
+        "rms",
+        "--model",
+        "15",
+        "--quality",
+        "QN2",
+        "--speed",
+        "137",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // Table 2 (QN2): the frame RMS is the measured mean +7.69 % / +8.87 %, within 1 point.
+    let b1 = v["points"]["B1"].as_f64().unwrap();
+    let b2 = v["points"]["B2"].as_f64().unwrap();
+    assert!((100.0 * (b1 / 1.56 - 1.0) - 7.69).abs() < 1.0, "B1 {b1}");
+    assert!((100.0 * (b2 / 1.69 - 1.0) - 8.87).abs() < 1.0, "B2 {b2}");
+    assert_eq!(v["points"].as_object().unwrap().len(), 4);
+    let o = run(&[
+        "rms",
+        "--model",
+        "20",
+        "--damping",
+        "c11=0",
+        "--format",
+        "json",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let p = v["points"].as_object().unwrap();
+    assert_eq!(p.len(), 8);
+    // The removed damper raises the frame point above it (B11) more than its twin (B12).
+    assert!(p["B11"].as_f64().unwrap() > p["B12"].as_f64().unwrap());
+}
+
+#[test]
+fn simulate_writes_csv_and_svg() {
+    let d = scratch("simulate");
+    let csv = d.join("run.csv");
+    let svg = d.join("run.svg");
+    let o = run(&[
+        "simulate",
+        "--set",
+        "track.length_m=300",
+        "--out",
+        csv.to_str().unwrap(),
+        "--svg",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let body = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = body.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t_s,eta1_m,eta2_m,eta3_m,eta4_m,B1_m_s2,B2_m_s2,Bw1_m_s2,Bw2_m_s2"
+    );
+    let n = lines.count();
+    // 300 m at 137 km/h and 2048 samples/s.
+    assert_eq!(n, (300.0 / (137.0 / 3.6) * 2048.0) as usize + 1);
+    assert!(
+        std::fs::read_to_string(&svg).unwrap().starts_with("<svg")
+            || std::fs::read_to_string(&svg).unwrap().contains("<svg")
+    );
+}
+
+/// Each bad input: exit code 2, a message naming the problem, no panic.
+#[test]
+fn bad_inputs_exit_2_with_a_message() {
+    let d = scratch("bad");
+    let bad_toml = d.join("bad.toml");
+    std::fs::write(&bad_toml, "[track\nlength_m = 3").unwrap();
+    let unknown = d.join("unknown.toml");
+    std::fs::write(&unknown, "[track]\nsigmamm = 1.2\n").unwrap();
+    let truncated = d.join("truncated.csv");
+    std::fs::write(&truncated, "config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh,B1\n0,0,0,1,1,1,1,1.7,137,1.6\n1,0,0,0.5,1,1,1,1.7,13").unwrap();
+    let nan = d.join("nan.csv");
+    std::fs::write(&nan, "config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh,B1\n0,0,0,1,1,1,1,1.7,137,NaN\n").unwrap();
+    let missing_col = d.join("cols.csv");
+    std::fs::write(&missing_col, "config,realization,c11\n0,0,1\n").unwrap();
+    let (b, u, t, n, m) = (
+        bad_toml.to_str().unwrap(),
+        unknown.to_str().unwrap(),
+        truncated.to_str().unwrap(),
+        nan.to_str().unwrap(),
+        missing_col.to_str().unwrap(),
+    );
+    let out = d.join("o");
+    let o_s = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["rms", "--scenario", b], "malformed TOML"),
+        (vec!["rms", "--scenario", u], "track.sigma_mm"),
+        (
+            vec!["rms", "--scenario", "/nonexistent/x.toml"],
+            "/nonexistent/x.toml",
+        ),
+        (vec!["rms", "--speed", "0"], "run.speed_kmh"),
+        (vec!["rms", "--speed", "-4"], "run.speed_kmh"),
+        (vec!["rms", "--set", "run.speed_kmh=nan"], "run.speed_kmh"),
+        (vec!["rms", "--set", "run.speed_kmh=inf"], "run.speed_kmh"),
+        (vec!["rms", "--sigma-mm", "-1"], "track.sigma_mm"),
+        (
+            vec!["rms", "--set", "track.components=0"],
+            "track.components",
+        ),
+        (vec!["rms", "--set", "track.length_m=0"], "track.length_m"),
+        (
+            vec!["rms", "--set", "track.wavelength_m=[120, 3]"],
+            "track.wavelength_m",
+        ),
+        (
+            vec!["rms", "--set", "track.sigma_band_m=[25, 3]"],
+            "track.sigma_band_m",
+        ),
+        (vec!["rms", "--damping", "c11=1.5"], "damping.c11"),
+        (vec!["rms", "--damping", "c31=0.5"], "c31"),
+        (vec!["rms", "--damping", "c11=abc"], "abc"),
+        (
+            vec!["rms", "--model", "15", "--damping", "c11=0"],
+            "--model 20",
+        ),
+        (vec!["rms", "--set", "track.bogus=1"], "track.bogus"),
+        (vec!["rms", "--set", "run.speed_kmh"], "section.key=value"),
+        (vec!["rms", "--set", "run.speed_kmh=[1,"], "run.speed_kmh"),
+        (vec!["rms", "--set", "run.dt_s=0.005"], "run.dt_s"),
+        (
+            vec!["rms", "--method", "time", "--set", "track.length_m=50"],
+            "too short",
+        ),
+        (
+            vec!["modes", "--set", "vehicle.bogie_mass=-1"],
+            "vehicle.bogie_mass",
+        ),
+        (vec!["modes", "--format", "xml"], "xml"),
+        (
+            vec!["simulate", "--set", "track.ramp_m=-5", "--out", o_s],
+            "track.ramp_m",
+        ),
+        (
+            vec!["sweep", "--out", o_s, "--set", "sweep.dampers=[\"c13\"]"],
+            "sweep.dampers",
+        ),
+        (
+            vec!["sweep", "--out", o_s, "--set", "sweep.realizations=0"],
+            "sweep.realizations",
+        ),
+        (vec!["sweep", "--out", o_s, "--shard", "3/2"], "--shard"),
+        (
+            vec!["sweep", "--out", o_s, "--set", "sweep.model=\"15\""],
+            "sweep.model",
+        ),
+        (
+            vec!["sweep", "--out", o_s, "--set", "sweep.spread.bogie_mas=0.1"],
+            "bogie_mas",
+        ),
+        (vec!["roc", "--runs", t, "--out", o_s], "line 3"),
+        (vec!["roc", "--runs", n, "--out", o_s], "line 2"),
+        (vec!["roc", "--runs", m, "--out", o_s], "cols.csv"),
+        (
+            vec!["roc", "--runs", "/nonexistent/runs.csv", "--out", o_s],
+            "/nonexistent/runs.csv",
+        ),
+        (vec!["merge", t, "--out", o_s], "manifest.json"),
+        (
+            vec!["study", "--set", "sweep.window_s=-1", "--out", o_s],
+            "sweep.window_s",
+        ),
+        (vec!["bench", "--set", "run.speed_kmh=0"], "run.speed_kmh"),
+    ];
+    for (args, needle) in cases {
+        let o = run(&args);
+        let msg = text(&o);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{args:?}: expected exit 2, got {:?}\n{msg}",
+            o.status.code()
+        );
+        assert!(
+            msg.contains(needle),
+            "{args:?}: message lacks {needle:?}:\n{msg}"
+        );
+        assert!(!msg.contains("panicked"), "{args:?} panicked:\n{msg}");
+    }
+    // Nothing half-written: the failed commands left no output folder contents.
+    assert!(!out.join("runs.csv").exists());
+}
+
+#[test]
+fn unwritable_output_folder_is_exit_2() {
+    let d = scratch("unwritable");
+    let file = d.join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let target = file.join("sub");
+    let o = sweep(&target, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("a_file"), "{}", text(&o));
+}
+
+#[test]
+fn sweep_refuses_another_scenarios_folder() {
+    let d = scratch("other");
+    let o = sweep(&d, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = sweep(&d, &["--set", "sweep.seed=99", "--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("another scenario"), "{}", text(&o));
+    let o = sweep(&d, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("--resume"), "{}", text(&o));
+}
+
+fn rows(p: &Path) -> String {
+    std::fs::read_to_string(p.join("runs.csv")).unwrap()
+}
+
+#[test]
+fn sharded_sweep_merged_equals_one_shot_and_batch_size_does_not_matter() {
+    let d = scratch("shards");
+    let one = d.join("one");
+    assert!(sweep(&one, &[]).status.success());
+    let other_batch = d.join("batch1");
+    assert!(sweep(&other_batch, &["--set", "sweep.batch=1"])
+        .status
+        .success());
+    assert_eq!(
+        rows(&one),
+        rows(&other_batch),
+        "rows depend on the batch size"
+    );
+    let mut shard_files = Vec::new();
+    for k in 1..=3 {
+        let s = d.join(format!("s{k}"));
+        let o = sweep(&s, &["--shard", &format!("{k}/3")]);
+        assert!(o.status.success(), "{}", text(&o));
+        shard_files.push(s.join("runs.csv").to_str().unwrap().to_string());
+    }
+    let merged = d.join("merged");
+    let mut args = vec!["merge".to_string()];
+    args.extend(shard_files.iter().rev().cloned());
+    args.extend(["--out".to_string(), merged.to_str().unwrap().to_string()]);
+    let o = bin().args(&args).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        rows(&one),
+        rows(&merged),
+        "merged shards differ from the one-shot sweep"
+    );
+    // A shard given twice, or shards missing, are refused.
+    let o = run(&[
+        "merge",
+        &shard_files[0],
+        &shard_files[0],
+        &shard_files[1],
+        "--out",
+        d.join("m2").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&[
+        "merge",
+        &shard_files[0],
+        &shard_files[1],
+        "--out",
+        d.join("m3").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("shards"), "{}", text(&o));
+    // Shards of different scenarios are refused.
+    let alien = d.join("alien");
+    assert!(sweep(&alien, &["--shard", "2/3", "--set", "sweep.seed=5"])
+        .status
+        .success());
+    let o = run(&[
+        "merge",
+        &shard_files[0],
+        alien.join("runs.csv").to_str().unwrap(),
+        &shard_files[2],
+        "--out",
+        d.join("m4").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("another scenario"), "{}", text(&o));
+}
+
+#[test]
+fn sigkilled_sweep_resumes_to_the_uninterrupted_rows() {
+    let d = scratch("kill");
+    let reference = d.join("ref");
+    let mut extra = vec![
+        "--set",
+        "sweep.batch=1",
+        "--set",
+        "sweep.realizations=8",
+        "--set",
+        "track.length_m=800",
+    ];
+    assert!(sweep(&reference, &extra).status.success());
+    let killed = d.join("killed");
+    let mut args = vec![
+        "sweep",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        killed.to_str().unwrap(),
+    ];
+    args.extend_from_slice(SMALL);
+    args.append(&mut extra);
+    let mut child = bin()
+        .args(&args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill once some rows are on disk (or after a while, whichever comes first).
+    let csv = killed.join("runs.csv");
+    for _ in 0..400 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        if std::fs::read_to_string(&csv)
+            .map(|s| s.lines().count() > 6)
+            .unwrap_or(false)
+        {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    let _ = child.wait();
+    // Simulate a torn last row as well.
+    {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new().append(true).open(&csv).unwrap();
+        f.write_all(b"3,1,0,1,1,0.5,1,1.6").unwrap();
+    }
+    let o = run(&{
+        let mut a = args.clone();
+        a.push("--resume");
+        a
+    });
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        rows(&reference),
+        rows(&killed),
+        "resumed sweep differs from the uninterrupted one"
+    );
+}
+
+#[test]
+fn roc_auc_matches_a_pair_count() {
+    // The AUC of B11 for each fault, recomputed here by brute-force pair counting from runs.csv.
+    let d = scratch("roc");
+    assert!(sweep(&d, &[]).status.success());
+    let o = run(&[
+        "roc",
+        "--runs",
+        d.join("runs.csv").to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let mut runs = csv::Reader::from_path(d.join("runs.csv")).unwrap();
+    let head = runs.headers().unwrap().clone();
+    let b11 = head.iter().position(|h| h == "B11").unwrap();
+    let mut by_config: std::collections::BTreeMap<u32, Vec<f64>> = Default::default();
+    for r in runs.records() {
+        let r = r.unwrap();
+        by_config
+            .entry(r[0].parse().unwrap())
+            .or_default()
+            .push(r[b11].parse().unwrap());
+    }
+    let healthy = &by_config[&0];
+    let mut auc = csv::Reader::from_path(d.join("auc.csv")).unwrap();
+    let ah = auc.headers().unwrap().clone();
+    let (fi, ci, ai) = (
+        ah.iter().position(|h| h == "feature").unwrap(),
+        ah.iter().position(|h| h == "config").unwrap(),
+        ah.iter().position(|h| h == "auc").unwrap(),
+    );
+    let mut checked = 0;
+    for r in auc.records() {
+        let r = r.unwrap();
+        if &r[fi] != "B11" {
+            continue;
+        }
+        let c: u32 = r[ci].parse().unwrap();
+        let faulty = &by_config[&c];
+        let mut wins = 0.0;
+        for f in faulty {
+            for h in healthy {
+                wins += if f > h {
+                    1.0
+                } else if f == h {
+                    0.5
+                } else {
+                    0.0
+                };
+            }
+        }
+        let expect = wins / (faulty.len() * healthy.len()) as f64;
+        let got: f64 = r[ai].parse().unwrap();
+        assert!(
+            (got - expect).abs() < 1e-12,
+            "config {c}: {got} vs {expect}"
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 4);
+    for f in [
+        "report.md",
+        "confusion.csv",
+        "sensitivity.csv",
+        "roc.csv",
+        "paper_rule.csv",
+    ] {
+        assert!(d.join(f).exists(), "{f} missing");
+    }
+}
