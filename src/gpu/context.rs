@@ -465,6 +465,7 @@ impl GpuContext {
                         ("NB", nb as f64),
                         ("PB", pb as f64),
                         ("WG", self.step_workgroup() as f64),
+
                     ],
                     zero_initialize_workgroup_memory: false,
                 },

@@ -158,14 +158,15 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
             }
         }
         for (ib, xi) in xn.iter_mut().enumerate() {
-            let mut a = add(
-                mat_vec(&m[gam + 2 * ib], w0),
+            *xi = add(
+                add(x[ib], mat_vec(&m[gam + 2 * ib], w0)),
                 mat_vec(&m[gam + 2 * ib + 1], w1),
             );
-            for (jb, xj) in x.iter().enumerate() {
-                a = add(a, mat_vec(&m[ib * nb + jb], *xj));
+        }
+        for (jb, xj) in x.iter().enumerate() {
+            for (ib, xi) in xn.iter_mut().enumerate() {
+                *xi = add(*xi, mat_vec(&m[ib * nb + jb], *xj));
             }
-            *xi = add(x[ib], a);
         }
         std::mem::swap(&mut x, &mut xn);
     }

@@ -298,6 +298,79 @@ fn check_keys(doc: &toml::Table, origin: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// A short name of a TOML value's type.
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) | toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+/// Checks each value's type against the defaults, so a wrong type names its key.
+fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError> {
+    use toml::Value as V;
+    let defaults = V::try_from(Scenario::default()).expect("defaults serialise");
+    for (sec, v) in doc.iter_mut() {
+        let V::Table(inner) = v else { continue };
+        for (k, val) in inner.iter_mut() {
+            let full = format!("{sec}.{k}");
+            // Models may be written as 15 or "15".
+            if k == "model" {
+                if let V::Integer(i) = val {
+                    *val = V::String(i.to_string());
+                }
+            }
+            let expected: &[&str] = match full.as_str() {
+                "sweep.sigma_mm" | "sweep.speed_kmh" => &["a number", "a table"],
+                "track.sigma_mm" => &["a number"],
+                "sweep.random" | "sweep.spread" => &["a table"],
+                _ => match defaults.get(sec).and_then(|t| t.get(k)) {
+                    Some(V::Integer(_)) if matches!(val, V::Integer(i) if *i < 0) => {
+                        return Err(ScenarioError::Range {
+                            key: full,
+                            value: val.to_string(),
+                            allowed: "allowed: a whole number >= 0".into(),
+                        })
+                    }
+                    Some(d) => match d {
+                        V::Integer(_) if !matches!(val, V::Float(_)) => &["a number"],
+                        V::Integer(_) => {
+                            return Err(ScenarioError::Range {
+                                key: full,
+                                value: val.to_string(),
+                                allowed: "allowed: a whole number".into(),
+                            })
+                        }
+                        other => std::slice::from_ref(match type_name(other) {
+                            "a string" => &"a string",
+                            "a number" => &"a number",
+                            "a boolean" => &"a boolean",
+                            "an array" => &"an array",
+                            _ => &"a table",
+                        }),
+                    },
+                    None => continue,
+                },
+            };
+            if !expected.contains(&type_name(val)) {
+                return Err(ScenarioError::Type {
+                    origin: origin.into(),
+                    message: format!(
+                        "{full} = {val}: expected {}, found {}",
+                        expected.join(" or "),
+                        type_name(val)
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Parses a `--set section.key=value` argument into the document.
 fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
     let err = |m: &str| ScenarioError::Set {
@@ -363,6 +436,7 @@ impl Scenario {
         for s in sets {
             apply_set(&mut doc, s)?;
         }
+        check_types(&mut doc, origin)?;
         let sc: Scenario = toml::Value::Table(doc)
             .try_into()
             .map_err(|e: toml::de::Error| ScenarioError::Type {
