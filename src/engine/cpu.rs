@@ -37,6 +37,16 @@ impl Flat {
     }
 }
 
+/// A state beyond this magnitude (m, rad, m/s, rad/s) is taken as divergence: the response to
+/// millimetre irregularities is many orders of magnitude smaller.
+pub const DIVERGENCE_LIMIT: f64 = 1e6;
+
+/// Whether a state vector has diverged (non-finite or beyond [`DIVERGENCE_LIMIT`]).
+pub fn diverged(x: &[f64]) -> bool {
+    x.iter()
+        .any(|v| !v.is_finite() || v.abs() > DIVERGENCE_LIMIT)
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -91,14 +101,14 @@ pub fn simulate(
                 + dot(&f.gamma[i * f.m2..(i + 1) * f.m2], &w);
         }
         std::mem::swap(&mut x, &mut xn);
-        if step % 4096 == 4095 && !x.iter().all(|v| v.is_finite()) {
+        if step % 4096 == 4095 && diverged(&x) {
             return Err(EngineError::Diverged {
                 run,
                 t_s: step as f64 * dt,
             });
         }
     }
-    if !sums.iter().flatten().all(|v| v.is_finite()) {
+    if diverged(&x) || !sums.iter().flatten().all(|v| v.is_finite()) {
         return Err(EngineError::Diverged {
             run,
             t_s: plan.n_steps as f64 * dt,

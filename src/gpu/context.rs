@@ -465,7 +465,6 @@ impl GpuContext {
                         ("NB", nb as f64),
                         ("PB", pb as f64),
                         ("WG", self.step_workgroup() as f64),
-
                     ],
                     zero_initialize_workgroup_memory: false,
                 },
@@ -560,7 +559,7 @@ impl GpuContext {
 
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut bufs = self.buffers.lock().unwrap();
+        let mut bufs = self.buffers.lock().unwrap_or_else(|e| e.into_inner());
         let dev = &self.device;
         let b_disp = bufs.dispatch.get(dev, dispatch_bytes.len() as u64);
         let b_streams = bufs.streams.get(dev, sizes.streams);
@@ -573,7 +572,8 @@ impl GpuContext {
         let b_sums = bufs.sums.get(dev, sizes.sums);
         let b_status = bufs.status.get(dev, sizes.status);
         let b_staging = bufs.staging.get(dev, sizes.sums + sizes.status);
-        drop(bufs);
+        // `bufs` stays locked until the readback: another thread's batch must not overwrite
+        // these buffers while this one is in flight.
 
         let q = &self.queue;
         q.write_buffer(&b_disp, 0, &dispatch_bytes);
@@ -663,6 +663,7 @@ impl GpuContext {
         }
 
         let data = self.read_back(&b_staging, sizes.sums + sizes.status)?;
+        drop(bufs);
         self.check_health("running a batch")?;
         let (sums, status) = data.split_at((sizes.sums / 4) as usize);
         collect_outputs(jobs, first_run, &plan, sums, status)

@@ -484,3 +484,115 @@ fn roc_auc_matches_a_pair_count() {
         assert!(d.join(f).exists(), "{f} missing");
     }
 }
+
+#[test]
+fn sigint_keeps_finished_rows_exits_130_and_resumes() {
+    let d = scratch("sigint");
+    let extra = [
+        "--set",
+        "sweep.batch=1",
+        "--set",
+        "sweep.realizations=8",
+        "--set",
+        "track.length_m=800",
+    ];
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &extra).status.success());
+    let out = d.join("int");
+    let mut args = vec![
+        "sweep",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(SMALL);
+    args.extend_from_slice(&extra);
+    let child = bin()
+        .args(&args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = out.join("runs.csv");
+    for _ in 0..400 {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        if std::fs::read_to_string(&csv)
+            .map(|s| s.lines().count() > 4)
+            .unwrap_or(false)
+        {
+            break;
+        }
+    }
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    let msg = text(&o);
+    if o.status.success() {
+        // The sweep finished before the signal arrived: nothing to check but the rows.
+        assert_eq!(rows(&reference), rows(&out));
+        return;
+    }
+    assert_eq!(o.status.code(), Some(130), "{msg}");
+    assert!(msg.contains("--resume"), "{msg}");
+    // Every row on disk is whole, and the reference starts with them.
+    let partial = rows(&out);
+    assert!(partial.ends_with('\n'));
+    assert!(rows(&reference).starts_with(&partial));
+    let mut again = args.clone();
+    again.push("--resume");
+    assert!(run(&again).status.success());
+    assert_eq!(rows(&reference), rows(&out));
+}
+
+#[test]
+fn a_failing_writer_keeps_the_rows_already_written() {
+    // The file-size limit makes writes fail with EFBIG (a full disk, simulated) part-way.
+    let d = scratch("fulldisk");
+    let extra = [
+        "--set",
+        "sweep.batch=2",
+        "--set",
+        "sweep.realizations=8",
+        "--set",
+        "track.length_m=800",
+    ];
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &extra).status.success());
+    let out = d.join("full");
+    let mut args: Vec<String> = [
+        "sweep",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    args.extend(SMALL.iter().chain(extra.iter()).map(|s| s.to_string()));
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 8; exec '{}' {}",
+        env!("CARGO_BIN_EXE_railfault"),
+        quoted.join(" ")
+    );
+    let o = Command::new("sh").args(["-c", &script]).output().unwrap();
+    let msg = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{msg}");
+    assert!(msg.contains("runs.csv"), "{msg}");
+    let partial = rows(&out);
+    assert!(partial.ends_with('\n'), "a torn row was left behind");
+    assert!(rows(&reference).starts_with(&partial));
+    let mut again: Vec<&str> = args.iter().map(String::as_str).collect();
+    again.push("--resume");
+    let o = run(&again);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(rows(&reference), rows(&out));
+}

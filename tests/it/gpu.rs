@@ -1,29 +1,35 @@
-//! The GPU engine: shaders valid without a GPU; the f32 algorithm (CPU mirror) and the GPU
-//! against the f64 CPU engine on full-length runs.
+//! The GPU engine: shaders valid without a GPU; the f32 algorithm (its CPU mirror) and the GPU
+//! itself against the f64 CPU engine on full-length runs.
 //!
 //! GPU tests need a Vulkan device; without one they print why and pass, unless
 //! RAILFAULT_REQUIRE_GPU=1, which makes a missing device a failure. On a machine without a GPU,
 //! `apt-get install mesa-vulkan-drivers libvulkan1` gives a CPU Vulkan device (llvmpipe).
 //!
-//! Tolerance: the GPU integrates in f32. Rounding the matrices to f32 perturbs the response by
-//! ~1e-7 × (amplification of the lightly damped modes, ~1e3) and the state's rounding adds
-//! ~1e-6; measured RMS errors are ≤ ~1e-4 at the axle boxes, ~1e-6 on the frame. A truncated
-//! loop, a wrong input (phase error, wrong delay, missing ramp) or a lost chunk gives errors of
-//! 1e-2 and more. So every point, window and run must agree within 1e-3 relative.
+//! Tolerance, GPU (f32) vs CPU (f64): rounding the blocks of Φ − I, Γ, C̃, D̃ to f32 perturbs
+//! the response by ~6e-8 relative times the amplification of the lightly damped modes and of
+//! the cancellation in the axle-box accelerations (kH(η − z) terms, ~1e3), i.e. ~1e-4; the
+//! state's own rounding, the input (phase ≤ 3e-8 rad, interpolation ~3e-7) and the Kahan sums
+//! add far less. Measured: ≤ ~1e-4 at the axle boxes, ~1e-6 on the frame. A truncated loop, a
+//! lost chunk, a wrong delay or phase gives errors of 1e-2 and more. So every point, window and
+//! run must agree within 1e-3 relative.
 
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use railfault::engine::cpu::CpuBackend;
-use railfault::engine::{self, Backend, PlanSpec, RunJob, RunOutput, RunPlan};
-use railfault::gpu::{self, layout, mirror, AdapterChoice, GpuContext, GpuError, GpuOptions};
+use railfault::engine::input::InputGen;
+use railfault::engine::{self, Backend, EngineError, PlanSpec, RunJob, RunOutput, RunPlan};
+use railfault::gpu::batch::BatchPlan;
+use railfault::gpu::{
+    self, layout, mirror, AdapterChoice, GpuBackend, GpuContext, GpuError, GpuOptions,
+};
 use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
 use railfault::track::{self, TrackSpec};
 
-/// Relative RMS tolerance GPU (f32) vs CPU (f64); reasoning in the module docs.
+/// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
 const RMS_RTOL: f64 = 1e-3;
-
 const DT_S: f64 = 1.0 / 2048.0;
+const SPEED_KMH: f64 = 137.0;
 
 fn validate_wgsl(path: &Path) -> Result<(), String> {
     let src = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
@@ -37,8 +43,7 @@ fn validate_wgsl(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// Guards: every shader parses and validates (no GPU needed), and the ones the engine loads
-/// are among them.
+/// Guards: every shader parses and validates on the CPU, and the engine loads these files.
 #[test]
 fn every_shader_validates_with_naga() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
@@ -52,14 +57,541 @@ fn every_shader_validates_with_naga() {
             names.push(path.file_name().unwrap().to_string_lossy().into_owned());
         }
     }
-    for needed in ["step.wgsl", "track_nodes.wgsl"] {
+    for (name, loaded) in [
+        ("step.wgsl", gpu::context::STEP_SHADER),
+        ("track_nodes.wgsl", gpu::context::NODE_SHADER),
+    ] {
         assert!(
-            names.iter().any(|n| n == needed),
-            "{needed} missing from {names:?}"
+            names.iter().any(|n| n == name),
+            "{name} missing from {names:?}"
         );
+        assert_eq!(loaded, std::fs::read_to_string(dir.join(name)).unwrap());
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Scenarios and checks.
+
+fn spec(sigma_mm: f64, jitter: bool) -> TrackSpec {
+    TrackSpec {
+        sigma_mm,
+        sigma_band_m: [3.0, 25.0],
+        wavelength_m: [3.0, 120.0],
+        components: 300,
+        ramp_m: 50.0,
+        jitter,
+    }
+}
+
+fn system(kind: ModelKind, damping: [f64; 4]) -> Arc<engine::DiscreteSystem> {
+    let p = VehicleParams::default();
+    let ss = model::assemble(kind, &p, &DampingFactors::from_array(damping)).state_space();
+    Arc::new(engine::discretize(&ss, DT_S))
+}
+
+/// A run over `length_m` at `speed_kmh` on realization `index` of a σ = `sigma_mm` track.
+fn job(
+    sys: &Arc<engine::DiscreteSystem>,
+    track: &Arc<track::Realization>,
+    speed_kmh: f64,
+    length_m: f64,
+    window_s: f64,
+) -> RunJob {
+    let p = VehicleParams::default();
+    let delays = p.wheelset_delays_m();
+    let speed_mps = speed_kmh / 3.6;
+    let plan = RunPlan::new(&PlanSpec {
+        length_m,
+        speed_mps,
+        dt_s: DT_S,
+        ramp_m: track.ramp_m,
+        delay_max_m: delays[3],
+        settle_s: 2.0,
+        window_s,
+    })
+    .unwrap();
+    RunJob {
+        system: sys.clone(),
+        track: track.clone(),
+        speed_mps,
+        delays_m: delays,
+        plan,
+    }
+}
+
+fn track(sigma_mm: f64, jitter: bool, seed: u64, index: u64) -> Arc<track::Realization> {
+    Arc::new(track::realization(&spec(sigma_mm, jitter), seed, index))
+}
+
+/// Every window and point of `got` within `rtol` of `want` (RMS); returns the worst difference.
+#[track_caller]
+fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) -> f64 {
+    let (g, w) = (got.rms(), want.rms());
+    assert_eq!(g.len(), w.len(), "{what}: window count");
+    let mut worst = 0.0f64;
+    for (win, (gw, ww)) in g.iter().zip(&w).enumerate() {
+        assert_eq!(gw.len(), ww.len(), "{what}: point count");
+        for (pt, (a, b)) in gw.iter().zip(ww).enumerate() {
+            let rel = (a / b - 1.0).abs();
+            assert!(
+                rel <= rtol,
+                "{what}, window {win}, point {pt}: RMS {a} vs {b} m/s² (relative {rel:.3e} > \
+                 {rtol:.0e})"
+            );
+            worst = worst.max(rel);
+        }
+    }
+    worst
+}
+
+fn cpu(jobs: &[RunJob]) -> Vec<RunOutput> {
+    CpuBackend.run(jobs).expect("CPU engine")
+}
+
+// ---------------------------------------------------------------------------------------------
+// The f32 algorithm on the CPU (no GPU needed).
+
+/// Guards the polynomial sin/cos of u32 turns the node kernel uses (Vulkan's built-ins only
+/// promise 2^-11): within 2e-7 of f64 over the whole circle.
+#[test]
+fn sincos_of_fixed_point_turns_is_accurate() {
+    let mut worst = 0.0f64;
+    for k in 0..200_003u64 {
+        let theta = (k.wrapping_mul(0x9E37_79B9) % (1u64 << 32)) as u32;
+        let a = theta as f64 / 4_294_967_296.0 * std::f64::consts::TAU;
+        let (s, c) = mirror::sincos_turns(theta);
+        worst = worst
+            .max((s as f64 - a.sin()).abs())
+            .max((c as f64 - a.cos()).abs());
+    }
+    assert!(worst < 2e-7, "worst sin/cos error {worst:e}");
+}
+
+/// Guards the GPU's input (fixed-point phases, node synthesis, quintic Hermite, delays, ramp):
+/// η and η̇ under every wheelset over a full 2 km run agree with the f64 reference input within
+/// 1e-5 of their RMS (f32 evaluation; interpolation alone is ~3e-7 of the fastest line).
+#[test]
+fn input_nodes_reproduce_the_reference_input() {
+    for (jitter, speed_kmh) in [(false, SPEED_KMH), (true, 90.0)] {
+        let tr = track(1.7, jitter, 5, 2);
+        let j = job(
+            &system(ModelKind::Dof15, [1.0; 4]),
+            &tr,
+            speed_kmh,
+            2000.0,
+            0.0,
+        );
+        let ps = layout::pack_stream(&tr, j.speed_mps, DT_S, j.delays_m);
+        let n_steps = j.plan.n_steps as u32;
+        let n_nodes = (layout::node_hi(&ps.params, n_steps) + 1) as u32;
+        let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::stream_node(&ps, i)).collect();
+        let node = |i: u32| nodes[i as usize];
+        let mut gen = InputGen::new(&tr, j.speed_mps, DT_S, j.delays_m);
+        let mut w = [0.0; 8];
+        let (mut err, mut ms) = ([0.0f64; 2], [0.0f64; 2]);
+        for n in 0..n_steps {
+            gen.next_into(&mut w);
+            for wheel in 0..4 {
+                let (e, de) = mirror::wheel_input(&ps.params, &node, n, wheel);
+                err[0] = err[0].max((e as f64 - w[wheel]).abs());
+                err[1] = err[1].max((de as f64 - w[4 + wheel]).abs());
+                ms[0] += w[wheel] * w[wheel];
+                ms[1] += w[4 + wheel] * w[4 + wheel];
+            }
+        }
+        for q in 0..2 {
+            let rms = (ms[q] / (4 * n_steps) as f64).sqrt();
+            assert!(
+                err[q] < 1e-5 * rms,
+                "jitter {jitter}, {speed_kmh} km/h, {}: worst error {:e} vs RMS {rms:e}",
+                ["η", "η̇"][q],
+                err[q]
+            );
+        }
+    }
+}
+
+/// Guards the f32 algorithm itself (the CPU mirror of the shaders, loop for loop) against the
+/// f64 engine on full 2 km runs: dampers at 0 (the least damped system) and a healthy 15-DOF.
+#[test]
+fn mirror_of_the_shaders_matches_the_f64_engine() {
+    let jobs = vec![
+        job(
+            &system(ModelKind::Dof20, [0.0; 4]),
+            &track(1.7, false, 3, 0),
+            SPEED_KMH,
+            2000.0,
+            20.0,
+        ),
+        job(
+            &system(ModelKind::Dof15, [1.0; 4]),
+            &track(1.4, true, 3, 1),
+            SPEED_KMH,
+            2000.0,
+            0.0,
+        ),
+    ];
+    let want = cpu(&jobs);
+    for (i, (j, w)) in jobs.iter().zip(&want).enumerate() {
+        let got = mirror::simulate(j).unwrap();
+        let worst = assert_rms_close(&got, w, RMS_RTOL, &format!("mirror run {i}"));
+        eprintln!("mirror run {i}: worst relative RMS difference {worst:.2e}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Batch planning (no GPU needed).
+
+/// Guards grouping: runs of one `Arc` system, and of equal systems behind different `Arc`s,
+/// share one matrix upload and one workgroup; distinct systems get their own workgroups; runs
+/// of one track, speed and delays share one input stream.
+#[test]
+fn batch_groups_runs_by_system_and_track() {
+    let a = system(ModelKind::Dof20, [1.0; 4]);
+    let a2 = system(ModelKind::Dof20, [1.0; 4]);
+    let b = system(ModelKind::Dof20, [0.5, 1.0, 1.0, 1.0]);
+    let c = system(ModelKind::Dof15, [1.0; 4]);
+    let t0 = track(1.4, false, 1, 0);
+    let t1 = track(1.4, false, 1, 1);
+    let jobs = vec![
+        job(&a, &t0, SPEED_KMH, 300.0, 0.0),
+        job(&b, &t0, SPEED_KMH, 300.0, 0.0),
+        job(&a2, &t1, SPEED_KMH, 300.0, 0.0),
+        job(&c, &t1, SPEED_KMH, 300.0, 0.0),
+        job(&a, &t1, 120.0, 300.0, 0.0),
+    ];
+    let plan = BatchPlan::new(&jobs, 0, 4, None).unwrap();
+    // Blocks: 20-DOF systems a and b (144 each), 15-DOF c (8·8 + 16 + 8 + 2 = 90).
+    assert_eq!(plan.matrices.len(), 2 * 144 + 90);
+    // Streams: (t0, 137), (t1, 137), (t1, 120).
+    assert_eq!(plan.streams.len(), 3);
+    assert_eq!(plan.line_phase.len(), 3 * 300);
+    // Classes (8, 1) then (10, 2); the 20-DOF class has a's 3 runs and b's 1, each group padded.
+    assert_eq!(plan.classes.len(), 2);
     assert_eq!(
-        gpu::context::STEP_SHADER,
-        std::fs::read_to_string(dir.join("step.wgsl")).unwrap()
+        (
+            plan.classes[0].nb,
+            plan.classes[0].pb,
+            plan.classes[0].wg_count
+        ),
+        (8, 1, 1)
     );
+    assert_eq!(
+        (
+            plan.classes[1].nb,
+            plan.classes[1].pb,
+            plan.classes[1].wg_count
+        ),
+        (10, 2, 2)
+    );
+    let slot = |i: usize| plan.slot_of_job[i] as usize;
+    assert_eq!(slot(0) / 4, slot(2) / 4, "equal systems share a workgroup");
+    assert_eq!(slot(0) / 4, slot(4) / 4);
+    assert_ne!(slot(0) / 4, slot(1) / 4);
+    assert_eq!(plan.runs[slot(0)].mat_offset, plan.runs[slot(2)].mat_offset);
+    assert_eq!(plan.runs[slot(0)].stream, plan.runs[slot(1)].stream);
+    assert_ne!(plan.runs[slot(2)].stream, plan.runs[slot(4)].stream);
+    assert_eq!(plan.runs.iter().filter(|r| r.live == 1).count(), 5);
+    // Every chunk is covered, once, in order.
+    let mut next = 0;
+    for d in plan
+        .dispatches
+        .iter()
+        .filter(|d| d.wg_first == plan.classes[1].wg_first)
+    {
+        if d.step0 == next {
+            next = d.step1;
+        }
+    }
+    assert_eq!(next, plan.total_steps);
+}
+
+/// Guards the node ring: for every chunk of a run, the nodes its steps read were computed by
+/// this or an earlier chunk and not yet overwritten (ring slot i mod R holds node i), for short
+/// and long delays and several node spacings.
+#[test]
+fn node_ring_holds_every_node_a_chunk_reads() {
+    for (speed_kmh, delays) in [
+        (137.0, [0.0, 2.5, 17.2, 19.7]),
+        (40.0, [0.0, 2.5, 17.2, 19.7]),
+        (200.0, [0.0, 0.3, 0.6, 0.9]),
+    ] {
+        let tr = track(1.4, false, 1, 0);
+        let speed = speed_kmh / 3.6;
+        let ps = layout::pack_stream(&tr, speed, DT_S, delays);
+        let s = ps.params;
+        for chunk in [1u32, 7, 290, 1000] {
+            let ring = layout::node_ring(&s, chunk) as i64;
+            let new = layout::node_new(&s, chunk) as i64;
+            let total = 30_000u32;
+            let mut holder = vec![-1i64; ring as usize]; // node held by each ring slot
+            let mut step0 = 0u32;
+            while step0 < total {
+                let step1 = (step0 + chunk).min(total);
+                let first = if step0 == 0 {
+                    0
+                } else {
+                    layout::node_hi(&s, step0) + 1
+                };
+                let last = layout::node_hi(&s, step1);
+                assert!(
+                    last - first + 1 <= new,
+                    "chunk adds more nodes than node_new"
+                );
+                for i in first..=last {
+                    holder[(i % ring) as usize] = i;
+                }
+                for n in step0..step1 {
+                    for j in 0..4 {
+                        let m = n as i64 - s.delay_steps[j] as i64;
+                        if m < 0 {
+                            continue;
+                        }
+                        let i = m / s.node_g as i64;
+                        for k in [i, i + 1] {
+                            assert_eq!(
+                                holder[(k % ring) as usize],
+                                k,
+                                "{speed_kmh} km/h, chunk {chunk}, step {n}, wheelset {j}"
+                            );
+                        }
+                    }
+                }
+                step0 = step1;
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// On the GPU.
+
+/// The shared context (result and buffer poisoning on), or why there is none. Tests that get
+/// `None` return early: skipped, unless RAILFAULT_REQUIRE_GPU=1.
+fn shared_context() -> Option<&'static GpuContext> {
+    static CTX: OnceLock<Result<GpuContext, String>> = OnceLock::new();
+    let ctx = CTX.get_or_init(|| {
+        GpuContext::new(GpuOptions {
+            poison_outputs: true,
+            ..GpuOptions::default()
+        })
+        .map_err(|e| e.to_string())
+    });
+    match ctx {
+        Ok(c) => Some(c),
+        Err(e) => skip(e),
+    }
+}
+
+fn own_context(options: GpuOptions) -> Option<GpuContext> {
+    match GpuContext::new(options) {
+        Ok(c) => Some(c),
+        Err(e @ GpuError::NoAdapter { .. }) => skip(&e.to_string()),
+        Err(e) => panic!("GPU context: {e}"),
+    }
+}
+
+fn skip<T>(why: &str) -> Option<T> {
+    if std::env::var("RAILFAULT_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        panic!("RAILFAULT_REQUIRE_GPU=1 but the GPU engine is unavailable: {why}");
+    }
+    eprintln!("skipping GPU test: {why}");
+    None
+}
+
+/// Guards the whole GPU path on full 2 km runs at 137 km/h, dt = 1/2048 s (107,622 steps, far
+/// beyond one dispatch, so a truncated loop or a lost chunk fails): a batch mixing the 20-DOF
+/// model with all dampers at 0, a healthy 15-DOF, and a 20-DOF with one damper out and 20 s
+/// windows, on different tracks (one jittered) and σ. Outputs are poisoned before the batch, so
+/// any window the GPU does not write fails.
+#[test]
+fn gpu_matches_cpu_on_full_runs_of_mixed_systems() {
+    let Some(ctx) = shared_context() else { return };
+    eprintln!("GPU adapter: {}", ctx.adapter_info());
+    let jobs = vec![
+        job(
+            &system(ModelKind::Dof20, [0.0; 4]),
+            &track(1.7, false, 9, 0),
+            SPEED_KMH,
+            2000.0,
+            0.0,
+        ),
+        job(
+            &system(ModelKind::Dof15, [1.0; 4]),
+            &track(1.4, true, 9, 1),
+            SPEED_KMH,
+            2000.0,
+            0.0,
+        ),
+        job(
+            &system(ModelKind::Dof20, [1.0, 0.0, 1.0, 1.0]),
+            &track(1.55, false, 9, 2),
+            SPEED_KMH,
+            2000.0,
+            20.0,
+        ),
+        job(
+            &system(ModelKind::Dof20, [0.0; 4]),
+            &track(1.4, true, 9, 3),
+            SPEED_KMH,
+            2000.0,
+            20.0,
+        ),
+    ];
+    assert!(jobs[0].plan.n_steps > 100_000);
+    assert!(jobs[2].plan.n_windows >= 2);
+    let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let want = cpu(&jobs);
+    let mut worst = 0.0f64;
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        worst = worst.max(assert_rms_close(g, w, RMS_RTOL, &format!("GPU run {i}")));
+    }
+    eprintln!("GPU vs CPU f64: worst relative RMS difference {worst:.2e}");
+}
+
+/// Guards slots, workgroups and batches: more runs than one workgroup (2 runs per workgroup
+/// here), two systems interleaved in job order, several batches (4 runs per batch), results in
+/// job order, and the `Backend` trait path.
+#[test]
+fn gpu_runs_many_workgroups_and_batches_in_job_order() {
+    let Some(ctx) = own_context(GpuOptions {
+        runs_per_workgroup: Some(2),
+        max_runs_per_batch: Some(4),
+        poison_outputs: true,
+        ..GpuOptions::default()
+    }) else {
+        return;
+    };
+    let healthy = system(ModelKind::Dof20, [1.0; 4]);
+    let faulty = system(ModelKind::Dof20, [1.0, 1.0, 0.0, 1.0]);
+    let jobs: Vec<RunJob> = (0..6)
+        .map(|i| {
+            let sys = if i % 2 == 0 { &healthy } else { &faulty };
+            job(sys, &track(1.4, false, 21, i / 2), SPEED_KMH, 2000.0, 20.0)
+        })
+        .collect();
+    let backend = GpuBackend::from_context(Arc::new(ctx));
+    assert!(backend.describe().contains("GPU"));
+    let got = backend.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let want = cpu(&jobs);
+    assert_eq!(got.len(), jobs.len());
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_rms_close(g, w, RMS_RTOL, &format!("GPU run {i}"));
+    }
+}
+
+/// Guards error handling: a diverging run in the second batch leaves the first batch's result
+/// intact and is reported as divergence of that run, as the CPU engine reports it.
+#[test]
+fn gpu_keeps_finished_batches_when_a_later_run_diverges() {
+    let Some(ctx) = own_context(GpuOptions {
+        max_runs_per_batch: Some(1),
+        ..GpuOptions::default()
+    }) else {
+        return;
+    };
+    let good = system(ModelKind::Dof15, [1.0; 4]);
+    let mut unstable = (*good).clone();
+    unstable.phi *= 1.01;
+    let tr = track(1.4, false, 2, 0);
+    let jobs = vec![
+        job(&good, &tr, SPEED_KMH, 300.0, 0.0),
+        job(&Arc::new(unstable), &tr, SPEED_KMH, 300.0, 0.0),
+    ];
+    let err = ctx.run(&jobs).expect_err("the second run diverges");
+    assert_eq!(err.finished.len(), 1);
+    assert!(
+        matches!(err.error, GpuError::Diverged { run: 1, .. }),
+        "{err}"
+    );
+    assert_rms_close(
+        &err.finished[0],
+        &cpu(&jobs[..1])[0],
+        RMS_RTOL,
+        "finished run",
+    );
+    assert!(matches!(
+        CpuBackend.run(&jobs),
+        Err(EngineError::Diverged { run: 1, .. })
+    ));
+    assert!(matches!(
+        EngineError::from(err),
+        EngineError::Diverged { run: 1, .. }
+    ));
+}
+
+/// Guards the truncation guard: on llvmpipe, a dispatch longer than the loop budget allows
+/// (5,461 steps at most) must be reported as truncated, never returned as numbers. A hardware
+/// GPU has no such budget and must simply get the run right.
+#[test]
+fn gpu_reports_loops_cut_short_by_the_budget() {
+    let Some(ctx) = own_context(GpuOptions {
+        steps_per_dispatch: Some(100_000),
+        ..GpuOptions::default()
+    }) else {
+        return;
+    };
+    let j = job(
+        &system(ModelKind::Dof20, [1.0; 4]),
+        &track(1.4, false, 4, 0),
+        SPEED_KMH,
+        400.0,
+        0.0,
+    );
+    assert!(j.plan.n_steps > 20_000);
+    match ctx.run(std::slice::from_ref(&j)) {
+        Err(e) => {
+            assert!(ctx.adapter_info().is_software, "hardware GPU failed: {e}");
+            assert!(matches!(e.error, GpuError::Truncated { run: 0, .. }), "{e}");
+        }
+        Ok(got) => {
+            assert!(
+                !ctx.adapter_info().is_software,
+                "llvmpipe ran 20k steps in one invocation: its loop budget is gone; the chunk \
+                 sizing in layout::steps_per_dispatch may be relaxed"
+            );
+            assert_rms_close(
+                &got[0],
+                &cpu(std::slice::from_ref(&j))[0],
+                RMS_RTOL,
+                "one dispatch",
+            );
+        }
+    }
+}
+
+/// Guards adapter choice: a missing device is an error naming Vulkan and how to get a CPU one;
+/// requiring hardware where only a software adapter exists is refused the same way.
+#[test]
+fn missing_adapter_errors_say_how_to_get_one() {
+    let e = GpuError::NoAdapter {
+        wanted: "hardware",
+        found: "none".into(),
+        hint: "",
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.contains("Vulkan") && msg.contains("mesa-vulkan-drivers libvulkan1"),
+        "{msg}"
+    );
+    match gpu::probe() {
+        Some(a) if a.is_software => {
+            let r = GpuContext::new(GpuOptions {
+                adapter: AdapterChoice::RequireHardware,
+                ..GpuOptions::default()
+            });
+            match r {
+                Err(GpuError::NoAdapter { wanted, found, .. }) => {
+                    assert_eq!(wanted, "hardware");
+                    assert!(found.contains(&a.name), "{found}");
+                }
+                Err(e) => panic!("unexpected error {e}"),
+                Ok(_) => panic!("a software adapter was accepted as hardware"),
+            }
+        }
+        Some(a) => eprintln!("hardware adapter present: {a}"),
+        None => {
+            let _ = skip::<()>("no Vulkan adapter");
+        }
+    }
 }

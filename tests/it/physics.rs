@@ -277,3 +277,46 @@ fn windows_partition_the_evaluation_interval() {
         assert_rel(out.mean_square[w][0], ms, 1e-12, "window mean square");
     }
 }
+
+#[test]
+fn a_diverging_run_is_reported_not_written() {
+    // An unstable discrete system (Φ scaled beyond the unit circle) must end in Diverged with the
+    // run index and time, never in numbers.
+    let mut c = case(
+        ModelKind::Dof15,
+        DampingFactors::HEALTHY,
+        1.7,
+        0,
+        400.0,
+        0.0,
+    );
+    let mut sys = (*c.job.system).clone();
+    sys.phi *= 1.01;
+    c.job.system = std::sync::Arc::new(sys);
+    match cpu::simulate(&c.job, 7, false) {
+        Err(railfault::engine::EngineError::Diverged { run, t_s }) => {
+            assert_eq!(run, 7);
+            assert!(t_s > 0.0);
+        }
+        other => panic!("expected Diverged, got {other:?}"),
+    }
+}
+
+#[test]
+fn too_coarse_a_step_is_refused_with_the_limit() {
+    let c = case(
+        ModelKind::Dof20,
+        DampingFactors::HEALTHY,
+        1.7,
+        0,
+        400.0,
+        0.0,
+    );
+    let radius = railfault::model::modes::spectral_radius(&c.ss);
+    let max_exc = track::wavenumber(3.0) * 137.0 / 3.6;
+    assert!(railfault::engine::check_step(1.0 / 2048.0, radius, max_exc).is_ok());
+    // π/|λ|max ≈ 7.0e-4 s: 1/1000 s puts the 711 Hz rail mode above Nyquist.
+    let e = railfault::engine::check_step(1.0 / 1000.0, radius, max_exc).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.contains("Nyquist") && msg.contains("7.0"), "{msg}");
+}
