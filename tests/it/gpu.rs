@@ -168,8 +168,12 @@ fn sincos_of_fixed_point_turns_is_accurate() {
 }
 
 /// Guards the GPU's input (fixed-point phases, node synthesis, quintic Hermite, delays, ramp):
-/// η and η̇ under every wheelset over a full 2 km run agree with the f64 reference input within
-/// 1e-5 of their RMS (f32 evaluation; interpolation alone is ~3e-7 of the fastest line).
+/// η and η̇ under every wheelset over a full 2 km run agree with the f64 reference input, η
+/// within 1e-5 of its RMS (interpolation alone is ~3e-7 of the fastest line), η̇ within 3e-4 of
+/// its RMS. η̇ is the interpolant's derivative, whose coefficients difference f32 node values:
+/// its floor is ~30 ulp(|η|) · V / Δx_node ≈ 30 · 6e-10 m · 38 m/s / 0.22 m ≈ 3e-6 m/s, i.e.
+/// ~1e-4 of its RMS (measured 1.6e-4 at the worst step). A wrong phase, delay or node gives
+/// errors of 1e-2 and more.
 #[test]
 fn input_nodes_reproduce_the_reference_input() {
     for (jitter, speed_kmh) in [(false, SPEED_KMH), (true, 90.0)] {
@@ -199,10 +203,10 @@ fn input_nodes_reproduce_the_reference_input() {
                 ms[1] += w[4 + wheel] * w[4 + wheel];
             }
         }
-        for q in 0..2 {
+        for (q, tol) in [(0, 1e-5), (1, 3e-4)] {
             let rms = (ms[q] / (4 * n_steps) as f64).sqrt();
             assert!(
-                err[q] < 1e-5 * rms,
+                err[q] < tol * rms,
                 "jitter {jitter}, {speed_kmh} km/h, {}: worst error {:e} vs RMS {rms:e}",
                 ["η", "η̇"][q],
                 err[q]
