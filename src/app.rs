@@ -90,20 +90,45 @@ pub fn select_backend(choice: BackendChoice, quiet: bool) -> anyhow::Result<Box<
 }
 
 mod gpu_glue {
-    use crate::engine::Backend;
+    use crate::engine::{Backend, EngineError};
+    use crate::gpu::{self, AdapterChoice, GpuBackend, GpuError, GpuOptions};
 
     /// The name of a hardware (non-software) adapter, if one is present.
     pub fn hardware_gpu() -> Option<String> {
-        None
+        gpu::probe()
+            .filter(|a| !a.is_software)
+            .map(|a| a.name.clone())
     }
 
     /// The GPU backend (`require_hardware`: refuse a software adapter).
-    pub fn gpu_backend(_require_hardware: bool) -> anyhow::Result<Box<dyn Backend>> {
-        anyhow::bail!("the GPU backend is not available in this build")
+    pub fn gpu_backend(require_hardware: bool) -> anyhow::Result<Box<dyn Backend>> {
+        let options = GpuOptions {
+            adapter: if require_hardware {
+                AdapterChoice::RequireHardware
+            } else {
+                AdapterChoice::AllowSoftware
+            },
+            ..GpuOptions::default()
+        };
+        Ok(Box::new(GpuBackend::new(options)?))
     }
 
-    /// Whether a GPU error is the user's to fix (exit 2) rather than a device failure (exit 1).
-    pub fn is_user_error(_e: &anyhow::Error) -> Option<bool> {
+    /// Whether a GPU error is the user's to fix (exit 2: no device, a job the GPU cannot take)
+    /// rather than a device failure mid-run (exit 1); `None` when the error is not the GPU's.
+    pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
+        for cause in e.chain() {
+            if let Some(g) = cause.downcast_ref::<GpuError>() {
+                return Some(matches!(
+                    g,
+                    GpuError::NoAdapter { .. } | GpuError::Unsupported { .. }
+                ));
+            }
+            match cause.downcast_ref::<EngineError>() {
+                Some(EngineError::Gpu(_)) => return Some(false),
+                Some(EngineError::Unsupported { .. }) => return Some(true),
+                _ => {}
+            }
+        }
         None
     }
 }

@@ -30,6 +30,10 @@ pub enum EngineError {
     },
     #[error("the run is too short: {why}")]
     TooShort { why: String },
+    #[error("run {run}: the engine cannot take this run: {why}")]
+    Unsupported { run: usize, why: String },
+    /// A device failure (lost device, out of memory, failed mapping); runs of earlier batches
+    /// are unaffected.
     #[error("GPU backend: {0}")]
     Gpu(String),
 }
@@ -142,6 +146,11 @@ pub trait Backend: Send + Sync {
     fn describe(&self) -> String;
     /// Integrates every job; results in job order.
     fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError>;
+    /// The fewest runs per call that keep this engine busy (a sweep hands over at least this
+    /// many at a time; results do not depend on it).
+    fn batch_hint(&self) -> usize {
+        1
+    }
 }
 
 /// Refuses a step that cannot resolve the model or the excitation.

@@ -46,6 +46,17 @@ impl Backend for GpuBackend {
     fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
         self.ctx.run(jobs).map_err(EngineError::from)
     }
+
+    /// Thousands of runs in flight on a hardware GPU; on a software adapter (~1e6
+    /// system-steps/s) 128 runs, so a sweep's batches still finish every few seconds.
+    fn batch_hint(&self) -> usize {
+        if self.ctx.adapter_info().is_software {
+            128
+        } else {
+            8192
+        }
+        .min(self.ctx.max_runs_per_batch())
+    }
 }
 
 /// What [`bench`] measured.

@@ -229,7 +229,7 @@ impl BatchPlan {
                     });
                     sums_len += job.plan.n_windows as u32 * pb * 2;
                 }
-                while runs.len() as u32 % step_wg != 0 {
+                while !(runs.len() as u32).is_multiple_of(step_wg) {
                     runs.push(Run {
                         mat_offset,
                         ..Run::default()

@@ -523,7 +523,7 @@ impl GpuContext {
             Err(error) => Err(PartialRun {
                 finished,
                 total: jobs.len(),
-                error,
+                error: Box::new(error),
             }),
         }
     }

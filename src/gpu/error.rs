@@ -80,13 +80,14 @@ pub struct PartialRun {
     pub finished: Vec<RunOutput>,
     pub total: usize,
     #[source]
-    pub error: GpuError,
+    pub error: Box<GpuError>,
 }
 
 impl From<GpuError> for EngineError {
     fn from(e: GpuError) -> Self {
         match e {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
+            GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
             other => EngineError::Gpu(other.to_string()),
         }
     }
@@ -94,8 +95,9 @@ impl From<GpuError> for EngineError {
 
 impl From<PartialRun> for EngineError {
     fn from(p: PartialRun) -> Self {
-        match p.error {
+        match *p.error {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
+            GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
             _ => EngineError::Gpu(p.to_string()),
         }
     }

@@ -116,7 +116,7 @@ pub fn run_sweep(
         )));
     }
     (opts.progress)(done_runs, mine.len() as u64);
-    let batch = sc.sweep.batch.max(1);
+    let batch = sc.sweep.batch.max(backend.batch_hint()).max(1);
     let mut done = done_runs;
     for chunk in mine[start..].chunks(batch) {
         if INTERRUPTED.load(Ordering::SeqCst) {

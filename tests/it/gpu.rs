@@ -13,7 +13,7 @@
 //! lost chunk, a wrong delay or phase gives errors of 1e-2 and more. So every point, window and
 //! run must agree within 1e-3 relative.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
 use railfault::engine::cpu::CpuBackend;
@@ -338,10 +338,7 @@ fn node_ring_holds_every_node_a_chunk_reads() {
                     layout::node_hi(&s, step0) + 1
                 };
                 let last = layout::node_hi(&s, step1);
-                assert!(
-                    last - first + 1 <= new,
-                    "chunk adds more nodes than node_new"
-                );
+                assert!(last - first < new, "chunk adds more nodes than node_new");
                 for i in first..=last {
                     holder[(i % ring) as usize] = i;
                 }
@@ -505,7 +502,7 @@ fn gpu_keeps_finished_batches_when_a_later_run_diverges() {
     let err = ctx.run(&jobs).expect_err("the second run diverges");
     assert_eq!(err.finished.len(), 1);
     assert!(
-        matches!(err.error, GpuError::Diverged { run: 1, .. }),
+        matches!(*err.error, GpuError::Diverged { run: 1, .. }),
         "{err}"
     );
     assert_rms_close(
@@ -546,7 +543,10 @@ fn gpu_reports_loops_cut_short_by_the_budget() {
     match ctx.run(std::slice::from_ref(&j)) {
         Err(e) => {
             assert!(ctx.adapter_info().is_software, "hardware GPU failed: {e}");
-            assert!(matches!(e.error, GpuError::Truncated { run: 0, .. }), "{e}");
+            assert!(
+                matches!(*e.error, GpuError::Truncated { run: 0, .. }),
+                "{e}"
+            );
         }
         Ok(got) => {
             assert!(
@@ -598,4 +598,213 @@ fn missing_adapter_errors_say_how_to_get_one() {
             let _ = skip::<()>("no Vulkan adapter");
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The binary: `railfault sweep --backend gpu` against `--backend cpu`.
+
+/// Runs `railfault sweep --quiet --backend <backend> --out <out>` with `args`.
+fn sweep_cli(backend: &str, out: &Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_railfault"))
+        .args(["sweep", "--quiet", "--backend", backend, "--out"])
+        .arg(out)
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("railfault runs")
+}
+
+/// The acceptance test: the same sweep on both engines gives the same rows — keys
+/// (configuration, realization, window, damping, σ, speed) exactly, every point's RMS within
+/// 1e-3 relative — on full 2 km runs with failed dampers (c11 and c22 at 50 % and 100 % loss),
+/// random σ (lognormal), speeds (uniform 120–150 km/h) and jittered lines, 20 s windows.
+#[test]
+fn gpu_sweep_rows_equal_cpu_sweep_rows() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("gpu_vs_cpu_sweep");
+    let _ = std::fs::remove_dir_all(&dir);
+    let args = [
+        "--set",
+        "sweep.realizations=3",
+        "--set",
+        "sweep.dampers=[\"c11\",\"c22\"]",
+        "--set",
+        "sweep.reductions=[0.5,1.0]",
+        "--set",
+        "sweep.window_s=20",
+        "--set",
+        "sweep.seed=77",
+        "--set",
+        "track.jitter=true",
+        "--set",
+        "sweep.speed_kmh={dist=\"uniform\", min=120, max=150}",
+        "--set",
+        "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
+    ];
+    let gpu_out = sweep_cli("gpu", &dir.join("gpu"), &args);
+    if !gpu_out.status.success() {
+        let msg = String::from_utf8_lossy(&gpu_out.stderr).into_owned();
+        assert_eq!(gpu_out.status.code(), Some(2), "GPU sweep failed: {msg}");
+        assert!(msg.contains("Vulkan"), "unexpected GPU sweep error: {msg}");
+        skip::<()>(&msg);
+        return;
+    }
+    let cpu_out = sweep_cli("cpu", &dir.join("cpu"), &args);
+    assert!(
+        cpu_out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cpu_out.stderr)
+    );
+    let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
+    let (g, c) = (read("gpu"), read("cpu"));
+    let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
+    assert_eq!(g[0], c[0], "headers differ");
+    assert_eq!(g.len(), c.len(), "row counts differ");
+    assert_eq!(
+        g.len(),
+        1 + 5 * 3 * 2,
+        "5 configurations × 3 realizations × 2 windows"
+    );
+    let n_keys = 9;
+    let mut worst = 0.0f64;
+    for (row, (gl, cl)) in g.iter().zip(&c).enumerate().skip(1) {
+        let gf: Vec<&str> = gl.split(',').collect();
+        let cf: Vec<&str> = cl.split(',').collect();
+        assert_eq!(gf[..n_keys], cf[..n_keys], "row {row}: keys differ");
+        for (k, (a, b)) in gf[n_keys..].iter().zip(&cf[n_keys..]).enumerate() {
+            let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+            let rel = (a - b).abs() / b.abs();
+            assert!(
+                rel <= RMS_RTOL,
+                "row {row}, {}: GPU {a} vs CPU {b} ({rel:.2e} relative)",
+                g[0].split(',').nth(n_keys + k).unwrap()
+            );
+            worst = worst.max(rel);
+        }
+    }
+    eprintln!("sweep GPU vs CPU: worst relative RMS difference {worst:.2e}");
+}
+
+/// Guards the message for a missing device, whatever this machine has: with the Vulkan loader
+/// pointed at no driver, `--backend gpu` exits 2 naming the missing Vulkan device and how to
+/// get one, and `--backend auto` says it found none and runs on the CPU engine.
+#[test]
+fn no_vulkan_device_is_exit_2_and_auto_falls_back_to_the_cpu() {
+    let rms = |backend: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_railfault"))
+            .args(["rms", "--method", "time", "--backend", backend])
+            .args(["--set", "track.length_m=300"])
+            .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+            .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+            .stdin(std::process::Stdio::null())
+            .output()
+            .expect("railfault runs")
+    };
+    let o = rms("gpu");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no hardware or software Vulkan device")
+            && err.contains("mesa-vulkan-drivers")
+            && err.contains("--backend cpu"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let o = rms("auto");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("found no hardware GPU; using the CPU engine"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("B1"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// A device failure in the middle of a sweep.
+
+/// The CPU engine that fails like a lost GPU on its `fail_at`-th call.
+struct FailingDevice {
+    calls: std::sync::atomic::AtomicUsize,
+    fail_at: usize,
+}
+
+impl Backend for FailingDevice {
+    fn describe(&self) -> String {
+        "CPU engine that loses its device".into()
+    }
+    fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
+        let n = self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        if n == self.fail_at {
+            return Err(EngineError::from(GpuError::DeviceLost {
+                what: "stepping".into(),
+                reason: "simulated".into(),
+                message: "the device went away".into(),
+            }));
+        }
+        CpuBackend.run(jobs)
+    }
+}
+
+/// Guards the contract for device failures: a sweep whose device is lost in its third batch
+/// stops with the typed error, keeps exactly the rows of the two finished batches (whole rows,
+/// equal to the uninterrupted sweep's first rows), and `--resume` on the CPU engine completes
+/// it to the uninterrupted sweep's rows.
+#[test]
+fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
+    use railfault::scenario::Scenario;
+    use railfault::sweep::{run_sweep, Shard, SweepError, SweepOptions};
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("device_lost");
+    let _ = std::fs::remove_dir_all(&dir);
+    let sets: Vec<String> = [
+        "sweep.realizations=3",
+        "sweep.reductions=[1.0]",
+        "sweep.dampers=[\"c11\"]",
+        "track.length_m=300",
+        "sweep.window_s=0",
+        "sweep.batch=2",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let sc = Scenario::defaults_with(&sets).unwrap();
+    let no_progress = |_: u64, _: u64| {};
+    fn opts<'a>(
+        out: &'a Path,
+        resume: bool,
+        progress: &'a (dyn Fn(u64, u64) + Sync),
+    ) -> SweepOptions<'a> {
+        SweepOptions {
+            out_dir: out,
+            shard: Shard::ALL,
+            resume,
+            progress,
+        }
+    }
+    let whole = dir.join("whole");
+    run_sweep(&sc, &CpuBackend, &opts(&whole, false, &no_progress)).unwrap();
+    let want = std::fs::read_to_string(whole.join("runs.csv")).unwrap();
+
+    let broken = dir.join("broken");
+    let dev = FailingDevice {
+        calls: 0.into(),
+        fail_at: 2,
+    };
+    let err = run_sweep(&sc, &dev, &opts(&broken, false, &no_progress)).unwrap_err();
+    assert!(
+        matches!(&err, SweepError::Engine(EngineError::Gpu(m)) if m.contains("lost")),
+        "{err}"
+    );
+    let kept = std::fs::read_to_string(broken.join("runs.csv")).unwrap();
+    let want_lines: Vec<&str> = want.lines().collect();
+    assert_eq!(want_lines.len(), 1 + 6, "2 configurations × 3 realizations");
+    assert_eq!(
+        kept.lines().collect::<Vec<_>>(),
+        want_lines[..1 + 4],
+        "the two finished batches' rows, whole"
+    );
+    run_sweep(&sc, &CpuBackend, &opts(&broken, true, &no_progress)).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(broken.join("runs.csv")).unwrap(),
+        want
+    );
 }
