@@ -136,8 +136,19 @@ pub fn run_state_space(sc: &Scenario) -> anyhow::Result<StateSpace> {
 
 /// One run of the scenario's `[run]` section (realization `run.realization` of `run.seed`).
 pub fn single_job(sc: &Scenario, ss: &StateSpace) -> anyhow::Result<RunJob> {
+    let r = sc.run.realization;
+    let mut jobs = run_jobs(sc, ss, r..r + 1)?;
+    Ok(jobs.pop().expect("one realization asked, one job built"))
+}
+
+/// Runs of the scenario's `[run]` section for `realizations` of `run.seed`: one discrete system
+/// shared by all, the same speed, σ and plan; only the track (phases, jittered lines) differs.
+pub fn run_jobs(
+    sc: &Scenario,
+    ss: &StateSpace,
+    realizations: std::ops::Range<u64>,
+) -> anyhow::Result<Vec<RunJob>> {
     let spec = sc.track_spec(sc.sigma_mm());
-    let tr = track::realization(&spec, sc.run.seed, sc.run.realization);
     let speed_mps = sc.run.speed_kmh / 3.6;
     let delays = sc.vehicle.wheelset_delays_m();
     let plan = RunPlan::new(&PlanSpec {
@@ -149,13 +160,16 @@ pub fn single_job(sc: &Scenario, ss: &StateSpace) -> anyhow::Result<RunJob> {
         settle_s: sc.run.settle_s,
         window_s: sc.run.window_s,
     })?;
-    Ok(RunJob {
-        system: Arc::new(engine::discretize(ss, sc.run.dt_s)),
-        track: Arc::new(tr),
-        speed_mps,
-        delays_m: delays,
-        plan,
-    })
+    let system = Arc::new(engine::discretize(ss, sc.run.dt_s));
+    Ok(realizations
+        .map(|r| RunJob {
+            system: system.clone(),
+            track: Arc::new(track::realization(&spec, sc.run.seed, r)),
+            speed_mps,
+            delays_m: delays,
+            plan,
+        })
+        .collect())
 }
 
 /// Exact stationary RMS of the `[run]` configuration [m/s²], in point order.
