@@ -106,9 +106,11 @@ pub enum Command {
     Export {
         #[command(flatten)]
         common: Common,
-        /// Realizations to export.
+        /// Realizations to export (0..N of run.seed; each is also run once by the CPU engine
+        /// for the reference mean squares).
         #[arg(long, default_value_t = 8)]
         runs: usize,
+        /// Output folder: new, empty, or an earlier export (replaced whole).
         #[arg(long)]
         out: PathBuf,
     },

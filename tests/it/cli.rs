@@ -4,11 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-fn bin() -> Command {
+pub(crate) fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_railfault"))
 }
 
-fn run(args: &[&str]) -> Output {
+pub(crate) fn run(args: &[&str]) -> Output {
     bin()
         .args(args)
         .stdin(Stdio::null())
@@ -16,7 +16,7 @@ fn run(args: &[&str]) -> Output {
         .expect("railfault runs")
 }
 
-fn text(o: &Output) -> String {
+pub(crate) fn text(o: &Output) -> String {
     format!(
         "{}{}",
         String::from_utf8_lossy(&o.stdout),
@@ -25,7 +25,7 @@ fn text(o: &Output) -> String {
 }
 
 /// A fresh empty folder under the target dir.
-fn scratch(name: &str) -> PathBuf {
+pub(crate) fn scratch(name: &str) -> PathBuf {
     let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
@@ -595,4 +595,63 @@ fn a_failing_writer_keeps_the_rows_already_written() {
     let o = run(&again);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(rows(&reference), rows(&out));
+}
+
+#[test]
+fn export_refuses_zero_runs_and_foreign_folders_and_replaces_its_own() {
+    let d = scratch("export_cli");
+    let out = d.join("exp");
+    let out_s = out.to_str().unwrap();
+    let o = run(&["export", "--runs", "0", "--out", out_s]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--runs 0"), "{}", text(&o));
+    assert!(!out.exists(), "a refused export left {}", out.display());
+
+    // A folder with someone else's file is refused and left as it was.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let o = run(&["export", "--runs", "1", "--out", out_s]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("not an earlier railfault export"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+
+    // Under a file: unwritable, exit 2 naming the path.
+    let o = run(&[
+        "export",
+        "--runs",
+        "1",
+        "--out",
+        out.join("notes.txt/x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("notes.txt"), "{}", text(&o));
+
+    // An earlier export is replaced whole, and no temporary sibling is left behind.
+    std::fs::remove_file(out.join("notes.txt")).unwrap();
+    let short = ["--set", "track.length_m=300", "--out", out_s];
+    for runs in ["2", "1"] {
+        let mut args = vec!["export", "--runs", runs];
+        args.extend_from_slice(&short);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["runs"], 1);
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("exp")],
+        "left behind: {left:?}"
+    );
 }
