@@ -3,5 +3,6 @@ mod batch;
 mod cli;
 mod common;
 mod gpu;
+mod peers;
 mod physics;
 mod props;
