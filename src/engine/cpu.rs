@@ -41,6 +41,9 @@ impl Flat {
 /// millimetre irregularities is many orders of magnitude smaller.
 pub const DIVERGENCE_LIMIT: f64 = 1e6;
 
+/// The state is checked for divergence after every this many steps (and at the end of a run).
+pub const CHECK_EVERY_STEPS: usize = 4096;
+
 /// Whether a state vector has diverged (non-finite or beyond [`DIVERGENCE_LIMIT`]).
 pub fn diverged(x: &[f64]) -> bool {
     x.iter()
@@ -101,7 +104,7 @@ pub fn simulate(
                 + dot(&f.gamma[i * f.m2..(i + 1) * f.m2], &w);
         }
         std::mem::swap(&mut x, &mut xn);
-        if step % 4096 == 4095 && diverged(&x) {
+        if step % CHECK_EVERY_STEPS == CHECK_EVERY_STEPS - 1 && diverged(&x) {
             return Err(EngineError::Diverged {
                 run,
                 t_s: step as f64 * dt,

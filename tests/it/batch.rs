@@ -1,1 +1,338 @@
+//! The batched CPU engine against the f64 reference engine (`CpuBackend`), the direct track sum,
+//! and itself under other block compositions, job orders and thread counts.
+//!
+//! Tolerance against the reference: both integrate the same exact discrete system in f64; they
+//! differ by the summation order, the modal transform (its rounding, amplified by its condition
+//! number, ~1e-13) and the node input (≤ ~3e-11 of the fastest line at that line's frequency,
+//! `batch::NODE_PHASE_RAD`). Measured: ≤ ~1e-12 relative on every point and window. A wrong
+//! delay, phase, window or ramp gives errors of 1e-3 and more. So 1e-9 relative.
 
+use std::sync::Arc;
+
+use railfault::engine::batch::{self, BatchBackend, Isa, KernelChoice, KernelKind, NodeInput};
+use railfault::engine::cpu::CpuBackend;
+use railfault::engine::input::InputGen;
+use railfault::engine::{self, Backend, DiscreteSystem, EngineError, PlanSpec, RunJob, RunOutput};
+use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
+use railfault::track;
+
+use crate::common::track_spec;
+
+/// Relative tolerance against the reference engine (module docs).
+const RTOL: f64 = 1e-9;
+const DT_S: f64 = 1.0 / 2048.0;
+
+fn system(kind: ModelKind, damping: [f64; 4]) -> Arc<DiscreteSystem> {
+    let p = VehicleParams::default();
+    let ss = model::assemble(kind, &p, &DampingFactors::from_array(damping)).state_space();
+    Arc::new(engine::discretize(&ss, DT_S))
+}
+
+fn job(
+    sys: &Arc<DiscreteSystem>,
+    speed_kmh: f64,
+    jitter: bool,
+    window_s: f64,
+    realization: u64,
+    length_m: f64,
+) -> RunJob {
+    let delays = VehicleParams::default().wheelset_delays_m();
+    let speed = speed_kmh / 3.6;
+    let mut spec = track_spec(1.7);
+    spec.jitter = jitter;
+    let plan = engine::RunPlan::new(&PlanSpec {
+        length_m,
+        speed_mps: speed,
+        dt_s: DT_S,
+        ramp_m: spec.ramp_m,
+        delay_max_m: delays[3],
+        settle_s: 2.0,
+        window_s,
+    })
+    .unwrap();
+    RunJob {
+        system: sys.clone(),
+        track: Arc::new(track::realization(&spec, 21, realization)),
+        speed_mps: speed,
+        delays_m: delays,
+        plan,
+    }
+}
+
+#[track_caller]
+fn assert_close(got: &[RunOutput], want: &[RunOutput], rtol: f64, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: number of runs");
+    for (r, (g, w)) in got.iter().zip(want).enumerate() {
+        assert_eq!(
+            g.mean_square.len(),
+            w.mean_square.len(),
+            "{what}: run {r} windows"
+        );
+        for (win, (gw, ww)) in g.mean_square.iter().zip(&w.mean_square).enumerate() {
+            assert_eq!(gw.len(), ww.len(), "{what}: run {r} points");
+            for (p, (a, b)) in gw.iter().zip(ww).enumerate() {
+                let rel = (a / b - 1.0).abs();
+                assert!(
+                    rel <= rtol,
+                    "{what}: run {r} window {win} point {p}: {a} vs reference {b} \
+                     (relative {rel:.3e} > {rtol:.0e})"
+                );
+            }
+        }
+    }
+}
+
+fn bits(out: &[RunOutput]) -> Vec<Vec<Vec<u64>>> {
+    out.iter()
+        .map(|o| {
+            o.mean_square
+                .iter()
+                .map(|w| w.iter().map(|v| v.to_bits()).collect())
+                .collect()
+        })
+        .collect()
+}
+
+/// Full 2 km runs over several systems (dampers at 0 included), speeds, jitter and windows.
+fn mixed_jobs() -> Vec<RunJob> {
+    let s15 = system(ModelKind::Dof15, [1.0; 4]);
+    let s20 = system(ModelKind::Dof20, [1.0; 4]);
+    let s20f = system(ModelKind::Dof20, [0.0, 1.0, 1.0, 0.5]);
+    let s20z = system(ModelKind::Dof20, [0.0; 4]);
+    vec![
+        job(&s20, 137.0, false, 0.0, 0, 2000.0),
+        job(&s15, 90.0, true, 0.0, 1, 2000.0),
+        job(&s20f, 160.0, true, 10.0, 2, 2000.0),
+        job(&s20, 120.0, true, 5.0, 3, 2000.0),
+        job(&s20z, 137.0, false, 0.0, 4, 2000.0),
+        job(&s15, 160.0, false, 8.0, 5, 2000.0),
+        job(&s20f, 90.0, false, 0.0, 6, 2000.0),
+        job(&s20, 150.0, false, 0.0, 7, 2000.0),
+        job(&s20z, 100.0, true, 20.0, 8, 2000.0),
+    ]
+}
+
+/// Guards: every point and window of full runs within 1e-9 of the reference engine.
+#[test]
+fn batch_matches_the_reference_engine_on_mixed_jobs() {
+    let jobs = mixed_jobs();
+    let want = CpuBackend.run(&jobs).unwrap();
+    let got = BatchBackend::new().run(&jobs).unwrap();
+    assert_close(&got, &want, RTOL, "batch (auto kernel) vs CPU");
+}
+
+/// Guards: the model systems get the modal kernel, except where all primary dampers are at 0:
+/// there the bogie modes are so lightly damped that eigenvalue rounding would show (~1e-9), and
+/// the check sends the system to the dense kernel.
+#[test]
+fn model_systems_get_the_modal_kernel_unless_too_lightly_damped() {
+    for (kind, d, want) in [
+        (ModelKind::Dof15, [1.0; 4], KernelKind::Modal),
+        (ModelKind::Dof20, [1.0; 4], KernelKind::Modal),
+        (ModelKind::Dof20, [0.0, 1.0, 1.0, 0.5], KernelKind::Modal),
+        (ModelKind::Dof20, [0.0, 0.0, 1.0, 1.0], KernelKind::Modal),
+        (ModelKind::Dof20, [0.0; 4], KernelKind::Dense),
+    ] {
+        let r = batch::kernel_report(&system(kind, d));
+        assert_eq!(r.kind, want, "{kind:?} {d:?}: {r:?}");
+        if want == KernelKind::Modal {
+            assert!(r.kappa <= batch::MODAL_KAPPA_MAX && r.residual <= batch::MODAL_RESIDUAL_MAX);
+        }
+    }
+}
+
+/// A defective Φ (a Jordan block) has no eigenvector basis: the check must refuse the modal
+/// form, and the dense kernel it falls back to must match the reference.
+#[test]
+fn defective_system_falls_back_to_the_dense_kernel() {
+    let base = system(ModelKind::Dof15, [1.0; 4]);
+    let n = 6;
+    let mut phi = nalgebra::DMatrix::zeros(n, n);
+    // A Jordan block at 0.999, a damped rotation and a real mode.
+    phi[(0, 0)] = 0.999;
+    phi[(0, 1)] = 1e-3;
+    phi[(1, 1)] = 0.999;
+    let (c, s) = (0.05f64.cos() * 0.998, 0.05f64.sin() * 0.998);
+    phi[(2, 2)] = c;
+    phi[(2, 3)] = -s;
+    phi[(3, 2)] = s;
+    phi[(3, 3)] = c;
+    phi[(4, 4)] = 0.99;
+    phi[(5, 5)] = 0.5;
+    let gamma = nalgebra::DMatrix::from_fn(n, 8, |i, k| ((i * 8 + k) as f64 * 0.7).sin());
+    let cm = nalgebra::DMatrix::from_fn(4, n, |q, i| ((q * n + i) as f64 * 1.3).cos());
+    let dm = nalgebra::DMatrix::from_fn(4, 8, |q, k| ((q * 8 + k) as f64 * 0.4).sin());
+    let sys = Arc::new(DiscreteSystem {
+        dt_s: DT_S,
+        phi,
+        gamma,
+        c: cm,
+        d: dm,
+        g1: base.g1.rows(0, n).into_owned(),
+        h1: base.h1.rows(0, n).into_owned(),
+    });
+    let r = batch::kernel_report(&sys);
+    assert_eq!(r.kind, KernelKind::Dense, "κ = {:.3e}", r.kappa);
+    let jobs: Vec<RunJob> = (0..3)
+        .map(|i| job(&sys, 120.0 + 10.0 * i as f64, i == 1, 5.0, 30 + i, 500.0))
+        .collect();
+    let want = CpuBackend.run(&jobs).unwrap();
+    assert_close(
+        &BatchBackend::new().run(&jobs).unwrap(),
+        &want,
+        RTOL,
+        "defective system, auto kernel",
+    );
+}
+
+/// Guards: the dense kernel (forced) and the portable instruction set on the model systems.
+#[test]
+fn dense_kernel_and_portable_isa_match_the_reference() {
+    let s15 = system(ModelKind::Dof15, [1.0; 4]);
+    let s20 = system(ModelKind::Dof20, [0.0, 1.0, 1.0, 0.5]);
+    let jobs = vec![
+        job(&s20, 137.0, false, 5.0, 40, 700.0),
+        job(&s15, 110.0, true, 0.0, 41, 700.0),
+        job(&s20, 160.0, true, 0.0, 42, 700.0),
+    ];
+    let want = CpuBackend.run(&jobs).unwrap();
+    let dense = BatchBackend::new().with_kernel(KernelChoice::Dense);
+    assert_close(&dense.run(&jobs).unwrap(), &want, RTOL, "dense kernel");
+    let portable = BatchBackend::new().with_isa(Isa::Portable);
+    assert_close(&portable.run(&jobs).unwrap(), &want, RTOL, "portable modal");
+    let portable_dense = portable.with_kernel(KernelChoice::Dense).with_lanes(8);
+    assert_close(
+        &portable_dense.run(&jobs).unwrap(),
+        &want,
+        RTOL,
+        "portable dense",
+    );
+}
+
+/// Guards: a run's result does not depend on its block mates, the block size, the job order or
+/// the thread count (bit for bit).
+#[test]
+fn results_are_bit_identical_across_blocks_orders_and_threads() {
+    let s15 = system(ModelKind::Dof15, [1.0; 4]);
+    let s20 = system(ModelKind::Dof20, [1.0; 4]);
+    let s20f = system(ModelKind::Dof20, [1.0, 0.0, 1.0, 1.0]);
+    // An equal system in another Arc must join the same group.
+    let s20b = system(ModelKind::Dof20, [1.0; 4]);
+    let jobs: Vec<RunJob> = (0..11)
+        .map(|i| {
+            let sys = [&s20, &s15, &s20f, &s20b][i % 4];
+            job(
+                sys,
+                90.0 + 7.0 * i as f64,
+                i % 3 == 0,
+                4.0,
+                50 + i as u64,
+                500.0,
+            )
+        })
+        .collect();
+    let base = bits(&BatchBackend::new().run(&jobs).unwrap());
+    let one = BatchBackend::new().with_threads(1);
+    assert_eq!(bits(&one.run(&jobs).unwrap()), base, "1 thread");
+    let pool2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let eight = pool2.install(|| BatchBackend::new().with_lanes(8).run(&jobs).unwrap());
+    assert_eq!(bits(&eight), base, "8 lanes, 2 threads");
+    let reversed: Vec<RunJob> = jobs.iter().rev().cloned().collect();
+    let mut rev = bits(&BatchBackend::new().run(&reversed).unwrap());
+    rev.reverse();
+    assert_eq!(rev, base, "reversed job order");
+    // Each run alone (its block padded with copies of itself).
+    for (i, j) in jobs.iter().enumerate().step_by(3) {
+        let alone = bits(&BatchBackend::new().run(std::slice::from_ref(j)).unwrap());
+        assert_eq!(alone[0], base[i], "run {i} alone");
+    }
+}
+
+/// Guards: divergence is reported for the lowest failing run index, at the reference's time.
+#[test]
+fn divergence_names_the_run_and_time() {
+    let s20 = system(ModelKind::Dof20, [1.0; 4]);
+    let mut unstable = (*s20).clone();
+    unstable.phi *= 1.01;
+    let bad = Arc::new(unstable);
+    // Unstable but well conditioned: the modal kernel's guard is the one tested first.
+    assert_eq!(batch::kernel_report(&bad).kind, KernelKind::Modal);
+    let jobs = vec![
+        job(&s20, 137.0, false, 0.0, 60, 1500.0),
+        job(&s20, 120.0, false, 0.0, 61, 1500.0),
+        job(&bad, 137.0, false, 0.0, 62, 1500.0),
+        job(&s20, 150.0, false, 0.0, 63, 1500.0),
+        job(&bad, 100.0, false, 0.0, 64, 1500.0),
+    ];
+    let want_t = match CpuBackend.run(&jobs[2..3]) {
+        Err(EngineError::Diverged { run: 0, t_s }) => t_s,
+        other => panic!("the reference must diverge: {other:?}"),
+    };
+    match BatchBackend::new().run(&jobs) {
+        Err(EngineError::Diverged { run, t_s }) => {
+            assert_eq!(run, 2, "lowest diverging run");
+            assert_eq!(t_s, want_t, "divergence time");
+        }
+        other => panic!("expected a divergence, got {other:?}"),
+    }
+    for b in [
+        BatchBackend::new().with_kernel(KernelChoice::Dense),
+        BatchBackend::new().with_lanes(8),
+    ] {
+        assert!(matches!(
+            b.run(&jobs[3..]),
+            Err(EngineError::Diverged { run: 1, .. })
+        ));
+    }
+}
+
+/// Guards: the node + septic-Hermite input against the direct track sum (exact sin/cos) and the
+/// reference's phasor input, at every tenth sample of full runs; within 1e-10 of the input RMS.
+#[test]
+fn node_input_matches_the_direct_track_sum() {
+    let delays = VehicleParams::default().wheelset_delays_m();
+    for (speed_kmh, jitter, real) in [(90.0, false, 70), (137.0, true, 71), (160.0, true, 72)] {
+        let mut spec = track_spec(1.7);
+        spec.jitter = jitter;
+        let tr = track::realization(&spec, 5, real);
+        let v = speed_kmh / 3.6;
+        let rms_eta = (tr.amp_m.iter().map(|u| u * u / 2.0).sum::<f64>()).sqrt();
+        let rms_deta = v
+            * (tr
+                .amp_m
+                .iter()
+                .zip(&tr.omega_rad_m)
+                .map(|(u, w)| (u * w).powi(2) / 2.0)
+                .sum::<f64>())
+            .sqrt();
+        let mut node = NodeInput::new(&tr, v, DT_S, delays);
+        let mut gen = InputGen::new(&tr, v, DT_S, delays);
+        let n_steps = (2000.0 / (v * DT_S)) as usize;
+        let (mut w, mut r) = ([0.0; 8], [0.0; 8]);
+        let (mut e_eta, mut e_deta, mut e_gen) = (0.0f64, 0.0f64, 0.0f64);
+        for n in 0..n_steps {
+            node.sample_into(n, &mut w);
+            gen.next_into(&mut r);
+            for j in 0..4 {
+                e_gen = e_gen.max((w[j] - r[j]).abs() / rms_eta);
+                e_gen = e_gen.max((w[4 + j] - r[4 + j]).abs() / rms_deta);
+            }
+            if n % 10 != 0 {
+                continue;
+            }
+            let x = v * DT_S * n as f64;
+            for j in 0..4 {
+                let (eta, deta) = tr.eta(x - delays[j]);
+                e_eta = e_eta.max((w[j] - eta).abs() / rms_eta);
+                e_deta = e_deta.max((w[4 + j] - v * deta).abs() / rms_deta);
+            }
+        }
+        let what = format!("{speed_kmh} km/h, jitter {jitter}");
+        assert!(e_eta <= 1e-10, "{what}: η error {e_eta:.2e} of its RMS");
+        assert!(e_deta <= 1e-10, "{what}: η̇ error {e_deta:.2e} of its RMS");
+        assert!(e_gen <= 1e-10, "{what}: vs InputGen {e_gen:.2e} of the RMS");
+    }
+}
