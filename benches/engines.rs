@@ -1,1 +1,77 @@
-fn main() {}
+//! Per-run time of the CPU engines: 16 full runs (20-DOF, 2 km, 137 km/h, dt = 1/2048 s, one
+//! system shared by all runs, 16 track realizations), the f64 reference against the batched
+//! engine. Throughput is reported per run; a run is ~107,600 system-steps.
+//!
+//! `cargo bench --bench engines` (about a minute; sample counts are kept at criterion's minimum).
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+
+use railfault::engine::batch::BatchBackend;
+use railfault::engine::cpu::CpuBackend;
+use railfault::engine::{self, Backend, PlanSpec, RunJob, RunPlan};
+use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
+use railfault::track::{self, TrackSpec};
+
+const RUNS: usize = 16;
+
+fn jobs() -> Vec<RunJob> {
+    let dt_s = 1.0 / 2048.0;
+    let speed_mps = 137.0 / 3.6;
+    let p = VehicleParams::default();
+    let delays_m = p.wheelset_delays_m();
+    let ss = model::assemble(ModelKind::Dof20, &p, &DampingFactors::HEALTHY).state_space();
+    let system = Arc::new(engine::discretize(&ss, dt_s));
+    let spec = TrackSpec {
+        sigma_mm: 1.7,
+        sigma_band_m: [3.0, 25.0],
+        wavelength_m: [3.0, 120.0],
+        components: 300,
+        ramp_m: 50.0,
+        jitter: false,
+    };
+    let plan = RunPlan::new(&PlanSpec {
+        length_m: 2000.0,
+        speed_mps,
+        dt_s,
+        ramp_m: spec.ramp_m,
+        delay_max_m: delays_m[3],
+        settle_s: 2.0,
+        window_s: 0.0,
+    })
+    .expect("a 2 km plan");
+    (0..RUNS as u64)
+        .map(|r| RunJob {
+            system: system.clone(),
+            track: Arc::new(track::realization(&spec, 1, r)),
+            speed_mps,
+            delays_m,
+            plan,
+        })
+        .collect()
+}
+
+fn engines(c: &mut Criterion) {
+    let jobs = jobs();
+    let mut g = c.benchmark_group("engines_20dof_2km");
+    g.throughput(Throughput::Elements(RUNS as u64));
+    g.sample_size(10);
+    g.warm_up_time(Duration::from_secs(1));
+    g.measurement_time(Duration::from_secs(5));
+    let batch = BatchBackend::new();
+    println!("batch: {}", batch.describe());
+    g.bench_function("batch", |b| {
+        b.iter(|| batch.run(&jobs).expect("batch runs"))
+    });
+    g.measurement_time(Duration::from_secs(20));
+    println!("reference: {}", CpuBackend.describe());
+    g.bench_function("reference", |b| {
+        b.iter(|| CpuBackend.run(&jobs).expect("reference runs"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, engines);
+criterion_main!(benches);
