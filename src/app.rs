@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use anyhow::Context;
 
-use crate::engine::{self, cpu::CpuBackend, Backend, PlanSpec, RunJob, RunPlan};
+use crate::engine::{self, batch::BatchBackend, Backend, PlanSpec, RunJob, RunPlan};
 use crate::model::{self, modes::spectral_radius, ModelKind, StateSpace};
 use crate::scenario::Scenario;
 use crate::sweep::{self, Shard, SweepError, SweepOptions, SweepSummary};
@@ -72,7 +72,7 @@ pub fn select_backend(choice: BackendChoice, quiet: bool) -> anyhow::Result<Box<
         }
     };
     let b: Box<dyn Backend> = match choice {
-        BackendChoice::Cpu => Box::new(CpuBackend),
+        BackendChoice::Cpu => Box::new(BatchBackend::new()),
         BackendChoice::Gpu => gpu_glue::gpu_backend(false)?,
         BackendChoice::Auto => match gpu_glue::hardware_gpu() {
             Some(name) => {
@@ -81,7 +81,7 @@ pub fn select_backend(choice: BackendChoice, quiet: bool) -> anyhow::Result<Box<
             }
             None => {
                 say("backend: auto found no hardware GPU; using the CPU engine");
-                Box::new(CpuBackend)
+                Box::new(BatchBackend::new())
             }
         },
     };
@@ -446,8 +446,11 @@ pub fn sweep(
         },
     )?;
     if !quiet {
+        let rss = peak_rss_mib()
+            .map(|m| format!(", peak RSS {m:.1} MiB"))
+            .unwrap_or_default();
         eprintln!(
-            "sweep: {} runs ({} resumed), {} rows in {} ({:.1} s)",
+            "sweep: {} runs ({} resumed), {} rows in {} ({:.1} s{rss})",
             summary.runs,
             summary.resumed_from,
             summary.rows,
@@ -456,6 +459,14 @@ pub fn sweep(
         );
     }
     Ok(summary)
+}
+
+/// This process's peak resident set size [MiB] (Linux: VmHWM), if known.
+pub fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 fn check_sweep_model(sc: &Scenario) -> anyhow::Result<()> {
@@ -515,6 +526,7 @@ pub fn study(
             scenario: sc.clone(),
             sweep_seconds: sweep_s,
             runs: summary.runs,
+            backend: summary.backend.clone(),
         }),
     )?;
     if !quiet {

@@ -91,6 +91,8 @@ pub struct SweepSummary {
     pub rows: u64,
     pub resumed_from: u64,
     pub runs_csv: PathBuf,
+    /// The backend's one-line description.
+    pub backend: String,
 }
 
 /// Runs (or resumes) the sweep of `sc` into `opts.out_dir`.
@@ -155,6 +157,7 @@ pub fn run_sweep(
         rows: file.rows_written(),
         resumed_from: done_runs,
         runs_csv: file.path().to_path_buf(),
+        backend: backend.describe(),
     })
 }
 

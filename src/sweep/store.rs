@@ -482,5 +482,6 @@ pub(super) fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, 
         rows: rows.len() as u64,
         resumed_from: 0,
         runs_csv,
+        backend: "merge of shards".into(),
     })
 }
