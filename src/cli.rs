@@ -118,8 +118,8 @@ pub enum Command {
     Bench {
         #[command(flatten)]
         common: Common,
-        /// Runs per engine (full-length 20-DOF runs).
-        #[arg(long, default_value_t = 8)]
+        /// Runs per engine (full-length runs of the `[run]` configuration, 20-DOF by default).
+        #[arg(long, default_value_t = 64)]
         runs: usize,
         #[command(flatten)]
         backend: BackendArgs,
@@ -330,7 +330,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             backend: b,
             out,
         } => app::bench(
-            &scenario(&common, false, "")?,
+            &scenario(&common, false, crate::report::bench::BENCH_TOML)?,
             runs,
             backend(&b),
             out.as_deref(),

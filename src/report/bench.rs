@@ -1,8 +1,451 @@
-//! The bench table (placeholder).
+//! `railfault bench`: every engine and peer on the same full-length runs, in one table.
+//!
+//! The runs are the scenario's `[run]` configuration (by default the 20-DOF model on QN2 track
+//! at 137 km/h, 2 km at dt = 1/2048 s) over realizations 0..N, with the lines on the common
+//! wavenumber grid (jitter off) so the NumPy peer can synthesise its input as one complex matrix
+//! product per chunk — the peer's best case. Timed: the CPU f64 reference engine, the batched
+//! CPU engine, the GPU engine (its adapter named; a software adapter is labelled as such, never
+//! as GPU speed), and the peers in benches/peers/ (NumPy batched, scipy.signal.lsim, NumPy's
+//! GEMM ceiling) on the same matrices and inputs, exported with [`super::export`]. Last, the
+//! peak RSS of the default study's sweep at two realization counts shows memory flat in the
+//! number of realizations.
+//!
+//! Throughput is given as system-steps per second and as dense-equivalent GFLOP/s: the flops of
+//! one dense step (2 (n² + 2mn + pn + 2mp), 4.6 kflop for 40 states) whatever the kernel does, so
+//! engines compare on the same work; the fraction is of the measured GEMM ceiling (f64 for CPU
+//! engines, f32 for the GPU).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::Context;
+
 use crate::app::BackendChoice;
-use crate::scenario::Scenario;
+use crate::engine::batch::BatchBackend;
+use crate::engine::cpu::CpuBackend;
+use crate::engine::{Backend, RunJob, RunOutput};
+use crate::scenario::{Scenario, STUDY_TOML};
+
+/// The bench's default scenario text: the paper's `[run]` with the 20-DOF model.
+pub const BENCH_TOML: &str = "[run]\nmodel = \"20\"\n";
+
+/// One row of the table.
+struct Row {
+    engine: String,
+    runs: usize,
+    seconds: f64,
+    system_steps: f64,
+    /// f64 or f32 ceiling [GFLOP/s] the row is compared with, and its name.
+    ceiling: Option<(f64, &'static str)>,
+    /// Worst relative RMS difference from the f64 reference engine.
+    accuracy: Option<f64>,
+    note: String,
+}
+
+impl Row {
+    fn per_run_ms(&self) -> f64 {
+        1e3 * self.seconds / self.runs as f64
+    }
+    fn steps_per_s(&self) -> f64 {
+        self.system_steps / self.seconds
+    }
+}
+
+/// Flops of one dense step of the shifted-state recursion (state, input, output).
+fn dense_flops_per_step(job: &RunJob) -> f64 {
+    let s = &job.system;
+    let (n, w, p) = (
+        s.n_states() as f64,
+        2.0 * s.n_inputs() as f64,
+        s.n_outputs() as f64,
+    );
+    2.0 * (n * n + n * w + p * n + p * w)
+}
+
+/// The N bench jobs: one discrete system shared by all, realizations 0..N, one window.
+fn jobs(sc: &Scenario, runs: usize) -> anyhow::Result<Vec<RunJob>> {
+    let ss = crate::app::run_state_space(sc)?;
+    let mut s = sc.clone();
+    s.run.window_s = 0.0;
+    crate::app::run_jobs(&s, &ss, 0..runs as u64)
+}
+
+fn worst_rel(got: &[RunOutput], want: &[RunOutput]) -> f64 {
+    let mut worst = 0.0f64;
+    for (g, w) in got.iter().zip(want) {
+        for (gw, ww) in g.rms().iter().zip(w.rms()) {
+            for (a, b) in gw.iter().zip(ww) {
+                worst = worst.max((a - b).abs() / b.abs());
+            }
+        }
+    }
+    worst
+}
+
+fn time_backend(b: &dyn Backend, jobs: &[RunJob]) -> anyhow::Result<(f64, Vec<RunOutput>)> {
+    let t0 = Instant::now();
+    let out = b.run(jobs)?;
+    Ok((t0.elapsed().as_secs_f64(), out))
+}
+
+/// The repository's benches/peers folder (next to the sources this binary was built from, or
+/// under the current folder).
+fn peers_dir() -> Option<PathBuf> {
+    [
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/peers"),
+        PathBuf::from("benches/peers"),
+    ]
+    .into_iter()
+    .find(|p| p.join("numpy_peer.py").is_file())
+}
+
+/// Runs a peer script with `--json`; its last stdout line is a JSON object.
+fn peer(script: &Path, args: &[&str]) -> Result<serde_json::Value, String> {
+    let out = Command::new("python3")
+        .arg(script)
+        .args(args)
+        .arg("--json")
+        .output()
+        .map_err(|e| format!("python3 not runnable: {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        return Err(err.lines().last().unwrap_or("failed").trim().to_string());
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.trim_start().starts_with('{'));
+    line.and_then(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| format!("{} printed no JSON", script.display()))
+}
+
+fn num(v: &serde_json::Value, k: &str) -> Option<f64> {
+    v.get(k).and_then(|x| x.as_f64())
+}
+
+/// Peak RSS [MiB] of `railfault sweep` on the default study with `realizations` per config.
+fn study_peak_rss(tmp: &Path, realizations: usize) -> Result<(u64, f64), String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let scen = tmp.join("study.toml");
+    std::fs::write(&scen, STUDY_TOML).map_err(|e| e.to_string())?;
+    let out_dir = tmp.join(format!("study_{realizations}"));
+    let o = Command::new(exe)
+        .args(["sweep", "--backend", "cpu", "--scenario"])
+        .arg(&scen)
+        .args(["--set", &format!("sweep.realizations={realizations}")])
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .map_err(|e| e.to_string())?;
+    let err = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() {
+        return Err(err.lines().last().unwrap_or("failed").to_string());
+    }
+    // "sweep: R runs (...), ... peak RSS X MiB"
+    let runs = err
+        .split("sweep: ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .ok_or("no run count in the sweep's summary")?;
+    let rss = err
+        .split("peak RSS ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .ok_or("no peak RSS in the sweep's summary (Linux only)")?;
+    Ok((runs, rss))
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
 
 /// Runs the benchmark and returns the markdown table.
-pub fn run(_sc: &Scenario, _runs: usize, _b: BackendChoice) -> anyhow::Result<String> {
-    anyhow::bail!("not yet")
+pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<String> {
+    if runs == 0 || runs > 100_000 {
+        anyhow::bail!("--runs {runs}: allowed 1..=100000");
+    }
+    let mut sc = sc.clone();
+    sc.track.jitter = false;
+    sc.run.window_s = 0.0;
+    let jobs = jobs(&sc, runs)?;
+    let steps = jobs[0].plan.n_steps as f64;
+    let flops = dense_flops_per_step(&jobs[0]);
+    let threads = rayon::current_num_threads();
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+
+    // Peers first (a temporary export of the same runs), for the GEMM ceiling.
+    let tmp = std::env::temp_dir().join(format!("railfault-bench-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let mut gemm = (None, None);
+    let mut peer_rows = Vec::new();
+    match peers_dir() {
+        None => notes.push("peers not run: benches/peers/ not found".to_string()),
+        Some(dir) => {
+            let export = tmp.join("export");
+            crate::report::export::export(&sc, runs, &export)?;
+            let ex = export.to_string_lossy().to_string();
+            match peer(&dir.join("gemm_ceiling.py"), &[]) {
+                Ok(v) => gemm = (num(&v, "gflops_f64"), num(&v, "gflops_f32")),
+                Err(e) => notes.push(format!("GEMM ceiling not measured: {e}")),
+            }
+            let lsim_runs = runs.min(2).to_string();
+            let runs_s = runs.to_string();
+            for (script, label, args) in [
+                (
+                    "numpy_peer.py",
+                    "NumPy peer (batched, one matrix product per step)",
+                    vec![ex.as_str(), "--runs", runs_s.as_str()],
+                ),
+                (
+                    "scipy_lsim.py",
+                    "scipy.signal.lsim per run (FOH)",
+                    vec![ex.as_str(), "--runs", lsim_runs.as_str()],
+                ),
+            ] {
+                match peer(&dir.join(script), &args) {
+                    Ok(v) => {
+                        let (Some(s), Some(r)) = (num(&v, "seconds"), num(&v, "runs")) else {
+                            notes.push(format!("{script}: incomplete JSON {v}"));
+                            continue;
+                        };
+                        let mut note = String::new();
+                        if let Some(np) = v.get("numpy").and_then(|x| x.as_str()) {
+                            note = format!("numpy {np}");
+                        }
+                        if let Some(sp) = v.get("scipy").and_then(|x| x.as_str()) {
+                            note += &format!(", scipy {sp}");
+                        }
+                        peer_rows.push(Row {
+                            engine: label.to_string(),
+                            runs: r as usize,
+                            seconds: s,
+                            system_steps: r * num(&v, "n_steps").unwrap_or(steps),
+                            ceiling: None,
+                            accuracy: num(&v, "worst_rel_rms_diff"),
+                            note,
+                        });
+                    }
+                    Err(e) => notes.push(format!("{script} not run: {e}")),
+                }
+            }
+        }
+    }
+    let ceil64 = gemm.0.map(|g| (g, "f64 GEMM"));
+
+    // The reference on a few runs (it is the slow one), the batched engine on all.
+    let n_ref = runs.min(2 * threads);
+    let (t_ref, reference) = time_backend(&CpuBackend, &jobs[..n_ref])?;
+    rows.push(Row {
+        engine: format!("railfault CPU f64 reference ({threads} threads)"),
+        runs: n_ref,
+        seconds: t_ref,
+        system_steps: n_ref as f64 * steps,
+        ceiling: ceil64,
+        accuracy: Some(0.0),
+        note: "exact discretisation, phasor input".into(),
+    });
+    let batch = BatchBackend::new();
+    time_backend(&batch, &jobs[..1])?; // warm-up
+    let (t_batch, out_batch) = time_backend(&batch, &jobs)?;
+    rows.push(Row {
+        engine: format!("railfault CPU f64 batched ({threads} threads)"),
+        runs,
+        seconds: t_batch,
+        system_steps: runs as f64 * steps,
+        ceiling: ceil64,
+        accuracy: Some(worst_rel(&out_batch[..n_ref], &reference)),
+        note: batch.describe(),
+    });
+
+    // The GPU engine: any adapter for the bench, labelled.
+    if b != BackendChoice::Cpu {
+        match crate::gpu::GpuBackend::new(crate::gpu::GpuOptions::default()) {
+            Ok(g) => {
+                let info = g.context().adapter_info().clone();
+                let mut warm = jobs[0].clone();
+                warm.plan.n_steps = warm.plan.n_steps.min(4 * warm.plan.eval_start.max(1));
+                warm.plan.n_steps = warm.plan.n_steps.max(warm.plan.eval_start + 2);
+                warm.plan.window_steps = warm.plan.n_steps - warm.plan.eval_start;
+                let _ = g.run(std::slice::from_ref(&warm));
+                let (t, out) = time_backend(&g, &jobs)?;
+                let label = if info.is_software {
+                    format!(
+                        "railfault GPU f32 engine on a SOFTWARE adapter ({}) — CPU speed, not GPU speed",
+                        info.name
+                    )
+                } else {
+                    format!("railfault GPU f32 engine on {}", info.name)
+                };
+                rows.push(Row {
+                    engine: label,
+                    runs,
+                    seconds: t,
+                    system_steps: runs as f64 * steps,
+                    ceiling: match g.context().fma_ceiling_gflops() {
+                        Ok(c) => Some((c, "the adapter's measured FP32 FMA peak")),
+                        Err(e) => {
+                            notes.push(format!("GPU FP32 ceiling not measured: {e}"));
+                            None
+                        }
+                    },
+                    accuracy: Some(worst_rel(&out[..n_ref], &reference)),
+                    note: info.to_string(),
+                });
+            }
+            Err(e) if b == BackendChoice::Gpu => return Err(e.into()),
+            Err(e) => notes.push(format!("GPU engine not run: {e}")),
+        }
+    }
+    rows.extend(peer_rows);
+
+    // Memory: the default study's sweep at two sizes.
+    let mut rss = Vec::new();
+    for r in [32usize, 256] {
+        match study_peak_rss(&tmp, r) {
+            Ok(v) => rss.push((r, v)),
+            Err(e) => {
+                notes.push(format!("peak RSS not measured: {e}"));
+                break;
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+
+    Ok(render(
+        &sc, &jobs[0], runs, steps, flops, threads, &rows, gemm, &rss, &notes,
+    ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render(
+    sc: &Scenario,
+    job: &RunJob,
+    runs: usize,
+    steps: f64,
+    flops: f64,
+    threads: usize,
+    rows: &[Row],
+    gemm: (Option<f64>, Option<f64>),
+    rss: &[(usize, (u64, f64))],
+    notes: &[String],
+) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "# railfault bench\n");
+    let _ = writeln!(
+        s,
+        "Machine: {} ({threads} threads). Runs: {runs} × {}-DOF, {} m at {} km/h, σ = {} mm, \
+         dt = {:.6} s ({} steps per run, {} states), lines on the common grid (jitter off). \
+         Dense-equivalent work: {:.2} kflop per system-step.\n",
+        cpu_model(),
+        sc.run.model.label(),
+        sc.track.length_m,
+        sc.run.speed_kmh,
+        sc.sigma_mm(),
+        sc.run.dt_s,
+        steps,
+        job.system.n_states(),
+        flops / 1e3
+    );
+    match gemm {
+        (Some(a), Some(b)) => {
+            let _ = writeln!(
+                s,
+                "Measured GEMM ceiling (NumPy BLAS, all cores): {a:.1} GFLOP/s f64, {b:.1} \
+                 GFLOP/s f32.\n"
+            );
+        }
+        _ => {
+            let _ = writeln!(s, "GEMM ceiling: not measured (see notes).\n");
+        }
+    }
+    let base = rows
+        .iter()
+        .find(|r| r.engine.contains("batched"))
+        .map(|r| r.per_run_ms());
+    let _ = writeln!(
+        s,
+        "| engine | runs | ms per run | system-steps/s | GFLOP/s (dense-eq.) | % of ceiling | \
+         × slower than railfault CPU batched | worst rel. RMS diff vs reference |"
+    );
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let gf = r.steps_per_s() * flops / 1e9;
+        let pct = r
+            .ceiling
+            .map(|(c, name)| format!("{:.0} % of {name}", 100.0 * gf / c))
+            .unwrap_or_else(|| "—".into());
+        let ratio = base
+            .map(|b| format!("{:.2}", r.per_run_ms() / b))
+            .unwrap_or_else(|| "—".into());
+        let acc = match r.accuracy {
+            _ if r.engine.contains("reference") => "(reference)".to_string(),
+            Some(a) => format!("{a:.1e}"),
+            None => "—".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {:.3e} | {:.2} | {} | {} | {} |",
+            r.engine,
+            r.runs,
+            r.per_run_ms(),
+            r.steps_per_s(),
+            gf,
+            pct,
+            ratio,
+            acc
+        );
+    }
+    let _ = writeln!(s);
+    for r in rows.iter().filter(|r| !r.note.is_empty()) {
+        let _ = writeln!(s, "- {}: {}", r.engine, r.note);
+    }
+    let _ = writeln!(
+        s,
+        "- GFLOP/s are dense-equivalent (the same {:.2} kflop per system-step for every engine): \
+         the batched CPU engine's modal kernel does a fraction of those flops, so its \
+         dense-equivalent rate measures speed against the dense GEMM ceiling, not arithmetic \
+         efficiency.",
+        flops / 1e3
+    );
+    if let (Some(np), Some(b)) = (rows.iter().find(|r| r.engine.starts_with("NumPy")), base) {
+        let _ = writeln!(
+            s,
+            "- railfault CPU batched is {:.1}× faster than the NumPy peer per run (target ≥ 5×).",
+            np.per_run_ms() / b
+        );
+    }
+    if let (Some(ls), Some(b)) = (rows.iter().find(|r| r.engine.starts_with("scipy")), base) {
+        let _ = writeln!(
+            s,
+            "- railfault CPU batched is {:.0}× faster than scipy.signal.lsim per run (target ≥ 100×).",
+            ls.per_run_ms() / b
+        );
+    }
+    if !rss.is_empty() {
+        let parts: Vec<String> = rss
+            .iter()
+            .map(|(r, (runs, mib))| format!("{r} realizations ({runs} runs): {mib:.1} MiB"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "- Peak RSS of the default study's sweep (CPU engine): {}.",
+            parts.join("; ")
+        );
+    }
+    for n in notes {
+        let _ = writeln!(s, "- {n}");
+    }
+    s
 }

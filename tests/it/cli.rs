@@ -234,6 +234,31 @@ fn bad_inputs_exit_2_with_a_message() {
             "sweep.window_s",
         ),
         (vec!["bench", "--set", "run.speed_kmh=0"], "run.speed_kmh"),
+        (vec!["bench", "--runs", "0"], "--runs 0"),
+        (
+            vec![
+                "export",
+                "--runs",
+                "2",
+                "--out",
+                o_s,
+                "--set",
+                "track.components=-3",
+            ],
+            "track.components",
+        ),
+        (
+            vec![
+                "rms",
+                "--method",
+                "time",
+                "--set",
+                "track.length_m=300",
+                "--backend",
+                "tpu",
+            ],
+            "tpu",
+        ),
     ];
     for (args, needle) in cases {
         let o = run(&args);
