@@ -231,7 +231,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
                             runs: r as usize,
                             seconds: s,
                             system_steps: r * num(&v, "n_steps").unwrap_or(steps),
-                            ceiling: None,
+                            ceiling: gemm.0.map(|g| (g, "f64 GEMM")),
                             accuracy: num(&v, "worst_rel_rms_diff"),
                             note,
                         });
