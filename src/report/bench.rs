@@ -189,18 +189,27 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let mut gemm = (None, None);
     let mut peer_rows = Vec::new();
+    // The peers take at most 256 runs (per-run figures do not depend on it beyond that).
+    let peer_runs = runs.min(256);
+    let has_numpy = Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
     match peers_dir() {
         None => notes.push("peers not run: benches/peers/ not found".to_string()),
+        Some(_) if !has_numpy => {
+            notes.push("peers not run: python3 with numpy not found".to_string())
+        }
         Some(dir) => {
             let export = tmp.join("export");
-            crate::report::export::export(&sc, runs, &export)?;
+            crate::report::export::export(&sc, peer_runs, &export)?;
             let ex = export.to_string_lossy().to_string();
             match peer(&dir.join("gemm_ceiling.py"), &[]) {
                 Ok(v) => gemm = (num(&v, "gflops_f64"), num(&v, "gflops_f32")),
                 Err(e) => notes.push(format!("GEMM ceiling not measured: {e}")),
             }
             let lsim_runs = runs.min(2).to_string();
-            let runs_s = runs.to_string();
+            let runs_s = peer_runs.to_string();
             for (script, label, args) in [
                 (
                     "numpy_peer.py",
