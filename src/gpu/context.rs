@@ -114,7 +114,38 @@ impl std::fmt::Display for AdapterSummary {
 }
 
 fn new_instance() -> wgpu::Instance {
+    quiet_headless_wsi();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+/// Headless machines often have no XDG_RUNTIME_DIR, and Mesa's Wayland surface support then
+/// prints "error: XDG_RUNTIME_DIR is invalid or not set" on every Vulkan start — harmless for a
+/// compute-only program but alarming to read. Points it at a private (0700) folder under the
+/// temp dir before the first instance; a display server's own setting is never touched. Runs
+/// once, before the engine starts any threads.
+fn quiet_headless_wsi() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            let set = std::env::var_os("XDG_RUNTIME_DIR")
+                .is_some_and(|d| std::path::Path::new(&d).is_dir());
+            if set {
+                return;
+            }
+            let dir = std::env::temp_dir().join("railfault-xdg-runtime");
+            let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+            let ours = std::fs::metadata(&dir).is_ok_and(|m| {
+                m.is_dir()
+                    && m.permissions().mode() & 0o077 == 0
+                    && std::fs::metadata("/proc/self").is_ok_and(|me| me.uid() == m.uid())
+            });
+            if ours {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        });
+    }
 }
 
 fn adapters(instance: &wgpu::Instance) -> Vec<(wgpu::Adapter, AdapterSummary)> {
