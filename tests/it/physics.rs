@@ -172,6 +172,11 @@ fn time_engine_matches_closed_form_at_every_point() {
         );
         for (p, name) in kind.point_names().iter().enumerate() {
             let cf = (y.iter().map(|v| v[p] * v[p]).sum::<f64>() / y.len() as f64).sqrt();
+            eprintln!(
+                "{kind:?} {name}: time {:.6} vs closed form {cf:.6} ({:.1e} relative)",
+                out.rms()[0][p],
+                (out.rms()[0][p] - cf).abs() / cf
+            );
             assert_rel(
                 out.rms()[0][p],
                 cf,
