@@ -12,7 +12,8 @@
 #     RAILFAULT_BIN=target/gpu-check/railfault benches/gpu_check.sh
 # Both modes then run the same sweep on `--backend gpu` and `--backend cpu` (full 2 km 20-DOF
 # runs, failed dampers included) and compare every row (tolerance 1e-3 relative), and
-# `railfault bench --backend gpu` with $RAILFAULT_BENCH_RUNS (default 4096) runs;
+# `railfault bench --backend gpu` with $RAILFAULT_BENCH_RUNS (default 65,536 runs: ~1,000
+# workgroups of 64, enough to fill a large GPU; the CPU rows take at most 4,096 of them);
 # $RAILFAULT_CHECK_REALIZATIONS (default 64) sets the sweep's realizations per configuration.
 # Writes OUT_DIR/gpu_check.md (and the log next to it). Exits non-zero on any failure.
 set -uo pipefail
@@ -22,7 +23,7 @@ mkdir -p "$OUT_DIR"
 REPORT="$OUT_DIR/gpu_check.md"
 LOG="$OUT_DIR/gpu_check.log"
 : > "$LOG"
-RUNS="${RAILFAULT_BENCH_RUNS:-4096}"
+RUNS="${RAILFAULT_BENCH_RUNS:-65536}"
 status=0
 
 {

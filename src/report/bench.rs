@@ -265,13 +265,17 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
         note: "exact discretisation, phasor input".into(),
     });
     let batch = BatchBackend::new();
-    time_backend(&batch, &jobs[..1])?; // warm-up
-    let (t_batch, out_batch) = time_backend(&batch, &jobs)?;
+    // Warm-up.
+    time_backend(&batch, &jobs[..1])?;
+    // At most 4096 runs: a few hundred blocks per thread already give the per-run figure,
+    // and a GPU-sized N (tens of thousands) would make the CPU rows dominate the bench.
+    let n_batch = runs.min(4096);
+    let (t_batch, out_batch) = time_backend(&batch, &jobs[..n_batch])?;
     rows.push(Row {
         engine: format!("railfault CPU f64 batched ({threads} threads)"),
-        runs,
+        runs: n_batch,
         seconds: t_batch,
-        system_steps: runs as f64 * steps,
+        system_steps: n_batch as f64 * steps,
         ceiling: ceil64,
         accuracy: Some(worst_rel(&out_batch[..n_ref], &reference)),
         note: batch.describe(),
