@@ -64,6 +64,11 @@ trait Simd {
     /// a·b + c, lane by lane.
     fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
     fn vmul(a: Self::V, b: Self::V) -> Self::V;
+    fn vsub(a: Self::V, b: Self::V) -> Self::V;
+    /// ⌊a⌋, lane by lane.
+    fn vfloor(a: Self::V) -> Self::V;
+    /// b where x > y, else a, lane by lane.
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V;
 }
 
 /// AVX2 vectors with FMA (one rounding per multiply-add).
@@ -100,6 +105,19 @@ impl Simd for Avx2 {
     #[inline(always)]
     fn vmul(a: Self::V, b: Self::V) -> Self::V {
         unsafe { std::arch::x86_64::_mm256_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn vsub(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_sub_pd(a, b) }
+    }
+    #[inline(always)]
+    fn vfloor(a: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_floor_pd(a) }
+    }
+    #[inline(always)]
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V {
+        use std::arch::x86_64::{_mm256_blendv_pd, _mm256_cmp_pd, _CMP_GT_OQ};
+        unsafe { _mm256_blendv_pd(a, b, _mm256_cmp_pd::<_CMP_GT_OQ>(x, y)) }
     }
 }
 
@@ -143,6 +161,18 @@ impl Simd for Portable {
     #[inline(always)]
     fn vmul(a: Self::V, b: Self::V) -> Self::V {
         std::array::from_fn(|l| a[l] * b[l])
+    }
+    #[inline(always)]
+    fn vsub(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] - b[l])
+    }
+    #[inline(always)]
+    fn vfloor(a: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l].floor())
+    }
+    #[inline(always)]
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| if x[l] > y[l] { b[l] } else { a[l] })
     }
 }
 
@@ -218,7 +248,8 @@ impl NodeInput {
         }
         let d_min = delays_m.iter().fold(f64::INFINITY, |a, &d| a.min(d));
         let d_max = delays_m.iter().fold(f64::NEG_INFINITY, |a, &d| a.max(d));
-        let span = ((d_max - d_min) / dx_m).ceil() as usize + 4;
+        // The delays, plus the intervals four samples of the leading wheelset run ahead.
+        let span = ((d_max - d_min + 4.0 * speed_mps * dt_s) / dx_m).ceil() as usize + 8;
         let cap = span.next_power_of_two();
         let mut g = Self {
             step_m: speed_mps * dt_s,
@@ -358,14 +389,108 @@ impl NodeInput {
         }
     }
 
-    /// Writes samples n0.. (one per entry of `out`) into lane `lane` of `out`.
+    /// (η, η̇) of wheelset `j` at samples n..n+4, one per vector lane, with the arithmetic of
+    /// [`Self::wheel`] (bit for bit); `None` where the samples are not all past the ramp or
+    /// span more than two intervals.
+    #[inline(always)]
+    fn wheel4<A: Simd>(&mut self, n: usize, j: usize) -> Option<(A::V, A::V)> {
+        let x0 = self.step_m * n as f64 - self.delays_m[j];
+        if x0 <= 0.0 || x0 < self.ramp_m {
+            return None;
+        }
+        let nv = A::load(&[n as f64, (n + 1) as f64, (n + 2) as f64, (n + 3) as f64]);
+        let x = A::vsub(
+            A::vmul(A::splat(self.step_m), nv),
+            A::splat(self.delays_m[j]),
+        );
+        let u = A::vmul(x, A::splat(self.inv_dx));
+        let fl = A::vfloor(u);
+        let mut fls = [0.0; 4];
+        A::store(fl, &mut fls);
+        let (ia, ib) = (fls[0] as usize, fls[3] as usize);
+        if ib > ia + 1 {
+            return None;
+        }
+        self.ensure::<A>(ib);
+        assert!(ia + self.ring.len() >= self.n_intervals, "interval evicted");
+        let t = A::vsub(u, fl);
+        let ca = &self.ring[ia & self.ring_mask];
+        let cb = &self.ring[ib & self.ring_mask];
+        let c: [A::V; INTERVAL_COEFS] = if ia == ib {
+            std::array::from_fn(|m| A::splat(ca[m]))
+        } else {
+            let f0 = A::splat(fls[0]);
+            std::array::from_fn(|m| A::select_gt(fl, f0, A::splat(ca[m]), A::splat(cb[m])))
+        };
+        let t2 = A::vmul(t, t);
+        let t4 = A::vmul(t2, t2);
+        let v01 = A::vfma(c[1], t, c[0]);
+        let v23 = A::vfma(c[3], t, c[2]);
+        let v45 = A::vfma(c[5], t, c[4]);
+        let v67 = A::vfma(c[7], t, c[6]);
+        let v = A::vfma(A::vfma(v67, t2, v45), t4, A::vfma(v23, t2, v01));
+        let d01 = A::vfma(c[9], t, c[8]);
+        let d23 = A::vfma(c[11], t, c[10]);
+        let d45 = A::vfma(c[13], t, c[12]);
+        let dv = A::vfma(A::vfma(c[14], t2, d45), t4, A::vfma(d23, t2, d01));
+        Some((v, A::vmul(A::splat(self.speed_mps), dv)))
+    }
+
+    /// Writes samples n0.. (one per entry of `out`) into lane `lane` of `out`: four samples of
+    /// a wheelset at a time where [`Self::wheel4`] takes them, else one by one.
     #[inline(always)]
     fn fill<A: Simd, const L: usize>(&mut self, n0: usize, out: &mut [[[f64; L]; 8]], lane: usize) {
-        for (s, w) in out.iter_mut().enumerate() {
+        let mut quads = out.chunks_exact_mut(4);
+        let mut s = n0;
+        for q in &mut quads {
             for j in 0..4 {
-                let (e, de) = self.wheel::<A>(n0 + s, j);
+                if let Some((e, de)) = self.wheel4::<A>(s, j) {
+                    let (mut e4, mut de4) = ([0.0; 4], [0.0; 4]);
+                    A::store(e, &mut e4);
+                    A::store(de, &mut de4);
+                    for (w, (e, de)) in q.iter_mut().zip(e4.into_iter().zip(de4)) {
+                        w[j][lane] = e;
+                        w[4 + j][lane] = de;
+                    }
+                } else {
+                    for (k, w) in q.iter_mut().enumerate() {
+                        let (e, de) = self.wheel::<A>(s + k, j);
+                        w[j][lane] = e;
+                        w[4 + j][lane] = de;
+                    }
+                }
+            }
+            s += 4;
+        }
+        for (k, w) in quads.into_remainder().iter_mut().enumerate() {
+            for j in 0..4 {
+                let (e, de) = self.wheel::<A>(s + k, j);
                 w[j][lane] = e;
                 w[4 + j][lane] = de;
+            }
+        }
+    }
+
+    /// Writes w_n for samples n0.. (one per entry of `out`, each of length 8) the way the
+    /// engine does: in chunks of the engine's length, with instruction set `isa` where this CPU
+    /// has it (else the portable one).
+    pub fn chunk_into(&mut self, isa: Isa, n0: usize, out: &mut [[f64; 8]]) {
+        let mut buf = [[[0.0f64; 1]; 8]; CHUNK_STEPS];
+        for (c, part) in out.chunks_mut(CHUNK_STEPS).enumerate() {
+            let b = &mut buf[..part.len()];
+            let n = n0 + c * CHUNK_STEPS;
+            match isa {
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2Fma if Isa::detect() == Isa::Avx2Fma => {
+                    // SAFETY: the CPU has AVX2 and FMA (checked on this line).
+                    unsafe { fill_avx2(self, n, b) }
+                }
+                _ => self.fill::<Portable, 1>(n, b, 0),
+            }
+            for (o, w) in part.iter_mut().zip(b.iter()) {
+                for (ok, wk) in o.iter_mut().zip(w) {
+                    *ok = wk[0];
+                }
             }
         }
     }
@@ -379,6 +504,12 @@ impl NodeInput {
             w[4 + j] = de;
         }
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fill_avx2(inp: &mut NodeInput, n0: usize, out: &mut [[[f64; 1]; 8]]) {
+    inp.fill::<Avx2, 1>(n0, out, 0)
 }
 
 /// Four lines of a node: adds (Re p, −h Im p, −h² Re p, h³ Im p) to `acc`, rotates p.

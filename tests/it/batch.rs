@@ -289,12 +289,19 @@ fn divergence_names_the_run_and_time() {
     }
 }
 
-/// Guards: the node + septic-Hermite input against the direct track sum (exact sin/cos) and the
-/// reference's phasor input, at every tenth sample of full runs; within 1e-10 of the input RMS.
+/// Guards: the node + septic-Hermite input, generated the way the engine does (chunks, four
+/// samples of a wheelset per vector) with each instruction set, against the direct track sum
+/// (exact sin/cos) and the reference's phasor input, at every tenth sample of full runs; within
+/// 1e-10 of the input RMS. The portable chunked path must also equal the one-sample path bit for
+/// bit (the vector Hermite repeats the scalar arithmetic lane by lane).
 #[test]
 fn node_input_matches_the_direct_track_sum() {
     let delays = VehicleParams::default().wheelset_delays_m();
-    for (speed_kmh, jitter, real) in [(90.0, false, 70), (137.0, true, 71), (160.0, true, 72)] {
+    let cases = [(90.0, false, 70), (137.0, true, 71), (160.0, true, 72)];
+    for ((speed_kmh, jitter, real), isa) in cases
+        .into_iter()
+        .flat_map(|c| [(c, Isa::Portable), (c, Isa::detect())])
+    {
         let mut spec = track_spec(1.7);
         spec.jitter = jitter;
         let tr = track::realization(&spec, 5, real);
@@ -311,10 +318,19 @@ fn node_input_matches_the_direct_track_sum() {
         let mut node = NodeInput::new(&tr, v, DT_S, delays);
         let mut gen = InputGen::new(&tr, v, DT_S, delays);
         let n_steps = (2000.0 / (v * DT_S)) as usize;
-        let (mut w, mut r) = ([0.0; 8], [0.0; 8]);
+        let mut ws = vec![[0.0; 8]; n_steps];
+        node.chunk_into(isa, 0, &mut ws);
+        if isa == Isa::Portable {
+            let mut one = NodeInput::new(&tr, v, DT_S, delays);
+            let mut w1 = [0.0; 8];
+            for (n, w) in ws.iter().enumerate() {
+                one.sample_into(n, &mut w1);
+                assert_eq!(w.map(f64::to_bits), w1.map(f64::to_bits), "sample {n}");
+            }
+        }
+        let mut r = [0.0; 8];
         let (mut e_eta, mut e_deta, mut e_gen) = (0.0f64, 0.0f64, 0.0f64);
-        for n in 0..n_steps {
-            node.sample_into(n, &mut w);
+        for (n, w) in ws.iter().enumerate() {
             gen.next_into(&mut r);
             for j in 0..4 {
                 e_gen = e_gen.max((w[j] - r[j]).abs() / rms_eta);
@@ -330,7 +346,8 @@ fn node_input_matches_the_direct_track_sum() {
                 e_deta = e_deta.max((w[4 + j] - v * deta).abs() / rms_deta);
             }
         }
-        let what = format!("{speed_kmh} km/h, jitter {jitter}");
+        let what = format!("{speed_kmh} km/h, jitter {jitter}, {isa:?}");
+        eprintln!("{what}: η {e_eta:.2e}, η̇ {e_deta:.2e}, vs InputGen {e_gen:.2e} of the RMS");
         assert!(e_eta <= 1e-10, "{what}: η error {e_eta:.2e} of its RMS");
         assert!(e_deta <= 1e-10, "{what}: η̇ error {e_deta:.2e} of its RMS");
         assert!(e_gen <= 1e-10, "{what}: vs InputGen {e_gen:.2e} of the RMS");
