@@ -12,22 +12,16 @@ use std::sync::Arc;
 use railfault::engine::batch::{self, BatchBackend, Isa, KernelChoice, KernelKind, NodeInput};
 use railfault::engine::cpu::CpuBackend;
 use railfault::engine::input::InputGen;
-use railfault::engine::{self, Backend, DiscreteSystem, EngineError, PlanSpec, RunJob, RunOutput};
-use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
+use railfault::engine::{Backend, DiscreteSystem, EngineError, RunJob, RunOutput};
+use railfault::model::{ModelKind, VehicleParams};
 use railfault::track;
 
-use crate::common::track_spec;
+use crate::common::{self, system, track_spec, DT_S};
 
 /// Relative tolerance against the reference engine (module docs).
 const RTOL: f64 = 1e-9;
-const DT_S: f64 = 1.0 / 2048.0;
 
-fn system(kind: ModelKind, damping: [f64; 4]) -> Arc<DiscreteSystem> {
-    let p = VehicleParams::default();
-    let ss = model::assemble(kind, &p, &DampingFactors::from_array(damping)).state_space();
-    Arc::new(engine::discretize(&ss, DT_S))
-}
-
+/// A run of `sys` on realization `realization` (seed 21) of a σ = 1.7 mm track.
 fn job(
     sys: &Arc<DiscreteSystem>,
     speed_kmh: f64,
@@ -36,27 +30,10 @@ fn job(
     realization: u64,
     length_m: f64,
 ) -> RunJob {
-    let delays = VehicleParams::default().wheelset_delays_m();
-    let speed = speed_kmh / 3.6;
     let mut spec = track_spec(1.7);
     spec.jitter = jitter;
-    let plan = engine::RunPlan::new(&PlanSpec {
-        length_m,
-        speed_mps: speed,
-        dt_s: DT_S,
-        ramp_m: spec.ramp_m,
-        delay_max_m: delays[3],
-        settle_s: 2.0,
-        window_s,
-    })
-    .unwrap();
-    RunJob {
-        system: sys.clone(),
-        track: Arc::new(track::realization(&spec, 21, realization)),
-        speed_mps: speed,
-        delays_m: delays,
-        plan,
-    }
+    let tr = Arc::new(track::realization(&spec, 21, realization));
+    common::job(sys, &tr, speed_kmh, length_m, window_s)
 }
 
 #[track_caller]

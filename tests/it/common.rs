@@ -18,6 +18,46 @@ pub fn track_spec(sigma_mm: f64) -> TrackSpec {
     }
 }
 
+/// The default step of the tests [s].
+pub const DT_S: f64 = 1.0 / 2048.0;
+
+/// The discrete system of `kind` with damping factors `damping` (c11, c12, c21, c22) at `DT_S`.
+pub fn system(kind: ModelKind, damping: [f64; 4]) -> Arc<engine::DiscreteSystem> {
+    let p = VehicleParams::default();
+    let ss = model::assemble(kind, &p, &DampingFactors::from_array(damping)).state_space();
+    Arc::new(engine::discretize(&ss, DT_S))
+}
+
+/// A run of `sys` on `track` over `length_m` at `speed_kmh` (settling 2 s, windows of
+/// `window_s`, 0 = one window), with the default wheelset delays.
+pub fn job(
+    sys: &Arc<engine::DiscreteSystem>,
+    track: &Arc<track::Realization>,
+    speed_kmh: f64,
+    length_m: f64,
+    window_s: f64,
+) -> RunJob {
+    let delays = VehicleParams::default().wheelset_delays_m();
+    let speed_mps = speed_kmh / 3.6;
+    let plan = RunPlan::new(&PlanSpec {
+        length_m,
+        speed_mps,
+        dt_s: sys.dt_s,
+        ramp_m: track.ramp_m,
+        delay_max_m: delays[3],
+        settle_s: 2.0,
+        window_s,
+    })
+    .unwrap();
+    RunJob {
+        system: sys.clone(),
+        track: track.clone(),
+        speed_mps,
+        delays_m: delays,
+        plan,
+    }
+}
+
 /// A full-length run (2 km at 137 km/h, dt = 1/2048 s unless changed).
 pub struct Case {
     pub ss: StateSpace,
@@ -32,29 +72,10 @@ pub fn case(
     length_m: f64,
     window_s: f64,
 ) -> Case {
-    let p = VehicleParams::default();
-    let ss = model::assemble(kind, &p, &damping).state_space();
-    let dt = 1.0 / 2048.0;
-    let speed = 137.0 / 3.6;
-    let delays = p.wheelset_delays_m();
-    let plan = RunPlan::new(&PlanSpec {
-        length_m,
-        speed_mps: speed,
-        dt_s: dt,
-        ramp_m: 50.0,
-        delay_max_m: delays[3],
-        settle_s: 2.0,
-        window_s,
-    })
-    .unwrap();
-    let tr = track::realization(&track_spec(sigma_mm), 11, realization);
-    let job = RunJob {
-        system: Arc::new(engine::discretize(&ss, dt)),
-        track: Arc::new(tr),
-        speed_mps: speed,
-        delays_m: delays,
-        plan,
-    };
+    let ss = model::assemble(kind, &VehicleParams::default(), &damping).state_space();
+    let sys = Arc::new(engine::discretize(&ss, DT_S));
+    let tr = Arc::new(track::realization(&track_spec(sigma_mm), 11, realization));
+    let job = job(&sys, &tr, 137.0, length_m, window_s);
     Case { ss, job }
 }
 

@@ -18,17 +18,18 @@ use std::sync::{Arc, OnceLock};
 
 use railfault::engine::cpu::CpuBackend;
 use railfault::engine::input::InputGen;
-use railfault::engine::{self, Backend, EngineError, PlanSpec, RunJob, RunOutput, RunPlan};
+use railfault::engine::{Backend, EngineError, RunJob, RunOutput};
 use railfault::gpu::batch::BatchPlan;
 use railfault::gpu::{
     self, layout, mirror, AdapterChoice, GpuBackend, GpuContext, GpuError, GpuOptions,
 };
-use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
+use railfault::model::ModelKind;
 use railfault::track::{self, TrackSpec};
+
+use crate::common::{job, system, track_spec, DT_S};
 
 /// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
 const RMS_RTOL: f64 = 1e-3;
-const DT_S: f64 = 1.0 / 2048.0;
 const SPEED_KMH: f64 = 137.0;
 
 fn validate_wgsl(path: &Path) -> Result<(), String> {
@@ -75,48 +76,8 @@ fn every_shader_validates_with_naga() {
 
 fn spec(sigma_mm: f64, jitter: bool) -> TrackSpec {
     TrackSpec {
-        sigma_mm,
-        sigma_band_m: [3.0, 25.0],
-        wavelength_m: [3.0, 120.0],
-        components: 300,
-        ramp_m: 50.0,
         jitter,
-    }
-}
-
-fn system(kind: ModelKind, damping: [f64; 4]) -> Arc<engine::DiscreteSystem> {
-    let p = VehicleParams::default();
-    let ss = model::assemble(kind, &p, &DampingFactors::from_array(damping)).state_space();
-    Arc::new(engine::discretize(&ss, DT_S))
-}
-
-/// A run over `length_m` at `speed_kmh` on realization `index` of a σ = `sigma_mm` track.
-fn job(
-    sys: &Arc<engine::DiscreteSystem>,
-    track: &Arc<track::Realization>,
-    speed_kmh: f64,
-    length_m: f64,
-    window_s: f64,
-) -> RunJob {
-    let p = VehicleParams::default();
-    let delays = p.wheelset_delays_m();
-    let speed_mps = speed_kmh / 3.6;
-    let plan = RunPlan::new(&PlanSpec {
-        length_m,
-        speed_mps,
-        dt_s: DT_S,
-        ramp_m: track.ramp_m,
-        delay_max_m: delays[3],
-        settle_s: 2.0,
-        window_s,
-    })
-    .unwrap();
-    RunJob {
-        system: sys.clone(),
-        track: track.clone(),
-        speed_mps,
-        delays_m: delays,
-        plan,
+        ..track_spec(sigma_mm)
     }
 }
 
