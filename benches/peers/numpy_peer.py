@@ -19,7 +19,6 @@ Run:
 Runs beyond the exported ones repeat them (run r uses export row r mod N).
 """
 
-import argparse
 import os
 import sys
 import time
@@ -82,13 +81,7 @@ def simulate(exp, rows, T=None):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("dir", help="folder written by `railfault export`")
-    ap.add_argument("--runs", type=int, default=None, help="runs R (default: all exported)")
-    ap.add_argument("--json", action="store_true", help="print one JSON object line")
-    args = ap.parse_args()
-    exp = peerlib.Export(args.dir)
-    rows = exp.run_indices(args.runs)
+    args, exp, rows = peerlib.export_from_args(__doc__)
     R = len(rows)
     t0 = time.perf_counter()
     ms, input_s, shared, T = simulate(exp, rows)

@@ -6,6 +6,7 @@ follows meta.json's "input" and "ramp" entries (the same definition as railfault
 src/engine/input.rs and src/track.rs::ramp; keep them in sync).
 """
 
+import argparse
 import json
 import os
 import sys
@@ -36,6 +37,18 @@ def require_scipy():
     except ImportError as e:
         fail(f"scipy is required ({e}); install it with `python3 -m pip install scipy`")
     return scipy
+
+
+def export_from_args(doc):
+    """Parses `DIR [--runs R] [--json]` (the export peers' command line, `doc` their module
+    docstring) and loads the export; returns (args, export, run indices)."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("dir", help="folder written by `railfault export`")
+    ap.add_argument("--runs", type=int, default=None, help="runs R (default: all exported)")
+    ap.add_argument("--json", action="store_true", help="print one JSON object line")
+    args = ap.parse_args()
+    exp = Export(args.dir)
+    return args, exp, exp.run_indices(args.runs)
 
 
 class Export:

@@ -15,7 +15,6 @@ Run:
     python3 benches/peers/scipy_lsim.py /tmp/rf-export --runs 2 [--json]
 """
 
-import argparse
 import os
 import sys
 import time
@@ -49,13 +48,7 @@ def one_run(exp, row, steps):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("dir", help="folder written by `railfault export`")
-    ap.add_argument("--runs", type=int, default=None, help="runs R (default: all exported)")
-    ap.add_argument("--json", action="store_true", help="print one JSON object line")
-    args = ap.parse_args()
-    exp = peerlib.Export(args.dir)
-    rows = exp.run_indices(args.runs)
+    args, exp, rows = peerlib.export_from_args(__doc__)
     R = len(rows)
     steps = exp.eval_end
     t0 = time.perf_counter()
