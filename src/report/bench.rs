@@ -30,8 +30,19 @@ use crate::scenario::{Scenario, STUDY_TOML};
 /// The bench's default scenario text: the paper's `[run]` with the 20-DOF model.
 pub const BENCH_TOML: &str = "[run]\nmodel = \"20\"\n";
 
+/// Which engine or peer a row measures.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Reference,
+    Batched,
+    Gpu,
+    NumPy,
+    Lsim,
+}
+
 /// One row of the table.
 struct Row {
+    kind: Kind,
     engine: String,
     runs: usize,
     seconds: f64,
@@ -188,6 +199,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let mut gemm = (None, None);
+    let ceil64 = |g: Option<f64>| g.map(|g| (g, "f64 GEMM"));
     let mut peer_rows = Vec::new();
     // The peers take at most 256 runs (per-run figures do not depend on it beyond that).
     let peer_runs = runs.min(256);
@@ -210,13 +222,15 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
             }
             let lsim_runs = runs.min(2).to_string();
             let runs_s = peer_runs.to_string();
-            for (script, label, args) in [
+            for (kind, script, label, args) in [
                 (
+                    Kind::NumPy,
                     "numpy_peer.py",
                     "NumPy peer (batched, one matrix product per step)",
                     vec![ex.as_str(), "--runs", runs_s.as_str()],
                 ),
                 (
+                    Kind::Lsim,
                     "scipy_lsim.py",
                     "scipy.signal.lsim per run (FOH)",
                     vec![ex.as_str(), "--runs", lsim_runs.as_str()],
@@ -236,11 +250,12 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
                             note += &format!(", scipy {sp}");
                         }
                         peer_rows.push(Row {
+                            kind,
                             engine: label.to_string(),
                             runs: r as usize,
                             seconds: s,
                             system_steps: r * num(&v, "n_steps").unwrap_or(steps),
-                            ceiling: gemm.0.map(|g| (g, "f64 GEMM")),
+                            ceiling: ceil64(gemm.0),
                             accuracy: num(&v, "worst_rel_rms_diff"),
                             note,
                         });
@@ -250,18 +265,17 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
             }
         }
     }
-    let ceil64 = gemm.0.map(|g| (g, "f64 GEMM"));
-
-    // The reference on a few runs (it is the slow one), the batched engine on all.
+    // The reference on a few runs (it is the slow one).
     let n_ref = runs.min(2 * threads);
     let (t_ref, reference) = time_backend(&CpuBackend, &jobs[..n_ref])?;
     rows.push(Row {
+        kind: Kind::Reference,
         engine: format!("railfault CPU f64 reference ({threads} threads)"),
         runs: n_ref,
         seconds: t_ref,
         system_steps: n_ref as f64 * steps,
-        ceiling: ceil64,
-        accuracy: Some(0.0),
+        ceiling: ceil64(gemm.0),
+        accuracy: None,
         note: "exact discretisation, phasor input".into(),
     });
     let batch = BatchBackend::new();
@@ -272,11 +286,12 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
     let n_batch = runs.min(4096);
     let (t_batch, out_batch) = time_backend(&batch, &jobs[..n_batch])?;
     rows.push(Row {
+        kind: Kind::Batched,
         engine: format!("railfault CPU f64 batched ({threads} threads)"),
         runs: n_batch,
         seconds: t_batch,
         system_steps: n_batch as f64 * steps,
-        ceiling: ceil64,
+        ceiling: ceil64(gemm.0),
         accuracy: Some(worst_rel(&out_batch[..n_ref], &reference)),
         note: batch.describe(),
     });
@@ -301,6 +316,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
                     format!("railfault GPU f32 engine on {}", info.name)
                 };
                 rows.push(Row {
+                    kind: Kind::Gpu,
                     engine: label,
                     runs,
                     seconds: t,
@@ -385,7 +401,7 @@ fn render(
     }
     let base = rows
         .iter()
-        .find(|r| r.engine.contains("batched"))
+        .find(|r| r.kind == Kind::Batched)
         .map(|r| r.per_run_ms());
     let _ = writeln!(
         s,
@@ -403,7 +419,7 @@ fn render(
             .map(|b| format!("{:.2}", r.per_run_ms() / b))
             .unwrap_or_else(|| "—".into());
         let acc = match r.accuracy {
-            _ if r.engine.contains("reference") => "(reference)".to_string(),
+            _ if r.kind == Kind::Reference => "(reference)".to_string(),
             Some(a) => format!("{a:.1e}"),
             None => "—".into(),
         };
@@ -432,14 +448,14 @@ fn render(
          efficiency.",
         flops / 1e3
     );
-    if let (Some(np), Some(b)) = (rows.iter().find(|r| r.engine.starts_with("NumPy")), base) {
+    if let (Some(np), Some(b)) = (rows.iter().find(|r| r.kind == Kind::NumPy), base) {
         let _ = writeln!(
             s,
             "- railfault CPU batched is {:.1}× faster than the NumPy peer per run (target ≥ 5×).",
             np.per_run_ms() / b
         );
     }
-    if let (Some(ls), Some(b)) = (rows.iter().find(|r| r.engine.starts_with("scipy")), base) {
+    if let (Some(ls), Some(b)) = (rows.iter().find(|r| r.kind == Kind::Lsim), base) {
         let _ = writeln!(
             s,
             "- railfault CPU batched is {:.0}× faster than scipy.signal.lsim per run (target ≥ 100×).",
