@@ -9,9 +9,9 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 
-use railfault::engine::batch::BatchBackend;
-use railfault::engine::cpu::CpuBackend;
-use railfault::engine::{self, Backend, PlanSpec, RunJob, RunPlan};
+use railfault::engine::batched::BatchedBackend;
+use railfault::engine::reference::ReferenceBackend;
+use railfault::engine::{self, Backend, GridSpec, RunJob, TimeGrid};
 use railfault::model::{self, DampingFactors, ModelKind, VehicleParams};
 use railfault::track::{self, TrackSpec};
 
@@ -32,7 +32,7 @@ fn jobs() -> Vec<RunJob> {
         ramp_m: 50.0,
         jitter: false,
     };
-    let plan = RunPlan::new(&PlanSpec {
+    let grid = TimeGrid::new(&GridSpec {
         length_m: 2000.0,
         speed_mps,
         dt_s,
@@ -41,14 +41,14 @@ fn jobs() -> Vec<RunJob> {
         settle_s: 2.0,
         window_s: 0.0,
     })
-    .expect("a 2 km plan");
+    .expect("a 2 km grid");
     (0..RUNS as u64)
         .map(|r| RunJob {
             system: system.clone(),
             track: Arc::new(track::realization(&spec, 1, r)),
             speed_mps,
             delays_m,
-            plan,
+            grid,
         })
         .collect()
 }
@@ -60,15 +60,15 @@ fn engines(c: &mut Criterion) {
     g.sample_size(10);
     g.warm_up_time(Duration::from_secs(1));
     g.measurement_time(Duration::from_secs(5));
-    let batch = BatchBackend::new();
+    let batch = BatchedBackend::new();
     println!("batch: {}", batch.describe());
     g.bench_function("batch", |b| {
         b.iter(|| batch.run(&jobs).expect("batch runs"))
     });
     g.measurement_time(Duration::from_secs(20));
-    println!("reference: {}", CpuBackend.describe());
+    println!("reference: {}", ReferenceBackend.describe());
     g.bench_function("reference", |b| {
-        b.iter(|| CpuBackend.run(&jobs).expect("reference runs"))
+        b.iter(|| ReferenceBackend.run(&jobs).expect("reference runs"))
     });
     g.finish();
 }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use anyhow::Context;
 
-use crate::engine::{self, batch::BatchBackend, Backend, PlanSpec, RunJob, RunPlan};
+use crate::engine::{self, batched::BatchedBackend, Backend, GridSpec, RunJob, TimeGrid};
 use crate::model::{self, modes::spectral_radius, ModelKind, StateSpace};
 use crate::scenario::Scenario;
 use crate::sweep::{self, Shard, SweepError, SweepOptions, SweepSummary};
@@ -72,7 +72,7 @@ pub fn select_backend(choice: BackendChoice, quiet: bool) -> anyhow::Result<Box<
         }
     };
     let b: Box<dyn Backend> = match choice {
-        BackendChoice::Cpu => Box::new(BatchBackend::new()),
+        BackendChoice::Cpu => Box::new(BatchedBackend::new()),
         BackendChoice::Gpu => gpu_glue::gpu_backend(false)?,
         BackendChoice::Auto => match gpu_glue::hardware_gpu() {
             Some(name) => {
@@ -81,7 +81,7 @@ pub fn select_backend(choice: BackendChoice, quiet: bool) -> anyhow::Result<Box<
             }
             None => {
                 say("backend: auto found no hardware GPU; using the CPU engine");
-                Box::new(BatchBackend::new())
+                Box::new(BatchedBackend::new())
             }
         },
     };
@@ -167,7 +167,7 @@ pub fn single_job(sc: &Scenario, ss: &StateSpace) -> anyhow::Result<RunJob> {
 }
 
 /// Runs of the scenario's `[run]` section for `realizations` of `run.seed`: one discrete system
-/// shared by all, the same speed, σ and plan; only the track (phases, jittered lines) differs.
+/// shared by all, the same speed, σ and grid; only the track (phases, jittered lines) differs.
 pub fn run_jobs(
     sc: &Scenario,
     ss: &StateSpace,
@@ -176,7 +176,7 @@ pub fn run_jobs(
     let spec = sc.track_spec(sc.sigma_mm());
     let speed_mps = sc.run.speed_kmh / 3.6;
     let delays = sc.vehicle.wheelset_delays_m();
-    let plan = RunPlan::new(&PlanSpec {
+    let grid = TimeGrid::new(&GridSpec {
         length_m: sc.track.length_m,
         speed_mps,
         dt_s: sc.run.dt_s,
@@ -192,7 +192,7 @@ pub fn run_jobs(
             track: Arc::new(track::realization(&spec, sc.run.seed, r)),
             speed_mps,
             delays_m: delays,
-            plan,
+            grid,
         })
         .collect())
 }
@@ -355,7 +355,7 @@ pub fn simulate(sc: &Scenario, out: &Path, svg: Option<&Path>) -> anyhow::Result
     let mut s = sc.clone();
     s.run.window_s = 0.0;
     let job = single_job(&s, &ss)?;
-    let (res, hist) = engine::cpu::simulate(&job, 0, true)?;
+    let (res, hist) = engine::reference::simulate(&job, 0, true)?;
     let names = sc.run.model.point_names();
     let mut text = String::from("t_s,eta1_m,eta2_m,eta3_m,eta4_m");
     for n in names {

@@ -1,12 +1,12 @@
 //! Engines that turn a model and a track realization into accelerations and their RMS.
 //!
-//! Owns: the discretisation ([`discretize`]), the run plan (steps, evaluation start, windows),
+//! Owns: the discretisation ([`discretize`]), the time grid (steps, evaluation start, windows),
 //! the CPU f64 time-stepping reference ([`cpu`]), the closed-form steady state and the exact
 //! stationary spectral RMS ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement
 //! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
 
-pub mod batch;
-pub mod cpu;
+pub mod batched;
+pub mod reference;
 pub mod discretize;
 pub mod input;
 pub mod spectral;
@@ -40,7 +40,7 @@ pub enum EngineError {
 
 /// Time grid of a run: samples t_n = n·dt for n < n_steps; RMS over windows after the ramp.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RunPlan {
+pub struct TimeGrid {
     /// Number of samples (the leading wheelset covers the track length).
     pub n_steps: usize,
     /// First sample of the evaluation (all wheelsets past the ramp, plus the settling time).
@@ -51,9 +51,9 @@ pub struct RunPlan {
     pub n_windows: usize,
 }
 
-/// Inputs of [`RunPlan::new`].
+/// Inputs of [`TimeGrid::new`].
 #[derive(Debug, Clone, Copy)]
-pub struct PlanSpec {
+pub struct GridSpec {
     pub length_m: f64,
     pub speed_mps: f64,
     pub dt_s: f64,
@@ -64,9 +64,9 @@ pub struct PlanSpec {
     pub window_s: f64,
 }
 
-impl RunPlan {
+impl TimeGrid {
     /// Lays out the samples, refusing runs too short for one window.
-    pub fn new(s: &PlanSpec) -> Result<Self, EngineError> {
+    pub fn new(s: &GridSpec) -> Result<Self, EngineError> {
         let n_steps = (s.length_m / (s.speed_mps * s.dt_s)).floor() as usize + 1;
         let start_s = (s.ramp_m + s.delay_max_m) / s.speed_mps + s.settle_s;
         let eval_start = (start_s / s.dt_s).ceil() as usize;
@@ -120,7 +120,7 @@ pub struct RunJob {
     pub speed_mps: f64,
     /// Distance behind the leading wheelset for each wheelset [m].
     pub delays_m: [f64; 4],
-    pub plan: RunPlan,
+    pub grid: TimeGrid,
 }
 
 /// The reduced result of a run: mean square of every output point per window [(m/s²)²].

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::num::NonZeroU64;
 use std::sync::{mpsc, Arc, Mutex};
 
-use super::batch::{self, BatchPlan, Op};
+use super::schedule::{self, Schedule, Op};
 use super::layout::{Dispatch, NB_MAX};
 use super::{GpuError, PartialRun};
 use crate::engine::{RunJob, RunOutput};
@@ -614,7 +614,7 @@ impl GpuContext {
         mut on_batch: impl FnMut(usize, Vec<RunOutput>),
     ) -> Result<(), GpuError> {
         let wg = self.step_workgroup();
-        for range in batch::split_batches(jobs, self.max_runs_per_batch(), wg, &self.limits)? {
+        for range in schedule::split_batches(jobs, self.max_runs_per_batch(), wg, &self.limits)? {
             let first = range.start;
             let out = self.run_batch(&jobs[range], first)?;
             on_batch(first, out);
@@ -638,7 +638,7 @@ impl GpuContext {
 
     /// One batch: upload, every chunk in one submission, one readback.
     fn run_batch(&self, jobs: &[RunJob], first_run: usize) -> Result<Vec<RunOutput>, GpuError> {
-        let plan = BatchPlan::new(
+        let plan = Schedule::new(
             jobs,
             first_run,
             self.step_workgroup(),
@@ -650,7 +650,7 @@ impl GpuContext {
             .iter()
             .map(|c| self.step_pipeline(c.nb, c.pb))
             .collect::<Result<Vec<_>, _>>()?;
-        let stride = batch::dispatch_stride(self.limits.min_uniform_buffer_offset_alignment);
+        let stride = schedule::dispatch_stride(self.limits.min_uniform_buffer_offset_alignment);
         let dispatch_bytes = plan.dispatch_bytes(stride);
         let v4 = 16u64;
         let sizes = BatchSizes {
@@ -862,7 +862,7 @@ impl BatchSizes {
 fn collect_outputs(
     jobs: &[RunJob],
     first_run: usize,
-    plan: &BatchPlan,
+    plan: &Schedule,
     sums: &[u32],
     status: &[u32],
 ) -> Result<Vec<RunOutput>, GpuError> {
@@ -900,7 +900,7 @@ fn collect_outputs(
                 let (s, c) = (f32::from_bits(sb) as f64, f32::from_bits(cb) as f64);
                 let v = (s - c) * inv;
                 if !v.is_finite() {
-                    let end = job.plan.eval_start + (w + 1) * job.plan.window_steps;
+                    let end = job.grid.eval_start + (w + 1) * job.grid.window_steps;
                     return Err(GpuError::Diverged {
                         run,
                         window: w,

@@ -345,5 +345,5 @@ pub fn steps_per_dispatch(nb: u32, pb: u32, wg: u32) -> u32 {
 
 /// Steps a job integrates: samples 0..eval_end (y at the last one is the last one summed).
 pub fn job_steps(job: &RunJob) -> usize {
-    job.plan.eval_start + job.plan.n_windows * job.plan.window_steps
+    job.grid.eval_start + job.grid.n_windows * job.grid.window_steps
 }

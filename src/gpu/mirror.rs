@@ -118,7 +118,7 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let s = ps.params;
     let (nb, pb) = (sys.nb as usize, sys.pb as usize);
     let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
-    let plan = job.plan;
+    let plan = job.grid;
     let eval_end = layout::job_steps(job) as u32;
     let n_nodes = (layout::node_hi(&s, eval_end) + 1).max(0) as usize;
     let nodes: Vec<[f32; 3]> = (0..n_nodes as u32).map(|i| stream_node(&ps, i)).collect();

@@ -35,7 +35,7 @@
 //! the tests hold it to 1e-3.
 
 pub mod backend;
-pub mod batch;
+pub mod schedule;
 pub mod context;
 mod error;
 pub mod layout;

@@ -22,8 +22,8 @@ use std::time::Instant;
 use anyhow::Context;
 
 use crate::app::BackendChoice;
-use crate::engine::batch::BatchBackend;
-use crate::engine::cpu::CpuBackend;
+use crate::engine::batched::BatchedBackend;
+use crate::engine::reference::ReferenceBackend;
 use crate::engine::{Backend, RunJob, RunOutput};
 use crate::scenario::{Scenario, STUDY_TOML};
 
@@ -188,7 +188,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
     sc.track.jitter = false;
     sc.run.window_s = 0.0;
     let jobs = jobs(&sc, runs)?;
-    let steps = jobs[0].plan.n_steps as f64;
+    let steps = jobs[0].grid.n_steps as f64;
     let flops = dense_flops_per_step(&jobs[0]);
     let threads = rayon::current_num_threads();
     let mut rows = Vec::new();
@@ -267,7 +267,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
     }
     // The reference on a few runs (it is the slow one).
     let n_ref = runs.min(2 * threads);
-    let (t_ref, reference) = time_backend(&CpuBackend, &jobs[..n_ref])?;
+    let (t_ref, reference) = time_backend(&ReferenceBackend, &jobs[..n_ref])?;
     rows.push(Row {
         kind: Kind::Reference,
         engine: format!("railfault CPU f64 reference ({threads} threads)"),
@@ -278,7 +278,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
         accuracy: None,
         note: "exact discretisation, phasor input".into(),
     });
-    let batch = BatchBackend::new();
+    let batch = BatchedBackend::new();
     // Warm-up.
     time_backend(&batch, &jobs[..1])?;
     // At most 4096 runs: a few hundred blocks per thread already give the per-run figure,
@@ -302,9 +302,9 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
             Ok(g) => {
                 let info = g.context().adapter_info().clone();
                 let mut warm = jobs[0].clone();
-                warm.plan.n_steps = warm.plan.n_steps.min(4 * warm.plan.eval_start.max(1));
-                warm.plan.n_steps = warm.plan.n_steps.max(warm.plan.eval_start + 2);
-                warm.plan.window_steps = warm.plan.n_steps - warm.plan.eval_start;
+                warm.grid.n_steps = warm.grid.n_steps.min(4 * warm.grid.eval_start.max(1));
+                warm.grid.n_steps = warm.grid.n_steps.max(warm.grid.eval_start + 2);
+                warm.grid.window_steps = warm.grid.n_steps - warm.grid.eval_start;
                 let _ = g.run(std::slice::from_ref(&warm));
                 let (t, out) = time_backend(&g, &jobs)?;
                 let label = if info.is_software {

@@ -24,7 +24,7 @@ use anyhow::Context;
 use nalgebra::DMatrix;
 
 use crate::app;
-use crate::engine::{cpu::CpuBackend, Backend};
+use crate::engine::{reference::ReferenceBackend, Backend};
 use crate::scenario::Scenario;
 
 /// The `format` tag of an export's `meta.json`.
@@ -146,16 +146,16 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
     fs::create_dir(&tmp)
         .with_context(|| format!("--out {}: cannot create {}", out.display(), tmp.display()))?;
     // Fail on an unwritable --out before the reference runs; remove the folder on any error.
-    let written = (|| -> anyhow::Result<crate::engine::RunPlan> {
+    let written = (|| -> anyhow::Result<crate::engine::TimeGrid> {
         let ss = app::run_state_space(sc)?;
         let jobs = app::run_jobs(sc, &ss, 0..runs as u64)?;
         eprintln!(
             "export: {runs} reference runs with the {}",
-            CpuBackend.describe()
+            ReferenceBackend.describe()
         );
-        let reference = CpuBackend.run(&jobs)?;
+        let reference = ReferenceBackend.run(&jobs)?;
         let sys = &jobs[0].system;
-        let plan = jobs[0].plan;
+        let grid = jobs[0].grid;
 
         let mut files: Vec<(&str, Vec<u8>)> = vec![
             ("phi.npy", matrix_npy(&sys.phi)),
@@ -196,10 +196,10 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
             "components": sc.track.components,
             "jitter": sc.track.jitter,
             "dt_s": sys.dt_s,
-            "n_steps": plan.n_steps,
-            "eval_start": plan.eval_start,
-            "window_steps": plan.window_steps,
-            "n_windows": plan.n_windows,
+            "n_steps": grid.n_steps,
+            "eval_start": grid.eval_start,
+            "window_steps": grid.window_steps,
+            "n_windows": grid.n_windows,
             "input": "w_n = [eta_1..eta_4, deta_1/dt..deta_4/dt] at t_n = n*dt_s; for wheelset j, \
                       x = (speed_mps*dt_s)*n - delays_m[j], eta_j = f(x) * sum_k amp_k \
                       cos(omega_k x + phase_k), deta_j/dt = speed_mps * d(eta_j)/dx",
@@ -207,7 +207,7 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
                      6s^5 with s = x/ramp_m",
             "windows": "window w covers samples eval_start + w*window_steps .. + window_steps \
                         (exclusive); mean square = sum of y^2 / window_steps",
-            "reference_engine": CpuBackend.describe(),
+            "reference_engine": ReferenceBackend.describe(),
             "reference_mean_square_units": "(m/s^2)^2",
             "reference_mean_square": reference.iter().map(|o| &o.mean_square).collect::<Vec<_>>(),
         });
@@ -234,10 +234,10 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
             return Err(e)
                 .with_context(|| format!("renaming {} to {}", tmp.display(), out.display()));
         }
-        Ok(plan)
+        Ok(grid)
     })();
-    let plan = match written {
-        Ok(plan) => plan,
+    let grid = match written {
+        Ok(grid) => grid,
         Err(e) => {
             let _ = fs::remove_dir_all(&tmp);
             return Err(e.context(format!(
@@ -250,8 +250,8 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
     eprintln!(
         "exported {runs} runs ({}-DOF, {} steps, {} windows) to {}",
         sc.run.model.label(),
-        plan.n_steps,
-        plan.n_windows,
+        grid.n_steps,
+        grid.n_windows,
         out.display()
     );
     Ok(())

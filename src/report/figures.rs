@@ -1,7 +1,7 @@
 //! Figures shared by several commands.
 
 use super::svg::{LineChart, Series};
-use crate::engine::cpu::History;
+use crate::engine::reference::History;
 use crate::scenario::Scenario;
 
 /// Accelerations of one run against time, one series per point.

@@ -62,7 +62,7 @@ pub fn table2_ours(
     let spectral = app::spectral_rms(&sc, &ss);
     let time = if with_time {
         let job = app::single_job(&sc, &ss)?;
-        let (out, _) = crate::engine::cpu::simulate(&job, 0, false)?;
+        let (out, _) = crate::engine::reference::simulate(&job, 0, false)?;
         Some(out.rms()[0].clone())
     } else {
         None

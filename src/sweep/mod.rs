@@ -1,4 +1,4 @@
-//! Sweeps: the Monte Carlo plan run in batches through a [`Backend`], rows appended whole to
+//! Sweeps: the Monte Carlo grid run in batches through a [`Backend`], rows appended whole to
 //! `runs.csv`, sharding (`--shard K/N`), resume after any interruption, and `merge`.
 //!
 //! Rows are a pure function of the scenario: the same whatever the thread count, batch size,
@@ -179,7 +179,7 @@ fn windows_per_run(sc: &Scenario, mine: &[u64]) -> Result<Vec<u64>, SweepError> 
             None => {
                 let d = draw(sc, r);
                 let delays = d.vehicle.wheelset_delays_m();
-                let plan = crate::engine::RunPlan::new(&crate::engine::PlanSpec {
+                let grid = crate::engine::TimeGrid::new(&crate::engine::GridSpec {
                     length_m: sc.track.length_m,
                     speed_mps: d.speed_kmh / 3.6,
                     dt_s: sc.run.dt_s,
@@ -188,8 +188,8 @@ fn windows_per_run(sc: &Scenario, mine: &[u64]) -> Result<Vec<u64>, SweepError> 
                     settle_s: sc.run.settle_s,
                     window_s: sc.sweep.window_s,
                 })?;
-                per_real.insert(r, plan.n_windows as u64);
-                plan.n_windows as u64
+                per_real.insert(r, grid.n_windows as u64);
+                grid.n_windows as u64
             }
         };
         rows.push(w);

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use crate::engine::{discretize, DiscreteSystem, PlanSpec, RunJob, RunPlan};
+use crate::engine::{discretize, DiscreteSystem, GridSpec, RunJob, TimeGrid};
 use crate::model::{assemble, DampingFactors, ModelKind, VehicleParams};
 use crate::scenario::Scenario;
 use crate::track::{self, Stream};
@@ -151,7 +151,7 @@ impl<'a> JobFactory<'a> {
         let realization_track = track::realization(&spec, self.sc.sweep.seed, realization);
         let speed_mps = draw.speed_kmh / 3.6;
         let delays = draw.vehicle.wheelset_delays_m();
-        let plan = RunPlan::new(&PlanSpec {
+        let grid = TimeGrid::new(&GridSpec {
             length_m: self.sc.track.length_m,
             speed_mps,
             dt_s: self.sc.run.dt_s,
@@ -169,7 +169,7 @@ impl<'a> JobFactory<'a> {
                 track: Arc::new(realization_track),
                 speed_mps,
                 delays_m: delays,
-                plan,
+                grid,
             },
         })
     }

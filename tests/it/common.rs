@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use railfault::engine::{self, PlanSpec, RunJob, RunPlan};
+use railfault::engine::{self, GridSpec, RunJob, TimeGrid};
 use railfault::model::{self, DampingFactors, ModelKind, StateSpace, VehicleParams};
 use railfault::track::{self, TrackSpec};
 
@@ -39,7 +39,7 @@ pub fn job(
 ) -> RunJob {
     let delays = VehicleParams::default().wheelset_delays_m();
     let speed_mps = speed_kmh / 3.6;
-    let plan = RunPlan::new(&PlanSpec {
+    let grid = TimeGrid::new(&GridSpec {
         length_m,
         speed_mps,
         dt_s: sys.dt_s,
@@ -54,7 +54,7 @@ pub fn job(
         track: track.clone(),
         speed_mps,
         delays_m: delays,
-        plan,
+        grid,
     }
 }
 

@@ -16,10 +16,10 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use railfault::engine::cpu::CpuBackend;
+use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::input::InputGen;
 use railfault::engine::{Backend, EngineError, RunJob, RunOutput};
-use railfault::gpu::batch::BatchPlan;
+use railfault::gpu::schedule::Schedule;
 use railfault::gpu::{
     self, layout, mirror, AdapterChoice, GpuBackend, GpuContext, GpuError, GpuOptions,
 };
@@ -107,7 +107,7 @@ fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) ->
 }
 
 fn cpu(jobs: &[RunJob]) -> Vec<RunOutput> {
-    CpuBackend.run(jobs).expect("CPU engine")
+    ReferenceBackend.run(jobs).expect("CPU engine")
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -148,7 +148,7 @@ fn input_nodes_reproduce_the_reference_input() {
             0.0,
         );
         let ps = layout::pack_stream(&tr, j.speed_mps, DT_S, j.delays_m);
-        let n_steps = j.plan.n_steps as u32;
+        let n_steps = j.grid.n_steps as u32;
         let n_nodes = (layout::node_hi(&ps.params, n_steps) + 1) as u32;
         let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::stream_node(&ps, i)).collect();
         let node = |i: u32| nodes[i as usize];
@@ -226,7 +226,7 @@ fn batch_groups_runs_by_system_and_track() {
         job(&c, &t1, SPEED_KMH, 300.0, 0.0),
         job(&a, &t1, 120.0, 300.0, 0.0),
     ];
-    let plan = BatchPlan::new(&jobs, 0, 4, None).unwrap();
+    let plan = Schedule::new(&jobs, 0, 4, None).unwrap();
     // Blocks: 20-DOF systems a and b (144 each), 15-DOF c (8·8 + 16 + 8 + 2 = 90).
     assert_eq!(plan.matrices.len(), 2 * 144 + 90);
     // Streams: (t0, 137), (t1, 137), (t1, 120).
@@ -401,8 +401,8 @@ fn gpu_matches_cpu_on_full_runs_of_mixed_systems() {
             20.0,
         ),
     ];
-    assert!(jobs[0].plan.n_steps > 100_000);
-    assert!(jobs[2].plan.n_windows >= 2);
+    assert!(jobs[0].grid.n_steps > 100_000);
+    assert!(jobs[2].grid.n_windows >= 2);
     let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
     let want = cpu(&jobs);
     let mut worst = 0.0f64;
@@ -474,7 +474,7 @@ fn gpu_keeps_finished_batches_when_a_later_run_diverges() {
         "finished run",
     );
     assert!(matches!(
-        CpuBackend.run(&jobs),
+        ReferenceBackend.run(&jobs),
         Err(EngineError::Diverged { run: 1, .. })
     ));
     assert!(matches!(
@@ -501,7 +501,7 @@ fn gpu_reports_loops_cut_short_by_the_budget() {
         400.0,
         0.0,
     );
-    assert!(j.plan.n_steps > 20_000);
+    assert!(j.grid.n_steps > 20_000);
     match ctx.run(std::slice::from_ref(&j)) {
         Err(e) => {
             assert!(ctx.adapter_info().is_software, "hardware GPU failed: {e}");
@@ -703,7 +703,7 @@ impl Backend for FailingDevice {
                 message: "the device went away".into(),
             }));
         }
-        CpuBackend.run(jobs)
+        ReferenceBackend.run(jobs)
     }
 }
 
@@ -743,7 +743,7 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
         }
     }
     let whole = dir.join("whole");
-    run_sweep(&sc, &CpuBackend, &opts(&whole, false, &no_progress)).unwrap();
+    run_sweep(&sc, &ReferenceBackend, &opts(&whole, false, &no_progress)).unwrap();
     let want = std::fs::read_to_string(whole.join("runs.csv")).unwrap();
 
     let broken = dir.join("broken");
@@ -764,7 +764,7 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
         want_lines[..1 + 4],
         "the two finished batches' rows, whole"
     );
-    run_sweep(&sc, &CpuBackend, &opts(&broken, true, &no_progress)).unwrap();
+    run_sweep(&sc, &ReferenceBackend, &opts(&broken, true, &no_progress)).unwrap();
     assert_eq!(
         std::fs::read_to_string(broken.join("runs.csv")).unwrap(),
         want

@@ -1,5 +1,5 @@
 //! The integration-test binary: one module per area.
-mod batch;
+mod batched;
 mod cli;
 mod common;
 mod gpu;

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use nalgebra::DMatrix;
-use railfault::engine::{self, cpu::CpuBackend, Backend};
+use railfault::engine::{self, reference::ReferenceBackend, Backend};
 use railfault::scenario::Scenario;
 use railfault::{app, track};
 
@@ -114,17 +114,17 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
         }
     }
 
-    // meta.json: the plan and the reference engine's mean squares of the same runs.
+    // meta.json: the grid and the reference engine's mean squares of the same runs.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
     let jobs = app::run_jobs(&sc, &ss, 0..runs as u64).unwrap();
-    let plan = jobs[0].plan;
+    let grid = jobs[0].grid;
     assert_eq!(meta["format"], railfault::report::export::FORMAT);
-    assert_eq!(meta["n_steps"], plan.n_steps);
-    assert_eq!(meta["eval_start"], plan.eval_start);
-    assert_eq!(meta["window_steps"], plan.window_steps);
-    assert_eq!(meta["n_windows"], plan.n_windows);
-    assert!(plan.n_windows > 1, "run.window_s = 1 gives several windows");
+    assert_eq!(meta["n_steps"], grid.n_steps);
+    assert_eq!(meta["eval_start"], grid.eval_start);
+    assert_eq!(meta["window_steps"], grid.window_steps);
+    assert_eq!(meta["n_windows"], grid.n_windows);
+    assert!(grid.n_windows > 1, "run.window_s = 1 gives several windows");
     assert_eq!(meta["n_states"], n);
     assert_eq!(
         meta["points"],
@@ -132,7 +132,7 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
     );
     assert_eq!(meta["delays_m"], serde_json::json!(jobs[0].delays_m));
     assert_eq!(meta["speed_mps"].as_array().unwrap().len(), runs);
-    let reference = CpuBackend.run(&jobs).unwrap();
+    let reference = ReferenceBackend.run(&jobs).unwrap();
     let exported = &meta["reference_mean_square"];
     for (r, out) in reference.iter().enumerate() {
         for (w, win) in out.mean_square.iter().enumerate() {

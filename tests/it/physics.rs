@@ -1,7 +1,7 @@
 //! Physics against independent truths: the track spectrum, the time engine against the closed
 //! form, the Monte Carlo mean against the spectral RMS, and the paper's Table 2.
 
-use railfault::engine::{cpu, spectral};
+use railfault::engine::{reference, spectral};
 use railfault::model::{DampingFactors, ModelKind};
 use railfault::track::{self, Quality};
 use rustfft::{num_complex::Complex, FftPlanner};
@@ -160,8 +160,8 @@ fn time_engine_matches_closed_form_at_every_point() {
     ];
     for (kind, d) in cases {
         let c = case(kind, d, 1.7, 2, 2000.0, 0.0);
-        let (out, _) = cpu::simulate(&c.job, 0, false).unwrap();
-        let w = c.job.plan.window(0);
+        let (out, _) = reference::simulate(&c.job, 0, false).unwrap();
+        let w = c.job.grid.window(0);
         let y = spectral::steady_state(
             &c.ss,
             &c.job.track,
@@ -196,7 +196,7 @@ fn monte_carlo_mean_converges_to_spectral_rms() {
     let runs: Vec<Vec<f64>> = (0..n)
         .map(|r| {
             let c = case(kind, DampingFactors::HEALTHY, 1.4, 100 + r, 2000.0, 0.0);
-            cpu::simulate(&c.job, 0, false).unwrap().0.mean_square[0].clone()
+            reference::simulate(&c.job, 0, false).unwrap().0.mean_square[0].clone()
         })
         .collect();
     let c = case(kind, DampingFactors::HEALTHY, 1.4, 0, 2000.0, 0.0);
@@ -274,10 +274,10 @@ fn windows_partition_the_evaluation_interval() {
         2000.0,
         20.0,
     );
-    assert_eq!(c.job.plan.n_windows, 2);
-    let (out, hist) = cpu::simulate(&c.job, 0, true).unwrap();
+    assert_eq!(c.job.grid.n_windows, 2);
+    let (out, hist) = reference::simulate(&c.job, 0, true).unwrap();
     for w in 0..2 {
-        let r = c.job.plan.window(w);
+        let r = c.job.grid.window(w);
         let ms: f64 = hist.y[r.clone()].iter().map(|y| y[0] * y[0]).sum::<f64>() / r.len() as f64;
         assert_rel(out.mean_square[w][0], ms, 1e-12, "window mean square");
     }
@@ -298,7 +298,7 @@ fn a_diverging_run_is_reported_not_written() {
     let mut sys = (*c.job.system).clone();
     sys.phi *= 1.01;
     c.job.system = std::sync::Arc::new(sys);
-    match cpu::simulate(&c.job, 7, false) {
+    match reference::simulate(&c.job, 7, false) {
         Err(railfault::engine::EngineError::Diverged { run, t_s }) => {
             assert_eq!(run, 7);
             assert!(t_s > 0.0);

@@ -72,24 +72,24 @@ pub fn simulate(
     record: bool,
 ) -> Result<(RunOutput, History), EngineError> {
     let f = Flat::new(&job.system);
-    let plan = job.plan;
+    let grid = job.grid;
     let dt = job.system.dt_s;
     let mut gen = InputGen::new(&job.track, job.speed_mps, dt, job.delays_m);
     let mut x = vec![0.0; f.n];
     let mut xn = vec![0.0; f.n];
     let mut w = vec![0.0; f.m2];
     let mut y = vec![0.0; f.p];
-    let mut sums = vec![vec![0.0; f.p]; plan.n_windows];
+    let mut sums = vec![vec![0.0; f.p]; grid.n_windows];
     let mut hist = History::default();
-    let eval_end = plan.eval_start + plan.n_windows * plan.window_steps;
-    let last = if record { plan.n_steps } else { eval_end };
+    let eval_end = grid.eval_start + grid.n_windows * grid.window_steps;
+    let last = if record { grid.n_steps } else { eval_end };
     for step in 0..last {
         gen.next_into(&mut w);
         for (i, yi) in y.iter_mut().enumerate() {
             *yi = dot(&f.c[i * f.n..(i + 1) * f.n], &x) + dot(&f.d[i * f.m2..(i + 1) * f.m2], &w);
         }
-        if step >= plan.eval_start && step < eval_end {
-            let win = (step - plan.eval_start) / plan.window_steps;
+        if step >= grid.eval_start && step < eval_end {
+            let win = (step - grid.eval_start) / grid.window_steps;
             for (s, yi) in sums[win].iter_mut().zip(&y) {
                 *s += yi * yi;
             }
@@ -114,10 +114,10 @@ pub fn simulate(
     if diverged(&x) || !sums.iter().flatten().all(|v| v.is_finite()) {
         return Err(EngineError::Diverged {
             run,
-            t_s: plan.n_steps as f64 * dt,
+            t_s: grid.n_steps as f64 * dt,
         });
     }
-    let inv = 1.0 / plan.window_steps as f64;
+    let inv = 1.0 / grid.window_steps as f64;
     let mean_square = sums
         .into_iter()
         .map(|s| s.into_iter().map(|v| v * inv).collect())
@@ -127,9 +127,9 @@ pub fn simulate(
 
 /// The CPU f64 backend: one run per rayon task.
 #[derive(Debug, Default, Clone)]
-pub struct CpuBackend;
+pub struct ReferenceBackend;
 
-impl Backend for CpuBackend {
+impl Backend for ReferenceBackend {
     fn describe(&self) -> String {
         format!(
             "CPU f64 reference engine, {} threads",

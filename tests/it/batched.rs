@@ -1,16 +1,16 @@
-//! The batched CPU engine against the f64 reference engine (`CpuBackend`), the direct track sum,
+//! The batched CPU engine against the f64 reference engine (`ReferenceBackend`), the direct track sum,
 //! and itself under other block compositions, job orders and thread counts.
 //!
 //! Tolerance against the reference: both integrate the same exact discrete system in f64; they
 //! differ by the summation order, the modal transform (its rounding, amplified by its condition
 //! number, ~1e-13) and the node input (≤ ~3e-11 of the fastest line at that line's frequency,
-//! `batch::NODE_PHASE_RAD`). Measured: ≤ ~1e-12 relative on every point and window. A wrong
+//! `batched::NODE_PHASE_RAD`). Measured: ≤ ~1e-12 relative on every point and window. A wrong
 //! delay, phase, window or ramp gives errors of 1e-3 and more. So 1e-9 relative.
 
 use std::sync::Arc;
 
-use railfault::engine::batch::{self, BatchBackend, Isa, KernelChoice, KernelKind, NodeInput};
-use railfault::engine::cpu::CpuBackend;
+use railfault::engine::batched::{self, BatchedBackend, Isa, KernelChoice, KernelKind, NodeInput};
+use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::input::InputGen;
 use railfault::engine::{Backend, DiscreteSystem, EngineError, RunJob, RunOutput};
 use railfault::model::{ModelKind, VehicleParams};
@@ -93,8 +93,8 @@ fn mixed_jobs() -> Vec<RunJob> {
 #[test]
 fn batch_matches_the_reference_engine_on_mixed_jobs() {
     let jobs = mixed_jobs();
-    let want = CpuBackend.run(&jobs).unwrap();
-    let got = BatchBackend::new().run(&jobs).unwrap();
+    let want = ReferenceBackend.run(&jobs).unwrap();
+    let got = BatchedBackend::new().run(&jobs).unwrap();
     assert_close(&got, &want, RTOL, "batch (auto kernel) vs CPU");
 }
 
@@ -110,10 +110,10 @@ fn model_systems_get_the_modal_kernel_unless_too_lightly_damped() {
         (ModelKind::Dof20, [0.0, 0.0, 1.0, 1.0], KernelKind::Modal),
         (ModelKind::Dof20, [0.0; 4], KernelKind::Dense),
     ] {
-        let r = batch::kernel_report(&system(kind, d));
+        let r = batched::kernel_report(&system(kind, d));
         assert_eq!(r.kind, want, "{kind:?} {d:?}: {r:?}");
         if want == KernelKind::Modal {
-            assert!(r.kappa <= batch::MODAL_KAPPA_MAX && r.residual <= batch::MODAL_RESIDUAL_MAX);
+            assert!(r.kappa <= batched::MODAL_KAPPA_MAX && r.residual <= batched::MODAL_RESIDUAL_MAX);
         }
     }
 }
@@ -148,14 +148,14 @@ fn defective_system_falls_back_to_the_dense_kernel() {
         g1: base.g1.rows(0, n).into_owned(),
         h1: base.h1.rows(0, n).into_owned(),
     });
-    let r = batch::kernel_report(&sys);
+    let r = batched::kernel_report(&sys);
     assert_eq!(r.kind, KernelKind::Dense, "κ = {:.3e}", r.kappa);
     let jobs: Vec<RunJob> = (0..3)
         .map(|i| job(&sys, 120.0 + 10.0 * i as f64, i == 1, 5.0, 30 + i, 500.0))
         .collect();
-    let want = CpuBackend.run(&jobs).unwrap();
+    let want = ReferenceBackend.run(&jobs).unwrap();
     assert_close(
-        &BatchBackend::new().run(&jobs).unwrap(),
+        &BatchedBackend::new().run(&jobs).unwrap(),
         &want,
         RTOL,
         "defective system, auto kernel",
@@ -172,10 +172,10 @@ fn dense_kernel_and_portable_isa_match_the_reference() {
         job(&s15, 110.0, true, 0.0, 41, 700.0),
         job(&s20, 160.0, true, 0.0, 42, 700.0),
     ];
-    let want = CpuBackend.run(&jobs).unwrap();
-    let dense = BatchBackend::new().with_kernel(KernelChoice::Dense);
+    let want = ReferenceBackend.run(&jobs).unwrap();
+    let dense = BatchedBackend::new().with_kernel(KernelChoice::Dense);
     assert_close(&dense.run(&jobs).unwrap(), &want, RTOL, "dense kernel");
-    let portable = BatchBackend::new().with_isa(Isa::Portable);
+    let portable = BatchedBackend::new().with_isa(Isa::Portable);
     assert_close(&portable.run(&jobs).unwrap(), &want, RTOL, "portable modal");
     let portable_dense = portable.with_kernel(KernelChoice::Dense).with_lanes(8);
     assert_close(
@@ -208,22 +208,22 @@ fn results_are_bit_identical_across_blocks_orders_and_threads() {
             )
         })
         .collect();
-    let base = bits(&BatchBackend::new().run(&jobs).unwrap());
-    let one = BatchBackend::new().with_threads(1);
+    let base = bits(&BatchedBackend::new().run(&jobs).unwrap());
+    let one = BatchedBackend::new().with_threads(1);
     assert_eq!(bits(&one.run(&jobs).unwrap()), base, "1 thread");
     let pool2 = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    let eight = pool2.install(|| BatchBackend::new().with_lanes(8).run(&jobs).unwrap());
+    let eight = pool2.install(|| BatchedBackend::new().with_lanes(8).run(&jobs).unwrap());
     assert_eq!(bits(&eight), base, "8 lanes, 2 threads");
     let reversed: Vec<RunJob> = jobs.iter().rev().cloned().collect();
-    let mut rev = bits(&BatchBackend::new().run(&reversed).unwrap());
+    let mut rev = bits(&BatchedBackend::new().run(&reversed).unwrap());
     rev.reverse();
     assert_eq!(rev, base, "reversed job order");
     // Each run alone (its block padded with copies of itself).
     for (i, j) in jobs.iter().enumerate().step_by(3) {
-        let alone = bits(&BatchBackend::new().run(std::slice::from_ref(j)).unwrap());
+        let alone = bits(&BatchedBackend::new().run(std::slice::from_ref(j)).unwrap());
         assert_eq!(alone[0], base[i], "run {i} alone");
     }
 }
@@ -236,7 +236,7 @@ fn divergence_names_the_run_and_time() {
     unstable.phi *= 1.01;
     let bad = Arc::new(unstable);
     // Unstable but well conditioned: the modal kernel's guard is the one tested first.
-    assert_eq!(batch::kernel_report(&bad).kind, KernelKind::Modal);
+    assert_eq!(batched::kernel_report(&bad).kind, KernelKind::Modal);
     let jobs = vec![
         job(&s20, 137.0, false, 0.0, 60, 1500.0),
         job(&s20, 120.0, false, 0.0, 61, 1500.0),
@@ -244,11 +244,11 @@ fn divergence_names_the_run_and_time() {
         job(&s20, 150.0, false, 0.0, 63, 1500.0),
         job(&bad, 100.0, false, 0.0, 64, 1500.0),
     ];
-    let want_t = match CpuBackend.run(&jobs[2..3]) {
+    let want_t = match ReferenceBackend.run(&jobs[2..3]) {
         Err(EngineError::Diverged { run: 0, t_s }) => t_s,
         other => panic!("the reference must diverge: {other:?}"),
     };
-    match BatchBackend::new().run(&jobs) {
+    match BatchedBackend::new().run(&jobs) {
         Err(EngineError::Diverged { run, t_s }) => {
             assert_eq!(run, 2, "lowest diverging run");
             assert_eq!(t_s, want_t, "divergence time");
@@ -256,8 +256,8 @@ fn divergence_names_the_run_and_time() {
         other => panic!("expected a divergence, got {other:?}"),
     }
     for b in [
-        BatchBackend::new().with_kernel(KernelChoice::Dense),
-        BatchBackend::new().with_lanes(8),
+        BatchedBackend::new().with_kernel(KernelChoice::Dense),
+        BatchedBackend::new().with_lanes(8),
     ] {
         assert!(matches!(
             b.run(&jobs[3..]),

@@ -4,9 +4,9 @@
 //!
 //! Owns: grouping jobs by system, the modal transform and its conditioning check (a dense
 //! kernel when the transform is poor), the node + septic-Hermite track input ([`NodeInput`]),
-//! and the blocked, vectorised step loop. The semantics are those of [`super::cpu`] (same plan,
+//! and the blocked, vectorised step loop. The semantics are those of [`super::reference`] (same grid,
 //! shifted-state recursion, windows and divergence guard); the results agree with it to rounding
-//! and the input scheme (≤ 1e-9 relative, tests/it/batch.rs). It stores no histories: memory is
+//! and the input scheme (≤ 1e-9 relative, tests/it/batched.rs). It stores no histories: memory is
 //! O(blocks in flight × (states + lines)), flat in the number of steps and runs.
 //!
 //! Determinism: every lane's arithmetic is its own (no reduction across lanes; a short block is
@@ -19,7 +19,7 @@ use std::sync::Arc;
 use nalgebra::{Complex, DMatrix, DVector};
 use rayon::prelude::*;
 
-use super::cpu::{diverged, CHECK_EVERY_STEPS};
+use super::reference::{diverged, CHECK_EVERY_STEPS};
 use super::{Backend, DiscreteSystem, EngineError, RunJob, RunOutput};
 use crate::track::{ramp, Realization};
 
@@ -1116,7 +1116,7 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
         .map(|j| NodeInput::new(&j.track, j.speed_mps, dt, j.delays_m))
         .collect();
     let end: [usize; L] = std::array::from_fn(|l| {
-        let p = lane_job[l].plan;
+        let p = lane_job[l].grid;
         p.eval_start + p.n_windows * p.window_steps
     });
     let n_max = end.iter().copied().max().unwrap_or(0);
@@ -1127,7 +1127,7 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
     let mut acc = vec![[0.0f64; L]; p_out.div_ceil(P) * P];
     let mut sums: Vec<Vec<Vec<f64>>> = lane_job
         .iter()
-        .map(|j| vec![vec![0.0; p_out]; j.plan.n_windows])
+        .map(|j| vec![vec![0.0; p_out]; j.grid.n_windows])
         .collect();
     let mut mask = [0.0f64; L];
     let mut err: [Option<f64>; L] = [None; L];
@@ -1140,15 +1140,15 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
                       mask: &mut [f64; L],
                       err: &mut [Option<f64>; L]| {
         for l in 0..L {
-            let plan = lane_job[l].plan;
+            let grid = lane_job[l].grid;
             if err[l].is_some() || s > end[l] {
                 continue;
             }
-            if s == plan.eval_start {
+            if s == grid.eval_start {
                 mask[l] = 1.0;
             }
-            if s > plan.eval_start && (s - plan.eval_start).is_multiple_of(plan.window_steps) {
-                let win = (s - plan.eval_start) / plan.window_steps - 1;
+            if s > grid.eval_start && (s - grid.eval_start).is_multiple_of(grid.window_steps) {
+                let win = (s - grid.eval_start) / grid.window_steps - 1;
                 for q in 0..p_out {
                     sums[l][win][q] = acc[q][l];
                     acc[q][l] = 0.0;
@@ -1162,7 +1162,7 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
             } else if s == end[l]
                 && (diverged(&k.physical(z, l)) || !sums[l].iter().flatten().all(|v| v.is_finite()))
             {
-                err[l] = Some(plan.n_steps as f64 * dt);
+                err[l] = Some(grid.n_steps as f64 * dt);
             }
         }
     };
@@ -1172,12 +1172,12 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
             if err[l].is_some() || s >= end[l] {
                 continue;
             }
-            let plan = lane_job[l].plan;
-            let window = if s < plan.eval_start {
-                plan.eval_start
+            let grid = lane_job[l].grid;
+            let window = if s < grid.eval_start {
+                grid.eval_start
             } else {
-                plan.eval_start
-                    + ((s - plan.eval_start) / plan.window_steps + 1) * plan.window_steps
+                grid.eval_start
+                    + ((s - grid.eval_start) / grid.window_steps + 1) * grid.window_steps
             };
             let check = (s / CHECK_EVERY_STEPS + 1) * CHECK_EVERY_STEPS;
             e = e.min(window).min(check).min(end[l]);
@@ -1218,7 +1218,7 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
             let r = match err[l] {
                 Some(t_s) => Err(EngineError::Diverged { run, t_s }),
                 None => {
-                    let inv = 1.0 / lane_job[l].plan.window_steps as f64;
+                    let inv = 1.0 / lane_job[l].grid.window_steps as f64;
                     let mean_square = sums[l]
                         .iter()
                         .map(|s| s.iter().map(|v| v * inv).collect())
@@ -1282,7 +1282,7 @@ fn dispatch<K: Kern>(
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2Fma => {
             // SAFETY: `Isa::Avx2Fma` is only chosen when the CPU reports AVX2 and FMA
-            // (`Isa::detect`, `BatchBackend::with_isa`).
+            // (`Isa::detect`, `BatchedBackend::with_isa`).
             unsafe {
                 match (lanes, small) {
                     (8, true) => run_block_avx2::<K, 8, 4>(k, jobs, idx),
@@ -1320,26 +1320,26 @@ enum GroupKernel {
 
 /// The batched CPU f64 backend.
 #[derive(Clone)]
-pub struct BatchBackend {
+pub struct BatchedBackend {
     pool: Option<Arc<rayon::ThreadPool>>,
     lanes: usize,
     isa: Isa,
     kernel: KernelChoice,
 }
 
-impl std::fmt::Debug for BatchBackend {
+impl std::fmt::Debug for BatchedBackend {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.describe())
     }
 }
 
-impl Default for BatchBackend {
+impl Default for BatchedBackend {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl BatchBackend {
+impl BatchedBackend {
     /// The fastest kernel this CPU has, on rayon's global pool.
     pub fn new() -> Self {
         Self {
@@ -1471,7 +1471,7 @@ fn group_by_system(jobs: &[RunJob]) -> Vec<Vec<usize>> {
     groups
 }
 
-impl Backend for BatchBackend {
+impl Backend for BatchedBackend {
     fn describe(&self) -> String {
         let kernel = match self.kernel {
             KernelChoice::Auto => "modal, dense where ill-conditioned",

@@ -35,7 +35,7 @@ pub enum Op {
 
 /// Everything the device needs for one batch.
 #[derive(Debug, Clone)]
-pub struct BatchPlan {
+pub struct Schedule {
     pub streams: Vec<Stream>,
     pub line_phase: Vec<[u32; 4]>,
     pub line_amp: Vec<[f32; 4]>,
@@ -56,7 +56,7 @@ pub struct BatchPlan {
     pub ops: Vec<Op>,
 }
 
-impl BatchPlan {
+impl Schedule {
     pub fn slots(&self) -> usize {
         self.runs.len()
     }
@@ -72,7 +72,7 @@ fn same_system(a: &Arc<DiscreteSystem>, b: &Arc<DiscreteSystem>) -> bool {
 pub fn check_job(job: &RunJob, run: usize) -> Result<(u32, u32), GpuError> {
     let unsupported = |why: String| GpuError::Unsupported { run, why };
     let class = layout::system_class(&job.system).map_err(unsupported)?;
-    let p = job.plan;
+    let p = job.grid;
     let steps = layout::job_steps(job);
     if p.window_steps == 0 || p.n_windows == 0 || steps > p.n_steps {
         return Err(unsupported(format!("inconsistent run plan {p:?}")));
@@ -101,7 +101,7 @@ pub fn job_bytes(job: &RunJob, class: (u32, u32)) -> [u64; 4] {
     let l = layout::steps_per_dispatch(1, 1, 1);
     let lines = 16 * job.track.omega_rad_m.len() as u64;
     let nodes = 16 * layout::node_ring(&ps.params, l) as u64;
-    let sums = 32 * (job.plan.n_windows as u64) * class.1 as u64;
+    let sums = 32 * (job.grid.n_windows as u64) * class.1 as u64;
     let state = 16 * NB_MAX as u64;
     [lines, nodes, sums, state]
 }
@@ -151,7 +151,7 @@ pub fn split_batches(
     Ok(out)
 }
 
-impl BatchPlan {
+impl Schedule {
     /// Lays out `jobs` (indices in errors count from `first_run`) in workgroups of `step_wg`
     /// runs. `chunk_steps` overrides the budget-derived dispatch length.
     pub fn new(
@@ -219,15 +219,15 @@ impl BatchPlan {
                     slot_of_job[i] = runs.len() as u32;
                     runs.push(Run {
                         stream: stream_of_job[i],
-                        eval_start: job.plan.eval_start as u32,
+                        eval_start: job.grid.eval_start as u32,
                         eval_end: layout::job_steps(job) as u32,
-                        window_steps: job.plan.window_steps as u32,
-                        n_windows: job.plan.n_windows as u32,
+                        window_steps: job.grid.window_steps as u32,
+                        n_windows: job.grid.n_windows as u32,
                         sums_offset: sums_len,
                         mat_offset,
                         live: 1,
                     });
-                    sums_len += job.plan.n_windows as u32 * pb * 2;
+                    sums_len += job.grid.n_windows as u32 * pb * 2;
                 }
                 while !(runs.len() as u32).is_multiple_of(step_wg) {
                     runs.push(Run {
