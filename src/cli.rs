@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::app::{self, BackendChoice, Format, Method};
+use crate::backend::BackendChoice;
+use crate::commands::{self, rms::Method, Format};
 use crate::scenario::{Scenario, STUDY_TOML};
 
 /// Monte Carlo detectability of primary-suspension damper faults from bogie accelerometers
@@ -76,10 +77,16 @@ pub enum Command {
     },
     /// Detection statistics (ROC, AUC, Pd at Pfa, sensitivity, isolation) from a runs.csv.
     Roc {
+        /// runs.csv of a sweep (or measured rows in its format).
         #[arg(long)]
         runs: PathBuf,
+        /// Output folder: new, empty, or an earlier `roc` output (replaced whole).
         #[arg(long)]
         out: PathBuf,
+        /// Analyse a sweep that is not complete (its manifest expects more rows); says what is
+        /// missing.
+        #[arg(long)]
+        allow_partial: bool,
     },
     /// Merges the runs.csv of shards of one sweep into DIR.
     Merge {
@@ -269,11 +276,16 @@ fn format(f: FormatArg) -> Format {
     }
 }
 
+/// The scenario file a command read, if any (no output may replace it).
+fn inputs(c: &Common) -> Vec<&std::path::Path> {
+    c.scenario.iter().map(|p| p.as_path()).collect()
+}
+
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Modes { common, format: f } => {
-            app::modes(&scenario(&common, false, "")?, format(f))
+            commands::modes::run(&scenario(&common, false, "")?, format(f))
         }
         Command::Rms {
             common,
@@ -285,12 +297,17 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 MethodArg::Spectral => Method::Spectral,
                 MethodArg::Time => Method::Time,
             };
-            app::rms(&scenario(&common, false, "")?, m, format(f), backend(&b))
+            commands::rms::run(&scenario(&common, false, "")?, m, format(f), backend(&b))
         }
-        Command::Simulate { common, out, svg } => {
-            app::simulate(&scenario(&common, false, "")?, &out, svg.as_deref())
+        Command::Simulate { common, out, svg } => commands::simulate::run(
+            &scenario(&common, false, "")?,
+            &out,
+            svg.as_deref(),
+            &inputs(&common),
+        ),
+        Command::Reproduce { common, out } => {
+            commands::reproduce::run(&scenario(&common, false, "")?, &out, &inputs(&common))
         }
-        Command::Reproduce { common, out } => app::reproduce(&scenario(&common, false, "")?, &out),
         Command::Sweep {
             common,
             out,
@@ -304,33 +321,47 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(s) => crate::sweep::Shard::parse(&s)?,
                 None => crate::sweep::Shard::ALL,
             };
-            app::sweep(&sc, &out, backend(&b), shard, resume, quiet).map(|_| ())
+            commands::sweep::run(
+                &sc,
+                &out,
+                backend(&b),
+                shard,
+                resume,
+                quiet,
+                &inputs(&common),
+            )
+            .map(|_| ())
         }
-        Command::Roc { runs, out } => app::roc(&runs, &out),
-        Command::Merge { inputs, out } => app::merge(&inputs, &out),
+        Command::Roc {
+            runs,
+            out,
+            allow_partial,
+        } => commands::roc::run(&runs, &out, allow_partial),
+        Command::Merge { inputs, out } => commands::merge::run(&inputs, &out),
         Command::Study {
             common,
             out,
             backend: b,
             resume,
             quiet,
-        } => app::study(
+        } => commands::study::run(
             &scenario(&common, true, STUDY_TOML)?,
             &out,
             backend(&b),
             resume,
             quiet,
+            &inputs(&common),
         ),
         Command::Export { common, runs, out } => {
-            crate::report::export::export(&scenario(&common, false, "")?, runs, &out)
+            commands::export::run(&scenario(&common, false, "")?, runs, &out)
         }
         Command::Bench {
             common,
             runs,
             backend: b,
             out,
-        } => app::bench(
-            &scenario(&common, false, crate::report::bench::BENCH_TOML)?,
+        } => commands::bench::run(
+            &scenario(&common, false, crate::bench::BENCH_TOML)?,
             runs,
             backend(&b),
             out.as_deref(),

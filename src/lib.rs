@@ -9,31 +9,39 @@
 //! integrated in batch (CPU f64 reference engine, or WGSL compute shaders through wgpu), reduced
 //! to RMS accelerations at the measurement points, then to detection statistics.
 //!
-//! ## A short tour
-//! - [`scenario`]: the TOML scenario (defaults = the paper's Table 1), `--set` overrides,
-//!   validation.
-//! - [`model`]: 15/20-DOF assembly of symmetric M, C, K, state space, modes.
-//! - [`track`]: ORE B176 PSD, the quality constant A from σ, spectral synthesis with
-//!   counter-based phases, ramp, wheelset delays.
-//! - [`engine`]: exact discretisation (cubic-Hermite input hold), the CPU f64 stepper, the
-//!   closed-form steady state and the exact stationary spectral RMS.
-//! - [`gpu`]: the wgpu batch engine, a [`engine::Backend`] like the CPU one.
-//! - [`sweep`]: Monte Carlo plan, sharding, resume, runs.csv, merge.
-//! - [`detect`]: ROC/AUC, detection probability at a false-alarm rate, sensitivity, isolation.
-//! - [`report`]: SVG figures, the paper reproduction, the study report, the bench table.
-//! - [`app`] and [`cli`]: the commands.
+//! ## Layers
+//! Data flows one way, and a module imports only from the layers below it (the suite checks
+//! this, `tests/it/layers.rs`; docs/design.md draws it):
+//!
+//! 1. [`cli`] — clap definitions, turned into validated values; no clap type leaves it.
+//! 2. [`commands`] — one module per subcommand; the only layer that prints.
+//! 3. services — [`jobs`] (scenario → systems, time grids, runs, the sweep's Monte Carlo plan),
+//!    [`backend`] (auto/cpu/gpu), [`sweep`] (batches, runs.csv folders, resume, merge),
+//!    [`detect`] (ROC/AUC, Pd at Pfa, sensitivity, isolation), [`report`] (figures, the study
+//!    and paper reports), [`export`] and [`bench`].
+//! 4. core — [`scenario`], [`model`], [`track`], [`engine`] (discretisation, the reference
+//!    and batched CPU engines, the spectral method), [`gpu`] (the WGSL engine), [`runs_csv`]
+//!    (the runs.csv schema), [`paper`] (the paper's printed numbers) and [`files`] (atomic
+//!    writes, folder locks, output sets).
 //!
 //! Units are SI unless a name says otherwise (`speed_kmh`, `sigma_mm`).
 
 // Index loops mirror the equations (and the shaders) more clearly than iterator chains.
 #![allow(clippy::needless_range_loop)]
-pub mod app;
+pub mod backend;
+pub mod bench;
 pub mod cli;
+pub mod commands;
 pub mod detect;
 pub mod engine;
+pub mod export;
+pub mod files;
 pub mod gpu;
+pub mod jobs;
 pub mod model;
+pub mod paper;
 pub mod report;
+pub mod runs_csv;
 pub mod scenario;
 pub mod sweep;
 pub mod track;

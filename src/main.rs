@@ -1,5 +1,6 @@
 //! The railfault binary: parse, run, print errors with their chain, map them to exit codes
-//! (0 ok, 2 bad input or missing device, 130 interrupted, 1 anything else).
+//! (0 ok, 2 bad input or missing device, 128 + signal when stopped by SIGINT/SIGTERM/SIGHUP,
+//! 1 anything else).
 
 use std::process::ExitCode;
 
@@ -7,7 +8,7 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = railfault::cli::Cli::parse();
-    railfault::app::install_interrupt_handler();
+    railfault::commands::install_signal_handlers();
     match railfault::cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -15,7 +16,7 @@ fn main() -> ExitCode {
             for cause in e.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
-            ExitCode::from(railfault::app::exit_code(&e))
+            ExitCode::from(railfault::commands::exit_code(&e))
         }
     }
 }

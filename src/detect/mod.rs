@@ -602,7 +602,7 @@ fn check_table(table: &RunTable) -> Result<(), DetectError> {
             field: field.to_string(),
             value,
         };
-        for (name, &d) in runs::DAMPER_COLUMNS.iter().zip(&row.damping) {
+        for (name, &d) in crate::model::DampingFactors::NAMES.iter().zip(&row.damping) {
             if !(0.0..=1.0).contains(&d) {
                 return Err(bad(name, d));
             }
@@ -1015,6 +1015,47 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
         isolation,
         warnings,
     })
+}
+
+/// Keeps only the columns named in `keep` (in table order); all when none match.
+pub fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
+    let idx: Vec<usize> = table
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| keep.contains(&p.as_str()))
+        .map(|(i, _)| i)
+        .collect();
+    if idx.is_empty() {
+        return table.clone();
+    }
+    let mut t = table.clone();
+    t.points = idx.iter().map(|&i| table.points[i].clone()).collect();
+    for r in &mut t.rows {
+        r.rms = idx.iter().map(|&i| r.rms[i]).collect();
+    }
+    t
+}
+
+/// The analysis of `roc` and `study`: the paper's four instrumented points (one side of the
+/// front bogie) when the table has them, with the paper's rule at the upper limits of Fig. 13's
+/// normal operating areas; returns the table as analysed and its results.
+pub fn analyze_paper_points(full: &RunTable) -> Result<(RunTable, DetectResults), DetectError> {
+    let names: Vec<&str> = crate::paper::POINTS
+        .iter()
+        .flat_map(|p| [p.0, p.1])
+        .collect();
+    let table = select_points(full, &names);
+    let opts = DetectOptions {
+        paper_limits: table
+            .points
+            .iter()
+            .filter_map(|p| crate::paper::normal_area(p).map(|(_, hi)| (p.clone(), hi)))
+            .collect(),
+        ..DetectOptions::default()
+    };
+    let res = analyze(&table, &opts)?;
+    Ok((table, res))
 }
 
 #[cfg(test)]

@@ -1,7 +1,6 @@
 //! `runs.csv`: reading, validation and classification of damping configurations.
 
 use std::collections::HashMap;
-use std::fmt;
 use std::io::Read;
 use std::path::Path;
 
@@ -9,74 +8,9 @@ use serde::Serialize;
 
 use super::DetectError;
 
-/// Leading columns of `runs.csv`, in order; every later column is a measurement point.
-pub const LEADING_COLUMNS: [&str; 9] = [
-    "config",
-    "realization",
-    "window",
-    "c11",
-    "c12",
-    "c21",
-    "c22",
-    "sigma_mm",
-    "speed_kmh",
-];
-
-/// Damping-factor column names, in [`RunRow::damping`] order.
-pub(crate) const DAMPER_COLUMNS: [&str; 4] = ["c11", "c12", "c21", "c22"];
-
-/// One of the four primary dampers (`c11 c12 c21 c22`: bogie 1/2 × wheel 1/2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-pub enum Damper {
-    /// Column `c11`.
-    C11,
-    /// Column `c12`.
-    C12,
-    /// Column `c21`.
-    C21,
-    /// Column `c22`.
-    C22,
-}
-
-impl Damper {
-    /// All dampers in [`RunRow::damping`] order.
-    pub const ALL: [Damper; 4] = [Damper::C11, Damper::C12, Damper::C21, Damper::C22];
-
-    /// Position in [`RunRow::damping`].
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Column name: `c11`, `c12`, `c21`, `c22`.
-    pub fn name(self) -> &'static str {
-        DAMPER_COLUMNS[self.index()]
-    }
-}
-
-impl fmt::Display for Damper {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// One row of `runs.csv`: one window of one track realization under one damping configuration.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunRow {
-    /// Damping configuration id.
-    pub config: u32,
-    /// Track realization index (even ones train, odd ones test).
-    pub realization: u64,
-    /// Window index within the realization.
-    pub window: u32,
-    /// Damping factors c11, c12, c21, c22 (fractions of cb; 1 = healthy, 0 = removed).
-    pub damping: [f64; 4],
-    /// Track irregularity standard deviation, mm.
-    pub sigma_mm: f64,
-    /// Vehicle speed, km/h.
-    pub speed_kmh: f64,
-    /// RMS acceleration at each point of [`RunTable::points`], m/s².
-    pub rms: Vec<f64>,
-}
+pub use crate::model::Damper;
+use crate::runs_csv::FieldError;
+pub use crate::runs_csv::{RunRow, LEADING_COLUMNS};
 
 /// A whole `runs.csv`: point names and rows.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
@@ -294,67 +228,45 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
                 })?,
             );
         }
-        let column = |i: usize| names[i].clone();
-        let integer = |i: usize| -> Result<u64, DetectError> {
-            text[i].parse::<u64>().map_err(|_| DetectError::BadInteger {
-                path: p(),
-                line,
-                column: column(i),
-                text: text[i].to_string(),
-            })
-        };
-        let small = |i: usize| -> Result<u32, DetectError> {
-            u32::try_from(integer(i)?).map_err(|_| DetectError::BadInteger {
-                path: p(),
-                line,
-                column: column(i),
-                text: text[i].to_string(),
-            })
-        };
-        let real = |i: usize| -> Result<f64, DetectError> {
-            match text[i].parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(DetectError::BadNumber {
-                    path: p(),
-                    line,
-                    column: column(i),
-                    text: text[i].to_string(),
-                }),
-            }
-        };
-        let non_negative = |i: usize| -> Result<f64, DetectError> {
-            let v = real(i)?;
-            if v < 0.0 {
-                return Err(DetectError::Negative {
-                    path: p(),
-                    line,
-                    column: column(i),
-                    text: text[i].to_string(),
-                });
-            }
-            Ok(v)
-        };
-        let config = small(0)?;
-        let realization = integer(1)?;
-        let window = small(2)?;
-        let mut damping = [0.0; 4];
-        for (k, d) in damping.iter_mut().enumerate() {
-            let v = real(3 + k)?;
-            if !(0.0..=1.0).contains(&v) {
-                return Err(DetectError::DampingOutOfRange {
-                    path: p(),
-                    line,
-                    column: column(3 + k),
-                    text: text[3 + k].to_string(),
-                });
-            }
-            *d = v;
-        }
-        let sigma_mm = non_negative(7)?;
-        let speed_kmh = non_negative(8)?;
-        let rms = (LEADING_COLUMNS.len()..ncols)
-            .map(non_negative)
-            .collect::<Result<Vec<f64>, _>>()?;
+        let row =
+            crate::runs_csv::parse_fields(&text, ncols - LEADING_COLUMNS.len()).map_err(|e| {
+                let c = e.column().unwrap_or(0);
+                let (column, text) = (names[c].clone(), text[c].to_string());
+                match e {
+                    FieldError::Count { expected, found } => DetectError::FieldCount {
+                        path: p(),
+                        line,
+                        expected,
+                        found,
+                    },
+                    FieldError::Integer { .. } => DetectError::BadInteger {
+                        path: p(),
+                        line,
+                        column,
+                        text,
+                    },
+                    FieldError::Number { .. } => DetectError::BadNumber {
+                        path: p(),
+                        line,
+                        column,
+                        text,
+                    },
+                    FieldError::Negative { .. } => DetectError::Negative {
+                        path: p(),
+                        line,
+                        column,
+                        text,
+                    },
+                    FieldError::Damping { .. } => DetectError::DampingOutOfRange {
+                        path: p(),
+                        line,
+                        column,
+                        text,
+                    },
+                }
+            })?;
+        let (config, realization, window, damping) =
+            (row.config, row.realization, row.window, row.damping);
         if let Some(&first_line) = seen.get(&(config, realization, window)) {
             return Err(DetectError::DuplicateRow {
                 path: p(),
@@ -380,15 +292,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
                 config_damping.insert(config, (damping, line));
             }
         }
-        rows.push(RunRow {
-            config,
-            realization,
-            window,
-            damping,
-            sigma_mm,
-            speed_kmh,
-            rms,
-        });
+        rows.push(row);
     }
     if rows.is_empty() {
         return Err(DetectError::Empty { path: p() });

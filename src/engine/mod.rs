@@ -6,9 +6,10 @@
 //! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
 
 pub mod batched;
-pub mod reference;
+pub mod cancel;
 pub mod discretize;
 pub mod input;
+pub mod reference;
 pub mod spectral;
 
 use std::sync::Arc;
@@ -36,6 +37,9 @@ pub enum EngineError {
     /// are unaffected.
     #[error("GPU backend: {0}")]
     Gpu(String),
+    /// A signal asked the process to stop (see [`cancel`]); no result of the call is kept.
+    #[error("stopped by signal {signal}")]
+    Cancelled { signal: i32 },
 }
 
 /// Time grid of a run: samples t_n = n·dt for n < n_steps; RMS over windows after the ramp.

@@ -71,6 +71,39 @@ pub fn simulate(
     run: usize,
     record: bool,
 ) -> Result<(RunOutput, History), EngineError> {
+    let mut hist = History::default();
+    let out = if record {
+        simulate_observed(job, run, &mut |t_s, eta, y| {
+            hist.t_s.push(t_s);
+            hist.y.push(y.to_vec());
+            hist.eta.push(*eta);
+        })?
+    } else {
+        run_steps(job, run, None)?
+    };
+    Ok((out, hist))
+}
+
+/// A sample handed to an observer: time [s], the irregularity under each wheelset [m] and the
+/// accelerations at every point [m/s²].
+pub type Observer<'a> = dyn FnMut(f64, &[f64; 4], &[f64]) + 'a;
+
+/// Integrates one run over every sample of its grid, handing each sample to `observe` (so a
+/// caller can stream a history of any length); returns the windowed mean squares. Checks for
+/// a cancellation request every [`CHECK_EVERY_STEPS`] steps.
+pub fn simulate_observed(
+    job: &RunJob,
+    run: usize,
+    observe: &mut Observer,
+) -> Result<RunOutput, EngineError> {
+    run_steps(job, run, Some(observe))
+}
+
+fn run_steps(
+    job: &RunJob,
+    run: usize,
+    mut observe: Option<&mut Observer>,
+) -> Result<RunOutput, EngineError> {
     let f = Flat::new(&job.system);
     let grid = job.grid;
     let dt = job.system.dt_s;
@@ -80,9 +113,12 @@ pub fn simulate(
     let mut w = vec![0.0; f.m2];
     let mut y = vec![0.0; f.p];
     let mut sums = vec![vec![0.0; f.p]; grid.n_windows];
-    let mut hist = History::default();
     let eval_end = grid.eval_start + grid.n_windows * grid.window_steps;
-    let last = if record { grid.n_steps } else { eval_end };
+    let last = if observe.is_some() {
+        grid.n_steps
+    } else {
+        eval_end
+    };
     for step in 0..last {
         gen.next_into(&mut w);
         for (i, yi) in y.iter_mut().enumerate() {
@@ -94,21 +130,24 @@ pub fn simulate(
                 *s += yi * yi;
             }
         }
-        if record {
-            hist.t_s.push(step as f64 * dt);
-            hist.y.push(y.clone());
-            hist.eta.push([w[0], w[1], w[2], w[3]]);
+        if let Some(obs) = observe.as_mut() {
+            obs(step as f64 * dt, &[w[0], w[1], w[2], w[3]], &y);
         }
         for (i, xi) in xn.iter_mut().enumerate() {
             *xi = dot(&f.phi[i * f.n..(i + 1) * f.n], &x)
                 + dot(&f.gamma[i * f.m2..(i + 1) * f.m2], &w);
         }
         std::mem::swap(&mut x, &mut xn);
-        if step % CHECK_EVERY_STEPS == CHECK_EVERY_STEPS - 1 && diverged(&x) {
-            return Err(EngineError::Diverged {
-                run,
-                t_s: step as f64 * dt,
-            });
+        if step % CHECK_EVERY_STEPS == CHECK_EVERY_STEPS - 1 {
+            if diverged(&x) {
+                return Err(EngineError::Diverged {
+                    run,
+                    t_s: step as f64 * dt,
+                });
+            }
+            if let Some(signal) = super::cancel::requested() {
+                return Err(EngineError::Cancelled { signal });
+            }
         }
     }
     if diverged(&x) || !sums.iter().flatten().all(|v| v.is_finite()) {
@@ -122,7 +161,7 @@ pub fn simulate(
         .into_iter()
         .map(|s| s.into_iter().map(|v| v * inv).collect())
         .collect();
-    Ok((RunOutput { mean_square }, hist))
+    Ok(RunOutput { mean_square })
 }
 
 /// The CPU f64 backend: one run per rayon task.

@@ -6,8 +6,8 @@ use std::collections::HashMap;
 use std::num::NonZeroU64;
 use std::sync::{mpsc, Arc, Mutex};
 
-use super::schedule::{self, Schedule, Op};
 use super::layout::{Dispatch, NB_MAX};
+use super::schedule::{self, Op, Schedule};
 use super::{GpuError, PartialRun};
 use crate::engine::{RunJob, RunOutput};
 
@@ -21,6 +21,10 @@ pub const PEAK_FMA_SHADER: &str = include_str!("../../shaders/peak_fma.wgsl");
 /// Bit pattern of the NaN written into result buffers when poisoning (a payload no arithmetic
 /// produces), so a value that was never written is told apart from a diverged one.
 pub const POISON_BITS: u32 = 0x7fc0_dead;
+
+/// Dispatches per queue submission; between submissions the batch checks for a cancellation
+/// request (on llvmpipe a group of 64 dispatches of a 64-run batch takes well under a second).
+const OPS_PER_SUBMISSION: usize = 64;
 
 /// Which adapters [`GpuContext::new`] may use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -730,16 +734,34 @@ impl GpuContext {
             ]),
         });
 
+        // The chunks go in groups of submissions, each waited for, so a cancellation request
+        // (a signal) stops the batch within one group's time instead of the whole batch's.
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("railfault batch"),
         });
         enc.clear_buffer(&b_status, 0, Some(sizes.status));
-        {
+        for (g, group) in plan.ops.chunks(OPS_PER_SUBMISSION).enumerate() {
+            if g > 0 {
+                self.queue.submit([enc.finish()]);
+                if let Err(e) = self.device.poll(wgpu::PollType::wait_indefinitely()) {
+                    self.check_health("running a batch")?;
+                    return Err(GpuError::Poll {
+                        what: "running a batch".into(),
+                        message: e.to_string(),
+                    });
+                }
+                if let Some(signal) = crate::engine::cancel::requested() {
+                    return Err(GpuError::Cancelled { signal });
+                }
+                enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("railfault batch"),
+                });
+            }
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("railfault chunks"),
                 timestamp_writes: None,
             });
-            for op in &plan.ops {
+            for op in group {
                 match *op {
                     Op::Nodes { entry, workgroups } => {
                         pass.set_pipeline(&self.node_pipeline);

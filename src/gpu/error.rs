@@ -68,6 +68,8 @@ pub enum GpuError {
     #[error("run {run}, window {window}: the GPU never wrote this result")]
     NotWritten { run: usize, window: usize },
     /// The response left the finite range.
+    #[error("stopped by signal {signal} between chunks")]
+    Cancelled { signal: i32 },
     #[error("run {run}: the response diverged (non-finite mean square in window {window})")]
     Diverged { run: usize, window: usize, t_s: f64 },
 }
@@ -88,6 +90,7 @@ impl From<GpuError> for EngineError {
         match e {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
             GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
+            GpuError::Cancelled { signal } => EngineError::Cancelled { signal },
             other => EngineError::Gpu(other.to_string()),
         }
     }
@@ -98,6 +101,7 @@ impl From<PartialRun> for EngineError {
         match *p.error {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
             GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
+            GpuError::Cancelled { signal } => EngineError::Cancelled { signal },
             _ => EngineError::Gpu(p.to_string()),
         }
     }

@@ -35,11 +35,11 @@
 //! the tests hold it to 1e-3.
 
 pub mod backend;
-pub mod schedule;
 pub mod context;
 mod error;
 pub mod layout;
 pub mod mirror;
+pub mod schedule;
 
 pub use backend::{bench, BenchReport, GpuBackend};
 pub use context::{probe, AdapterChoice, AdapterSummary, GpuContext, GpuOptions};

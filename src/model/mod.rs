@@ -11,7 +11,7 @@ pub mod params;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-pub use params::{DampingFactors, VehicleParams};
+pub use params::{Damper, DampingFactors, VehicleParams};
 
 /// Which of the paper's two models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -144,7 +144,7 @@ impl DampingFactors {
         c21: 1.0,
         c22: 1.0,
     };
-    /// Damper names in the order of [`Self::as_array`].
+    /// Damper names in the order of [`Self::as_array`] (the names of [`Damper::ALL`]).
     pub const NAMES: [&'static str; 4] = ["c11", "c12", "c21", "c22"];
 
     /// The factors as `[c11, c12, c21, c22]`.
@@ -166,6 +166,50 @@ impl DampingFactors {
     }
     /// Index (0..4) of a damper name such as `c21`.
     pub fn index_of(name: &str) -> Option<usize> {
-        Self::NAMES.iter().position(|n| *n == name)
+        Damper::from_name(name).map(Damper::index)
+    }
+    /// The factor of damper `d`.
+    pub fn get(&self, d: Damper) -> f64 {
+        self.as_array()[d.index()]
+    }
+}
+
+/// One of the four primary dampers of the front bogie, `cjk`: wheel k of wheelset j. The one
+/// vocabulary of dampers: scenario keys, `--damping`, runs.csv columns and reports use its names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub enum Damper {
+    /// Wheel 1 (left) of wheelset 1.
+    C11,
+    /// Wheel 2 (right) of wheelset 1.
+    C12,
+    /// Wheel 1 (left) of wheelset 2.
+    C21,
+    /// Wheel 2 (right) of wheelset 2.
+    C22,
+}
+
+impl Damper {
+    /// All dampers in [`DampingFactors::as_array`] order.
+    pub const ALL: [Damper; 4] = [Damper::C11, Damper::C12, Damper::C21, Damper::C22];
+
+    /// Position in [`DampingFactors::as_array`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Name: `c11`, `c12`, `c21`, `c22`.
+    pub fn name(self) -> &'static str {
+        DampingFactors::NAMES[self.index()]
+    }
+
+    /// The damper called `name`, if any.
+    pub fn from_name(name: &str) -> Option<Damper> {
+        Damper::ALL.into_iter().find(|d| d.name() == name)
+    }
+}
+
+impl std::fmt::Display for Damper {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }

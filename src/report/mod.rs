@@ -1,7 +1,5 @@
-//! Reports: SVG charts, the paper reproduction, the study report, the bench table. Writes files
-//! only through temporary files and renames; computes no physics of its own.
-pub mod bench;
-pub mod export;
+//! Reports: figures, the study report and the paper reproduction, drawn and written from what
+//! detection and the model hand them. Writes files only through temporary files and renames.
 pub mod figures;
 pub mod paper;
 pub mod study;

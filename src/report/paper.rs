@@ -10,41 +10,17 @@ use anyhow::Context;
 use super::svg::{
     palette, Band, BarChart, BarGroup, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
-use crate::app;
+use crate::files::write_atomic;
+use crate::jobs;
 use crate::model::{DampingFactors, ModelKind};
 use crate::scenario::Scenario;
-use crate::sweep::store::write_atomic;
-
-/// Measured means of §4 (band-passed, Fig. 13) [m/s²]: B1, B2, Bw1, Bw2.
-pub const MEASURED_MEAN: [f64; 4] = [1.56, 1.69, 1.44, 1.48];
-/// Measured dispersion intervals (normal operating area) of Fig. 13 [m/s²].
-pub const MEASURED_RANGE: [(f64, f64); 4] =
-    [(1.38, 1.83), (1.38, 2.19), (1.09, 1.90), (1.13, 1.94)];
-/// Table 2 as printed [%] (unsigned): QN1, QN2 per point.
-pub const TABLE2_QN1: [f64; 4] = [11.54, 10.65, 18.75, 20.27];
-pub const TABLE2_QN2: [f64; 4] = [7.69, 8.87, 1.39, 3.38];
-/// Signs implied by the printed values: the QN1/QN2 ratio of every simulated RMS must be
-/// σ_QN2/σ_QN1 = 1.214 (a linear model), which fixes QN1 below the mean everywhere and QN2
-/// above it on the frame and below it at the axle boxes (docs/model.md §6).
-pub const TABLE2_SIGN_QN1: [f64; 4] = [-1.0, -1.0, -1.0, -1.0];
-pub const TABLE2_SIGN_QN2: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
-
 const POINTS: [&str; 4] = ["B1", "B2", "Bw1", "Bw2"];
 const REDUCTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
-/// The paper's simulated RMS implied by Table 2 [m/s²].
-pub fn paper_simulated(qn2: bool) -> [f64; 4] {
-    let (pct, sign) = if qn2 {
-        (TABLE2_QN2, TABLE2_SIGN_QN2)
-    } else {
-        (TABLE2_QN1, TABLE2_SIGN_QN1)
-    };
-    let mut out = [0.0; 4];
-    for i in 0..4 {
-        out[i] = MEASURED_MEAN[i] * (1.0 + sign[i] * pct[i] / 100.0);
-    }
-    out
-}
+use crate::paper::{
+    paper_simulated, MEASURED_MEAN, MEASURED_RANGE, TABLE2_QN1, TABLE2_QN2, TABLE2_SIGN_QN1,
+    TABLE2_SIGN_QN2,
+};
 
 /// Our Table 2: (spectral RMS, one time-domain realization RMS) per point for QN1 or QN2.
 pub fn table2_ours(
@@ -58,10 +34,10 @@ pub fn table2_ours(
     sc.track.sigma_mm = None;
     sc.damping = DampingFactors::HEALTHY;
     sc.run.window_s = 0.0;
-    let ss = app::run_state_space(&sc)?;
-    let spectral = app::spectral_rms(&sc, &ss);
+    let ss = jobs::run_state_space(&sc)?;
+    let spectral = jobs::spectral_rms(&sc, &ss);
     let time = if with_time {
-        let job = app::single_job(&sc, &ss)?;
+        let job = jobs::single_job(&sc, &ss)?;
         let (out, _) = crate::engine::reference::simulate(&job, 0, false)?;
         Some(out.rms()[0].clone())
     } else {
@@ -85,8 +61,8 @@ fn failure_rms(
     if let Some(j) = roll_inertia {
         sc.vehicle.bogie_roll_inertia = j;
     }
-    let ss = app::run_state_space(&sc)?;
-    Ok(app::spectral_rms(&sc, &ss))
+    let ss = jobs::run_state_space(&sc)?;
+    Ok(jobs::spectral_rms(&sc, &ss))
 }
 
 fn pct(ours: f64, mean: f64) -> f64 {

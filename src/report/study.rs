@@ -4,14 +4,13 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use anyhow::Context;
-
 use super::svg::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
-use crate::detect::{self, ConfigKind, Damper, DetectOptions, DetectResults, RunTable};
+use crate::detect::{self, ConfigKind, Damper, DetectResults, RunTable};
+use crate::files::write_atomic;
+use crate::paper::normal_area;
 use crate::scenario::Scenario;
-use crate::sweep::store::write_atomic;
 
 /// What the study adds to a plain `roc` run.
 pub struct StudyContext {
@@ -22,74 +21,22 @@ pub struct StudyContext {
     pub backend: String,
 }
 
-/// The paper's measurement points (one side of the front bogie) under both naming schemes, with
-/// the upper limit of the normal operating area (Fig. 13) [m/s²].
-const PAPER_POINTS: [(&str, &str, f64, f64); 4] = [
-    ("B11", "B1", 1.38, 1.83),
-    ("B21", "B2", 1.38, 2.19),
-    ("Bw11", "Bw1", 1.09, 1.90),
-    ("Bw21", "Bw2", 1.13, 1.94),
-];
-
-/// The normal operating area (min, max) of a point, if it is one of the paper's.
-fn normal_area(point: &str) -> Option<(f64, f64)> {
-    PAPER_POINTS
-        .iter()
-        .find(|p| p.0 == point || p.1 == point)
-        .map(|p| (p.2, p.3))
-}
-
-/// Keeps only the columns named in `keep` (in table order); all when none match.
-fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
-    let idx: Vec<usize> = table
-        .points
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| keep.contains(&p.as_str()))
-        .map(|(i, _)| i)
-        .collect();
-    if idx.is_empty() {
-        return table.clone();
-    }
-    let mut t = table.clone();
-    t.points = idx.iter().map(|&i| table.points[i].clone()).collect();
-    for r in &mut t.rows {
-        r.rms = idx.iter().map(|&i| r.rms[i]).collect();
-    }
-    t
-}
-
 fn pct(x: f64) -> String {
     format!("{:.0} %", 100.0 * x)
 }
 
-/// Detection statistics and figures of `runs` into `out`; returns a headline summary.
-///
-/// The analysis uses the paper's four instrumented points (one side of the front bogie) when the
-/// table has them; runs.csv keeps all points.
-pub fn roc_and_figures(
-    runs: &Path,
+/// Writes the figures and report.md of an analysis (`table` as analysed, `res` its results)
+/// into `out`; returns a headline summary.
+pub fn write_report(
+    table: &RunTable,
+    res: &DetectResults,
     out: &Path,
-    ctx: Option<StudyContext>,
+    ctx: Option<&StudyContext>,
 ) -> anyhow::Result<String> {
-    let full = detect::read_runs(runs)?;
-    let names: Vec<&str> = PAPER_POINTS.iter().flat_map(|p| [p.0, p.1]).collect();
-    let table = select_points(&full, &names);
-    let opts = DetectOptions {
-        paper_limits: table
-            .points
-            .iter()
-            .filter_map(|p| normal_area(p).map(|(_, hi)| (p.clone(), hi)))
-            .collect(),
-        ..DetectOptions::default()
-    };
-    let res = detect::analyze(&table, &opts)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    detect::write_outputs(&res, out)?;
-    let figs = figures(&table, &res, out)?;
-    let md = report(&table, &res, &figs, ctx.as_ref());
+    let figs = figures(table, res, out)?;
+    let md = report(table, res, &figs, ctx);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
-    Ok(headline(&res, ctx.as_ref()))
+    Ok(headline(res, ctx))
 }
 
 /// Feature names ranked by their mean AUC over the single-damper faults (best first).

@@ -1,23 +1,24 @@
-//! Sweeps: the Monte Carlo grid run in batches through a [`Backend`], rows appended whole to
-//! `runs.csv`, sharding (`--shard K/N`), resume after any interruption, and `merge`.
+//! Sweeps: the Monte Carlo plan ([`crate::jobs::plan`]) run in batches through a [`Backend`],
+//! rows appended whole to `runs.csv`, sharding (`--shard K/N`), resume after any interruption,
+//! and `merge`.
 //!
-//! Rows are a pure function of the scenario: the same whatever the thread count, batch size,
-//! backend order or shard split. Knows nothing of ROC statistics.
+//! A sweep folder is an append-only log of whole rows with a manifest that says what it
+//! expects and, once the last row is in, that it is complete; one process writes it at a time
+//! ([`crate::files::DirLock`]). Rows are a pure function of the scenario: the same whatever the
+//! thread count, batch size, backend or shard split. Knows nothing of ROC statistics.
 
-pub mod plan;
+mod merge;
 pub mod store;
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 
-pub use plan::{configurations, draw, Config, Draw, JobFactory, PlannedRun};
-pub use store::{Manifest, RunsFile};
+pub use merge::merge;
+pub use store::{is_sweep_of, missing, retire, Manifest, RunsFile};
 
-use crate::engine::{Backend, EngineError};
+use crate::engine::{self, Backend, EngineError};
+use crate::files::FileError;
+use crate::jobs::{self, draw, PlannedRun, SweepJobs};
 use crate::scenario::Scenario;
-
-/// Set by a SIGINT handler: the sweep stops after the batch in flight.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 /// Errors of sweeps and merges, naming the file or the conflict.
 #[derive(Debug, thiserror::Error)]
@@ -35,15 +36,21 @@ pub enum SweepError {
     },
     #[error("{0}")]
     Conflict(String),
+    #[error(transparent)]
+    File(#[from] FileError),
     #[error("--shard {0}: expected K/N with 1 <= K <= N (e.g. 3/8)")]
     Shard(String),
     #[error(transparent)]
     Engine(#[from] EngineError),
-    #[error("interrupted: {done} of {total} runs are in {path}; rerun with --resume to finish")]
+    #[error(
+        "stopped by signal {signal}: {done} of {total} runs are complete in {path} (every \
+         finished row kept); rerun with --resume to finish"
+    )]
     Interrupted {
         done: u64,
         total: u64,
         path: PathBuf,
+        signal: i32,
     },
 }
 
@@ -82,6 +89,8 @@ pub struct SweepOptions<'a> {
     pub resume: bool,
     /// Called after each batch with (runs done, runs total in this shard).
     pub progress: &'a (dyn Fn(u64, u64) + Sync),
+    /// Files the command read (the scenario): the sweep refuses to write over them.
+    pub inputs: &'a [&'a Path],
 }
 
 /// Summary of a finished sweep.
@@ -93,6 +102,9 @@ pub struct SweepSummary {
     pub runs_csv: PathBuf,
     /// The backend's one-line description.
     pub backend: String,
+    /// What the sweep did to the folder that the user should know (e.g. a resume that cut
+    /// invalid rows).
+    pub notes: Vec<String>,
 }
 
 /// Runs (or resumes) the sweep of `sc` into `opts.out_dir`.
@@ -101,93 +113,77 @@ pub fn run_sweep(
     backend: &dyn Backend,
     opts: &SweepOptions,
 ) -> Result<SweepSummary, SweepError> {
-    let mut factory = JobFactory::new(sc);
+    let mut factory = SweepJobs::new(sc);
     let total = factory.total_runs();
     let mine: Vec<u64> = (0..total).filter(|&i| opts.shard.owns(i)).collect();
-    let points = sc.sweep.model.point_names();
     let windows = windows_per_run(sc, &mine)?;
     let manifest = Manifest::new(sc, opts.shard, &windows);
-    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, points, &windows, opts.resume)?;
+    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, &mine, &windows, opts)?;
     let done_runs = file.completed_runs();
     let start = done_runs as usize;
-    if start > mine.len() {
-        return Err(SweepError::Conflict(format!(
-            "{} holds more runs ({done_runs}) than this sweep has ({})",
-            file.path().display(),
-            mine.len()
-        )));
-    }
     (opts.progress)(done_runs, mine.len() as u64);
     let batch = sc.sweep.batch.max(backend.batch_hint()).max(1);
     let mut done = done_runs;
+    let interrupted = |done, signal, file: &RunsFile| SweepError::Interrupted {
+        done,
+        total: mine.len() as u64,
+        path: file.path().to_path_buf(),
+        signal,
+    };
     for chunk in mine[start..].chunks(batch) {
-        if INTERRUPTED.load(Ordering::SeqCst) {
-            return Err(SweepError::Interrupted {
-                done,
-                total: mine.len() as u64,
-                path: file.path().to_path_buf(),
-            });
+        if let Some(signal) = engine::cancel::requested() {
+            return Err(interrupted(done, signal, &file));
         }
         let planned: Vec<PlannedRun> = chunk
             .iter()
             .map(|&i| factory.run(i))
             .collect::<Result<_, _>>()?;
         let jobs: Vec<_> = planned.iter().map(|p| p.job.clone()).collect();
-        let outputs = backend.run(&jobs).map_err(|e| match e {
-            EngineError::Diverged { run, t_s } => {
+        let outputs = match backend.run(&jobs) {
+            Ok(o) => o,
+            Err(EngineError::Cancelled { signal }) => return Err(interrupted(done, signal, &file)),
+            Err(EngineError::Diverged { run, t_s }) => {
                 let p = &planned[run];
-                SweepError::Conflict(format!(
+                return Err(SweepError::Conflict(format!(
                     "run config {} realization {} (damping {:?}, sigma {:.3} mm, {:.1} km/h) \
                      diverged at t = {t_s:.3} s; no row was written for it",
                     p.config,
                     p.realization,
-                    p.job_damping(&factory),
+                    factory.configs()[p.config].damping.as_array(),
                     p.draw.sigma_mm,
                     p.draw.speed_kmh
-                ))
+                )));
             }
-            other => SweepError::Engine(other),
-        })?;
+            Err(other) => return Err(SweepError::Engine(other)),
+        };
         file.append(&factory, &planned, &outputs)?;
         done += chunk.len() as u64;
         (opts.progress)(done, mine.len() as u64);
     }
+    file.finish()?;
     Ok(SweepSummary {
         runs: mine.len() as u64,
         rows: file.rows_written(),
         resumed_from: done_runs,
         runs_csv: file.path().to_path_buf(),
         backend: backend.describe(),
+        notes: file.notes().to_vec(),
     })
 }
 
-impl PlannedRun {
-    fn job_damping(&self, f: &JobFactory) -> [f64; 4] {
-        f.configs()[self.config].damping.as_array()
-    }
-}
-
-/// Windows (rows) each run of `mine` will produce (they vary with each realization's speed).
-fn windows_per_run(sc: &Scenario, mine: &[u64]) -> Result<Vec<u64>, SweepError> {
+/// Windows (rows) each run of `runs` will produce (they vary with each realization's speed).
+pub(crate) fn windows_per_run(sc: &Scenario, runs: &[u64]) -> Result<Vec<u64>, SweepError> {
     let nr = sc.sweep.realizations as u64;
     let mut per_real = std::collections::HashMap::new();
-    let mut rows = Vec::with_capacity(mine.len());
-    for &i in mine {
+    let mut rows = Vec::with_capacity(runs.len());
+    for &i in runs {
         let r = i % nr;
         let w = match per_real.get(&r) {
             Some(w) => *w,
             None => {
                 let d = draw(sc, r);
                 let delays = d.vehicle.wheelset_delays_m();
-                let grid = crate::engine::TimeGrid::new(&crate::engine::GridSpec {
-                    length_m: sc.track.length_m,
-                    speed_mps: d.speed_kmh / 3.6,
-                    dt_s: sc.run.dt_s,
-                    ramp_m: sc.track.ramp_m,
-                    delay_max_m: delays[3],
-                    settle_s: sc.run.settle_s,
-                    window_s: sc.sweep.window_s,
-                })?;
+                let grid = jobs::grid(sc, d.speed_kmh / 3.6, &delays, sc.sweep.window_s)?;
                 per_real.insert(r, grid.n_windows as u64);
                 grid.n_windows as u64
             }
@@ -195,10 +191,4 @@ fn windows_per_run(sc: &Scenario, mine: &[u64]) -> Result<Vec<u64>, SweepError> 
         rows.push(w);
     }
     Ok(rows)
-}
-
-/// Merges shard outputs into `out_dir`: refuses different scenarios and overlapping rows; the
-/// result is row for row the one-shot sweep.
-pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepError> {
-    store::merge(inputs, out_dir)
 }

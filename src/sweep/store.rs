@@ -1,9 +1,11 @@
 //! The sweep's folder: `runs.csv` (whole rows appended per batch), `scenario.toml` (the resolved
-//! scenario) and `manifest.json` (version, seed, scenario hash, shard, rows expected).
+//! scenario) and `manifest.json` (version, seed, scenario hash, shard, rows expected, and
+//! whether the sweep is complete).
 //!
 //! Every file but runs.csv is written to a temporary file and renamed. runs.csv only ever grows
-//! by whole batches; a failed write is rolled back to the last whole batch, and on `--resume` a
-//! torn tail (from SIGKILL or a full disk) is cut back to the last complete run.
+//! by whole batches; a failed write is rolled back to the last whole batch, and on `--resume`
+//! every kept row is validated (field count, UTF-8, finite numbers, plan order) and the file is
+//! cut back to the last valid complete run, which the summary reports.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -11,22 +13,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{JobFactory, PlannedRun, Shard, SweepError, SweepSummary};
+use super::{Shard, SweepError, SweepOptions};
 use crate::engine::RunOutput;
+use crate::files::{is_within, write_atomic, DirLock, LOCK_FILE};
+use crate::jobs::{configurations, PlannedRun, SweepJobs};
+use crate::runs_csv::{self, RunRow};
 use crate::scenario::Scenario;
-
-/// The leading columns of runs.csv, before one column per measurement point.
-pub const LEAD_COLUMNS: [&str; 9] = [
-    "config",
-    "realization",
-    "window",
-    "c11",
-    "c12",
-    "c21",
-    "c22",
-    "sigma_mm",
-    "speed_kmh",
-];
 
 /// `manifest.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,6 +34,9 @@ pub struct Manifest {
     pub shard: String,
     pub runs_expected: u64,
     pub rows_expected: u64,
+    /// Set when the last row is in (absent in folders of earlier versions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub complete: Option<bool>,
 }
 
 /// FNV-1a 64 of the resolved scenario (batch size excluded: it does not change any row).
@@ -59,7 +54,6 @@ pub fn scenario_hash(sc: &Scenario) -> String {
 impl Manifest {
     /// The manifest of `sc`'s sweep (or one shard of it).
     pub fn new(sc: &Scenario, shard: Shard, windows: &[u64]) -> Self {
-        let configs = super::configurations(sc).len() as u64;
         Self {
             railfault_version: env!("CARGO_PKG_VERSION").to_string(),
             scenario_hash: scenario_hash(sc),
@@ -72,36 +66,33 @@ impl Manifest {
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),
-            configs,
+            configs: configurations(sc).len() as u64,
             realizations: sc.sweep.realizations as u64,
             shard: format!("{}/{}", shard.k, shard.n),
             runs_expected: windows.len() as u64,
             rows_expected: windows.iter().sum(),
+            complete: Some(false),
         }
+    }
+
+    /// The shard count N of "K/N".
+    pub fn shard_count(&self) -> Option<u64> {
+        self.shard.split_once('/').and_then(|(_, n)| n.parse().ok())
+    }
+
+    pub(crate) fn to_json(&self) -> Vec<u8> {
+        (serde_json::to_string_pretty(self).expect("a manifest serialises") + "\n").into_bytes()
     }
 }
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
+pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
     move |source| SweepError::Io {
         path: path.to_path_buf(),
         source,
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    let mut f = File::create(&tmp).map_err(io(&tmp))?;
-    f.write_all(bytes).map_err(io(&tmp))?;
-    f.sync_all().map_err(io(&tmp))?;
-    drop(f);
-    fs::rename(&tmp, path).map_err(io(path))
-}
-
-fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
+pub(crate) fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
     let text = fs::read_to_string(path).map_err(io(path))?;
     serde_json::from_str(&text).map_err(|e| SweepError::Parse {
         path: path.to_path_buf(),
@@ -110,37 +101,109 @@ fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
     })
 }
 
-/// The header line of runs.csv for `points`.
-pub fn header(points: &[&str]) -> String {
-    let mut cols: Vec<&str> = LEAD_COLUMNS.to_vec();
-    cols.extend_from_slice(points);
-    cols.join(",") + "\n"
+/// Whether `dir` holds a sweep (complete or not) of exactly this scenario, unsharded.
+pub fn is_sweep_of(dir: &Path, sc: &Scenario) -> Result<bool, SweepError> {
+    let mpath = dir.join("manifest.json");
+    if !mpath.exists() {
+        return Ok(false);
+    }
+    let m = read_manifest(&mpath)?;
+    Ok(m.scenario_hash == scenario_hash(sc) && m.shard == "1/1")
 }
 
-/// runs.csv opened for appending.
+/// Empties a sweep folder of its rows and manifest so the sweep starts again (the study does
+/// this to its own earlier output; never to a folder another process holds).
+pub fn retire(dir: &Path) -> Result<(), SweepError> {
+    let _lock = DirLock::acquire(dir)?;
+    for f in ["manifest.json", "runs.csv"] {
+        match fs::remove_file(dir.join(f)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&dir.join(f))(e)),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// What an analysis of `runs_csv` would miss: `None` when the sweep beside it is complete
+/// (or there is no manifest: measured rows in the runs.csv format), else what is missing.
+pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
+    let dir = runs_csv.parent().unwrap_or(Path::new("."));
+    let mpath = dir.join("manifest.json");
+    if !mpath.exists() {
+        return Ok(None);
+    }
+    let m = read_manifest(&mpath)?;
+    if dir.join(LOCK_FILE).exists() {
+        return Ok(Some(format!(
+            "{} is still being written (lock {})",
+            dir.display(),
+            dir.join(LOCK_FILE).display()
+        )));
+    }
+    if m.shard != "1/1" {
+        return Ok(Some(format!(
+            "it is shard {} of a sharded sweep; merge every shard first",
+            m.shard
+        )));
+    }
+    let mut bytes = Vec::new();
+    File::open(runs_csv)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(io(runs_csv))?;
+    let rows = bytes
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        .saturating_sub(1) as u64;
+    if rows < m.rows_expected || m.complete == Some(false) {
+        return Ok(Some(format!(
+            "{rows} of {} rows; the manifest does not mark it complete",
+            m.rows_expected
+        )));
+    }
+    Ok(None)
+}
+
+/// runs.csv opened for appending, with the folder locked.
 pub struct RunsFile {
+    dir: PathBuf,
     path: PathBuf,
     file: File,
+    manifest: Manifest,
     completed: u64,
     rows: u64,
+    notes: Vec<String>,
+    _lock: DirLock,
 }
 
 impl RunsFile {
-    /// Prepares `dir` for the sweep described by `manifest`; with `resume`, keeps the complete
-    /// runs already there (checked against the plan) and cuts any torn tail.
+    /// Prepares `dir` for the sweep described by `manifest` (runs `mine`, with `windows`
+    /// rows each); with `resume`, keeps the valid complete runs already there and cuts the rest.
     pub fn open(
         dir: &Path,
         sc: &Scenario,
         manifest: &Manifest,
-        points: &[&str],
+        mine: &[u64],
         windows: &[u64],
-        resume: bool,
+        opts: &SweepOptions,
     ) -> Result<Self, SweepError> {
         fs::create_dir_all(dir).map_err(io(dir))?;
+        let lock = DirLock::acquire(dir)?;
         let mpath = dir.join("manifest.json");
         let path = dir.join("runs.csv");
-        let head = header(points);
-        if mpath.exists() {
+        let head = runs_csv::header(&manifest.points);
+        let ours = mpath.exists();
+        for input in opts.inputs {
+            if is_within(input, dir) && !ours {
+                return Err(SweepError::Conflict(format!(
+                    "--out {} holds the input {}; the sweep writes its own scenario.toml there: \
+                     choose another --out folder",
+                    dir.display(),
+                    input.display()
+                )));
+            }
+        }
+        if ours {
             let old = read_manifest(&mpath)?;
             if old.scenario_hash != manifest.scenario_hash || old.shard != manifest.shard {
                 return Err(SweepError::Conflict(format!(
@@ -153,7 +216,7 @@ impl RunsFile {
                     manifest.shard
                 )));
             }
-            if !resume && path.exists() {
+            if !opts.resume && path.exists() {
                 return Err(SweepError::Conflict(format!(
                     "{} already holds this sweep's results; use --resume to complete it, or \
                      another --out folder",
@@ -167,13 +230,17 @@ impl RunsFile {
                 dir.display()
             )));
         }
-        write_atomic(
-            &mpath,
-            serde_json::to_string_pretty(manifest).unwrap().as_bytes(),
-        )?;
+        let mut manifest = manifest.clone();
+        manifest.complete = Some(false);
+        write_atomic(&mpath, &manifest.to_json())?;
         write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
+        let mut notes = Vec::new();
         let (completed, rows, keep) = if path.exists() {
-            scan_existing(&path, &head, windows)?
+            let scan = scan_existing(&path, &head, sc, mine, windows, manifest.points.len())?;
+            if let Some(note) = scan.cut {
+                notes.push(note);
+            }
+            (scan.runs, scan.rows, scan.keep)
         } else {
             write_atomic(&path, head.as_bytes())?;
             (0, 0, head.len() as u64)
@@ -186,10 +253,14 @@ impl RunsFile {
         file.set_len(keep).map_err(io(&path))?;
         file.seek(SeekFrom::End(0)).map_err(io(&path))?;
         Ok(Self {
+            dir: dir.to_path_buf(),
             path,
             file,
+            manifest,
             completed,
             rows,
+            notes,
+            _lock: lock,
         })
     }
 
@@ -205,38 +276,34 @@ impl RunsFile {
     pub fn path(&self) -> &Path {
         &self.path
     }
+    /// What opening the folder did that the user should know.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
 
     /// Appends the rows of one batch as one write; on failure the file is cut back to its
     /// length before the batch, so only whole rows remain.
     pub fn append(
         &mut self,
-        factory: &JobFactory,
+        factory: &SweepJobs,
         runs: &[PlannedRun],
         outputs: &[RunOutput],
     ) -> Result<(), SweepError> {
         let mut buf = String::new();
         let mut rows = 0;
         for (p, out) in runs.iter().zip(outputs) {
-            let d = factory.configs()[p.config].damping.as_array();
+            let damping = factory.configs()[p.config].damping.as_array();
             for (w, ms) in out.mean_square.iter().enumerate() {
-                use std::fmt::Write as _;
-                let _ = write!(
-                    buf,
-                    "{},{},{},{},{},{},{},{},{}",
-                    p.config,
-                    p.realization,
-                    w,
-                    d[0],
-                    d[1],
-                    d[2],
-                    d[3],
-                    p.draw.sigma_mm,
-                    p.draw.speed_kmh
-                );
-                for v in ms {
-                    let _ = write!(buf, ",{}", v.sqrt());
+                RunRow {
+                    config: p.config as u32,
+                    realization: p.realization,
+                    window: w as u32,
+                    damping,
+                    sigma_mm: p.draw.sigma_mm,
+                    speed_kmh: p.draw.speed_kmh,
+                    rms: ms.iter().map(|v| v.sqrt()).collect(),
                 }
-                buf.push('\n');
+                .write_to(&mut buf);
                 rows += 1;
             }
         }
@@ -257,10 +324,38 @@ impl RunsFile {
         self.rows += rows;
         Ok(())
     }
+
+    /// Marks the sweep complete in its manifest (after the last row is on disk).
+    pub fn finish(&mut self) -> Result<(), SweepError> {
+        self.file.sync_all().map_err(io(&self.path))?;
+        self.manifest.complete = Some(true);
+        write_atomic(&self.dir.join("manifest.json"), &self.manifest.to_json())?;
+        Ok(())
+    }
 }
 
-/// Reads an existing runs.csv: returns (complete runs, rows, byte length to keep).
-fn scan_existing(path: &Path, head: &str, windows: &[u64]) -> Result<(u64, u64, u64), SweepError> {
+/// What [`scan_existing`] keeps of a runs.csv.
+struct Scan {
+    runs: u64,
+    rows: u64,
+    /// Byte length to keep.
+    keep: u64,
+    /// Why and where the file was cut, if it was.
+    cut: Option<String>,
+}
+
+/// Reads an existing runs.csv and validates every row against the plan: the header, then for
+/// each run of `mine` its `windows` rows in order, each with the right key and damping and
+/// finite non-negative values. Everything from the first row that fails (or the first
+/// incomplete run) on is cut.
+fn scan_existing(
+    path: &Path,
+    head: &str,
+    sc: &Scenario,
+    mine: &[u64],
+    windows: &[u64],
+    n_points: usize,
+) -> Result<Scan, SweepError> {
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|mut f| f.read_to_end(&mut bytes))
@@ -275,213 +370,82 @@ fn scan_existing(path: &Path, head: &str, windows: &[u64]) -> Result<(u64, u64, 
             ),
         });
     }
+    let configs = configurations(sc);
+    let nr = sc.sweep.realizations as u64;
+    let mut names: Vec<&str> = runs_csv::LEADING_COLUMNS.to_vec();
+    let points = sc.sweep.model.point_names();
+    names.extend_from_slice(points);
     let mut pos = head.len();
     let mut line_no = 1u64;
-    let (mut runs, mut rows, mut keep) = (0u64, 0u64, head.len() as u64);
+    let mut scan = Scan {
+        runs: 0,
+        rows: 0,
+        keep: head.len() as u64,
+        cut: None,
+    };
     let mut in_run = 0u64;
+    let mut problem: Option<(u64, String)> = None;
     while let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') {
-        let line = String::from_utf8_lossy(&bytes[pos..pos + nl]).to_string();
         line_no += 1;
+        let raw = &bytes[pos..pos + nl];
         pos += nl + 1;
-        let window: u64 = line
-            .split(',')
-            .nth(2)
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| SweepError::Parse {
-                path: path.to_path_buf(),
-                line: line_no,
-                message: "malformed row (no window column)".into(),
-            })?;
-        let Some(&expect) = windows.get(runs as usize) else {
-            return Err(SweepError::Parse {
-                path: path.to_path_buf(),
-                line: line_no,
-                message: "more rows than the sweep plans".into(),
-            });
+        let Some(&i) = mine.get(scan.runs as usize) else {
+            problem = Some((line_no, "more rows than the sweep plans".into()));
+            break;
         };
-        if window != in_run {
-            return Err(SweepError::Parse {
-                path: path.to_path_buf(),
-                line: line_no,
-                message: format!("expected window {in_run}, found {window}"),
-            });
+        let Ok(line) = std::str::from_utf8(raw) else {
+            problem = Some((line_no, "not UTF-8".into()));
+            break;
+        };
+        let fields: Vec<&str> = line.split(',').collect();
+        let row = match runs_csv::parse_fields(&fields, n_points) {
+            Ok(r) => r,
+            Err(e) => {
+                problem = Some((line_no, e.describe(&names, &fields)));
+                break;
+            }
+        };
+        let (config, realization) = ((i / nr) as u32, i % nr);
+        let want_damping = configs[config as usize].damping.as_array();
+        if (row.config, row.realization, row.window) != (config, realization, in_run as u32) {
+            problem = Some((
+                line_no,
+                format!(
+                    "expected config {config} realization {realization} window {in_run}, found \
+                     config {} realization {} window {}",
+                    row.config, row.realization, row.window
+                ),
+            ));
+            break;
+        }
+        if row.damping != want_damping {
+            problem = Some((
+                line_no,
+                format!("damping {:?} is not configuration {config}'s", row.damping),
+            ));
+            break;
         }
         in_run += 1;
-        if in_run == expect {
-            runs += 1;
-            rows += expect;
-            keep = pos as u64;
+        if in_run == windows[scan.runs as usize] {
+            scan.runs += 1;
+            scan.rows += in_run;
+            scan.keep = pos as u64;
             in_run = 0;
         }
     }
-    Ok((runs, rows, keep))
-}
-
-/// One row of a shard file, kept as its exact text.
-struct Row {
-    key: (u64, u64, u64),
-    text: String,
-}
-
-pub(super) fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepError> {
-    if inputs.is_empty() {
-        return Err(SweepError::Conflict("merge: no input files".into()));
-    }
-    let mut first: Option<(Manifest, PathBuf)> = None;
-    let mut shards_seen = Vec::new();
-    let mut rows: Vec<(Row, usize)> = Vec::new();
-    for (fi, input) in inputs.iter().enumerate() {
-        let csv_path = if input.is_dir() {
-            input.join("runs.csv")
-        } else {
-            input.clone()
+    let dropped = bytes.len() as u64 - scan.keep;
+    if dropped > 0 {
+        let why = match problem {
+            Some((line, why)) => format!("line {line}: {why}"),
+            None => "an incomplete last run (a torn tail)".into(),
         };
-        let dir = csv_path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        let mpath = dir.join("manifest.json");
-        if !mpath.exists() {
-            return Err(SweepError::Conflict(format!(
-                "{}: no manifest.json beside it; merge takes the runs.csv of railfault sweeps",
-                csv_path.display()
-            )));
-        }
-        let m = read_manifest(&mpath)?;
-        match &first {
-            None => first = Some((m.clone(), dir.clone())),
-            Some((m0, _)) if m0.scenario_hash != m.scenario_hash => {
-                return Err(SweepError::Conflict(format!(
-                    "{} is from another scenario (hash {}) than {} (hash {})",
-                    csv_path.display(),
-                    m.scenario_hash,
-                    inputs[0].display(),
-                    m0.scenario_hash
-                )))
-            }
-            _ => {}
-        }
-        if shards_seen.contains(&m.shard) {
-            return Err(SweepError::Conflict(format!(
-                "{}: shard {} is given twice",
-                csv_path.display(),
-                m.shard
-            )));
-        }
-        shards_seen.push(m.shard.clone());
-        let text = fs::read_to_string(&csv_path).map_err(io(&csv_path))?;
-        let points: Vec<&str> = m.points.iter().map(String::as_str).collect();
-        let head = header(&points);
-        if !text.starts_with(&head) {
-            return Err(SweepError::Parse {
-                path: csv_path.clone(),
-                line: 1,
-                message: format!("header does not match the manifest ({})", head.trim()),
-            });
-        }
-        if !text.ends_with('\n') {
-            return Err(SweepError::Parse {
-                path: csv_path.clone(),
-                line: text.lines().count() as u64,
-                message: "the last row is truncated; finish the shard with --resume first".into(),
-            });
-        }
-        let ncols = super::store::LEAD_COLUMNS.len() + points.len();
-        let mut count = 0u64;
-        for (i, line) in text.lines().enumerate().skip(1) {
-            let fields: Vec<&str> = line.split(',').collect();
-            let bad = |msg: String| SweepError::Parse {
-                path: csv_path.clone(),
-                line: i as u64 + 1,
-                message: msg,
-            };
-            if fields.len() != ncols {
-                return Err(bad(format!("{} fields, expected {ncols}", fields.len())));
-            }
-            let num = |j: usize| -> Result<u64, SweepError> {
-                fields[j].parse().map_err(|_| {
-                    bad(format!(
-                        "column {}: {:?} is not an integer",
-                        LEAD_COLUMNS[j], fields[j]
-                    ))
-                })
-            };
-            for (j, f) in fields.iter().enumerate().skip(3) {
-                let ok = f.parse::<f64>().map(f64::is_finite).unwrap_or(false);
-                if !ok {
-                    let name = if j < LEAD_COLUMNS.len() {
-                        LEAD_COLUMNS[j]
-                    } else {
-                        points[j - LEAD_COLUMNS.len()]
-                    };
-                    return Err(bad(format!("column {name}: {f:?} is not a finite number")));
-                }
-            }
-            rows.push((
-                Row {
-                    key: (num(0)?, num(1)?, num(2)?),
-                    text: line.to_string(),
-                },
-                fi,
-            ));
-            count += 1;
-        }
-        if count != m.rows_expected {
-            return Err(SweepError::Conflict(format!(
-                "{}: shard {} has {count} rows of {} expected; finish it with --resume first",
-                csv_path.display(),
-                m.shard,
-                m.rows_expected
-            )));
-        }
+        scan.cut = Some(format!(
+            "resume kept {} complete runs ({} rows) of {} and cut {dropped} bytes after them \
+             ({why})",
+            scan.runs,
+            scan.rows,
+            path.display()
+        ));
     }
-    let (m0, dir0) = first.expect("at least one input");
-    let n: u64 = m0
-        .shard
-        .split('/')
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1);
-    if shards_seen.len() as u64 != n {
-        return Err(SweepError::Conflict(format!(
-            "merge: {} of {n} shards given ({}); all shards are needed",
-            shards_seen.len(),
-            shards_seen.join(", ")
-        )));
-    }
-    let r = m0.realizations;
-    rows.sort_by_key(|(row, _)| (row.key.0 * r + row.key.1, row.key.2));
-    for pair in rows.windows(2) {
-        if pair[0].0.key == pair[1].0.key {
-            let (c, re, w) = pair[0].0.key;
-            return Err(SweepError::Conflict(format!(
-                "overlapping rows: config {c} realization {re} window {w} is in both {} and {}",
-                inputs[pair[0].1].display(),
-                inputs[pair[1].1].display()
-            )));
-        }
-    }
-    fs::create_dir_all(out_dir).map_err(io(out_dir))?;
-    let points: Vec<&str> = m0.points.iter().map(String::as_str).collect();
-    let mut out = header(&points);
-    for (row, _) in &rows {
-        out.push_str(&row.text);
-        out.push('\n');
-    }
-    let runs_csv = out_dir.join("runs.csv");
-    let scenario_text = fs::read(dir0.join("scenario.toml")).map_err(io(&dir0))?;
-    let mut m = m0.clone();
-    m.shard = "1/1".into();
-    m.rows_expected = rows.len() as u64;
-    m.runs_expected = m0.configs * m0.realizations;
-    write_atomic(&out_dir.join("scenario.toml"), &scenario_text)?;
-    write_atomic(&runs_csv, out.as_bytes())?;
-    write_atomic(
-        &out_dir.join("manifest.json"),
-        serde_json::to_string_pretty(&m).unwrap().as_bytes(),
-    )?;
-    Ok(SweepSummary {
-        runs: m.runs_expected,
-        rows: rows.len() as u64,
-        resumed_from: 0,
-        runs_csv,
-        backend: "merge of shards".into(),
-    })
+    Ok(scan)
 }

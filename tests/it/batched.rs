@@ -10,8 +10,8 @@
 use std::sync::Arc;
 
 use railfault::engine::batched::{self, BatchedBackend, Isa, KernelChoice, KernelKind, NodeInput};
-use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::input::InputGen;
+use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::{Backend, DiscreteSystem, EngineError, RunJob, RunOutput};
 use railfault::model::{ModelKind, VehicleParams};
 use railfault::track;
@@ -113,7 +113,9 @@ fn model_systems_get_the_modal_kernel_unless_too_lightly_damped() {
         let r = batched::kernel_report(&system(kind, d));
         assert_eq!(r.kind, want, "{kind:?} {d:?}: {r:?}");
         if want == KernelKind::Modal {
-            assert!(r.kappa <= batched::MODAL_KAPPA_MAX && r.residual <= batched::MODAL_RESIDUAL_MAX);
+            assert!(
+                r.kappa <= batched::MODAL_KAPPA_MAX && r.residual <= batched::MODAL_RESIDUAL_MAX
+            );
         }
     }
 }

@@ -443,12 +443,22 @@ fn roc_auc_matches_a_pair_count() {
     // The AUC of B11 for each fault, recomputed here by brute-force pair counting from runs.csv.
     let d = scratch("roc");
     assert!(sweep(&d, &[]).status.success());
+    // Into the folder holding its input: refused (replacing it would destroy the sweep).
     let o = run(&[
         "roc",
         "--runs",
         d.join("runs.csv").to_str().unwrap(),
         "--out",
         d.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("holds the input"), "{}", text(&o));
+    let o = run(&[
+        "roc",
+        "--runs",
+        d.join("runs.csv").to_str().unwrap(),
+        "--out",
+        d.join("analysis").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let mut runs = csv::Reader::from_path(d.join("runs.csv")).unwrap();
@@ -463,7 +473,7 @@ fn roc_auc_matches_a_pair_count() {
             .push(r[b11].parse().unwrap());
     }
     let healthy = &by_config[&0];
-    let mut auc = csv::Reader::from_path(d.join("auc.csv")).unwrap();
+    let mut auc = csv::Reader::from_path(d.join("analysis/auc.csv")).unwrap();
     let ah = auc.headers().unwrap().clone();
     let (fi, ci, ai) = (
         ah.iter().position(|h| h == "feature").unwrap(),
@@ -506,73 +516,84 @@ fn roc_auc_matches_a_pair_count() {
         "roc.csv",
         "paper_rule.csv",
     ] {
-        assert!(d.join(f).exists(), "{f} missing");
+        assert!(d.join("analysis").join(f).exists(), "{f} missing");
     }
 }
 
 #[test]
-fn sigint_keeps_finished_rows_exits_130_and_resumes() {
-    let d = scratch("sigint");
+fn each_signal_keeps_finished_rows_exits_128_plus_signal_and_resumes() {
+    // SIGINT (Ctrl-C), SIGTERM (what Slurm sends on pre-emption) and SIGHUP each stop the
+    // sweep at the next chunk: every row on disk is whole and a prefix of the uninterrupted
+    // sweep, the exit code is 128 + the signal, and --resume completes it exactly. The sweep is
+    // long enough (hundreds of batches) that the signal always lands before it ends.
+    let d = scratch("signals");
     let extra = [
         "--set",
-        "sweep.batch=1",
+        "sweep.batch=4",
         "--set",
-        "sweep.realizations=8",
+        "sweep.realizations=120",
         "--set",
-        "track.length_m=800",
+        "track.length_m=1200",
     ];
     let reference = d.join("ref");
     assert!(sweep(&reference, &extra).status.success());
-    let out = d.join("int");
-    let mut args = vec![
-        "sweep",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(SMALL);
-    args.extend_from_slice(&extra);
-    let child = bin()
-        .args(&args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let csv = out.join("runs.csv");
-    for _ in 0..400 {
-        std::thread::sleep(std::time::Duration::from_millis(10));
-        if std::fs::read_to_string(&csv)
-            .map(|s| s.lines().count() > 4)
-            .unwrap_or(false)
-        {
-            break;
+    for (name, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
+        let out = d.join(format!("sig{name}"));
+        let mut args = vec![
+            "sweep",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(SMALL);
+        args.extend_from_slice(&extra);
+        let child = bin()
+            .args(&args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let csv = out.join("runs.csv");
+        let mut started = false;
+        for _ in 0..2000 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            if std::fs::read_to_string(&csv)
+                .map(|s| s.lines().count() > 4)
+                .unwrap_or(false)
+            {
+                started = true;
+                break;
+            }
         }
+        assert!(started, "SIG{name}: the sweep wrote no rows");
+        let st = Command::new("kill")
+            .args([&format!("-{name}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let o = child.wait_with_output().unwrap();
+        let msg = text(&o);
+        assert_eq!(o.status.code(), Some(code), "SIG{name}: {msg}");
+        assert!(msg.contains("--resume"), "SIG{name}: {msg}");
+        let partial = rows(&out);
+        assert!(partial.ends_with('\n'), "SIG{name}: a torn row on disk");
+        assert!(
+            partial.len() < rows(&reference).len(),
+            "SIG{name}: the sweep was not stopped"
+        );
+        assert!(rows(&reference).starts_with(&partial), "SIG{name}");
+        assert!(
+            !out.join(".railfault.lock").exists(),
+            "SIG{name}: the folder lock was left behind"
+        );
+        let mut again = args.clone();
+        again.push("--resume");
+        assert!(run(&again).status.success(), "SIG{name}");
+        assert_eq!(rows(&reference), rows(&out), "SIG{name}");
     }
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let o = child.wait_with_output().unwrap();
-    let msg = text(&o);
-    if o.status.success() {
-        // The sweep finished before the signal arrived: nothing to check but the rows.
-        assert_eq!(rows(&reference), rows(&out));
-        return;
-    }
-    assert_eq!(o.status.code(), Some(130), "{msg}");
-    assert!(msg.contains("--resume"), "{msg}");
-    // Every row on disk is whole, and the reference starts with them.
-    let partial = rows(&out);
-    assert!(partial.ends_with('\n'));
-    assert!(rows(&reference).starts_with(&partial));
-    let mut again = args.clone();
-    again.push("--resume");
-    assert!(run(&again).status.success());
-    assert_eq!(rows(&reference), rows(&out));
 }
 
 #[test]
@@ -638,7 +659,7 @@ fn export_refuses_zero_runs_and_foreign_folders_and_replaces_its_own() {
     let o = run(&["export", "--runs", "1", "--out", out_s]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(
-        text(&o).contains("not an earlier railfault export"),
+        text(&o).contains("files railfault did not write"),
         "{}",
         text(&o)
     );

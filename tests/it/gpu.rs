@@ -16,8 +16,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::input::InputGen;
+use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::{Backend, EngineError, RunJob, RunOutput};
 use railfault::gpu::schedule::Schedule;
 use railfault::gpu::{
@@ -740,6 +740,7 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
             shard: Shard::ALL,
             resume,
             progress,
+            inputs: &[],
         }
     }
     let whole = dir.join("whole");

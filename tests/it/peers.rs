@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use nalgebra::DMatrix;
 use railfault::engine::{self, reference::ReferenceBackend, Backend};
 use railfault::scenario::Scenario;
-use railfault::{app, track};
+use railfault::{jobs, track};
 
 use crate::cli::{run, scratch, text};
 
@@ -81,10 +81,10 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
         .collect();
     let sc = Scenario::from_toml("", "test", &sets).unwrap();
     let runs = 3;
-    railfault::report::export::export(&sc, runs, &dir).unwrap();
+    railfault::export::export(&sc, runs, &dir).unwrap();
 
     // The matrices are engine::discretize of the scenario's model, and its state space.
-    let ss = app::run_state_space(&sc).unwrap();
+    let ss = jobs::run_state_space(&sc).unwrap();
     let sys = engine::discretize(&ss, sc.run.dt_s);
     let (n, m, p) = (40, 4, 8);
     assert_eq!((sys.n_states(), sys.n_inputs(), sys.n_outputs()), (n, m, p));
@@ -117,9 +117,9 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
     // meta.json: the grid and the reference engine's mean squares of the same runs.
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("meta.json")).unwrap()).unwrap();
-    let jobs = app::run_jobs(&sc, &ss, 0..runs as u64).unwrap();
+    let jobs = jobs::run_jobs(&sc, &ss, 0..runs as u64).unwrap();
     let grid = jobs[0].grid;
-    assert_eq!(meta["format"], railfault::report::export::FORMAT);
+    assert_eq!(meta["format"], railfault::export::FORMAT);
     assert_eq!(meta["n_steps"], grid.n_steps);
     assert_eq!(meta["eval_start"], grid.eval_start);
     assert_eq!(meta["window_steps"], grid.window_steps);

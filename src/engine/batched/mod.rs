@@ -25,6 +25,9 @@ use crate::track::{ramp, Realization};
 
 /// Steps of input generated per block before stepping them (the input buffer stays in L1).
 const CHUNK_STEPS: usize = 64;
+/// A block checks for a cancellation request every this many steps (a multiple of
+/// [`CHUNK_STEPS`]; ~1 ms of work).
+const CANCEL_CHECK_STEPS: usize = 64 * CHUNK_STEPS;
 
 /// Phase advance h of the fastest line between two track nodes [rad]. The septic Hermite's error
 /// on a line of amplitude U is at most U h⁸/(8!·256) ≈ 6e-12 U at h = 0.3 (on its derivative
@@ -1188,6 +1191,14 @@ fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
     events(0, &z, &mut acc, &mut mask, &mut err);
     let mut n0 = 0;
     while n0 < n_max {
+        if n0 % CANCEL_CHECK_STEPS == 0 {
+            if let Some(signal) = super::cancel::requested() {
+                return idx
+                    .iter()
+                    .map(|&run| (run, Err(EngineError::Cancelled { signal })))
+                    .collect();
+            }
+        }
         let n1 = (n0 + CHUNK_STEPS).min(n_max);
         let wb = &mut wbuf[..n1 - n0];
         for (l, inp) in inputs.iter_mut().enumerate() {

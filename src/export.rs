@@ -17,14 +17,13 @@
 //! with a `meta.json` whose `format` is [`FORMAT`]), which is replaced whole. Anything else is
 //! refused, so an export never deletes files it did not write.
 
-use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::Context;
 use nalgebra::DMatrix;
 
-use crate::app;
 use crate::engine::{reference::ReferenceBackend, Backend};
+use crate::files::OutputSet;
+use crate::jobs;
 use crate::scenario::Scenario;
 
 /// The `format` tag of an export's `meta.json`.
@@ -83,76 +82,16 @@ fn rows_npy(rows: &[&[f64]]) -> Vec<u8> {
     npy_bytes(rows.len(), cols, &flat)
 }
 
-/// What `--out` names before the export.
-enum Dest {
-    Absent,
-    Empty,
-    EarlierExport,
-}
-
-fn classify(out: &Path) -> anyhow::Result<Dest> {
-    let meta = match fs::symlink_metadata(out) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Dest::Absent),
-        Err(e) => return Err(e).with_context(|| format!("--out {}", out.display())),
-        Ok(m) => m,
-    };
-    if !meta.is_dir() {
-        anyhow::bail!(
-            "--out {}: exists and is not a folder; name a new folder, an empty one or an earlier \
-             export",
-            out.display()
-        );
-    }
-    let mut names = Vec::new();
-    for entry in fs::read_dir(out).with_context(|| format!("--out {}", out.display()))? {
-        let entry = entry.with_context(|| format!("--out {}", out.display()))?;
-        names.push(entry.file_name().to_string_lossy().into_owned());
-    }
-    if names.is_empty() {
-        return Ok(Dest::Empty);
-    }
-    let tagged = fs::read_to_string(out.join("meta.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["format"] == FORMAT);
-    let foreign: Vec<&String> = names
-        .iter()
-        .filter(|n| !FILES.contains(&n.as_str()))
-        .collect();
-    if tagged && foreign.is_empty() {
-        return Ok(Dest::EarlierExport);
-    }
-    anyhow::bail!(
-        "--out {}: the folder is not empty and is not an earlier railfault export ({}); name a new \
-         or empty folder, or remove it",
-        out.display(),
-        if tagged {
-            format!("it also holds {}", foreign[0])
-        } else {
-            "no meta.json written by `railfault export`".to_string()
-        }
-    )
-}
-
 /// Writes the discrete system, the continuous state space, the track lines and the reference mean
 /// squares of realizations 0..`runs` of `run.seed` into `out` (see the module docs for the layout).
-pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
+pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<crate::engine::TimeGrid> {
     if runs == 0 {
         anyhow::bail!("--runs 0: an export needs at least one run (realizations 0..N of run.seed)");
     }
-    let dest = classify(out)?;
-    let (tmp, old) = siblings(out)?;
-    let _ = fs::remove_dir_all(&tmp);
-    fs::create_dir(&tmp)
-        .with_context(|| format!("--out {}: cannot create {}", out.display(), tmp.display()))?;
-    // Fail on an unwritable --out before the reference runs; remove the folder on any error.
+    let set = OutputSet::begin(out, "export", &[], &[])?;
     let written = (|| -> anyhow::Result<crate::engine::TimeGrid> {
-        let ss = app::run_state_space(sc)?;
-        let jobs = app::run_jobs(sc, &ss, 0..runs as u64)?;
-        eprintln!(
-            "export: {runs} reference runs with the {}",
-            ReferenceBackend.describe()
-        );
+        let ss = jobs::run_state_space(sc)?;
+        let jobs = jobs::run_jobs(sc, &ss, 0..runs as u64)?;
         let reference = ReferenceBackend.run(&jobs)?;
         let sys = &jobs[0].system;
         let grid = jobs[0].grid;
@@ -217,69 +156,18 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<()> {
         ));
         debug_assert!(files.iter().map(|f| f.0).eq(FILES));
         for (name, bytes) in &files {
-            let p = tmp.join(name);
-            fs::write(&p, bytes).with_context(|| format!("writing {}", p.display()))?;
-        }
-        match dest {
-            Dest::Absent => {}
-            Dest::Empty => fs::remove_dir(out)
-                .with_context(|| format!("replacing the empty folder {}", out.display()))?,
-            Dest::EarlierExport => fs::rename(out, &old)
-                .with_context(|| format!("moving the earlier export {} aside", out.display()))?,
-        }
-        if let Err(e) = fs::rename(&tmp, out) {
-            if matches!(dest, Dest::EarlierExport) {
-                let _ = fs::rename(&old, out);
-            }
-            return Err(e)
-                .with_context(|| format!("renaming {} to {}", tmp.display(), out.display()));
+            set.write(name, bytes)?;
         }
         Ok(grid)
     })();
-    let grid = match written {
-        Ok(grid) => grid,
-        Err(e) => {
-            let _ = fs::remove_dir_all(&tmp);
-            return Err(e.context(format!(
-                "--out {}: the export was not written",
-                out.display()
-            )));
-        }
-    };
-    let _ = fs::remove_dir_all(&old);
-    eprintln!(
-        "exported {runs} runs ({}-DOF, {} steps, {} windows) to {}",
-        sc.run.model.label(),
-        grid.n_steps,
-        grid.n_windows,
-        out.display()
-    );
-    Ok(())
-}
-
-/// The temporary and the retired sibling folders of `out` (its parent is created if missing).
-fn siblings(out: &Path) -> anyhow::Result<(PathBuf, PathBuf)> {
-    let name = out
-        .file_name()
-        .ok_or_else(|| anyhow::anyhow!("--out {}: names no folder", out.display()))?
-        .to_string_lossy()
-        .into_owned();
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    fs::create_dir_all(&parent).with_context(|| {
-        format!(
-            "--out {}: cannot create {}",
-            out.display(),
-            parent.display()
-        )
+    let grid = written.map_err(|e| {
+        e.context(format!(
+            "--out {}: the export was not written",
+            out.display()
+        ))
     })?;
-    let pid = std::process::id();
-    Ok((
-        parent.join(format!(".{name}.export-tmp-{pid}")),
-        parent.join(format!(".{name}.export-old-{pid}")),
-    ))
+    set.commit()?;
+    Ok(grid)
 }
 
 #[cfg(test)]

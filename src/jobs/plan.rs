@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use crate::engine::{discretize, DiscreteSystem, GridSpec, RunJob, TimeGrid};
+use crate::engine::{discretize, DiscreteSystem, RunJob};
 use crate::model::{assemble, DampingFactors, ModelKind, VehicleParams};
 use crate::scenario::Scenario;
 use crate::track::{self, Stream};
@@ -92,8 +92,9 @@ pub fn draw(sc: &Scenario, r: u64) -> Draw {
     }
 }
 
-/// Builds runs: caches the discrete system per configuration when the vehicle does not vary.
-pub struct JobFactory<'a> {
+/// Builds the sweep's runs: caches the discrete system per configuration when the vehicle does
+/// not vary.
+pub struct SweepJobs<'a> {
     sc: &'a Scenario,
     model: ModelKind,
     configs: Vec<Config>,
@@ -109,7 +110,7 @@ pub struct PlannedRun {
     pub job: RunJob,
 }
 
-impl<'a> JobFactory<'a> {
+impl<'a> SweepJobs<'a> {
     pub fn new(sc: &'a Scenario) -> Self {
         let configs = configurations(sc);
         let cache = vec![None; configs.len()];
@@ -151,15 +152,7 @@ impl<'a> JobFactory<'a> {
         let realization_track = track::realization(&spec, self.sc.sweep.seed, realization);
         let speed_mps = draw.speed_kmh / 3.6;
         let delays = draw.vehicle.wheelset_delays_m();
-        let grid = TimeGrid::new(&GridSpec {
-            length_m: self.sc.track.length_m,
-            speed_mps,
-            dt_s: self.sc.run.dt_s,
-            ramp_m: self.sc.track.ramp_m,
-            delay_max_m: delays[3],
-            settle_s: self.sc.run.settle_s,
-            window_s: self.sc.sweep.window_s,
-        })?;
+        let grid = super::grid(self.sc, speed_mps, &delays, self.sc.sweep.window_s)?;
         Ok(PlannedRun {
             config,
             realization,

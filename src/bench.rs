@@ -17,11 +17,12 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
 use std::time::Instant;
 
 use anyhow::Context;
 
-use crate::app::BackendChoice;
+use crate::backend::BackendChoice;
 use crate::engine::batched::BatchedBackend;
 use crate::engine::reference::ReferenceBackend;
 use crate::engine::{Backend, RunJob, RunOutput};
@@ -76,10 +77,10 @@ fn dense_flops_per_step(job: &RunJob) -> f64 {
 
 /// The N bench jobs: one discrete system shared by all, realizations 0..N, one window.
 fn jobs(sc: &Scenario, runs: usize) -> anyhow::Result<Vec<RunJob>> {
-    let ss = crate::app::run_state_space(sc)?;
+    let ss = crate::jobs::run_state_space(sc)?;
     let mut s = sc.clone();
     s.run.window_s = 0.0;
-    crate::app::run_jobs(&s, &ss, 0..runs as u64)
+    crate::jobs::run_jobs(&s, &ss, 0..runs as u64)
 }
 
 fn worst_rel(got: &[RunOutput], want: &[RunOutput]) -> f64 {
@@ -133,38 +134,41 @@ fn num(v: &serde_json::Value, k: &str) -> Option<f64> {
     v.get(k).and_then(|x| x.as_f64())
 }
 
-/// Peak RSS [MiB] of `railfault sweep` on the default study with `realizations` per config.
+/// Peak RSS [MiB] of this process while it runs the default study's sweep with
+/// `realizations` per configuration on the CPU engine, in-process: the kernel's high-water mark
+/// is reset first (Linux `clear_refs` 5), so the figure is the sweep's peak over the bench's own
+/// baseline memory, not the bench's earlier peak.
 fn study_peak_rss(tmp: &Path, realizations: usize) -> Result<(u64, f64), String> {
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    let scen = tmp.join("study.toml");
-    std::fs::write(&scen, STUDY_TOML).map_err(|e| e.to_string())?;
+    let text = format!("{STUDY_TOML}\n");
+    let sc = Scenario::from_toml(
+        &text,
+        "the default study",
+        &[format!("sweep.realizations={realizations}")],
+    )
+    .map_err(|e| e.to_string())?;
+    std::fs::write("/proc/self/clear_refs", "5")
+        .map_err(|e| format!("cannot reset the peak RSS (/proc/self/clear_refs): {e}"))?;
     let out_dir = tmp.join(format!("study_{realizations}"));
-    let o = Command::new(exe)
-        .args(["sweep", "--backend", "cpu", "--scenario"])
-        .arg(&scen)
-        .args(["--set", &format!("sweep.realizations={realizations}")])
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .map_err(|e| e.to_string())?;
-    let err = String::from_utf8_lossy(&o.stderr);
-    if !o.status.success() {
-        return Err(err.lines().last().unwrap_or("failed").to_string());
-    }
-    // "sweep: R runs (...), ... peak RSS X MiB"
-    let runs = err
-        .split("sweep: ")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .ok_or("no run count in the sweep's summary")?;
-    let rss = err
-        .split("peak RSS ")
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .ok_or("no peak RSS in the sweep's summary (Linux only)")?;
-    Ok((runs, rss))
+    let summary = crate::sweep::run_sweep(
+        &sc,
+        &BatchedBackend::new(),
+        &crate::sweep::SweepOptions {
+            out_dir: &out_dir,
+            shard: crate::sweep::Shard::ALL,
+            resume: false,
+            progress: &|_, _| {},
+            inputs: &[],
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    let status = std::fs::read_to_string("/proc/self/status").map_err(|e| e.to_string())?;
+    let kib: f64 = status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .ok_or("no VmHWM in /proc/self/status (Linux only)")?;
+    Ok((summary.runs, kib / 1024.0))
 }
 
 fn cpu_model() -> String {
@@ -214,7 +218,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice) -> anyhow::Result<Strin
         }
         Some(dir) => {
             let export = tmp.join("export");
-            crate::report::export::export(&sc, peer_runs, &export)?;
+            crate::export::export(&sc, peer_runs, &export)?;
             let ex = export.to_string_lossy().to_string();
             match peer(&dir.join("gemm_ceiling.py"), &[]) {
                 Ok(v) => gemm = (num(&v, "gflops_f64"), num(&v, "gflops_f32")),

@@ -1,0 +1,122 @@
+//! The commands: one module per subcommand, each taking validated values from [`crate::cli`]
+//! and calling the services. This is the only layer that prints: results on stdout, progress
+//! and messages on stderr.
+
+pub mod bench;
+pub mod export;
+pub mod merge;
+pub mod modes;
+pub mod reproduce;
+pub mod rms;
+pub mod roc;
+pub mod simulate;
+pub mod study;
+pub mod sweep;
+
+use std::io::{IsTerminal, Write};
+
+use anyhow::Context;
+
+use crate::backend::{self, BackendChoice};
+use crate::engine::{self, EngineError};
+use crate::sweep::SweepError;
+
+/// Output format of `rms` and `modes`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Table,
+    Csv,
+    Json,
+}
+
+/// Exit code for an error: 128 + the signal for a command stopped by SIGINT (130), SIGTERM
+/// (143) or SIGHUP (129); 1 for a device failure mid-run; 2 for everything the user can fix
+/// (bad input, conflicting folders, a missing device).
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    for cause in e.chain() {
+        if let Some(SweepError::Interrupted { signal, .. }) = cause.downcast_ref::<SweepError>() {
+            return 128 + *signal as u8;
+        }
+        if let Some(EngineError::Cancelled { signal }) = cause.downcast_ref::<EngineError>() {
+            return 128 + *signal as u8;
+        }
+    }
+    match backend::is_user_error(e) {
+        Some(false) => 1,
+        _ => 2,
+    }
+}
+
+/// SIGINT, SIGTERM and SIGHUP: the first asks every engine to stop at its next chunk (a sweep
+/// keeps every finished row and exits 128 + the signal); a second exits at once.
+pub fn install_signal_handlers() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        for sig in signals.forever() {
+            if engine::cancel::request(sig) != 0 {
+                std::process::exit(128 + sig);
+            }
+            let name = match sig {
+                SIGINT => "interrupt",
+                SIGTERM => "SIGTERM",
+                _ => "SIGHUP",
+            };
+            eprintln!("\n{name}: stopping at the next chunk (a second signal exits at once)");
+        }
+    });
+}
+
+/// Writes `s` to stdout; a closed pipe (`| head`) is not an error.
+pub(crate) fn print_stdout(s: &str) -> anyhow::Result<()> {
+    let mut o = std::io::stdout().lock();
+    match o.write_all(s.as_bytes()).and_then(|_| o.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("writing to stdout"),
+    }
+}
+
+/// Prints the backend selection's notes (unless `quiet`) and returns the backend.
+pub(crate) fn backend(
+    choice: BackendChoice,
+    quiet: bool,
+) -> anyhow::Result<Box<dyn engine::Backend>> {
+    let s = backend::select(choice)?;
+    if !quiet {
+        for n in &s.notes {
+            eprintln!("{n}");
+        }
+    }
+    Ok(s.backend)
+}
+
+/// A progress bar on a terminal (nothing when `quiet` or stderr is not a terminal).
+pub(crate) fn progress_fn(quiet: bool) -> Box<dyn Fn(u64, u64) + Sync> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return Box::new(|_, _| {});
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}  {elapsed}",
+        )
+        .expect("template"),
+    );
+    Box::new(move |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+        if done == total {
+            bar.finish();
+        }
+    })
+}
+
+/// This process's peak resident set size [MiB] (Linux: VmHWM), if known.
+pub fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}

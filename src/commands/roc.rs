@@ -1,0 +1,46 @@
+//! `railfault roc`: detection statistics, figures and a report from a runs.csv.
+
+use std::path::Path;
+
+use crate::detect;
+use crate::files::OutputSet;
+use crate::report::study::{write_report, StudyContext};
+
+/// Analyses `runs` into the folder `out`, replaced as a set; refuses an incomplete sweep unless
+/// `allow_partial` (then says what is missing). Returns the headline summary.
+pub fn analyse(
+    runs: &Path,
+    out: &Path,
+    allow_partial: bool,
+    kind: &str,
+    ctx: Option<&StudyContext>,
+    keep: &[&str],
+) -> anyhow::Result<String> {
+    if let Some(missing) = crate::sweep::missing(runs)? {
+        if !allow_partial {
+            anyhow::bail!(
+                "{}: the sweep is incomplete ({missing}); finish it with `railfault sweep \
+                 --resume`, or analyse what is there with --allow-partial",
+                runs.display()
+            );
+        }
+        eprintln!(
+            "warning: {}: analysing an incomplete sweep ({missing})",
+            runs.display()
+        );
+    }
+    let full = detect::read_runs(runs)?;
+    let (table, res) = detect::analyze_paper_points(&full)?;
+    let set = OutputSet::begin(out, kind, &[runs], keep)?;
+    detect::write_outputs(&res, set.dir())?;
+    let headline = write_report(&table, &res, set.dir(), ctx)?;
+    set.commit()?;
+    Ok(headline)
+}
+
+/// `railfault roc --runs FILE --out DIR [--allow-partial]`.
+pub fn run(runs: &Path, out: &Path, allow_partial: bool) -> anyhow::Result<()> {
+    let headline = analyse(runs, out, allow_partial, "roc", None, &[])?;
+    eprintln!("{headline}");
+    Ok(())
+}

@@ -1,0 +1,344 @@
+//! Files written safely: one file replaced atomically ([`write_atomic`]), one writer per folder
+//! ([`DirLock`]), and a set of outputs that appears whole or not at all ([`OutputSet`]).
+//!
+//! Must not: know what the files hold.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+/// Marker file of a folder written as an [`OutputSet`]; it names the command that wrote it.
+pub const OUTPUT_MARKER: &str = ".railfault-output";
+/// Lock file of a folder that a railfault process is writing.
+pub const LOCK_FILE: &str = ".railfault.lock";
+
+/// Errors of safe writing, naming the path.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    /// The folder holds something railfault did not write, or an input of the command.
+    #[error("{path}: {why}")]
+    Refused { path: PathBuf, why: String },
+    /// Another process holds the folder.
+    #[error(
+        "{path} is being written by railfault pid {pid} on host {host}; wait for it to finish, \
+         or, if no railfault process is running there, remove {lock}"
+    )]
+    Locked {
+        path: PathBuf,
+        host: String,
+        pid: u32,
+        lock: PathBuf,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(io::Error) -> FileError + '_ {
+    move |source| FileError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary sibling and a rename, so `path` holds either
+/// its old or its new content, never a part; the temporary is removed on failure.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let res = (|| {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })();
+    if let Err(e) = res {
+        let _ = fs::remove_file(&tmp);
+        return Err(io_err(&tmp)(e));
+    }
+    fs::rename(&tmp, path).map_err(|e| {
+        let _ = fs::remove_file(&tmp);
+        io_err(path)(e)
+    })
+}
+
+/// This machine's host name.
+fn host_name() -> String {
+    fs::read_to_string("/proc/sys/kernel/hostname")
+        .or_else(|_| fs::read_to_string("/etc/hostname"))
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown-host".into())
+}
+
+/// The start time of process `pid` (clock ticks since boot), which tells a live process from a
+/// later one that reused its pid; `None` when no such process exists (or /proc is absent).
+fn process_start(pid: u32) -> Option<u64> {
+    let stat = fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Field 22, counted after the parenthesised command name (which may hold spaces).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    rest.split_whitespace().nth(19)?.parse().ok()
+}
+
+/// An advisory lock on a folder: `folder/.railfault.lock` holds the holder's host, pid and
+/// process start time. A lock whose holder is provably gone (same host, no live process with
+/// that pid and start time) is taken over; any other is refused with how to clear it. Released
+/// when dropped.
+#[derive(Debug)]
+pub struct DirLock {
+    path: PathBuf,
+}
+
+impl DirLock {
+    /// Locks `dir` (which must exist) with `dir/.railfault.lock`.
+    pub fn acquire(dir: &Path) -> Result<Self, FileError> {
+        Self::at(dir.join(LOCK_FILE), dir)
+    }
+
+    /// Locks `dir` with the lock file `path` (which may lie outside it).
+    pub fn at(path: PathBuf, dir: &Path) -> Result<Self, FileError> {
+        let me = std::process::id();
+        let text = format!(
+            "{}\n{}\n{}\n",
+            host_name(),
+            me,
+            process_start(me).unwrap_or(0)
+        );
+        for _ in 0..3 {
+            match OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(mut f) => {
+                    f.write_all(text.as_bytes())
+                        .and_then(|_| f.sync_all())
+                        .map_err(io_err(&path))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+                    let held = fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = held.lines();
+                    let host = it.next().unwrap_or("").to_string();
+                    let pid: u32 = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
+                    let start: u64 = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
+                    let gone = host == host_name()
+                        && pid != 0
+                        && match process_start(pid) {
+                            None => Path::new("/proc/self").exists(),
+                            Some(s) => start != 0 && s != start,
+                        };
+                    if !gone {
+                        return Err(FileError::Locked {
+                            path: dir.to_path_buf(),
+                            host,
+                            pid,
+                            lock: path,
+                        });
+                    }
+                    // The holder is gone: take the lock over (create_new again, so two
+                    // processes recovering at once cannot both win).
+                    let _ = fs::remove_file(&path);
+                }
+                Err(e) => return Err(io_err(&path)(e)),
+            }
+        }
+        Err(FileError::Refused {
+            path: dir.to_path_buf(),
+            why: format!("could not take the lock {}", path.display()),
+        })
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.path);
+    }
+}
+
+/// Whether `inner` is `outer` or lies inside it (after resolving what exists of both).
+pub fn is_within(inner: &Path, outer: &Path) -> bool {
+    let resolve = |p: &Path| -> PathBuf {
+        let abs = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            std::env::current_dir().unwrap_or_default().join(p)
+        };
+        // Canonicalize the longest existing ancestor, keep the rest as written.
+        let mut head = abs.clone();
+        let mut tail = Vec::new();
+        while !head.exists() {
+            match (head.file_name().map(|n| n.to_owned()), head.parent()) {
+                (Some(n), Some(parent)) => {
+                    tail.push(n);
+                    head = parent.to_path_buf();
+                }
+                _ => break,
+            }
+        }
+        let mut out = fs::canonicalize(&head).unwrap_or(head);
+        for n in tail.into_iter().rev() {
+            out.push(n);
+        }
+        out
+    };
+    resolve(inner).starts_with(resolve(outer))
+}
+
+/// A set of output files that replaces a folder whole: files are written into a private
+/// staging sibling, and [`OutputSet::commit`] swaps it in with renames. A folder is replaced
+/// only if it is absent, empty, or an earlier output of the same command (its
+/// [`OUTPUT_MARKER`]); entries named in `keep` (e.g. a study's `sweep/`) are carried over.
+/// Dropped without a commit, the staging folder is removed and the old folder is untouched.
+#[derive(Debug)]
+pub struct OutputSet {
+    out: PathBuf,
+    tmp: PathBuf,
+    kind: String,
+    keep: Vec<String>,
+    _lock: DirLock,
+    committed: bool,
+}
+
+impl OutputSet {
+    /// Starts a set for folder `out`, written by command `kind`; `inputs` are the files and
+    /// folders the command reads, which the set must not replace.
+    pub fn begin(
+        out: &Path,
+        kind: &str,
+        inputs: &[&Path],
+        keep: &[&str],
+    ) -> Result<Self, FileError> {
+        let refuse = |why: String| FileError::Refused {
+            path: out.to_path_buf(),
+            why,
+        };
+        for input in inputs {
+            let inside_kept = keep.iter().any(|k| is_within(input, &out.join(k)));
+            if is_within(input, out) && !inside_kept {
+                return Err(refuse(format!(
+                    "holds the input {}; replacing the folder would destroy it: choose another \
+                     output folder",
+                    input.display()
+                )));
+            }
+        }
+        match fs::symlink_metadata(out) {
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io_err(out)(e)),
+            Ok(m) if !m.is_dir() => {
+                return Err(refuse(
+                    "exists and is not a folder; name a new folder, an empty one or an earlier \
+                     output of this command"
+                        .into(),
+                ))
+            }
+            Ok(_) => {
+                let marker = fs::read_to_string(out.join(OUTPUT_MARKER)).ok();
+                let mut entries = Vec::new();
+                for e in fs::read_dir(out).map_err(io_err(out))? {
+                    let e = e.map_err(io_err(out))?;
+                    entries.push(e.file_name().to_string_lossy().into_owned());
+                }
+                let ours = marker.as_deref().map(str::trim) == Some(kind);
+                let only_kept = entries.iter().all(|n| keep.contains(&n.as_str()));
+                if !ours && !only_kept {
+                    let what = match marker {
+                        Some(k) => format!("an output of `railfault {}`", k.trim()),
+                        None => "files railfault did not write".into(),
+                    };
+                    return Err(refuse(format!(
+                        "holds {what}; name a new or empty folder, or an earlier output of \
+                         `railfault {kind}`"
+                    )));
+                }
+            }
+        }
+        let name = out
+            .file_name()
+            .ok_or_else(|| refuse("names no folder".into()))?
+            .to_string_lossy()
+            .into_owned();
+        let parent = match out.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        fs::create_dir_all(&parent).map_err(io_err(&parent))?;
+        let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
+        let tmp = parent.join(format!(".{name}.{kind}-tmp-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&tmp);
+        fs::create_dir(&tmp).map_err(io_err(&tmp))?;
+        Ok(Self {
+            out: out.to_path_buf(),
+            tmp,
+            kind: kind.to_string(),
+            keep: keep.iter().map(|s| s.to_string()).collect(),
+            _lock: lock,
+            committed: false,
+        })
+    }
+
+    /// The staging folder files are written into.
+    pub fn dir(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// Writes one file of the set.
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<(), FileError> {
+        let p = self.tmp.join(name);
+        fs::write(&p, bytes).map_err(io_err(&p))
+    }
+
+    /// Swaps the set in: the old folder's kept entries move into the set, the old folder is
+    /// retired, the set takes its name. On failure the old folder is restored.
+    pub fn commit(mut self) -> Result<(), FileError> {
+        fs::write(self.tmp.join(OUTPUT_MARKER), format!("{}\n", self.kind))
+            .map_err(io_err(&self.tmp))?;
+        let mut moved = Vec::new();
+        let undo = |moved: &[String], tmp: &Path, out: &Path| {
+            for k in moved {
+                let _ = fs::rename(tmp.join(k), out.join(k));
+            }
+        };
+        let exists = self.out.exists();
+        if exists {
+            for k in &self.keep {
+                let from = self.out.join(k);
+                if from.exists() {
+                    if let Err(e) = fs::rename(&from, self.tmp.join(k)) {
+                        undo(&moved, &self.tmp, &self.out);
+                        return Err(io_err(&from)(e));
+                    }
+                    moved.push(k.clone());
+                }
+            }
+        }
+        let old = self.tmp.with_file_name(
+            self.tmp
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .replace("-tmp-", "-old-"),
+        );
+        if exists {
+            if let Err(e) = fs::rename(&self.out, &old) {
+                undo(&moved, &self.tmp, &self.out);
+                return Err(io_err(&self.out)(e));
+            }
+        }
+        if let Err(e) = fs::rename(&self.tmp, &self.out) {
+            if exists {
+                let _ = fs::rename(&old, &self.out);
+                undo(&moved, &self.tmp, &self.out);
+            }
+            return Err(io_err(&self.out)(e));
+        }
+        self.committed = true;
+        let _ = fs::remove_dir_all(&old);
+        Ok(())
+    }
+}
+
+impl Drop for OutputSet {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_dir_all(&self.tmp);
+        }
+    }
+}

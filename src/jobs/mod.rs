@@ -1,0 +1,136 @@
+//! Scenario → state spaces, discrete systems, time grids and runs, in one place.
+//!
+//! Owns: the checks a model and step must pass before anything is integrated, the time grid of
+//! a run ([`grid`]), the runs of the scenario's `[run]` section ([`run_jobs`], [`single_job`],
+//! its exact [`spectral_rms`]) and, in [`plan`], the sweep's Monte Carlo plan (configurations ×
+//! realizations, each realization's draws) and the runs built from it ([`plan::SweepJobs`]).
+//! Every command that integrates anything builds its runs here.
+//!
+//! Must not: print, touch files, or know which engine runs the jobs.
+
+pub mod plan;
+
+use std::sync::Arc;
+
+use crate::engine::{self, EngineError, GridSpec, RunJob, TimeGrid};
+use crate::model::{self, modes::spectral_radius, ModelKind, StateSpace};
+use crate::scenario::Scenario;
+use crate::track;
+
+pub use plan::{configurations, draw, Config, Draw, PlannedRun, SweepJobs};
+
+/// The time grid of one run of `sc` at `speed_mps` for a vehicle with wheelset `delays_m`,
+/// cut into windows of `window_s` (0: one window over the whole evaluation interval).
+pub fn grid(
+    sc: &Scenario,
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+    window_s: f64,
+) -> Result<TimeGrid, EngineError> {
+    TimeGrid::new(&GridSpec {
+        length_m: sc.track.length_m,
+        speed_mps,
+        dt_s: sc.run.dt_s,
+        ramp_m: sc.track.ramp_m,
+        delay_max_m: delays_m[3],
+        settle_s: sc.run.settle_s,
+        window_s,
+    })
+}
+
+/// Refuses a 15-DOF model with unequal dampers on one wheelset (it cannot represent them).
+fn check_model_damping(sc: &Scenario, kind: ModelKind) -> anyhow::Result<()> {
+    let d = &sc.damping;
+    if kind == ModelKind::Dof15 && (d.c11 != d.c12 || d.c21 != d.c22) {
+        anyhow::bail!(
+            "--model 15 has one damper pair per wheelset: damping c11 = {}, c12 = {}, c21 = {}, \
+             c22 = {} needs c11 = c12 and c21 = c22; use --model 20 for a single-damper fault",
+            d.c11,
+            d.c12,
+            d.c21,
+            d.c22
+        );
+    }
+    Ok(())
+}
+
+/// The model of the scenario's `[run]` section, refused when its damping cannot be represented.
+pub fn run_model(sc: &Scenario) -> anyhow::Result<model::Model> {
+    check_model_damping(sc, sc.run.model)?;
+    Ok(model::assemble(sc.run.model, &sc.vehicle, &sc.damping))
+}
+
+/// The state space of the scenario's `[run]` model and damping, with the step checked.
+pub fn run_state_space(sc: &Scenario) -> anyhow::Result<StateSpace> {
+    let ss = run_model(sc)?.state_space();
+    let max_exc = track::wavenumber(sc.track.wavelength_m[0]) * sc.run.speed_kmh / 3.6;
+    engine::check_step(sc.run.dt_s, spectral_radius(&ss), max_exc)?;
+    Ok(ss)
+}
+
+/// Checks that the sweep's model can represent every configuration and that the step resolves
+/// the model and the fastest excitation at the highest speed the sweep can draw.
+pub fn check_sweep(sc: &Scenario) -> anyhow::Result<()> {
+    if sc.sweep.model == ModelKind::Dof15 {
+        for c in configurations(sc) {
+            let d = c.damping;
+            if d.c11 != d.c12 || d.c21 != d.c22 {
+                anyhow::bail!(
+                    "sweep.model = \"15\" cannot represent the configuration c11 = {}, c12 = {}, \
+                     c21 = {}, c22 = {} (one damper pair per wheelset); use sweep.model = \"20\"",
+                    d.c11,
+                    d.c12,
+                    d.c21,
+                    d.c22
+                );
+            }
+        }
+    }
+    let ss = model::assemble(sc.sweep.model, &sc.vehicle, &sc.damping).state_space();
+    let vmax_mps = sc.sweep.speed_kmh.upper_bound().min(600.0) / 3.6;
+    let max_exc = track::wavenumber(sc.track.wavelength_m[0]) * vmax_mps;
+    engine::check_step(sc.run.dt_s, spectral_radius(&ss), max_exc)?;
+    Ok(())
+}
+
+/// One run of the scenario's `[run]` section (realization `run.realization` of `run.seed`).
+pub fn single_job(sc: &Scenario, ss: &StateSpace) -> anyhow::Result<RunJob> {
+    let r = sc.run.realization;
+    let mut jobs = run_jobs(sc, ss, r..r + 1)?;
+    Ok(jobs.pop().expect("one realization asked, one job built"))
+}
+
+/// Runs of the scenario's `[run]` section for `realizations` of `run.seed`: one discrete system
+/// shared by all, the same speed, σ and grid; only the track (phases, jittered lines) differs.
+pub fn run_jobs(
+    sc: &Scenario,
+    ss: &StateSpace,
+    realizations: std::ops::Range<u64>,
+) -> anyhow::Result<Vec<RunJob>> {
+    let spec = sc.track_spec(sc.sigma_mm());
+    let speed_mps = sc.run.speed_kmh / 3.6;
+    let delays = sc.vehicle.wheelset_delays_m();
+    let grid = grid(sc, speed_mps, &delays, sc.run.window_s)?;
+    let system = Arc::new(engine::discretize(ss, sc.run.dt_s));
+    Ok(realizations
+        .map(|r| RunJob {
+            system: system.clone(),
+            track: Arc::new(track::realization(&spec, sc.run.seed, r)),
+            speed_mps,
+            delays_m: delays,
+            grid,
+        })
+        .collect())
+}
+
+/// Exact stationary RMS of the `[run]` configuration [m/s²], in point order.
+pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
+    let l = track::lines(&sc.track_spec(sc.sigma_mm()));
+    engine::spectral::stationary_rms(
+        ss,
+        &l.omega_rad_m,
+        &l.amp_m,
+        sc.run.speed_kmh / 3.6,
+        &sc.vehicle.wheelset_delays_m(),
+    )
+}

@@ -1,0 +1,239 @@
+//! The runs.csv schema: its columns, header and row type, with the one row formatter (used by
+//! the sweep) and the one row parser (used by resume, merge and the detection reader).
+//!
+//! A row is one window of one run: `config,realization,window,c11,c12,c21,c22,sigma_mm,
+//! speed_kmh`, then the RMS at every measurement point [m/s²]. Numbers are written in Rust's
+//! shortest round-trip form, so a row read back is bit-identical to the one written.
+//!
+//! Must not: know where the rows come from (sweep, merge, measured data) or what they are used
+//! for.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+/// The leading columns of runs.csv, in order; every later column is a measurement point.
+pub const LEADING_COLUMNS: [&str; 9] = [
+    "config",
+    "realization",
+    "window",
+    "c11",
+    "c12",
+    "c21",
+    "c22",
+    "sigma_mm",
+    "speed_kmh",
+];
+
+/// The header line of runs.csv for `points`, with its newline.
+pub fn header<S: AsRef<str>>(points: &[S]) -> String {
+    let mut cols: Vec<&str> = LEADING_COLUMNS.to_vec();
+    cols.extend(points.iter().map(|p| p.as_ref()));
+    cols.join(",") + "\n"
+}
+
+/// One row of runs.csv: one window of one track realization under one damping configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunRow {
+    /// Damping configuration id.
+    pub config: u32,
+    /// Track realization index.
+    pub realization: u64,
+    /// Window index within the run.
+    pub window: u32,
+    /// Damping factors c11, c12, c21, c22 (fractions of c_b; 1 = healthy, 0 = removed).
+    pub damping: [f64; 4],
+    /// Track irregularity standard deviation [mm].
+    pub sigma_mm: f64,
+    /// Vehicle speed [km/h].
+    pub speed_kmh: f64,
+    /// RMS acceleration at each measurement point [m/s²], in header order.
+    pub rms: Vec<f64>,
+}
+
+impl RunRow {
+    /// Appends the row, with its newline, to `buf`.
+    pub fn write_to(&self, buf: &mut String) {
+        let d = self.damping;
+        let _ = write!(
+            buf,
+            "{},{},{},{},{},{},{},{},{}",
+            self.config,
+            self.realization,
+            self.window,
+            d[0],
+            d[1],
+            d[2],
+            d[3],
+            self.sigma_mm,
+            self.speed_kmh
+        );
+        for v in &self.rms {
+            let _ = write!(buf, ",{v}");
+        }
+        buf.push('\n');
+    }
+}
+
+/// What is wrong with one field of a row; `column` is the 0-based field index.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FieldError {
+    /// The row has `found` fields where the header has `expected`.
+    Count { expected: usize, found: usize },
+    /// An id column that is not a non-negative integer of its range.
+    Integer { column: usize },
+    /// A value that is not a finite number.
+    Number { column: usize },
+    /// A σ, speed or RMS below zero.
+    Negative { column: usize },
+    /// A damping factor outside 0..=1.
+    Damping { column: usize },
+}
+
+impl FieldError {
+    /// The column the error is in, if it is about one column.
+    pub fn column(&self) -> Option<usize> {
+        match *self {
+            FieldError::Count { .. } => None,
+            FieldError::Integer { column }
+            | FieldError::Number { column }
+            | FieldError::Negative { column }
+            | FieldError::Damping { column } => Some(column),
+        }
+    }
+
+    /// A message naming the column (`names` are the header's column names).
+    pub fn describe(&self, names: &[&str], fields: &[&str]) -> String {
+        let name = |c: usize| names.get(c).copied().unwrap_or("?");
+        let text = |c: usize| fields.get(c).copied().unwrap_or("");
+        match *self {
+            FieldError::Count { expected, found } => {
+                format!("{found} fields, expected {expected}")
+            }
+            FieldError::Integer { column } => format!(
+                "column {}: {:?} is not a non-negative integer",
+                name(column),
+                text(column)
+            ),
+            FieldError::Number { column } => format!(
+                "column {}: {:?} is not a finite number",
+                name(column),
+                text(column)
+            ),
+            FieldError::Negative { column } => {
+                format!("column {}: {:?} is negative", name(column), text(column))
+            }
+            FieldError::Damping { column } => format!(
+                "column {}: {:?} is not a damping factor in 0..=1",
+                name(column),
+                text(column)
+            ),
+        }
+    }
+}
+
+/// Parses the fields of one row with `n_points` point columns.
+pub fn parse_fields(fields: &[&str], n_points: usize) -> Result<RunRow, FieldError> {
+    let expected = LEADING_COLUMNS.len() + n_points;
+    if fields.len() != expected {
+        return Err(FieldError::Count {
+            expected,
+            found: fields.len(),
+        });
+    }
+    let integer = |c: usize| -> Result<u64, FieldError> {
+        fields[c]
+            .parse::<u64>()
+            .map_err(|_| FieldError::Integer { column: c })
+    };
+    let small = |c: usize| -> Result<u32, FieldError> {
+        u32::try_from(integer(c)?).map_err(|_| FieldError::Integer { column: c })
+    };
+    let real = |c: usize| -> Result<f64, FieldError> {
+        match fields[c].parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(FieldError::Number { column: c }),
+        }
+    };
+    let non_negative = |c: usize| -> Result<f64, FieldError> {
+        let v = real(c)?;
+        if v < 0.0 {
+            return Err(FieldError::Negative { column: c });
+        }
+        Ok(v)
+    };
+    let config = small(0)?;
+    let realization = integer(1)?;
+    let window = small(2)?;
+    let mut damping = [0.0; 4];
+    for (k, d) in damping.iter_mut().enumerate() {
+        let v = real(3 + k)?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(FieldError::Damping { column: 3 + k });
+        }
+        *d = v;
+    }
+    let sigma_mm = non_negative(7)?;
+    let speed_kmh = non_negative(8)?;
+    let rms = (LEADING_COLUMNS.len()..expected)
+        .map(non_negative)
+        .collect::<Result<Vec<f64>, _>>()?;
+    Ok(RunRow {
+        config,
+        realization,
+        window,
+        damping,
+        sigma_mm,
+        speed_kmh,
+        rms,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_row_parses_back_bit_for_bit() {
+        // 0.1 + 0.2 has no short decimal form: only a shortest round-trip writer keeps it.
+        let row = RunRow {
+            config: 3,
+            realization: 17,
+            window: 1,
+            damping: [1.0, 0.25, 1.0, 1.0],
+            sigma_mm: 0.1 + 0.2,
+            speed_kmh: 137.0,
+            rms: vec![1.0 / 3.0, 2.0_f64.sqrt()],
+        };
+        let mut s = String::new();
+        row.write_to(&mut s);
+        assert!(s.ends_with('\n'));
+        let fields: Vec<&str> = s.trim_end().split(',').collect();
+        assert_eq!(parse_fields(&fields, 2), Ok(row));
+    }
+
+    #[test]
+    fn each_bad_field_names_its_column() {
+        let good = ["0", "1", "0", "1", "1", "1", "1", "1.7", "137", "1.5"];
+        let cases: [(usize, &str, FieldError); 6] = [
+            (0, "-1", FieldError::Integer { column: 0 }),
+            (2, "4294967296", FieldError::Integer { column: 2 }),
+            (4, "1.5", FieldError::Damping { column: 4 }),
+            (7, "NaN", FieldError::Number { column: 7 }),
+            (8, "-3", FieldError::Negative { column: 8 }),
+            (9, "inf", FieldError::Number { column: 9 }),
+        ];
+        for (c, text, want) in cases {
+            let mut f = good;
+            f[c] = text;
+            assert_eq!(parse_fields(&f, 1), Err(want), "field {c} = {text}");
+        }
+        assert_eq!(
+            parse_fields(&good[..9], 1),
+            Err(FieldError::Count {
+                expected: 10,
+                found: 9
+            })
+        );
+    }
+}

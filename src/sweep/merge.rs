@@ -1,0 +1,259 @@
+//! `merge`: the shards of one sweep into one folder, byte for byte the rows a one-shot sweep
+//! writes. Coverage is checked against the scenario's plan (every configuration × realization
+//! once, with its planned windows, from shards of one shard count), and the output folder is
+//! replaced as a set, never over an input or another sweep's results.
+
+use std::collections::HashMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use super::store::{io, read_manifest, scenario_hash, Manifest};
+use super::{windows_per_run, Shard, SweepError, SweepSummary};
+use crate::files::{OutputSet, LOCK_FILE};
+use crate::runs_csv;
+use crate::scenario::Scenario;
+
+/// One input shard, read and checked.
+struct Input {
+    csv: PathBuf,
+    dir: PathBuf,
+    manifest: Manifest,
+    shard: Shard,
+}
+
+fn locate(input: &Path) -> Result<Input, SweepError> {
+    let csv = if input.is_dir() {
+        input.join("runs.csv")
+    } else {
+        input.to_path_buf()
+    };
+    let dir = csv.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let mpath = dir.join("manifest.json");
+    if !mpath.exists() {
+        return Err(SweepError::Conflict(format!(
+            "{}: no manifest.json beside it; merge takes the runs.csv of railfault sweeps",
+            csv.display()
+        )));
+    }
+    if dir.join(LOCK_FILE).exists() {
+        return Err(SweepError::Conflict(format!(
+            "{}: the shard is still being written (lock {}); wait for it to finish",
+            csv.display(),
+            dir.join(LOCK_FILE).display()
+        )));
+    }
+    let manifest = read_manifest(&mpath)?;
+    let shard = Shard::parse(&manifest.shard).map_err(|_| SweepError::Parse {
+        path: mpath.clone(),
+        line: 1,
+        message: format!("shard {:?} is not K/N", manifest.shard),
+    })?;
+    if manifest.complete == Some(false) {
+        return Err(SweepError::Conflict(format!(
+            "{}: shard {} is not complete; finish it with --resume first",
+            csv.display(),
+            manifest.shard
+        )));
+    }
+    Ok(Input {
+        csv,
+        dir,
+        manifest,
+        shard,
+    })
+}
+
+/// Merges shard outputs into `out_dir` (see the module docs).
+pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepError> {
+    if inputs.is_empty() {
+        return Err(SweepError::Conflict("merge: no input files".into()));
+    }
+    let shards: Vec<Input> = inputs.iter().map(|p| locate(p)).collect::<Result<_, _>>()?;
+    let first = &shards[0];
+    let n = first.shard.n;
+    let mut seen = vec![None; n as usize];
+    for s in &shards {
+        if s.manifest.scenario_hash != first.manifest.scenario_hash {
+            return Err(SweepError::Conflict(format!(
+                "{} is from another scenario (hash {}) than {} (hash {})",
+                s.csv.display(),
+                s.manifest.scenario_hash,
+                first.csv.display(),
+                first.manifest.scenario_hash
+            )));
+        }
+        if s.shard.n != n {
+            return Err(SweepError::Conflict(format!(
+                "{} is shard {} but {} is shard {}: shards of one merge share one shard count",
+                s.csv.display(),
+                s.manifest.shard,
+                first.csv.display(),
+                first.manifest.shard
+            )));
+        }
+        let k = (s.shard.k - 1) as usize;
+        if let Some(other) = seen[k] {
+            let other: &Input = &shards[other];
+            return Err(SweepError::Conflict(format!(
+                "shard {} is given twice: {} and {}",
+                s.manifest.shard,
+                other.csv.display(),
+                s.csv.display()
+            )));
+        }
+        seen[k] = Some(shards.iter().position(|x| std::ptr::eq(x, s)).unwrap());
+    }
+    let absent: Vec<String> = seen
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.is_none())
+        .map(|(k, _)| format!("{}/{n}", k + 1))
+        .collect();
+    if !absent.is_empty() {
+        return Err(SweepError::Conflict(format!(
+            "merge: {} of {n} shards given; missing {}",
+            shards.len(),
+            absent.join(", ")
+        )));
+    }
+
+    // The plan, from the scenario the shards were run with.
+    let scen_path = first.dir.join("scenario.toml");
+    let scen_text = fs::read_to_string(&scen_path).map_err(io(&scen_path))?;
+    let sc = Scenario::from_toml(&scen_text, &scen_path.display().to_string(), &[])
+        .map_err(|e| SweepError::Conflict(format!("{}: {e}", scen_path.display())))?;
+    if scenario_hash(&sc) != first.manifest.scenario_hash {
+        return Err(SweepError::Conflict(format!(
+            "{} does not match the scenario hash of its manifest",
+            scen_path.display()
+        )));
+    }
+    let total = first.manifest.configs * first.manifest.realizations;
+    let all: Vec<u64> = (0..total).collect();
+    let windows = windows_per_run(&sc, &all)?;
+    let nr = first.manifest.realizations;
+    let points = &first.manifest.points;
+    let head = runs_csv::header(points);
+    let mut names: Vec<&str> = runs_csv::LEADING_COLUMNS.to_vec();
+    names.extend(points.iter().map(String::as_str));
+
+    // Every row, keyed by (run index, window), checked against the plan.
+    let mut rows: HashMap<(u64, u64), (String, usize)> = HashMap::new();
+    for (si, s) in shards.iter().enumerate() {
+        let text = fs::read(&s.csv).map_err(io(&s.csv))?;
+        let text = String::from_utf8(text).map_err(|e| SweepError::Parse {
+            path: s.csv.clone(),
+            line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count() as u64,
+            message: "not UTF-8".into(),
+        })?;
+        if !text.starts_with(&head) {
+            return Err(SweepError::Parse {
+                path: s.csv.clone(),
+                line: 1,
+                message: format!("header does not match the manifest ({})", head.trim()),
+            });
+        }
+        if !text.ends_with('\n') {
+            return Err(SweepError::Parse {
+                path: s.csv.clone(),
+                line: text.lines().count() as u64,
+                message: "the last row is truncated; finish the shard with --resume first".into(),
+            });
+        }
+        for (i, line) in text.lines().enumerate().skip(1) {
+            let bad = |message: String| SweepError::Parse {
+                path: s.csv.clone(),
+                line: i as u64 + 1,
+                message,
+            };
+            let fields: Vec<&str> = line.split(',').collect();
+            let row = runs_csv::parse_fields(&fields, points.len())
+                .map_err(|e| bad(e.describe(&names, &fields)))?;
+            let run = row.config as u64 * nr + row.realization;
+            if row.realization >= nr || run >= total || row.window as u64 >= windows[run as usize] {
+                return Err(bad(format!(
+                    "config {} realization {} window {} is not in the sweep's plan",
+                    row.config, row.realization, row.window
+                )));
+            }
+            if !s.shard.owns(run) {
+                return Err(bad(format!(
+                    "run {run} belongs to shard {}/{n}, not to this shard {}",
+                    run % n + 1,
+                    s.manifest.shard
+                )));
+            }
+            if let Some((_, other)) = rows.insert((run, row.window as u64), (line.to_string(), si))
+            {
+                return Err(SweepError::Conflict(format!(
+                    "overlapping rows: config {} realization {} window {} is in both {} and {}",
+                    row.config,
+                    row.realization,
+                    row.window,
+                    shards[other].csv.display(),
+                    s.csv.display()
+                )));
+            }
+        }
+    }
+    let expected: u64 = windows.iter().sum();
+    if rows.len() as u64 != expected {
+        let missing = (0..total)
+            .flat_map(|r| (0..windows[r as usize]).map(move |w| (r, w)))
+            .find(|k| !rows.contains_key(k))
+            .expect("fewer rows than planned, so one is missing");
+        return Err(SweepError::Conflict(format!(
+            "merge: {} of {expected} planned rows present; e.g. config {} realization {} window \
+             {} is missing (shard {}/{n}): finish that shard with --resume first",
+            rows.len(),
+            missing.0 / nr,
+            missing.0 % nr,
+            missing.1,
+            missing.0 % n + 1
+        )));
+    }
+
+    // Refuse to replace an earlier merge of another scenario; the set refuses the rest.
+    let old_manifest = out_dir.join("manifest.json");
+    if old_manifest.exists() {
+        if let Ok(m) = read_manifest(&old_manifest) {
+            if m.scenario_hash != first.manifest.scenario_hash {
+                return Err(SweepError::Conflict(format!(
+                    "--out {} holds the merged results of another scenario (hash {}); choose \
+                     another --out folder",
+                    out_dir.display(),
+                    m.scenario_hash
+                )));
+            }
+        }
+    }
+    let input_dirs: Vec<&Path> = shards.iter().map(|s| s.dir.as_path()).collect();
+    let set = OutputSet::begin(out_dir, "merge", &input_dirs, &[])?;
+    let mut out = head;
+    for run in 0..total {
+        for w in 0..windows[run as usize] {
+            out.push_str(&rows[&(run, w)].0);
+            out.push('\n');
+        }
+    }
+    let mut m = first.manifest.clone();
+    m.shard = "1/1".into();
+    m.rows_expected = expected;
+    m.runs_expected = total;
+    m.complete = Some(true);
+    set.write("scenario.toml", scen_text.as_bytes())?;
+    set.write("runs.csv", out.as_bytes())?;
+    set.write("manifest.json", &m.to_json())?;
+    set.commit()?;
+    Ok(SweepSummary {
+        runs: total,
+        rows: expected,
+        resumed_from: 0,
+        runs_csv: out_dir.join("runs.csv"),
+        backend: "merge of shards".into(),
+        notes: Vec::new(),
+    })
+}
