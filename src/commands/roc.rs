@@ -15,6 +15,7 @@ pub fn analyse(
     kind: &str,
     ctx: Option<&StudyContext>,
     keep: &[&str],
+    other_inputs: &[&Path],
 ) -> anyhow::Result<String> {
     if let Some(missing) = crate::sweep::missing(runs)? {
         if !allow_partial {
@@ -31,7 +32,9 @@ pub fn analyse(
     }
     let full = detect::read_runs(runs)?;
     let (table, res) = detect::analyze_paper_points(&full)?;
-    let set = OutputSet::begin(out, kind, &[runs], keep)?;
+    let mut inputs = vec![runs];
+    inputs.extend_from_slice(other_inputs);
+    let set = OutputSet::begin(out, kind, &inputs, keep)?;
     detect::write_outputs(&res, set.dir())?;
     let headline = write_report(&table, &res, set.dir(), ctx)?;
     set.commit()?;
@@ -40,7 +43,7 @@ pub fn analyse(
 
 /// `railfault roc --runs FILE --out DIR [--allow-partial]`.
 pub fn run(runs: &Path, out: &Path, allow_partial: bool) -> anyhow::Result<()> {
-    let headline = analyse(runs, out, allow_partial, "roc", None, &[])?;
+    let headline = analyse(runs, out, allow_partial, "roc", None, &[], &[])?;
     eprintln!("{headline}");
     Ok(())
 }

@@ -45,6 +45,7 @@ pub fn run(
         "study",
         Some(&ctx),
         &["sweep", crate::files::LOCK_FILE],
+        inputs,
     )?;
     if !quiet {
         eprintln!("{headline}");

@@ -1,8 +1,7 @@
 //! CSV files of [`DetectResults`], each written atomically (`<name>.tmp`, then rename).
 //! Floats use Rust's shortest round-trip `Display`; +inf is written `inf`; absent values are empty.
 
-use std::fs::File;
-use std::io::{self, BufWriter, Write};
+use std::io;
 use std::path::Path;
 
 use super::{DetectError, DetectResults, FeatureResult};
@@ -252,28 +251,21 @@ fn isolation_rows(r: &DetectResults) -> Rows {
     rows
 }
 
-/// Write `rows` to `dir/name` via `dir/name.tmp` and a rename, removing the temporary on error.
-fn write_atomic(dir: &Path, name: &str, rows: &Rows) -> Result<(), DetectError> {
+/// Write `rows` as CSV to `dir/name`, atomically ([`crate::files::write_atomic`]).
+fn write_csv(dir: &Path, name: &str, rows: &Rows) -> Result<(), DetectError> {
     let path = dir.join(name);
-    let tmp = dir.join(format!("{name}.tmp"));
-    let write = || -> io::Result<()> {
-        let file = File::create(&tmp)?;
-        let mut w = csv::Writer::from_writer(BufWriter::new(file));
-        for row in rows {
-            w.write_record(row)?;
-        }
-        let mut buf = w.into_inner().map_err(|e| e.into_error())?;
-        buf.flush()?;
-        let file = buf.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, &path)
+    let err = |source: io::Error| DetectError::Write {
+        path: path.clone(),
+        source,
     };
-    write().map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        DetectError::Write {
-            path: path.clone(),
-            source,
-        }
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for row in rows {
+        w.write_record(row).map_err(|e| err(e.into()))?;
+    }
+    let bytes = w.into_inner().map_err(|e| err(e.into_error()))?;
+    crate::files::write_atomic(&path, &bytes).map_err(|e| match e {
+        crate::files::FileError::Io { source, .. } => err(source),
+        other => err(io::Error::other(other.to_string())),
     })
 }
 
@@ -294,7 +286,7 @@ pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectEr
         isolation_rows,
     ];
     for (name, make) in OUTPUT_FILES.iter().zip(makers) {
-        write_atomic(dir, name, &make(results))?;
+        write_csv(dir, name, &make(results))?;
     }
     Ok(())
 }

@@ -8,7 +8,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::store::{io, read_manifest, scenario_hash, Manifest};
-use super::{windows_per_run, Shard, SweepError, SweepSummary};
+use super::{Shard, SweepError, SweepSummary, Windows};
 use crate::files::{OutputSet, LOCK_FILE};
 use crate::runs_csv;
 use crate::scenario::Scenario;
@@ -129,8 +129,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         )));
     }
     let total = first.manifest.configs * first.manifest.realizations;
-    let all: Vec<u64> = (0..total).collect();
-    let windows = windows_per_run(&sc, &all)?;
+    let windows = Windows::of(&sc)?;
     let nr = first.manifest.realizations;
     let points = &first.manifest.points;
     let head = runs_csv::header(points);
@@ -173,7 +172,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
             let row = runs_csv::parse_fields(&fields, points.len())
                 .map_err(|e| bad(e.describe(&names, &fields)))?;
             let run = row.config as u64 * nr + row.realization;
-            if row.realization >= nr || run >= total || row.window as u64 >= windows[run as usize] {
+            if row.realization >= nr || run >= total || row.window as u64 >= windows.of_run(run) {
                 return Err(bad(format!(
                     "config {} realization {} window {} is not in the sweep's plan",
                     row.config, row.realization, row.window
@@ -199,10 +198,10 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
             }
         }
     }
-    let expected: u64 = windows.iter().sum();
+    let expected: u64 = (0..total).map(|r| windows.of_run(r)).sum();
     if rows.len() as u64 != expected {
         let missing = (0..total)
-            .flat_map(|r| (0..windows[r as usize]).map(move |w| (r, w)))
+            .flat_map(|r| (0..windows.of_run(r)).map(move |w| (r, w)))
             .find(|k| !rows.contains_key(k))
             .expect("fewer rows than planned, so one is missing");
         return Err(SweepError::Conflict(format!(
@@ -234,7 +233,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     let set = OutputSet::begin(out_dir, "merge", &input_dirs, &[])?;
     let mut out = head;
     for run in 0..total {
-        for w in 0..windows[run as usize] {
+        for w in 0..windows.of_run(run) {
             out.push_str(&rows[&(run, w)].0);
             out.push('\n');
         }

@@ -115,28 +115,38 @@ pub fn run_sweep(
 ) -> Result<SweepSummary, SweepError> {
     let mut factory = SweepJobs::new(sc);
     let total = factory.total_runs();
-    let mine: Vec<u64> = (0..total).filter(|&i| opts.shard.owns(i)).collect();
-    let windows = windows_per_run(sc, &mine)?;
-    let manifest = Manifest::new(sc, opts.shard, &windows);
-    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, &mine, &windows, opts)?;
+    if total > MAX_PLAN_RUNS {
+        return Err(SweepError::Conflict(format!(
+            "the plan has {total} runs ({} configurations × {} realizations), above the {} a              sweep addresses; use fewer realizations or configurations",
+            factory.configs().len(),
+            sc.sweep.realizations,
+            MAX_PLAN_RUNS
+        )));
+    }
+    let mine = ShardRuns {
+        shard: opts.shard,
+        total,
+    };
+    let windows = Windows::of(sc)?;
+    let manifest = Manifest::new(sc, opts.shard, mine, &windows);
+    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, mine, &windows, opts)?;
     let done_runs = file.completed_runs();
-    let start = done_runs as usize;
-    (opts.progress)(done_runs, mine.len() as u64);
-    let batch = sc.sweep.batch.max(backend.batch_hint()).max(1);
+    (opts.progress)(done_runs, mine.len());
+    let batch = sc.sweep.batch.max(backend.batch_hint()).max(1) as u64;
     let mut done = done_runs;
     let interrupted = |done, signal, file: &RunsFile| SweepError::Interrupted {
         done,
-        total: mine.len() as u64,
+        total: mine.len(),
         path: file.path().to_path_buf(),
         signal,
     };
-    for chunk in mine[start..].chunks(batch) {
+    while done < mine.len() {
         if let Some(signal) = engine::cancel::requested() {
             return Err(interrupted(done, signal, &file));
         }
-        let planned: Vec<PlannedRun> = chunk
-            .iter()
-            .map(|&i| factory.run(i))
+        let end = (done + batch).min(mine.len());
+        let planned: Vec<PlannedRun> = (done..end)
+            .map(|j| factory.run(mine.get(j)))
             .collect::<Result<_, _>>()?;
         let jobs: Vec<_> = planned.iter().map(|p| p.job.clone()).collect();
         let outputs = match backend.run(&jobs) {
@@ -157,12 +167,12 @@ pub fn run_sweep(
             Err(other) => return Err(SweepError::Engine(other)),
         };
         file.append(&factory, &planned, &outputs)?;
-        done += chunk.len() as u64;
-        (opts.progress)(done, mine.len() as u64);
+        done = end;
+        (opts.progress)(done, mine.len());
     }
     file.finish()?;
     Ok(SweepSummary {
-        runs: mine.len() as u64,
+        runs: mine.len(),
         rows: file.rows_written(),
         resumed_from: done_runs,
         runs_csv: file.path().to_path_buf(),
@@ -171,24 +181,53 @@ pub fn run_sweep(
     })
 }
 
-/// Windows (rows) each run of `runs` will produce (they vary with each realization's speed).
-pub(crate) fn windows_per_run(sc: &Scenario, runs: &[u64]) -> Result<Vec<u64>, SweepError> {
-    let nr = sc.sweep.realizations as u64;
-    let mut per_real = std::collections::HashMap::new();
-    let mut rows = Vec::with_capacity(runs.len());
-    for &i in runs {
-        let r = i % nr;
-        let w = match per_real.get(&r) {
-            Some(w) => *w,
-            None => {
+/// Most runs (configurations × realizations) a sweep plan may hold; run indices and the
+/// plan's bookkeeping stay well inside u64 and memory is O(realizations).
+pub const MAX_PLAN_RUNS: u64 = 10_000_000_000;
+
+/// The runs of one shard, without materialising them: run j of shard K/N is (K − 1) + j·N.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ShardRuns {
+    pub shard: Shard,
+    pub total: u64,
+}
+
+impl ShardRuns {
+    /// How many runs the shard has.
+    pub fn len(&self) -> u64 {
+        let first = self.shard.k - 1;
+        if self.total > first {
+            (self.total - first - 1) / self.shard.n + 1
+        } else {
+            0
+        }
+    }
+    /// The canonical index of the shard's run `j`.
+    pub fn get(&self, j: u64) -> u64 {
+        self.shard.k - 1 + j * self.shard.n
+    }
+}
+
+/// Rows (windows) per run, which depend on the realization only (its speed): one entry per
+/// realization, so the plan's bookkeeping is O(realizations), not O(runs).
+pub(crate) struct Windows {
+    per_realization: Vec<u64>,
+}
+
+impl Windows {
+    pub fn of(sc: &Scenario) -> Result<Self, SweepError> {
+        let per_realization = (0..sc.sweep.realizations as u64)
+            .map(|r| {
                 let d = draw(sc, r);
                 let delays = d.vehicle.wheelset_delays_m();
-                let grid = jobs::grid(sc, d.speed_kmh / 3.6, &delays, sc.sweep.window_s)?;
-                per_real.insert(r, grid.n_windows as u64);
-                grid.n_windows as u64
-            }
-        };
-        rows.push(w);
+                jobs::grid(sc, d.speed_kmh / 3.6, &delays, sc.sweep.window_s)
+                    .map(|g| g.n_windows as u64)
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { per_realization })
     }
-    Ok(rows)
+    /// Rows of run `i` (canonical index).
+    pub fn of_run(&self, i: u64) -> u64 {
+        self.per_realization[(i % self.per_realization.len() as u64) as usize]
+    }
 }

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{Shard, SweepError, SweepOptions};
+use super::{Shard, ShardRuns, SweepError, SweepOptions, Windows};
 use crate::engine::RunOutput;
 use crate::files::{is_within, write_atomic, DirLock, LOCK_FILE};
 use crate::jobs::{configurations, PlannedRun, SweepJobs};
@@ -53,7 +53,7 @@ pub fn scenario_hash(sc: &Scenario) -> String {
 
 impl Manifest {
     /// The manifest of `sc`'s sweep (or one shard of it).
-    pub fn new(sc: &Scenario, shard: Shard, windows: &[u64]) -> Self {
+    pub(crate) fn new(sc: &Scenario, shard: Shard, runs: ShardRuns, windows: &Windows) -> Self {
         Self {
             railfault_version: env!("CARGO_PKG_VERSION").to_string(),
             scenario_hash: scenario_hash(sc),
@@ -69,8 +69,8 @@ impl Manifest {
             configs: configurations(sc).len() as u64,
             realizations: sc.sweep.realizations as u64,
             shard: format!("{}/{}", shard.k, shard.n),
-            runs_expected: windows.len() as u64,
-            rows_expected: windows.iter().sum(),
+            runs_expected: runs.len(),
+            rows_expected: (0..runs.len()).map(|j| windows.of_run(runs.get(j))).sum(),
             complete: Some(false),
         }
     }
@@ -179,12 +179,12 @@ pub struct RunsFile {
 impl RunsFile {
     /// Prepares `dir` for the sweep described by `manifest` (runs `mine`, with `windows`
     /// rows each); with `resume`, keeps the valid complete runs already there and cuts the rest.
-    pub fn open(
+    pub(crate) fn open(
         dir: &Path,
         sc: &Scenario,
         manifest: &Manifest,
-        mine: &[u64],
-        windows: &[u64],
+        mine: ShardRuns,
+        windows: &Windows,
         opts: &SweepOptions,
     ) -> Result<Self, SweepError> {
         fs::create_dir_all(dir).map_err(io(dir))?;
@@ -352,8 +352,8 @@ fn scan_existing(
     path: &Path,
     head: &str,
     sc: &Scenario,
-    mine: &[u64],
-    windows: &[u64],
+    mine: ShardRuns,
+    windows: &Windows,
     n_points: usize,
 ) -> Result<Scan, SweepError> {
     let mut bytes = Vec::new();
@@ -389,10 +389,11 @@ fn scan_existing(
         line_no += 1;
         let raw = &bytes[pos..pos + nl];
         pos += nl + 1;
-        let Some(&i) = mine.get(scan.runs as usize) else {
+        if scan.runs >= mine.len() {
             problem = Some((line_no, "more rows than the sweep plans".into()));
             break;
-        };
+        }
+        let i = mine.get(scan.runs);
         let Ok(line) = std::str::from_utf8(raw) else {
             problem = Some((line_no, "not UTF-8".into()));
             break;
@@ -426,7 +427,7 @@ fn scan_existing(
             break;
         }
         in_run += 1;
-        if in_run == windows[scan.runs as usize] {
+        if in_run == windows.of_run(i) {
             scan.runs += 1;
             scan.rows += in_run;
             scan.keep = pos as u64;
