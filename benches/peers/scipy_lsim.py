@@ -4,8 +4,8 @@
 default first-order hold of η sampled at dt, and reduced to RMS per window.
 
 This is what a user would do without railfault's exact input representation. Its accuracy line
-shows the first-order hold's known error: ~4.5 % at the axle boxes (Bw*), within ~0.1 % at the
-frame points (B*) (DESIGN.md); it is reported, not hidden.
+shows the first-order hold's known error: large at the axle boxes (Bw*), small at the frame
+points (B*) (docs/design.md §5; the figures in docs/engines.md); it is reported, not hidden.
 
 Measures: wall seconds for R runs (input sampling + lsim + reduction, not the loading), seconds
 per run, system-steps/s, and the relative RMS differences from the export's reference.

@@ -1,8 +1,8 @@
 //! Exact discretisation of ẋ = A x + B u with a cubic-Hermite input hold.
 //!
 //! Over a step the input is the cubic through (u_n, u̇_n) and (u_{n+1}, u̇_{n+1}); since η and η̇
-//! are known analytically this is O(h⁴) accurate, where a first-order hold leaves ~4.5 % error
-//! at the axle boxes (DESIGN.md). The state is shifted, x̃ = x − G₁u − H₁u̇, so each step needs
+//! are known analytically this is O(h⁴) accurate, where a first-order hold is visibly off at the
+//! axle boxes (docs/design.md §5; the figures in docs/engines.md). The state is shifted, x̃ = x − G₁u − H₁u̇, so each step needs
 //! only the input at its own start:
 //!   x̃_{n+1} = Φ x̃_n + Γ w_n,   y_n = C̃ x̃_n + D̃ w_n,   w_n = [u_n; u̇_n].
 //! Derivation in docs/model.md §4.

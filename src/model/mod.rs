@@ -40,7 +40,7 @@ impl ModelKind {
             Self::Dof20 => 20,
         }
     }
-    /// Names of the measurement points, in output order (DESIGN.md).
+    /// Names of the measurement points, in output order (docs/model.md §4).
     pub fn point_names(self) -> &'static [&'static str] {
         match self {
             Self::Dof15 => &["B1", "B2", "Bw1", "Bw2"],

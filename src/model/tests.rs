@@ -190,7 +190,7 @@ fn stiffest_mode_is_the_rail_near_711_hz() {
     );
     let modes = modes::modes(&m);
     let top = modes.last().unwrap();
-    // DESIGN.md: ~711 Hz, rail on the contact stiffness.
+    // docs/design.md §5: ~711 Hz, the rail on the contact stiffness.
     assert!(
         (top.frequency_hz / 711.0 - 1.0).abs() < 0.01,
         "{}",

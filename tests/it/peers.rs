@@ -226,7 +226,7 @@ fn scipy_lsim_agrees_at_the_frame_points() {
     for (point, rel) in by_point {
         let rel = rel.as_f64().unwrap();
         eprintln!("lsim (first-order hold) vs reference at {point}: {rel:.2e}");
-        // The frame points see little of the hold's error (~5e-5 measured, DESIGN.md: < 0.1 %);
+        // The frame points see little of the hold's error (~5e-5 measured; docs/design.md §5: < 0.1 %);
         // 10 % is the cross-check's bound. The axle boxes carry its known ~4.5 % and are not
         // held to it.
         if !point.starts_with("Bw") {

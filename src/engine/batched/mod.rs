@@ -4,10 +4,11 @@
 //!
 //! Owns: grouping jobs by system, the modal transform and its conditioning check (a dense
 //! kernel when the transform is poor), the node + septic-Hermite track input ([`NodeInput`]),
-//! and the blocked, vectorised step loop. The semantics are those of [`super::reference`] (same grid,
-//! shifted-state recursion, windows and divergence guard); the results agree with it to rounding
-//! and the input scheme (≤ 1e-9 relative, tests/it/batched.rs). It stores no histories: memory is
-//! O(blocks in flight × (states + lines)), flat in the number of steps and runs.
+//! and the blocked, vectorised step loop. The semantics are those of [`super::reference`] (same
+//! grid, shifted-state recursion, windows and divergence guard); the results agree with it to
+//! rounding and the input scheme (tests/it/batched.rs; the figures in docs/engines.md). It stores
+//! no histories: memory is O(blocks in flight × (states + lines)), flat in the number of steps
+//! and runs.
 //!
 //! Determinism: every lane's arithmetic is its own (no reduction across lanes; a short block is
 //! padded with copies of a real run), so a run's result is bit-identical whatever block, job
