@@ -6,12 +6,13 @@
 //! one damper of the front bogie loses part of its damping — and turns her single-realization
 //! study into a statistical instrument: thousands of track realizations (ORE B176 spectrum,
 //! UIC 518 quality, random phases, speed and quality spread) × damping configurations,
-//! integrated in batch (CPU f64 reference engine, or WGSL compute shaders through wgpu), reduced
+//! integrated in batch (CPU f64 engines, or WGSL compute shaders through wgpu), reduced
 //! to RMS accelerations at the measurement points, then to detection statistics.
 //!
 //! ## Layers
-//! Data flows one way, and a module imports only from the layers below it (the suite checks
-//! this, `tests/it/layers.rs`; docs/design.md draws it):
+//! Data flows one way, and a module imports only from its own layer or the layers below it
+//! (docs/design.md §1 draws it, with what each module owns and must not do; no test checks the
+//! rule yet):
 //!
 //! 1. [`cli`] — clap definitions, turned into validated values; no clap type leaves it.
 //! 2. [`commands`] — one module per subcommand; the only layer that prints.

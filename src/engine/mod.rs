@@ -1,9 +1,11 @@
 //! Engines that turn a model and a track realization into accelerations and their RMS.
 //!
 //! Owns: the discretisation ([`discretize`]), the time grid (steps, evaluation start, windows),
-//! the CPU f64 time-stepping reference ([`cpu`]), the closed-form steady state and the exact
-//! stationary spectral RMS ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement
-//! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
+//! the track input ([`input`]), the two CPU f64 engines (the time-stepping reference
+//! [`reference`] and the batched SIMD engine [`batched`]), the closed-form steady state and the
+//! exact stationary spectral RMS ([`spectral`]), and the stop request ([`cancel`]).
+//! Backends (CPU here, GPU in `crate::gpu`) implement [`Backend`] over batches of [`RunJob`]s;
+//! what every backend promises is in docs/design.md §3. Knows nothing of CSV, ROC or the CLI.
 
 pub mod batched;
 pub mod cancel;
