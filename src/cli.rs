@@ -160,8 +160,8 @@ pub struct Common {
     /// Damping factors of c_b, e.g. c11=0.5,c21=1.
     #[arg(long, value_name = "cJK=F,...")]
     pub damping: Option<String>,
-    /// Seed of the random track phases.
-    #[arg(long)]
+    /// Seed of the random track phases (0 ..= 9223372036854775807, a TOML integer).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
     pub seed: Option<u64>,
 }
 
@@ -250,11 +250,14 @@ fn flag_sets(c: &Common, sweep: bool) -> anyhow::Result<Vec<String>> {
 fn scenario(c: &Common, sweep: bool, default_text: &str) -> anyhow::Result<Scenario> {
     let sets = flag_sets(c, sweep)?;
     let (text, origin) = match &c.scenario {
-        Some(p) => (
-            std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("--scenario {}: {e}", p.display()))?,
-            p.display().to_string(),
-        ),
+        Some(p) => {
+            let bytes =
+                crate::files::read_capped(p, crate::files::MAX_SCENARIO_BYTES, "a scenario file")
+                    .map_err(|e| anyhow::anyhow!("--scenario: {e}"))?;
+            let text = String::from_utf8(bytes)
+                .map_err(|_| anyhow::anyhow!("--scenario {}: not UTF-8 text", p.display()))?;
+            (text, p.display().to_string())
+        }
         None => (default_text.to_string(), "defaults".to_string()),
     };
     Ok(Scenario::from_toml(&text, &origin, &sets)?)

@@ -342,3 +342,39 @@ impl Drop for OutputSet {
         }
     }
 }
+
+/// Largest scenario file read [bytes]: a scenario is a small TOML file.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+/// Default largest table (runs.csv) read [bytes]: 1 GiB holds ~5 million rows of 8 points,
+/// ten times a GPU-scale sweep; `RAILFAULT_MAX_TABLE_MIB` overrides it.
+pub const DEFAULT_MAX_TABLE_BYTES: u64 = 1 << 30;
+
+/// The largest table a command reads [bytes] (`RAILFAULT_MAX_TABLE_MIB`, else the default).
+pub fn max_table_bytes() -> u64 {
+    std::env::var("RAILFAULT_MAX_TABLE_MIB")
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .map_or(DEFAULT_MAX_TABLE_BYTES, |mib| mib.saturating_mul(1 << 20))
+}
+
+/// Reads at most `cap` bytes of `path` (a special file such as a pipe or /dev/zero included),
+/// refusing a larger one with a message naming `what` and the limit, so no input can grow
+/// memory without bound.
+pub fn read_capped(path: &Path, cap: u64, what: &str) -> Result<Vec<u8>, FileError> {
+    use std::io::Read;
+    let f = File::open(path).map_err(io_err(path))?;
+    let mut bytes = Vec::new();
+    f.take(cap + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io_err(path))?;
+    if bytes.len() as u64 > cap {
+        return Err(FileError::Refused {
+            path: path.to_path_buf(),
+            why: format!(
+                "larger than the {} MiB allowed for {what}",
+                cap as f64 / (1u64 << 20) as f64
+            ),
+        });
+    }
+    Ok(bytes)
+}

@@ -110,11 +110,23 @@ pub fn config_label(damping: &[f64; 4]) -> String {
 /// Every malformed input is an error naming the file, the 1-based line and, where it applies, the
 /// column and the offending text; no input makes this panic.
 pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
-    let file = std::fs::File::open(path).map_err(|source| DetectError::Io {
-        path: path.to_path_buf(),
-        source,
+    let bytes = crate::files::read_capped(
+        path,
+        crate::files::max_table_bytes(),
+        "a table \
+        (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+    )
+    .map_err(|e| match e {
+        crate::files::FileError::Io { source, .. } => DetectError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => DetectError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::other(other.to_string()),
+        },
     })?;
-    parse_runs(std::io::BufReader::new(file), path)
+    parse_runs(bytes.as_slice(), path)
 }
 
 /// [`read_runs`] on any reader; `path` is used in messages only.

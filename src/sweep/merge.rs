@@ -139,7 +139,11 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     // Every row, keyed by (run index, window), checked against the plan.
     let mut rows: HashMap<(u64, u64), (String, usize)> = HashMap::new();
     for (si, s) in shards.iter().enumerate() {
-        let text = fs::read(&s.csv).map_err(io(&s.csv))?;
+        let text = crate::files::read_capped(
+            &s.csv,
+            crate::files::max_table_bytes(),
+            "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+        )?;
         let text = String::from_utf8(text).map_err(|e| SweepError::Parse {
             path: s.csv.clone(),
             line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]

@@ -33,7 +33,7 @@ pub(crate) fn scratch(name: &str) -> PathBuf {
 }
 
 /// A small but complete sweep: 5 configurations × 6 realizations, 400 m runs, 4 s windows.
-const SMALL: &[&str] = &[
+pub(crate) const SMALL: &[&str] = &[
     "--set",
     "sweep.realizations=6",
     "--set",
@@ -50,7 +50,7 @@ const SMALL: &[&str] = &[
     "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
 ];
 
-fn sweep(out: &Path, extra: &[&str]) -> Output {
+pub(crate) fn sweep(out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "sweep",
         "--backend",
@@ -303,7 +303,7 @@ fn sweep_refuses_another_scenarios_folder() {
     assert!(text(&o).contains("--resume"), "{}", text(&o));
 }
 
-fn rows(p: &Path) -> String {
+pub(crate) fn rows(p: &Path) -> String {
     std::fs::read_to_string(p.join("runs.csv")).unwrap()
 }
 

@@ -2,6 +2,7 @@
 mod batched;
 mod cli;
 mod common;
+mod faults;
 mod gpu;
 mod peers;
 mod physics;
