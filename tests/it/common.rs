@@ -88,3 +88,19 @@ pub fn assert_rel(a: f64, b: f64, rtol: f64, what: &str) {
         "{what}: {a} vs {b} (relative {rel:.3e} > {rtol:.1e})"
     );
 }
+
+/// A test whose facility (a GPU, a Slurm cluster) `what` is missing here: says why on stderr,
+/// past the test harness's output capture so that the skip shows in the run's log, and returns
+/// `None` for the test to return early, unless `require_var`=1 (as `.ci/run` sets), which makes
+/// the missing facility a failure.
+pub fn skip<T>(require_var: &str, what: &str, why: &str) -> Option<T> {
+    use std::io::Write;
+    if std::env::var(require_var).is_ok_and(|v| v == "1") {
+        panic!("{require_var}=1 but {what} is unavailable: {why}");
+    }
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED: {what} is unavailable ({require_var}=1 makes this a failure): {why}"
+    );
+    None
+}

@@ -355,11 +355,7 @@ fn own_context(options: GpuOptions) -> Option<GpuContext> {
 }
 
 fn skip<T>(why: &str) -> Option<T> {
-    if std::env::var("RAILFAULT_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-        panic!("RAILFAULT_REQUIRE_GPU=1 but the GPU engine is unavailable: {why}");
-    }
-    eprintln!("skipping GPU test: {why}");
-    None
+    crate::common::skip("RAILFAULT_REQUIRE_GPU", "the GPU engine", why)
 }
 
 /// Guards the whole GPU path on full 2 km runs at 137 km/h, dt = 1/2048 s (107,622 steps, far
