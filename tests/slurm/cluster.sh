@@ -74,6 +74,16 @@ terminate() {
   done
   echo "cluster.sh: SIGKILL to ${left[*]}" >&2
   kill -KILL "${left[@]}" 2>/dev/null || true
+  # SIGKILL cannot be refused; give the kernel a moment to end them.
+  local tries running
+  for ((tries = 0; tries < 10; tries++)); do
+    running=0
+    for pid in "${left[@]}"; do
+      if alive "$pid"; then running=1; fi
+    done
+    [ "$running" -eq 1 ] || return 0
+    sleep 0.2
+  done
 }
 
 # The pids of this (sub)shell and its ancestors, never killed by the sweep in `stop`.
@@ -92,24 +102,16 @@ ancestors() {
 # daemons, slurmstepd with its log), started with RAILFAULT_SLURM_DIR=DIR (the daemons), or the
 # jobs' own (SLURM_JOB_ID, and SLURM_CONF exported by the submitting shell).
 tied_pids() {
-  local dir=$1 proc pid self link
+  local dir=$1 self pid jobs
   self=" $(ancestors | tr '\n' ' ') "
-  for proc in /proc/[0-9]*; do
-    pid=${proc#/proc/}
-    [[ $self == *" $pid "* ]] && continue
-    alive "$pid" || continue
-    for link in "$proc"/cwd "$proc"/fd/*; do
-      link=$(readlink "$link" 2>/dev/null) || continue
-      if [[ $link == "$dir" || $link == "$dir"/* ]]; then
-        echo "$pid"
-        continue 2
-      fi
-    done
-    if grep -qzxF "RAILFAULT_SLURM_DIR=$dir" "$proc/environ" 2>/dev/null ||
-      { grep -qzxF "SLURM_CONF=$dir/slurm.conf" "$proc/environ" 2>/dev/null &&
-        grep -qz '^SLURM_JOB_ID=' "$proc/environ" 2>/dev/null; }; then
-      echo "$pid"
-    fi
+  {
+    find /proc/[0-9]*/cwd /proc/[0-9]*/fd -maxdepth 1 \( -lname "$dir" -o -lname "$dir/*" \) \
+      2>/dev/null || true
+    grep -lzxF "RAILFAULT_SLURM_DIR=$dir" /proc/[0-9]*/environ 2>/dev/null || true
+    mapfile -t jobs < <(grep -lzxF "SLURM_CONF=$dir/slurm.conf" /proc/[0-9]*/environ 2>/dev/null)
+    if [ ${#jobs[@]} -gt 0 ]; then grep -lz '^SLURM_JOB_ID=' "${jobs[@]}" 2>/dev/null || true; fi
+  } | cut -d/ -f3 | sort -un | while read -r pid; do
+    if [[ $self != *" $pid "* ]] && alive "$pid"; then echo "$pid"; fi
   done
 }
 
