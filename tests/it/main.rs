@@ -6,3 +6,4 @@ mod gpu;
 mod peers;
 mod physics;
 mod props;
+mod slurm;
