@@ -104,10 +104,23 @@ fn script() -> PathBuf {
 }
 
 impl Cluster {
-    /// Starts a cluster in a fresh folder under the system's temporary folder (short paths: the
-    /// munge socket's must fit a socket address), or says why it cannot.
+    /// Starts a cluster in a fresh folder under the target dir (where slurmd must be able to run
+    /// the batch scripts it writes), or under the system's temporary folder where that path is
+    /// too long for the munge socket's address; or says why it cannot.
     fn start() -> Result<Self, String> {
-        let dir = std::env::temp_dir().join(format!("railfault-slurm-{}", std::process::id()));
+        let near = Path::new(env!("CARGO_TARGET_TMPDIR")).join("slurm-cluster");
+        let dir = if near.as_os_str().len() + "/munge/munge.socket".len() < 100 {
+            near
+        } else {
+            std::env::temp_dir().join(format!("railfault-slurm-{}", std::process::id()))
+        };
+        // A cluster left there by a run killed before its cleanup: stopped, then removed.
+        let _ = Command::new("bash")
+            .arg(script())
+            .arg("stop")
+            .arg(&dir)
+            .stdin(Stdio::null())
+            .output();
         let _ = std::fs::remove_dir_all(&dir);
         let o = Command::new("bash")
             .arg(script())
