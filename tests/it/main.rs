@@ -7,3 +7,4 @@ mod gpu;
 mod peers;
 mod physics;
 mod props;
+mod slurm;
