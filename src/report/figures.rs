@@ -1,6 +1,6 @@
 //! Figures shared by several commands.
 
-use super::svg::{LineChart, Series};
+use super::chart::{LineChart, Series};
 use crate::engine::cpu::History;
 use crate::scenario::Scenario;
 

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use super::svg::{
+use super::chart::{
     palette, Band, BarChart, BarGroup, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
 use crate::app;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use super::svg::{
+use super::chart::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
 use crate::detect::{self, ConfigKind, Damper, DetectOptions, DetectResults, RunTable};
@@ -215,7 +215,7 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
                 .series(
                     Series::new("chance", vec![(0.0, 0.0), (1.0, 1.0)])
                         .dashed(true)
-                        .colour(super::svg::Rgb::GREY),
+                        .colour(super::chart::Rgb::GREY),
                 );
             for (r, c) in &lv {
                 if let Some(f) = res.feature(&feature, *c) {

@@ -126,10 +126,47 @@ fn simulate_writes_csv_and_svg() {
     let n = lines.count();
     // 300 m at 137 km/h and 2048 samples/s.
     assert_eq!(n, (300.0 / (137.0 / 3.6) * 2048.0) as usize + 1);
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    let (roots, longest_line) = svg_outline(&svg);
+    assert_eq!(roots, ["svg"]);
+    // 300 m are about 16 000 samples per point; the chart draws them min/max decimated.
     assert!(
-        std::fs::read_to_string(&svg).unwrap().starts_with("<svg")
-            || std::fs::read_to_string(&svg).unwrap().contains("<svg")
+        (1000..=4000).contains(&longest_line),
+        "{longest_line} points"
     );
+    assert!(svg.contains("Bw2") && !svg.contains("NaN"));
+}
+
+/// The root elements of a well-formed XML document (panics on malformed XML) and the most
+/// vertices of any of its polylines.
+fn svg_outline(xml: &str) -> (Vec<String>, usize) {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let (mut depth, mut roots, mut longest) = (0usize, Vec::new(), 0);
+    loop {
+        let (e, opens) = match reader.read_event().expect("well-formed XML") {
+            Event::Start(e) => (e, true),
+            Event::Empty(e) => (e, false),
+            Event::End(_) => {
+                depth -= 1;
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        if depth == 0 {
+            roots.push(e.name().as_ref().to_string());
+        }
+        for a in e.attributes() {
+            let a = a.expect("well-formed attribute");
+            if e.name().as_ref() == "polyline" && a.key.as_ref() == "points" {
+                longest = longest.max(a.value.split_whitespace().count());
+            }
+        }
+        depth += usize::from(opens);
+    }
+    assert_eq!(depth, 0, "unclosed elements");
+    (roots, longest)
 }
 
 /// Each bad input: exit code 2, a message naming the problem, no panic.
