@@ -469,11 +469,9 @@ fn capped_bar(
         return Ok(());
     }
     area.draw(&PathElement::new(vec![(x, y0), (x, y1)], style))?;
+    let half = cap / 2.0;
     for y in [y0, y1].into_iter().filter(|&y| y == lo || y == hi) {
-        area.draw(&PathElement::new(
-            vec![(x - cap / 2.0, y), (x + cap / 2.0, y)],
-            style,
-        ))?;
+        area.draw(&PathElement::new(vec![(x - half, y), (x + half, y)], style))?;
     }
     Ok(())
 }
@@ -685,21 +683,13 @@ impl Legend {
             LegendPosition::BottomLeft => (left + inset, bottom - inset - h),
             _ => (right - inset - w, bottom - inset - h),
         };
-        root.draw(&Rectangle::new(
-            [(x, y), (x + w, y + h)],
-            WHITE.mix(0.9).filled(),
-        ))?;
-        root.draw(&Rectangle::new(
-            [(x, y), (x + w, y + h)],
-            RGBColor(0xcc, 0xcc, 0xcc),
-        ))?;
+        let frame = [(x, y), (x + w, y + h)];
+        root.draw(&Rectangle::new(frame, WHITE.mix(0.9).filled()))?;
+        root.draw(&Rectangle::new(frame, RGBColor(0xcc, 0xcc, 0xcc)))?;
         let mut line_y = y + LEGEND_PAD_PX + LEGEND_LINE_PX / 2;
         for (lines, key) in &self.rows {
-            let (kx, ky, mid) = (
-                x + LEGEND_PAD_PX,
-                line_y,
-                x + LEGEND_PAD_PX + LEGEND_KEY_PX / 2,
-            );
+            let (kx, ky) = (x + LEGEND_PAD_PX, line_y);
+            let mid = kx + LEGEND_KEY_PX / 2;
             let span = vec![(kx, ky), (kx + LEGEND_KEY_PX, ky)];
             let swatch = [(kx, ky - 6), (kx + LEGEND_KEY_PX, ky + 6)];
             let dark = Rgb::DARK.c().stroke_width(2);
@@ -872,38 +862,18 @@ impl LineChart {
             for band in &self.bands {
                 band.draw(area, b)?;
             }
+            // Reference lines in range, each labelled at its far end.
             let (xs, ys) = (b.x.0..=b.x.1, b.y.0..=b.y.1);
-            let refs = self
-                .hlines
-                .iter()
-                .filter(|l| ys.contains(&l.value))
-                .map(|l| (l, true));
-            let refs = refs.chain(
-                self.vlines
-                    .iter()
-                    .filter(|l| xs.contains(&l.value))
-                    .map(|l| (l, false)),
-            );
-            for (l, horizontal) in refs {
-                let (from, to, anchor, offset) = if horizontal {
-                    ((b.x.0, l.value), (b.x.1, l.value), ABOVE_LEFT, (-4, -3))
-                } else {
-                    ((l.value, b.y.0), (l.value, b.y.1), BELOW_RIGHT, (4, 4))
-                };
-                path(
-                    area,
-                    vec![from, to],
-                    l.dashed,
-                    Rgb::GREY.c().stroke_width(1),
-                )?;
+            let h = self.hlines.iter().filter(|l| ys.contains(&l.value));
+            let v = self.vlines.iter().filter(|l| xs.contains(&l.value));
+            let h = h.map(|l| (l, (b.x.0, l.value), (b.x.1, l.value), ABOVE_LEFT, (-4, -3)));
+            let v = v.map(|l| (l, (l.value, b.y.0), (l.value, b.y.1), BELOW_RIGHT, (4, 4)));
+            let grey = Rgb::GREY.c().stroke_width(1);
+            for (l, from, to, anchor, (dx, dy)) in h.chain(v) {
+                path(area, vec![from, to], l.dashed, grey)?;
                 let (x, y) = chart.backend_coord(&to);
-                root.draw(&text(
-                    &l.label,
-                    (x + offset.0, y + offset.1),
-                    TICK_SIZE,
-                    Rgb::GREY,
-                    anchor,
-                ))?;
+                let at = (x + dx, y + dy);
+                root.draw(&text(&l.label, at, TICK_SIZE, Rgb::GREY, anchor))?;
             }
             for (s, colour) in self.series.iter().zip(&colours) {
                 let mut points = if s.points.len() > MAX_POINTS_PER_SERIES {
@@ -1066,12 +1036,9 @@ impl BarChart {
                         continue;
                     };
                     let (y0, y1, bx) = (b.clamp_y(0.0), b.clamp_y(v), x0 + slot * g as f64);
-                    let rect = Rectangle::new(
-                        [(bx + 0.1 * slot, y0), (bx + 0.9 * slot, y1)],
-                        palette(g).c().filled(),
-                    );
+                    let corners = [(bx + 0.1 * slot, y0), (bx + 0.9 * slot, y1)];
                     if y0 != y1 {
-                        area.draw(&rect)?;
+                        area.draw(&Rectangle::new(corners, palette(g).c().filled()))?;
                     }
                 }
                 if let Some(r) = range(c) {
@@ -1355,35 +1322,20 @@ impl Heatmap {
                 root.draw(&text(name, (x - 8, y), TICK_SIZE, Rgb::DARK, RIGHT))?;
             }
             // Colour bar right of the frame: low at the bottom, high at the top.
-            let ((_, top), (right, bottom)) = (
-                chart.backend_coord(&(0.0, b.y.1)),
-                chart.backend_coord(&(b.x.1, 0.0)),
-            );
+            let (_, top) = chart.backend_coord(&(0.0, b.y.1));
+            let (right, bottom) = chart.backend_coord(&(b.x.1, 0.0));
             let (x0, steps) = (right + bar_gap, 64);
+            let y_at = |k: i32| bottom - (bottom - top) * k / steps;
             for k in 0..steps {
-                let (ya, yb) = (
-                    bottom - (bottom - top) * k / steps,
-                    bottom - (bottom - top) * (k + 1) / steps,
-                );
                 let colour = blues((f64::from(k) + 0.5) / f64::from(steps));
-                root.draw(&Rectangle::new(
-                    [(x0, yb), (x0 + bar_w, ya)],
-                    colour.filled(),
-                ))?;
+                let cell = [(x0, y_at(k + 1)), (x0 + bar_w, y_at(k))];
+                root.draw(&Rectangle::new(cell, colour.filled()))?;
             }
-            root.draw(&Rectangle::new(
-                [(x0, top), (x0 + bar_w, bottom)],
-                Rgb::FRAME.c(),
-            ))?;
-            for (k, label) in scale_labels.iter().enumerate() {
-                let y = bottom - (bottom - top) * k as i32 / 4;
-                root.draw(&text(
-                    label,
-                    (x0 + bar_w + 6, y),
-                    TICK_SIZE,
-                    Rgb::DARK,
-                    LEFT,
-                ))?;
+            let bar = [(x0, top), (x0 + bar_w, bottom)];
+            root.draw(&Rectangle::new(bar, Rgb::FRAME.c()))?;
+            for (k, label) in (0..).step_by(steps as usize / 4).zip(&scale_labels) {
+                let at = (x0 + bar_w + 6, y_at(k));
+                root.draw(&text(label, at, TICK_SIZE, Rgb::DARK, LEFT))?;
             }
             Ok(())
         });
