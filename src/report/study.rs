@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::svg::{
+use super::chart::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
 use crate::detect::{self, ConfigKind, Damper, DetectResults, RunTable};
@@ -162,7 +162,7 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
                 .series(
                     Series::new("chance", vec![(0.0, 0.0), (1.0, 1.0)])
                         .dashed(true)
-                        .colour(super::svg::Rgb::GREY),
+                        .colour(super::chart::Rgb::GREY),
                 );
             for (r, c) in &lv {
                 if let Some(f) = res.feature(&feature, *c) {
