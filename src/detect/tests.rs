@@ -292,10 +292,16 @@ fn failed_write_leaves_no_partial_file() {
     let r = analyze(&synthetic(6), &DetectOptions::default()).unwrap();
     let dir = temp_dir("fail");
     std::fs::create_dir_all(&dir).unwrap();
-    // A directory where the temporary file should go makes the write fail at roc.csv.
-    std::fs::create_dir(dir.join("roc.csv.tmp")).unwrap();
+    // A non-empty folder in the place of roc.csv makes its rename fail.
+    std::fs::create_dir_all(dir.join("roc.csv/x")).unwrap();
     let e = write_outputs(&r, &dir).unwrap_err();
     assert!(matches!(e, DetectError::Write { .. }), "{e}");
-    assert!(!dir.join("roc.csv").exists());
+    // Nothing but the obstacle is left: no temporary file, no partial roc.csv.
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, vec!["roc.csv".to_string()]);
+    assert!(dir.join("roc.csv/x").is_dir());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -7,4 +7,5 @@ mod gpu;
 mod peers;
 mod physics;
 mod props;
+mod reports;
 mod slurm;

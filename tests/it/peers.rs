@@ -157,7 +157,11 @@ fn python_with(modules: &str) -> bool {
         .map(|o| o.status.success())
         .unwrap_or(false);
     if !ok {
-        eprintln!("skipped: python3 with {modules} is not available (a cross-check, not CI)");
+        let _: Option<()> = super::common::skip(
+            "RAILFAULT_REQUIRE_PEERS",
+            "the Python peer cross-check",
+            &format!("python3 cannot import {modules}"),
+        );
     }
     ok
 }

@@ -1,0 +1,128 @@
+//! End to end: `reproduce` and the study report, their printed numbers checked against the
+//! CSVs written beside them (so a report cannot drift from its data), and Table 2 against the
+//! paper's printed values.
+
+use super::cli::{run, scratch, sweep, text};
+
+/// A numeric CSV column by header name.
+fn column(csv_text: &str, name: &str) -> Vec<String> {
+    let mut r = csv::Reader::from_reader(csv_text.as_bytes());
+    let i = r
+        .headers()
+        .unwrap()
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    r.records().map(|rec| rec.unwrap()[i].to_string()).collect()
+}
+
+fn num(s: &str) -> f64 {
+    s.parse().unwrap()
+}
+
+#[test]
+fn reproduce_report_prints_the_numbers_of_its_csvs() {
+    let d = scratch("reproduce_e2e");
+    let out = d.join("paper");
+    let o = run(&["reproduce", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(out.join("table2.csv")).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let points = column(&csv, "point");
+    let quality = column(&csv, "quality");
+    let spec = column(&csv, "ours_spectral_m_s2");
+    let spec_pct = column(&csv, "ours_spectral_pct");
+    let paper = column(&csv, "paper_pct");
+    for i in 0..points.len() {
+        // The report's row for the point shows the CSV's spectral value (3 decimals) and its
+        // percentage (2 decimals, signed).
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} |", points[i])))
+            .unwrap_or_else(|| panic!("no report row for {}", points[i]));
+        let value = format!("({:.3})", num(&spec[i]));
+        let pct = format!("{:+.2} %", num(&spec_pct[i]));
+        assert!(
+            row.contains(&value),
+            "{} {}: {value} not in {row}",
+            points[i],
+            quality[i]
+        );
+        assert!(
+            row.contains(&pct),
+            "{} {}: {pct} not in {row}",
+            points[i],
+            quality[i]
+        );
+        // Against the paper's printed Table 2 (unsigned): within 1 percentage point (the worst
+        // measured gap is 0.31 pp, B1 QN1; the paper used one realization).
+        let gap = num(&spec_pct[i]).abs() - num(&paper[i]).abs();
+        assert!(
+            gap.abs() < 1.0,
+            "{} {}: {gap} pp from the paper",
+            points[i],
+            quality[i]
+        );
+    }
+    // Running it again replaces the set with identical bytes (the reproduction is deterministic).
+    let first = std::fs::read(out.join("table2.csv")).unwrap();
+    let o = run(&["reproduce", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read(out.join("table2.csv")).unwrap(), first);
+}
+
+#[test]
+fn study_report_prints_the_aucs_of_auc_csv() {
+    let d = scratch("report_e2e");
+    let s = d.join("sweep");
+    assert!(sweep(
+        &s,
+        &[
+            "--set",
+            "sweep.realizations=12",
+            "--set",
+            "sweep.reductions=[0.5, 1.0]",
+        ],
+    )
+    .status
+    .success());
+    let out = d.join("analysis");
+    let csv_path = s.join("runs.csv");
+    let o = run(&[
+        "roc",
+        "--runs",
+        csv_path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let auc = std::fs::read_to_string(out.join("auc.csv")).unwrap();
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let feature = column(&auc, "feature");
+    let damper = column(&auc, "damper");
+    let reduction = column(&auc, "reduction");
+    let value = column(&auc, "auc");
+    // The headline table's row of each damper names a best feature and its AUC at each tested
+    // loss: every AUC printed there is that feature's auc.csv value at 3 decimals.
+    let mut checked = 0;
+    for line in md.lines().filter(|l| l.starts_with("| c")) {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        // A discriminant's cell carries its pair after the name ("best2 (…)").
+        let (d, f) = (cells[1], cells[2].split(" (").next().unwrap());
+        if !["c11", "c12", "c21", "c22"].contains(&d) || cells.len() < 4 {
+            continue;
+        }
+        let printed: Vec<&str> = cells[3].split('/').map(str::trim).collect();
+        let mut want: Vec<(f64, f64)> = (0..feature.len())
+            .filter(|&i| feature[i] == f && damper[i] == d)
+            .map(|i| (num(&reduction[i]), num(&value[i])))
+            .collect();
+        want.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert_eq!(printed.len(), want.len(), "{line}");
+        for (p, (_, a)) in printed.iter().zip(&want) {
+            assert_eq!(*p, format!("{a:.3}"), "{d} {f}: {line}");
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 4, "one headline row per damper:\n{md}");
+}
