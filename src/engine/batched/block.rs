@@ -1,0 +1,200 @@
+//! One block of the batched engine: up to L runs of one system, one per lane, stepped together.
+//!
+//! Owns: the step loop over input chunks, the per-lane bookkeeping (evaluation start, RMS
+//! windows, divergence checks, cancellation) and the dispatch to a compiled (kernel, instruction
+//! set, lanes, output group) combination. It must not group runs or choose kernels: the backend
+//! hands it a kernel and the runs.
+
+use super::input::{NodeInput, CHUNK_STEPS};
+use super::kernels::Kern;
+#[cfg(target_arch = "x86_64")]
+use super::simd::Avx2;
+use super::simd::{Isa, Portable, Simd};
+use crate::engine::reference::{diverged, CHECK_EVERY_STEPS};
+use crate::engine::{EngineError, RunJob, RunOutput};
+
+/// A block checks for a cancellation request every this many steps (a multiple of
+/// [`CHUNK_STEPS`]; ~1 ms of work).
+const CANCEL_CHECK_STEPS: usize = 64 * CHUNK_STEPS;
+
+/// (job index, its result) of one real lane.
+pub(super) type LaneResult = (usize, Result<RunOutput, EngineError>);
+
+/// Integrates up to L runs (`idx` into `jobs`) sharing kernel `k`; one lane each, the rest
+/// padded with copies of the last. Returns (job index, result) for the real runs.
+#[inline(always)]
+fn run_block<K: Kern, A: Simd, const L: usize, const P: usize>(
+    k: &K,
+    jobs: &[RunJob],
+    idx: &[usize],
+) -> Vec<LaneResult> {
+    let lane_job: [&RunJob; L] = std::array::from_fn(|l| &jobs[idx[l.min(idx.len() - 1)]]);
+    let dt = lane_job[0].system.dt_s;
+    let mut inputs: Vec<NodeInput> = lane_job
+        .iter()
+        .map(|j| NodeInput::new(&j.track, j.speed_mps, dt, j.delays_m))
+        .collect();
+    let end: [usize; L] = std::array::from_fn(|l| {
+        let p = lane_job[l].grid;
+        p.eval_start + p.n_windows * p.window_steps
+    });
+    let n_max = end.iter().copied().max().unwrap_or(0);
+    let p_out = k.outputs();
+    let ns = k.state_len();
+    let mut z = vec![[0.0f64; L]; ns];
+    let mut scratch = vec![[0.0f64; L]; ns];
+    let mut acc = vec![[0.0f64; L]; p_out.div_ceil(P) * P];
+    let mut sums: Vec<Vec<Vec<f64>>> = lane_job
+        .iter()
+        .map(|j| vec![vec![0.0; p_out]; j.grid.n_windows])
+        .collect();
+    let mut mask = [0.0f64; L];
+    let mut err: [Option<f64>; L] = [None; L];
+    let mut wbuf = [[[0.0f64; L]; 8]; CHUNK_STEPS];
+
+    // Bookkeeping at sample boundary s (steps < s done, z = x̃_s), lane by lane.
+    let mut events = |s: usize,
+                      z: &[[f64; L]],
+                      acc: &mut [[f64; L]],
+                      mask: &mut [f64; L],
+                      err: &mut [Option<f64>; L]| {
+        for l in 0..L {
+            let grid = lane_job[l].grid;
+            if err[l].is_some() || s > end[l] {
+                continue;
+            }
+            if s == grid.eval_start {
+                mask[l] = 1.0;
+            }
+            if s > grid.eval_start && (s - grid.eval_start).is_multiple_of(grid.window_steps) {
+                let win = (s - grid.eval_start) / grid.window_steps - 1;
+                for q in 0..p_out {
+                    sums[l][win][q] = acc[q][l];
+                    acc[q][l] = 0.0;
+                }
+            }
+            if s == end[l] {
+                mask[l] = 0.0;
+            }
+            if s > 0 && s.is_multiple_of(CHECK_EVERY_STEPS) && diverged(&k.physical(z, l)) {
+                err[l] = Some((s - 1) as f64 * dt);
+            } else if s == end[l]
+                && (diverged(&k.physical(z, l)) || !sums[l].iter().flatten().all(|v| v.is_finite()))
+            {
+                err[l] = Some(grid.n_steps as f64 * dt);
+            }
+        }
+    };
+    let next_event = |s: usize, err: &[Option<f64>; L]| -> usize {
+        let mut e = usize::MAX;
+        for l in 0..L {
+            if err[l].is_some() || s >= end[l] {
+                continue;
+            }
+            let grid = lane_job[l].grid;
+            let window = if s < grid.eval_start {
+                grid.eval_start
+            } else {
+                grid.eval_start
+                    + ((s - grid.eval_start) / grid.window_steps + 1) * grid.window_steps
+            };
+            let check = (s / CHECK_EVERY_STEPS + 1) * CHECK_EVERY_STEPS;
+            e = e.min(window).min(check).min(end[l]);
+        }
+        e
+    };
+
+    events(0, &z, &mut acc, &mut mask, &mut err);
+    let mut n0 = 0;
+    while n0 < n_max {
+        if n0 % CANCEL_CHECK_STEPS == 0 {
+            if let Some(signal) = crate::engine::cancel::requested() {
+                return idx
+                    .iter()
+                    .map(|&run| (run, Err(EngineError::Cancelled { signal })))
+                    .collect();
+            }
+        }
+        let n1 = (n0 + CHUNK_STEPS).min(n_max);
+        let wb = &mut wbuf[..n1 - n0];
+        for (l, inp) in inputs.iter_mut().enumerate() {
+            inp.fill::<A, L>(n0, wb, l);
+        }
+        let mut s = n0;
+        while s < n1 {
+            let e = next_event(s, &err).min(n1);
+            let seg = &wbuf[s - n0..e - n0];
+            if mask.iter().any(|&m| m != 0.0) {
+                for w in seg {
+                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc);
+                }
+            } else {
+                for w in seg {
+                    k.step::<A, L, P, false>(&mut z, &mut scratch, w, &mask, &mut acc);
+                }
+            }
+            s = e;
+            events(s, &z, &mut acc, &mut mask, &mut err);
+        }
+        n0 = n1;
+    }
+
+    idx.iter()
+        .enumerate()
+        .map(|(l, &run)| {
+            let r = match err[l] {
+                Some(t_s) => Err(EngineError::Diverged { run, t_s }),
+                None => {
+                    let inv = 1.0 / lane_job[l].grid.window_steps as f64;
+                    let mean_square = sums[l]
+                        .iter()
+                        .map(|s| s.iter().map(|v| v * inv).collect())
+                        .collect();
+                    Ok(RunOutput { mean_square })
+                }
+            };
+            (run, r)
+        })
+        .collect()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_block_avx2<K: Kern, const L: usize, const P: usize>(
+    k: &K,
+    jobs: &[RunJob],
+    idx: &[usize],
+) -> Vec<LaneResult> {
+    run_block::<K, Avx2, L, P>(k, jobs, idx)
+}
+
+pub(super) fn dispatch<K: Kern>(
+    isa: Isa,
+    lanes: usize,
+    k: &K,
+    jobs: &[RunJob],
+    idx: &[usize],
+) -> Vec<LaneResult> {
+    let small = k.outputs() <= 4;
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2Fma => {
+            // SAFETY: `Isa::Avx2Fma` is only chosen when the CPU reports AVX2 and FMA
+            // (`Isa::detect`, `BatchedBackend::with_isa`).
+            unsafe {
+                match (lanes, small) {
+                    (8, true) => run_block_avx2::<K, 8, 4>(k, jobs, idx),
+                    (8, false) => run_block_avx2::<K, 8, 8>(k, jobs, idx),
+                    (_, true) => run_block_avx2::<K, 4, 4>(k, jobs, idx),
+                    (_, false) => run_block_avx2::<K, 4, 8>(k, jobs, idx),
+                }
+            }
+        }
+        _ => match (lanes, small) {
+            (8, true) => run_block::<K, Portable, 8, 4>(k, jobs, idx),
+            (8, false) => run_block::<K, Portable, 8, 8>(k, jobs, idx),
+            (_, true) => run_block::<K, Portable, 4, 4>(k, jobs, idx),
+            (_, false) => run_block::<K, Portable, 4, 8>(k, jobs, idx),
+        },
+    }
+}

@@ -1,0 +1,422 @@
+//! The track input of the batched engine: the node + septic-Hermite scheme ([`NodeInput`]).
+//!
+//! Owns: the node spacing, the phasor recurrence over track nodes and its re-anchoring, the
+//! Hermite intervals and their evaluation per wheelset, and the length of the input chunks the
+//! step loop consumes. It must not step a system: it only produces w_n.
+
+#[cfg(target_arch = "x86_64")]
+use super::simd::Avx2;
+use super::simd::{Isa, Portable, Simd};
+use crate::track::{ramp, Realization};
+
+/// Steps of input generated per block before stepping them (the input buffer stays in L1).
+pub(super) const CHUNK_STEPS: usize = 64;
+
+/// Phase advance h of the fastest line between two track nodes [rad]. The septic Hermite's error
+/// on a line of amplitude U is at most U h⁸/(8!·256) ≈ 6e-12 U at h = 0.3 (on its derivative
+/// ~ΩU h⁷/3e6 ≈ 7e-11 ΩU), and its part at the line's own frequency (the only part correlated
+/// with the response) U h⁸/(8!·630) ≈ 3e-12 U.
+pub const NODE_PHASE_RAD: f64 = 0.3;
+/// Nodes between exact re-evaluations of the line phasors.
+pub const REANCHOR_NODES: usize = 128;
+/// Lines summed in independent partial sums (fixes the summation order, fills the FMA pipes).
+const LINE_GROUP: usize = 8;
+/// Coefficients per node interval: the septic in t (8) and its x-derivative (7).
+const INTERVAL_COEFS: usize = 15;
+
+/// The input of one run, w_n = [η_1..η_4, η̇_1..η̇_4] at t_n = n·dt, from track nodes.
+///
+/// The raw track S(x) = Σ U_k cos(Ω_k x + φ_k) and its first three derivatives are summed at
+/// nodes x_i = i·Δx (Δx = [`NODE_PHASE_RAD`] / Ω_max) by phasor recurrence, re-anchored from an
+/// exact sin/cos every [`REANCHOR_NODES`] nodes; each wheelset's S and S' are the septic Hermite
+/// between the two nodes around it, and the ramp is applied as in [`crate::track::Realization`].
+/// One node sequence serves all four wheelsets (a ring of intervals spans the delays).
+pub struct NodeInput {
+    step_m: f64,
+    speed_mps: f64,
+    delays_m: [f64; 4],
+    ramp_m: f64,
+    dx_m: f64,
+    inv_dx: f64,
+    // Lines, padded to a multiple of LINE_GROUP with zero amplitude.
+    omega: Vec<f64>,
+    amp: Vec<f64>,
+    phase: Vec<f64>,
+    // Phasors U e^{i(Ω x_i + φ)} at the next node; rotation e^{iΩΔx}; weights −h, −h², h³.
+    re: Vec<f64>,
+    im: Vec<f64>,
+    rot_re: Vec<f64>,
+    rot_im: Vec<f64>,
+    h1: Vec<f64>,
+    h2: Vec<f64>,
+    h3: Vec<f64>,
+    next_node: usize,
+    prev: [f64; 4],
+    ring: Vec<[f64; INTERVAL_COEFS]>,
+    ring_mask: usize,
+    n_intervals: usize,
+}
+
+impl NodeInput {
+    /// An input positioned at sample 0 (the engine's `dt_s` and the job's track, speed, delays).
+    pub fn new(track: &Realization, speed_mps: f64, dt_s: f64, delays_m: [f64; 4]) -> Self {
+        let omega_max = track
+            .omega_rad_m
+            .iter()
+            .zip(&track.amp_m)
+            .filter(|(_, u)| **u != 0.0)
+            .fold(0.0f64, |a, (w, _)| a.max(w.abs()));
+        let dx_m = if omega_max > 0.0 {
+            NODE_PHASE_RAD / omega_max
+        } else {
+            1.0
+        };
+        let k = track.omega_rad_m.len().div_ceil(LINE_GROUP).max(1) * LINE_GROUP;
+        let pad = |v: &[f64]| {
+            let mut p = v.to_vec();
+            p.resize(k, 0.0);
+            p
+        };
+        let omega = pad(&track.omega_rad_m);
+        let amp = pad(&track.amp_m);
+        let phase = pad(&track.phase_rad);
+        let (mut rot_re, mut rot_im) = (vec![0.0; k], vec![0.0; k]);
+        let (mut h1, mut h2, mut h3) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
+        for i in 0..k {
+            let h = omega[i] * dx_m;
+            let (s, c) = h.sin_cos();
+            rot_re[i] = c;
+            rot_im[i] = s;
+            h1[i] = -h;
+            h2[i] = -h * h;
+            h3[i] = h * h * h;
+        }
+        let d_min = delays_m.iter().fold(f64::INFINITY, |a, &d| a.min(d));
+        let d_max = delays_m.iter().fold(f64::NEG_INFINITY, |a, &d| a.max(d));
+        // The delays, plus the intervals four samples of the leading wheelset run ahead.
+        let span = ((d_max - d_min + 4.0 * speed_mps * dt_s) / dx_m).ceil() as usize + 8;
+        let cap = span.next_power_of_two();
+        let mut g = Self {
+            step_m: speed_mps * dt_s,
+            speed_mps,
+            delays_m,
+            ramp_m: track.ramp_m,
+            dx_m,
+            inv_dx: 1.0 / dx_m,
+            omega,
+            amp,
+            phase,
+            re: vec![0.0; k],
+            im: vec![0.0; k],
+            rot_re,
+            rot_im,
+            h1,
+            h2,
+            h3,
+            next_node: 0,
+            prev: [0.0; 4],
+            ring: vec![[0.0; INTERVAL_COEFS]; cap],
+            ring_mask: cap - 1,
+            n_intervals: 0,
+        };
+        g.prev = g.node::<Portable>();
+        g
+    }
+
+    /// Node spacing Δx [m].
+    pub fn node_spacing_m(&self) -> f64 {
+        self.dx_m
+    }
+
+    fn anchor(&mut self, i: usize) {
+        let x = i as f64 * self.dx_m;
+        for k in 0..self.omega.len() {
+            let (s, c) = (self.omega[k] * x + self.phase[k]).sin_cos();
+            self.re[k] = self.amp[k] * c;
+            self.im[k] = self.amp[k] * s;
+        }
+    }
+
+    /// The next node (S, Δx S', Δx² S'', Δx³ S'''), advancing the phasors.
+    #[inline(always)]
+    fn node<A: Simd>(&mut self) -> [f64; 4] {
+        if self.next_node.is_multiple_of(REANCHOR_NODES) {
+            self.anchor(self.next_node);
+        }
+        self.next_node += 1;
+        // Two 4-line vectors per group of LINE_GROUP lines, four sums each.
+        let z = A::splat(0.0);
+        let (mut acc0, mut acc1) = ([z; 4], [z; 4]);
+        let lines = self
+            .re
+            .chunks_exact_mut(LINE_GROUP)
+            .zip(self.im.chunks_exact_mut(LINE_GROUP))
+            .zip(self.rot_re.chunks_exact(LINE_GROUP))
+            .zip(self.rot_im.chunks_exact(LINE_GROUP))
+            .zip(self.h1.chunks_exact(LINE_GROUP))
+            .zip(self.h2.chunks_exact(LINE_GROUP))
+            .zip(self.h3.chunks_exact(LINE_GROUP));
+        for ((((((re, im), cr), ci), h1), h2), h3) in lines {
+            let (re0, re1) = re.split_at_mut(4);
+            let (im0, im1) = im.split_at_mut(4);
+            lines4::<A>(re0, im0, cr, ci, h1, h2, h3, &mut acc0);
+            lines4::<A>(
+                re1,
+                im1,
+                &cr[4..],
+                &ci[4..],
+                &h1[4..],
+                &h2[4..],
+                &h3[4..],
+                &mut acc1,
+            );
+        }
+        let acc = [
+            [acc0[0], acc1[0]],
+            [acc0[1], acc1[1]],
+            [acc0[2], acc1[2]],
+            [acc0[3], acc1[3]],
+        ];
+        let mut out = [0.0; 4];
+        let mut lanes = [0.0; LINE_GROUP];
+        for (o, q) in out.iter_mut().zip(&acc) {
+            A::store(q[0], &mut lanes[..4]);
+            A::store(q[1], &mut lanes[4..]);
+            for v in lanes {
+                *o += v;
+            }
+        }
+        out
+    }
+
+    /// Produces intervals until interval `i` (nodes i, i+1) is in the ring.
+    #[inline(always)]
+    fn ensure<A: Simd>(&mut self, i: usize) {
+        while self.n_intervals <= i {
+            let a = self.prev;
+            let b = self.node::<A>();
+            self.ring[self.n_intervals & self.ring_mask] = interval(a, b, self.inv_dx);
+            self.prev = b;
+            self.n_intervals += 1;
+        }
+    }
+
+    /// (η, η̇) of wheelset `j` at sample `n`.
+    #[inline(always)]
+    fn wheel<A: Simd>(&mut self, n: usize, j: usize) -> (f64, f64) {
+        let x = self.step_m * n as f64 - self.delays_m[j];
+        if x <= 0.0 {
+            return (0.0, 0.0);
+        }
+        let u = x * self.inv_dx;
+        let i = u as usize;
+        let t = u - i as f64;
+        self.ensure::<A>(i);
+        debug_assert!(i + self.ring.len() >= self.n_intervals, "interval evicted");
+        let c = &self.ring[i & self.ring_mask];
+        // Estrin's scheme: a shallow dependency chain (the evaluation is latency-bound).
+        let t2 = t * t;
+        let t4 = t2 * t2;
+        let v01 = A::fma(c[1], t, c[0]);
+        let v23 = A::fma(c[3], t, c[2]);
+        let v45 = A::fma(c[5], t, c[4]);
+        let v67 = A::fma(c[7], t, c[6]);
+        let v = A::fma(A::fma(v67, t2, v45), t4, A::fma(v23, t2, v01));
+        let d01 = A::fma(c[9], t, c[8]);
+        let d23 = A::fma(c[11], t, c[10]);
+        let d45 = A::fma(c[13], t, c[12]);
+        let dv = A::fma(A::fma(c[14], t2, d45), t4, A::fma(d23, t2, d01));
+        if x < self.ramp_m {
+            let (f, df) = ramp(x, self.ramp_m);
+            (f * v, self.speed_mps * (df * v + f * dv))
+        } else {
+            (v, self.speed_mps * dv)
+        }
+    }
+
+    /// (η, η̇) of wheelset `j` at samples n..n+4, one per vector lane, with the arithmetic of
+    /// [`Self::wheel`] (bit for bit); `None` where the samples are not all past the ramp or
+    /// span more than two intervals.
+    #[inline(always)]
+    fn wheel4<A: Simd>(&mut self, n: usize, j: usize) -> Option<(A::V, A::V)> {
+        let x0 = self.step_m * n as f64 - self.delays_m[j];
+        if x0 <= 0.0 || x0 < self.ramp_m {
+            return None;
+        }
+        let nv = A::load(&[n as f64, (n + 1) as f64, (n + 2) as f64, (n + 3) as f64]);
+        let x = A::vsub(
+            A::vmul(A::splat(self.step_m), nv),
+            A::splat(self.delays_m[j]),
+        );
+        let u = A::vmul(x, A::splat(self.inv_dx));
+        let fl = A::vfloor(u);
+        let mut fls = [0.0; 4];
+        A::store(fl, &mut fls);
+        let (ia, ib) = (fls[0] as usize, fls[3] as usize);
+        if ib > ia + 1 {
+            return None;
+        }
+        self.ensure::<A>(ib);
+        assert!(ia + self.ring.len() >= self.n_intervals, "interval evicted");
+        let t = A::vsub(u, fl);
+        let ca = &self.ring[ia & self.ring_mask];
+        let cb = &self.ring[ib & self.ring_mask];
+        let c: [A::V; INTERVAL_COEFS] = if ia == ib {
+            std::array::from_fn(|m| A::splat(ca[m]))
+        } else {
+            let f0 = A::splat(fls[0]);
+            std::array::from_fn(|m| A::select_gt(fl, f0, A::splat(ca[m]), A::splat(cb[m])))
+        };
+        let t2 = A::vmul(t, t);
+        let t4 = A::vmul(t2, t2);
+        let v01 = A::vfma(c[1], t, c[0]);
+        let v23 = A::vfma(c[3], t, c[2]);
+        let v45 = A::vfma(c[5], t, c[4]);
+        let v67 = A::vfma(c[7], t, c[6]);
+        let v = A::vfma(A::vfma(v67, t2, v45), t4, A::vfma(v23, t2, v01));
+        let d01 = A::vfma(c[9], t, c[8]);
+        let d23 = A::vfma(c[11], t, c[10]);
+        let d45 = A::vfma(c[13], t, c[12]);
+        let dv = A::vfma(A::vfma(c[14], t2, d45), t4, A::vfma(d23, t2, d01));
+        Some((v, A::vmul(A::splat(self.speed_mps), dv)))
+    }
+
+    /// Writes samples n0.. (one per entry of `out`) into lane `lane` of `out`: four samples of
+    /// a wheelset at a time where [`Self::wheel4`] takes them, else one by one.
+    #[inline(always)]
+    pub(super) fn fill<A: Simd, const L: usize>(
+        &mut self,
+        n0: usize,
+        out: &mut [[[f64; L]; 8]],
+        lane: usize,
+    ) {
+        let mut quads = out.chunks_exact_mut(4);
+        let mut s = n0;
+        for q in &mut quads {
+            for j in 0..4 {
+                if let Some((e, de)) = self.wheel4::<A>(s, j) {
+                    let (mut e4, mut de4) = ([0.0; 4], [0.0; 4]);
+                    A::store(e, &mut e4);
+                    A::store(de, &mut de4);
+                    for (w, (e, de)) in q.iter_mut().zip(e4.into_iter().zip(de4)) {
+                        w[j][lane] = e;
+                        w[4 + j][lane] = de;
+                    }
+                } else {
+                    for (k, w) in q.iter_mut().enumerate() {
+                        let (e, de) = self.wheel::<A>(s + k, j);
+                        w[j][lane] = e;
+                        w[4 + j][lane] = de;
+                    }
+                }
+            }
+            s += 4;
+        }
+        for (k, w) in quads.into_remainder().iter_mut().enumerate() {
+            for j in 0..4 {
+                let (e, de) = self.wheel::<A>(s + k, j);
+                w[j][lane] = e;
+                w[4 + j][lane] = de;
+            }
+        }
+    }
+
+    /// Writes w_n for samples n0.. (one per entry of `out`, each of length 8) the way the
+    /// engine does: in chunks of the engine's length, with instruction set `isa` where this CPU
+    /// has it (else the portable one).
+    pub fn chunk_into(&mut self, isa: Isa, n0: usize, out: &mut [[f64; 8]]) {
+        let mut buf = [[[0.0f64; 1]; 8]; CHUNK_STEPS];
+        for (c, part) in out.chunks_mut(CHUNK_STEPS).enumerate() {
+            let b = &mut buf[..part.len()];
+            let n = n0 + c * CHUNK_STEPS;
+            match isa {
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2Fma if Isa::detect() == Isa::Avx2Fma => {
+                    // SAFETY: the CPU has AVX2 and FMA (checked on this line).
+                    unsafe { fill_avx2(self, n, b) }
+                }
+                _ => self.fill::<Portable, 1>(n, b, 0),
+            }
+            for (o, w) in part.iter_mut().zip(b.iter()) {
+                for (ok, wk) in o.iter_mut().zip(w) {
+                    *ok = wk[0];
+                }
+            }
+        }
+    }
+
+    /// Writes w_n for sample `n` into `w` (length 8). Samples must not go backwards by more
+    /// than the wheelset delays.
+    pub fn sample_into(&mut self, n: usize, w: &mut [f64]) {
+        for j in 0..4 {
+            let (e, de) = self.wheel::<Portable>(n, j);
+            w[j] = e;
+            w[4 + j] = de;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fill_avx2(inp: &mut NodeInput, n0: usize, out: &mut [[[f64; 1]; 8]]) {
+    inp.fill::<Avx2, 1>(n0, out, 0)
+}
+
+/// Four lines of a node: adds (Re p, −h Im p, −h² Re p, h³ Im p) to `acc`, rotates p.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn lines4<A: Simd>(
+    re: &mut [f64],
+    im: &mut [f64],
+    cr: &[f64],
+    ci: &[f64],
+    h1: &[f64],
+    h2: &[f64],
+    h3: &[f64],
+    acc: &mut [A::V; 4],
+) {
+    let a = A::load(re);
+    let b = A::load(im);
+    let (cr, ci) = (A::load(cr), A::load(ci));
+    acc[0] = A::vfma(a, A::splat(1.0), acc[0]);
+    acc[1] = A::vfma(A::load(h1), b, acc[1]);
+    acc[2] = A::vfma(A::load(h2), a, acc[2]);
+    acc[3] = A::vfma(A::load(h3), b, acc[3]);
+    let bci = A::vmul(b, ci);
+    let bcr = A::vmul(b, cr);
+    A::store(A::vfma(a, cr, neg::<A>(bci)), re);
+    A::store(A::vfma(a, ci, bcr), im);
+}
+
+/// −v, exactly (a multiply by −1).
+#[inline(always)]
+fn neg<A: Simd>(v: A::V) -> A::V {
+    A::vmul(v, A::splat(-1.0))
+}
+
+/// The septic Hermite on t ∈ [0, 1] through nodes a, b (each f, Δx f', Δx² f'', Δx³ f'''), as
+/// coefficients of t⁰..t⁷ followed by those of its x-derivative (t⁰..t⁶).
+#[inline(always)]
+fn interval(a: [f64; 4], b: [f64; 4], inv_dx: f64) -> [f64; INTERVAL_COEFS] {
+    let c0 = a[0];
+    let c1 = a[1];
+    let c2 = 0.5 * a[2];
+    let c3 = a[3] * (1.0 / 6.0);
+    // Residuals at t = 1 of the Taylor part and of its first three derivatives.
+    let r0 = b[0] - (c0 + c1 + c2 + c3);
+    let r1 = b[1] - (c1 + 2.0 * c2 + 3.0 * c3);
+    let r2 = b[2] - (2.0 * c2 + 6.0 * c3);
+    let r3 = b[3] - 6.0 * c3;
+    // The inverse of [j!/(j−k)!] (k = 0..3, j = 4..7) applied to them.
+    let c4 = 35.0 * r0 - 15.0 * r1 + 2.5 * r2 - r3 * (1.0 / 6.0);
+    let c5 = -84.0 * r0 + 39.0 * r1 - 7.0 * r2 + 0.5 * r3;
+    let c6 = 70.0 * r0 - 34.0 * r1 + 6.5 * r2 - 0.5 * r3;
+    let c7 = -20.0 * r0 + 10.0 * r1 - 2.0 * r2 + r3 * (1.0 / 6.0);
+    let c = [c0, c1, c2, c3, c4, c5, c6, c7];
+    let mut out = [0.0; INTERVAL_COEFS];
+    out[..8].copy_from_slice(&c);
+    for m in 0..7 {
+        out[8 + m] = (m + 1) as f64 * c[m + 1] * inv_dx;
+    }
+    out
+}

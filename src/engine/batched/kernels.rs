@@ -1,0 +1,545 @@
+//! The stepping kernels of the batched engine and the choice between them.
+//!
+//! Owns: the real modal transform of Φ and its conditioning check ([`kernel_report`]), the
+//! `Modal` (2×2 blocks) and `Dense` kernels, and their output accumulation. A kernel steps
+//! the lanes of one block by one sample; it must not know about runs, grids or the track (the
+//! block loop does).
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use super::simd::Simd;
+use crate::engine::DiscreteSystem;
+
+/// Largest accepted condition number of the (balanced, unit-column) modal matrix.
+pub const MODAL_KAPPA_MAX: f64 = 1e5;
+/// Largest accepted relative residual ‖ΦW − WΛ‖ / (‖Φ‖‖W‖) of the modal transform.
+pub const MODAL_RESIDUAL_MAX: f64 = 1e-12;
+/// Largest accepted modal sensitivity max_k ε‖Φ‖ cond(μ_k) / |1 − |μ_k||: the relative response
+/// error that eigenvalue rounding can cause in the most lightly damped mode. Measured against
+/// the reference it overestimates ~5×: 6e-11 → ~1e-11 (healthy systems), 9e-9 → 1.3e-9 (all
+/// primary dampers at 0, which therefore runs dense).
+pub const MODAL_SENSITIVITY_MAX: f64 = 1e-9;
+
+/// Which kernel steps a system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KernelKind {
+    /// Real modal form: 2×2 blocks on the diagonal.
+    Modal,
+    /// The dense Φ, Γ, C̃, D̃.
+    Dense,
+}
+
+/// What the kernel choice found for a system.
+#[derive(Debug, Clone)]
+pub struct KernelReport {
+    pub kind: KernelKind,
+    /// Condition number (1-norm) of the balanced modal matrix with unit columns (∞ if none).
+    pub kappa: f64,
+    /// ‖ΦW − WΛ‖_F / (‖Φ‖_F ‖W‖_F) of the balanced transform (∞ if none).
+    pub residual: f64,
+    /// max_k ε‖Φ‖ cond(μ_k) / |1 − |μ_k|| (∞ if none); see [`MODAL_SENSITIVITY_MAX`].
+    pub sensitivity: f64,
+    /// Why the modal form was refused, if it was.
+    pub why: Option<String>,
+}
+
+/// Chooses the kernel for a system: the modal form when its transform is well conditioned.
+pub fn kernel_report(sys: &DiscreteSystem) -> KernelReport {
+    match modal_transform(sys) {
+        Ok((_, kappa, residual, sensitivity)) => KernelReport {
+            kind: KernelKind::Modal,
+            kappa,
+            residual,
+            sensitivity,
+            why: None,
+        },
+        Err((why, kappa, residual, sensitivity)) => KernelReport {
+            kind: KernelKind::Dense,
+            kappa,
+            residual,
+            sensitivity,
+            why: Some(why),
+        },
+    }
+}
+
+/// The system in real modal coordinates z (x̃ = W z): z ← blockdiag(B_b) z + Ĝ w, y = Ĉ z + D̃ w.
+pub(super) struct Modal {
+    /// Physical states n; modal states 2·nb ≥ n (one zero state pads an odd count).
+    n: usize,
+    nb: usize,
+    p: usize,
+    /// Per 2×2 block: [b00, b01, b10, b11].
+    blk: Vec<[f64; 4]>,
+    /// Ĝ rows (2nb × 8).
+    g: Vec<[f64; 8]>,
+    /// Ĉ transposed, per output group of P: [group][state][row].
+    ct: Vec<f64>,
+    /// D̃ rows, padded to whole output groups.
+    d: Vec<[f64; 8]>,
+    /// W (n × n, row-major) for the divergence guard.
+    w: Vec<f64>,
+}
+
+/// The dense system, states padded to a multiple of 4.
+pub(super) struct Dense {
+    n: usize,
+    n4: usize,
+    p: usize,
+    /// Φ (n4 × n4, row-major).
+    phi: Vec<f64>,
+    /// Γ rows (n4 × 8).
+    gamma: Vec<[f64; 8]>,
+    /// C̃ transposed, per output group of P: [group][state][row].
+    ct: Vec<f64>,
+    d: Vec<[f64; 8]>,
+}
+
+type ModalFailure = (String, f64, f64, f64);
+
+/// Inverse iteration for the eigenvector of `a` at eigenvalue `mu` (unit 2-norm), from start
+/// vector number `seed`, kept orthogonal to `cluster` (the unit eigenvectors already found for
+/// eigenvalues within rounding of `mu`: a repeated eigenvalue gets an orthonormal basis of its
+/// eigenspace; the residual check refuses the result if the eigenvalues were in fact distinct
+/// with skewed vectors).
+fn eigenvector(
+    a: &DMatrix<f64>,
+    mu: Complex<f64>,
+    seed: usize,
+    cluster: &[&DVector<Complex<f64>>],
+) -> Option<DVector<Complex<f64>>> {
+    let n = a.nrows();
+    let scale = a.norm().max(f64::MIN_POSITIVE);
+    let shift = mu + Complex::new(1.0, 1.0) * (8.0 * f64::EPSILON * scale);
+    let mut m: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
+    for i in 0..n {
+        m[(i, i)] -= shift;
+    }
+    let lu = m.lu();
+    let mut v = DVector::from_fn(n, |i, _| {
+        let k = i + 3 * seed;
+        Complex::new(
+            1.0 + 0.37 * ((7 * k) % 11) as f64,
+            0.21 * ((5 * k) % 13) as f64,
+        )
+    });
+    for _ in 0..3 {
+        v = lu.solve(&v)?;
+        for u in cluster {
+            let proj = u.dotc(&v);
+            v -= *u * proj;
+        }
+        let nv = v.norm();
+        if !nv.is_finite() || nv == 0.0 {
+            return None;
+        }
+        v /= Complex::new(nv, 0.0);
+    }
+    Some(v)
+}
+
+/// The modal transform of Φ, or why it is refused; with its conditioning and residual.
+pub(super) fn modal_transform(
+    sys: &DiscreteSystem,
+) -> Result<(Modal, f64, f64, f64), ModalFailure> {
+    let n = sys.n_states();
+    let fail = |why: String| Err((why, f64::INFINITY, f64::INFINITY, f64::INFINITY));
+    if n == 0 {
+        return fail("the system has no states".into());
+    }
+    // Balance by powers of two (exact): Φ_b = D⁻¹ Φ D, so W = D W_b.
+    let mut pb = sys.phi.clone();
+    let dbal = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut pb);
+    let Some(schur) = nalgebra::linalg::Schur::try_new(pb.clone(), f64::EPSILON, 10_000) else {
+        return fail("the real Schur form did not converge".into());
+    };
+    let eig = schur.complex_eigenvalues();
+    let scale = pb.norm();
+    let tol = 1e3 * f64::EPSILON * scale;
+    let mut pairs: Vec<Complex<f64>> = eig.iter().filter(|e| e.im > tol).copied().collect();
+    let mut reals: Vec<f64> = eig
+        .iter()
+        .filter(|e| e.im.abs() <= tol)
+        .map(|e| e.re)
+        .collect();
+    if 2 * pairs.len() + reals.len() != n {
+        return fail("eigenvalues do not split into conjugate pairs and real ones".into());
+    }
+    pairs.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+    reals.sort_by(|a, b| a.total_cmp(b));
+    let mut wb = DMatrix::<f64>::zeros(n, n);
+    let mut blk = Vec::new();
+    let mut col = 0;
+    let mut found: Vec<(Complex<f64>, DVector<Complex<f64>>)> = Vec::new();
+    let cluster_tol = 1e-9 * scale;
+    let solve = |mu: Complex<f64>, found: &mut Vec<(Complex<f64>, DVector<Complex<f64>>)>| {
+        let near: Vec<&DVector<Complex<f64>>> = found
+            .iter()
+            .filter(|(m, _)| (m - mu).norm() <= cluster_tol)
+            .map(|(_, v)| v)
+            .collect();
+        let v = eigenvector(&pb, mu, found.len(), &near)?;
+        found.push((mu, v.clone()));
+        Some(v)
+    };
+    for &mu in &pairs {
+        let Some(v) = solve(mu, &mut found) else {
+            return fail(format!("no eigenvector at {mu}"));
+        };
+        for i in 0..n {
+            wb[(i, col)] = v[i].re;
+            wb[(i, col + 1)] = v[i].im;
+        }
+        // Φ [vr vi] = [vr vi] [[a, b], [−b, a]] for μ = a + ib.
+        blk.push([mu.re, mu.im, -mu.im, mu.re]);
+        col += 2;
+    }
+    for (k, &mu) in reals.iter().enumerate() {
+        let Some(mut v) = solve(Complex::new(mu, 0.0), &mut found) else {
+            return fail(format!("no eigenvector at {mu}"));
+        };
+        let imax = (0..n)
+            .max_by(|&a, &b| v[a].norm().total_cmp(&v[b].norm()))
+            .unwrap_or(0);
+        let ph = v[imax].conj() / v[imax].norm();
+        v *= ph;
+        for i in 0..n {
+            wb[(i, col)] = v[i].re;
+        }
+        if k % 2 == 0 {
+            blk.push([mu, 0.0, 0.0, 0.0]);
+        } else {
+            blk.last_mut().expect("a block")[3] = mu;
+        }
+        col += 1;
+    }
+    // Unit columns for the reals; a pair's two columns share the scale of their complex vector
+    // (already of unit norm), which keeps its block a scaled rotation.
+    for j in 2 * pairs.len()..n {
+        let nj = wb.column(j).norm();
+        if nj == 0.0 || !nj.is_finite() {
+            return fail("a zero eigenvector".into());
+        }
+        wb.column_mut(j).unscale_mut(nj);
+    }
+    let Some(wbinv) = wb.clone().try_inverse() else {
+        return fail("the modal matrix is singular".into());
+    };
+    let norm1 = |m: &DMatrix<f64>| {
+        (0..m.ncols())
+            .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    };
+    let kappa = norm1(&wb) * norm1(&wbinv);
+    let nb = blk.len();
+    let mut lam = DMatrix::<f64>::zeros(n, n);
+    for (b, m) in blk.iter().enumerate() {
+        for (r, c, v) in [(0, 0, m[0]), (0, 1, m[1]), (1, 0, m[2]), (1, 1, m[3])] {
+            if 2 * b + r < n && 2 * b + c < n {
+                lam[(2 * b + r, 2 * b + c)] = v;
+            }
+        }
+    }
+    let residual = (&pb * &wb - &wb * &lam).norm() / (scale * wb.norm());
+    // Rounding moves an eigenvalue by ~ε‖Φ‖·cond(μ); a mode's response changes by that over
+    // its distance 1 − |μ| from the unit circle. The dense kernel uses Φ's own entries instead.
+    let mut sensitivity = 0.0f64;
+    let mut c0 = 0;
+    for b in &blk {
+        let mags = if c0 < 2 * pairs.len() {
+            [(b[0] * b[0] + b[1] * b[1]).sqrt(); 2]
+        } else {
+            [b[0].abs(), b[3].abs()]
+        };
+        for m in mags {
+            if c0 >= n {
+                break;
+            }
+            let cond = wb.column(c0).norm() * wbinv.row(c0).norm();
+            let gap = (1.0 - m).abs();
+            sensitivity = sensitivity.max(f64::EPSILON * scale * cond / gap);
+            c0 += 1;
+        }
+    }
+    let accepted = kappa <= MODAL_KAPPA_MAX
+        && residual <= MODAL_RESIDUAL_MAX
+        && sensitivity <= MODAL_SENSITIVITY_MAX;
+    if !accepted {
+        return Err((
+            format!(
+                "the modal transform is poorly conditioned (κ = {kappa:.2e}, residual = \
+                 {residual:.2e}, sensitivity = {sensitivity:.2e})"
+            ),
+            kappa,
+            residual,
+            sensitivity,
+        ));
+    }
+    // Undo the balancing exactly: W = D W_b, W⁻¹ = W_b⁻¹ D⁻¹.
+    let mut w = wb;
+    let mut winv = wbinv;
+    for i in 0..n {
+        w.row_mut(i).scale_mut(dbal[i]);
+        winv.column_mut(i).unscale_mut(dbal[i]);
+    }
+    let gh = &winv * &sys.gamma;
+    let ch = &sys.c * &w;
+    let ns = 2 * nb;
+    let mut g = vec![[0.0; 8]; ns];
+    for (i, gi) in g.iter_mut().enumerate().take(n) {
+        for (k, v) in gi.iter_mut().enumerate() {
+            *v = gh[(i, k)];
+        }
+    }
+    let p = sys.n_outputs();
+    let (ct, d) = output_groups(p, ns, |q, s| if s < n { ch[(q, s)] } else { 0.0 }, sys);
+    let w_flat = (0..n)
+        .flat_map(|i| (0..n).map(move |j| (i, j)))
+        .map(|(i, j)| w[(i, j)])
+        .collect();
+    Ok((
+        Modal {
+            n,
+            nb,
+            p,
+            blk,
+            g,
+            ct,
+            d,
+            w: w_flat,
+        },
+        kappa,
+        residual,
+        sensitivity,
+    ))
+}
+
+/// Output rows grouped by `group_rows(p)`: C transposed per group ([group][state][row]) and D̃.
+fn output_groups(
+    p: usize,
+    ns: usize,
+    c: impl Fn(usize, usize) -> f64,
+    sys: &DiscreteSystem,
+) -> (Vec<f64>, Vec<[f64; 8]>) {
+    let pg = group_rows(p);
+    let p_pad = p.div_ceil(pg) * pg;
+    let mut ct = vec![0.0; p_pad * ns];
+    let mut d = vec![[0.0; 8]; p_pad];
+    for q in 0..p {
+        let (gi, r) = (q / pg, q % pg);
+        for s in 0..ns {
+            ct[gi * ns * pg + s * pg + r] = c(q, s);
+        }
+        for k in 0..8 {
+            d[q][k] = sys.d[(q, k)];
+        }
+    }
+    (ct, d)
+}
+
+/// Output rows per group: 4 for up to 4 outputs, else 8.
+fn group_rows(p: usize) -> usize {
+    if p <= 4 {
+        4
+    } else {
+        8
+    }
+}
+
+impl Dense {
+    pub(super) fn new(sys: &DiscreteSystem) -> Self {
+        let n = sys.n_states();
+        let n4 = n.div_ceil(4) * 4;
+        let mut phi = vec![0.0; n4 * n4];
+        let mut gamma = vec![[0.0; 8]; n4];
+        for i in 0..n {
+            for j in 0..n {
+                phi[i * n4 + j] = sys.phi[(i, j)];
+            }
+            for k in 0..8 {
+                gamma[i][k] = sys.gamma[(i, k)];
+            }
+        }
+        let p = sys.n_outputs();
+        let (ct, d) = output_groups(p, n4, |q, s| if s < n { sys.c[(q, s)] } else { 0.0 }, sys);
+        Self {
+            n,
+            n4,
+            p,
+            phi,
+            gamma,
+            ct,
+            d,
+        }
+    }
+}
+
+/// A stepping kernel over L lanes (L/4 vectors): `step` advances one sample and, if `Y`, adds
+/// the masked squares of y_n to `acc`; `physical` recovers a lane's x̃ for the divergence guard.
+pub(super) trait Kern: Sync {
+    fn state_len(&self) -> usize;
+    fn outputs(&self) -> usize;
+    fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
+        &self,
+        z: &mut [[f64; L]],
+        scratch: &mut [[f64; L]],
+        w: &[[f64; L]; 8],
+        mask: &[f64; L],
+        acc: &mut [[f64; L]],
+    );
+    fn physical<const L: usize>(&self, z: &[[f64; L]], lane: usize) -> Vec<f64>;
+}
+
+/// Adds the masked squares of the outputs y = C z + D̃ w (C transposed per group) to `acc`.
+#[inline(always)]
+fn outputs_into<A: Simd, const L: usize, const P: usize>(
+    ct: &[f64],
+    d: &[[f64; 8]],
+    z: &[[f64; L]],
+    w: &[[f64; L]; 8],
+    mask: &[f64; L],
+    acc: &mut [[f64; L]],
+) {
+    let ns = z.len();
+    for (gi, (dg, accg)) in d.chunks_exact(P).zip(acc.chunks_exact_mut(P)).enumerate() {
+        let cg = &ct[gi * ns * P..(gi + 1) * ns * P];
+        for v in (0..L).step_by(4) {
+            let mut wv = [A::splat(0.0); 8];
+            for (wk, src) in wv.iter_mut().zip(w) {
+                *wk = A::load(&src[v..]);
+            }
+            let mut y = [A::splat(0.0); P];
+            for (yr, dr) in y.iter_mut().zip(dg) {
+                *yr = A::vmul(A::splat(dr[0]), wv[0]);
+            }
+            for (k, wk) in wv.iter().enumerate().skip(1) {
+                for (r, yr) in y.iter_mut().enumerate() {
+                    *yr = A::vfma(A::splat(dg[r][k]), *wk, *yr);
+                }
+            }
+            for (zs, cs) in z.iter().zip(cg.chunks_exact(P)) {
+                let zv = A::load(&zs[v..]);
+                for (r, yr) in y.iter_mut().enumerate() {
+                    *yr = A::vfma(A::splat(cs[r]), zv, *yr);
+                }
+            }
+            let m = A::load(&mask[v..]);
+            for (yr, ar) in y.iter().zip(accg.iter_mut()) {
+                let old = A::load(&ar[v..]);
+                A::store(A::vfma(A::vmul(*yr, m), *yr, old), &mut ar[v..]);
+            }
+        }
+    }
+}
+
+impl Kern for Modal {
+    fn state_len(&self) -> usize {
+        2 * self.nb
+    }
+    fn outputs(&self) -> usize {
+        self.p
+    }
+
+    #[inline(always)]
+    fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
+        &self,
+        z: &mut [[f64; L]],
+        _scratch: &mut [[f64; L]],
+        w: &[[f64; L]; 8],
+        mask: &[f64; L],
+        acc: &mut [[f64; L]],
+    ) {
+        if Y {
+            outputs_into::<A, L, P>(&self.ct, &self.d, z, w, mask, acc);
+        }
+        for v in (0..L).step_by(4) {
+            let mut wv = [A::splat(0.0); 8];
+            for (wk, src) in wv.iter_mut().zip(w) {
+                *wk = A::load(&src[v..]);
+            }
+            for ((zb, b), gb) in z
+                .chunks_exact_mut(2)
+                .zip(&self.blk)
+                .zip(self.g.chunks_exact(2))
+            {
+                let z0 = A::load(&zb[0][v..]);
+                let z1 = A::load(&zb[1][v..]);
+                let mut a0 = A::vfma(A::splat(b[1]), z1, A::vmul(A::splat(b[0]), z0));
+                let mut a1 = A::vfma(A::splat(b[3]), z1, A::vmul(A::splat(b[2]), z0));
+                for (k, wk) in wv.iter().enumerate() {
+                    a0 = A::vfma(A::splat(gb[0][k]), *wk, a0);
+                    a1 = A::vfma(A::splat(gb[1][k]), *wk, a1);
+                }
+                A::store(a0, &mut zb[0][v..]);
+                A::store(a1, &mut zb[1][v..]);
+            }
+        }
+    }
+
+    fn physical<const L: usize>(&self, z: &[[f64; L]], lane: usize) -> Vec<f64> {
+        (0..self.n)
+            .map(|i| {
+                (0..self.n)
+                    .map(|j| self.w[i * self.n + j] * z[j][lane])
+                    .sum()
+            })
+            .collect()
+    }
+}
+
+impl Kern for Dense {
+    fn state_len(&self) -> usize {
+        self.n4
+    }
+    fn outputs(&self) -> usize {
+        self.p
+    }
+
+    #[inline(always)]
+    fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
+        &self,
+        z: &mut [[f64; L]],
+        scratch: &mut [[f64; L]],
+        w: &[[f64; L]; 8],
+        mask: &[f64; L],
+        acc: &mut [[f64; L]],
+    ) {
+        if Y {
+            outputs_into::<A, L, P>(&self.ct, &self.d, z, w, mask, acc);
+        }
+        let n4 = self.n4;
+        for v in (0..L).step_by(4) {
+            let mut wv = [A::splat(0.0); 8];
+            for (wk, src) in wv.iter_mut().zip(w) {
+                *wk = A::load(&src[v..]);
+            }
+            for (i4, out) in scratch.chunks_exact_mut(4).enumerate() {
+                let gr = &self.gamma[4 * i4..4 * i4 + 4];
+                let mut a = [A::splat(0.0); 4];
+                for (ar, g) in a.iter_mut().zip(gr) {
+                    *ar = A::vmul(A::splat(g[0]), wv[0]);
+                }
+                for (k, wk) in wv.iter().enumerate().skip(1) {
+                    for (r, ar) in a.iter_mut().enumerate() {
+                        *ar = A::vfma(A::splat(gr[r][k]), *wk, *ar);
+                    }
+                }
+                let rows = &self.phi[4 * i4 * n4..(4 * i4 + 4) * n4];
+                for (j, zj) in z.iter().enumerate() {
+                    let zv = A::load(&zj[v..]);
+                    for (r, ar) in a.iter_mut().enumerate() {
+                        *ar = A::vfma(A::splat(rows[r * n4 + j]), zv, *ar);
+                    }
+                }
+                for (o, ar) in out.iter_mut().zip(a) {
+                    A::store(ar, &mut o[v..]);
+                }
+            }
+        }
+        z.copy_from_slice(scratch);
+    }
+
+    fn physical<const L: usize>(&self, z: &[[f64; L]], lane: usize) -> Vec<f64> {
+        (0..self.n).map(|i| z[i][lane]).collect()
+    }
+}

@@ -1,0 +1,160 @@
+//! Arithmetic of the batched kernels: scalar multiply-adds and 4-lane f64 vectors, per
+//! instruction set ([`Isa`]).
+//!
+//! Owns: the [`Simd`] trait and its two implementations (AVX2+FMA, portable), and runtime
+//! detection of the instruction set. Every kernel takes its multiply-adds and vectors from here,
+//! so a kernel's rounding is fixed by its instruction set alone (the same on every lane and in
+//! every block). It must not know about systems, tracks or runs.
+
+/// An instruction set: scalar multiply-add and 4-lane f64 vectors.
+pub(super) trait Simd {
+    type V: Copy;
+    /// a·b + c, scalar.
+    fn fma(a: f64, b: f64, c: f64) -> f64;
+    fn splat(a: f64) -> Self::V;
+    /// Lanes p[0..4].
+    fn load(p: &[f64]) -> Self::V;
+    fn store(v: Self::V, p: &mut [f64]);
+    /// a·b + c, lane by lane.
+    fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V;
+    fn vmul(a: Self::V, b: Self::V) -> Self::V;
+    fn vsub(a: Self::V, b: Self::V) -> Self::V;
+    /// ⌊a⌋, lane by lane.
+    fn vfloor(a: Self::V) -> Self::V;
+    /// b where x > y, else a, lane by lane.
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V;
+}
+
+/// AVX2 vectors with FMA (one rounding per multiply-add).
+#[cfg(target_arch = "x86_64")]
+pub(super) struct Avx2;
+
+#[cfg(target_arch = "x86_64")]
+impl Simd for Avx2 {
+    type V = std::arch::x86_64::__m256d;
+    // SAFETY (every method): only reached from `run_block_avx2`, which runs when the CPU has
+    // AVX2 and FMA; loads and stores index four in-bounds lanes of a slice.
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn splat(a: f64) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_set1_pd(a) }
+    }
+    #[inline(always)]
+    fn load(p: &[f64]) -> Self::V {
+        assert!(p.len() >= 4);
+        unsafe { std::arch::x86_64::_mm256_loadu_pd(p.as_ptr()) }
+    }
+    #[inline(always)]
+    fn store(v: Self::V, p: &mut [f64]) {
+        assert!(p.len() >= 4);
+        unsafe { std::arch::x86_64::_mm256_storeu_pd(p.as_mut_ptr(), v) }
+    }
+    #[inline(always)]
+    fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_fmadd_pd(a, b, c) }
+    }
+    #[inline(always)]
+    fn vmul(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn vsub(a: Self::V, b: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_sub_pd(a, b) }
+    }
+    #[inline(always)]
+    fn vfloor(a: Self::V) -> Self::V {
+        unsafe { std::arch::x86_64::_mm256_floor_pd(a) }
+    }
+    #[inline(always)]
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V {
+        use std::arch::x86_64::{_mm256_blendv_pd, _mm256_cmp_pd, _CMP_GT_OQ};
+        unsafe { _mm256_blendv_pd(a, b, _mm256_cmp_pd::<_CMP_GT_OQ>(x, y)) }
+    }
+}
+
+/// Plain Rust, 4 lanes as an array: fused multiply-add where the build target has FMA, else
+/// multiply then add.
+pub(super) struct Portable;
+
+impl Portable {
+    #[inline(always)]
+    fn madd(a: f64, b: f64, c: f64) -> f64 {
+        if cfg!(any(target_feature = "fma", target_arch = "aarch64")) {
+            a.mul_add(b, c)
+        } else {
+            a * b + c
+        }
+    }
+}
+
+impl Simd for Portable {
+    type V = [f64; 4];
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        Self::madd(a, b, c)
+    }
+    #[inline(always)]
+    fn splat(a: f64) -> Self::V {
+        [a; 4]
+    }
+    #[inline(always)]
+    fn load(p: &[f64]) -> Self::V {
+        [p[0], p[1], p[2], p[3]]
+    }
+    #[inline(always)]
+    fn store(v: Self::V, p: &mut [f64]) {
+        p[..4].copy_from_slice(&v);
+    }
+    #[inline(always)]
+    fn vfma(a: Self::V, b: Self::V, c: Self::V) -> Self::V {
+        std::array::from_fn(|l| Self::madd(a[l], b[l], c[l]))
+    }
+    #[inline(always)]
+    fn vmul(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] * b[l])
+    }
+    #[inline(always)]
+    fn vsub(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l] - b[l])
+    }
+    #[inline(always)]
+    fn vfloor(a: Self::V) -> Self::V {
+        std::array::from_fn(|l| a[l].floor())
+    }
+    #[inline(always)]
+    fn select_gt(x: Self::V, y: Self::V, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|l| if x[l] > y[l] { b[l] } else { a[l] })
+    }
+}
+
+/// Instruction sets the kernels are compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// x86-64 AVX2 with FMA (runtime-detected).
+    Avx2Fma,
+    /// Whatever the build targets (FMA only where the target has it).
+    Portable,
+}
+
+impl Isa {
+    /// The best one this CPU has.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+                return Isa::Avx2Fma;
+            }
+        }
+        Isa::Portable
+    }
+
+    pub(super) fn label(self) -> &'static str {
+        match self {
+            Isa::Avx2Fma => "AVX2+FMA",
+            Isa::Portable => "portable",
+        }
+    }
+}
