@@ -1,0 +1,255 @@
+//! What the analysis takes and returns: [`DetectOptions`] and the typed results
+//! ([`DetectResults`] and its parts).
+//!
+//! Owns: the options and their range check, and the result structs that the CSV writer, the
+//! report and the CLI read. It must not compute statistics.
+
+use serde::Serialize;
+
+use super::{ConfigKind, Damper, DetectError, IsolationResult, OperatingPoint, RocCurve};
+
+/// Analysis options.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectOptions {
+    /// False-alarm rates at which Pd and thresholds are reported (each in [0, 1)).
+    pub pfas: Vec<f64>,
+    /// Detection probability that defines the minimum detectable reduction (in (0, 1]).
+    pub pd_target: f64,
+    /// False-alarm rate used for sensitivity curves and the minimum detectable reduction.
+    pub sensitivity_pfa: f64,
+    /// Upper limit of the normal operating area per point name, m/s² (the paper's rule).
+    pub paper_limits: Vec<(String, f64)>,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        DetectOptions {
+            pfas: vec![0.01, 0.05],
+            pd_target: 0.9,
+            sensitivity_pfa: 0.05,
+            paper_limits: Vec::new(),
+        }
+    }
+}
+
+impl DetectOptions {
+    /// Check every option's range.
+    pub fn validate(&self) -> Result<(), DetectError> {
+        let rate = |name, value: f64| {
+            if (0.0..1.0).contains(&value) {
+                Ok(())
+            } else {
+                Err(DetectError::BadOption {
+                    name,
+                    value,
+                    expected: "0 <= pfa < 1",
+                })
+            }
+        };
+        for (i, &p) in self.pfas.iter().enumerate() {
+            rate("pfas", p)?;
+            if self.pfas[..i].contains(&p) {
+                return Err(DetectError::BadOption {
+                    name: "pfas",
+                    value: p,
+                    expected: "each pfa listed once",
+                });
+            }
+        }
+        rate("sensitivity_pfa", self.sensitivity_pfa)?;
+        if !(self.pd_target > 0.0 && self.pd_target <= 1.0) {
+            return Err(DetectError::BadOption {
+                name: "pd_target",
+                value: self.pd_target,
+                expected: "0 < pd_target <= 1",
+            });
+        }
+        for (_, limit) in &self.paper_limits {
+            if !(limit.is_finite() && *limit >= 0.0) {
+                return Err(DetectError::BadOption {
+                    name: "paper_limits",
+                    value: *limit,
+                    expected: "finite and >= 0 m/s²",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One damping configuration found in the table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConfigSummary {
+    /// Configuration id from the table.
+    pub config: u32,
+    /// Damping factors c11, c12, c21, c22 (1 = healthy).
+    pub damping: [f64; 4],
+    /// Healthy, single-damper fault or multi.
+    pub kind: ConfigKind,
+    /// Human label: `healthy`, `c11=0.50`, `multi:c11=0.50,c22=0.75`.
+    pub label: String,
+    /// Number of rows (samples).
+    pub n_rows: usize,
+}
+
+/// Which detection feature a result is for.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub enum Feature {
+    /// One point's RMS.
+    Point(String),
+    /// RMS of `numerator` over RMS of `denominator`.
+    Ratio {
+        /// Point on top.
+        numerator: String,
+        /// Point below.
+        denominator: String,
+    },
+    /// Fisher discriminant on (ln a, ln b), the best pair for this configuration.
+    Best2 {
+        /// First point of the pair (in table order).
+        a: String,
+        /// Second point of the pair.
+        b: String,
+    },
+}
+
+impl Feature {
+    /// The feature name used in the CSV files: `B11`, `B11/B21` or `best2`.
+    pub fn name(&self) -> String {
+        match self {
+            Feature::Point(p) => p.clone(),
+            Feature::Ratio {
+                numerator,
+                denominator,
+            } => format!("{numerator}/{denominator}"),
+            Feature::Best2 { .. } => "best2".to_string(),
+        }
+    }
+
+    /// The pair behind `best2` as `B11+B21` (empty for other features).
+    pub fn pair(&self) -> String {
+        match self {
+            Feature::Best2 { a, b } => format!("{a}+{b}"),
+            _ => String::new(),
+        }
+    }
+}
+
+/// Detection statistics of one feature for one fault configuration against the healthy rows.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FeatureResult {
+    /// The feature.
+    pub kind: Feature,
+    /// Fault configuration id.
+    pub config: u32,
+    /// Its label.
+    pub label: String,
+    /// Its kind (single-damper faults carry damper and reduction).
+    pub fault: ConfigKind,
+    /// Faulty samples scored.
+    pub n_pos: usize,
+    /// Healthy samples scored.
+    pub n_neg: usize,
+    /// Area under the ROC curve (ties count half).
+    pub auc: f64,
+    /// Operating points at each of [`DetectOptions::pfas`], same order.
+    pub at_pfa: Vec<OperatingPoint>,
+    /// Operating point at [`DetectOptions::sensitivity_pfa`].
+    pub at_sensitivity_pfa: OperatingPoint,
+    /// The ROC curve (kept for point and `best2` features only).
+    pub roc: Option<RocCurve>,
+}
+
+/// One tested reduction level on a sensitivity curve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensitivityPoint {
+    /// Configuration id.
+    pub config: u32,
+    /// Damping reduction (1 − factor).
+    pub reduction: f64,
+    /// The operating point at the sensitivity false-alarm rate.
+    pub op: OperatingPoint,
+    /// For `best2`: the pair used at this level (`B11+B21`), else empty.
+    pub pair: String,
+}
+
+/// Pd against reduction for one damper and one feature, with the minimum detectable reduction.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensitivityCurve {
+    /// The damper.
+    pub damper: Damper,
+    /// Feature name (`B11`, `B11/B21`, `best2`).
+    pub feature: String,
+    /// Tested levels in increasing reduction.
+    pub points: Vec<SensitivityPoint>,
+    /// Smallest tested reduction with Pd ≥ pd_target at the sensitivity Pfa, if any.
+    pub min_reduction_tested: Option<f64>,
+    /// Linearly interpolated reduction at which Pd reaches pd_target, if any level reaches it.
+    pub min_reduction_interpolated: Option<f64>,
+}
+
+/// Alarms of the paper's rule on one configuration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RuleDetection {
+    /// Configuration id.
+    pub config: u32,
+    /// Its label.
+    pub label: String,
+    /// Its kind.
+    pub fault: ConfigKind,
+    /// Samples.
+    pub n: usize,
+    /// Samples that raised an alarm.
+    pub alarms: usize,
+    /// alarms / n (Pd for a fault, false-alarm rate for a healthy configuration).
+    pub rate: f64,
+}
+
+/// The paper's fixed-limit rule for one point or for `any` point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PaperRuleResult {
+    /// Point name, or `any` for the OR over every given point.
+    pub rule: String,
+    /// The limits used, m/s².
+    pub limits: Vec<(String, f64)>,
+    /// Healthy samples (pooled).
+    pub n_healthy: usize,
+    /// Healthy samples that raised an alarm.
+    pub false_alarms: usize,
+    /// false_alarms / n_healthy.
+    pub false_alarm_rate: f64,
+    /// Per configuration (healthy ones included), by config id.
+    pub per_config: Vec<RuleDetection>,
+}
+
+/// Everything [`analyze`](super::analyze) found, in typed form for the report and the CLI.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectResults {
+    /// Point names, in table order.
+    pub points: Vec<String>,
+    /// The options used.
+    pub options: DetectOptions,
+    /// Every configuration, by config id.
+    pub configs: Vec<ConfigSummary>,
+    /// Healthy samples (pooled over healthy configurations).
+    pub n_healthy: usize,
+    /// Per fault configuration (by id) and feature (points, ratios, best2).
+    pub features: Vec<FeatureResult>,
+    /// Pd against reduction per damper and feature (single-damper faults).
+    pub sensitivity: Vec<SensitivityCurve>,
+    /// The paper's rule: one entry per known point in `paper_limits`, then `any`.
+    pub paper_rule: Vec<PaperRuleResult>,
+    /// Which damper failed; `None` when the table has no single-damper fault or no even/odd split.
+    pub isolation: Option<IsolationResult>,
+    /// Things skipped and why (for the CLI to print).
+    pub warnings: Vec<String>,
+}
+
+impl DetectResults {
+    /// The result of feature `name` (`B11`, `B11/B21`, `best2`) for configuration `config`.
+    pub fn feature(&self, name: &str, config: u32) -> Option<&FeatureResult> {
+        self.features
+            .iter()
+            .find(|f| f.config == config && f.kind.name() == name)
+    }
+}
