@@ -1,5 +1,5 @@
-//! The commands: one module per subcommand, each taking validated values from [`crate::cli`]
-//! and calling the services. This is the only layer that prints: results on stdout, progress
+//! The commands: one module per subcommand, each taking the validated values the `cli` layer
+//! hands it and calling the services. This is the only layer that prints: results on stdout, progress
 //! and messages on stderr.
 
 pub mod bench;
