@@ -2,10 +2,10 @@
 //! directly under src/) refers only to modules of its own or a lower layer, and the module graph
 //! has no cycle.
 //!
-//! A reference is a `crate::NAME` path (in code, or as an intra-doc link, which rustdoc resolves;
-//! a path merely quoted in prose is not one), a name in a `use crate::{...}` group, or a `super::` chain that climbs to the crate
-//! root. Plain comments and string literals are not references. A new top-level module fails this
-//! test until it is given a layer in [`LAYERS`].
+//! A reference is a `crate::NAME` path (in code, or as an intra-doc link, which rustdoc
+//! resolves; a path merely quoted in prose is not one), a name in a `use crate::{...}` group, or
+//! a `super::` chain that climbs to the crate root. Plain comments and string literals are not
+//! references. A new top-level module fails this test until it is given a layer in [`LAYERS`].
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
