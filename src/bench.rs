@@ -48,7 +48,7 @@ struct Row {
     runs: usize,
     seconds: f64,
     system_steps: f64,
-    /// f64 or f32 ceiling [GFLOP/s] the row is compared with, and its name.
+    /// f64 or f32 ceiling (GFLOP/s) the row is compared with, and its name.
     ceiling: Option<(f64, &'static str)>,
     /// Worst relative RMS difference from the f64 reference engine.
     accuracy: Option<f64>,
@@ -134,7 +134,7 @@ fn num(v: &serde_json::Value, k: &str) -> Option<f64> {
     v.get(k).and_then(|x| x.as_f64())
 }
 
-/// Peak RSS [MiB] of this process while it runs the default study's sweep with
+/// Peak RSS (MiB) of this process while it runs the default study's sweep with
 /// `realizations` per configuration on the CPU engine, in-process: the kernel's high-water mark
 /// is reset first (Linux `clear_refs` 5), so the figure is the sweep's peak over the bench's own
 /// baseline memory, not the bench's earlier peak.

@@ -151,10 +151,10 @@ pub struct Common {
     /// Track quality (UIC 518): QN1 (σ = 1.4 mm) or QN2 (1.7 mm).
     #[arg(long, value_parser = ["QN1", "QN2"], ignore_case = true)]
     pub quality: Option<String>,
-    /// σ of the track irregularities over 3–25 m [mm] (overrides --quality).
+    /// σ of the track irregularities over 3–25 m, in mm (overrides --quality).
     #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub sigma_mm: Option<f64>,
-    /// Speed [km/h].
+    /// Speed (km/h).
     #[arg(long, value_name = "KMH", allow_hyphen_values = true)]
     pub speed: Option<f64>,
     /// Damping factors of c_b, e.g. c11=0.5,c21=1.

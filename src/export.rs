@@ -10,7 +10,7 @@
 //! - `phi.npy` n×n, `gamma.npy` n×2m, `c.npy` p×n, `d.npy` p×2m: the shifted-state recursion
 //!   x̃ₙ₊₁ = Φ x̃ₙ + Γ wₙ, yₙ = C̃ x̃ₙ + D̃ wₙ, wₙ = [η₁..η₄, η̇₁..η̇₄] (η̇ = dη/dt);
 //! - `a.npy` n×n, `b.npy` n×m, `cc.npy` p×n, `dc.npy` p×m: ẋ = A x + B η, y = C x + D η;
-//! - `omega.npy` N×K [rad/m], `amp.npy` N×K [m], `phase.npy` N×K [rad]: each run's lines;
+//! - `omega.npy` N×K (rad/m), `amp.npy` N×K (m), `phase.npy` N×K (rad): each run's lines;
 //! - `meta.json`: the time grid, speeds, delays, ramp, point names and the reference mean squares.
 //!
 //! `DIR` may be absent, an empty folder, or an earlier export (a folder holding only export files,

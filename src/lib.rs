@@ -18,7 +18,7 @@
 //! 3. services — [`jobs`] (scenario → systems, time grids, runs, the sweep's Monte Carlo plan),
 //!    [`backend`] (auto/cpu/gpu), [`sweep`] (batches, runs.csv folders, resume, merge),
 //!    [`detect`] (ROC/AUC, Pd at Pfa, sensitivity, isolation), [`report`] (figures, the study
-//!    and paper reports), [`export`] and [`bench`].
+//!    and paper reports), [`export`] and [`bench`](mod@bench).
 //! 4. core — [`scenario`], [`model`], [`track`], [`engine`] (discretisation, the reference
 //!    and batched CPU engines, the spectral method), [`gpu`] (the WGSL engine), [`runs_csv`]
 //!    (the runs.csv schema), [`paper`] (the paper's printed numbers) and [`files`] (atomic

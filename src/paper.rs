@@ -4,12 +4,12 @@
 //!
 //! Must not: compute anything from the model.
 
-/// Measured means of §4 (band-passed, Fig. 13) [m/s²]: B1, B2, Bw1, Bw2.
+/// Measured means of §4, band-passed as in Fig. 13 (m/s²): B1, B2, Bw1, Bw2.
 pub const MEASURED_MEAN: [f64; 4] = [1.56, 1.69, 1.44, 1.48];
-/// Measured dispersion intervals (normal operating area) of Fig. 13 [m/s²].
+/// Measured dispersion intervals (normal operating area) of Fig. 13 (m/s²).
 pub const MEASURED_RANGE: [(f64, f64); 4] =
     [(1.38, 1.83), (1.38, 2.19), (1.09, 1.90), (1.13, 1.94)];
-/// Table 2 as printed [%] (unsigned): QN1, QN2 per point.
+/// Table 2 as printed (%, unsigned): QN1, QN2 per point.
 pub const TABLE2_QN1: [f64; 4] = [11.54, 10.65, 18.75, 20.27];
 pub const TABLE2_QN2: [f64; 4] = [7.69, 8.87, 1.39, 3.38];
 /// Signs implied by the printed values: the QN1/QN2 ratio of every simulated RMS must be
@@ -18,7 +18,7 @@ pub const TABLE2_QN2: [f64; 4] = [7.69, 8.87, 1.39, 3.38];
 pub const TABLE2_SIGN_QN1: [f64; 4] = [-1.0, -1.0, -1.0, -1.0];
 pub const TABLE2_SIGN_QN2: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
 
-/// The paper's simulated RMS implied by Table 2 [m/s²].
+/// The paper's simulated RMS implied by Table 2 (m/s²).
 pub fn paper_simulated(qn2: bool) -> [f64; 4] {
     let (pct, sign) = if qn2 {
         (TABLE2_QN2, TABLE2_SIGN_QN2)
@@ -41,7 +41,7 @@ pub const POINTS: [(&str, &str); 4] = [
     ("Bw21", "Bw2"),
 ];
 
-/// The normal operating area (min, max) of Fig. 13 [m/s²] of a point under either name.
+/// The normal operating area (min, max) of Fig. 13 (m/s²) of a point under either name.
 pub fn normal_area(point: &str) -> Option<(f64, f64)> {
     POINTS
         .iter()

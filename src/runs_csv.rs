@@ -2,7 +2,7 @@
 //! the sweep) and the one row parser (used by resume, merge and the detection reader).
 //!
 //! A row is one window of one run: `config,realization,window,c11,c12,c21,c22,sigma_mm,
-//! speed_kmh`, then the RMS at every measurement point [m/s²]. Numbers are written in Rust's
+//! speed_kmh`, then the RMS at every measurement point (m/s²). Numbers are written in Rust's
 //! shortest round-trip form, so a row read back is bit-identical to the one written.
 //!
 //! Must not: know where the rows come from (sweep, merge, measured data) or what they are used
@@ -43,11 +43,11 @@ pub struct RunRow {
     pub window: u32,
     /// Damping factors c11, c12, c21, c22 (fractions of c_b; 1 = healthy, 0 = removed).
     pub damping: [f64; 4],
-    /// Track irregularity standard deviation [mm].
+    /// Track irregularity standard deviation (mm).
     pub sigma_mm: f64,
-    /// Vehicle speed [km/h].
+    /// Vehicle speed (km/h).
     pub speed_kmh: f64,
-    /// RMS acceleration at each measurement point [m/s²], in header order.
+    /// RMS acceleration at each measurement point (m/s²), in header order.
     pub rms: Vec<f64>,
 }
 

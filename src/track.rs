@@ -7,9 +7,9 @@
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Ω_c of ORE B176 [rad/m].
+/// Ω_c of ORE B176 (rad/m).
 pub const OMEGA_C: f64 = 0.8246;
-/// Ω_r of ORE B176 [rad/m].
+/// Ω_r of ORE B176 (rad/m).
 pub const OMEGA_R: f64 = 0.0206;
 
 /// UIC 518 track quality levels at 120–160 km/h.
@@ -20,7 +20,7 @@ pub enum Quality {
 }
 
 impl Quality {
-    /// σ of the vertical irregularities over 3–25 m [mm].
+    /// σ of the vertical irregularities over 3–25 m (mm).
     pub fn sigma_mm(self) -> f64 {
         match self {
             Quality::QN1 => 1.4,
@@ -40,21 +40,21 @@ impl Quality {
 /// What the synthesis needs to know about the track (the `[track]` section, resolved).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackSpec {
-    /// σ over `sigma_band_m` [mm].
+    /// σ over `sigma_band_m` (mm).
     pub sigma_mm: f64,
-    /// Wavelength band over which σ is defined [m] (min, max).
+    /// Wavelength band over which σ is defined (m; min, max).
     pub sigma_band_m: [f64; 2],
-    /// Wavelength band of the synthesis [m] (min, max).
+    /// Wavelength band of the synthesis (m; min, max).
     pub wavelength_m: [f64; 2],
     /// Number of spectral lines N + 1.
     pub components: usize,
-    /// Length of the smoothing ramp L_0 [m].
+    /// Length of the smoothing ramp L_0 (m).
     pub ramp_m: f64,
     /// Jitter each line uniformly within its bin (breaks the 2π/ΔΩ periodicity).
     pub jitter: bool,
 }
 
-/// ORE B176 PSD Φ(Ω) = A Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²)) [m² / (rad/m)].
+/// ORE B176 PSD Φ(Ω) = A Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²)), in m²/(rad/m).
 pub fn psd(omega_rad_m: f64, a: f64) -> f64 {
     let w2 = omega_rad_m * omega_rad_m;
     a * OMEGA_C * OMEGA_C / ((w2 + OMEGA_R * OMEGA_R) * (w2 + OMEGA_C * OMEGA_C))
@@ -67,7 +67,7 @@ pub fn i0(omega1: f64, omega2: f64) -> f64 {
     prim(omega2) - prim(omega1)
 }
 
-/// Wavenumber 2π/Λ [rad/m] of a wavelength [m].
+/// Wavenumber 2π/Λ (rad/m) of a wavelength (m).
 pub fn wavenumber(wavelength_m: f64) -> f64 {
     2.0 * PI / wavelength_m
 }
@@ -82,11 +82,11 @@ pub fn quality_constant(sigma_m: f64, band_m: [f64; 2]) -> f64 {
 /// The deterministic part of a realization: line wavenumbers and amplitudes.
 #[derive(Debug, Clone)]
 pub struct Lines {
-    /// Ω_k [rad/m].
+    /// Ω_k (rad/m).
     pub omega_rad_m: Vec<f64>,
-    /// U_k = sqrt(Φ(Ω_k) ΔΩ / π) [m].
+    /// U_k = sqrt(Φ(Ω_k) ΔΩ / π), in m.
     pub amp_m: Vec<f64>,
-    /// ΔΩ [rad/m].
+    /// ΔΩ (rad/m).
     pub d_omega: f64,
 }
 
@@ -145,7 +145,7 @@ pub struct Realization {
     pub amp_m: Vec<f64>,
     /// φ_k uniform in [−π, π).
     pub phase_rad: Vec<f64>,
-    /// L_0 [m].
+    /// L_0 (m).
     pub ramp_m: f64,
 }
 
@@ -222,7 +222,7 @@ impl Realization {
         (f * s, df * s + f * ds)
     }
 
-    /// Variance of the lines whose wavelength lies in `band_m` [m²] (Σ U_k²/2).
+    /// Variance Σ U_k²/2 of the lines whose wavelength lies in `band_m` (m²).
     pub fn band_variance(&self, band_m: [f64; 2]) -> f64 {
         let (w1, w2) = (wavenumber(band_m[1]), wavenumber(band_m[0]));
         self.omega_rad_m

@@ -1,6 +1,6 @@
 //! The commands: one module per subcommand, each taking the validated values the `cli` layer
-//! hands it and calling the services. This is the only layer that prints: results on stdout, progress
-//! and messages on stderr.
+//! hands it and calling the services. This is the only layer that prints: results on stdout,
+//! progress and messages on stderr.
 
 pub mod bench;
 pub mod export;
@@ -113,7 +113,7 @@ pub(crate) fn progress_fn(quiet: bool) -> Box<dyn Fn(u64, u64) + Sync> {
     })
 }
 
-/// This process's peak resident set size [MiB] (Linux: VmHWM), if known.
+/// This process's peak resident set size in MiB (Linux: VmHWM), if known.
 pub fn peak_rss_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;

@@ -14,7 +14,7 @@ use crate::model::StateSpace;
 /// The discrete system one time step advances; shared by every run with the same damping.
 #[derive(Debug, Clone)]
 pub struct DiscreteSystem {
-    /// Step [s].
+    /// Step (s).
     pub dt_s: f64,
     /// Φ = e^{Ah} (n × n).
     pub phi: DMatrix<f64>,

@@ -1,9 +1,10 @@
 //! Engines that turn a model and a track realization into accelerations and their RMS.
 //!
-//! Owns: the discretisation ([`discretize`]), the time grid (steps, evaluation start, windows),
-//! the CPU f64 time-stepping reference ([`cpu`]), the closed-form steady state and the exact
-//! stationary spectral RMS ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement
-//! [`Backend`] over batches of [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
+//! Owns: the discretisation ([`discretize()`]), the time grid (steps, evaluation start, windows),
+//! the CPU f64 time-stepping reference ([`reference`](mod@reference)), the batched CPU engine
+//! ([`batched`]), the closed-form steady state and the exact stationary spectral RMS
+//! ([`spectral`]). Backends (CPU here, GPU in `crate::gpu`) implement [`Backend`] over batches of
+//! [`RunJob`]s. Knows nothing of CSV, ROC or the CLI.
 
 pub mod batched;
 pub mod cancel;
@@ -64,7 +65,7 @@ pub struct GridSpec {
     pub ramp_m: f64,
     pub delay_max_m: f64,
     pub settle_s: f64,
-    /// Window length [s]; 0 = the whole evaluation interval as one window.
+    /// Window length (s); 0 = the whole evaluation interval as one window.
     pub window_s: f64,
 }
 
@@ -122,12 +123,12 @@ pub struct RunJob {
     pub system: Arc<DiscreteSystem>,
     pub track: Arc<Realization>,
     pub speed_mps: f64,
-    /// Distance behind the leading wheelset for each wheelset [m].
+    /// Distance behind the leading wheelset for each wheelset (m).
     pub delays_m: [f64; 4],
     pub grid: TimeGrid,
 }
 
-/// The reduced result of a run: mean square of every output point per window [(m/s²)²].
+/// The reduced result of a run: mean square of every output point per window, in (m/s²)².
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOutput {
     /// `mean_square[window][point]`.
@@ -135,7 +136,7 @@ pub struct RunOutput {
 }
 
 impl RunOutput {
-    /// RMS per window and point [m/s²].
+    /// RMS per window and point (m/s²).
     pub fn rms(&self) -> Vec<Vec<f64>> {
         self.mean_square
             .iter()

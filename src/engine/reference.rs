@@ -57,11 +57,11 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// What [`simulate`] records per sample.
 #[derive(Debug, Clone, Default)]
 pub struct History {
-    /// Time [s] of each recorded sample.
+    /// Time (s) of each recorded sample.
     pub t_s: Vec<f64>,
-    /// Accelerations `y[sample][point]` [m/s²].
+    /// Accelerations `y[sample][point]` (m/s²).
     pub y: Vec<Vec<f64>>,
-    /// Irregularity under each wheelset `eta[sample][wheelset]` [m].
+    /// Irregularity under each wheelset `eta[sample][wheelset]` (m).
     pub eta: Vec<[f64; 4]>,
 }
 
@@ -84,8 +84,8 @@ pub fn simulate(
     Ok((out, hist))
 }
 
-/// A sample handed to an observer: time [s], the irregularity under each wheelset [m] and the
-/// accelerations at every point [m/s²].
+/// A sample handed to an observer: time (s), the irregularity under each wheelset (m) and the
+/// accelerations at every point (m/s²).
 pub type Observer<'a> = dyn FnMut(f64, &[f64; 4], &[f64]) + 'a;
 
 /// Integrates one run over every sample of its grid, handing each sample to `observe` (so a

@@ -49,7 +49,7 @@ pub fn line_gains(
         .collect()
 }
 
-/// Exact stationary RMS of every output point for lines with amplitudes `amp_m` [m/s²].
+/// Exact stationary RMS of every output point for lines with amplitudes `amp_m` (m/s²).
 pub fn stationary_rms(
     ss: &StateSpace,
     omega_rad_m: &[f64],

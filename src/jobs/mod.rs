@@ -123,7 +123,7 @@ pub fn run_jobs(
         .collect())
 }
 
-/// Exact stationary RMS of the `[run]` configuration [m/s²], in point order.
+/// Exact stationary RMS of the `[run]` configuration (m/s²), in point order.
 pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
     let l = track::lines(&sc.track_spec(sc.sigma_mm()));
     engine::spectral::stationary_rms(

@@ -76,7 +76,7 @@ pub const N_INPUTS: usize = 4;
 #[derive(Debug, Clone)]
 pub struct Model {
     pub kind: ModelKind,
-    /// Mass matrix (diagonal) [kg, kg m²].
+    /// Mass matrix, diagonal (kg, kg m²).
     pub m: DMatrix<f64>,
     /// Damping matrix.
     pub c: DMatrix<f64>,

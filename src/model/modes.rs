@@ -7,9 +7,9 @@ use super::{Model, StateSpace};
 /// One complex mode pair of the damped system.
 #[derive(Debug, Clone)]
 pub struct Mode {
-    /// Undamped natural frequency |λ|/2π [Hz].
+    /// Undamped natural frequency |λ|/2π (Hz).
     pub frequency_hz: f64,
-    /// Damped frequency Im λ / 2π [Hz] (0 for an overdamped real pole).
+    /// Damped frequency Im λ / 2π (Hz; 0 for an overdamped real pole).
     pub damped_frequency_hz: f64,
     /// Damping ratio −Re λ / |λ|.
     pub damping_ratio: f64,
@@ -77,7 +77,7 @@ fn eigenvector(a: &DMatrix<Complex<f64>>, lam: Complex<f64>) -> DVector<Complex<
     v
 }
 
-/// Largest eigenvalue modulus of A [rad/s]: sets the explicit-integrator stability limit.
+/// Largest eigenvalue modulus of A (rad/s): sets the explicit-integrator stability limit.
 pub fn spectral_radius(ss: &StateSpace) -> f64 {
     ss.a.clone()
         .complex_eigenvalues()

@@ -11,51 +11,52 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
-    /// m_c, carbody mass [kg].
+    /// m_c, carbody mass (kg).
     pub carbody_mass: f64,
-    /// m_b, bogie frame mass [kg].
+    /// m_b, bogie frame mass (kg).
     pub bogie_mass: f64,
-    /// m_w, wheelset mass [kg].
+    /// m_w, wheelset mass (kg).
     pub wheelset_mass: f64,
-    /// m_r, equivalent track mass per wheelset [kg] (split into two rails of m_r/2 in the 20-DOF model).
+    /// m_r, equivalent track mass per wheelset (kg; split into two rails of m_r/2 in the 20-DOF
+    /// model).
     pub track_mass: f64,
-    /// L_c, carbody length [m].
+    /// L_c, carbody length (m).
     pub carbody_length: f64,
-    /// 2a_c, carbody wheelbase (bogie pivot distance) [m].
+    /// 2a_c, carbody wheelbase, the bogie pivot distance (m).
     pub carbody_wheelbase: f64,
-    /// 2a_b, bogie wheelbase [m].
+    /// 2a_b, bogie wheelbase (m).
     pub bogie_wheelbase: f64,
-    /// J_cθ, carbody pitch inertia [kg m²]. The paper prints 1.840×10³, a typo for 1.84×10⁶.
+    /// J_cθ, carbody pitch inertia (kg m²). The paper prints 1.840×10³, a typo for 1.84×10⁶.
     pub carbody_pitch_inertia: f64,
-    /// J_bθ, bogie pitch inertia [kg m²].
+    /// J_bθ, bogie pitch inertia (kg m²).
     pub bogie_pitch_inertia: f64,
-    /// J_bφ, bogie roll inertia [kg m²]; not in the paper (see docs/model.md).
+    /// J_bφ, bogie roll inertia (kg m²); not in the paper (see docs/model.md).
     pub bogie_roll_inertia: f64,
-    /// J_wφ, wheelset roll inertia [kg m²]; not in the paper (see docs/model.md).
+    /// J_wφ, wheelset roll inertia (kg m²); not in the paper (see docs/model.md).
     pub wheelset_roll_inertia: f64,
-    /// m_mc, carbody modal mass of the first vertical bending mode [kg].
+    /// m_mc, carbody modal mass of the first vertical bending mode (kg).
     pub bending_modal_mass: f64,
-    /// c_mc, carbody modal damping [N s/m].
+    /// c_mc, carbody modal damping (N s/m).
     pub bending_modal_damping: f64,
-    /// k_mc, carbody modal stiffness [N/m].
+    /// k_mc, carbody modal stiffness (N/m).
     pub bending_modal_stiffness: f64,
-    /// 2k_c, secondary suspension stiffness per bogie [N/m].
+    /// 2k_c, secondary suspension stiffness per bogie (N/m).
     pub secondary_stiffness: f64,
-    /// 2c_c, secondary suspension damping per bogie [N s/m].
+    /// 2c_c, secondary suspension damping per bogie (N s/m).
     pub secondary_damping: f64,
-    /// k_b, primary suspension stiffness per wheel [N/m].
+    /// k_b, primary suspension stiffness per wheel (N/m).
     pub primary_stiffness: f64,
-    /// c_b, primary suspension damping per wheel [N s/m] (the reference damping constant).
+    /// c_b, primary suspension damping per wheel (N s/m; the reference damping constant).
     pub primary_damping: f64,
-    /// k_r, track stiffness per rail [N/m] (2k_r per wheelset).
+    /// k_r, track stiffness per rail (N/m; 2k_r per wheelset).
     pub track_stiffness: f64,
-    /// c_r, track damping per rail [N s/m] (2c_r per wheelset).
+    /// c_r, track damping per rail (N s/m; 2c_r per wheelset).
     pub track_damping: f64,
-    /// k_H, linearised wheel–rail contact stiffness per wheel [N/m] (2k_H per wheelset).
+    /// k_H, linearised wheel–rail contact stiffness per wheel (N/m; 2k_H per wheelset).
     pub contact_stiffness: f64,
-    /// 2b, lateral base of the primary suspension (axle boxes) [m].
+    /// 2b, lateral base of the primary suspension, at the axle boxes (m).
     pub suspension_lateral_base: f64,
-    /// 2e, lateral distance of the wheel–rail contact points [m].
+    /// 2e, lateral distance of the wheel–rail contact points (m).
     pub contact_lateral_base: f64,
 }
 
@@ -90,23 +91,23 @@ impl Default for VehicleParams {
 }
 
 impl VehicleParams {
-    /// a_c, half the carbody wheelbase [m].
+    /// a_c, half the carbody wheelbase (m).
     pub fn ac_m(&self) -> f64 {
         0.5 * self.carbody_wheelbase
     }
-    /// a_b, half the bogie wheelbase [m].
+    /// a_b, half the bogie wheelbase (m).
     pub fn ab_m(&self) -> f64 {
         0.5 * self.bogie_wheelbase
     }
-    /// b, half the lateral base of the primary suspension [m].
+    /// b, half the lateral base of the primary suspension (m).
     pub fn b_m(&self) -> f64 {
         0.5 * self.suspension_lateral_base
     }
-    /// e, half the lateral distance of the contact points [m].
+    /// e, half the lateral distance of the contact points (m).
     pub fn e_m(&self) -> f64 {
         0.5 * self.contact_lateral_base
     }
-    /// Distances behind the leading wheelset at which wheelsets 1–4 meet the same irregularity [m].
+    /// Distances behind the leading wheelset at which wheelsets 1–4 meet the same irregularity (m).
     pub fn wheelset_delays_m(&self) -> [f64; 4] {
         let (wb, wc) = (self.bogie_wheelbase, self.carbody_wheelbase);
         [0.0, wb, wc, wc + wb]

@@ -47,18 +47,18 @@ pub enum ScenarioError {
 pub struct TrackSection {
     /// UIC 518 quality, "QN1" (σ = 1.4 mm) or "QN2" (1.7 mm); ignored when sigma_mm is given.
     pub quality: String,
-    /// σ of the irregularities over sigma_band_m [mm]; overrides quality.
+    /// σ of the irregularities over sigma_band_m (mm); overrides quality.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sigma_mm: Option<f64>,
-    /// Wavelength band over which σ is defined [m].
+    /// Wavelength band over which σ is defined (m).
     pub sigma_band_m: [f64; 2],
-    /// Wavelength band of the synthesis [m].
+    /// Wavelength band of the synthesis (m).
     pub wavelength_m: [f64; 2],
     /// Number of spectral lines.
     pub components: usize,
-    /// Track length run by the leading wheelset [m].
+    /// Track length run by the leading wheelset (m).
     pub length_m: f64,
-    /// Smoothing ramp at the start [m].
+    /// Smoothing ramp at the start (m).
     pub ramp_m: f64,
     /// Jitter each line within its bin (removes the ~920 m envelope period).
     pub jitter: bool,
@@ -85,13 +85,13 @@ impl Default for TrackSection {
 pub struct RunSection {
     /// Model: 15 or 20 degrees of freedom.
     pub model: ModelKind,
-    /// Vehicle speed [km/h].
+    /// Vehicle speed (km/h).
     pub speed_kmh: f64,
-    /// Time step [s] (2048 samples/s as the measurement).
+    /// Time step (s; 2048 samples/s as the measurement).
     pub dt_s: f64,
-    /// Settling time after the last wheelset leaves the ramp, before RMS is taken [s].
+    /// Settling time after the last wheelset leaves the ramp, before RMS is taken (s).
     pub settle_s: f64,
-    /// RMS window [s]; 0 = the whole run after the ramp.
+    /// RMS window (s); 0 = the whole run after the ramp.
     pub window_s: f64,
     /// Seed of the track phases.
     pub seed: u64,
@@ -157,13 +157,13 @@ pub struct SweepSection {
     pub configs: Vec<ConfigSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub random: Option<RandomDegradation>,
-    /// σ of the track per realization [mm]: a number or a distribution.
+    /// σ of the track per realization (mm): a number or a distribution.
     pub sigma_mm: Dist,
-    /// Speed per realization [km/h]: a number or a distribution.
+    /// Speed per realization (km/h): a number or a distribution.
     pub speed_kmh: Dist,
     /// Parameter spread: `[vehicle]` key → ±fraction (uniform), drawn per realization.
     pub spread: BTreeMap<String, f64>,
-    /// RMS window [s]; 0 = the whole run.
+    /// RMS window (s); 0 = the whole run.
     pub window_s: f64,
     /// Runs per batch handed to the backend (memory and progress granularity).
     pub batch: usize,
@@ -457,7 +457,7 @@ impl Scenario {
         toml::to_string_pretty(self).expect("a scenario serialises")
     }
 
-    /// σ of the track in use [mm].
+    /// σ of the track in use (mm).
     pub fn sigma_mm(&self) -> f64 {
         self.track.sigma_mm.unwrap_or_else(|| {
             Quality::parse(&self.track.quality)

@@ -6,7 +6,7 @@ use railfault::engine::{self, GridSpec, RunJob, TimeGrid};
 use railfault::model::{self, DampingFactors, ModelKind, StateSpace, VehicleParams};
 use railfault::track::{self, TrackSpec};
 
-/// The default track at σ [mm].
+/// The default track at σ (mm).
 pub fn track_spec(sigma_mm: f64) -> TrackSpec {
     TrackSpec {
         sigma_mm,
@@ -18,7 +18,7 @@ pub fn track_spec(sigma_mm: f64) -> TrackSpec {
     }
 }
 
-/// The default step of the tests [s].
+/// The default step of the tests (s).
 pub const DT_S: f64 = 1.0 / 2048.0;
 
 /// The discrete system of `kind` with damping factors `damping` (c11, c12, c21, c22) at `DT_S`.

@@ -12,7 +12,7 @@ use crate::track::{ramp, Realization};
 /// Steps of input generated per block before stepping them (the input buffer stays in L1).
 pub(super) const CHUNK_STEPS: usize = 64;
 
-/// Phase advance h of the fastest line between two track nodes [rad]. The septic Hermite's error
+/// Phase advance h of the fastest line between two track nodes (rad). The septic Hermite's error
 /// on a line of amplitude U is at most U h⁸/(8!·256) ≈ 6e-12 U at h = 0.3 (on its derivative
 /// ~ΩU h⁷/3e6 ≈ 7e-11 ΩU), and its part at the line's own frequency (the only part correlated
 /// with the response) U h⁸/(8!·630) ≈ 3e-12 U.
@@ -123,7 +123,7 @@ impl NodeInput {
         g
     }
 
-    /// Node spacing Δx [m].
+    /// Node spacing Δx (m).
     pub fn node_spacing_m(&self) -> f64 {
         self.dx_m
     }
