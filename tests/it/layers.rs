@@ -360,9 +360,7 @@ fn split_code_and_docs(text: &str) -> (Vec<u8>, Vec<u8>) {
             };
             match end {
                 Some(end) => {
-                    for k in i..end {
-                        code[k] = b' ';
-                    }
+                    code[i..end].fill(b' ');
                     i = end;
                 }
                 None => i += 1,
