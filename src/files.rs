@@ -343,13 +343,13 @@ impl Drop for OutputSet {
     }
 }
 
-/// Largest scenario file read [bytes]: a scenario is a small TOML file.
+/// Largest scenario file read (bytes): a scenario is a small TOML file.
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
-/// Default largest table (runs.csv) read [bytes]: 1 GiB holds ~5 million rows of 8 points,
+/// Default largest table (runs.csv) read (bytes): 1 GiB holds ~5 million rows of 8 points,
 /// ten times a GPU-scale sweep; `RAILFAULT_MAX_TABLE_MIB` overrides it.
 pub const DEFAULT_MAX_TABLE_BYTES: u64 = 1 << 30;
 
-/// The largest table a command reads [bytes] (`RAILFAULT_MAX_TABLE_MIB`, else the default).
+/// The largest table a command reads (bytes) (`RAILFAULT_MAX_TABLE_MIB`, else the default).
 pub fn max_table_bytes() -> u64 {
     std::env::var("RAILFAULT_MAX_TABLE_MIB")
         .ok()

@@ -11,15 +11,15 @@
 //!
 //! ## Layers
 //! Data flows one way, and a module imports only from its own layer or the layers below it
-//! (docs/design.md §1 draws it, with what each module owns and must not do; no test checks the
-//! rule yet):
+//! (docs/design.md §1 draws it, with what each module owns and must not do; `tests/it/layers.rs`
+//! checks the rule and that the module graph has no cycle):
 //!
 //! 1. [`cli`] — clap definitions, turned into validated values; no clap type leaves it.
 //! 2. [`commands`] — one module per subcommand; the only layer that prints.
 //! 3. services — [`jobs`] (scenario → systems, time grids, runs, the sweep's Monte Carlo plan),
 //!    [`backend`] (auto/cpu/gpu), [`sweep`] (batches, runs.csv folders, resume, merge),
 //!    [`detect`] (ROC/AUC, Pd at Pfa, sensitivity, isolation), [`report`] (figures, the study
-//!    and paper reports), [`export`] and [`bench`].
+//!    and paper reports), [`export`] and [`bench`](mod@bench).
 //! 4. core — [`scenario`], [`model`], [`track`], [`engine`] (discretisation, the reference
 //!    and batched CPU engines, the spectral method), [`gpu`] (the WGSL engine), [`runs_csv`]
 //!    (the runs.csv schema), [`paper`] (the paper's printed numbers) and [`files`] (atomic

@@ -1,11 +1,12 @@
 //! Engines that turn a model and a track realization into accelerations and their RMS.
 //!
-//! Owns: the discretisation ([`discretize`]), the time grid (steps, evaluation start, windows),
+//! Owns: the discretisation ([`discretize()`]), the time grid (steps, evaluation start, windows),
 //! the track input ([`input`]), the two CPU f64 engines (the time-stepping reference
-//! [`reference`] and the batched SIMD engine [`batched`]), the closed-form steady state and the
-//! exact stationary spectral RMS ([`spectral`]), and the stop request ([`cancel`]).
-//! Backends (CPU here, GPU in `crate::gpu`) implement [`Backend`] over batches of [`RunJob`]s;
-//! what every backend promises is in docs/design.md §3. Knows nothing of CSV, ROC or the CLI.
+//! [`reference`](mod@reference) and the batched SIMD engine [`batched`]), the closed-form steady
+//! state and the exact stationary spectral RMS ([`spectral`]), and the stop request
+//! ([`cancel`]). Backends (CPU here, GPU in `crate::gpu`) implement [`Backend`] over batches of
+//! [`RunJob`]s; what every backend promises is in docs/design.md §3. Knows nothing of CSV, ROC or
+//! the CLI.
 
 pub mod batched;
 pub mod cancel;
@@ -66,7 +67,7 @@ pub struct GridSpec {
     pub ramp_m: f64,
     pub delay_max_m: f64,
     pub settle_s: f64,
-    /// Window length [s]; 0 = the whole evaluation interval as one window.
+    /// Window length (s); 0 = the whole evaluation interval as one window.
     pub window_s: f64,
 }
 
@@ -124,12 +125,12 @@ pub struct RunJob {
     pub system: Arc<DiscreteSystem>,
     pub track: Arc<Realization>,
     pub speed_mps: f64,
-    /// Distance behind the leading wheelset for each wheelset [m].
+    /// Distance behind the leading wheelset for each wheelset (m).
     pub delays_m: [f64; 4],
     pub grid: TimeGrid,
 }
 
-/// The reduced result of a run: mean square of every output point per window [(m/s²)²].
+/// The reduced result of a run: mean square of every output point per window, in (m/s²)².
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOutput {
     /// `mean_square[window][point]`.
@@ -137,7 +138,7 @@ pub struct RunOutput {
 }
 
 impl RunOutput {
-    /// RMS per window and point [m/s²].
+    /// RMS per window and point (m/s²).
     pub fn rms(&self) -> Vec<Vec<f64>> {
         self.mean_square
             .iter()

@@ -4,6 +4,7 @@ mod cli;
 mod common;
 mod faults;
 mod gpu;
+mod layers;
 mod peers;
 mod physics;
 mod props;
