@@ -39,6 +39,52 @@ pub enum ScenarioError {
     },
     #[error("--set {arg}: {message}")]
     Set { arg: String, message: String },
+    /// An error about one key, with where its value came from (`--set …` or `FILE line N`).
+    #[error("{at}: {error}")]
+    Located {
+        at: String,
+        error: Box<ScenarioError>,
+    },
+}
+
+impl ScenarioError {
+    /// The key an error is about, if any.
+    fn key(&self) -> Option<&str> {
+        match self {
+            ScenarioError::Range { key, .. } => Some(key),
+            ScenarioError::Type { message, .. } => message.split(' ').next(),
+            _ => None,
+        }
+    }
+}
+
+/// Where the value of `full` (section.key, or a sub-key such as sweep.speed_kmh.min) came from:
+/// the last `--set` that gave it, else the line of the scenario text that holds it.
+fn locate(full: &str, text: &str, origin: &str, sets: &[String]) -> String {
+    let matches = |set_key: &str| full == set_key || full.starts_with(&format!("{set_key}."));
+    if let Some(arg) = sets
+        .iter()
+        .rev()
+        .find(|a| a.split_once('=').is_some_and(|(k, _)| matches(k.trim())))
+    {
+        return format!("--set {arg}");
+    }
+    let mut parts = full.splitn(3, '.');
+    let (sec, key) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
+    let mut current = "";
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim();
+        if let Some(h) = t.strip_prefix('[').and_then(|h| h.strip_suffix(']')) {
+            current = h.trim();
+        } else if current == sec {
+            if let Some((k, _)) = t.split_once('=') {
+                if k.trim() == key {
+                    return format!("{origin} line {}", i + 1);
+                }
+            }
+        }
+    }
+    origin.to_string()
 }
 
 /// `[track]`.
@@ -253,6 +299,17 @@ pub fn closest_key(key: &str) -> Option<String> {
             levenshtein(key, k.split('.').nth(1).unwrap_or(k))
         }
     };
+    // A key the typed one begins, followed by a unit or qualifier (`run.speed` → `run.speed_kmh`),
+    // is what was meant, even where another key is fewer edits away (`run.seed`).
+    let typed_key = key.rsplit('.').next().unwrap_or(key);
+    let extends = |k: &&String| {
+        let (ks, kk) = k.split_once('.').unwrap_or(("", k));
+        let same_section = !key.contains('.') || key.split('.').next() == Some(ks);
+        same_section && kk.len() > typed_key.len() && kk.starts_with(&format!("{typed_key}_"))
+    };
+    if let Some(k) = keys.iter().filter(extends).min_by_key(|k| k.len()) {
+        return Some(k.clone());
+    }
     let best = keys.iter().min_by_key(|k| score(k))?;
     (score(best) <= 3.max(key.len() / 3)).then(|| best.clone())
 }
@@ -356,6 +413,11 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                     None => continue,
                 },
             };
+            if matches!(full.as_str(), "sweep.sigma_mm" | "sweep.speed_kmh") {
+                if let V::Table(t) = val {
+                    check_dist_table(&full, t)?;
+                }
+            }
             if !expected.contains(&type_name(val)) {
                 return Err(ScenarioError::Type {
                     origin: origin.into(),
@@ -366,6 +428,68 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                     ),
                 });
             }
+        }
+    }
+    Ok(())
+}
+
+/// Checks a distribution table (`{dist = "uniform", min, max}` or `{dist = "lognormal",
+/// median, cv}`) so that a wrong shape names its key instead of failing in serde; whole
+/// numbers are taken as floats.
+fn check_dist_table(full: &str, t: &mut toml::Table) -> Result<(), ScenarioError> {
+    let fields: &[&str] = match t.get("dist").and_then(|d| d.as_str()) {
+        Some("uniform") => &["min", "max"],
+        Some("lognormal") => &["median", "cv"],
+        Some(other) => {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.dist"),
+                value: format!("{other:?}"),
+                allowed: "allowed: \"uniform\" (min, max) or \"lognormal\" (median, cv)".into(),
+            })
+        }
+        None => {
+            return Err(ScenarioError::Range {
+                key: full.into(),
+                value: toml::Value::Table(t.clone()).to_string(),
+                allowed: "allowed: a number, {dist = \"uniform\", min = …, max = …} or \
+                          {dist = \"lognormal\", median = …, cv = …}"
+                    .into(),
+            })
+        }
+    };
+    for (k, v) in t.iter_mut() {
+        if k == "dist" {
+            continue;
+        }
+        if !fields.contains(&k.as_str()) {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.{k}"),
+                value: v.to_string(),
+                allowed: format!(
+                    "allowed keys of this distribution: dist, {}",
+                    fields.join(", ")
+                ),
+            });
+        }
+        match v {
+            toml::Value::Integer(i) => *v = toml::Value::Float(*i as f64),
+            toml::Value::Float(_) => {}
+            other => {
+                return Err(ScenarioError::Range {
+                    key: format!("{full}.{k}"),
+                    value: other.to_string(),
+                    allowed: "allowed: a number".into(),
+                })
+            }
+        }
+    }
+    for f in fields {
+        if !t.contains_key(*f) {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.{f}"),
+                value: "missing".into(),
+                allowed: format!("this distribution needs {}", fields.join(" and ")),
+            });
         }
     }
     Ok(())
@@ -436,14 +560,25 @@ impl Scenario {
         for s in sets {
             apply_set(&mut doc, s)?;
         }
-        check_types(&mut doc, origin)?;
+        let located = |e: ScenarioError| match (e.key().map(str::to_string), e) {
+            (Some(key), ScenarioError::Type { message, .. }) => ScenarioError::Type {
+                origin: locate(&key, text, origin, sets),
+                message,
+            },
+            (Some(key), e) => ScenarioError::Located {
+                at: locate(&key, text, origin, sets),
+                error: Box::new(e),
+            },
+            (None, e) => e,
+        };
+        check_types(&mut doc, origin).map_err(located)?;
         let sc: Scenario = toml::Value::Table(doc)
             .try_into()
             .map_err(|e: toml::de::Error| ScenarioError::Type {
                 origin: origin.into(),
                 message: e.message().to_string(),
             })?;
-        sc.validate()?;
+        sc.validate().map_err(located)?;
         Ok(sc)
     }
 

@@ -417,3 +417,102 @@ fn unbounded_inputs_and_outputs_over_inputs_are_refused() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert_eq!(std::fs::read_to_string(&scen).unwrap(), user);
 }
+
+#[test]
+fn parse_errors_name_the_key_and_where_its_value_came_from() {
+    let d = scratch("messages");
+    let f = d.join("s.toml");
+    std::fs::write(
+        &f,
+        "[run]\nseed = 3\n\n[sweep]\nrealizations = 4\nspeed_kmh = {dist = \"gauss\"}\n",
+    )
+    .unwrap();
+    let fs = f.to_str().unwrap();
+    let good = d.join("good.toml");
+    std::fs::write(&good, "[run]\nspeed_kmh = 100\n").unwrap();
+    let gs = good.to_str().unwrap();
+    let o_dir = d.join("o");
+    let od = o_dir.to_str().unwrap();
+    let cases: [(Vec<&str>, &[&str]); 5] = [
+        // A distribution of the wrong shape: the key and the file's line, not serde's words.
+        (
+            vec!["sweep", "--out", od, "--scenario", fs],
+            &["line 6", "sweep.speed_kmh.dist", "uniform"],
+        ),
+        // A value given with --set is blamed on the --set, not on the scenario file.
+        (
+            vec!["rms", "--scenario", gs, "--set", "run.speed_kmh=-9"],
+            &["--set run.speed_kmh=-9", "0 < value <= 600"],
+        ),
+        (
+            vec![
+                "sweep",
+                "--out",
+                od,
+                "--set",
+                "sweep.speed_kmh={dist=\"uniform\", min=1}",
+            ],
+            &["--set sweep.speed_kmh=", "sweep.speed_kmh.max"],
+        ),
+        // A key with its unit left off suggests the key with the unit, not a nearer spelling
+        // of another meaning (run.seed).
+        (vec!["rms", "--set", "run.speed=100"], &["run.speed_kmh"]),
+        (
+            vec!["rms", "--set", "track.length=100"],
+            &["track.length_m"],
+        ),
+    ];
+    for (args, want) in cases {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        let t = text(&o);
+        for w in want {
+            assert!(t.contains(w), "{args:?}: {w:?} not in {t}");
+        }
+        assert!(!t.contains("untagged"), "{args:?}: {t}");
+        assert!(!t.contains("run.seed"), "{args:?}: {t}");
+    }
+}
+
+#[test]
+fn simulate_stops_on_sigterm_and_leaves_no_half_written_csv() {
+    let d = scratch("simulate_signal");
+    let out = d.join("long.csv");
+    let child = bin()
+        .args([
+            "simulate",
+            "--set",
+            "track.length_m=400000",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the run is under way (its temporary file grows), then signal it.
+    let mut started = false;
+    for _ in 0..2000 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        let growing = std::fs::read_dir(&d)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .any(|e| e.metadata().is_ok_and(|m| m.len() > 100_000));
+        if growing {
+            started = true;
+            break;
+        }
+    }
+    assert!(started, "simulate never started writing");
+    let st = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(143), "{}", text(&o));
+    assert!(!out.exists(), "a half-written CSV was left as the output");
+    let left: Vec<_> = std::fs::read_dir(&d).unwrap().collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
