@@ -181,6 +181,40 @@ pub fn is_within(inner: &Path, outer: &Path) -> bool {
     resolve(inner).starts_with(resolve(outer))
 }
 
+/// Clears what a killed writer of `parent/name` left (it holds the folder's lock, so no live
+/// writer is mid-swap): a staging folder is removed; a retired folder is put back where the
+/// output is missing (the writer died between its two renames) and removed otherwise.
+fn recover_leftovers(parent: &Path, name: &str, out: &Path) -> Result<(), FileError> {
+    let prefix = format!(".{name}.");
+    let Ok(entries) = fs::read_dir(parent) else {
+        return Ok(());
+    };
+    for e in entries.flatten() {
+        let file = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = file.strip_prefix(&prefix) else {
+            continue;
+        };
+        let (retired, pid) = match (rest.rsplit_once("-tmp-"), rest.rsplit_once("-old-")) {
+            (Some((_, pid)), _) => (false, pid),
+            (_, Some((_, pid))) => (true, pid),
+            _ => continue,
+        };
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        if pid == std::process::id() || process_start(pid).is_some() {
+            continue;
+        }
+        let p = e.path();
+        if retired && !out.exists() {
+            fs::rename(&p, out).map_err(io_err(out))?;
+        } else {
+            let _ = fs::remove_dir_all(&p);
+        }
+    }
+    Ok(())
+}
+
 /// A set of output files that replaces a folder whole: files are written into a private
 /// staging sibling, and [`OutputSet::commit`] swaps it in with renames. A folder is replaced
 /// only if it is absent, empty, or an earlier output of the same command (its
@@ -261,6 +295,7 @@ impl OutputSet {
         };
         fs::create_dir_all(&parent).map_err(io_err(&parent))?;
         let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
+        recover_leftovers(&parent, &name, out)?;
         let tmp = parent.join(format!(".{name}.{kind}-tmp-{}", std::process::id()));
         let _ = fs::remove_dir_all(&tmp);
         fs::create_dir(&tmp).map_err(io_err(&tmp))?;

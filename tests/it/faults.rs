@@ -516,3 +516,38 @@ fn simulate_stops_on_sigterm_and_leaves_no_half_written_csv() {
     let left: Vec<_> = std::fs::read_dir(&d).unwrap().collect();
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
+
+#[test]
+fn a_writer_killed_mid_swap_is_recovered_by_the_next_one() {
+    // What `kill -9` leaves at the worst moments of an output swap, laid out by hand with the
+    // pid of a process that has exited: a staging folder (killed while writing) and a retired
+    // folder with the output missing (killed between its two renames).
+    let d = scratch("midswap");
+    let s = d.join("sweep");
+    assert!(sweep(&s, &[]).status.success());
+    let csv = s.join("runs.csv");
+    let out = d.join("analysis");
+    let roc = [
+        "roc",
+        "--runs",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert!(run(&roc).status.success());
+    let mut child = Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let staging = d.join(format!(".analysis.roc-tmp-{dead}"));
+    std::fs::create_dir_all(&staging).unwrap();
+    std::fs::write(staging.join("auc.csv"), "half").unwrap();
+    let retired = d.join(format!(".analysis.roc-old-{dead}"));
+    std::fs::rename(&out, &retired).unwrap();
+    let before = snapshot(&retired);
+    // The next writer puts the retired output back (then replaces it as usual) and clears the
+    // staging folder.
+    let o = run(&roc);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(leftovers(&d).is_empty(), "{:?}", leftovers(&d));
+    assert_eq!(snapshot(&out), before, "the recovered analysis differs");
+}
