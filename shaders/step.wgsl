@@ -18,8 +18,8 @@
 // executed to `status.x`, and a final 2-iteration loop proves the budget was not exhausted
 // (`status.y` counts invocations where it was), so a truncated loop is reported, not silent.
 //
-// CPU mirror: src/gpu/mirror.rs (`simulate`). Keep `Dispatch`, `Stream` and `Run` in sync with
-// src/gpu/layout.rs and shaders/track_nodes.wgsl.
+// CPU mirror: src/gpu/mirror.rs (`simulate`). Keep `Dispatch`, `TrackInput` and `Run` in sync
+// with src/gpu/layout.rs and shaders/track_nodes.wgsl.
 
 // State blocks (states padded to 4·NB) and output blocks; set per pipeline.
 override NB: u32 = 10u;
@@ -46,7 +46,7 @@ struct Dispatch {
     pad2: u32,
 }
 
-struct Stream {
+struct TrackInput {
     delay_steps: vec4<i32>,
     delay_frac: vec4<f32>,
     line_offset: u32,
@@ -64,7 +64,7 @@ struct Stream {
 }
 
 struct Run {
-    stream: u32,
+    track_input: u32,
     eval_start: u32,
     eval_end: u32,
     window_steps: u32,
@@ -75,7 +75,7 @@ struct Run {
 }
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
-@group(0) @binding(1) var<storage, read> streams: array<Stream>;
+@group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
 @group(0) @binding(2) var<storage, read> runs: array<Run>;
 @group(0) @binding(3) var<storage, read> matrices: array<mat4x4<f32>>;
 @group(0) @binding(4) var<storage, read> nodes: array<vec4<f32>>;
@@ -89,22 +89,22 @@ struct Run {
 var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
 
 // (η, η̇) under wheelset j at step n.
-fn wheel_input(s: Stream, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
-    let m = i32(n) - s.delay_steps[j];
+fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
+    let m = i32(n) - ti.delay_steps[j];
     if (m < 0) {
         return vec2<f32>(0.0);
     }
     let mu = u32(m);
-    let frac = s.delay_frac[j];
-    let x_m = (f32(mu) + frac) * s.step_m;
+    let frac = ti.delay_frac[j];
+    let x_m = (f32(mu) + frac) * ti.step_m;
     if (x_m <= 0.0) {
         return vec2<f32>(0.0);
     }
-    let i = mu / s.node_g;
-    let r = mu - i * s.node_g;
+    let i = mu / ti.node_g;
+    let r = mu - i * ti.node_g;
     let a = nodes[ring_base + i % disp.node_ring];
     let b = nodes[ring_base + (i + 1u) % disp.node_ring];
-    let t = (f32(r) + frac) * s.inv_g;
+    let t = (f32(r) + frac) * ti.inv_g;
     // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
     let dp = b.x - a.x;
     let c3 = 10.0 * dp - 6.0 * a.y - 4.0 * b.y - 1.5 * a.z + 0.5 * b.z;
@@ -115,13 +115,13 @@ fn wheel_input(s: Stream, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
     // Smoothing ramp f = 10u³ − 15u⁴ + 6u⁵ over [0, ramp_m].
     var f = 1.0;
     var df = 0.0;
-    if (x_m < s.ramp_m) {
-        let u = x_m / s.ramp_m;
+    if (x_m < ti.ramp_m) {
+        let u = x_m / ti.ramp_m;
         let u2 = u * u;
         f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
-        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / s.ramp_m;
+        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
     }
-    return vec2<f32>(f * v, s.speed_mps * (df * v + f * dv * s.inv_node_m));
+    return vec2<f32>(f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
 }
 
 fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<f32>) {
@@ -155,8 +155,8 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     if (n0 >= n1) {
         return;
     }
-    let s = streams[run.stream];
-    let ring_base = run.stream * disp.node_ring;
+    let ti = inputs[run.track_input];
+    let ring_base = run.track_input * disp.node_ring;
     let st = slot * NB_MAX;
 
     var x: array<vec4<f32>, NB_MAX>;
@@ -192,7 +192,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         var w0 = vec4<f32>(0.0);
         var w1 = vec4<f32>(0.0);
         for (var j = 0u; j < 4u; j++) {
-            let e = wheel_input(s, ring_base, n, j);
+            let e = wheel_input(ti, ring_base, n, j);
             w0[j] = e.x;
             w1[j] = e.y;
         }

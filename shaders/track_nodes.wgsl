@@ -1,4 +1,4 @@
-// Track-input nodes: for every input stream (one track realization at one speed), the raw
+// Track-input nodes: for every track input (one track realization at one speed), the raw
 // irregularity S(x) = Σ U_k cos(Ω_k x + φ_k) and its first two derivatives at the nodes
 // x_i = i·Δx, scaled to the node spacing: (S, Δx·S', Δx²·S''). shaders/step.wgsl interpolates
 // them with a quintic Hermite for every wheelset and step.
@@ -9,10 +9,10 @@
 // reaches f32 only after reduction to a quarter turn (≤ 2.4e-8 rad), and sin/cos are
 // polynomials accurate to ~1e-7 (the built-ins only promise 2^-11 absolute in Vulkan).
 //
-// Nodes live in a ring of `node_ring` entries per stream (node i at i mod node_ring); each
-// chunk computes only the nodes it adds. CPU mirror: src/gpu/mirror.rs (`stream_nodes`).
+// Nodes live in a ring of `node_ring` entries per track input (node i at i mod node_ring);
+// each chunk computes only the nodes it adds. CPU mirror: src/gpu/mirror.rs (`input_node`).
 //
-// Keep `Dispatch` and `Stream` in sync with src/gpu/layout.rs and shaders/step.wgsl.
+// Keep `Dispatch` and `TrackInput` in sync with src/gpu/layout.rs and shaders/step.wgsl.
 
 struct Dispatch {
     step0: u32,
@@ -29,7 +29,7 @@ struct Dispatch {
     pad2: u32,
 }
 
-struct Stream {
+struct TrackInput {
     delay_steps: vec4<i32>,
     delay_frac: vec4<f32>,
     line_offset: u32,
@@ -47,7 +47,7 @@ struct Stream {
 }
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
-@group(0) @binding(1) var<storage, read> streams: array<Stream>;
+@group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
 // Per line: (φ_k in turns, δ_k hi, δ_k lo, 0).
 @group(0) @binding(2) var<storage, read> line_phase: array<vec4<u32>>;
 // Per line: (U_k, U_k·Ω_kΔx, U_k·(Ω_kΔx)², 0).
@@ -61,12 +61,12 @@ fn floor_div(a: i32, b: i32) -> i32 {
 }
 
 // Last node the steps [0, step_end) need (the upper node of the last interval), or -1.
-fn node_hi(s: Stream, step_end: u32) -> i32 {
-    let m = i32(step_end) - 1 - s.delay_min;
+fn node_hi(ti: TrackInput, step_end: u32) -> i32 {
+    let m = i32(step_end) - 1 - ti.delay_min;
     if (m < 0) {
         return -1;
     }
-    return floor_div(m, i32(s.node_g)) + 1;
+    return floor_div(m, i32(ti.node_g)) + 1;
 }
 
 // High 32 bits of the 64-bit product a·b.
@@ -101,33 +101,33 @@ fn sincos_turns(theta: u32) -> vec2<f32> {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let si = gid.x / disp.node_new;
-    let k = gid.x - si * disp.node_new;
-    if (si >= arrayLength(&streams)) {
+    let ii = gid.x / disp.node_new;
+    let k = gid.x - ii * disp.node_new;
+    if (ii >= arrayLength(&inputs)) {
         return;
     }
-    let s = streams[si];
+    let ti = inputs[ii];
     // The nodes this chunk adds: (hi of the previous chunk, hi of this one].
     var first = 0;
     if (disp.step0 > 0u) {
-        first = node_hi(s, disp.step0) + 1;
+        first = node_hi(ti, disp.step0) + 1;
     }
-    let last = node_hi(s, disp.step1);
+    let last = node_hi(ti, disp.step1);
     let i = first + i32(k);
     if (i > last) {
         return;
     }
     let iu = u32(i);
-    let l_end = min(disp.line_end, s.line_count);
+    let l_end = min(disp.line_end, ti.line_count);
     var acc = vec3<f32>(0.0);
     for (var l = disp.line_first; l < l_end; l++) {
-        let ph = line_phase[s.line_offset + l];
-        let am = line_amp[s.line_offset + l];
+        let ph = line_phase[ti.line_offset + l];
+        let am = line_amp[ti.line_offset + l];
         let theta = ph.x + iu * ph.y + mul_hi(iu, ph.z);
         let sc = sincos_turns(theta);
         acc += vec3<f32>(am.x * sc.y, -am.y * sc.x, -am.z * sc.y);
     }
-    let at = si * disp.node_ring + iu % disp.node_ring;
+    let at = ii * disp.node_ring + iu % disp.node_ring;
     if (disp.accumulate != 0u) {
         nodes[at] += vec4<f32>(acc, 0.0);
     } else {

@@ -219,7 +219,7 @@ impl Grow {
 
 struct Buffers {
     dispatch: Grow,
-    streams: Grow,
+    track_inputs: Grow,
     line_phase: Grow,
     line_amp: Grow,
     runs: Grow,
@@ -238,7 +238,7 @@ impl Buffers {
         let rw = U::STORAGE | U::COPY_DST | U::COPY_SRC;
         Self {
             dispatch: Grow::new("railfault dispatch constants", U::UNIFORM | U::COPY_DST),
-            streams: Grow::new("railfault input streams", ro),
+            track_inputs: Grow::new("railfault track inputs", ro),
             line_phase: Grow::new("railfault line phases", ro),
             line_amp: Grow::new("railfault line amplitudes", ro),
             runs: Grow::new("railfault run slots", ro),
@@ -658,11 +658,11 @@ impl GpuContext {
         let dispatch_bytes = plan.dispatch_bytes(stride);
         let v4 = 16u64;
         let sizes = BatchSizes {
-            streams: std::mem::size_of_val(plan.streams.as_slice()) as u64,
+            track_inputs: std::mem::size_of_val(plan.track_inputs.as_slice()) as u64,
             lines: plan.line_phase.len().max(1) as u64 * v4,
             runs: std::mem::size_of_val(plan.runs.as_slice()) as u64,
             matrices: plan.matrices.len() as u64 * 64,
-            nodes: plan.streams.len() as u64 * plan.node_ring as u64 * v4,
+            nodes: plan.track_inputs.len() as u64 * plan.node_ring as u64 * v4,
             state: plan.slots() as u64 * NB_MAX as u64 * v4,
             sums: plan.sums_len.max(1) as u64 * v4,
             status: plan.slots() as u64 * 8,
@@ -674,7 +674,7 @@ impl GpuContext {
         let mut bufs = self.buffers.lock().unwrap_or_else(|e| e.into_inner());
         let dev = &self.device;
         let b_disp = bufs.dispatch.get(dev, dispatch_bytes.len() as u64);
-        let b_streams = bufs.streams.get(dev, sizes.streams);
+        let b_inputs = bufs.track_inputs.get(dev, sizes.track_inputs);
         let b_phase = bufs.line_phase.get(dev, sizes.lines);
         let b_amp = bufs.line_amp.get(dev, sizes.lines);
         let b_runs = bufs.runs.get(dev, sizes.runs);
@@ -689,7 +689,7 @@ impl GpuContext {
 
         let q = &self.queue;
         q.write_buffer(&b_disp, 0, &dispatch_bytes);
-        q.write_buffer(&b_streams, 0, bytemuck::cast_slice(&plan.streams));
+        q.write_buffer(&b_inputs, 0, bytemuck::cast_slice(&plan.track_inputs));
         if !plan.line_phase.is_empty() {
             q.write_buffer(&b_phase, 0, bytemuck::cast_slice(&plan.line_phase));
             q.write_buffer(&b_amp, 0, bytemuck::cast_slice(&plan.line_amp));
@@ -713,7 +713,7 @@ impl GpuContext {
             layout: &self.node_layout,
             entries: &entries(vec![
                 bind(&b_disp, disp_size),
-                bind(&b_streams, sizes.streams),
+                bind(&b_inputs, sizes.track_inputs),
                 bind(&b_phase, sizes.lines),
                 bind(&b_amp, sizes.lines),
                 bind(&b_nodes, sizes.nodes),
@@ -724,7 +724,7 @@ impl GpuContext {
             layout: &self.step_layout,
             entries: &entries(vec![
                 bind(&b_disp, disp_size),
-                bind(&b_streams, sizes.streams),
+                bind(&b_inputs, sizes.track_inputs),
                 bind(&b_runs, sizes.runs),
                 bind(&b_mats, sizes.matrices),
                 bind(&b_nodes, sizes.nodes),
@@ -857,7 +857,7 @@ fn entries(list: Vec<wgpu::BindingResource<'_>>) -> Vec<wgpu::BindGroupEntry<'_>
 }
 
 struct BatchSizes {
-    streams: u64,
+    track_inputs: u64,
     lines: u64,
     runs: u64,
     matrices: u64,
@@ -869,7 +869,7 @@ struct BatchSizes {
 
 impl BatchSizes {
     fn total(&self) -> u64 {
-        self.streams
+        self.track_inputs
             + 2 * self.lines
             + self.runs
             + self.matrices

@@ -48,20 +48,20 @@ pub struct Dispatch {
     pub line_end: u32,
     /// Node kernel: add to the nodes (later line blocks) instead of writing them.
     pub accumulate: u32,
-    /// Nodes per stream in the ring.
+    /// Nodes per track input in the ring.
     pub node_ring: u32,
-    /// Node kernel: invocations per stream (≥ the nodes any stream adds in this chunk).
+    /// Node kernel: invocations per track input (≥ the nodes any of them adds in this chunk).
     pub node_new: u32,
     /// Always 2: the trip count of the step kernel's budget sentinel.
     pub two: u32,
     pub pad: [u32; 3],
 }
 
-/// One input stream: a track realization at one speed, step and set of delays. Keep in sync
-/// with `Stream` in shaders/step.wgsl and shaders/track_nodes.wgsl.
+/// The track input of a group of runs: one track realization at one speed, step and set of
+/// wheelset delays (runs that share all four share one).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
-pub struct Stream {
+pub struct TrackInput {
     /// ⌈δ_j⌉ with δ_j = d_j / (V dt) the delay of wheelset j in steps.
     pub delay_steps: [i32; 4],
     /// ⌈δ_j⌉ − δ_j ∈ [0, 1).
@@ -92,7 +92,8 @@ pub struct Stream {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct Run {
-    pub stream: u32,
+    /// Index of this run's [`TrackInput`].
+    pub track_input: u32,
     pub eval_start: u32,
     pub eval_end: u32,
     pub window_steps: u32,
@@ -195,11 +196,11 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
     Ok(PackedSystem { nb, pb, blocks })
 }
 
-/// A stream's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
+/// A track input's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
 /// (U_k, U_k Ω_k Δx, U_k (Ω_k Δx)², 0).
 #[derive(Debug, Clone, PartialEq)]
-pub struct PackedStream {
-    pub params: Stream,
+pub struct PackedTrackInput {
+    pub params: TrackInput,
     pub phase: Vec<[u32; 4]>,
     pub amp: Vec<[f32; 4]>,
 }
@@ -232,12 +233,12 @@ pub fn node_g(omega_max_rad_m: f64, step_m: f64) -> u32 {
 }
 
 /// Packs the input of a run: its track at its speed, step and delays.
-pub fn pack_stream(
+pub fn pack_track_input(
     track: &Realization,
     speed_mps: f64,
     dt_s: f64,
     delays_m: [f64; 4],
-) -> PackedStream {
+) -> PackedTrackInput {
     let step_m = speed_mps * dt_s;
     let omega_max = track.omega_rad_m.iter().fold(0.0f64, |a, w| a.max(w.abs()));
     let g = node_g(omega_max, step_m);
@@ -268,8 +269,8 @@ pub fn pack_stream(
             [u as f32, (u * wd) as f32, (u * wd * wd) as f32, 0.0]
         })
         .collect();
-    PackedStream {
-        params: Stream {
+    PackedTrackInput {
+        params: TrackInput {
             delay_steps,
             delay_frac,
             line_offset: 0,
@@ -296,28 +297,28 @@ pub fn floor_div(a: i64, b: i64) -> i64 {
 }
 
 /// The last node that steps `[0, step_end)` read (mirrors `node_hi`), or −1.
-pub fn node_hi(s: &Stream, step_end: u32) -> i64 {
-    let m = step_end as i64 - 1 - s.delay_min as i64;
+pub fn node_hi(ti: &TrackInput, step_end: u32) -> i64 {
+    let m = step_end as i64 - 1 - ti.delay_min as i64;
     if m < 0 {
         return -1;
     }
-    floor_div(m, s.node_g as i64) + 1
+    floor_div(m, ti.node_g as i64) + 1
 }
 
 /// Ring size that holds every node a chunk of `chunk_steps` steps reads: the nodes of
 /// steps [n0, n1) span ⌊(n1 − 1 − D_min)/G⌋ + 1 − ⌊max(n0 − D_max, 0)/G⌋ + 1 ≤
 /// (n1 − n0 − 1 + D_max − D_min)/G + 3.
-pub fn node_ring(s: &Stream, chunk_steps: u32) -> u32 {
-    let span = chunk_steps as i64 - 1 + (s.delay_max - s.delay_min) as i64;
-    (span.max(0) / s.node_g as i64 + 3) as u32
+pub fn node_ring(ti: &TrackInput, chunk_steps: u32) -> u32 {
+    let span = chunk_steps as i64 - 1 + (ti.delay_max - ti.delay_min) as i64;
+    (span.max(0) / ti.node_g as i64 + 3) as u32
 }
 
 /// Nodes a chunk of `chunk_steps` = L steps adds at most: a later chunk adds
 /// ⌊(n1 − 1 − D)/G⌋ − ⌊(n0 − 1 − D)/G⌋ ≤ ⌊L/G⌋ + 1 (or, when it is the first to need any,
 /// ≤ ⌊(L − 1)/G⌋ + 2), the first chunk 0..=⌊(L − 1 − D_min)/G⌋ + 1.
-pub fn node_new(s: &Stream, chunk_steps: u32) -> u32 {
-    let first = node_hi(s, chunk_steps).max(-1) + 1;
-    let later = chunk_steps as i64 / s.node_g as i64 + 2;
+pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
+    let first = node_hi(ti, chunk_steps).max(-1) + 1;
+    let later = chunk_steps as i64 / ti.node_g as i64 + 2;
     first.max(later).max(1) as u32
 }
 

@@ -1,4 +1,4 @@
-//! CPU mirrors of the shaders, in f32, loop for loop: `stream_node` mirrors
+//! CPU mirrors of the shaders, in f32, loop for loop: `input_node` mirrors
 //! shaders/track_nodes.wgsl, `wheel_input` and `simulate` mirror shaders/step.wgsl.
 //!
 //! They let tests check the GPU algorithm (fixed-point phases, polynomial sin/cos, node
@@ -6,7 +6,7 @@
 //! compare a GPU result with the same algorithm element by element. Summation order inside a
 //! 4×4 block may differ from a GPU's, so the two agree to f32 rounding, not bit for bit.
 
-use super::layout::{self, PackedStream, PackedSystem, Stream};
+use super::layout::{self, PackedSystem, PackedTrackInput, TrackInput};
 use crate::engine::{RunJob, RunOutput};
 
 /// Mirrors `mul_hi` in shaders/track_nodes.wgsl.
@@ -36,10 +36,10 @@ pub fn sincos_turns(theta: u32) -> (f32, f32) {
     }
 }
 
-/// Mirrors the node kernel for node `i` of a stream: (S, Δx S', Δx² S'').
-pub fn stream_node(ps: &PackedStream, i: u32) -> [f32; 3] {
+/// Mirrors the node kernel for node `i` of a track input: (S, Δx S', Δx² S'').
+pub fn input_node(ti: &PackedTrackInput, i: u32) -> [f32; 3] {
     let mut acc = [0f32; 3];
-    for (ph, am) in ps.phase.iter().zip(&ps.amp) {
+    for (ph, am) in ti.phase.iter().zip(&ti.amp) {
         let theta = ph[0]
             .wrapping_add(i.wrapping_mul(ph[1]))
             .wrapping_add(mul_hi(i, ph[2]));
@@ -52,22 +52,27 @@ pub fn stream_node(ps: &PackedStream, i: u32) -> [f32; 3] {
 }
 
 /// Mirrors `wheel_input`: (η, η̇) under wheelset `j` at step `n`; `node(i)` gives node i.
-pub fn wheel_input(s: &Stream, node: &dyn Fn(u32) -> [f32; 3], n: u32, j: usize) -> (f32, f32) {
-    let m = n as i32 - s.delay_steps[j];
+pub fn wheel_input(
+    ti: &TrackInput,
+    node: &dyn Fn(u32) -> [f32; 3],
+    n: u32,
+    j: usize,
+) -> (f32, f32) {
+    let m = n as i32 - ti.delay_steps[j];
     if m < 0 {
         return (0.0, 0.0);
     }
     let mu = m as u32;
-    let frac = s.delay_frac[j];
-    let x_m = (mu as f32 + frac) * s.step_m;
+    let frac = ti.delay_frac[j];
+    let x_m = (mu as f32 + frac) * ti.step_m;
     if x_m <= 0.0 {
         return (0.0, 0.0);
     }
-    let i = mu / s.node_g;
-    let r = mu - i * s.node_g;
+    let i = mu / ti.node_g;
+    let r = mu - i * ti.node_g;
     let a = node(i);
     let b = node(i + 1);
-    let t = (r as f32 + frac) * s.inv_g;
+    let t = (r as f32 + frac) * ti.inv_g;
     let dp = b[0] - a[0];
     let c3 = 10.0 * dp - 6.0 * a[1] - 4.0 * b[1] - 1.5 * a[2] + 0.5 * b[2];
     let c4 = -15.0 * dp + 8.0 * a[1] + 7.0 * b[1] + 1.5 * a[2] - b[2];
@@ -75,13 +80,13 @@ pub fn wheel_input(s: &Stream, node: &dyn Fn(u32) -> [f32; 3], n: u32, j: usize)
     let v = a[0] + t * (a[1] + t * (0.5 * a[2] + t * (c3 + t * (c4 + t * c5))));
     let dv = a[1] + t * (a[2] + t * (3.0 * c3 + t * (4.0 * c4 + t * (5.0 * c5))));
     let (mut f, mut df) = (1.0f32, 0.0f32);
-    if x_m < s.ramp_m {
-        let u = x_m / s.ramp_m;
+    if x_m < ti.ramp_m {
+        let u = x_m / ti.ramp_m;
         let u2 = u * u;
         f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
-        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / s.ramp_m;
+        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
     }
-    (f * v, s.speed_mps * (df * v + f * dv * s.inv_node_m))
+    (f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m))
 }
 
 type V4 = [f32; 4];
@@ -114,14 +119,14 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 /// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let sys: PackedSystem = layout::pack_system(&job.system)?;
-    let ps = layout::pack_stream(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
-    let s = ps.params;
+    let input = layout::pack_track_input(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
+    let ti = input.params;
     let (nb, pb) = (sys.nb as usize, sys.pb as usize);
     let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
     let plan = job.grid;
     let eval_end = layout::job_steps(job) as u32;
-    let n_nodes = (layout::node_hi(&s, eval_end) + 1).max(0) as usize;
-    let nodes: Vec<[f32; 3]> = (0..n_nodes as u32).map(|i| stream_node(&ps, i)).collect();
+    let n_nodes = (layout::node_hi(&ti, eval_end) + 1).max(0) as usize;
+    let nodes: Vec<[f32; 3]> = (0..n_nodes as u32).map(|i| input_node(&input, i)).collect();
     let node = |i: u32| nodes[i as usize];
     let m = &sys.blocks;
     let mut x = vec![[0f32; 4]; nb];
@@ -132,7 +137,7 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     for n in 0..eval_end {
         let (mut w0, mut w1) = ([0f32; 4], [0f32; 4]);
         for j in 0..4 {
-            let (e, de) = wheel_input(&s, &node, n, j);
+            let (e, de) = wheel_input(&ti, &node, n, j);
             w0[j] = e;
             w1[j] = de;
         }

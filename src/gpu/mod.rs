@@ -11,8 +11,8 @@
 //!   form a group: its matrices are uploaded once, as f32 4×4 blocks with Φ − I in place of Φ,
 //!   and each workgroup of 64 runs of one group copies them into workgroup memory. One thread
 //!   integrates one run.
-//! * Runs sharing a track, speed and delays share an input stream. Per time chunk the node
-//!   kernel evaluates, for every stream, the raw irregularity and its two derivatives at nodes
+//! * Runs sharing a track, speed and delays share a track input ([`layout::TrackInput`]). Per
+//!   time chunk the node kernel evaluates, for every track input, the raw irregularity and its two derivatives at nodes
 //!   G steps apart (G chosen so the fastest line turns ≤ 0.5 rad between nodes), from u32
 //!   fixed-point phases in turns (exact wrap-around, ≤ 3e-9 rad before the f32 reduction,
 //!   ≤ 2.4e-8 rad after) and polynomial sin/cos (~1e-7). The step kernel interpolates each

@@ -1,4 +1,5 @@
-//! Planning a batch on the host: grouping runs by system, laying out slots, streams and sums,
+//! Planning a batch on the host: grouping runs by system, laying out slots, track inputs and
+//! sums,
 //! and cutting time into dispatches. Pure data, no device: the context uploads and encodes it.
 
 use std::collections::HashMap;
@@ -6,7 +7,7 @@ use std::ops::Range;
 use std::sync::Arc;
 
 use super::layout::{
-    self, Dispatch, PackedSystem, Run, Stream, LINES_PER_DISPATCH, NB_MAX, WORKGROUP,
+    self, Dispatch, PackedSystem, Run, TrackInput, LINES_PER_DISPATCH, NB_MAX, WORKGROUP,
 };
 use super::GpuError;
 use crate::engine::{DiscreteSystem, RunJob};
@@ -36,7 +37,7 @@ pub enum Op {
 /// Everything the device needs for one batch.
 #[derive(Debug, Clone)]
 pub struct Schedule {
-    pub streams: Vec<Stream>,
+    pub track_inputs: Vec<TrackInput>,
     pub line_phase: Vec<[u32; 4]>,
     pub line_amp: Vec<[f32; 4]>,
     pub runs: Vec<Run>,
@@ -97,10 +98,10 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<(u32, u32), GpuError> {
 
 /// The per-job share of each buffer, for sizing batches (an upper bound: no sharing assumed).
 pub fn job_bytes(job: &RunJob, class: (u32, u32)) -> [u64; 4] {
-    let ps = layout::pack_stream(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
+    let input = layout::pack_track_input(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
     let l = layout::steps_per_dispatch(1, 1, 1);
     let lines = 16 * job.track.omega_rad_m.len() as u64;
-    let nodes = 16 * layout::node_ring(&ps.params, l) as u64;
+    let nodes = 16 * layout::node_ring(&input.params, l) as u64;
     let sums = 32 * (job.grid.n_windows as u64) * class.1 as u64;
     let state = 16 * NB_MAX as u64;
     [lines, nodes, sums, state]
@@ -176,11 +177,11 @@ impl Schedule {
                 }
             }
         }
-        // Unique input streams: same track (by Arc), speed, step and delays.
-        let mut streams = Vec::new();
+        // Unique track inputs: same track (by Arc), speed, step and delays.
+        let mut track_inputs = Vec::new();
         let mut line_phase = Vec::new();
         let mut line_amp = Vec::new();
-        let mut stream_of_job = Vec::with_capacity(jobs.len());
+        let mut input_of_job = Vec::with_capacity(jobs.len());
         let mut seen: HashMap<(usize, u64, u64, [u64; 4]), u32> = HashMap::new();
         for job in jobs {
             let key = (
@@ -190,15 +191,19 @@ impl Schedule {
                 job.delays_m.map(f64::to_bits),
             );
             let idx = *seen.entry(key).or_insert_with(|| {
-                let mut ps =
-                    layout::pack_stream(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
-                ps.params.line_offset = line_phase.len() as u32;
-                line_phase.extend_from_slice(&ps.phase);
-                line_amp.extend_from_slice(&ps.amp);
-                streams.push(ps.params);
-                streams.len() as u32 - 1
+                let mut input = layout::pack_track_input(
+                    &job.track,
+                    job.speed_mps,
+                    job.system.dt_s,
+                    job.delays_m,
+                );
+                input.params.line_offset = line_phase.len() as u32;
+                line_phase.extend_from_slice(&input.phase);
+                line_amp.extend_from_slice(&input.amp);
+                track_inputs.push(input.params);
+                track_inputs.len() as u32 - 1
             });
-            stream_of_job.push(idx);
+            input_of_job.push(idx);
         }
         // Slots: class by class, system by system, each system padded to whole workgroups.
         let mut class_keys: Vec<(u32, u32)> = systems.iter().map(|s| (s.1.nb, s.1.pb)).collect();
@@ -218,7 +223,7 @@ impl Schedule {
                     let job = &jobs[i];
                     slot_of_job[i] = runs.len() as u32;
                     runs.push(Run {
-                        stream: stream_of_job[i],
+                        track_input: input_of_job[i],
                         eval_start: job.grid.eval_start as u32,
                         eval_end: layout::job_steps(job) as u32,
                         window_steps: job.grid.window_steps as u32,
@@ -253,19 +258,19 @@ impl Schedule {
             })
             .max(1);
         let total_steps = runs.iter().map(|r| r.eval_end).max().unwrap_or(0);
-        let node_ring = streams
+        let node_ring = track_inputs
             .iter()
-            .map(|s| layout::node_ring(s, chunk))
+            .map(|t| layout::node_ring(t, chunk))
             .max()
             .unwrap_or(1);
-        let node_new = streams
+        let node_new = track_inputs
             .iter()
-            .map(|s| layout::node_new(s, chunk))
+            .map(|t| layout::node_new(t, chunk))
             .max()
             .unwrap_or(1);
-        let max_lines = streams.iter().map(|s| s.line_count).max().unwrap_or(0);
+        let max_lines = track_inputs.iter().map(|t| t.line_count).max().unwrap_or(0);
         let line_blocks = max_lines.div_ceil(LINES_PER_DISPATCH).max(1);
-        let node_wgs = (streams.len() as u32 * node_new).div_ceil(WORKGROUP);
+        let node_wgs = (track_inputs.len() as u32 * node_new).div_ceil(WORKGROUP);
         let mut dispatches = Vec::new();
         let mut ops = Vec::new();
         let mut step0 = 0;
@@ -305,7 +310,7 @@ impl Schedule {
             step0 = step1;
         }
         Ok(Self {
-            streams,
+            track_inputs,
             line_phase,
             line_amp,
             runs,

@@ -147,10 +147,10 @@ fn input_nodes_reproduce_the_reference_input() {
             2000.0,
             0.0,
         );
-        let ps = layout::pack_stream(&tr, j.speed_mps, DT_S, j.delays_m);
+        let ps = layout::pack_track_input(&tr, j.speed_mps, DT_S, j.delays_m);
         let n_steps = j.grid.n_steps as u32;
         let n_nodes = (layout::node_hi(&ps.params, n_steps) + 1) as u32;
-        let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::stream_node(&ps, i)).collect();
+        let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::input_node(&ps, i)).collect();
         let node = |i: u32| nodes[i as usize];
         let mut gen = InputGen::new(&tr, j.speed_mps, DT_S, j.delays_m);
         let mut w = [0.0; 8];
@@ -210,7 +210,7 @@ fn mirror_of_the_shaders_matches_the_f64_engine() {
 
 /// Guards grouping: runs of one `Arc` system, and of equal systems behind different `Arc`s,
 /// share one matrix upload and one workgroup; distinct systems get their own workgroups; runs
-/// of one track, speed and delays share one input stream.
+/// of one track, speed and delays share one track input.
 #[test]
 fn batch_groups_runs_by_system_and_track() {
     let a = system(ModelKind::Dof20, [1.0; 4]);
@@ -229,8 +229,8 @@ fn batch_groups_runs_by_system_and_track() {
     let plan = Schedule::new(&jobs, 0, 4, None).unwrap();
     // Blocks: 20-DOF systems a and b (144 each), 15-DOF c (8·8 + 16 + 8 + 2 = 90).
     assert_eq!(plan.matrices.len(), 2 * 144 + 90);
-    // Streams: (t0, 137), (t1, 137), (t1, 120).
-    assert_eq!(plan.streams.len(), 3);
+    // Track inputs: (t0, 137), (t1, 137), (t1, 120).
+    assert_eq!(plan.track_inputs.len(), 3);
     assert_eq!(plan.line_phase.len(), 3 * 300);
     // Classes (8, 1) then (10, 2); the 20-DOF class has a's 3 runs and b's 1, each group padded.
     assert_eq!(plan.classes.len(), 2);
@@ -255,8 +255,14 @@ fn batch_groups_runs_by_system_and_track() {
     assert_eq!(slot(0) / 4, slot(4) / 4);
     assert_ne!(slot(0) / 4, slot(1) / 4);
     assert_eq!(plan.runs[slot(0)].mat_offset, plan.runs[slot(2)].mat_offset);
-    assert_eq!(plan.runs[slot(0)].stream, plan.runs[slot(1)].stream);
-    assert_ne!(plan.runs[slot(2)].stream, plan.runs[slot(4)].stream);
+    assert_eq!(
+        plan.runs[slot(0)].track_input,
+        plan.runs[slot(1)].track_input
+    );
+    assert_ne!(
+        plan.runs[slot(2)].track_input,
+        plan.runs[slot(4)].track_input
+    );
     assert_eq!(plan.runs.iter().filter(|r| r.live == 1).count(), 5);
     // Every chunk is covered, once, in order.
     let mut next = 0;
@@ -284,7 +290,7 @@ fn node_ring_holds_every_node_a_chunk_reads() {
     ] {
         let tr = track(1.4, false, 1, 0);
         let speed = speed_kmh / 3.6;
-        let ps = layout::pack_stream(&tr, speed, DT_S, delays);
+        let ps = layout::pack_track_input(&tr, speed, DT_S, delays);
         let s = ps.params;
         for chunk in [1u32, 7, 290, 1000] {
             let ring = layout::node_ring(&s, chunk) as i64;
