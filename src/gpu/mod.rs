@@ -35,12 +35,16 @@
 //! the tests hold it to 1e-3.
 
 pub mod backend;
+mod buffers;
 pub mod context;
+mod device;
 mod error;
 pub mod layout;
 pub mod mirror;
 pub mod schedule;
+pub mod shaders;
 
 pub use backend::{bench, BenchReport, GpuBackend};
-pub use context::{probe, AdapterChoice, AdapterSummary, GpuContext, GpuOptions};
+pub use context::{GpuContext, GpuOptions};
+pub use device::{probe, AdapterChoice, AdapterSummary};
 pub use error::{GpuError, PartialRun};

@@ -59,9 +59,9 @@ fn every_shader_validates_with_naga() {
         }
     }
     for (name, loaded) in [
-        ("step.wgsl", gpu::context::STEP_SHADER),
-        ("track_nodes.wgsl", gpu::context::NODE_SHADER),
-        ("peak_fma.wgsl", gpu::context::PEAK_FMA_SHADER),
+        ("step.wgsl", gpu::shaders::STEP_SHADER),
+        ("track_nodes.wgsl", gpu::shaders::NODE_SHADER),
+        ("peak_fma.wgsl", gpu::shaders::PEAK_FMA_SHADER),
     ] {
         assert!(
             names.iter().any(|n| n == name),
