@@ -18,61 +18,21 @@
 // executed to `status.x`, and a final 2-iteration loop proves the budget was not exhausted
 // (`status.y` counts invocations where it was), so a truncated loop is reported, not silent.
 //
-// CPU mirror: src/gpu/mirror.rs (`simulate`). Keep `Dispatch`, `TrackInput` and `Run` in sync
-// with src/gpu/layout.rs and shaders/track_nodes.wgsl.
+// CPU mirror: src/gpu/mirror.rs (`simulate`), loop for loop: keep the two in sync.
+// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl (prepended at load, see
+// src/gpu/shaders.rs). Keep the bindings in sync with `Shader::Step` in src/gpu/shaders.rs.
 
 // State blocks (states padded to 4·NB) and output blocks; set per pipeline.
 override NB: u32 = 10u;
 override PB: u32 = 2u;
 
+// Largest NB: the host gives each slot NB_MAX vec4 of `state` (layout::NB_MAX; checked by
+// tests/it/gpu_shaders.rs, as is MAT_MAX).
 const NB_MAX: u32 = 10u;
 // Runs per workgroup; set per adapter (src/gpu/context.rs `step_workgroup`).
 override WG: u32 = 64u;
 // NB_MAX² (Φ − I) + 2·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 2·PB_MAX (D̃), PB_MAX = 2.
 const MAT_MAX: u32 = 144u;
-
-struct Dispatch {
-    step0: u32,
-    step1: u32,
-    wg_first: u32,
-    line_first: u32,
-    line_end: u32,
-    accumulate: u32,
-    node_ring: u32,
-    node_new: u32,
-    two: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}
-
-struct TrackInput {
-    delay_steps: vec4<i32>,
-    delay_frac: vec4<f32>,
-    line_offset: u32,
-    line_count: u32,
-    node_g: u32,
-    pad0: u32,
-    delay_min: i32,
-    delay_max: i32,
-    speed_mps: f32,
-    step_m: f32,
-    inv_g: f32,
-    inv_node_m: f32,
-    ramp_m: f32,
-    pad1: u32,
-}
-
-struct Run {
-    track_input: u32,
-    eval_start: u32,
-    eval_end: u32,
-    window_steps: u32,
-    n_windows: u32,
-    sums_offset: u32,
-    mat_offset: u32,
-    live: u32,
-}
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;

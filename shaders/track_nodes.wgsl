@@ -12,39 +12,8 @@
 // Nodes live in a ring of `node_ring` entries per track input (node i at i mod node_ring);
 // each chunk computes only the nodes it adds. CPU mirror: src/gpu/mirror.rs (`input_node`).
 //
-// Keep `Dispatch` and `TrackInput` in sync with src/gpu/layout.rs and shaders/step.wgsl.
-
-struct Dispatch {
-    step0: u32,
-    step1: u32,
-    wg_first: u32,
-    line_first: u32,
-    line_end: u32,
-    accumulate: u32,
-    node_ring: u32,
-    node_new: u32,
-    two: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}
-
-struct TrackInput {
-    delay_steps: vec4<i32>,
-    delay_frac: vec4<f32>,
-    line_offset: u32,
-    line_count: u32,
-    node_g: u32,
-    pad0: u32,
-    delay_min: i32,
-    delay_max: i32,
-    speed_mps: f32,
-    step_m: f32,
-    inv_g: f32,
-    inv_node_m: f32,
-    ramp_m: f32,
-    pad1: u32,
-}
+// `Dispatch` and `TrackInput` come from shaders/common.wgsl (prepended at load, see
+// src/gpu/shaders.rs). Keep the bindings in sync with `Shader::TrackNodes` there.
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;

@@ -1,11 +1,13 @@
 //! The GPU memory of a batch: buffers reused across batches and regrown when too small, their
-//! sizes for one [`Schedule`], the upload, and the bind groups of the two kernels.
+//! sizes for one [`Schedule`], the upload, and the bind groups of the two kernels, laid out as
+//! [`Shader::bindings`] lists them.
 
 use std::num::NonZeroU64;
 
 use super::context::POISON_BITS;
 use super::layout::{Dispatch, NB_MAX};
 use super::schedule::Schedule;
+use super::shaders::{Access, Shader};
 
 /// A buffer that is reused across batches and regrown when too small.
 pub(super) struct Grow {
@@ -210,13 +212,16 @@ impl BatchBuffers {
         dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("railfault node bind group"),
             layout,
-            entries: &entries(vec![
-                bind(&self.dispatch, DISPATCH_BYTES),
-                bind(&self.track_inputs, sizes.track_inputs),
-                bind(&self.line_phase, sizes.lines),
-                bind(&self.line_amp, sizes.lines),
-                bind(&self.nodes, sizes.nodes),
-            ]),
+            entries: &entries(
+                Shader::TrackNodes,
+                vec![
+                    ("disp", bind(&self.dispatch, DISPATCH_BYTES)),
+                    ("inputs", bind(&self.track_inputs, sizes.track_inputs)),
+                    ("line_phase", bind(&self.line_phase, sizes.lines)),
+                    ("line_amp", bind(&self.line_amp, sizes.lines)),
+                    ("nodes", bind(&self.nodes, sizes.nodes)),
+                ],
+            ),
         })
     }
 
@@ -230,16 +235,19 @@ impl BatchBuffers {
         dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("railfault step bind group"),
             layout,
-            entries: &entries(vec![
-                bind(&self.dispatch, DISPATCH_BYTES),
-                bind(&self.track_inputs, sizes.track_inputs),
-                bind(&self.runs, sizes.runs),
-                bind(&self.matrices, sizes.matrices),
-                bind(&self.nodes, sizes.nodes),
-                bind(&self.state, sizes.state),
-                bind(&self.sums, sizes.sums),
-                bind(&self.status, sizes.status),
-            ]),
+            entries: &entries(
+                Shader::Step,
+                vec![
+                    ("disp", bind(&self.dispatch, DISPATCH_BYTES)),
+                    ("inputs", bind(&self.track_inputs, sizes.track_inputs)),
+                    ("runs", bind(&self.runs, sizes.runs)),
+                    ("matrices", bind(&self.matrices, sizes.matrices)),
+                    ("nodes", bind(&self.nodes, sizes.nodes)),
+                    ("state", bind(&self.state, sizes.state)),
+                    ("sums", bind(&self.sums, sizes.sums)),
+                    ("status", bind(&self.status, sizes.status)),
+                ],
+            ),
         })
     }
 }
@@ -247,38 +255,34 @@ impl BatchBuffers {
 /// One entry of the dispatch uniform is bound at a time (dynamic offset).
 const DISPATCH_BYTES: u64 = std::mem::size_of::<Dispatch>() as u64;
 
-fn layout_entry(
-    binding: u32,
-    ty: wgpu::BufferBindingType,
-    dynamic: bool,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: dynamic,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
+/// The bind-group layout of `shader`'s bindings ([`Shader::bindings`]), visible to compute.
 pub(super) fn bind_layout(
     device: &wgpu::Device,
     label: &str,
-    rw_from: u32,
-    n: u32,
+    shader: Shader,
 ) -> wgpu::BindGroupLayout {
-    let mut entries = vec![layout_entry(0, wgpu::BufferBindingType::Uniform, true)];
-    for b in 1..n {
-        let read_only = b < rw_from;
-        entries.push(layout_entry(
-            b,
-            wgpu::BufferBindingType::Storage { read_only },
-            false,
-        ));
-    }
+    let entries: Vec<_> = shader
+        .bindings()
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            let (ty, has_dynamic_offset) = match b.access {
+                Access::Uniform => (wgpu::BufferBindingType::Uniform, true),
+                Access::Read => (wgpu::BufferBindingType::Storage { read_only: true }, false),
+                Access::ReadWrite => (wgpu::BufferBindingType::Storage { read_only: false }, false),
+            };
+            wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty,
+                    has_dynamic_offset,
+                    min_binding_size: None,
+                },
+                count: None,
+            }
+        })
+        .collect();
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some(label),
         entries: &entries,
@@ -293,10 +297,18 @@ fn bind(b: &wgpu::Buffer, size: u64) -> wgpu::BindingResource<'_> {
     })
 }
 
-fn entries(list: Vec<wgpu::BindingResource<'_>>) -> Vec<wgpu::BindGroupEntry<'_>> {
+/// The entries of a bind group of `shader`, given by WGSL name in binding order; a list that
+/// does not follow [`Shader::bindings`] is a bug here, caught before wgpu sees it.
+fn entries<'a>(
+    shader: Shader,
+    list: Vec<(&str, wgpu::BindingResource<'a>)>,
+) -> Vec<wgpu::BindGroupEntry<'a>> {
+    let names: Vec<&str> = list.iter().map(|(n, _)| *n).collect();
+    let want: Vec<&str> = shader.bindings().iter().map(|b| b.name).collect();
+    assert_eq!(names, want, "bind group of {shader:?}");
     list.into_iter()
         .enumerate()
-        .map(|(i, resource)| wgpu::BindGroupEntry {
+        .map(|(i, (_, resource))| wgpu::BindGroupEntry {
             binding: i as u32,
             resource,
         })

@@ -9,7 +9,7 @@ use std::sync::{mpsc, Mutex};
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
 use super::schedule::{self, Op, Schedule};
-use super::shaders::{NODE_SHADER, PEAK_FMA_SHADER, STEP_SHADER};
+use super::shaders::{shader_source, Shader};
 use super::{GpuError, PartialRun};
 use crate::engine::{RunJob, RunOutput};
 
@@ -64,14 +64,14 @@ impl GpuContext {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let node_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("railfault track_nodes.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(NODE_SHADER)),
+            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::TrackNodes))),
         });
         let step_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("railfault step.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(STEP_SHADER)),
+            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Step))),
         });
-        let node_layout = bind_layout(device, "railfault node bindings", 4, 5);
-        let step_layout = bind_layout(device, "railfault step bindings", 5, 8);
+        let node_layout = bind_layout(device, "railfault node bindings", Shader::TrackNodes);
+        let step_layout = bind_layout(device, "railfault step bindings", Shader::Step);
         let node_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("railfault node pipeline layout"),
             bind_group_layouts: &[Some(&node_layout)],
@@ -198,7 +198,7 @@ impl GpuContext {
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("railfault peak_fma"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Borrowed(PEAK_FMA_SHADER)),
+            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::PeakFma))),
         });
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("railfault peak_fma"),

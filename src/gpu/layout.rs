@@ -1,7 +1,8 @@
 //! Host images of the data the shaders read, and how jobs are packed into them.
 //!
-//! Every `#[repr(C)]` struct here has a WGSL twin; keep the two in sync (field order, types,
-//! padding). Matrices are f64 on the host and f32 blocks on the GPU.
+//! Every `#[repr(C)]` struct here has a WGSL twin of the same name in shaders/common.wgsl; keep
+//! the two in sync (field order, names, types, padding): tests/it/gpu_shaders.rs compares their
+//! offsets and sizes through naga. Matrices are f64 on the host and f32 blocks on the GPU.
 
 use std::f64::consts::TAU;
 
@@ -33,7 +34,7 @@ pub const NODE_PHASE_RAD: f64 = 0.5;
 pub const NODE_G_MAX: u32 = 64;
 
 /// Per-dispatch constants (a dynamic-offset uniform). Keep in sync with `Dispatch` in
-/// shaders/step.wgsl and shaders/track_nodes.wgsl.
+/// shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct Dispatch {
@@ -54,11 +55,15 @@ pub struct Dispatch {
     pub node_new: u32,
     /// Always 2: the trip count of the step kernel's budget sentinel.
     pub two: u32,
-    pub pad: [u32; 3],
+    /// Three fields, as in WGSL (where a uniform array would have a 16-byte stride).
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
 
 /// The track input of a group of runs: one track realization at one speed, step and set of
-/// wheelset delays (runs that share all four share one).
+/// wheelset delays (runs that share all four share one). Keep in sync with `TrackInput` in
+/// shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct TrackInput {
@@ -88,7 +93,7 @@ pub struct TrackInput {
     pub pad1: u32,
 }
 
-/// One run slot. Keep in sync with `Run` in shaders/step.wgsl.
+/// One run slot. Keep in sync with `Run` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct Run {

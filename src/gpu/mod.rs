@@ -48,3 +48,4 @@ pub use backend::{bench, BenchReport, GpuBackend};
 pub use context::{GpuContext, GpuOptions};
 pub use device::{probe, AdapterChoice, AdapterSummary};
 pub use error::{GpuError, PartialRun};
+pub use shaders::{shader_source, Shader};

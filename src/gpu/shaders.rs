@@ -1,8 +1,107 @@
-//! The WGSL sources the engine compiles, embedded at build time.
+//! The kernels' WGSL, embedded at build time, and the bindings each kernel declares.
+//!
+//! A kernel is compiled from shaders/common.wgsl (the structs the host shares with the kernels,
+//! twins of those in [`super::layout`]) followed by its own file, so each shared struct is
+//! declared once; [`shader_source`] joins them, for the pipelines and for the tests alike.
 
-/// shaders/track_nodes.wgsl.
-pub const NODE_SHADER: &str = include_str!("../../shaders/track_nodes.wgsl");
-/// shaders/step.wgsl.
-pub const STEP_SHADER: &str = include_str!("../../shaders/step.wgsl");
-/// shaders/peak_fma.wgsl (the FP32 ceiling for `railfault bench`).
-pub const PEAK_FMA_SHADER: &str = include_str!("../../shaders/peak_fma.wgsl");
+/// shaders/common.wgsl: the shared structs.
+pub const COMMON_SOURCE: &str = include_str!("../../shaders/common.wgsl");
+
+/// A kernel of the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Shader {
+    /// shaders/track_nodes.wgsl: the track-input nodes.
+    TrackNodes,
+    /// shaders/step.wgsl: the state recursion and the window sums.
+    Step,
+    /// shaders/peak_fma.wgsl: the FP32 ceiling for `railfault bench`.
+    PeakFma,
+}
+
+/// How a binding is declared, and so how the host lays it out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    /// `var<uniform>`, bound with a dynamic offset (one `Dispatch` entry per dispatch).
+    Uniform,
+    /// `var<storage, read>`.
+    Read,
+    /// `var<storage, read_write>`.
+    ReadWrite,
+}
+
+/// One binding of group 0: its WGSL variable and access. Its index is its place in the list.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Binding {
+    pub name: &'static str,
+    pub access: Access,
+}
+
+const fn b(name: &'static str, access: Access) -> Binding {
+    Binding { name, access }
+}
+
+/// Keep in sync with the `@binding`s of shaders/track_nodes.wgsl.
+const NODE_BINDINGS: [Binding; 5] = [
+    b("disp", Access::Uniform),
+    b("inputs", Access::Read),
+    b("line_phase", Access::Read),
+    b("line_amp", Access::Read),
+    b("nodes", Access::ReadWrite),
+];
+
+/// Keep in sync with the `@binding`s of shaders/step.wgsl.
+const STEP_BINDINGS: [Binding; 8] = [
+    b("disp", Access::Uniform),
+    b("inputs", Access::Read),
+    b("runs", Access::Read),
+    b("matrices", Access::Read),
+    b("nodes", Access::Read),
+    b("state", Access::ReadWrite),
+    b("sums", Access::ReadWrite),
+    b("status", Access::ReadWrite),
+];
+
+/// shaders/peak_fma.wgsl (its pipeline derives the layout from the shader).
+const PEAK_FMA_BINDINGS: [Binding; 1] = [b("out", Access::ReadWrite)];
+
+impl Shader {
+    pub const ALL: [Shader; 3] = [Shader::TrackNodes, Shader::Step, Shader::PeakFma];
+
+    /// Its file under shaders/.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Shader::TrackNodes => "track_nodes.wgsl",
+            Shader::Step => "step.wgsl",
+            Shader::PeakFma => "peak_fma.wgsl",
+        }
+    }
+
+    /// Its own file, without common.wgsl.
+    pub fn own_source(self) -> &'static str {
+        match self {
+            Shader::TrackNodes => include_str!("../../shaders/track_nodes.wgsl"),
+            Shader::Step => include_str!("../../shaders/step.wgsl"),
+            Shader::PeakFma => include_str!("../../shaders/peak_fma.wgsl"),
+        }
+    }
+
+    /// Its bindings of group 0, in binding order: what the host's bind-group layout and bind
+    /// groups follow (src/gpu/buffers.rs).
+    pub fn bindings(self) -> &'static [Binding] {
+        match self {
+            Shader::TrackNodes => &NODE_BINDINGS,
+            Shader::Step => &STEP_BINDINGS,
+            Shader::PeakFma => &PEAK_FMA_BINDINGS,
+        }
+    }
+}
+
+/// The WGSL the engine compiles for `shader`: shaders/common.wgsl, then the shader's own file
+/// (after a marker line naming it, so a compiler message's context shows which file it is in).
+pub fn shader_source(shader: Shader) -> String {
+    format!(
+        "{COMMON_SOURCE}\n// ---- shaders/{} ----\n{}",
+        shader.file_name(),
+        shader.own_source()
+    )
+}

@@ -1,5 +1,6 @@
-//! The GPU engine: shaders valid without a GPU; the f32 algorithm (its CPU mirror) and the GPU
-//! itself against the f64 CPU engine on full-length runs.
+//! The GPU engine: the f32 algorithm (its CPU mirror) and the GPU itself against the f64 CPU
+//! engine on full-length runs, and the GPU against the mirror at f32 rounding. The shaders'
+//! validity and host/GPU layouts are checked without a GPU in gpu_shaders.rs.
 //!
 //! GPU tests need a Vulkan device; without one they print why and pass, unless
 //! RAILFAULT_REQUIRE_GPU=1, which makes a missing device a failure. On a machine without a GPU,
@@ -31,45 +32,6 @@ use crate::common::{job, system, track_spec, DT_S};
 /// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
 const RMS_RTOL: f64 = 1e-3;
 const SPEED_KMH: f64 = 137.0;
-
-fn validate_wgsl(path: &Path) -> Result<(), String> {
-    let src = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let module = naga::front::wgsl::parse_str(&src).map_err(|e| e.emit_to_string(&src))?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
-    )
-    .validate(&module)
-    .map_err(|e| e.emit_to_string(&src))?;
-    Ok(())
-}
-
-/// Guards: every shader parses and validates on the CPU, and the engine loads these files.
-#[test]
-fn every_shader_validates_with_naga() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    let mut names = Vec::new();
-    for entry in std::fs::read_dir(&dir).expect("shaders/ exists") {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "wgsl") {
-            if let Err(e) = validate_wgsl(&path) {
-                panic!("{} does not validate:\n{e}", path.display());
-            }
-            names.push(path.file_name().unwrap().to_string_lossy().into_owned());
-        }
-    }
-    for (name, loaded) in [
-        ("step.wgsl", gpu::shaders::STEP_SHADER),
-        ("track_nodes.wgsl", gpu::shaders::NODE_SHADER),
-        ("peak_fma.wgsl", gpu::shaders::PEAK_FMA_SHADER),
-    ] {
-        assert!(
-            names.iter().any(|n| n == name),
-            "{name} missing from {names:?}"
-        );
-        assert_eq!(loaded, std::fs::read_to_string(dir.join(name)).unwrap());
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Scenarios and checks.

@@ -3,6 +3,7 @@ mod batched;
 mod cli;
 mod common;
 mod gpu;
+mod gpu_shaders;
 mod peers;
 mod physics;
 mod props;
