@@ -1,11 +1,16 @@
 //! The GPU engine's shaders, checked on the CPU with naga (no device needed): every kernel
-//! validates as the engine compiles it (shaders/common.wgsl + its own file).
+//! validates as the engine compiles it (shaders/common.wgsl + its own file), and the interface
+//! between host and kernels — the shared structs, the bindings, the size constants — is the
+//! same on both sides. A mismatch there would not fail to compile: the GPU would read fields at
+//! the wrong offsets and return wrong numbers.
 
 use std::collections::BTreeSet;
+use std::mem::{offset_of, size_of, size_of_val};
 use std::path::Path;
 
-use naga::{Module, TypeInner};
-use railfault::gpu::shaders::COMMON_SOURCE;
+use naga::{AddressSpace, ArraySize, Module, ScalarKind, StorageAccess, TypeInner, VectorSize};
+use railfault::gpu::layout::{self, Dispatch, Run, TrackInput};
+use railfault::gpu::shaders::{Access, COMMON_SOURCE};
 use railfault::gpu::{shader_source, Shader};
 
 fn parse(src: &str) -> Result<Module, String> {
@@ -21,6 +26,10 @@ fn validate_wgsl(src: &str) -> Result<Module, String> {
     .validate(&module)
     .map_err(|e| e.emit_to_string(src))?;
     Ok(module)
+}
+
+fn module_of(shader: Shader) -> Module {
+    parse(&shader_source(shader)).unwrap_or_else(|e| panic!("{shader:?}:\n{e}"))
 }
 
 /// Guards the sources the engine compiles: every kernel, joined with common.wgsl by the same
@@ -64,6 +73,83 @@ fn every_shader_validates_with_naga() {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// The shared structs.
+
+/// One field of a host struct, as Rust lays it out.
+struct HostField {
+    name: &'static str,
+    offset: usize,
+    size: usize,
+    ty: &'static str,
+}
+
+fn type_name_of<T>(_: &T) -> &'static str {
+    std::any::type_name::<T>()
+}
+
+/// The layout of a `#[repr(C)]` struct of `gpu::layout`: (name, size, fields). The fields are
+/// listed here by hand; the test checks that their sizes add up to the struct's (bytemuck's
+/// `Pod` already forbids padding), so a field added on one side only cannot go unnoticed.
+macro_rules! host_struct {
+    ($ty:ident { $($f:ident),* $(,)? }) => {{
+        let v = <$ty>::default();
+        let fields = vec![$(HostField {
+            name: stringify!($f),
+            offset: offset_of!($ty, $f),
+            size: size_of_val(&v.$f),
+            ty: type_name_of(&v.$f),
+        }),*];
+        (stringify!($ty), size_of::<$ty>(), fields)
+    }};
+}
+
+/// Every struct that crosses the host/GPU boundary (src/gpu/layout.rs).
+fn host_structs() -> Vec<(&'static str, usize, Vec<HostField>)> {
+    vec![
+        host_struct!(Dispatch {
+            step0,
+            step1,
+            wg_first,
+            line_first,
+            line_end,
+            accumulate,
+            node_ring,
+            node_new,
+            two,
+            pad0,
+            pad1,
+            pad2,
+        }),
+        host_struct!(TrackInput {
+            delay_steps,
+            delay_frac,
+            line_offset,
+            line_count,
+            node_g,
+            pad0,
+            delay_min,
+            delay_max,
+            speed_mps,
+            step_m,
+            inv_g,
+            inv_node_m,
+            ramp_m,
+            pad1,
+        }),
+        host_struct!(Run {
+            track_input,
+            eval_start,
+            eval_end,
+            window_steps,
+            n_windows,
+            sums_offset,
+            mat_offset,
+            live,
+        }),
+    ]
+}
+
 fn struct_of<'m>(module: &'m Module, name: &str) -> Option<(&'m [naga::StructMember], u32)> {
     module.types.iter().find_map(|(_, t)| match &t.inner {
         TypeInner::Struct { members, span } if t.name.as_deref() == Some(name) => {
@@ -71,4 +157,174 @@ fn struct_of<'m>(module: &'m Module, name: &str) -> Option<(&'m [naga::StructMem
         }
         _ => None,
     })
+}
+
+/// The Rust spelling of a WGSL scalar or vector type (`vec4<i32>` → `[i32; 4]`).
+fn rust_spelling(module: &Module, ty: naga::Handle<naga::Type>) -> String {
+    let scalar = |s: naga::Scalar| match (s.kind, s.width) {
+        (ScalarKind::Uint, 4) => "u32",
+        (ScalarKind::Sint, 4) => "i32",
+        (ScalarKind::Float, 4) => "f32",
+        _ => "?",
+    };
+    match module.types[ty].inner {
+        TypeInner::Scalar(s) => scalar(s).to_string(),
+        TypeInner::Vector { size, scalar: s } => {
+            let n = match size {
+                VectorSize::Bi => 2,
+                VectorSize::Tri => 3,
+                VectorSize::Quad => 4,
+            };
+            format!("[{}; {n}]", scalar(s))
+        }
+        ref other => format!("{other:?}"),
+    }
+}
+
+/// Guards the host/GPU struct layouts: for each shared struct, in every kernel as compiled,
+/// naga's member names, offsets, sizes and types and the struct's span equal the Rust
+/// `#[repr(C)]` twin's field names, `offset_of!`, sizes and types and its `size_of`.
+#[test]
+fn wgsl_structs_match_their_rust_twins() {
+    let host = host_structs();
+    for (name, size, fields) in &host {
+        let sum: usize = fields.iter().map(|f| f.size).sum();
+        assert_eq!(
+            sum, *size,
+            "layout::{name}: the listed fields do not cover the struct"
+        );
+    }
+    for shader in Shader::ALL {
+        let module = module_of(shader);
+        let ctx = module.to_ctx();
+        for (name, size, fields) in &host {
+            let (members, span) = struct_of(&module, name)
+                .unwrap_or_else(|| panic!("{shader:?}: no struct {name} in the WGSL"));
+            let wgsl: Vec<&str> = members
+                .iter()
+                .map(|m| m.name.as_deref().unwrap_or("?"))
+                .collect();
+            let rust: Vec<&str> = fields.iter().map(|f| f.name).collect();
+            assert_eq!(
+                wgsl, rust,
+                "{shader:?}: {name}'s members in order, WGSL vs Rust"
+            );
+            for (m, f) in members.iter().zip(fields) {
+                let what = format!("{shader:?}: {name}.{}", f.name);
+                assert_eq!(m.offset as usize, f.offset, "{what}: offset, WGSL vs Rust");
+                let m_size = module.types[m.ty].inner.size(ctx) as usize;
+                assert_eq!(m_size, f.size, "{what}: size, WGSL vs Rust");
+                assert_eq!(
+                    rust_spelling(&module, m.ty),
+                    f.ty,
+                    "{what}: type, WGSL vs Rust"
+                );
+            }
+            assert_eq!(
+                span as usize, *size,
+                "{shader:?}: size of {name}, WGSL vs Rust"
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The bindings and constants.
+
+/// Bytes per element of each bound array, as the host packs and sizes it (the `Schedule`
+/// fields' element types; vec4 and vec2 buffers in src/gpu/buffers.rs `BatchSizes`).
+fn host_element_bytes(name: &str) -> Option<usize> {
+    Some(match name {
+        "inputs" => size_of::<TrackInput>(),
+        "runs" => size_of::<Run>(),
+        "matrices" => size_of::<[f32; 16]>(),
+        "line_phase" => size_of::<[u32; 4]>(),
+        "line_amp" | "nodes" | "state" | "sums" | "out" => size_of::<[f32; 4]>(),
+        "status" => size_of::<[u32; 2]>(),
+        _ => return None,
+    })
+}
+
+/// Guards the bindings: each kernel's `@group(0) @binding(i)` variables are, in order, the
+/// names and accesses of `Shader::bindings()` (which the host's bind-group layouts and bind
+/// groups follow), the uniform is a `Dispatch`, and every bound array's element stride is the
+/// size the host packs per element.
+#[test]
+fn wgsl_bindings_match_the_host_layout() {
+    for shader in Shader::ALL {
+        let module = module_of(shader);
+        let mut bound: Vec<_> = module
+            .global_variables
+            .iter()
+            .filter_map(|(_, v)| v.binding.as_ref().map(|b| (b.group, b.binding, v)))
+            .collect();
+        bound.sort_by_key(|&(g, b, _)| (g, b));
+        let table = shader.bindings();
+        assert_eq!(bound.len(), table.len(), "{shader:?}: number of bindings");
+        for (i, (&(group, binding, var), want)) in bound.iter().zip(table).enumerate() {
+            let name = var.name.as_deref().unwrap_or("?");
+            let what = format!("{shader:?} binding {binding} ({name})");
+            assert_eq!((group, binding), (0, i as u32), "{what}: slot");
+            assert_eq!(name, want.name, "{what}: name");
+            let access = match var.space {
+                AddressSpace::Uniform => Some(Access::Uniform),
+                AddressSpace::Storage { access } if access == StorageAccess::LOAD => {
+                    Some(Access::Read)
+                }
+                AddressSpace::Storage { access }
+                    if access == StorageAccess::LOAD | StorageAccess::STORE =>
+                {
+                    Some(Access::ReadWrite)
+                }
+                _ => None,
+            };
+            assert_eq!(access, Some(want.access), "{what}: access");
+            match &module.types[var.ty].inner {
+                TypeInner::Array {
+                    stride,
+                    size: ArraySize::Dynamic,
+                    ..
+                } => {
+                    let host = host_element_bytes(name)
+                        .unwrap_or_else(|| panic!("{what}: no host element size known"));
+                    assert_eq!(*stride as usize, host, "{what}: element stride");
+                }
+                TypeInner::Struct { .. } => {
+                    let ty = module.types[var.ty].name.as_deref();
+                    assert_eq!(ty, Some("Dispatch"), "{what}: uniform type");
+                }
+                other => panic!("{what}: unexpected binding type {other:?}"),
+            }
+        }
+    }
+}
+
+/// The value of `const NAME: u32 = …;` in `module`.
+fn const_u32(module: &Module, name: &str) -> u32 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("no const {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v,
+        ref e => panic!("const {name} = {e:?}"),
+    }
+}
+
+/// Guards the sizes the host allocates by: the step kernel's NB_MAX (state vec4 per slot) and
+/// MAT_MAX (workgroup copy of the blocks), and the node kernel's workgroup size, against
+/// `gpu::layout`.
+#[test]
+fn wgsl_size_constants_match_the_host() {
+    let step = module_of(Shader::Step);
+    assert_eq!(const_u32(&step, "NB_MAX") as usize, layout::NB_MAX);
+    assert_eq!(const_u32(&step, "MAT_MAX"), layout::MAT_MAX);
+    let nodes = module_of(Shader::TrackNodes);
+    let main = nodes
+        .entry_points
+        .iter()
+        .find(|e| e.name == "main")
+        .unwrap();
+    assert_eq!(main.workgroup_size, [layout::WORKGROUP, 1, 1]);
 }
