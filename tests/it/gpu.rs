@@ -739,3 +739,96 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
         want
     );
 }
+
+// ---------------------------------------------------------------------------------------------
+// The GPU against its CPU mirror.
+
+/// Relative mean-square tolerances of the GPU against `gpu::mirror` (see the test below):
+/// frame points per window, axle boxes over the whole run.
+const MIRROR_FRAME_RTOL: f64 = 2e-4;
+const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
+
+/// Guards the GPU against its CPU mirror at f32 rounding. The mirror does the kernels'
+/// arithmetic in the same order (the same f32 blocks, fixed-point phases, polynomial sin/cos —
+/// no transcendental built-ins —, node interpolation, state recursion and Kahan sums), so the
+/// two differ only where the device's compiler rounds differently: contraction of a·b + c into
+/// one FMA, and the ramp's division; each ≤ 1 ulp of one operation. The response amplifies
+/// those: the state's rounding accumulates in the lightly damped modes over thousands of steps,
+/// and the axle-box accelerations cancel ~1e3-fold (kH(η − z)). The size of that, emulated on
+/// the CPU by the mirror with every multiply-add fused against the plain mirror, on these runs:
+/// ≤ 8.9e-5 per window at the frame points, ≈ 2.9e-4 over the run at the axle boxes (2.7e-3
+/// per 0.25 s window, too noisy to hold per window). Measured on llvmpipe (Mesa 22.3.6, LLVM
+/// 15): frame points 1.3e-5 worst, axle boxes 6.7e-5 worst. The tolerances leave a hardware GPU
+/// that contracts everything 2-3× the emulated spread. A wrong offset, binding, window restore,
+/// chunk boundary or ring slot gives 1e-3 and more at every point.
+///
+/// Short runs keep it cheap on llvmpipe (~1e6 system-steps/s): four 300 m runs of ~16,000 steps
+/// (56 dispatches, so chunk boundaries and the node ring are crossed many times) in 0.25 s
+/// windows (512 steps, so window ends fall inside and across dispatches), 20-DOF and 15-DOF,
+/// dampers at 0 (the least damped systems), one damper out, healthy, two speeds.
+#[test]
+fn gpu_matches_its_cpu_mirror_to_f32_rounding() {
+    let Some(ctx) = shared_context() else { return };
+    let cases = [
+        (
+            ModelKind::Dof20,
+            [0.0; 4],
+            track(1.7, false, 31, 0),
+            SPEED_KMH,
+        ),
+        (
+            ModelKind::Dof20,
+            [1.0, 0.0, 1.0, 1.0],
+            track(1.4, true, 31, 1),
+            SPEED_KMH,
+        ),
+        (
+            ModelKind::Dof15,
+            [1.0; 4],
+            track(1.55, false, 31, 2),
+            SPEED_KMH,
+        ),
+        (ModelKind::Dof15, [0.0; 4], track(1.7, false, 31, 0), 120.0),
+    ];
+    let jobs: Vec<RunJob> = cases
+        .iter()
+        .map(|(kind, damping, tr, kmh)| job(&system(*kind, *damping), tr, *kmh, 300.0, 0.25))
+        .collect();
+    let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let (mut worst_frame, mut worst_axle_box) = (0.0f64, 0.0f64);
+    for (i, ((j, g), (kind, ..))) in jobs.iter().zip(&got).zip(&cases).enumerate() {
+        let want = mirror::simulate(j).unwrap();
+        let (gw, mw) = (&g.mean_square, &want.mean_square);
+        assert_eq!(gw.len(), mw.len(), "run {i}: windows");
+        assert!(gw.len() >= 16, "run {i}: {} windows", gw.len());
+        for (pt, name) in kind.point_names().iter().enumerate() {
+            let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+            if name.starts_with("Bw") {
+                // Windows of equal length: the run's mean square is the windows' mean.
+                let mean = |w: &Vec<Vec<f64>>| w.iter().map(|r| r[pt]).sum::<f64>();
+                let (a, b) = (mean(gw), mean(mw));
+                let r = rel(a, b);
+                assert!(
+                    r <= MIRROR_AXLE_BOX_RTOL,
+                    "run {i}, {name} over the run: GPU {a:e} vs mirror {b:e} (relative {r:.2e} \
+                     > {MIRROR_AXLE_BOX_RTOL:.0e})"
+                );
+                worst_axle_box = worst_axle_box.max(r);
+            } else {
+                for (w, (a, b)) in gw.iter().zip(mw).map(|(a, b)| (a[pt], b[pt])).enumerate() {
+                    let r = rel(a, b);
+                    assert!(
+                        r <= MIRROR_FRAME_RTOL,
+                        "run {i}, window {w}, {name}: GPU {a:e} vs mirror {b:e} (relative \
+                         {r:.2e} > {MIRROR_FRAME_RTOL:.0e})"
+                    );
+                    worst_frame = worst_frame.max(r);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "GPU vs mirror, worst relative mean-square difference: frame points {worst_frame:.2e} \
+         per window, axle boxes {worst_axle_box:.2e} over the run"
+    );
+}
