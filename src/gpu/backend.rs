@@ -59,7 +59,7 @@ impl Backend for GpuBackend {
     }
 }
 
-/// What [`bench`] measured.
+/// What [`bench()`] measured.
 #[derive(Debug, Clone)]
 pub struct BenchReport {
     /// The adapter, labelled "(software adapter ...)" when it runs on the CPU.

@@ -29,7 +29,8 @@ pub struct GpuOptions {
     /// at most the batch in flight. Default: 65,536 on hardware, 2,048 on a software adapter;
     /// always further limited by the device's buffer and dispatch limits.
     pub max_runs_per_batch: Option<usize>,
-    /// Steps per dispatch; default from llvmpipe's loop budget ([`layout::steps_per_dispatch`]).
+    /// Steps per dispatch; default from llvmpipe's loop budget
+    /// ([`steps_per_dispatch`](super::layout::steps_per_dispatch)).
     /// Only for experiments: too many steps make a software device cut its loops short, which
     /// the runner then reports as [`GpuError::Truncated`].
     pub steps_per_dispatch: Option<u32>,
@@ -184,7 +185,7 @@ impl GpuContext {
         self.dev.health.check(what)
     }
 
-    /// The device's measured FP32 ceiling [GFLOP/s]: the best of five dispatches of
+    /// The device's measured FP32 ceiling \[GFLOP/s\]: the best of five dispatches of
     /// shaders/peak_fma.wgsl (independent vec4 FMA chains), timed from submission to completion.
     pub fn fma_ceiling_gflops(&self) -> Result<f64, GpuError> {
         let (groups, iter) = if self.dev.summary.is_software {

@@ -12,7 +12,7 @@ use crate::engine::{DiscreteSystem, RunJob};
 use crate::track::Realization;
 
 /// llvmpipe's per-invocation loop budget (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`): every iteration
-/// of a loop its compiler did not unroll counts, inner loops included (DESIGN.md, GPU notes).
+/// of a loop its compiler did not unroll counts, inner loops included (docs/engines.md, GPU engine).
 pub const LOOP_BUDGET: u32 = 65_535;
 /// Invocations per workgroup of the node kernel (`@workgroup_size` in shaders/track_nodes.wgsl);
 /// the step kernel's is an override constant chosen per adapter.
@@ -27,7 +27,7 @@ pub const PB_MAX: usize = 2;
 pub const N_INPUTS: usize = 4;
 /// Lines per node dispatch: keeps the node kernel's line loop inside [`LOOP_BUDGET`].
 pub const LINES_PER_DISPATCH: u32 = 16_384;
-/// Target phase advance of the fastest line between two nodes [rad]: the quintic Hermite's
+/// Target phase advance of the fastest line between two nodes \[rad\]: the quintic Hermite's
 /// error is then ~(0.5)⁶/46080 ≈ 3e-7 of that line's amplitude, and less for the others.
 pub const NODE_PHASE_RAD: f64 = 0.5;
 /// Longest node spacing in steps.
@@ -80,15 +80,15 @@ pub struct TrackInput {
     /// min and max of `delay_steps`.
     pub delay_min: i32,
     pub delay_max: i32,
-    /// V [m/s].
+    /// V \[m/s\].
     pub speed_mps: f32,
-    /// V dt [m].
+    /// V dt \[m\].
     pub step_m: f32,
     /// 1 / G.
     pub inv_g: f32,
-    /// 1 / Δx, Δx = G V dt [1/m].
+    /// 1 / Δx, Δx = G V dt \[1/m\].
     pub inv_node_m: f32,
-    /// L_0 [m].
+    /// L_0 \[m\].
     pub ramp_m: f32,
     pub pad1: u32,
 }
@@ -328,7 +328,7 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
 }
 
 /// Loop iterations one step of the step kernel costs at most under llvmpipe's budget, counting
-/// every loop as rolled (trip count + 2 per entry, DESIGN.md): the step loop itself, the 4
+/// every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop itself, the 4
 /// wheelsets, PB output rows of NB blocks, and NB state rows of NB blocks.
 pub fn step_iterations(nb: u32, pb: u32) -> u32 {
     1 + (4 + 2) + pb * (nb + 2) + (nb + 2) + nb * (nb + 2)

@@ -1,10 +1,20 @@
 //! The GPU batch engine: many runs integrated at once in f32 with wgpu compute shaders.
 //!
 //! Owns the wgpu context ([`GpuContext`]: adapter choice, device, pipelines, reusable buffers),
-//! the packing of runs into GPU buffers ([`layout`], [`batch`]), the chunked dispatch of
+//! the packing of runs into GPU buffers ([`layout`], [`schedule`]), the chunked dispatch of
 //! `shaders/track_nodes.wgsl` and `shaders/step.wgsl`, and [`GpuBackend`], which implements
 //! [`crate::engine::Backend`]. It knows nothing of ROC, CSV or the CLI, and takes the physics
 //! (the discrete system, the track lines, the run plan) as given by `crate::engine`.
+//!
+//! # Where things are
+//! * `device.rs`: the Vulkan instance, adapters and their ranking ([`AdapterSummary`],
+//!   [`probe`]), opening a device, its health.
+//! * `buffers.rs`: the buffers reused across batches, a batch's sizes, upload and bind groups.
+//! * `context.rs`: [`GpuContext`]: the pipelines, running planned batches, readback.
+//! * [`schedule`]: the batch planner (pure data); [`layout`]: the host twins of the shaders'
+//!   structs and the packing into them; [`shaders`]: the WGSL sources (shaders/common.wgsl's
+//!   shared structs prepended to each kernel) and each kernel's bindings; [`mirror`]: the
+//!   kernels in f32 on the CPU, for the tests.
 //!
 //! # How a batch runs
 //! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices)
@@ -33,6 +43,10 @@
 //! Against the f64 CPU engine the RMS agrees to ~1e-4 relative at every point (f32 rounding
 //! of the blocks and of the state; measured on 15- and 20-DOF models, dampers at 0 included);
 //! the tests hold it to 1e-3.
+//! Against its CPU mirror ([`mirror`]: the same arithmetic in the same order) a GPU differs
+//! only by its compiler's contraction into FMAs, which the response amplifies: on llvmpipe 1.3e-5
+//! relative in the mean squares of 0.25 s windows at the frame points, 6.7e-5 over a 300 m run
+//! at the axle boxes (docs/engines.md); the tests hold 2e-4 and 1e-3.
 
 pub mod backend;
 mod buffers;
