@@ -18,64 +18,24 @@
 // executed to `status.x`, and a final 2-iteration loop proves the budget was not exhausted
 // (`status.y` counts invocations where it was), so a truncated loop is reported, not silent.
 //
-// CPU mirror: src/gpu/mirror.rs (`simulate`). Keep `Dispatch`, `Stream` and `Run` in sync with
-// src/gpu/layout.rs and shaders/track_nodes.wgsl.
+// CPU mirror: src/gpu/mirror.rs (`simulate`), loop for loop: keep the two in sync.
+// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl (prepended at load, see
+// src/gpu/shaders.rs). Keep the bindings in sync with `Shader::Step` in src/gpu/shaders.rs.
 
 // State blocks (states padded to 4·NB) and output blocks; set per pipeline.
 override NB: u32 = 10u;
 override PB: u32 = 2u;
 
+// Largest NB: the host gives each slot NB_MAX vec4 of `state` (layout::NB_MAX; checked by
+// tests/it/gpu_shaders.rs, as is MAT_MAX).
 const NB_MAX: u32 = 10u;
 // Runs per workgroup; set per adapter (src/gpu/context.rs `step_workgroup`).
 override WG: u32 = 64u;
 // NB_MAX² (Φ − I) + 2·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 2·PB_MAX (D̃), PB_MAX = 2.
 const MAT_MAX: u32 = 144u;
 
-struct Dispatch {
-    step0: u32,
-    step1: u32,
-    wg_first: u32,
-    line_first: u32,
-    line_end: u32,
-    accumulate: u32,
-    node_ring: u32,
-    node_new: u32,
-    two: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}
-
-struct Stream {
-    delay_steps: vec4<i32>,
-    delay_frac: vec4<f32>,
-    line_offset: u32,
-    line_count: u32,
-    node_g: u32,
-    pad0: u32,
-    delay_min: i32,
-    delay_max: i32,
-    speed_mps: f32,
-    step_m: f32,
-    inv_g: f32,
-    inv_node_m: f32,
-    ramp_m: f32,
-    pad1: u32,
-}
-
-struct Run {
-    stream: u32,
-    eval_start: u32,
-    eval_end: u32,
-    window_steps: u32,
-    n_windows: u32,
-    sums_offset: u32,
-    mat_offset: u32,
-    live: u32,
-}
-
 @group(0) @binding(0) var<uniform> disp: Dispatch;
-@group(0) @binding(1) var<storage, read> streams: array<Stream>;
+@group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
 @group(0) @binding(2) var<storage, read> runs: array<Run>;
 @group(0) @binding(3) var<storage, read> matrices: array<mat4x4<f32>>;
 @group(0) @binding(4) var<storage, read> nodes: array<vec4<f32>>;
@@ -89,22 +49,22 @@ struct Run {
 var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
 
 // (η, η̇) under wheelset j at step n.
-fn wheel_input(s: Stream, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
-    let m = i32(n) - s.delay_steps[j];
+fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
+    let m = i32(n) - ti.delay_steps[j];
     if (m < 0) {
         return vec2<f32>(0.0);
     }
     let mu = u32(m);
-    let frac = s.delay_frac[j];
-    let x_m = (f32(mu) + frac) * s.step_m;
+    let frac = ti.delay_frac[j];
+    let x_m = (f32(mu) + frac) * ti.step_m;
     if (x_m <= 0.0) {
         return vec2<f32>(0.0);
     }
-    let i = mu / s.node_g;
-    let r = mu - i * s.node_g;
+    let i = mu / ti.node_g;
+    let r = mu - i * ti.node_g;
     let a = nodes[ring_base + i % disp.node_ring];
     let b = nodes[ring_base + (i + 1u) % disp.node_ring];
-    let t = (f32(r) + frac) * s.inv_g;
+    let t = (f32(r) + frac) * ti.inv_g;
     // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
     let dp = b.x - a.x;
     let c3 = 10.0 * dp - 6.0 * a.y - 4.0 * b.y - 1.5 * a.z + 0.5 * b.z;
@@ -115,13 +75,13 @@ fn wheel_input(s: Stream, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
     // Smoothing ramp f = 10u³ − 15u⁴ + 6u⁵ over [0, ramp_m].
     var f = 1.0;
     var df = 0.0;
-    if (x_m < s.ramp_m) {
-        let u = x_m / s.ramp_m;
+    if (x_m < ti.ramp_m) {
+        let u = x_m / ti.ramp_m;
         let u2 = u * u;
         f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
-        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / s.ramp_m;
+        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
     }
-    return vec2<f32>(f * v, s.speed_mps * (df * v + f * dv * s.inv_node_m));
+    return vec2<f32>(f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
 }
 
 fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<f32>) {
@@ -155,8 +115,8 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     if (n0 >= n1) {
         return;
     }
-    let s = streams[run.stream];
-    let ring_base = run.stream * disp.node_ring;
+    let ti = inputs[run.track_input];
+    let ring_base = run.track_input * disp.node_ring;
     let st = slot * NB_MAX;
 
     var x: array<vec4<f32>, NB_MAX>;
@@ -192,7 +152,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         var w0 = vec4<f32>(0.0);
         var w1 = vec4<f32>(0.0);
         for (var j = 0u; j < 4u; j++) {
-            let e = wheel_input(s, ring_base, n, j);
+            let e = wheel_input(ti, ring_base, n, j);
             w0[j] = e.x;
             w1[j] = e.y;
         }

@@ -1,7 +1,8 @@
 //! Host images of the data the shaders read, and how jobs are packed into them.
 //!
-//! Every `#[repr(C)]` struct here has a WGSL twin; keep the two in sync (field order, types,
-//! padding). Matrices are f64 on the host and f32 blocks on the GPU.
+//! Every `#[repr(C)]` struct here has a WGSL twin of the same name in shaders/common.wgsl; keep
+//! the two in sync (field order, names, types, padding): tests/it/gpu_shaders.rs compares their
+//! offsets and sizes through naga. Matrices are f64 on the host and f32 blocks on the GPU.
 
 use std::f64::consts::TAU;
 
@@ -11,7 +12,7 @@ use crate::engine::{DiscreteSystem, RunJob};
 use crate::track::Realization;
 
 /// llvmpipe's per-invocation loop budget (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`): every iteration
-/// of a loop its compiler did not unroll counts, inner loops included (DESIGN.md, GPU notes).
+/// of a loop its compiler did not unroll counts, inner loops included (docs/engines.md, GPU engine).
 pub const LOOP_BUDGET: u32 = 65_535;
 /// Invocations per workgroup of the node kernel (`@workgroup_size` in shaders/track_nodes.wgsl);
 /// the step kernel's is an override constant chosen per adapter.
@@ -26,14 +27,14 @@ pub const PB_MAX: usize = 2;
 pub const N_INPUTS: usize = 4;
 /// Lines per node dispatch: keeps the node kernel's line loop inside [`LOOP_BUDGET`].
 pub const LINES_PER_DISPATCH: u32 = 16_384;
-/// Target phase advance of the fastest line between two nodes [rad]: the quintic Hermite's
+/// Target phase advance of the fastest line between two nodes \[rad\]: the quintic Hermite's
 /// error is then ~(0.5)⁶/46080 ≈ 3e-7 of that line's amplitude, and less for the others.
 pub const NODE_PHASE_RAD: f64 = 0.5;
 /// Longest node spacing in steps.
 pub const NODE_G_MAX: u32 = 64;
 
 /// Per-dispatch constants (a dynamic-offset uniform). Keep in sync with `Dispatch` in
-/// shaders/step.wgsl and shaders/track_nodes.wgsl.
+/// shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct Dispatch {
@@ -48,20 +49,24 @@ pub struct Dispatch {
     pub line_end: u32,
     /// Node kernel: add to the nodes (later line blocks) instead of writing them.
     pub accumulate: u32,
-    /// Nodes per stream in the ring.
+    /// Nodes per track input in the ring.
     pub node_ring: u32,
-    /// Node kernel: invocations per stream (≥ the nodes any stream adds in this chunk).
+    /// Node kernel: invocations per track input (≥ the nodes any of them adds in this chunk).
     pub node_new: u32,
     /// Always 2: the trip count of the step kernel's budget sentinel.
     pub two: u32,
-    pub pad: [u32; 3],
+    /// Three fields, as in WGSL (where a uniform array would have a 16-byte stride).
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
 
-/// One input stream: a track realization at one speed, step and set of delays. Keep in sync
-/// with `Stream` in shaders/step.wgsl and shaders/track_nodes.wgsl.
+/// The track input of a group of runs: one track realization at one speed, step and set of
+/// wheelset delays (runs that share all four share one). Keep in sync with `TrackInput` in
+/// shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
-pub struct Stream {
+pub struct TrackInput {
     /// ⌈δ_j⌉ with δ_j = d_j / (V dt) the delay of wheelset j in steps.
     pub delay_steps: [i32; 4],
     /// ⌈δ_j⌉ − δ_j ∈ [0, 1).
@@ -75,24 +80,25 @@ pub struct Stream {
     /// min and max of `delay_steps`.
     pub delay_min: i32,
     pub delay_max: i32,
-    /// V [m/s].
+    /// V \[m/s\].
     pub speed_mps: f32,
-    /// V dt [m].
+    /// V dt \[m\].
     pub step_m: f32,
     /// 1 / G.
     pub inv_g: f32,
-    /// 1 / Δx, Δx = G V dt [1/m].
+    /// 1 / Δx, Δx = G V dt \[1/m\].
     pub inv_node_m: f32,
-    /// L_0 [m].
+    /// L_0 \[m\].
     pub ramp_m: f32,
     pub pad1: u32,
 }
 
-/// One run slot. Keep in sync with `Run` in shaders/step.wgsl.
+/// One run slot. Keep in sync with `Run` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct Run {
-    pub stream: u32,
+    /// Index of this run's [`TrackInput`].
+    pub track_input: u32,
     pub eval_start: u32,
     pub eval_end: u32,
     pub window_steps: u32,
@@ -195,11 +201,11 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
     Ok(PackedSystem { nb, pb, blocks })
 }
 
-/// A stream's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
+/// A track input's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
 /// (U_k, U_k Ω_k Δx, U_k (Ω_k Δx)², 0).
 #[derive(Debug, Clone, PartialEq)]
-pub struct PackedStream {
-    pub params: Stream,
+pub struct PackedTrackInput {
+    pub params: TrackInput,
     pub phase: Vec<[u32; 4]>,
     pub amp: Vec<[f32; 4]>,
 }
@@ -232,12 +238,12 @@ pub fn node_g(omega_max_rad_m: f64, step_m: f64) -> u32 {
 }
 
 /// Packs the input of a run: its track at its speed, step and delays.
-pub fn pack_stream(
+pub fn pack_track_input(
     track: &Realization,
     speed_mps: f64,
     dt_s: f64,
     delays_m: [f64; 4],
-) -> PackedStream {
+) -> PackedTrackInput {
     let step_m = speed_mps * dt_s;
     let omega_max = track.omega_rad_m.iter().fold(0.0f64, |a, w| a.max(w.abs()));
     let g = node_g(omega_max, step_m);
@@ -268,8 +274,8 @@ pub fn pack_stream(
             [u as f32, (u * wd) as f32, (u * wd * wd) as f32, 0.0]
         })
         .collect();
-    PackedStream {
-        params: Stream {
+    PackedTrackInput {
+        params: TrackInput {
             delay_steps,
             delay_frac,
             line_offset: 0,
@@ -296,33 +302,33 @@ pub fn floor_div(a: i64, b: i64) -> i64 {
 }
 
 /// The last node that steps `[0, step_end)` read (mirrors `node_hi`), or −1.
-pub fn node_hi(s: &Stream, step_end: u32) -> i64 {
-    let m = step_end as i64 - 1 - s.delay_min as i64;
+pub fn node_hi(ti: &TrackInput, step_end: u32) -> i64 {
+    let m = step_end as i64 - 1 - ti.delay_min as i64;
     if m < 0 {
         return -1;
     }
-    floor_div(m, s.node_g as i64) + 1
+    floor_div(m, ti.node_g as i64) + 1
 }
 
 /// Ring size that holds every node a chunk of `chunk_steps` steps reads: the nodes of
 /// steps [n0, n1) span ⌊(n1 − 1 − D_min)/G⌋ + 1 − ⌊max(n0 − D_max, 0)/G⌋ + 1 ≤
 /// (n1 − n0 − 1 + D_max − D_min)/G + 3.
-pub fn node_ring(s: &Stream, chunk_steps: u32) -> u32 {
-    let span = chunk_steps as i64 - 1 + (s.delay_max - s.delay_min) as i64;
-    (span.max(0) / s.node_g as i64 + 3) as u32
+pub fn node_ring(ti: &TrackInput, chunk_steps: u32) -> u32 {
+    let span = chunk_steps as i64 - 1 + (ti.delay_max - ti.delay_min) as i64;
+    (span.max(0) / ti.node_g as i64 + 3) as u32
 }
 
 /// Nodes a chunk of `chunk_steps` = L steps adds at most: a later chunk adds
 /// ⌊(n1 − 1 − D)/G⌋ − ⌊(n0 − 1 − D)/G⌋ ≤ ⌊L/G⌋ + 1 (or, when it is the first to need any,
 /// ≤ ⌊(L − 1)/G⌋ + 2), the first chunk 0..=⌊(L − 1 − D_min)/G⌋ + 1.
-pub fn node_new(s: &Stream, chunk_steps: u32) -> u32 {
-    let first = node_hi(s, chunk_steps).max(-1) + 1;
-    let later = chunk_steps as i64 / s.node_g as i64 + 2;
+pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
+    let first = node_hi(ti, chunk_steps).max(-1) + 1;
+    let later = chunk_steps as i64 / ti.node_g as i64 + 2;
     first.max(later).max(1) as u32
 }
 
 /// Loop iterations one step of the step kernel costs at most under llvmpipe's budget, counting
-/// every loop as rolled (trip count + 2 per entry, DESIGN.md): the step loop itself, the 4
+/// every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop itself, the 4
 /// wheelsets, PB output rows of NB blocks, and NB state rows of NB blocks.
 pub fn step_iterations(nb: u32, pb: u32) -> u32 {
     1 + (4 + 2) + pb * (nb + 2) + (nb + 2) + nb * (nb + 2)

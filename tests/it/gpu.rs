@@ -1,5 +1,6 @@
-//! The GPU engine: shaders valid without a GPU; the f32 algorithm (its CPU mirror) and the GPU
-//! itself against the f64 CPU engine on full-length runs.
+//! The GPU engine: the f32 algorithm (its CPU mirror) and the GPU itself against the f64 CPU
+//! engine on full-length runs, and the GPU against the mirror at f32 rounding. The shaders'
+//! validity and host/GPU layouts are checked without a GPU in gpu_shaders.rs.
 //!
 //! GPU tests need a Vulkan device; without one they print why and pass, unless
 //! RAILFAULT_REQUIRE_GPU=1, which makes a missing device a failure. On a machine without a GPU,
@@ -31,45 +32,6 @@ use crate::common::{job, system, track_spec, DT_S};
 /// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
 const RMS_RTOL: f64 = 1e-3;
 const SPEED_KMH: f64 = 137.0;
-
-fn validate_wgsl(path: &Path) -> Result<(), String> {
-    let src = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let module = naga::front::wgsl::parse_str(&src).map_err(|e| e.emit_to_string(&src))?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
-    )
-    .validate(&module)
-    .map_err(|e| e.emit_to_string(&src))?;
-    Ok(())
-}
-
-/// Guards: every shader parses and validates on the CPU, and the engine loads these files.
-#[test]
-fn every_shader_validates_with_naga() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    let mut names = Vec::new();
-    for entry in std::fs::read_dir(&dir).expect("shaders/ exists") {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "wgsl") {
-            if let Err(e) = validate_wgsl(&path) {
-                panic!("{} does not validate:\n{e}", path.display());
-            }
-            names.push(path.file_name().unwrap().to_string_lossy().into_owned());
-        }
-    }
-    for (name, loaded) in [
-        ("step.wgsl", gpu::context::STEP_SHADER),
-        ("track_nodes.wgsl", gpu::context::NODE_SHADER),
-        ("peak_fma.wgsl", gpu::context::PEAK_FMA_SHADER),
-    ] {
-        assert!(
-            names.iter().any(|n| n == name),
-            "{name} missing from {names:?}"
-        );
-        assert_eq!(loaded, std::fs::read_to_string(dir.join(name)).unwrap());
-    }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Scenarios and checks.
@@ -147,10 +109,10 @@ fn input_nodes_reproduce_the_reference_input() {
             2000.0,
             0.0,
         );
-        let ps = layout::pack_stream(&tr, j.speed_mps, DT_S, j.delays_m);
+        let ps = layout::pack_track_input(&tr, j.speed_mps, DT_S, j.delays_m);
         let n_steps = j.grid.n_steps as u32;
         let n_nodes = (layout::node_hi(&ps.params, n_steps) + 1) as u32;
-        let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::stream_node(&ps, i)).collect();
+        let nodes: Vec<[f32; 3]> = (0..n_nodes).map(|i| mirror::input_node(&ps, i)).collect();
         let node = |i: u32| nodes[i as usize];
         let mut gen = InputGen::new(&tr, j.speed_mps, DT_S, j.delays_m);
         let mut w = [0.0; 8];
@@ -210,7 +172,7 @@ fn mirror_of_the_shaders_matches_the_f64_engine() {
 
 /// Guards grouping: runs of one `Arc` system, and of equal systems behind different `Arc`s,
 /// share one matrix upload and one workgroup; distinct systems get their own workgroups; runs
-/// of one track, speed and delays share one input stream.
+/// of one track, speed and delays share one track input.
 #[test]
 fn batch_groups_runs_by_system_and_track() {
     let a = system(ModelKind::Dof20, [1.0; 4]);
@@ -229,8 +191,8 @@ fn batch_groups_runs_by_system_and_track() {
     let plan = Schedule::new(&jobs, 0, 4, None).unwrap();
     // Blocks: 20-DOF systems a and b (144 each), 15-DOF c (8·8 + 16 + 8 + 2 = 90).
     assert_eq!(plan.matrices.len(), 2 * 144 + 90);
-    // Streams: (t0, 137), (t1, 137), (t1, 120).
-    assert_eq!(plan.streams.len(), 3);
+    // Track inputs: (t0, 137), (t1, 137), (t1, 120).
+    assert_eq!(plan.track_inputs.len(), 3);
     assert_eq!(plan.line_phase.len(), 3 * 300);
     // Classes (8, 1) then (10, 2); the 20-DOF class has a's 3 runs and b's 1, each group padded.
     assert_eq!(plan.classes.len(), 2);
@@ -255,8 +217,14 @@ fn batch_groups_runs_by_system_and_track() {
     assert_eq!(slot(0) / 4, slot(4) / 4);
     assert_ne!(slot(0) / 4, slot(1) / 4);
     assert_eq!(plan.runs[slot(0)].mat_offset, plan.runs[slot(2)].mat_offset);
-    assert_eq!(plan.runs[slot(0)].stream, plan.runs[slot(1)].stream);
-    assert_ne!(plan.runs[slot(2)].stream, plan.runs[slot(4)].stream);
+    assert_eq!(
+        plan.runs[slot(0)].track_input,
+        plan.runs[slot(1)].track_input
+    );
+    assert_ne!(
+        plan.runs[slot(2)].track_input,
+        plan.runs[slot(4)].track_input
+    );
     assert_eq!(plan.runs.iter().filter(|r| r.live == 1).count(), 5);
     // Every chunk is covered, once, in order.
     let mut next = 0;
@@ -284,7 +252,7 @@ fn node_ring_holds_every_node_a_chunk_reads() {
     ] {
         let tr = track(1.4, false, 1, 0);
         let speed = speed_kmh / 3.6;
-        let ps = layout::pack_stream(&tr, speed, DT_S, delays);
+        let ps = layout::pack_track_input(&tr, speed, DT_S, delays);
         let s = ps.params;
         for chunk in [1u32, 7, 290, 1000] {
             let ring = layout::node_ring(&s, chunk) as i64;
@@ -765,5 +733,98 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
     assert_eq!(
         std::fs::read_to_string(broken.join("runs.csv")).unwrap(),
         want
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The GPU against its CPU mirror.
+
+/// Relative mean-square tolerances of the GPU against `gpu::mirror` (see the test below):
+/// frame points per window, axle boxes over the whole run.
+const MIRROR_FRAME_RTOL: f64 = 2e-4;
+const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
+
+/// Guards the GPU against its CPU mirror at f32 rounding. The mirror does the kernels'
+/// arithmetic in the same order (the same f32 blocks, fixed-point phases, polynomial sin/cos —
+/// no transcendental built-ins —, node interpolation, state recursion and Kahan sums), so the
+/// two differ only where the device's compiler rounds differently: contraction of a·b + c into
+/// one FMA, and the ramp's division; each ≤ 1 ulp of one operation. The response amplifies
+/// those: the state's rounding accumulates in the lightly damped modes over thousands of steps,
+/// and the axle-box accelerations cancel ~1e3-fold (kH(η − z)). The size of that, emulated on
+/// the CPU by the mirror with every multiply-add fused against the plain mirror, on these runs:
+/// ≤ 8.9e-5 per window at the frame points, ≈ 2.9e-4 over the run at the axle boxes (2.7e-3
+/// per 0.25 s window, too noisy to hold per window). Measured on llvmpipe (Mesa 22.3.6, LLVM
+/// 15): frame points 1.3e-5 worst, axle boxes 6.7e-5 worst. The tolerances leave a hardware GPU
+/// that contracts everything 2-3× the emulated spread. A wrong offset, binding, window restore,
+/// chunk boundary or ring slot gives 1e-3 and more at every point.
+///
+/// Short runs keep it cheap on llvmpipe (~1e6 system-steps/s): four 300 m runs of ~16,000 steps
+/// (56 dispatches, so chunk boundaries and the node ring are crossed many times) in 0.25 s
+/// windows (512 steps, so window ends fall inside and across dispatches), 20-DOF and 15-DOF,
+/// dampers at 0 (the least damped systems), one damper out, healthy, two speeds.
+#[test]
+fn gpu_matches_its_cpu_mirror_to_f32_rounding() {
+    let Some(ctx) = shared_context() else { return };
+    let cases = [
+        (
+            ModelKind::Dof20,
+            [0.0; 4],
+            track(1.7, false, 31, 0),
+            SPEED_KMH,
+        ),
+        (
+            ModelKind::Dof20,
+            [1.0, 0.0, 1.0, 1.0],
+            track(1.4, true, 31, 1),
+            SPEED_KMH,
+        ),
+        (
+            ModelKind::Dof15,
+            [1.0; 4],
+            track(1.55, false, 31, 2),
+            SPEED_KMH,
+        ),
+        (ModelKind::Dof15, [0.0; 4], track(1.7, false, 31, 0), 120.0),
+    ];
+    let jobs: Vec<RunJob> = cases
+        .iter()
+        .map(|(kind, damping, tr, kmh)| job(&system(*kind, *damping), tr, *kmh, 300.0, 0.25))
+        .collect();
+    let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let (mut worst_frame, mut worst_axle_box) = (0.0f64, 0.0f64);
+    for (i, ((j, g), (kind, ..))) in jobs.iter().zip(&got).zip(&cases).enumerate() {
+        let want = mirror::simulate(j).unwrap();
+        let (gw, mw) = (&g.mean_square, &want.mean_square);
+        assert_eq!(gw.len(), mw.len(), "run {i}: windows");
+        assert!(gw.len() >= 16, "run {i}: {} windows", gw.len());
+        for (pt, name) in kind.point_names().iter().enumerate() {
+            let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+            if name.starts_with("Bw") {
+                // Windows of equal length: the run's mean square is the windows' mean.
+                let mean = |w: &Vec<Vec<f64>>| w.iter().map(|r| r[pt]).sum::<f64>();
+                let (a, b) = (mean(gw), mean(mw));
+                let r = rel(a, b);
+                assert!(
+                    r <= MIRROR_AXLE_BOX_RTOL,
+                    "run {i}, {name} over the run: GPU {a:e} vs mirror {b:e} (relative {r:.2e} \
+                     > {MIRROR_AXLE_BOX_RTOL:.0e})"
+                );
+                worst_axle_box = worst_axle_box.max(r);
+            } else {
+                for (w, (a, b)) in gw.iter().zip(mw).map(|(a, b)| (a[pt], b[pt])).enumerate() {
+                    let r = rel(a, b);
+                    assert!(
+                        r <= MIRROR_FRAME_RTOL,
+                        "run {i}, window {w}, {name}: GPU {a:e} vs mirror {b:e} (relative \
+                         {r:.2e} > {MIRROR_FRAME_RTOL:.0e})"
+                    );
+                    worst_frame = worst_frame.max(r);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "GPU vs mirror, worst relative mean-square difference: frame points {worst_frame:.2e} \
+         per window, axle boxes {worst_axle_box:.2e} over the run"
     );
 }

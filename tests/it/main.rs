@@ -4,6 +4,7 @@ mod cli;
 mod common;
 mod faults;
 mod gpu;
+mod gpu_shaders;
 mod layers;
 mod peers;
 mod physics;
