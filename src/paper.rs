@@ -32,6 +32,12 @@ pub fn paper_simulated(qn2: bool) -> [f64; 4] {
     out
 }
 
+/// Largest rise of the B11 RMS the paper reports (§4, Figs 16 and 19) when the damper of
+/// wheel 11 fails (%).
+pub const B11_RISE_C11_FAILED_PCT: f64 = 41.0;
+/// The same when the damper of wheel 22 fails (%).
+pub const B11_RISE_C22_FAILED_PCT: f64 = 30.0;
+
 /// The paper's measurement points (one side of the front bogie) under the 20-DOF and 15-DOF
 /// names, in the order of [`MEASURED_MEAN`].
 pub const POINTS: [(&str, &str); 4] = [

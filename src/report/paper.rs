@@ -18,6 +18,7 @@ const POINTS: [&str; 4] = ["B1", "B2", "Bw1", "Bw2"];
 const REDUCTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
 use crate::paper::{
+    B11_RISE_C11_FAILED_PCT, B11_RISE_C22_FAILED_PCT,
     paper_simulated, MEASURED_MEAN, MEASURED_RANGE, TABLE2_QN1, TABLE2_QN2, TABLE2_SIGN_QN1,
     TABLE2_SIGN_QN2,
 };
@@ -295,7 +296,8 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     let _ = writeln!(
         md,
         "\n**Against the paper.** She reports that losing more than 50 % of the damper of wheel 11 \
-         (or 22) raises the B11 RMS by up to 41 % (30 %) and takes it out of the normal area, and \
+         (or 22) raises the B11 RMS by up to {B11_RISE_C11_FAILED_PCT} % \
+         ({B11_RISE_C22_FAILED_PCT} %) and takes it out of the normal area, and \
          that the dampers of wheels 12 and 21 take B21 out of the normal area above 75 % loss. \
          Ours reproduces the pattern — the frame point above the failed damper, or the point \
          diagonally opposite, rises most; dampers 11/22 act on B11, 12/21 on B21 — with smaller \
@@ -366,8 +368,8 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
             .x_label("bogie roll inertia J_bφ [kg m²]")
             .y_label("increase over healthy [%]")
             .vline(RefLine::new(sc.vehicle.bogie_roll_inertia, "default").dashed(true))
-            .hline(RefLine::new(41.0, "paper: B11, damper 11").dashed(true))
-            .hline(RefLine::new(30.0, "paper: B11, damper 22").dashed(true));
+            .hline(RefLine::new(B11_RISE_C11_FAILED_PCT, "paper: B11, damper 11").dashed(true))
+            .hline(RefLine::new(B11_RISE_C22_FAILED_PCT, "paper: B11, damper 22").dashed(true));
     let healthy = failure_rms(&sc, 0, 0.0, None)?;
     let _ = writeln!(
         md,

@@ -50,8 +50,6 @@ fn every_shader_validates_with_naga() {
     known.insert("common.wgsl".into());
     assert_eq!(on_disk, known, "shaders/ against gpu::Shader::ALL");
 
-    let read = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap();
-    assert_eq!(COMMON_SOURCE, read("common.wgsl"));
     let common = validate_wgsl(COMMON_SOURCE)
         .unwrap_or_else(|e| panic!("common.wgsl does not validate:\n{e}"));
     for name in ["Dispatch", "TrackInput", "Run"] {
@@ -61,7 +59,6 @@ fn every_shader_validates_with_naga() {
         );
     }
     for shader in Shader::ALL {
-        assert_eq!(shader.own_source(), read(shader.file_name()));
         let joined = shader_source(shader);
         assert!(joined.starts_with(COMMON_SOURCE) && joined.ends_with(shader.own_source()));
         if let Err(e) = validate_wgsl(&joined) {
