@@ -297,23 +297,26 @@ fn node_ring_holds_every_node_a_chunk_reads() {
 // ---------------------------------------------------------------------------------------------
 // On the GPU.
 
-/// The shared context (result and buffer poisoning on), or why there is none. Tests that get
-/// `None` return early: skipped, unless RAILFAULT_REQUIRE_GPU=1.
+/// The shared context (result and buffer poisoning on). Without a Vulkan device the test that
+/// asks is skipped (see [`skip`]); any other failure to open one fails it.
 fn shared_context() -> Option<&'static GpuContext> {
-    static CTX: OnceLock<Result<GpuContext, String>> = OnceLock::new();
+    // (no adapter?, message): GpuError itself need not be Sync to live in a static.
+    static CTX: OnceLock<Result<GpuContext, (bool, String)>> = OnceLock::new();
     let ctx = CTX.get_or_init(|| {
         GpuContext::new(GpuOptions {
             poison_outputs: true,
             ..GpuOptions::default()
         })
-        .map_err(|e| e.to_string())
+        .map_err(|e| (matches!(e, GpuError::NoAdapter { .. }), e.to_string()))
     });
     match ctx {
         Ok(c) => Some(c),
-        Err(e) => skip(e),
+        Err((true, why)) => skip(why),
+        Err((false, why)) => panic!("GPU context: {why}"),
     }
 }
 
+/// A context of its own, with `options`; skipped or failed as [`shared_context`].
 fn own_context(options: GpuOptions) -> Option<GpuContext> {
     match GpuContext::new(options) {
         Ok(c) => Some(c),
@@ -322,11 +325,25 @@ fn own_context(options: GpuOptions) -> Option<GpuContext> {
     }
 }
 
+/// The one way a GPU test skips for want of a device: under RAILFAULT_REQUIRE_GPU=1 (CI) that
+/// is a failure; otherwise the test says so on stderr, uncaptured, since it then passes having
+/// checked nothing. Callers return early on `None`.
 fn skip<T>(why: &str) -> Option<T> {
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a GPU test")
+        .to_string();
     if std::env::var("RAILFAULT_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-        panic!("RAILFAULT_REQUIRE_GPU=1 but the GPU engine is unavailable: {why}");
+        panic!("RAILFAULT_REQUIRE_GPU=1 but the GPU engine is unavailable for {test}: {why}");
     }
-    eprintln!("skipping GPU test: {why}");
+    // Straight to the process's stderr: libtest captures eprintln! of a passing test, and this
+    // must be seen.
+    use std::io::Write;
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n*** SKIPPED {test}: no GPU engine: {why}\n*** It passes without checking anything; \
+         RAILFAULT_REQUIRE_GPU=1 makes this a failure.\n"
+    );
     None
 }
 
