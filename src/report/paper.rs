@@ -18,9 +18,8 @@ const POINTS: [&str; 4] = ["B1", "B2", "Bw1", "Bw2"];
 const REDUCTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
 use crate::paper::{
-    B11_RISE_C11_FAILED_PCT, B11_RISE_C22_FAILED_PCT,
-    paper_simulated, MEASURED_MEAN, MEASURED_RANGE, TABLE2_QN1, TABLE2_QN2, TABLE2_SIGN_QN1,
-    TABLE2_SIGN_QN2,
+    paper_simulated, B11_RISE_C11_FAILED_PCT, B11_RISE_C22_FAILED_PCT, MEASURED_MEAN,
+    MEASURED_RANGE, TABLE2_QN1, TABLE2_QN2, TABLE2_SIGN_QN1, TABLE2_SIGN_QN2,
 };
 
 /// Our Table 2: (spectral RMS, one time-domain realization RMS) per point for QN1 or QN2.

@@ -98,9 +98,15 @@ pub fn skip<T>(require_var: &str, what: &str, why: &str) -> Option<T> {
     if std::env::var(require_var).is_ok_and(|v| v == "1") {
         panic!("{require_var}=1 but {what} is unavailable: {why}");
     }
+    // Straight to the process's stderr (libtest captures eprintln! of a passing test), with
+    // the test's name: it passes having checked nothing, and that must be seen.
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a test")
+        .to_string();
     let _ = writeln!(
         std::io::stderr(),
-        "SKIPPED: {what} is unavailable ({require_var}=1 makes this a failure): {why}"
+        "SKIPPED {test}: {what} is unavailable ({require_var}=1 makes this a failure): {why}"
     );
     None
 }
