@@ -20,6 +20,9 @@ pub enum FileError {
     /// The folder holds something railfault did not write, or an input of the command.
     #[error("{path}: {why}")]
     Refused { path: PathBuf, why: String },
+    /// A signal asked the process to stop before the set was swapped in.
+    #[error("{path}: stopped by signal {signal} before the outputs were swapped in; the folder is as it was")]
+    Cancelled { path: PathBuf, signal: i32 },
     /// Another process holds the folder.
     #[error(
         "{path} is being written by railfault pid {pid} on host {host}; wait for it to finish, \
@@ -323,6 +326,13 @@ impl OutputSet {
     /// Swaps the set in: the old folder's kept entries move into the set, the old folder is
     /// retired, the set takes its name. On failure the old folder is restored.
     pub fn commit(mut self) -> Result<(), FileError> {
+        // A stop request (SIGINT/SIGTERM/SIGHUP) drops the set: the old outputs stay whole.
+        if let Some(signal) = crate::engine::cancel::requested() {
+            return Err(FileError::Cancelled {
+                path: self.out.clone(),
+                signal,
+            });
+        }
         fs::write(self.tmp.join(OUTPUT_MARKER), format!("{}\n", self.kind))
             .map_err(io_err(&self.tmp))?;
         let mut moved = Vec::new();

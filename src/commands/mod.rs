@@ -34,10 +34,19 @@ pub enum Format {
 /// (bad input, conflicting folders, a missing device).
 pub fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
-        if let Some(SweepError::Interrupted { signal, .. }) = cause.downcast_ref::<SweepError>() {
-            return 128 + *signal as u8;
+        match cause.downcast_ref::<SweepError>() {
+            Some(SweepError::Interrupted { signal, .. })
+            | Some(SweepError::File(crate::files::FileError::Cancelled { signal, .. })) => {
+                return 128 + *signal as u8
+            }
+            _ => {}
         }
         if let Some(EngineError::Cancelled { signal }) = cause.downcast_ref::<EngineError>() {
+            return 128 + *signal as u8;
+        }
+        if let Some(crate::files::FileError::Cancelled { signal, .. }) =
+            cause.downcast_ref::<crate::files::FileError>()
+        {
             return 128 + *signal as u8;
         }
     }
