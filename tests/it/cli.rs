@@ -50,18 +50,16 @@ pub(crate) const SMALL: &[&str] = &[
     "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
 ];
 
+/// The arguments of a small quiet CPU sweep into `out`, with `extra` after SMALL's.
+pub(crate) fn sweep_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec!["sweep", "--backend", "cpu", "--quiet", "--out", out];
+    a.extend_from_slice(SMALL);
+    a.extend_from_slice(extra);
+    a
+}
+
 pub(crate) fn sweep(out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "sweep",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(SMALL);
-    args.extend_from_slice(extra);
-    run(&args)
+    run(&sweep_args(out.to_str().unwrap(), extra))
 }
 
 #[test]
@@ -416,7 +414,7 @@ fn sharded_sweep_merged_equals_one_shot_and_batch_size_does_not_matter() {
 fn sigkilled_sweep_resumes_to_the_uninterrupted_rows() {
     let d = scratch("kill");
     let reference = d.join("ref");
-    let mut extra = vec![
+    let extra = vec![
         "--set",
         "sweep.batch=1",
         "--set",
@@ -426,16 +424,7 @@ fn sigkilled_sweep_resumes_to_the_uninterrupted_rows() {
     ];
     assert!(sweep(&reference, &extra).status.success());
     let killed = d.join("killed");
-    let mut args = vec![
-        "sweep",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        killed.to_str().unwrap(),
-    ];
-    args.extend_from_slice(SMALL);
-    args.append(&mut extra);
+    let args = sweep_args(killed.to_str().unwrap(), &extra);
     let mut child = bin()
         .args(&args)
         .stdin(Stdio::null())
@@ -576,16 +565,7 @@ fn each_signal_keeps_finished_rows_exits_128_plus_signal_and_resumes() {
     assert!(sweep(&reference, &extra).status.success());
     for (name, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
         let out = d.join(format!("sig{name}"));
-        let mut args = vec![
-            "sweep",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(SMALL);
-        args.extend_from_slice(&extra);
+        let args = sweep_args(out.to_str().unwrap(), &extra);
         let child = bin()
             .args(&args)
             .stdin(Stdio::null())
@@ -648,18 +628,10 @@ fn a_failing_writer_keeps_the_rows_already_written() {
     let reference = d.join("ref");
     assert!(sweep(&reference, &extra).status.success());
     let out = d.join("full");
-    let mut args: Vec<String> = [
-        "sweep",
-        "--backend",
-        "cpu",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    args.extend(SMALL.iter().chain(extra.iter()).map(|s| s.to_string()));
+    let args: Vec<String> = sweep_args(out.to_str().unwrap(), &extra)
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
     let script = format!(
         "trap '' XFSZ; ulimit -f 8; exec '{}' {}",

@@ -4,16 +4,42 @@
 //! and outputs that replace inputs. Each asserts that nothing is lost, doubled or mixed.
 //! (Signals: `cli::each_signal_keeps_finished_rows_exits_128_plus_signal_and_resumes`.)
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use super::cli::{bin, rows, run, scratch, sweep, text, SMALL};
+use super::cli::{bin, rows, run, scratch, sweep, sweep_args, text};
 
-fn sweep_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut a = vec!["sweep", "--backend", "cpu", "--quiet", "--out", out];
-    a.extend_from_slice(SMALL);
-    a.extend_from_slice(extra);
-    a
+/// A sweep in `d/sweep` analysed by `roc` into `d/analysis`; returns (runs.csv, the analysis
+/// folder, the roc arguments that made it).
+fn analysed_sweep(d: &Path) -> (PathBuf, PathBuf, Vec<String>) {
+    let s = d.join("sweep");
+    assert!(sweep(&s, &[]).status.success());
+    let csv = s.join("runs.csv");
+    let out = d.join("analysis");
+    let roc: Vec<String> = [
+        "roc",
+        "--runs",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec();
+    let o = run(&strs(&roc));
+    assert!(o.status.success(), "{}", text(&o));
+    (csv, out, roc)
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// The pid of a process that has exited (for locks and leftovers of a gone writer).
+fn dead_pid() -> u32 {
+    let mut child = Command::new("true").spawn().unwrap();
+    let pid = child.id();
+    child.wait().unwrap();
+    pid
 }
 
 /// Every file under `dir` with its bytes, sorted (to compare folders).
@@ -112,9 +138,7 @@ fn a_lock_is_recovered_only_when_its_holder_is_provably_gone() {
         .trim()
         .to_string();
     // A holder on this host that has exited: its lock is taken over.
-    let mut child = Command::new("true").spawn().unwrap();
-    let dead_pid = child.id();
-    child.wait().unwrap();
+    let dead_pid = dead_pid();
     let out = d.join("stale");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(
@@ -261,18 +285,8 @@ fn roc_refuses_an_incomplete_sweep_unless_allowed() {
 #[test]
 fn an_analysis_is_replaced_as_a_set_or_not_at_all() {
     let d = scratch("sets");
-    let s = d.join("sweep");
-    assert!(sweep(&s, &[]).status.success());
-    let csv = s.join("runs.csv");
-    let out = d.join("analysis");
-    let roc = [
-        "roc",
-        "--runs",
-        csv.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    assert!(run(&roc).status.success());
+    let (csv, out, roc) = analysed_sweep(&d);
+    let roc = strs(&roc);
     // A stale figure of an earlier analysis does not survive the next one.
     std::fs::write(out.join("roc_c99_B11.svg"), "stale").unwrap();
     assert!(run(&roc).status.success());
@@ -523,21 +537,9 @@ fn a_writer_killed_mid_swap_is_recovered_by_the_next_one() {
     // pid of a process that has exited: a staging folder (killed while writing) and a retired
     // folder with the output missing (killed between its two renames).
     let d = scratch("midswap");
-    let s = d.join("sweep");
-    assert!(sweep(&s, &[]).status.success());
-    let csv = s.join("runs.csv");
-    let out = d.join("analysis");
-    let roc = [
-        "roc",
-        "--runs",
-        csv.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    assert!(run(&roc).status.success());
-    let mut child = Command::new("true").spawn().unwrap();
-    let dead = child.id();
-    child.wait().unwrap();
+    let (_, out, roc) = analysed_sweep(&d);
+    let roc = strs(&roc);
+    let dead = dead_pid();
     let staging = d.join(format!(".analysis.roc-tmp-{dead}"));
     std::fs::create_dir_all(&staging).unwrap();
     std::fs::write(staging.join("auc.csv"), "half").unwrap();
