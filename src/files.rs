@@ -184,38 +184,77 @@ pub fn is_within(inner: &Path, outer: &Path) -> bool {
     resolve(inner).starts_with(resolve(outer))
 }
 
-/// Clears what a killed writer of `parent/name` left (it holds the folder's lock, so no live
-/// writer is mid-swap): a staging folder is removed; a retired folder is put back where the
-/// output is missing (the writer died between its two renames) and removed otherwise.
-fn recover_leftovers(parent: &Path, name: &str, out: &Path) -> Result<(), FileError> {
+/// Clears what a killed writer of `parent/name` left (it held the folder's lock, so no live
+/// writer is mid-swap): a retired folder is put back where the output is missing (the writer
+/// died between its two renames) and removed otherwise; then the kept entries (e.g. a study's
+/// `sweep/`) that a staging folder had already taken over go back into the output, and the
+/// staging folder is removed.
+fn recover_leftovers(
+    parent: &Path,
+    name: &str,
+    out: &Path,
+    keep: &[&str],
+) -> Result<(), FileError> {
     let prefix = format!(".{name}.");
     let Ok(entries) = fs::read_dir(parent) else {
         return Ok(());
     };
+    let mut staging = Vec::new();
+    let mut retired = Vec::new();
     for e in entries.flatten() {
         let file = e.file_name().to_string_lossy().into_owned();
         let Some(rest) = file.strip_prefix(&prefix) else {
             continue;
         };
-        let (retired, pid) = match (rest.rsplit_once("-tmp-"), rest.rsplit_once("-old-")) {
-            (Some((_, pid)), _) => (false, pid),
-            (_, Some((_, pid))) => (true, pid),
+        let (list, pid) = match (rest.rsplit_once("-tmp-"), rest.rsplit_once("-old-")) {
+            (Some((_, pid)), _) => (&mut staging, pid),
+            (_, Some((_, pid))) => (&mut retired, pid),
             _ => continue,
         };
         let Ok(pid) = pid.parse::<u32>() else {
             continue;
         };
-        if pid == std::process::id() || process_start(pid).is_some() {
-            continue;
+        if pid != std::process::id() && process_start(pid).is_none() {
+            list.push(e.path());
         }
-        let p = e.path();
-        if retired && !out.exists() {
+    }
+    for p in retired {
+        if !out.exists() {
             fs::rename(&p, out).map_err(io_err(out))?;
         } else {
             let _ = fs::remove_dir_all(&p);
         }
     }
+    for p in staging {
+        if out.is_dir() {
+            for k in keep {
+                let (from, to) = (p.join(k), out.join(k));
+                if from.exists() && !to.exists() {
+                    fs::rename(&from, &to).map_err(io_err(&to))?;
+                }
+            }
+        }
+        let _ = fs::remove_dir_all(&p);
+    }
     Ok(())
+}
+
+/// Recovers what a killed writer of the output folder `out` left (see [`OutputSet`]); a
+/// command that works inside `out` before it begins its set (the study's sweep) calls this
+/// first, so the earlier sweep is back in place before it looks for it.
+pub fn recover(out: &Path, keep: &[&str]) -> Result<(), FileError> {
+    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return Ok(());
+    };
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !parent.is_dir() {
+        return Ok(());
+    }
+    let _lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
+    recover_leftovers(&parent, &name, out, keep)
 }
 
 /// A set of output files that replaces a folder whole: files are written into a private
@@ -298,7 +337,7 @@ impl OutputSet {
         };
         fs::create_dir_all(&parent).map_err(io_err(&parent))?;
         let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
-        recover_leftovers(&parent, &name, out)?;
+        recover_leftovers(&parent, &name, out, keep)?;
         let tmp = parent.join(format!(".{name}.{kind}-tmp-{}", std::process::id()));
         let _ = fs::remove_dir_all(&tmp);
         fs::create_dir(&tmp).map_err(io_err(&tmp))?;

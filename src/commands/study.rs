@@ -20,6 +20,9 @@ pub fn run(
     inputs: &[&Path],
 ) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
+    let keep = ["sweep", crate::files::LOCK_FILE];
+    // Put back what a study killed mid-swap left, before looking for its sweep.
+    crate::files::recover(out, &keep)?;
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("--out {}: cannot create it: {e}", out.display()))?;
     // One study at a time in a folder: the sweep and the analysis both write here.
@@ -44,7 +47,7 @@ pub fn run(
         false,
         "study",
         Some(&ctx),
-        &["sweep", crate::files::LOCK_FILE],
+        &keep,
         inputs,
     )?;
     if !quiet {

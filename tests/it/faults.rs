@@ -553,3 +553,31 @@ fn a_writer_killed_mid_swap_is_recovered_by_the_next_one() {
     assert!(leftovers(&d).is_empty(), "{:?}", leftovers(&d));
     assert_eq!(snapshot(&out), before, "the recovered analysis differs");
 }
+
+#[test]
+fn a_study_killed_between_its_renames_gets_its_sweep_back() {
+    // The worst moment of a study's swap: its kept sweep/ already moved into the staging
+    // folder, the old output retired, the new one not yet renamed in. The next study puts the
+    // output and its sweep back and resumes the sweep instead of running it again.
+    let d = scratch("study_midswap");
+    let out = d.join("st");
+    let mut args = vec!["study", "--backend", "cpu", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(super::cli::SMALL);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let want = rows(&out.join("sweep"));
+    let dead = dead_pid();
+    let staging = d.join(format!(".st.study-tmp-{dead}"));
+    std::fs::create_dir_all(&staging).unwrap();
+    std::fs::rename(out.join("sweep"), staging.join("sweep")).unwrap();
+    std::fs::rename(&out, d.join(format!(".st.study-old-{dead}"))).unwrap();
+    let mut resume = args.clone();
+    resume.push("--resume");
+    let o = run(&resume);
+    assert!(o.status.success(), "{}", text(&o));
+    // SMALL: 5 configurations × 6 realizations, all found complete.
+    let t = text(&o);
+    assert!(t.contains("30 runs (30 resumed)"), "{t}");
+    assert_eq!(rows(&out.join("sweep")), want);
+    assert!(leftovers(&d).is_empty(), "{:?}", leftovers(&d));
+}
