@@ -32,16 +32,8 @@ pub fn run(
             inputs,
         },
     );
-    let summary = match res {
-        Ok(s) => s,
-        Err(e) => {
-            if let sweep::SweepError::Interrupted { .. } = e {
-                // Say what was kept before the error line.
-                eprintln!("sweep: {e}");
-            }
-            return Err(e.into());
-        }
-    };
+    // An interrupted sweep's error says what was kept and how to resume.
+    let summary = res?;
     if !quiet {
         for note in &summary.notes {
             eprintln!("sweep: {note}");
