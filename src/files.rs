@@ -43,14 +43,30 @@ fn io_err(path: &Path) -> impl FnOnce(io::Error) -> FileError + '_ {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary sibling and a rename, so `path` holds either
-/// its old or its new content, never a part; the temporary is removed on failure.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+/// The folder holding `path` (`.` for a bare name) and `path`'s own name, if it has one.
+fn parent_and_name(path: &Path) -> Option<(PathBuf, String)> {
+    let name = path.file_name()?.to_string_lossy().into_owned();
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Some((parent, name))
+}
+
+/// This process's temporary sibling of `path` (`.NAME.tmp-PID`): written whole, then renamed
+/// over `path`.
+pub fn temporary_sibling(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` through a temporary sibling and a rename, so `path` holds either
+/// its old or its new content, never a part; the temporary is removed on failure.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    let tmp = temporary_sibling(path);
     let res = (|| {
         let mut f = File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -243,12 +259,8 @@ fn recover_leftovers(
 /// command that works inside `out` before it begins its set (the study's sweep) calls this
 /// first, so the earlier sweep is back in place before it looks for it.
 pub fn recover(out: &Path, keep: &[&str]) -> Result<(), FileError> {
-    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+    let Some((parent, name)) = parent_and_name(out) else {
         return Ok(());
-    };
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
     };
     if !parent.is_dir() {
         return Ok(());
@@ -326,15 +338,8 @@ impl OutputSet {
                 }
             }
         }
-        let name = out
-            .file_name()
-            .ok_or_else(|| refuse("names no folder".into()))?
-            .to_string_lossy()
-            .into_owned();
-        let parent = match out.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
+        let (parent, name) =
+            parent_and_name(out).ok_or_else(|| refuse("names no folder".into()))?;
         fs::create_dir_all(&parent).map_err(io_err(&parent))?;
         let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
         recover_leftovers(&parent, &name, out, keep)?;

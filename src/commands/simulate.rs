@@ -3,7 +3,7 @@
 
 use std::fs;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::Context;
 
@@ -43,7 +43,7 @@ pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> a
     let job = jobs::single_job(&s, &ss)?;
     let names = sc.run.model.point_names();
 
-    let tmp = sibling_tmp(out);
+    let tmp = files::temporary_sibling(out);
     let written = (|| -> anyhow::Result<(crate::engine::RunOutput, History)> {
         let file = fs::File::create(&tmp).with_context(|| format!("--out {}", out.display()))?;
         let mut w = BufWriter::new(file);
@@ -104,14 +104,6 @@ pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> a
         summary.join(", ")
     );
     Ok(())
-}
-
-fn sibling_tmp(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    out.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 /// Keeps, per bucket of samples and point, the samples where the minimum and the maximum
