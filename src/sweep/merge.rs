@@ -72,7 +72,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     let first = &shards[0];
     let n = first.shard.n;
     let mut seen = vec![None; n as usize];
-    for s in &shards {
+    for (si, s) in shards.iter().enumerate() {
         if s.manifest.scenario_hash != first.manifest.scenario_hash {
             return Err(SweepError::Conflict(format!(
                 "{} is from another scenario (hash {}) than {} (hash {})",
@@ -101,7 +101,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
                 s.csv.display()
             )));
         }
-        seen[k] = Some(shards.iter().position(|x| std::ptr::eq(x, s)).unwrap());
+        seen[k] = Some(si);
     }
     let absent: Vec<String> = seen
         .iter()
