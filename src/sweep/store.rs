@@ -146,15 +146,19 @@ pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
             m.shard
         )));
     }
-    let mut bytes = Vec::new();
-    File::open(runs_csv)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(io(runs_csv))?;
-    let rows = bytes
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        .saturating_sub(1) as u64;
+    // Count lines in fixed-size reads: the analysis reads (and caps) the table itself, so this
+    // check holds no second copy of it.
+    let mut f = File::open(runs_csv).map_err(io(runs_csv))?;
+    let mut buf = vec![0u8; 1 << 16];
+    let mut lines = 0u64;
+    loop {
+        let n = f.read(&mut buf).map_err(io(runs_csv))?;
+        if n == 0 {
+            break;
+        }
+        lines += buf[..n].iter().filter(|&&b| b == b'\n').count() as u64;
+    }
+    let rows = lines.saturating_sub(1);
     if rows < m.rows_expected || m.complete == Some(false) {
         return Ok(Some(format!(
             "{rows} of {} rows; the manifest does not mark it complete",
