@@ -208,6 +208,8 @@ pub enum Stream {
     Payload = 9,
     /// Per-vehicle sensor gains and noise floors.
     Sensor = 10,
+    /// Per-run damper reductions (`sweep.reduction_range`).
+    Reduction = 11,
 }
 
 /// A uniform number in [0, 1) keyed by (seed, realization, stream, index): the same on every

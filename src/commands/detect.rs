@@ -32,7 +32,9 @@ pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Resu
         let _ = write!(a, ",score_{0},alarm_{0}", d.damper);
     }
     a.push_str(",alarm\n");
-    let mut per_vehicle: std::collections::BTreeMap<u32, (usize, usize)> = Default::default();
+    // Per vehicle, per track section (realization), its rows' alarms.
+    type Sections = std::collections::BTreeMap<u64, Vec<bool>>;
+    let mut per_vehicle: std::collections::BTreeMap<u32, Sections> = Default::default();
     for (row, r) in table.rows.iter().zip(&applied.rows) {
         let _ = write!(
             a,
@@ -45,9 +47,12 @@ pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Resu
                     let _ = write!(a, ",{s},{}", u8::from(*al));
                 }
                 let _ = writeln!(a, ",{}", u8::from(r.alarm));
-                let e = per_vehicle.entry(row.vehicle).or_default();
-                e.0 += usize::from(r.alarm);
-                e.1 += 1;
+                per_vehicle
+                    .entry(row.vehicle)
+                    .or_default()
+                    .entry(row.realization)
+                    .or_default()
+                    .push(r.alarm);
             }
             None => {
                 // No other healthy section of this vehicle to reference: not scored.
@@ -56,9 +61,23 @@ pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Resu
             }
         }
     }
-    let mut v = String::from("vehicle,rows_scored,alarms,alarm_rate\n");
-    for (veh, (al, n)) in &per_vehicle {
-        let _ = writeln!(v, "{veh},{n},{al},{}", *al as f64 / *n as f64);
+    // Each vehicle's alarm rate with the interval of a bootstrap over its track sections.
+    let mut v = String::from(
+        "vehicle,sections,rows_scored,alarms,alarm_rate,alarm_rate_lo,alarm_rate_hi\n",
+    );
+    for (veh, sections) in &per_vehicle {
+        let clusters: Vec<Vec<bool>> = sections.values().cloned().collect();
+        let n: usize = clusters.iter().map(Vec::len).sum();
+        let al = clusters.iter().flatten().filter(|&&a| a).count();
+        let rate = crate::detect::bootstrap::clustered_rate(&clusters, 200, u64::from(*veh));
+        let _ = writeln!(
+            v,
+            "{veh},{},{n},{al},{},{},{}",
+            clusters.len(),
+            rate.value,
+            rate.lo,
+            rate.hi
+        );
     }
     let mut s =
         String::from("label,n,monitor_alarm_rate,monitor_alarm_rate_lo,monitor_alarm_rate_hi\n");

@@ -173,7 +173,7 @@ pub enum DetectError {
         window: u32,
     },
     /// Rows with the same config id carry different damping factors.
-    #[error("{} line {line}: config {config} has damping factors different from line {first_line}", .path.display())]
+    #[error("{} line {line}: config {config} has damping factors different from line {first_line} (a configuration's rows share their factors; only a reduction drawn per run may vary between its runs, on one damper)", .path.display())]
     InconsistentConfig {
         /// File being read.
         path: PathBuf,

@@ -1,14 +1,16 @@
 //! The detection features of one fault configuration: each point's RMS, the ratio of every
 //! ordered pair of points, and the best Fisher pair (`best2`).
 //!
-//! Owns: how a feature scores a row, and the ROC/AUC/Pd statistics of a feature against the
-//! healthy rows ([`FeatureResult`]). It must not group rows by configuration (the caller hands it
+//! Owns: how a feature scores a row, and the descriptive ROC/AUC statistics of a feature against
+//! the healthy rows with their intervals ([`FeatureResult`]); thresholds are the held-out
+//! analysis's. It must not group rows by configuration (the caller hands it
 //! healthy and faulty rows).
 
-use super::lda;
-use super::{
-    auc, operating_point, roc_curve, ConfigSummary, DetectOptions, Feature, FeatureResult, RunTable,
+use super::bootstrap::{
+    interval_of, sorted_scores, weighted_auc, weighted_tpr_at, Bootstrap, Scored,
 };
+use super::lda;
+use super::{auc, roc_curve, ConfigSummary, Feature, FeatureResult, RunTable};
 
 /// ln of an RMS value, kept finite for a zero RMS.
 pub(super) fn ln_rms(x: f64) -> f64 {
@@ -63,14 +65,44 @@ pub(super) fn plain_features(points: &[String]) -> Vec<(Feature, Score)> {
     out
 }
 
+/// The descriptive statistics of one feature against the healthy rows: AUC with its interval
+/// and, when `keep_roc`, the ROC curve with a band (no threshold is chosen here).
 pub(super) fn evaluate(
     kind: Feature,
     summary: &ConfigSummary,
-    neg: &[f64],
-    pos: &[f64],
-    opts: &DetectOptions,
+    neg: &[Scored],
+    pos: &[Scored],
+    boot: &Bootstrap,
     keep_roc: bool,
 ) -> FeatureResult {
+    let neg = sorted_scores(neg.iter().copied());
+    let pos = sorted_scores(pos.iter().copied());
+    let values = |v: &[Scored]| -> Vec<f64> { v.iter().map(|s| s.0).collect() };
+    let (nv, pv) = (values(&neg), values(&pos));
+    let roc = keep_roc.then(|| roc_curve(&nv, &pv));
+    let roc_band = roc.as_ref().map(|c| {
+        // The band at each distinct false-alarm rate of the curve, shared by its points there.
+        let mut fprs = c.fpr.clone();
+        fprs.dedup();
+        let per_rep: Vec<Vec<f64>> = boot
+            .weights
+            .iter()
+            .map(|w| weighted_tpr_at(&neg, &pos, w, &fprs))
+            .collect();
+        let ones = vec![1u32; boot.weights.first().map_or(0, Vec::len)];
+        let at = weighted_tpr_at(&neg, &pos, &ones, &fprs);
+        let band: Vec<(f64, f64)> = (0..fprs.len())
+            .map(|k| {
+                let v: Vec<f64> = per_rep.iter().map(|r| r[k]).collect();
+                let iv = interval_of(at[k], v, boot.units);
+                (iv.lo, iv.hi)
+            })
+            .collect();
+        c.fpr
+            .iter()
+            .map(|f| band[fprs.partition_point(|x| x < f)])
+            .collect()
+    });
     FeatureResult {
         kind,
         config: summary.config,
@@ -78,25 +110,23 @@ pub(super) fn evaluate(
         fault: summary.kind,
         n_pos: pos.len(),
         n_neg: neg.len(),
-        auc: auc(neg, pos),
-        at_pfa: opts
-            .pfas
-            .iter()
-            .map(|&p| operating_point(neg, pos, p))
-            .collect(),
-        at_sensitivity_pfa: operating_point(neg, pos, opts.sensitivity_pfa),
-        roc: keep_roc.then(|| roc_curve(neg, pos)),
+        auc: auc(&nv, &pv),
+        auc_ci: boot.interval(|w| weighted_auc(&neg, &pos, w)),
+        roc,
+        roc_band,
     }
 }
 
-/// The best Fisher pair for one fault configuration, evaluated on odd realizations.
+/// The best Fisher pair for one fault configuration: each pair's discriminant is trained on the
+/// even realizations, the pair with the best AUC on them is chosen, and it is scored on the odd
+/// ones (held out from both the fit and the choice).
 pub(super) fn best2(
     table: &RunTable,
     ln: &[Vec<f64>],
     healthy: &[usize],
     fault: &[usize],
     summary: &ConfigSummary,
-    opts: &DetectOptions,
+    boot: &Bootstrap,
 ) -> Result<FeatureResult, String> {
     let split = |rows: &[usize], parity: u64| -> Vec<usize> {
         rows.iter()
@@ -113,13 +143,7 @@ pub(super) fn best2(
         ));
     }
     let n = table.points.len();
-    struct Best {
-        auc: f64,
-        pair: (usize, usize),
-        neg: Vec<f64>,
-        pos: Vec<f64>,
-    }
-    let mut best: Option<Best> = None;
+    let mut best: Option<(f64, (usize, usize), lda::Lda)> = None;
     for i in 0..n {
         for j in i + 1..n {
             let pick = |r: usize| [ln[r][i], ln[r][j]];
@@ -139,35 +163,31 @@ pub(super) fn best2(
                     .map(|&r| model.log_ratio(&pick(r), 1, 0))
                     .collect()
             };
-            let (neg, pos) = (score(&h_test), score(&f_test));
-            let a = auc(&neg, &pos);
-            if best.as_ref().is_none_or(|b| a > b.auc) {
-                best = Some(Best {
-                    auc: a,
-                    pair: (i, j),
-                    neg,
-                    pos,
-                });
+            let a = auc(&score(&h_train), &score(&f_train));
+            if best.as_ref().is_none_or(|b| a > b.0) {
+                best = Some((a, (i, j), model));
             }
         }
     }
     match best {
-        Some(Best {
-            pair: (i, j),
-            neg,
-            pos,
-            ..
-        }) => Ok(evaluate(
-            Feature::Best2 {
-                a: table.points[i].clone(),
-                b: table.points[j].clone(),
-            },
-            summary,
-            &neg,
-            &pos,
-            opts,
-            true,
-        )),
+        Some((_, (i, j), model)) => {
+            let score = |rows: &[usize]| -> Vec<Scored> {
+                rows.iter()
+                    .map(|&r| (model.log_ratio(&[ln[r][i], ln[r][j]], 1, 0), boot.cluster_of[r]))
+                    .collect()
+            };
+            Ok(evaluate(
+                Feature::Best2 {
+                    a: table.points[i].clone(),
+                    b: table.points[j].clone(),
+                },
+                summary,
+                &score(&h_test),
+                &score(&f_test),
+                boot,
+                true,
+            ))
+        }
         None => Err(format!(
             "config {} ({}): best2 skipped: fewer than two points or no discriminant could be fitted",
             summary.config, summary.label

@@ -55,7 +55,7 @@ use serde::{Deserialize, Serialize};
 
 use super::features::ln_rms;
 use super::lda::Lda;
-use super::roc::{auc, operating_point};
+use super::roc::operating_point;
 use super::{ConfigKind, Damper, RunTable};
 
 /// Options of the held-out analysis.
@@ -182,7 +182,25 @@ pub struct DetectorResult {
     /// Held-out false-alarm rate of the detector alone.
     pub pfa: Interval,
     pub levels: Vec<LevelResult>,
+    /// Held-out runs of this damper with a drawn reduction (on the curve, not in `levels`).
+    pub n_drawn_test: usize,
+    /// The isotonic fit of Pd against loss at [`CURVE_LOSSES`] (NaN outside the tested range).
+    pub curve: Vec<(f64, Interval)>,
     /// Smallest loss with Pd ≥ target on the isotonic fit (+∞: not reached).
+    pub min_loss: Interval,
+}
+
+/// One plain score (a point or the ratio of two) as a detector of one damper: direction and
+/// threshold set on the training units, scored on the held-out ones.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FeatureScore {
+    pub damper: Damper,
+    pub feature: String,
+    pub direction: f64,
+    pub threshold: f64,
+    pub pfa: Interval,
+    /// Per tested level: (reduction, held-out Pd).
+    pub levels: Vec<(f64, Interval)>,
     pub min_loss: Interval,
 }
 
@@ -198,6 +216,8 @@ pub struct IsolationLevel {
 pub struct ModeResult {
     pub mode: Mode,
     pub detectors: Vec<DetectorResult>,
+    /// Every plain score of every damper, held out.
+    pub features: Vec<FeatureScore>,
     /// Per-detector training rate q of the joint calibration.
     pub monitor_q: f64,
     /// Held-out false-alarm rate of the monitor (any of the detectors).
@@ -230,7 +250,16 @@ pub struct HeldOut {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Role {
     Healthy,
-    Fault { damper: usize, level: usize },
+    /// A tested level (a configuration of fixed factors).
+    Fault {
+        damper: usize,
+        level: usize,
+    },
+    /// A run whose reduction was drawn for it (`sweep.reduction_range`).
+    Drawn {
+        damper: usize,
+        reduction: f64,
+    },
     Skip,
 }
 
@@ -249,6 +278,8 @@ struct Prep {
     /// Per side: units, each its clusters.
     sides: [Vec<Vec<usize>>; 2],
     multi_vehicle: bool,
+    /// Dampers with runs of a drawn reduction.
+    has_drawn: [bool; 4],
 }
 
 fn prepare(table: &RunTable) -> Prep {
@@ -259,10 +290,18 @@ fn prepare(table: &RunTable) -> Prep {
         .iter()
         .map(|r| ConfigKind::classify(&r.damping))
         .collect();
-    for k in &kinds {
+    // A configuration whose rows differ in their factors drew its reduction per run.
+    let mut first: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    let mut drawn = std::collections::BTreeSet::new();
+    for r in &table.rows {
+        if *first.entry(r.config).or_insert(r.damping) != r.damping {
+            drawn.insert(r.config);
+        }
+    }
+    for (k, r) in kinds.iter().zip(&table.rows) {
         if let ConfigKind::Single { damper, reduction } = *k {
             let l = &mut levels[damper.index()];
-            if !l.contains(&reduction) {
+            if !drawn.contains(&r.config) && !l.contains(&reduction) {
                 l.push(reduction);
             }
         }
@@ -270,10 +309,17 @@ fn prepare(table: &RunTable) -> Prep {
     for l in &mut levels {
         l.sort_by(f64::total_cmp);
     }
-    let role = kinds
+    let role: Vec<Role> = kinds
         .iter()
-        .map(|k| match *k {
+        .zip(&table.rows)
+        .map(|(k, row)| match *k {
             ConfigKind::Healthy => Role::Healthy,
+            ConfigKind::Single { damper, reduction } if drawn.contains(&row.config) => {
+                Role::Drawn {
+                    damper: damper.index(),
+                    reduction,
+                }
+            }
             ConfigKind::Single { damper, reduction } => Role::Fault {
                 damper: damper.index(),
                 level: levels[damper.index()]
@@ -284,6 +330,12 @@ fn prepare(table: &RunTable) -> Prep {
             ConfigKind::Multi => Role::Skip,
         })
         .collect();
+    let mut has_drawn = [false; 4];
+    for r in &role {
+        if let Role::Drawn { damper, .. } = *r {
+            has_drawn[damper] = true;
+        }
+    }
     let mut x = Vec::with_capacity(table.rows.len() * p);
     for r in &table.rows {
         x.extend(r.rms.iter().map(|&v| ln_rms(v)));
@@ -323,6 +375,7 @@ fn prepare(table: &RunTable) -> Prep {
         clusters,
         sides,
         multi_vehicle,
+        has_drawn,
     }
 }
 
@@ -330,9 +383,11 @@ fn prepare(table: &RunTable) -> Prep {
 struct View {
     x: Vec<f64>,
     role: Vec<Role>,
-    /// Indices of the healthy rows, and of each damper's faulty rows per loss level.
+    /// Indices of the healthy rows, of each damper's faulty rows per loss level, and of its runs
+    /// with a drawn reduction.
     healthy: Vec<usize>,
     faulty: [Vec<Vec<usize>>; 4],
+    drawn: [Vec<usize>; 4],
 }
 
 impl View {
@@ -374,10 +429,12 @@ impl View {
         let mut healthy = Vec::new();
         let mut faulty: [Vec<Vec<usize>>; 4] =
             std::array::from_fn(|d| vec![Vec::new(); prep.levels[d].len()]);
+        let mut drawn: [Vec<usize>; 4] = Default::default();
         for (i, r) in role.iter().enumerate() {
             match *r {
                 Role::Healthy => healthy.push(i),
                 Role::Fault { damper, level } => faulty[damper][level].push(i),
+                Role::Drawn { damper, .. } => drawn[damper].push(i),
                 Role::Skip => {}
             }
         }
@@ -386,6 +443,24 @@ impl View {
             role,
             healthy,
             faulty,
+            drawn,
+        }
+    }
+
+    /// The faulty rows of `damper` in groups: each tested level, then the drawn runs.
+    fn fault_groups(&self, damper: usize) -> Vec<&[usize]> {
+        let mut g: Vec<&[usize]> = self.faulty[damper].iter().map(|r| &r[..]).collect();
+        if !self.drawn[damper].is_empty() {
+            g.push(&self.drawn[damper]);
+        }
+        g
+    }
+
+    /// The drawn reduction of row `i` (0 for any other row).
+    fn reduction(&self, i: usize) -> f64 {
+        match self.role[i] {
+            Role::Drawn { reduction, .. } => reduction,
+            _ => 0.0,
         }
     }
 
@@ -461,49 +536,120 @@ impl Fit {
 /// Numbers of one replicate, by key.
 type Estimates = BTreeMap<String, f64>;
 
-/// Largest-violator-pooling isotonic (non-decreasing) fit of `y` (equal weights).
-pub(crate) fn isotonic(y: &[f64]) -> Vec<f64> {
-    let mut blocks: Vec<(f64, usize)> = Vec::new();
-    for &v in y {
-        blocks.push((v, 1));
+/// Pool-adjacent-violators isotonic (non-decreasing) fit of `y` with weights `w` (the textbook
+/// form [`monotone_curve`] is checked against).
+#[cfg(test)]
+fn isotonic_weighted(y: &[f64], w: &[f64]) -> Vec<f64> {
+    // Blocks: (weighted mean, total weight, values pooled).
+    let mut blocks: Vec<(f64, f64, usize)> = Vec::new();
+    for (&v, &wv) in y.iter().zip(w) {
+        blocks.push((v, wv, 1));
         while blocks.len() > 1 {
-            let (b, nb) = blocks[blocks.len() - 1];
-            let (a, na) = blocks[blocks.len() - 2];
+            let (b, wb, nb) = blocks[blocks.len() - 1];
+            let (a, wa, na) = blocks[blocks.len() - 2];
             if a <= b {
                 break;
             }
             blocks.pop();
             let last = blocks.len() - 1;
-            blocks[last] = ((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb);
+            blocks[last] = ((a * wa + b * wb) / (wa + wb), wa + wb, na + nb);
         }
     }
     blocks
         .into_iter()
-        .flat_map(|(v, n)| std::iter::repeat_n(v, n))
+        .flat_map(|(v, _, n)| std::iter::repeat_n(v, n))
         .collect()
 }
 
-/// The loss at which the isotonic fit of (reduction, pd) points — anchored at (0, pfa) — first
-/// reaches `target`, by linear interpolation; +∞ when it never does.
-pub(crate) fn min_loss(pfa: f64, points: &[(f64, f64)], target: f64) -> f64 {
-    let mut xs = vec![0.0];
-    let mut ys = vec![pfa];
-    for &(r, pd) in points {
-        xs.push(r);
-        ys.push(pd);
+/// [`isotonic_weighted`] with equal weights.
+#[cfg(test)]
+pub(crate) fn isotonic(y: &[f64]) -> Vec<f64> {
+    isotonic_weighted(y, &vec![1.0; y.len()])
+}
+
+/// The monotone Pd curve of observations (loss, pd, weight): a tested level is one observation
+/// weighted by its rows, a run with a drawn reduction one of weight 1 and value 0 or 1, the
+/// healthy rows one at loss 0. The weighted pool-adjacent-violators fit's blocks become the
+/// curve's knots, each at its weighted mean loss with its value (a tested level stays at its
+/// loss), so that linear interpolation between knots does not jump at a block's edge; returns
+/// (loss, fitted pd), increasing.
+pub(crate) fn monotone_curve(obs: &[(f64, f64, f64)]) -> Vec<(f64, f64)> {
+    let mut o: Vec<(f64, f64, f64)> = obs
+        .iter()
+        .copied()
+        .filter(|&(x, y, w)| x.is_finite() && y.is_finite() && w > 0.0)
+        .collect();
+    o.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Blocks: (Σ w·x, Σ w·y, Σ w), pooled while the last two decrease (equal losses pool too).
+    let mut blocks: Vec<(f64, f64, f64, f64)> = Vec::new();
+    for (x, y, w) in o {
+        match blocks.last_mut() {
+            Some(b) if b.3 == x => {
+                b.0 += w * x;
+                b.1 += w * y;
+                b.2 += w;
+            }
+            _ => blocks.push((w * x, w * y, w, x)),
+        }
+        while blocks.len() > 1 {
+            let n = blocks.len();
+            let (a, b) = (blocks[n - 2], blocks[n - 1]);
+            if a.1 / a.2 <= b.1 / b.2 {
+                break;
+            }
+            blocks.pop();
+            blocks[n - 2] = (a.0 + b.0, a.1 + b.1, a.2 + b.2, b.3);
+        }
     }
-    let fit = isotonic(&ys);
-    for k in 1..xs.len() {
-        if fit[k] >= target {
-            let (x0, y0, x1, y1) = (xs[k - 1], fit[k - 1], xs[k], fit[k]);
-            if y0 >= target || y1 <= y0 {
-                return x0.max(0.0).min(x1);
+    blocks
+        .into_iter()
+        .map(|(sx, sy, w, _)| (sx / w, sy / w))
+        .collect()
+}
+
+/// The first loss at which a monotone curve reaches `target`, interpolating linearly between
+/// its points; +∞ when it never does.
+pub(crate) fn crossing(curve: &[(f64, f64)], target: f64) -> f64 {
+    for k in 0..curve.len() {
+        let (x1, y1) = curve[k];
+        if y1 >= target {
+            if k == 0 {
+                return x1;
+            }
+            let (x0, y0) = curve[k - 1];
+            if y1 <= y0 {
+                return x0;
             }
             return x0 + (target - y0) / (y1 - y0) * (x1 - x0);
         }
     }
     f64::INFINITY
 }
+
+/// The curve at `x` by linear interpolation (NaN outside its range).
+pub(crate) fn curve_at(curve: &[(f64, f64)], x: f64) -> f64 {
+    let k = curve.partition_point(|p| p.0 < x);
+    match (k.checked_sub(1).map(|j| curve[j]), curve.get(k)) {
+        (_, Some(&(x1, y1))) if x1 == x => y1,
+        (Some((x0, y0)), Some(&(x1, y1))) => y0 + (x - x0) / (x1 - x0) * (y1 - y0),
+        _ => f64::NAN,
+    }
+}
+
+/// The loss at which the isotonic fit of (reduction, pd) levels — anchored at (0, pfa), equal
+/// weights — first reaches `target`, by linear interpolation; +∞ when it never does.
+#[cfg(test)]
+pub(crate) fn min_loss(pfa: f64, points: &[(f64, f64)], target: f64) -> f64 {
+    let mut obs = vec![(0.0, pfa, 1.0)];
+    obs.extend(points.iter().map(|&(r, pd)| (r, pd, 1.0)));
+    crossing(&monotone_curve(&obs), target)
+}
+
+/// Losses at which the fitted Pd curve is reported.
+pub const CURVE_LOSSES: [f64; 20] = [
+    0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85,
+    0.9, 0.95, 1.0,
+];
 
 /// AUC (Mann–Whitney U / (n·m), ties half) of ascending-sorted scores, in one merge pass.
 pub(crate) fn auc_sorted(neg: &[f64], pos: &[f64]) -> f64 {
@@ -522,8 +668,8 @@ pub(crate) fn auc_sorted(neg: &[f64], pos: &[f64]) -> f64 {
     twice_u as f64 / (2.0 * neg.len() as f64 * pos.len() as f64)
 }
 
-/// Mean AUC over levels of `score` (direction +1) on the view's rows.
-fn mean_auc(view: &View, p: usize, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> f64 {
+/// Mean AUC over fault groups of `score` (direction +1) on the view's rows.
+fn mean_auc(view: &View, p: usize, score: &ScoreDef, neg: &[usize], pos: &[&[usize]]) -> f64 {
     let s = |rows: &[usize]| -> Vec<f64> {
         let mut v: Vec<f64> = rows
             .iter()
@@ -541,23 +687,67 @@ fn mean_auc(view: &View, p: usize, score: &ScoreDef, neg: &[usize], pos: &[Vec<u
     aucs.iter().sum::<f64>() / aucs.len().max(1) as f64
 }
 
-/// Fits the detector of `damper` on the training view.
-fn fit_detector(prep: &Prep, train: &View, damper: usize, pfa: f64) -> Option<Fit> {
+/// The plain scores: every point, and the ratio of every pair (in table order).
+fn plain_scores(p: usize) -> Vec<ScoreDef> {
+    let mut v: Vec<ScoreDef> = (0..p).map(|q| ScoreDef::Point { p: q }).collect();
+    for a in 0..p {
+        for b in a + 1..p {
+            v.push(ScoreDef::Ratio { a, b });
+        }
+    }
+    v
+}
+
+/// The detectors of one damper fitted on the training rows.
+#[derive(Clone)]
+struct Fitted {
+    /// The best score by mean training AUC among the plain scores and the Fisher pairs.
+    chosen: Fit,
+    /// Every plain score with its training direction and threshold (the per-feature table).
+    plain: Vec<Fit>,
+}
+
+/// Fits the detectors of `damper` on the training view.
+fn fit_detector(prep: &Prep, train: &View, damper: usize, pfa: f64) -> Option<Fitted> {
     let p = prep.p;
     let neg = train.healthy();
-    let pos = &train.faulty[damper];
+    let pos = train.fault_groups(damper);
     if neg.is_empty() || pos.iter().all(|r| r.is_empty()) {
         return None;
     }
-    let mut candidates: Vec<ScoreDef> = (0..p).map(|q| ScoreDef::Point { p: q }).collect();
+    let threshold = |score: &ScoreDef, direction: f64| {
+        let h: Vec<f64> = neg
+            .iter()
+            .map(|&i| direction * score.eval(train.row(i, p)))
+            .collect();
+        operating_point(&h, &[], pfa).threshold
+    };
+    let directed_auc = |score: &ScoreDef| {
+        let m = mean_auc(train, p, score, neg, &pos);
+        if m >= 0.5 {
+            (m, 1.0)
+        } else {
+            (1.0 - m, -1.0)
+        }
+    };
+    let mut best: Option<(f64, ScoreDef, f64)> = None;
+    let mut plain = Vec::new();
+    for score in plain_scores(p) {
+        let (m, direction) = directed_auc(&score);
+        if best.as_ref().is_none_or(|b| m > b.0) {
+            best = Some((m, score.clone(), direction));
+        }
+        plain.push(Fit {
+            threshold: threshold(&score, direction),
+            score,
+            direction,
+        });
+    }
     for a in 0..p {
         for b in a + 1..p {
-            candidates.push(ScoreDef::Ratio { a, b });
             let mut xs = Vec::new();
             let mut labels = Vec::new();
-            for (class, rows) in
-                std::iter::once((0usize, neg)).chain(pos.iter().map(|r| (1, &r[..])))
-            {
+            for (class, rows) in std::iter::once((0usize, neg)).chain(pos.iter().map(|r| (1, *r))) {
                 for &i in rows {
                     let x = train.row(i, p);
                     xs.extend_from_slice(&[x[a], x[b]]);
@@ -566,32 +756,90 @@ fn fit_detector(prep: &Prep, train: &View, damper: usize, pfa: f64) -> Option<Fi
             }
             if let Some(m) = Lda::fit(2, &xs, &labels, 2) {
                 let (w, c) = m.linear(1, 0);
-                candidates.push(ScoreDef::Fisher {
+                let score = ScoreDef::Fisher {
                     a,
                     b,
                     w: [w[0], w[1]],
                     c,
-                });
+                };
+                let (m, direction) = directed_auc(&score);
+                if best.as_ref().is_none_or(|b| m > b.0) {
+                    best = Some((m, score, direction));
+                }
             }
         }
     }
-    let mut best: Option<(f64, ScoreDef, f64)> = None;
-    for sc in candidates {
-        let m = mean_auc(train, p, &sc, neg, pos);
-        let (m, dir) = if m >= 0.5 { (m, 1.0) } else { (1.0 - m, -1.0) };
-        if best.as_ref().is_none_or(|b| m > b.0) {
-            best = Some((m, sc, dir));
+    let (_, score, direction) = best?;
+    Some(Fitted {
+        chosen: Fit {
+            threshold: threshold(&score, direction),
+            score,
+            direction,
+        },
+        plain,
+    })
+}
+
+/// Scores fit `f` of damper `d` on the test view into `est` under `prefix`: its false-alarm
+/// rate, Pd at each tested level, and the smallest detectable loss on the monotone curve of the
+/// healthy rows, the tested levels and the runs with a drawn reduction; with `full` also the AUC
+/// at each level and the curve at [`CURVE_LOSSES`] (the chosen detectors; the per-feature table
+/// leaves the AUC to the descriptive layer).
+#[allow(clippy::too_many_arguments)]
+fn score_fit(
+    prep: &Prep,
+    test: &View,
+    f: &Fit,
+    d: usize,
+    prefix: &str,
+    target: f64,
+    full: bool,
+    est: &mut Estimates,
+) {
+    let p = prep.p;
+    let neg = test.healthy();
+    let mut h: Vec<f64> = neg.iter().map(|&i| f.directed(test.row(i, p))).collect();
+    let above = |v: &[f64]| v.iter().filter(|&&x| x > f.threshold).count();
+    let rate = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            above(v) as f64 / v.len() as f64
+        }
+    };
+    let pfa = rate(&h);
+    est.insert(format!("{prefix}.pfa"), pfa);
+    if full {
+        h.sort_unstable_by(f64::total_cmp);
+    }
+    let mut obs = vec![(0.0, pfa, neg.len() as f64)];
+    for (l, &r) in prep.levels[d].iter().enumerate() {
+        let rows = test.faulty(d, l);
+        let mut pos: Vec<f64> = rows.iter().map(|&i| f.directed(test.row(i, p))).collect();
+        let pd = rate(&pos);
+        if full {
+            pos.sort_unstable_by(f64::total_cmp);
+            let auc = if pos.is_empty() || h.is_empty() {
+                f64::NAN
+            } else {
+                auc_sorted(&h, &pos)
+            };
+            est.insert(format!("{prefix}.auc.{r}"), auc);
+        }
+        est.insert(format!("{prefix}.pd.{r}"), pd);
+        obs.push((r, pd, rows.len() as f64));
+    }
+    for &i in &test.drawn[d] {
+        let alarm = f.directed(test.row(i, p)) > f.threshold;
+        obs.push((test.reduction(i), f64::from(u8::from(alarm)), 1.0));
+    }
+    let c = monotone_curve(&obs);
+    est.insert(format!("{prefix}.min_loss"), crossing(&c, target));
+    if full {
+        for g in CURVE_LOSSES {
+            est.insert(format!("{prefix}.curve.{g}"), curve_at(&c, g));
         }
     }
-    let (_, score, direction) = best?;
-    let mut fit = Fit {
-        score,
-        direction,
-        threshold: 0.0,
-    };
-    let h: Vec<f64> = neg.iter().map(|&i| fit.directed(train.row(i, p))).collect();
-    fit.threshold = operating_point(&h, &[], pfa).threshold;
-    Some(fit)
 }
 
 /// Fraction of `rows` whose directed score exceeds the threshold (of any of `fits`).
@@ -625,39 +873,37 @@ fn evaluate(
     mode: Mode,
     opts: &HeldOutOptions,
     est: &mut Estimates,
-) -> Vec<Option<Fit>> {
+) -> Vec<Option<Fitted>> {
     let p = prep.p;
     let k = mode.key();
-    let fits: Vec<Option<Fit>> = (0..4)
+    let fitted: Vec<Option<Fitted>> = (0..4)
         .map(|d| fit_detector(prep, train, d, opts.pfa))
         .collect();
     let neg_test = test.healthy();
     let neg_train = train.healthy();
-    for (d, fit) in fits.iter().enumerate() {
+    for (d, fit) in fitted.iter().enumerate() {
         let Some(f) = fit else { continue };
         let name = Damper::ALL[d].name();
-        let pfa = alarm_rate(test, p, neg_test, &[(f, f.threshold)]);
-        est.insert(format!("{k}.{name}.pfa"), pfa);
-        let h: Vec<f64> = neg_test
-            .iter()
-            .map(|&i| f.directed(test.row(i, p)))
-            .collect();
-        let mut curve = Vec::new();
-        for (l, &r) in prep.levels[d].iter().enumerate() {
-            let rows = test.faulty(d, l);
-            let pos: Vec<f64> = rows.iter().map(|&i| f.directed(test.row(i, p))).collect();
-            let pd = alarm_rate(test, p, rows, &[(f, f.threshold)]);
-            est.insert(format!("{k}.{name}.auc.{r}"), auc(&h, &pos));
-            est.insert(format!("{k}.{name}.pd.{r}"), pd);
-            if pd.is_finite() {
-                curve.push((r, pd));
-            }
-        }
-        est.insert(
-            format!("{k}.{name}.min_loss"),
-            min_loss(pfa, &curve, opts.pd_target),
+        let target = opts.pd_target;
+        score_fit(
+            prep,
+            test,
+            &f.chosen,
+            d,
+            &format!("{k}.{name}"),
+            target,
+            true,
+            est,
         );
+        for pf in &f.plain {
+            let prefix = format!("{k}.f.{}.{name}", pf.score.name(&prep.points));
+            score_fit(prep, test, pf, d, &prefix, target, false, est);
+        }
     }
+    let fits: Vec<Option<Fit>> = fitted
+        .iter()
+        .map(|f| f.as_ref().map(|f| f.chosen.clone()))
+        .collect();
     // The monitor: the fitted detectors together, their common training rate q bisected so that
     // the OR of them on the training healthy rows stays within the target.
     let deployed: Vec<Fit> = fits.iter().flatten().cloned().collect();
@@ -709,20 +955,24 @@ fn evaluate(
         }
     }
     isolation(prep, train, test, k, est);
-    fits
+    fitted
 }
 
 /// Balanced isolation accuracy (equal priors) of a pooled-covariance Gaussian classifier.
 fn isolation(prep: &Prep, train: &View, test: &View, k: &str, est: &mut Estimates) {
     let p = prep.p;
-    let present: Vec<usize> = (0..4).filter(|&d| !prep.levels[d].is_empty()).collect();
+    let present: Vec<usize> = (0..4)
+        .filter(|&d| !prep.levels[d].is_empty() || prep.has_drawn[d])
+        .collect();
     if present.is_empty() {
         return;
     }
     let class_of = |role: Role| -> Option<usize> {
         match role {
             Role::Healthy => Some(0),
-            Role::Fault { damper, .. } => present.iter().position(|&d| d == damper).map(|c| c + 1),
+            Role::Fault { damper, .. } | Role::Drawn { damper, .. } => {
+                present.iter().position(|&d| d == damper).map(|c| c + 1)
+            }
             Role::Skip => None,
         }
     };
@@ -789,11 +1039,6 @@ pub(crate) fn resample<T: Copy>(units: &[Vec<T>], rng: &mut impl Rng) -> Vec<T> 
     out
 }
 
-/// Two-sided 97.5 % Student t quantiles for 1..=9 degrees of freedom.
-const T975: [f64; 9] = [
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262,
-];
-
 /// The held-out analysis of the table (the points as given).
 pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
     let prep = prepare(table);
@@ -808,7 +1053,7 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
     let all = |side: usize| -> Vec<usize> { prep.sides[side].iter().flatten().copied().collect() };
     let (train_all, test_all) = (all(0), all(1));
     let mut point = Estimates::new();
-    let mut fits_of: BTreeMap<Mode, Vec<Option<Fit>>> = BTreeMap::new();
+    let mut fits_of: BTreeMap<Mode, Vec<Option<Fitted>>> = BTreeMap::new();
     for &m in &modes {
         let tr = View::build(&prep, &train_all, m);
         let te = View::build(&prep, &test_all, m);
@@ -832,54 +1077,14 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
         })
         .collect();
     let g = prep.sides[0].len().min(prep.sides[1].len());
-    let few = g < 10;
-    let method = if opts.replicates == 0 {
-        "none (no bootstrap replicates)".to_string()
-    } else if few {
-        format!(
-            "two-stage cluster bootstrap ({} replicates); with {g} units on the smaller side, \
-             estimate ± t({}) × bootstrap SE",
-            opts.replicates,
-            g - 1
-        )
-    } else {
-        format!(
-            "two-stage cluster bootstrap ({} replicates), 95 % percentile intervals",
-            opts.replicates
-        )
-    };
+    let method = super::bootstrap::method(opts.replicates, g);
     let interval = |key: &str| -> Interval {
         let value = point.get(key).copied().unwrap_or(f64::NAN);
-        let mut v: Vec<f64> = replicates
+        let v: Vec<f64> = replicates
             .iter()
             .filter_map(|e| e.get(key).copied())
-            .filter(|x| !x.is_nan())
             .collect();
-        if v.len() < 2 {
-            return Interval {
-                value,
-                lo: f64::NAN,
-                hi: f64::NAN,
-            };
-        }
-        v.sort_by(f64::total_cmp);
-        let q = |f: f64| v[((f * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
-        if few && v.iter().all(|x| x.is_finite()) && value.is_finite() {
-            let n = v.len() as f64;
-            let m = v.iter().sum::<f64>() / n;
-            let se = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-            let t = T975[(g.max(2) - 2).min(8)];
-            return Interval {
-                value,
-                lo: value - t * se,
-                hi: value + t * se,
-            };
-        }
-        Interval {
-            value,
-            lo: q(0.025),
-            hi: q(0.975),
-        }
+        super::bootstrap::interval_of(value, v, g)
     };
     let test_view = View::build(&prep, &test_all, Mode::Fleet);
     let mut results = Vec::new();
@@ -887,9 +1092,27 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
         let k = m.key();
         let mut detectors = Vec::new();
         let fits = &fits_of[&m];
+        let mut features = Vec::new();
         for (d, fit) in fits.iter().enumerate() {
-            let Some(f) = fit else { continue };
+            let Some(fitted) = fit else { continue };
+            let f = &fitted.chosen;
             let name = Damper::ALL[d].name();
+            for pf in &fitted.plain {
+                let fname = pf.score.name(&prep.points);
+                let key = |what: &str| format!("{k}.f.{fname}.{name}.{what}");
+                features.push(FeatureScore {
+                    damper: Damper::ALL[d],
+                    feature: fname.clone(),
+                    direction: pf.direction,
+                    threshold: pf.threshold,
+                    pfa: interval(&key("pfa")),
+                    levels: prep.levels[d]
+                        .iter()
+                        .map(|&r| (r, interval(&key(&format!("pd.{r}")))))
+                        .collect(),
+                    min_loss: interval(&key("min_loss")),
+                });
+            }
             detectors.push(DetectorResult {
                 damper: Damper::ALL[d],
                 feature: f.score.name(&prep.points),
@@ -912,6 +1135,11 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
                         monitor_pd: interval(&format!("{k}.{name}.monitor_pd.{r}")),
                     })
                     .collect(),
+                n_drawn_test: test_view.drawn[d].len(),
+                curve: CURVE_LOSSES
+                    .iter()
+                    .map(|&g| (g, interval(&format!("{k}.{name}.curve.{g}"))))
+                    .collect(),
                 min_loss: interval(&format!("{k}.{name}.min_loss")),
             });
         }
@@ -921,6 +1149,7 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
         results.push(ModeResult {
             mode: m,
             detectors,
+            features,
             monitor_q: point
                 .get(&format!("{k}.monitor.q"))
                 .copied()
@@ -963,7 +1192,22 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detect::RunRow;
+    use crate::detect::{auc, RunRow};
+
+    /// A row of a c11 loss `r` with ln RMS `ln` at B11, B21, Bw11.
+    fn c11_row(config: u32, real: u64, vehicle: u32, window: u32, r: f64, ln: [f64; 3]) -> RunRow {
+        RunRow {
+            config,
+            realization: real,
+            vehicle,
+            window,
+            damping: [1.0 - r, 1.0, 1.0, 1.0],
+            sigma_mm: 1.5,
+            speed_kmh: 137.0,
+            payload_kg: 0.0,
+            rms: ln.iter().map(|x| x.exp()).collect(),
+        }
+    }
 
     /// A synthetic fleet: `v` vehicles × `k` sections each; ln B11, B21, Bw11 = vehicle offset
     /// (on B11 only, sd `veh_sd`: a sensor gain) + a common track factor (sd 0.15) + noise
@@ -982,17 +1226,7 @@ mod tests {
                     let b11 = offsets[veh as usize] + t + 0.3 * r + 0.03 * normal(&mut rng);
                     let b21 = t + 0.03 * normal(&mut rng);
                     let bw = t + 0.03 * normal(&mut rng);
-                    rows.push(RunRow {
-                        config,
-                        realization: real,
-                        vehicle: veh,
-                        window: w,
-                        damping: [1.0 - r, 1.0, 1.0, 1.0],
-                        sigma_mm: 1.5,
-                        speed_kmh: 137.0,
-                        payload_kg: 0.0,
-                        rms: vec![b11.exp(), b21.exp(), bw.exp()],
-                    });
+                    rows.push(c11_row(config, real, veh, w, r, [b11, b21, bw]));
                 }
             }
         }
@@ -1089,8 +1323,98 @@ mod tests {
     }
 
     #[test]
+    fn drawn_reductions_give_the_closed_form_smallest_detectable_loss() {
+        // Beside the 50 % and 100 % levels, a configuration whose runs each draw their c11 loss
+        // r uniform in [0, 1]. ln B11 − ln B21 = 0.3·r + noise (σ = 0.03·√2 = 0.0424), so at a
+        // 5 % threshold (1.645 σ) Pd(r) = Φ((0.3 r − 0.0698)/0.0424) reaches 0.9 at r = 0.414;
+        // the ratio (or a Fisher pair ≈ it) is the best score.
+        let mut t = fleet(40, 6, 0.0, 5);
+        use crate::detect::lda::tests::normal;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let reals: Vec<u64> = t.rows.iter().map(|r| r.realization).collect();
+        let mut seen = std::collections::BTreeSet::new();
+        for &real in &reals {
+            if !seen.insert(real) {
+                continue;
+            }
+            let r: f64 = rng.gen();
+            let track: f64 = 0.15 * normal(&mut rng);
+            for w in 0..2u32 {
+                let b21 = track + 0.03 * normal(&mut rng);
+                let b11 = track + 0.3 * r + 0.03 * normal(&mut rng);
+                let bw = track + 0.03 * normal(&mut rng);
+                t.rows
+                    .push(c11_row(3, real, (real % 40) as u32, w, r, [b11, b21, bw]));
+            }
+        }
+        let h = held_out(&t, &opts(50)).unwrap();
+        let d = &h.modes[0].detectors[0];
+        assert_eq!(d.levels.len(), 2, "the drawn runs are not levels");
+        assert_eq!(d.n_drawn_test, 20 * 6 * 2);
+        assert!(
+            (d.min_loss.value - 0.414).abs() < 0.05,
+            "{:?} ({})",
+            d.min_loss,
+            d.feature
+        );
+        assert!(d.min_loss.lo < 0.414 + 0.02 && 0.414 - 0.02 < d.min_loss.hi);
+        // The fitted curve is monotone and near Pd(0.3) = Φ((0.09 − 0.0698)/0.0424) = 0.68.
+        let v: Vec<f64> = d
+            .curve
+            .iter()
+            .map(|c| c.1.value)
+            .filter(|x| x.is_finite())
+            .collect();
+        assert!(v.windows(2).all(|w| w[0] <= w[1]));
+        let at03 = d
+            .curve
+            .iter()
+            .find(|c| (c.0 - 0.3).abs() < 1e-9)
+            .unwrap()
+            .1
+            .value;
+        assert!((at03 - 0.68).abs() < 0.12, "{at03}");
+    }
+
+    #[test]
+    fn the_weighted_curve_of_bernoulli_runs_crosses_where_the_probability_does() {
+        // p(x) = x: the 0.9 crossing of the isotonic fit of 4,000 Bernoulli draws is near 0.9.
+        let mut rng = rand::rngs::StdRng::seed_from_u64(2);
+        let obs: Vec<(f64, f64, f64)> = (0..4000)
+            .map(|_| {
+                let x: f64 = rng.gen();
+                (x, f64::from(u8::from(rng.gen::<f64>() < x)), 1.0)
+            })
+            .collect();
+        let c = monotone_curve(&obs);
+        assert!(
+            (crossing(&c, 0.9) - 0.9).abs() < 0.04,
+            "{}",
+            crossing(&c, 0.9)
+        );
+        assert!((curve_at(&c, 0.5) - 0.5).abs() < 0.08);
+        // Weights: (0, 0.05, ×100) and (0.2, 0, ×10) pool to 5/110 at the loss 2/110.
+        let c = monotone_curve(&[(0.0, 0.05, 100.0), (0.2, 0.0, 10.0), (0.4, 0.5, 10.0)]);
+        assert_eq!(c.len(), 2);
+        assert!((c[0].0 - 2.0 / 110.0).abs() < 1e-15 && (c[0].1 - 5.0 / 110.0).abs() < 1e-15);
+        assert_eq!(crossing(&c, 0.9), f64::INFINITY);
+    }
+
+    #[test]
     fn isotonic_pools_adjacent_violators() {
         assert_eq!(isotonic(&[1.0, 3.0, 2.0, 4.0]), vec![1.0, 2.5, 2.5, 4.0]);
+        // The curve's knot values are the textbook weighted fit's, block by block.
+        let (y, w) = (
+            [0.3, 0.9, 0.2, 0.5, 0.4, 1.0],
+            [1.0, 2.0, 1.0, 3.0, 1.0, 1.0],
+        );
+        let fit = isotonic_weighted(&y, &w);
+        let obs: Vec<(f64, f64, f64)> = (0..6).map(|i| (i as f64, y[i], w[i])).collect();
+        let mut knots: Vec<f64> = monotone_curve(&obs).iter().map(|k| k.1).collect();
+        let mut blocks = fit.clone();
+        blocks.dedup();
+        knots.dedup();
+        assert_eq!(knots, blocks);
         assert_eq!(isotonic(&[3.0, 2.0, 1.0]), vec![2.0, 2.0, 2.0]);
         assert_eq!(isotonic(&[0.1, 0.2]), vec![0.1, 0.2]);
     }

@@ -5,8 +5,9 @@ use std::fmt;
 
 use serde::Serialize;
 
+use super::bootstrap::Bootstrap;
 use super::lda::Lda;
-use super::{ConfigKind, ConfigSummary, Damper, DetectError, RunTable};
+use super::{ConfigKind, ConfigSummary, Damper, DetectError, Interval, RunTable};
 
 /// An isolation class: the healthy vehicle or one failed damper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -35,8 +36,12 @@ pub struct ReductionIsolation {
     pub n_test: usize,
     /// Fraction classified correctly.
     pub accuracy: f64,
+    /// `accuracy` with its 95 % interval (test realizations resampled, the classifier fixed).
+    pub accuracy_ci: Interval,
     /// counts\[true\]\[predicted\], indices into [`IsolationResult::classes`].
     pub confusion: Vec<Vec<usize>>,
+    /// Row fractions of `confusion` with their intervals, \[true\]\[predicted\].
+    pub fractions: Vec<Vec<Interval>>,
 }
 
 /// The isolation classifier's test results.
@@ -50,16 +55,32 @@ pub struct IsolationResult {
     pub n_test: usize,
     /// Overall fraction classified correctly.
     pub accuracy: f64,
+    /// `accuracy` with its 95 % interval.
+    pub accuracy_ci: Interval,
     /// Overall counts\[true\]\[predicted\].
     pub confusion: Vec<Vec<usize>>,
+    /// Row fractions of `confusion` with their intervals.
+    pub fractions: Vec<Vec<Interval>>,
     /// Per reduction level, increasing (0 = healthy).
     pub by_reduction: Vec<ReductionIsolation>,
 }
 
-fn accuracy(confusion: &[Vec<usize>]) -> (usize, f64) {
-    let n: usize = confusion.iter().flatten().sum();
-    let right: usize = (0..confusion.len()).map(|k| confusion[k][k]).sum();
-    (n, right as f64 / n as f64)
+fn accuracy<T: Copy + Into<f64>>(confusion: &[Vec<T>]) -> f64 {
+    let n: f64 = confusion.iter().flatten().map(|&v| v.into()).sum();
+    let right: f64 = (0..confusion.len()).map(|k| confusion[k][k].into()).sum();
+    right / n
+}
+
+fn fractions<T: Copy + Into<f64>>(confusion: &[Vec<T>]) -> Vec<Vec<f64>> {
+    confusion
+        .iter()
+        .map(|row| {
+            let n: f64 = row.iter().map(|&v| v.into()).sum();
+            row.iter()
+                .map(|&v| if n > 0.0 { v.into() / n } else { f64::NAN })
+                .collect()
+        })
+        .collect()
 }
 
 /// Train and test the isolation classifier; `None` (with a warning) when it cannot run.
@@ -68,6 +89,7 @@ pub(crate) fn isolate(
     ln: &[Vec<f64>],
     configs: &[ConfigSummary],
     rows_of: &BTreeMap<u32, Vec<usize>>,
+    boot: &Bootstrap,
     warnings: &mut Vec<String>,
 ) -> Result<Option<IsolationResult>, DetectError> {
     let mut classes = vec![IsoClass::Healthy];
@@ -119,38 +141,70 @@ pub(crate) fn isolate(
     }
     let model = Lda::fit(dim, &x, &labels, classes.len()).ok_or(DetectError::Singular)?;
     let nk = classes.len();
-    let mut confusion = vec![vec![0usize; nk]; nk];
-    let mut by_level: Vec<(f64, Vec<Vec<usize>>)> = Vec::new();
-    for &&(r, k, reduction) in &test {
-        let predicted = model.predict(&ln[r]);
-        confusion[k][predicted] += 1;
-        let level = match by_level.iter().position(|(l, _)| *l == reduction) {
-            Some(i) => i,
-            None => {
-                by_level.push((reduction, vec![vec![0usize; nk]; nk]));
-                by_level.len() - 1
-            }
-        };
-        by_level[level].1[k][predicted] += 1;
-    }
-    by_level.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (n_test, acc) = accuracy(&confusion);
+    // (cluster, level, true, predicted) of every test row.
+    let mut levels: Vec<f64> = test.iter().map(|s| s.2).collect();
+    levels.sort_by(f64::total_cmp);
+    levels.dedup();
+    let outcomes: Vec<(usize, usize, usize, usize)> = test
+        .iter()
+        .map(|&&(r, k, reduction)| {
+            let level = levels.partition_point(|&l| l < reduction);
+            (boot.cluster_of[r], level, k, model.predict(&ln[r]))
+        })
+        .collect();
+    // Weighted confusion matrices: index 0 overall, 1 + level per level.
+    let confusions = |w: &dyn Fn(usize) -> f64| -> Vec<Vec<Vec<f64>>> {
+        let mut m = vec![vec![vec![0.0; nk]; nk]; levels.len() + 1];
+        for &(c, level, k, p) in &outcomes {
+            m[0][k][p] += w(c);
+            m[1 + level][k][p] += w(c);
+        }
+        m
+    };
+    let point = confusions(&|_| 1.0);
+    let replicates: Vec<Vec<Vec<Vec<f64>>>> = boot
+        .weights
+        .iter()
+        .map(|w| confusions(&|c| f64::from(w[c])))
+        .collect();
+    let ci = |stat: &dyn Fn(&[Vec<f64>]) -> f64, m: usize| -> Interval {
+        let v = replicates.iter().map(|r| stat(&r[m])).collect();
+        super::bootstrap::interval_of(stat(&point[m]), v, boot.units)
+    };
+    let frac_ci = |m: usize| -> Vec<Vec<Interval>> {
+        (0..nk)
+            .map(|t| {
+                (0..nk)
+                    .map(|p| ci(&|c: &[Vec<f64>]| fractions(c)[t][p], m))
+                    .collect()
+            })
+            .collect()
+    };
+    let counts = |m: usize| -> Vec<Vec<usize>> {
+        point[m]
+            .iter()
+            .map(|row| row.iter().map(|&v| v as usize).collect())
+            .collect()
+    };
+    let acc = |c: &[Vec<f64>]| accuracy(c);
     Ok(Some(IsolationResult {
         classes,
         n_train: labels.len(),
-        n_test,
-        accuracy: acc,
-        confusion,
-        by_reduction: by_level
-            .into_iter()
-            .map(|(reduction, confusion)| {
-                let (n_test, accuracy) = accuracy(&confusion);
-                ReductionIsolation {
-                    reduction,
-                    n_test,
-                    accuracy,
-                    confusion,
-                }
+        n_test: test.len(),
+        accuracy: accuracy(&point[0]),
+        accuracy_ci: ci(&acc, 0),
+        confusion: counts(0),
+        fractions: frac_ci(0),
+        by_reduction: levels
+            .iter()
+            .enumerate()
+            .map(|(l, &reduction)| ReductionIsolation {
+                reduction,
+                n_test: outcomes.iter().filter(|o| o.1 == l).count(),
+                accuracy: accuracy(&point[1 + l]),
+                accuracy_ci: ci(&acc, 1 + l),
+                confusion: counts(1 + l),
+                fractions: frac_ci(1 + l),
             })
             .collect(),
     }))

@@ -13,37 +13,38 @@
 //! that 1 − 0.9 reads 0.1) and *multi* otherwise. All healthy rows, pooled over healthy
 //! configurations, are the negative class for every fault configuration.
 //!
+//! # Two layers
+//! **Descriptive** ([`analyze`]'s per-configuration results): every feature's AUC and ROC curve
+//! on all rows, which choose nothing, each with a 95 % interval from a two-stage cluster
+//! bootstrap (vehicles, then track realizations within them; every configuration and window of
+//! a realization resampled together; estimate ± t × SE with fewer than 10 units). No threshold is
+//! set here. **Held out** ([`held_out`], [`DetectResults::heldout`]): every choice (feature,
+//! direction, discriminant, threshold) made on training units, every Pd, Pfa, AUC and smallest
+//! detectable loss measured on the others, with intervals that redo the choices per replicate.
+//!
 //! # Features (higher score = fault)
 //! * `B11` — a point's RMS acceleration (m/s²);
 //! * `B11/B21` — the ratio of two points' RMS, for every ordered pair (x/0 is +inf, 0/0 is 1);
 //! * `best2` — for each unordered pair a Fisher linear discriminant on (ln a, ln b), trained per
-//!   fault configuration on the even realizations and scored on the odd ones; the pair with the
-//!   best held-out AUC is reported, named in [`FeatureResult::kind`] and the `pair` column. Its
-//!   AUC, ROC and Pd are those of the odd (held-out) realizations; because the pair is chosen on
-//!   the same held-out data, its AUC is slightly optimistic when pairs are close.
+//!   fault configuration on the even realizations; the pair with the best AUC on those is
+//!   chosen (named in [`FeatureResult::kind`] and the `pair` column) and its AUC and ROC are
+//!   those of the odd realizations, held out from the fit and the choice.
 //!
 //! Points and ratios use every row; `best2` uses only odd realizations, so its `n_pos`/`n_neg`
-//! differ. An AUC below 0.5 means the feature falls with the fault; the one-sided alarm rule
-//! below then detects nothing.
+//! differ. An AUC below 0.5 means the feature falls with the fault.
 //!
-//! # ROC, AUC and the threshold rule
+//! # ROC and AUC
 //! The ROC curve is exactly scikit-learn's `roc_curve(y, score, drop_intermediate=False)`: one
 //! point per distinct score, thresholds descending, a first point (0, 0) at threshold +inf. The
 //! AUC is scikit-learn's `roc_auc_score`: the Mann–Whitney U over n_pos·n_neg, ties counting half.
-//!
-//! **Pd at Pfa p.** The alarm rule is *score > t*. The threshold t is one of the healthy scores:
-//! the smallest one whose empirical false-alarm rate #(healthy > t)/n_neg is ≤ p (so the rate is as
-//! large as allowed, never above p; the count limit is ⌊p·n_neg + 1e-9⌋ to absorb rounding of
-//! p·n_neg). Pd is #(faulty > t)/n_pos. The achieved false-alarm rate is reported with it.
-//!
-//! **Minimum detectable loss.** Per damper and feature: the smallest tested reduction whose Pd at
-//! `sensitivity_pfa` reaches `pd_target`, and a linear interpolation of Pd against reduction
-//! between it and the next lower tested level (or, below the lowest level, the point
-//! (0, achieved false-alarm rate), since a zero reduction is the healthy vehicle).
+//! The band of a ROC point is the interval of the largest detection rate a replicate reaches at a
+//! false-alarm rate no larger than the point's.
 //!
 //! # The paper's rule
 //! Alarm when a point's RMS exceeds its upper limit of the normal operating area (given in
-//! [`DetectOptions::paper_limits`]), and `any` = alarm when any of the given points does.
+//! [`DetectOptions::paper_limits`]), and `any` = alarm when any of the given points does. The
+//! limits are the paper's, not fitted here, so its rates are honest on all rows; they carry the
+//! cluster-bootstrap interval.
 //!
 //! # Isolation
 //! Classes: healthy and each damper that appears in a single-damper fault (all its reduction
@@ -52,7 +53,10 @@
 //! realizations and tested on the odd ones. The pooled covariance Σ is regularised as
 //! Σ + λI with λ = 1e-6·tr(Σ)/d + 1e-12 (d = number of points), so identical or collinear points
 //! do not make it singular. ln RMS uses max(RMS, f64::MIN_POSITIVE) so a zero RMS stays finite.
+//! Its accuracies carry a bootstrap interval over the test realizations (the classifier fixed);
+//! the held-out section's balanced accuracy, with equal priors stated, is the one to act on.
 
+pub(crate) mod bootstrap;
 mod detector;
 mod error;
 mod features;
@@ -64,7 +68,6 @@ mod paper_rule;
 mod results;
 mod roc;
 mod runs;
-mod sensitivity;
 
 use std::collections::BTreeMap;
 
@@ -76,19 +79,18 @@ pub use detector::{
 pub use error::DetectError;
 use features::{best2, evaluate, ln_rms, plain_features};
 pub use heldout::{
-    held_out, DetectorResult, HeldOut, HeldOutOptions, Interval, IsolationLevel, LevelResult, Mode,
-    ModeResult, ScoreDef,
+    held_out, DetectorResult, FeatureScore, HeldOut, HeldOutOptions, Interval, IsolationLevel,
+    LevelResult, Mode, ModeResult, ScoreDef, CURVE_LOSSES,
 };
 pub use isolation::{IsoClass, IsolationResult, ReductionIsolation};
 pub use output::{write_outputs, OUTPUT_FILES};
 use paper_rule::paper_rule;
 pub use results::{
     ConfigSummary, DetectOptions, DetectResults, Feature, FeatureResult, PaperRuleResult,
-    RuleDetection, SensitivityCurve, SensitivityPoint,
+    RuleDetection,
 };
 pub use roc::{auc, operating_point, roc_curve, OperatingPoint, RocCurve};
 pub use runs::{config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS};
-use sensitivity::sensitivity_curves;
 
 fn check_table(table: &RunTable) -> Result<(), DetectError> {
     if table.points.is_empty() {
@@ -146,12 +148,27 @@ struct Groups {
 fn group(table: &RunTable) -> Result<Groups, DetectError> {
     let mut damping_of: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
     let mut rows_of: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    let mut drawn: Vec<u32> = Vec::new();
     for (i, row) in table.rows.iter().enumerate() {
         let d = damping_of.entry(row.config).or_insert(row.damping);
         if *d != row.damping {
-            return Err(DetectError::ConfigMismatch { config: row.config });
+            // A reduction drawn per run (one damper, its own amount each run) is not a level:
+            // the held-out analysis reads it row by row, the per-configuration tables skip it.
+            let one_damper = |x: &[f64; 4]| match ConfigKind::classify(x) {
+                ConfigKind::Single { damper, .. } => Some(damper),
+                _ => None,
+            };
+            if one_damper(d).is_none() || one_damper(d) != one_damper(&row.damping) {
+                return Err(DetectError::ConfigMismatch { config: row.config });
+            }
+            if !drawn.contains(&row.config) {
+                drawn.push(row.config);
+            }
         }
         rows_of.entry(row.config).or_default().push(i);
+    }
+    for c in &drawn {
+        damping_of.remove(c);
     }
     let mut configs = Vec::new();
     let mut healthy = Vec::new();
@@ -195,16 +212,16 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
         .iter()
         .map(|r| r.rms.iter().map(|&x| ln_rms(x)).collect())
         .collect();
+    let boot = bootstrap::Bootstrap::new(table, opts.bootstrap_replicates, 7);
+    let scored = |f: &features::Score, rows: &[usize]| -> Vec<bootstrap::Scored> {
+        rows.iter()
+            .map(|&r| (f.eval(&table.rows[r].rms), boot.cluster_of[r]))
+            .collect()
+    };
     let plain = plain_features(&table.points);
-    let neg_scores: Vec<Vec<f64>> = plain
+    let neg_scores: Vec<Vec<bootstrap::Scored>> = plain
         .iter()
-        .map(|(_, f)| {
-            groups
-                .healthy
-                .iter()
-                .map(|&r| f.eval(&table.rows[r].rms))
-                .collect()
-        })
+        .map(|(_, f)| scored(f, &groups.healthy))
         .collect();
     let faults: Vec<&ConfigSummary> = groups
         .configs
@@ -219,12 +236,12 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
                 .iter()
                 .zip(&neg_scores)
                 .map(|((kind, f), neg)| {
-                    let pos: Vec<f64> = rows.iter().map(|&r| f.eval(&table.rows[r].rms)).collect();
+                    let pos = scored(f, rows);
                     let keep_roc = matches!(kind, Feature::Point(_));
-                    evaluate(kind.clone(), summary, neg, &pos, opts, keep_roc)
+                    evaluate(kind.clone(), summary, neg, &pos, &boot, keep_roc)
                 })
                 .collect();
-            let warning = match best2(table, &ln, &groups.healthy, rows, summary, opts) {
+            let warning = match best2(table, &ln, &groups.healthy, rows, summary, &boot) {
                 Ok(b) => {
                     out.push(b);
                     None
@@ -242,10 +259,15 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
     if faults.is_empty() {
         warnings.push("no fault configuration in the table: only the paper rule's false-alarm rate is computed".to_string());
     }
-    let sensitivity = sensitivity_curves(&features, opts);
-    let paper_rule = paper_rule(table, &groups, opts, &mut warnings);
-    let isolation =
-        isolation::isolate(table, &ln, &groups.configs, &groups.rows_of, &mut warnings)?;
+    let paper_rule = paper_rule(table, &groups, opts, &boot, &mut warnings);
+    let isolation = isolation::isolate(
+        table,
+        &ln,
+        &groups.configs,
+        &groups.rows_of,
+        &boot,
+        &mut warnings,
+    )?;
     let heldout = heldout::held_out(
         table,
         &HeldOutOptions {
@@ -268,10 +290,10 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
         configs: groups.configs.clone(),
         n_healthy: groups.healthy.len(),
         features,
-        sensitivity,
         paper_rule,
         isolation,
         warnings,
+        interval_method: boot.method(),
     })
 }
 

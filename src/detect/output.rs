@@ -7,7 +7,7 @@ use std::path::Path;
 use super::{DetectError, DetectResults, FeatureResult};
 
 /// The files [`write_outputs`] writes, in order.
-pub const OUTPUT_FILES: [&str; 10] = [
+pub const OUTPUT_FILES: [&str; 11] = [
     "roc.csv",
     "auc.csv",
     "sensitivity.csv",
@@ -18,6 +18,7 @@ pub const OUTPUT_FILES: [&str; 10] = [
     "heldout.csv",
     "heldout_monitor.csv",
     "heldout_isolation.csv",
+    "heldout_curve.csv",
 ];
 
 /// `value, value_lo, value_hi` of an interval.
@@ -44,6 +45,7 @@ fn heldout_rows(r: &DetectResults) -> Rows {
             "threshold",
             "reduction",
             "n_test",
+            "n_drawn_test",
         ],
         &["auc", "pd", "monitor_pd", "pfa", "min_loss"],
     )];
@@ -59,10 +61,32 @@ fn heldout_rows(r: &DetectResults) -> Rows {
                     num(d.threshold),
                     num(l.reduction),
                     l.n_test.to_string(),
+                    d.n_drawn_test.to_string(),
                 ];
                 for x in [&l.auc, &l.pd, &l.monitor_pd, &d.pfa, &d.min_loss] {
                     row.extend(iv(x));
                 }
+                rows.push(row);
+            }
+        }
+    }
+    rows
+}
+
+/// The isotonic Pd curve of each mode's detector per damper, at the reported losses.
+fn heldout_curve_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![header(&["mode", "damper", "feature", "loss"], &["pd"])];
+    let Some(h) = &r.heldout else { return rows };
+    for m in &h.modes {
+        for d in &m.detectors {
+            for (loss, pd) in &d.curve {
+                let mut row = vec![
+                    m.mode.key().to_string(),
+                    d.damper.to_string(),
+                    d.feature.clone(),
+                    num(*loss),
+                ];
+                row.extend(iv(pd));
                 rows.push(row);
             }
         }
@@ -144,28 +168,36 @@ fn damper_reduction(f: &FeatureResult) -> [String; 2] {
 }
 
 fn roc_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![vec![
+    let mut rows = vec![[
         "feature",
         "config",
         "label",
         "fpr",
         "tpr",
+        "tpr_lo",
+        "tpr_hi",
         "threshold",
         "pair",
     ]
-    .into_iter()
     .map(String::from)
-    .collect()];
+    .to_vec()];
     for f in &r.features {
         let Some(roc) = &f.roc else { continue };
         let (name, pair) = (f.kind.name(), f.kind.pair());
         for i in 0..roc.fpr.len() {
+            let (lo, hi) = f
+                .roc_band
+                .as_ref()
+                .and_then(|b| b.get(i).copied())
+                .unwrap_or((f64::NAN, f64::NAN));
             rows.push(vec![
                 name.clone(),
                 f.config.to_string(),
                 f.label.clone(),
                 num(roc.fpr[i]),
                 num(roc.tpr[i]),
+                num(lo),
+                num(hi),
                 num(roc.thresholds[i]),
                 pair.clone(),
             ]);
@@ -175,80 +207,87 @@ fn roc_rows(r: &DetectResults) -> Rows {
 }
 
 fn auc_rows(r: &DetectResults) -> Rows {
-    let mut header: Vec<String> = ["feature", "config", "label", "damper", "reduction", "auc"]
-        .into_iter()
-        .map(String::from)
-        .collect();
-    for prefix in ["pd_at_pfa", "threshold_at_pfa", "achieved_pfa"] {
-        header.extend(r.options.pfas.iter().map(|p| format!("{prefix}_{p}")));
-    }
-    header.extend(["pair", "n_pos", "n_neg"].map(String::from));
-    let mut rows = vec![header];
+    let mut rows = vec![[
+        "feature",
+        "config",
+        "label",
+        "damper",
+        "reduction",
+        "auc",
+        "auc_lo",
+        "auc_hi",
+        "pair",
+        "n_pos",
+        "n_neg",
+    ]
+    .map(String::from)
+    .to_vec()];
     for f in &r.features {
         let mut row = vec![f.kind.name(), f.config.to_string(), f.label.clone()];
         row.extend(damper_reduction(f));
-        row.push(num(f.auc));
-        row.extend(f.at_pfa.iter().map(|op| num(op.pd)));
-        row.extend(f.at_pfa.iter().map(|op| num(op.threshold)));
-        row.extend(f.at_pfa.iter().map(|op| num(op.pfa)));
+        row.extend(iv(&f.auc_ci));
         row.extend([f.kind.pair(), f.n_pos.to_string(), f.n_neg.to_string()]);
         rows.push(row);
     }
     rows
 }
 
+/// Every plain feature as a held-out detector of each damper, per tested level.
 fn sensitivity_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![[
-        "damper",
-        "feature",
-        "reduction",
-        "pd",
-        "pfa_target",
-        "achieved_pfa",
-        "threshold",
-        "config",
-        "pair",
-    ]
-    .map(String::from)
-    .to_vec()];
-    for c in &r.sensitivity {
-        for p in &c.points {
-            rows.push(vec![
-                c.damper.to_string(),
-                c.feature.clone(),
-                num(p.reduction),
-                num(p.op.pd),
-                num(p.op.pfa_target),
-                num(p.op.pfa),
-                num(p.op.threshold),
-                p.config.to_string(),
-                p.pair.clone(),
-            ]);
+    let mut rows = vec![header(
+        &[
+            "mode",
+            "damper",
+            "feature",
+            "direction",
+            "threshold",
+            "pfa_target",
+            "reduction",
+        ],
+        &["pd", "pfa"],
+    )];
+    let Some(h) = &r.heldout else { return rows };
+    for m in &h.modes {
+        for f in &m.features {
+            for (reduction, pd) in &f.levels {
+                let mut row = vec![
+                    m.mode.key().to_string(),
+                    f.damper.to_string(),
+                    f.feature.clone(),
+                    num(f.direction),
+                    num(f.threshold),
+                    num(h.options.pfa),
+                    num(*reduction),
+                ];
+                for x in [pd, &f.pfa] {
+                    row.extend(iv(x));
+                }
+                rows.push(row);
+            }
         }
     }
     rows
 }
 
+/// Every plain feature's smallest detectable loss, held out.
 fn min_detectable_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![[
-        "damper",
-        "feature",
-        "pd_target",
-        "pfa",
-        "min_reduction_tested",
-        "min_reduction_interpolated",
-    ]
-    .map(String::from)
-    .to_vec()];
-    for c in &r.sensitivity {
-        rows.push(vec![
-            c.damper.to_string(),
-            c.feature.clone(),
-            num(r.options.pd_target),
-            num(r.options.sensitivity_pfa),
-            opt(c.min_reduction_tested),
-            opt(c.min_reduction_interpolated),
-        ]);
+    let mut rows = vec![header(
+        &["mode", "damper", "feature", "pd_target", "pfa_target"],
+        &["min_loss"],
+    )];
+    let Some(h) = &r.heldout else { return rows };
+    for m in &h.modes {
+        for f in &m.features {
+            let mut row = vec![
+                m.mode.key().to_string(),
+                f.damper.to_string(),
+                f.feature.clone(),
+                num(h.options.pd_target),
+                num(h.options.pfa),
+            ];
+            row.extend(iv(&f.min_loss));
+            rows.push(row);
+        }
     }
     rows
 }
@@ -265,6 +304,8 @@ fn paper_rule_rows(r: &DetectResults) -> Rows {
         "n",
         "alarms",
         "rate",
+        "rate_lo",
+        "rate_hi",
     ]
     .map(String::from)
     .to_vec()];
@@ -286,6 +327,8 @@ fn paper_rule_rows(r: &DetectResults) -> Rows {
             rule.n_healthy.to_string(),
             rule.false_alarms.to_string(),
             num(rule.false_alarm_rate),
+            num(rule.false_alarm_ci.lo),
+            num(rule.false_alarm_ci.hi),
         ]);
         for d in &rule.per_config {
             let metric = if d.fault == super::ConfigKind::Healthy {
@@ -304,6 +347,8 @@ fn paper_rule_rows(r: &DetectResults) -> Rows {
                 d.n.to_string(),
                 d.alarms.to_string(),
                 num(d.rate),
+                num(d.rate_ci.lo),
+                num(d.rate_ci.hi),
             ]);
         }
     }
@@ -311,50 +356,53 @@ fn paper_rule_rows(r: &DetectResults) -> Rows {
 }
 
 fn confusion_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![["reduction", "true", "predicted", "count"]
-        .map(String::from)
-        .to_vec()];
+    let mut rows = vec![header(
+        &["reduction", "true", "predicted", "count"],
+        &["fraction"],
+    )];
     let Some(iso) = &r.isolation else {
         return rows;
     };
-    let mut push = |level: String, confusion: &[Vec<usize>], only_present: bool| {
-        for (t, counts) in confusion.iter().enumerate() {
-            if only_present && counts.iter().sum::<usize>() == 0 {
-                continue;
+    let mut push =
+        |level: String, confusion: &[Vec<usize>], fr: &[Vec<super::Interval>], present: bool| {
+            for (t, counts) in confusion.iter().enumerate() {
+                if present && counts.iter().sum::<usize>() == 0 {
+                    continue;
+                }
+                for (p, &n) in counts.iter().enumerate() {
+                    let mut row = vec![
+                        level.clone(),
+                        iso.classes[t].to_string(),
+                        iso.classes[p].to_string(),
+                        n.to_string(),
+                    ];
+                    row.extend(iv(&fr[t][p]));
+                    rows.push(row);
+                }
             }
-            for (p, &n) in counts.iter().enumerate() {
-                rows.push(vec![
-                    level.clone(),
-                    iso.classes[t].to_string(),
-                    iso.classes[p].to_string(),
-                    n.to_string(),
-                ]);
-            }
-        }
-    };
-    push("all".to_string(), &iso.confusion, false);
+        };
+    push("all".to_string(), &iso.confusion, &iso.fractions, false);
     for level in &iso.by_reduction {
-        push(num(level.reduction), &level.confusion, true);
+        push(
+            num(level.reduction),
+            &level.confusion,
+            &level.fractions,
+            true,
+        );
     }
     rows
 }
 
 fn isolation_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![["reduction", "n_test", "accuracy"]
-        .map(String::from)
-        .to_vec()];
+    let mut rows = vec![header(&["reduction", "n_test"], &["accuracy"])];
     if let Some(iso) = &r.isolation {
-        rows.push(vec![
-            "all".to_string(),
-            iso.n_test.to_string(),
-            num(iso.accuracy),
-        ]);
+        let mut row = vec!["all".to_string(), iso.n_test.to_string()];
+        row.extend(iv(&iso.accuracy_ci));
+        rows.push(row);
         for level in &iso.by_reduction {
-            rows.push(vec![
-                num(level.reduction),
-                level.n_test.to_string(),
-                num(level.accuracy),
-            ]);
+            let mut row = vec![num(level.reduction), level.n_test.to_string()];
+            row.extend(iv(&level.accuracy_ci));
+            rows.push(row);
         }
     }
     rows
@@ -385,7 +433,7 @@ pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectEr
         path: dir.to_path_buf(),
         source,
     })?;
-    let makers: [fn(&DetectResults) -> Rows; 10] = [
+    let makers: [fn(&DetectResults) -> Rows; 11] = [
         roc_rows,
         auc_rows,
         sensitivity_rows,
@@ -396,6 +444,7 @@ pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectEr
         heldout_rows,
         heldout_monitor_rows,
         heldout_isolation_rows,
+        heldout_curve_rows,
     ];
     for (name, make) in OUTPUT_FILES.iter().zip(makers) {
         write_csv(dir, name, &make(results))?;

@@ -4,12 +4,14 @@
 //! Owns: matching the given limits to the table's points and counting alarms per configuration.
 //! It must not choose the limits ([`DetectOptions::paper_limits`] carries them).
 
+use super::bootstrap::{weighted_rate, Bootstrap};
 use super::{DetectOptions, Groups, PaperRuleResult, RuleDetection, RunTable};
 
 pub(super) fn paper_rule(
     table: &RunTable,
     groups: &Groups,
     opts: &DetectOptions,
+    boot: &Bootstrap,
     warnings: &mut Vec<String>,
 ) -> Vec<PaperRuleResult> {
     // (point index, point name, limit in m/s²)
@@ -36,14 +38,22 @@ pub(super) fn paper_rule(
         .into_iter()
         .map(|(rule, limits)| {
             let alarm = |r: usize| limits.iter().any(|&(i, _, l)| table.rows[r].rms[i] > l);
-            let false_alarms = groups.healthy.iter().filter(|&&r| alarm(r)).count();
+            let hits = |rows: &[usize]| -> Vec<(usize, bool)> {
+                rows.iter()
+                    .map(|&r| (boot.cluster_of[r], alarm(r)))
+                    .collect()
+            };
+            let healthy_hits = hits(&groups.healthy);
+            let false_alarms = healthy_hits.iter().filter(|h| h.1).count();
             let per_config = groups
                 .configs
                 .iter()
                 .map(|c| {
                     let rows = &groups.rows_of[&c.config];
-                    let alarms = rows.iter().filter(|&&r| alarm(r)).count();
+                    let h = hits(rows);
+                    let alarms = h.iter().filter(|x| x.1).count();
                     RuleDetection {
+                        rate_ci: boot.interval(|w| weighted_rate(&h, w)),
                         config: c.config,
                         label: c.label.clone(),
                         fault: c.kind,
@@ -59,6 +69,7 @@ pub(super) fn paper_rule(
                 n_healthy: groups.healthy.len(),
                 false_alarms,
                 false_alarm_rate: false_alarms as f64 / groups.healthy.len() as f64,
+                false_alarm_ci: boot.interval(|w| weighted_rate(&healthy_hits, w)),
                 per_config,
             }
         })

@@ -6,16 +6,14 @@
 
 use serde::Serialize;
 
-use super::{ConfigKind, Damper, DetectError, IsolationResult, OperatingPoint, RocCurve};
+use super::{ConfigKind, DetectError, Interval, IsolationResult, RocCurve};
 
 /// Analysis options.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DetectOptions {
-    /// False-alarm rates at which Pd and thresholds are reported (each in [0, 1)).
-    pub pfas: Vec<f64>,
     /// Detection probability that defines the minimum detectable reduction (in (0, 1]).
     pub pd_target: f64,
-    /// False-alarm rate used for sensitivity curves and the minimum detectable reduction.
+    /// Target false-alarm rate of the held-out detectors and of the monitor.
     pub sensitivity_pfa: f64,
     /// Upper limit of the normal operating area per point name, m/s² (the paper's rule).
     pub paper_limits: Vec<(String, f64)>,
@@ -26,7 +24,6 @@ pub struct DetectOptions {
 impl Default for DetectOptions {
     fn default() -> Self {
         DetectOptions {
-            pfas: vec![0.01, 0.05],
             pd_target: 0.9,
             sensitivity_pfa: 0.05,
             paper_limits: Vec::new(),
@@ -49,16 +46,6 @@ impl DetectOptions {
                 })
             }
         };
-        for (i, &p) in self.pfas.iter().enumerate() {
-            rate("pfas", p)?;
-            if self.pfas[..i].contains(&p) {
-                return Err(DetectError::BadOption {
-                    name: "pfas",
-                    value: p,
-                    expected: "each pfa listed once",
-                });
-            }
-        }
         rate("sensitivity_pfa", self.sensitivity_pfa)?;
         if !(self.pd_target > 0.0 && self.pd_target <= 1.0) {
             return Err(DetectError::BadOption {
@@ -155,40 +142,12 @@ pub struct FeatureResult {
     pub n_neg: usize,
     /// Area under the ROC curve (ties count half).
     pub auc: f64,
-    /// Operating points at each of [`DetectOptions::pfas`], same order.
-    pub at_pfa: Vec<OperatingPoint>,
-    /// Operating point at [`DetectOptions::sensitivity_pfa`].
-    pub at_sensitivity_pfa: OperatingPoint,
+    /// `auc` with its 95 % interval (two-stage cluster bootstrap of the scored rows).
+    pub auc_ci: Interval,
     /// The ROC curve (kept for point and `best2` features only).
     pub roc: Option<RocCurve>,
-}
-
-/// One tested reduction level on a sensitivity curve.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SensitivityPoint {
-    /// Configuration id.
-    pub config: u32,
-    /// Damping reduction (1 − factor).
-    pub reduction: f64,
-    /// The operating point at the sensitivity false-alarm rate.
-    pub op: OperatingPoint,
-    /// For `best2`: the pair used at this level (`B11+B21`), else empty.
-    pub pair: String,
-}
-
-/// Pd against reduction for one damper and one feature, with the minimum detectable reduction.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SensitivityCurve {
-    /// The damper.
-    pub damper: Damper,
-    /// Feature name (`B11`, `B11/B21`, `best2`).
-    pub feature: String,
-    /// Tested levels in increasing reduction.
-    pub points: Vec<SensitivityPoint>,
-    /// Smallest tested reduction with Pd ≥ pd_target at the sensitivity Pfa, if any.
-    pub min_reduction_tested: Option<f64>,
-    /// Linearly interpolated reduction at which Pd reaches pd_target, if any level reaches it.
-    pub min_reduction_interpolated: Option<f64>,
+    /// Per ROC point, the 95 % band of the detection rate at that false-alarm rate.
+    pub roc_band: Option<Vec<(f64, f64)>>,
 }
 
 /// Alarms of the paper's rule on one configuration.
@@ -206,6 +165,8 @@ pub struct RuleDetection {
     pub alarms: usize,
     /// alarms / n (Pd for a fault, false-alarm rate for a healthy configuration).
     pub rate: f64,
+    /// `rate` with its 95 % interval (two-stage cluster bootstrap; the limits are fixed).
+    pub rate_ci: Interval,
 }
 
 /// The paper's fixed-limit rule for one point or for `any` point.
@@ -221,6 +182,8 @@ pub struct PaperRuleResult {
     pub false_alarms: usize,
     /// false_alarms / n_healthy.
     pub false_alarm_rate: f64,
+    /// `false_alarm_rate` with its 95 % interval.
+    pub false_alarm_ci: Interval,
     /// Per configuration (healthy ones included), by config id.
     pub per_config: Vec<RuleDetection>,
 }
@@ -238,14 +201,14 @@ pub struct DetectResults {
     pub n_healthy: usize,
     /// Per fault configuration (by id) and feature (points, ratios, best2).
     pub features: Vec<FeatureResult>,
-    /// Pd against reduction per damper and feature (single-damper faults).
-    pub sensitivity: Vec<SensitivityCurve>,
     /// The paper's rule: one entry per known point in `paper_limits`, then `any`.
     pub paper_rule: Vec<PaperRuleResult>,
     /// Which damper failed; `None` when the table has no single-damper fault or no even/odd split.
     pub isolation: Option<IsolationResult>,
     /// Things skipped and why (for the CLI to print).
     pub warnings: Vec<String>,
+    /// How the intervals of the descriptive statistics were formed.
+    pub interval_method: String,
     /// The held-out analysis with intervals (`None` with fewer than two units).
     pub heldout: Option<super::HeldOut>,
 }

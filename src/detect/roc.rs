@@ -102,11 +102,12 @@ pub fn operating_point(neg: &[f64], pos: &[f64], pfa: f64) -> OperatingPoint {
         };
     }
     let mut sorted = neg.to_vec();
-    sorted.sort_unstable_by(|a, b| b.total_cmp(a));
     let k_max = (pfa * neg.len() as f64 + 1e-9).floor().max(0.0) as usize;
     // In descending order every score above sorted[k] sits before index k, so at most k of
-    // them exceed it; any smaller healthy score has more than k above it.
-    let t = sorted[k_max.min(sorted.len() - 1)];
+    // them exceed it; any smaller healthy score has more than k above it. Only that element's
+    // place in the order is needed.
+    let k = k_max.min(sorted.len() - 1);
+    let t = *sorted.select_nth_unstable_by(k, |a, b| b.total_cmp(a)).1;
     let above = |xs: &[f64]| xs.iter().filter(|&&x| x > t).count() as f64;
     OperatingPoint {
         pfa_target: pfa,

@@ -224,6 +224,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
     let mut rows = Vec::new();
     let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
     let mut config_damping: HashMap<u32, ([f64; 4], u64)> = HashMap::new();
+    let mut run_damping: HashMap<(u32, u64), ([f64; 4], u64)> = HashMap::new();
     while let Some(line) = next(&mut record)? {
         if record.len() != ncols {
             return Err(DetectError::FieldCount {
@@ -294,20 +295,35 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
             });
         }
         seen.insert((config, realization, window), line);
+        // A configuration's rows share their factors, except one whose reduction is drawn per
+        // run: its runs reduce the same single damper, each by its own amount.
         match config_damping.get(&config) {
             Some(&(d, first_line)) if d != damping => {
-                return Err(DetectError::InconsistentConfig {
-                    path: p(),
-                    line,
-                    first_line,
-                    config,
-                })
+                let same_damper = match (ConfigKind::classify(&d), ConfigKind::classify(&damping)) {
+                    (
+                        ConfigKind::Single { damper: a, .. },
+                        ConfigKind::Single { damper: b, .. },
+                    ) => a == b,
+                    _ => false,
+                };
+                let run_first = run_damping.get(&(config, realization));
+                if !same_damper || run_first.is_some_and(|&(rd, _)| rd != damping) {
+                    return Err(DetectError::InconsistentConfig {
+                        path: p(),
+                        line,
+                        first_line: run_first.map_or(first_line, |&(_, l)| l),
+                        config,
+                    });
+                }
             }
             Some(_) => {}
             None => {
                 config_damping.insert(config, (damping, line));
             }
         }
+        run_damping
+            .entry((config, realization))
+            .or_insert((damping, line));
         rows.push(row);
     }
     if rows.is_empty() {

@@ -92,17 +92,26 @@ fn synthetic_study_finds_the_expected_structure() {
     assert_eq!((best.n_pos, best.n_neg), (100, 100));
     assert!(best.roc.is_some() && b11.roc.is_some() && ratio.roc.is_none());
 
-    // Sensitivity for c11 / B11/B21 rises with the reduction and meets Pd 0.9 by 0.25.
-    let curve = r
-        .sensitivity
+    // The AUC interval's width against the Hanley–McNeil standard error of an AUC of 0.672 from
+    // 200 × 200 independent samples (0.0268; a 95 % interval ≈ 3.92 SE = 0.105 wide).
+    let width = b11.auc_ci.hi - b11.auc_ci.lo;
+    assert!((0.07..0.15).contains(&width), "{:?}", b11.auc_ci);
+    assert!(b11.auc_ci.lo <= b11.auc && b11.auc <= b11.auc_ci.hi);
+
+    // Held out, B11/B21 as a detector of c11: Pd at a 5 % threshold is Φ(Δ/σ − 1.645) with
+    // σ = 0.0283: 0.40 at 10 % loss (Δ = ln 1.04), 0.957 at 25 % (ln 1.1), so its smallest
+    // detectable loss lies between the two.
+    let h = r.heldout.as_ref().unwrap();
+    let ratio_c11 = h.modes[0]
+        .features
         .iter()
-        .find(|c| c.damper == Damper::C11 && c.feature == "B11/B21")
+        .find(|f| f.damper == Damper::C11 && f.feature == "B11/B21")
         .unwrap();
-    let levels: Vec<f64> = curve.points.iter().map(|p| p.reduction).collect();
+    let levels: Vec<f64> = ratio_c11.levels.iter().map(|l| l.0).collect();
     assert_eq!(levels, [0.1, 0.25, 0.5, 1.0]);
-    assert!(curve.min_reduction_tested.unwrap() <= 0.25);
-    let est = curve.min_reduction_interpolated.unwrap();
-    assert!(est > 0.0 && est <= curve.min_reduction_tested.unwrap());
+    let ml = ratio_c11.min_loss;
+    assert!(ml.value > 0.1 && ml.value < 0.25, "{ml:?}");
+    assert!(ml.lo <= ml.value && ml.value <= ml.hi, "{ml:?}");
 
     // The paper rule, counted independently from the table.
     assert!(r.warnings.iter().any(|w| w.contains("X9")));
@@ -147,18 +156,22 @@ fn synthetic_study_finds_the_expected_structure() {
 
 #[test]
 fn min_detectable_known_answer() {
-    // Healthy B1 = 1..=100 → at Pfa 0.05 the threshold is 95 (see roc tests).
-    let mut rows: Vec<RunRow> = (1..=100)
-        .map(|i| row(0, i, [1.0; 4], vec![f64::from(i as u32)]))
+    // Healthy B1 = ⌊r/2⌋ + 1 for realizations r = 0..200: training (even r) and held-out (odd
+    // r) units both hold 1..=100, so the training threshold at Pfa 0.05 is 95 (see the roc
+    // tests) and the held-out false-alarm rate is 5/100.
+    let mut rows: Vec<RunRow> = (0..200u64)
+        .map(|r| row(0, r, [1.0; 4], vec![(r / 2 + 1) as f64]))
         .collect();
-    // Pd 0 at 20%, 0.5 at 40%, 1 at 60%.
-    for (config, red, values) in [
-        (1, 0.2, vec![50.0; 10]),
-        (2, 0.4, [vec![200.0; 5], vec![0.0; 5]].concat()),
-        (3, 0.6, vec![200.0; 10]),
-    ] {
-        for (i, v) in values.into_iter().enumerate() {
-            rows.push(row(config, i as u64, damping(1, red), vec![v]));
+    // Faults on realizations 0..20, 10 on each side: Pd 0 at 20 %, 0.5 at 40 %, 1 at 60 %.
+    for (config, red) in [(1, 0.2), (2, 0.4), (3, 0.6)] {
+        for r in 0..20u64 {
+            let v = match config {
+                1 => 50.0,
+                2 if (r / 2) % 2 == 0 => 200.0,
+                2 => 0.0,
+                _ => 200.0,
+            };
+            rows.push(row(config, r, damping(1, red), vec![v]));
         }
     }
     let table = RunTable {
@@ -166,13 +179,17 @@ fn min_detectable_known_answer() {
         rows,
     };
     let r = analyze(&table, &DetectOptions::default()).unwrap();
-    let curve = &r.sensitivity[0];
-    assert_eq!((curve.damper, curve.feature.as_str()), (Damper::C12, "B1"));
-    let pds: Vec<f64> = curve.points.iter().map(|p| p.op.pd).collect();
+    let h = r.heldout.as_ref().unwrap();
+    let f = &h.modes[0].features[0];
+    assert_eq!((f.damper, f.feature.as_str()), (Damper::C12, "B1"));
+    // Scores are ln RMS.
+    assert_eq!((f.direction, f.threshold), (1.0, 95f64.ln()));
+    assert_eq!(f.pfa.value, 0.05);
+    let pds: Vec<f64> = f.levels.iter().map(|l| l.1.value).collect();
     assert_eq!(pds, [0.0, 0.5, 1.0]);
-    assert_eq!(curve.min_reduction_tested, Some(0.6));
-    // 0.4 + (0.9 − 0.5)/(1 − 0.5)·0.2 = 0.56.
-    assert!((curve.min_reduction_interpolated.unwrap() - 0.56).abs() < 1e-12);
+    // The weighted isotonic fit pools (0, 0.05; 100 rows) with (0.2, 0; 10 rows) and crosses 0.9
+    // between the tested levels at 0.4 + (0.9 − 0.5)/(1 − 0.5)·0.2 = 0.56.
+    assert!((f.min_loss.value - 0.56).abs() < 1e-12, "{:?}", f.min_loss);
     // One point: no ratio, no pair for best2; isolation still runs.
     assert!(r.warnings.iter().any(|w| w.contains("best2")));
     assert!(r.isolation.is_some());
@@ -194,12 +211,15 @@ fn no_healthy_rows_is_an_error() {
 fn bad_options_and_tables_are_rejected() {
     let table = synthetic(4);
     let bad = DetectOptions {
-        pfas: vec![0.05, 1.5],
+        sensitivity_pfa: 1.5,
         ..DetectOptions::default()
     };
     assert!(matches!(
         analyze(&table, &bad),
-        Err(DetectError::BadOption { name: "pfas", .. })
+        Err(DetectError::BadOption {
+            name: "sensitivity_pfa",
+            ..
+        })
     ));
     let mut t = table.clone();
     t.rows[3].rms.pop();
@@ -252,7 +272,7 @@ fn outputs_round_trip_and_leave_no_temporaries() {
     let mut auc = csv::Reader::from_path(dir.join("auc.csv")).unwrap();
     let header: Vec<String> = auc.headers().unwrap().iter().map(String::from).collect();
     assert_eq!(
-        header[..9],
+        header[..8],
         [
             "feature",
             "config",
@@ -260,9 +280,8 @@ fn outputs_round_trip_and_leave_no_temporaries() {
             "damper",
             "reduction",
             "auc",
-            "pd_at_pfa_0.01",
-            "pd_at_pfa_0.05",
-            "threshold_at_pfa_0.01"
+            "auc_lo",
+            "auc_hi"
         ]
     );
     let records: Vec<csv::StringRecord> = auc.records().map(Result::unwrap).collect();
@@ -283,9 +302,20 @@ fn outputs_round_trip_and_leave_no_temporaries() {
         .sum();
     let roc = std::fs::read_to_string(dir.join("roc.csv")).unwrap();
     assert_eq!(roc.lines().count(), roc_points + 1);
-    assert!(roc.lines().nth(1).unwrap().ends_with(",0,0,inf,"));
+    let first: Vec<&str> = roc.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!((first[3], first[4], first[7]), ("0", "0", "inf"));
     let iso = std::fs::read_to_string(dir.join("isolation.csv")).unwrap();
-    assert!(iso.starts_with("reduction,n_test,accuracy\nall,"));
+    assert!(iso.starts_with("reduction,n_test,accuracy,accuracy_lo,accuracy_hi\nall,"));
+    // Every statistic in every file carries its interval: each table has `_lo`/`_hi` columns
+    // and each numeric estimate column one pair.
+    for name in OUTPUT_FILES {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let head = text.lines().next().unwrap();
+        assert!(
+            head.contains("_lo,") && head.contains("_hi"),
+            "{name}: {head}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -13,35 +13,90 @@ use crate::model::{assemble_vehicle, DampingFactors, Inputs, ModelKind, VehicleP
 use crate::scenario::{Dist, Scenario};
 use crate::track::{self, Stream};
 
+/// A reduction drawn per run: damper `damper` loses a fraction uniform in [min, max] of its
+/// damping, drawn from (seed, realization, damper).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrawnReduction {
+    pub damper: usize,
+    pub min: f64,
+    pub max: f64,
+    pub seed: u64,
+}
+
+impl DrawnReduction {
+    /// The reduction of realization `r`.
+    pub fn reduction(&self, r: u64) -> f64 {
+        let u = track::uniform(self.seed, r, Stream::Reduction, self.damper as u64);
+        self.min + (self.max - self.min) * u
+    }
+}
+
 /// One damping configuration of the sweep; index 0 is always the healthy one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
+    /// The factors (for a drawn configuration, those of the largest reduction).
     pub damping: DampingFactors,
+    /// A reduction drawn per run instead of the fixed `damping`.
+    pub drawn: Option<DrawnReduction>,
 }
 
-/// The configurations of `[sweep]`: healthy, then each damper × reduction, then explicit
-/// configs, then random degradations.
+impl Config {
+    fn fixed(damping: DampingFactors) -> Self {
+        Config {
+            damping,
+            drawn: None,
+        }
+    }
+
+    /// The factors of realization `r` of this configuration.
+    pub fn damping_of(&self, r: u64) -> DampingFactors {
+        match &self.drawn {
+            None => self.damping,
+            Some(d) => {
+                let mut a = [1.0; 4];
+                a[d.damper] = 1.0 - d.reduction(r);
+                DampingFactors::from_array(a)
+            }
+        }
+    }
+}
+
+/// The configurations of `[sweep]`: healthy, then each damper × reduction, then each damper
+/// with a drawn reduction, then explicit configs, then random degradations.
 pub fn configurations(sc: &Scenario) -> Vec<Config> {
     let s = &sc.sweep;
-    let mut out = vec![Config {
-        damping: DampingFactors::HEALTHY,
-    }];
-    for d in &s.dampers {
-        let Some(i) = DampingFactors::index_of(d) else {
-            continue;
-        };
+    let mut out = vec![Config::fixed(DampingFactors::HEALTHY)];
+    let dampers: Vec<usize> = s
+        .dampers
+        .iter()
+        .filter_map(|d| DampingFactors::index_of(d))
+        .collect();
+    for &i in &dampers {
         for &r in &s.reductions {
             let mut a = [1.0; 4];
             a[i] = 1.0 - r;
+            out.push(Config::fixed(DampingFactors::from_array(a)));
+        }
+    }
+    if let Some(range) = &s.reduction_range {
+        for &i in &dampers {
+            let mut a = [1.0; 4];
+            a[i] = 1.0 - range.max;
             out.push(Config {
                 damping: DampingFactors::from_array(a),
+                drawn: Some(DrawnReduction {
+                    damper: i,
+                    min: range.min,
+                    max: range.max,
+                    seed: s.seed,
+                }),
             });
         }
     }
     for c in &s.configs {
-        out.push(Config {
-            damping: DampingFactors::from_array([c.c11, c.c12, c.c21, c.c22]),
-        });
+        out.push(Config::fixed(DampingFactors::from_array([
+            c.c11, c.c12, c.c21, c.c22,
+        ])));
     }
     if let Some(r) = &s.random {
         for i in 0..r.count {
@@ -50,9 +105,7 @@ pub fn configurations(sc: &Scenario) -> Vec<Config> {
                 let u = track::uniform(s.seed, i as u64, Stream::Parameter, 1000 + k as u64);
                 *v = r.min_factor + (1.0 - r.min_factor) * u;
             }
-            out.push(Config {
-                damping: DampingFactors::from_array(a),
-            });
+            out.push(Config::fixed(DampingFactors::from_array(a)));
         }
     }
     out
@@ -172,9 +225,11 @@ impl<'a> SweepJobs<'a> {
     }
 
     fn key(&self, config: usize, realization: u64) -> SystemKey {
-        // A payload drawn per realization (or a spread) gives every run its own vehicle.
-        let per_run =
-            !self.sc.sweep.spread.is_empty() || !matches!(self.sc.fleet.payload_kg, Dist::Fixed(_));
+        // A payload drawn per realization (or a spread) gives every run its own vehicle, and a
+        // drawn reduction its own damping.
+        let per_run = !self.sc.sweep.spread.is_empty()
+            || !matches!(self.sc.fleet.payload_kg, Dist::Fixed(_))
+            || self.configs[config].drawn.is_some();
         if per_run {
             SystemKey::Run {
                 config,
@@ -188,9 +243,9 @@ impl<'a> SweepJobs<'a> {
         }
     }
 
-    fn system(&self, config: usize, draw: &Draw) -> DiscreteSystem {
+    fn system(&self, config: usize, realization: u64, draw: &Draw) -> DiscreteSystem {
         let v = &self.vehicles[draw.vehicle_index as usize];
-        let damping = v.damping(&self.configs[config].damping);
+        let damping = v.damping(&self.configs[config].damping_of(realization));
         let ss = assemble_vehicle(
             self.model,
             &draw.vehicle,
@@ -225,7 +280,10 @@ impl<'a> SweepJobs<'a> {
         }
         let built: Vec<(SystemKey, Arc<DiscreteSystem>)> = missing
             .par_iter()
-            .map(|&(key, k)| (key, Arc::new(self.system(ids[k].0, &draws[k]))))
+            .map(|&(key, k)| {
+                let (config, r) = ids[k];
+                (key, Arc::new(self.system(config, r, &draws[k])))
+            })
             .collect();
         self.cache.extend(built);
         let mut out = Vec::with_capacity(ids.len());

@@ -163,12 +163,23 @@ fn best_for(res: &DetectResults, d: Damper) -> Option<(String, f64)> {
     best
 }
 
-fn min_detectable(res: &DetectResults, d: Damper, feature: &str) -> (Option<f64>, Option<f64>) {
-    res.sensitivity
+/// The held-out smallest detectable loss of plain feature `feature` for damper `d` (fleet
+/// threshold), when the held-out analysis ran.
+fn min_detectable(
+    res: &DetectResults,
+    d: Damper,
+    feature: &str,
+) -> Option<crate::detect::Interval> {
+    let m = res.heldout.as_ref()?.modes.first()?;
+    m.features
         .iter()
-        .find(|s| s.damper == d && s.feature == feature)
-        .map(|s| (s.min_reduction_tested, s.min_reduction_interpolated))
-        .unwrap_or((None, None))
+        .find(|f| f.damper == d && f.feature == feature)
+        .map(|f| f.min_loss)
+}
+
+/// AUC with its interval at 3 decimals.
+fn auc_ci(f: &crate::detect::FeatureResult) -> String {
+    super::heldout::value(&f.auc_ci)
 }
 
 struct Figures {
@@ -239,46 +250,56 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
                 chart.to_svg(),
             )?;
         }
-        // Pd at Pfa 5 % against reduction, per feature.
-        let mut chart = LineChart::new(format!(
-            "Detection probability at Pfa {} — damper {d}",
-            pct(res.options.sensitivity_pfa)
-        ))
-        .x_label("reduction of the damping constant [%]")
-        .y_label("detection probability")
-        .y_range(0.0, 1.0)
-        .x_range(0.0, 100.0)
-        .hline(
-            RefLine::new(
-                res.options.pd_target,
-                format!("Pd {}", pct(res.options.pd_target)),
-            )
-            .dashed(true),
-        );
-        for n in table
-            .points
-            .iter()
-            .cloned()
-            .chain(std::iter::once("best2".to_string()))
-        {
-            if let Some(s) = res
-                .sensitivity
-                .iter()
-                .find(|s| s.damper == d && s.feature == n)
-            {
-                let mut pts = vec![(0.0, res.options.sensitivity_pfa)];
-                pts.extend(s.points.iter().map(|p| (100.0 * p.reduction, p.op.pd)));
-                chart = chart.series(Series::new(n.clone(), pts).style(SeriesStyle::LineMarkers));
+        // The held-out Pd curve of each mode's detector, with its 95 % band.
+        if let Some(h) = &res.heldout {
+            let mut chart = LineChart::new(format!(
+                "Held-out detection probability at Pfa {} — damper {d}",
+                pct(h.options.pfa)
+            ))
+            .x_label("reduction of the damping constant [%]")
+            .y_label("detection probability (isotonic fit)")
+            .y_range(0.0, 1.0)
+            .x_range(0.0, 100.0)
+            .legend(LegendPosition::BottomRight)
+            .hline(
+                RefLine::new(
+                    h.options.pd_target,
+                    format!("Pd {}", pct(h.options.pd_target)),
+                )
+                .dashed(true),
+            );
+            for m in &h.modes {
+                let Some(det) = m.detectors.iter().find(|x| x.damper == d) else {
+                    continue;
+                };
+                let line = |f: &dyn Fn(&crate::detect::Interval) -> f64| -> Vec<(f64, f64)> {
+                    det.curve
+                        .iter()
+                        .filter(|(_, v)| f(v).is_finite())
+                        .map(|(x, v)| (100.0 * x, f(v)))
+                        .collect()
+                };
+                let name = format!("{} ({})", m.mode.label(), det.feature);
+                chart = chart
+                    .series(Series::new(name, line(&|v| v.value)).style(SeriesStyle::LineMarkers));
+                for (edge, f) in [
+                    ("lo", (|v: &crate::detect::Interval| v.lo) as fn(&_) -> f64),
+                    ("hi", |v| v.hi),
+                ] {
+                    chart = chart.series(
+                        Series::new(format!("{} 95 % {edge}", m.mode.key()), line(&f)).dashed(true),
+                    );
+                }
             }
+            save(
+                &format!("pd_{}.svg", d.name()),
+                format!(
+                    "Held-out Pd at Pfa {} against damping loss, damper {d}, with 95 % bands",
+                    pct(h.options.pfa)
+                ),
+                chart.to_svg(),
+            )?;
         }
-        save(
-            &format!("pd_{}.svg", d.name()),
-            format!(
-                "Pd at Pfa {} against damping loss, damper {d}",
-                pct(res.options.sensitivity_pfa)
-            ),
-            chart.to_svg(),
-        )?;
     }
     // RMS distributions per configuration with the normal operating area.
     for (pi, point) in table.points.iter().enumerate() {
@@ -370,37 +391,49 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
         pct(res.options.sensitivity_pfa),
         pct(res.options.pd_target)
     );
-    for d in dampers(res) {
-        if let Some((f, auc)) = best_for(res, d) {
-            let (tested, interp) = min_detectable(res, d, &f);
-            let lv = levels(res, d);
-            let aucs: Vec<String> = lv
-                .iter()
-                .filter_map(|(r, c)| {
-                    res.feature(&f, *c)
-                        .map(|x| format!("{}: {:.3}", pct(*r), x.auc))
-                })
-                .collect();
-            let _ =
-                writeln!(
-                s,
-                "  {d}: best feature {f} (mean AUC {auc:.3}; {}); smallest detectable loss {}{}",
-                aucs.join(", "),
-                tested.map(pct).unwrap_or_else(|| "none tested".into()),
-                interp.map(|x| format!(" (interpolated {})", pct(x))).unwrap_or_default()
-            );
+    match &res.heldout {
+        Some(h) => {
+            for m in &h.modes {
+                for det in &m.detectors {
+                    let _ = writeln!(
+                        s,
+                        "  {} {}: {} (held out), Pfa {}, smallest detectable loss {}",
+                        m.mode.label(),
+                        det.damper,
+                        det.feature,
+                        super::heldout::rate(&det.pfa),
+                        super::heldout::loss(&det.min_loss)
+                    );
+                }
+            }
+        }
+        None => {
+            for d in dampers(res) {
+                if let Some((f, auc)) = best_for(res, d) {
+                    let _ = writeln!(
+                        s,
+                        "  {d}: best feature {f} (mean AUC {auc:.3}, no held-out analysis)"
+                    );
+                }
+            }
         }
     }
     if let Some(iso) = &res.isolation {
         let by: Vec<String> = iso
             .by_reduction
             .iter()
-            .map(|l| format!("{}: {}", pct(l.reduction), pct(l.accuracy)))
+            .map(|l| {
+                format!(
+                    "{}: {}",
+                    pct(l.reduction),
+                    super::heldout::rate(&l.accuracy_ci)
+                )
+            })
             .collect();
         let _ = writeln!(
             s,
             "  isolation accuracy {} ({})",
-            pct(iso.accuracy),
+            super::heldout::rate(&iso.accuracy_ci),
             by.join(", ")
         );
     }
@@ -408,8 +441,8 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
         if r.rule == "any" {
             let _ = writeln!(
                 s,
-                "  paper rule (any point above its normal-area limit): false-alarm rate {:.1} %",
-                100.0 * r.false_alarm_rate
+                "  paper rule (any point above its normal-area limit): false-alarm rate {}",
+                super::heldout::rate(&r.false_alarm_ci)
             );
         }
     }
@@ -624,22 +657,19 @@ fn realism_cost(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
     );
 }
 
-/// The comparison on in-sample numbers (tables without a held-out analysis).
+/// The comparison on descriptive numbers (tables without a held-out analysis).
 fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
     let _ = writeln!(
         md,
         "The same configurations, tracks, σ and speeds on the idealized population \
-         ({} runs, {:.1} s) and on this one, in-sample (thresholds set and scored on the same \
-         rows, no intervals). Each population's best feature per damper, its AUC at the smallest \
-         tested loss, and the smallest loss it detects with Pd ≥ {} at Pfa ≤ {}:\n",
-        ideal.runs,
-        ideal.seconds,
-        pct(ideal.results.options.pd_target),
-        pct(ideal.results.options.sensitivity_pfa)
+         ({} runs, {:.1} s) and on this one. Without a held-out analysis (too few units) only the \
+         AUC of each population's best feature per damper at the smallest tested loss is \
+         compared, with its 95 % interval; no threshold is set:\n",
+        ideal.runs, ideal.seconds,
     );
     let _ = writeln!(
         md,
-        "| damper | idealized: feature | AUC | smallest loss | realistic: feature | AUC | smallest loss |\n|---|---|---|---|---|---|---|"
+        "| damper | idealized: feature | AUC | realistic: feature | AUC |\n|---|---|---|---|---|"
     );
     let cell = |res: &DetectResults, d: Damper| -> String {
         match best_for(res, d) {
@@ -648,19 +678,11 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
                 let auc = lv
                     .first()
                     .and_then(|(_, cfg)| res.feature(&f, *cfg))
-                    .map(|x| format!("{:.3}", x.auc))
+                    .map(auc_ci)
                     .unwrap_or("–".into());
-                let (tested, interp) = min_detectable(res, d, &f);
-                format!(
-                    "{f}{} | {auc} | {}{}",
-                    pairs_of(res, d, &f),
-                    tested.map(pct).unwrap_or_else(|| "not reached".into()),
-                    interp
-                        .map(|x| format!(" (≈ {})", pct(x)))
-                        .unwrap_or_default()
-                )
+                format!("{f}{} | {auc}", pairs_of(res, d, &f))
             }
-            None => "– | – | –".into(),
+            None => "– | –".into(),
         }
     };
     for d in dampers(real) {
@@ -730,16 +752,22 @@ fn report(
     if let Some(h) = &res.heldout {
         super::heldout::section(&mut md, h);
     }
-    let _ = writeln!(md, "## In-sample feature ranking (exploratory)\n");
     let _ = writeln!(
         md,
-        "The tables of this section set each threshold on all healthy samples and score it on the \
-         same samples, with no interval: they rank features, they do not measure a detector. \
-         The held-out section above is what to act on.\n"
+        "## Every feature (descriptive AUC, held-out smallest loss)\n"
     );
     let _ = writeln!(
         md,
-        "| failed damper | best feature | AUC at 25 / 50 / 75 / 100 % loss | Pd at Pfa 5 %, 50 % loss | smallest loss with Pd ≥ {} at Pfa ≤ {} |\n|---|---|---|---|---|",
+        "The AUC of a feature on all rows chooses nothing (no threshold, no direction: higher = \
+         fault), so it describes each feature with its 95 % interval ({}). The smallest \
+         detectable loss beside it is that feature as a held-out detector (direction and \
+         threshold set on the training units, fleet threshold); the ranking by AUC is \
+         exploratory, the held-out section above is what to act on.\n",
+        res.interval_method
+    );
+    let _ = writeln!(
+        md,
+        "| failed damper | best feature by AUC | AUC at each tested loss | held-out smallest loss with Pd ≥ {} at Pfa {} |\n|---|---|---|---|",
         pct(res.options.pd_target),
         pct(res.options.sensitivity_pfa)
     );
@@ -748,29 +776,17 @@ fn report(
             let lv = levels(res, d);
             let aucs: Vec<String> = lv
                 .iter()
-                .map(|(_, c)| {
+                .map(|(r, c)| {
                     res.feature(&f, *c)
-                        .map(|x| format!("{:.3}", x.auc))
+                        .map(|x| format!("{}: {}", pct(*r), auc_ci(x)))
                         .unwrap_or("–".into())
                 })
                 .collect();
-            let pd50 = lv
-                .iter()
-                .find(|(r, _)| (*r - 0.5).abs() < 1e-9)
-                .and_then(|(_, c)| res.feature(&f, *c))
-                .map(|x| pct(x.at_sensitivity_pfa.pd))
-                .unwrap_or("–".into());
-            let (tested, interp) = min_detectable(res, d, &f);
+            let ml = min_detectable(res, d, &f)
+                .map(|x| super::heldout::loss(&x))
+                .unwrap_or_else(|| "– (a discriminant: see the held-out section)".into());
             let pair = pairs_of(res, d, &f);
-            let _ = writeln!(
-                md,
-                "| {d} | {f}{pair} | {} | {pd50} | {}{} |",
-                aucs.join(" / "),
-                tested.map(pct).unwrap_or_else(|| "not reached".into()),
-                interp
-                    .map(|x| format!(" (≈ {})", pct(x)))
-                    .unwrap_or_default()
-            );
+            let _ = writeln!(md, "| {d} | {f}{pair} | {} | {ml} |", aucs.join("; "));
         }
     }
     let _ = writeln!(
@@ -792,13 +808,13 @@ fn report(
                 .iter()
                 .find(|(r, _)| (*r - 0.5).abs() < 1e-9)
                 .and_then(|(_, c)| res.feature(n, *c))
-                .map(|x| format!("{:.3}", x.auc))
+                .map(auc_ci)
                 .unwrap_or("–".into());
             let _ = write!(line, " {v} |");
         }
         let _ = writeln!(md, "{line}");
     }
-    let _ = writeln!(md, "\nAll features and levels: [auc.csv](auc.csv), [sensitivity.csv](sensitivity.csv), [min_detectable.csv](min_detectable.csv), ROC points in [roc.csv](roc.csv).\n");
+    let _ = writeln!(md, "\nAll features and levels: [auc.csv](auc.csv) (AUC with intervals), ROC points with a 95 % band in [roc.csv](roc.csv); every plain feature as a held-out detector per damper, level and mode in [sensitivity.csv](sensitivity.csv) and its smallest detectable loss in [min_detectable.csv](min_detectable.csv); the chosen detectors' Pd curves in [heldout_curve.csv](heldout_curve.csv).\n");
     let _ = writeln!(
         md,
         "## The paper's rule: RMS above the upper limit of the normal operating area\n"
@@ -812,7 +828,7 @@ fn report(
                         .iter()
                         .find(|(x, _)| (*x - level).abs() < 1e-9)
                         .and_then(|(_, c)| r.per_config.iter().find(|p| p.config == *c))
-                        .map(|p| pct(p.rate))
+                        .map(|p| super::heldout::rate(&p.rate_ci))
                         .unwrap_or("–".into())
                 })
                 .collect::<Vec<_>>()
@@ -820,9 +836,9 @@ fn report(
         };
         let _ = writeln!(
             md,
-            "| {} | {:.1} % | {} | {} |",
+            "| {} | {} | {} | {} |",
             r.rule,
-            100.0 * r.false_alarm_rate,
+            super::heldout::rate(&r.false_alarm_ci),
             at(0.5),
             at(1.0)
         );
@@ -841,10 +857,12 @@ fn report(
             md,
             "A Gaussian classifier with pooled covariance (LDA) on ln RMS of the four points, \
              trained on the even realizations ({} samples) and tested on the odd ones ({}). \
-             Overall accuracy **{}**.\n\n| loss | test samples | accuracy |\n|---|---|---|",
+             Overall accuracy **{}** (size-weighted, the classifier fixed, test realizations \
+             resampled; the held-out section's balanced accuracy with equal priors is the one to \
+             act on).\n\n| loss | test samples | accuracy |\n|---|---|---|",
             iso.n_train,
             iso.n_test,
-            pct(iso.accuracy)
+            super::heldout::rate(&iso.accuracy_ci)
         );
         for l in &iso.by_reduction {
             let _ = writeln!(
@@ -856,7 +874,7 @@ fn report(
                     pct(l.reduction)
                 },
                 l.n_test,
-                pct(l.accuracy)
+                super::heldout::rate(&l.accuracy_ci)
             );
         }
         let _ = writeln!(
@@ -867,21 +885,10 @@ fn report(
     let _ = writeln!(md, "## What a monitoring engineer should conclude\n");
     let mut concl = Vec::new();
     for d in &ds {
-        if let Some((f, _)) = best_for(res, *d) {
-            let (tested, _) = min_detectable(res, *d, &f);
-            concl.push(match tested {
-                Some(t) => format!(
-                    "a {} loss of damper {d} is caught with Pd ≥ {} at Pfa ≤ {} (feature {f})",
-                    pct(t),
-                    pct(res.options.pd_target),
-                    pct(res.options.sensitivity_pfa)
-                ),
-                None => format!(
-                    "no tested loss of damper {d} reaches Pd {} at Pfa {} (best feature {f})",
-                    pct(res.options.pd_target),
-                    pct(res.options.sensitivity_pfa)
-                ),
-            });
+        if let Some((f, auc)) = best_for(res, *d) {
+            concl.push(format!(
+                "damper {d} is best seen by {f} (mean AUC {auc:.3})"
+            ));
         }
     }
     match &res.heldout {
@@ -914,8 +921,8 @@ fn report(
         None => {
             let _ = writeln!(
                 md,
-                "- With the paper's four sensors and this spread (in-sample, no interval: a \
-                 ranking, not a measurement), {}.",
+                "- With the paper's four sensors and this spread (too few units for a held-out \
+                 analysis: a ranking by AUC, not a measured detector), {}.",
                 concl.join("; ")
             );
         }

@@ -191,6 +191,15 @@ pub struct RandomDegradation {
     pub min_factor: f64,
 }
 
+/// `[sweep] reduction_range`: one more configuration per damper whose runs each draw their own
+/// reduction, uniform in [min, max], from (seed, realization, damper).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReductionRange {
+    pub min: f64,
+    pub max: f64,
+}
+
 /// `[sweep]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -203,6 +212,10 @@ pub struct SweepSection {
     pub dampers: Vec<String>,
     /// Reductions of c_b (1 = damper removed) applied to each damper in `dampers`.
     pub reductions: Vec<f64>,
+    /// Per damper in `dampers`, a configuration whose runs draw their reduction from this range
+    /// (the smallest detectable loss is then read from a continuous curve).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reduction_range: Option<ReductionRange>,
     /// Extra explicit configurations (factors of c_b).
     pub configs: Vec<ConfigSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -230,6 +243,7 @@ impl Default for SweepSection {
                 .map(|s| s.to_string())
                 .collect(),
             reductions: vec![0.25, 0.5, 0.75, 1.0],
+            reduction_range: None,
             configs: Vec::new(),
             random: None,
             sigma_mm: Dist::Fixed(1.7),
@@ -367,7 +381,7 @@ pub fn known_keys() -> Vec<String> {
             }
         }
     }
-    for extra in ["track.sigma_mm", "sweep.random"] {
+    for extra in ["track.sigma_mm", "sweep.random", "sweep.reduction_range"] {
         if !out.iter().any(|k| k == extra) {
             out.push(extra.to_string());
         }
@@ -488,7 +502,7 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
             let expected: &[&str] = match full.as_str() {
                 f if is_dist_key(f) => &["a number", "a table"],
                 "track.sigma_mm" => &["a number"],
-                "sweep.random" | "sweep.spread" => &["a table"],
+                "sweep.random" | "sweep.spread" | "sweep.reduction_range" => &["a table"],
                 _ => match defaults.get(sec).and_then(|t| t.get(k)) {
                     Some(V::Integer(_)) if matches!(val, V::Integer(i) if *i < 0) => {
                         return Err(ScenarioError::Range {
@@ -859,6 +873,17 @@ impl Scenario {
         }
         for &x in &s.reductions {
             range("sweep.reductions", x, 0.0, false, 1.0)?;
+        }
+        if let Some(r) = &s.reduction_range {
+            range("sweep.reduction_range.min", r.min, 0.0, false, 1.0)?;
+            range("sweep.reduction_range.max", r.max, 0.0, false, 1.0)?;
+            if r.max <= r.min {
+                return Err(ScenarioError::Range {
+                    key: "sweep.reduction_range".into(),
+                    value: format!("min = {}, max = {}", r.min, r.max),
+                    allowed: "allowed: 0 < min < max <= 1".into(),
+                });
+            }
         }
         for c in &s.configs {
             for (name, x) in DampingFactors::NAMES

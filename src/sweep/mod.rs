@@ -158,7 +158,9 @@ pub fn run_sweep(
                      diverged at t = {t_s:.3} s; no row was written for it",
                     p.config,
                     p.realization,
-                    factory.configs()[p.config].damping.as_array(),
+                    factory.configs()[p.config]
+                        .damping_of(p.realization)
+                        .as_array(),
                     p.draw.sigma_mm,
                     p.draw.speed_kmh
                 )));

@@ -323,7 +323,9 @@ impl RunsFile {
         let mut buf = String::new();
         let mut rows = 0;
         for (p, out) in runs.iter().zip(outputs) {
-            let damping = factory.configs()[p.config].damping.as_array();
+            let damping = factory.configs()[p.config]
+                .damping_of(p.realization)
+                .as_array();
             let vehicle = &factory.vehicles()[p.draw.vehicle_index as usize];
             for (w, ms) in out.mean_square.iter().enumerate() {
                 RunRow {
@@ -445,7 +447,7 @@ fn scan_existing(
             }
         };
         let (config, realization) = ((i / nr) as u32, i % nr);
-        let want_damping = configs[config as usize].damping.as_array();
+        let want_damping = configs[config as usize].damping_of(realization).as_array();
         if (row.config, row.realization, row.window) != (config, realization, in_run as u32) {
             problem = Some((
                 line_no,

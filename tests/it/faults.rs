@@ -575,9 +575,10 @@ fn a_study_killed_between_its_renames_gets_its_sweep_back() {
     resume.push("--resume");
     let o = run(&resume);
     assert!(o.status.success(), "{}", text(&o));
-    // SMALL: 5 configurations × 6 realizations, all found complete.
+    // SMALL on the study: 9 configurations (healthy, 4 × 100 %, 4 with a drawn loss) × 6
+    // realizations, all found complete.
     let t = text(&o);
-    assert!(t.contains("30 runs (30 resumed)"), "{t}");
+    assert!(t.contains("54 runs (54 resumed)"), "{t}");
     assert_eq!(rows(&out.join("sweep")), want);
     assert!(leftovers(&d).is_empty(), "{:?}", leftovers(&d));
 }

@@ -166,3 +166,91 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
     assert!(text(&o).contains("not a detector.json"), "{}", text(&o));
     assert!(!d.join("never").exists());
 }
+
+#[test]
+fn a_drawn_loss_is_one_per_run_in_its_range_and_shards_merge_to_the_one_shot_sweep() {
+    let d = scratch("drawn");
+    let drawn = ["--set", "sweep.reduction_range={min=0.3, max=0.6}"];
+    let one = d.join("one");
+    let o = sweep(&one, &drawn);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = railfault::detect::read_runs(&one.join("runs.csv")).unwrap();
+    // SMALL: healthy, 4 dampers × 100 %, then 4 dampers with a drawn loss; 6 realizations.
+    let configs: std::collections::BTreeSet<u32> = t.rows.iter().map(|r| r.config).collect();
+    assert_eq!(configs.len(), 9);
+    for config in 5..9u32 {
+        let damper = (config - 5) as usize;
+        let mut per_run: std::collections::BTreeMap<u64, [f64; 4]> = Default::default();
+        for r in t.rows.iter().filter(|r| r.config == config) {
+            // Both windows of a run carry the run's own factors.
+            assert_eq!(
+                *per_run.entry(r.realization).or_insert(r.damping),
+                r.damping
+            );
+            for (k, &f) in r.damping.iter().enumerate() {
+                if k == damper {
+                    assert!((0.4..=0.7).contains(&f), "config {config}: {f}");
+                } else {
+                    assert_eq!(f, 1.0);
+                }
+            }
+        }
+        let mut losses: Vec<f64> = per_run.values().map(|f| f[damper]).collect();
+        losses.dedup();
+        assert_eq!(losses.len(), 6, "every run draws its own loss");
+    }
+    // Shards and merge cover the drawn runs like the others.
+    let mut files = Vec::new();
+    for k in 1..=2 {
+        let s = d.join(format!("s{k}"));
+        let mut a = drawn.to_vec();
+        let shard = format!("{k}/2");
+        a.extend(["--shard", &shard]);
+        assert!(sweep(&s, &a).status.success());
+        files.push(s.join("runs.csv").to_str().unwrap().to_string());
+    }
+    let merged = d.join("merged");
+    let o = run(&[
+        "merge",
+        &files[0],
+        &files[1],
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(merged.join("runs.csv")).unwrap(),
+        std::fs::read(one.join("runs.csv")).unwrap()
+    );
+    // The held-out analysis reads the drawn runs row by row (not as levels).
+    let out = d.join("analysis");
+    let o = run(&[
+        "roc",
+        "--runs",
+        one.join("runs.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (h, rows) = csv_rows(&out.join("heldout.csv"));
+    let n_drawn = h.iter().position(|c| c == "n_drawn_test").unwrap();
+    let reduction = h.iter().position(|c| c == "reduction").unwrap();
+    assert!(
+        rows.iter().all(|r| r[reduction] == "1"),
+        "levels: 100 % only"
+    );
+    assert!(rows
+        .iter()
+        .all(|r| r[n_drawn].parse::<usize>().unwrap() > 0));
+    // A range the other way round is refused with the key and the rule.
+    let o = sweep(
+        &d.join("bad"),
+        &["--set", "sweep.reduction_range={min=0.6, max=0.3}"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let msg = text(&o);
+    assert!(
+        msg.contains("sweep.reduction_range") && msg.contains("min < max"),
+        "{msg}"
+    );
+}

@@ -72,7 +72,7 @@ fn reproduce_report_prints_the_numbers_of_its_csvs() {
 }
 
 #[test]
-fn study_report_prints_the_aucs_of_auc_csv() {
+fn study_report_prints_the_aucs_and_intervals_of_auc_csv() {
     let d = scratch("report_e2e");
     let s = d.join("sweep");
     assert!(sweep(
@@ -102,27 +102,37 @@ fn study_report_prints_the_aucs_of_auc_csv() {
     let damper = column(&auc, "damper");
     let reduction = column(&auc, "reduction");
     let value = column(&auc, "auc");
-    // The headline table's row of each damper names a best feature and its AUC at each tested
-    // loss: every AUC printed there is that feature's auc.csv value at 3 decimals.
+    let lo = column(&auc, "auc_lo");
+    let hi = column(&auc, "auc_hi");
+    // The headline table's row of each damper names a best feature and its AUC with its interval
+    // at each tested loss: every AUC printed there is that feature's auc.csv value (and
+    // interval) at 3 decimals.
     let mut checked = 0;
-    let in_sample = md.split("## In-sample feature ranking").nth(1).unwrap();
-    let in_sample = in_sample.split("\n## ").next().unwrap();
-    for line in in_sample.lines().filter(|l| l.starts_with("| c")) {
+    let table = md.split("## Every feature").nth(1).unwrap();
+    let table = table.split("\n## ").next().unwrap();
+    for line in table.lines().filter(|l| l.starts_with("| c")) {
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
         // A discriminant's cell carries its pair after the name ("best2 (…)").
         let (d, f) = (cells[1], cells[2].split(" (").next().unwrap());
         if !["c11", "c12", "c21", "c22"].contains(&d) || cells.len() < 4 {
             continue;
         }
-        let printed: Vec<&str> = cells[3].split('/').map(str::trim).collect();
-        let mut want: Vec<(f64, f64)> = (0..feature.len())
+        // "50 %: 0.704 [0.662, 0.778]; 100 %: …"
+        let printed: Vec<&str> = cells[3].split(';').map(str::trim).collect();
+        let mut want: Vec<(f64, String)> = (0..feature.len())
             .filter(|&i| feature[i] == f && damper[i] == d)
-            .map(|i| (num(&reduction[i]), num(&value[i])))
+            .map(|i| {
+                let v = |x: &str| format!("{:.3}", num(x));
+                (
+                    num(&reduction[i]),
+                    format!("{} [{}, {}]", v(&value[i]), v(&lo[i]), v(&hi[i])),
+                )
+            })
             .collect();
         want.sort_by(|a, b| a.0.total_cmp(&b.0));
         assert_eq!(printed.len(), want.len(), "{line}");
         for (p, (_, a)) in printed.iter().zip(&want) {
-            assert_eq!(*p, format!("{a:.3}"), "{d} {f}: {line}");
+            assert_eq!(p.split(": ").nth(1).unwrap(), a, "{d} {f}: {line}");
         }
         checked += 1;
     }
