@@ -197,7 +197,7 @@ pub struct RowAlarms {
 /// Achieved rates on labelled rows, with intervals.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Achieved {
-    /// `healthy` or a configuration label (`c11=0.50`).
+    /// `healthy`, a configuration label (`c11=0.50`), or a bin of drawn losses (`c11 drawn 0.2-0.3`).
     pub label: String,
     pub n: usize,
     pub rate: Interval,
@@ -284,6 +284,15 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         .collect();
     // Labelled rates: healthy rows (false alarms) and each fault configuration (Pd), with a
     // two-stage cluster-bootstrap interval (vehicles, then their track sections).
+    // Runs of a loss drawn per run (their configuration's rows differ in their factors) are
+    // grouped in 10 %-wide bins of loss.
+    let mut first: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    let mut drawn = std::collections::BTreeSet::new();
+    for row in &table.rows {
+        if *first.entry(row.config).or_insert(row.damping) != row.damping {
+            drawn.insert(row.config);
+        }
+    }
     let mut groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for (r, row) in table.rows.iter().enumerate() {
         if rows[r].is_none() {
@@ -291,6 +300,10 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         }
         let label = match ConfigKind::classify(&row.damping) {
             ConfigKind::Healthy => "healthy".to_string(),
+            ConfigKind::Single { damper, reduction } if drawn.contains(&row.config) => {
+                let bin = ((reduction * 10.0).floor() / 10.0).min(0.9);
+                format!("{damper} drawn {bin:.1}-{:.1}", bin + 0.1)
+            }
             _ => super::config_label(&row.damping),
         };
         groups.entry(label).or_default().push(r);
