@@ -160,10 +160,16 @@ impl DetectorFile {
         for m in &f.modes {
             for d in &m.detectors {
                 let ok_idx = |i: usize| i < np;
-                let ok = match d.score {
-                    ScoreDef::Point { p } => ok_idx(p),
+                let ok = match &d.score {
+                    ScoreDef::Point { p } => ok_idx(*p),
                     ScoreDef::Ratio { a, b } | ScoreDef::Fisher { a, b, .. } => {
-                        ok_idx(a) && ok_idx(b)
+                        ok_idx(*a) && ok_idx(*b)
+                    }
+                    ScoreDef::Linear { idx, w, c } => {
+                        idx.iter().all(|&i| ok_idx(i))
+                            && idx.len() == w.len()
+                            && w.iter().all(|x| x.is_finite())
+                            && c.is_finite()
                     }
                 };
                 let finite = d.direction.abs() == 1.0

@@ -69,6 +69,8 @@ pub struct HeldOutOptions {
     pub replicates: usize,
     /// Seed of the bootstrap.
     pub seed: u64,
+    /// Also offer a discriminant over every column as a candidate (a sensor set's detector).
+    pub set_discriminant: bool,
 }
 
 impl Default for HeldOutOptions {
@@ -78,6 +80,7 @@ impl Default for HeldOutOptions {
             pd_target: 0.9,
             replicates: 200,
             seed: 1,
+            set_discriminant: false,
         }
     }
 }
@@ -124,6 +127,12 @@ pub enum ScoreDef {
         w: [f64; 2],
         c: f64,
     },
+    /// Fisher discriminant w·(ln x_i for i in idx) + c over several columns.
+    Linear {
+        idx: Vec<usize>,
+        w: Vec<f64>,
+        c: f64,
+    },
 }
 
 impl ScoreDef {
@@ -133,6 +142,9 @@ impl ScoreDef {
             ScoreDef::Point { p } => x[p],
             ScoreDef::Ratio { a, b } => x[a] - x[b],
             ScoreDef::Fisher { a, b, w, c } => w[0] * x[a] + w[1] * x[b] + c,
+            ScoreDef::Linear { ref idx, ref w, c } => {
+                idx.iter().zip(w).map(|(&i, w)| w * x[i]).sum::<f64>() + c
+            }
         }
     }
     /// A name such as `B11`, `B11/B21` or `fisher(B21+Bw11)`.
@@ -141,6 +153,10 @@ impl ScoreDef {
             ScoreDef::Point { p } => points[p].clone(),
             ScoreDef::Ratio { a, b } => format!("{}/{}", points[a], points[b]),
             ScoreDef::Fisher { a, b, .. } => format!("fisher({}+{})", points[a], points[b]),
+            ScoreDef::Linear { ref idx, .. } => {
+                let names: Vec<&str> = idx.iter().map(|&i| points[i].as_str()).collect();
+                format!("fisher({})", names.join("+"))
+            }
         }
     }
 }
@@ -218,6 +234,9 @@ pub struct ModeResult {
     pub detectors: Vec<DetectorResult>,
     /// Every plain score of every damper, held out.
     pub features: Vec<FeatureScore>,
+    /// Mean over dampers of the detectors' smallest detectable loss (not reached counts as
+    /// [`super::explore::UNREACHED`]).
+    pub mean_min_loss: Interval,
     /// Per-detector training rate q of the joint calibration.
     pub monitor_q: f64,
     /// Held-out false-alarm rate of the monitor (any of the detectors).
@@ -708,7 +727,13 @@ struct Fitted {
 }
 
 /// Fits the detectors of `damper` on the training view.
-fn fit_detector(prep: &Prep, train: &View, damper: usize, pfa: f64) -> Option<Fitted> {
+fn fit_detector(
+    prep: &Prep,
+    train: &View,
+    damper: usize,
+    pfa: f64,
+    opts_set_discriminant: bool,
+) -> Option<Fitted> {
     let p = prep.p;
     let neg = train.healthy();
     let pos = train.fault_groups(damper);
@@ -766,6 +791,28 @@ fn fit_detector(prep: &Prep, train: &View, damper: usize, pfa: f64) -> Option<Fi
                 if best.as_ref().is_none_or(|b| m > b.0) {
                     best = Some((m, score, direction));
                 }
+            }
+        }
+    }
+    if opts_set_discriminant && p > 2 {
+        let mut xs = Vec::new();
+        let mut labels = Vec::new();
+        for (class, rows) in std::iter::once((0usize, neg)).chain(pos.iter().map(|r| (1, *r))) {
+            for &i in rows {
+                xs.extend_from_slice(train.row(i, p));
+                labels.push(class);
+            }
+        }
+        if let Some(m) = Lda::fit(p, &xs, &labels, 2) {
+            let (w, c) = m.linear(1, 0);
+            let score = ScoreDef::Linear {
+                idx: (0..p).collect(),
+                w,
+                c,
+            };
+            let (m, direction) = directed_auc(&score);
+            if best.as_ref().is_none_or(|b| m > b.0) {
+                best = Some((m, score, direction));
             }
         }
     }
@@ -877,7 +924,7 @@ fn evaluate(
     let p = prep.p;
     let k = mode.key();
     let fitted: Vec<Option<Fitted>> = (0..4)
-        .map(|d| fit_detector(prep, train, d, opts.pfa))
+        .map(|d| fit_detector(prep, train, d, opts.pfa, opts.set_discriminant))
         .collect();
     let neg_test = test.healthy();
     let neg_train = train.healthy();
@@ -899,6 +946,25 @@ fn evaluate(
             let prefix = format!("{k}.f.{}.{name}", pf.score.name(&prep.points));
             score_fit(prep, test, pf, d, &prefix, target, false, est);
         }
+    }
+    // The mean over dampers of the smallest detectable loss (not reached counts as
+    // `explore::UNREACHED`): a sensor set's one-number score.
+    let losses: Vec<f64> = (0..4)
+        .filter(|&d| fitted[d].is_some())
+        .filter_map(|d| est.get(&format!("{k}.{}.min_loss", Damper::ALL[d].name())))
+        .map(|&x| {
+            if x.is_finite() {
+                x
+            } else {
+                super::explore::UNREACHED
+            }
+        })
+        .collect();
+    if !losses.is_empty() {
+        est.insert(
+            format!("{k}.mean_min_loss"),
+            losses.iter().sum::<f64>() / losses.len() as f64,
+        );
     }
     let fits: Vec<Option<Fit>> = fitted
         .iter()
@@ -1039,6 +1105,28 @@ pub(crate) fn resample<T: Copy>(units: &[Vec<T>], rng: &mut impl Rng) -> Vec<T> 
     out
 }
 
+/// The rows of `table` on the training side of its split (the units a held-out analysis of
+/// `table` makes its choices on).
+pub(crate) fn training_table(table: &RunTable) -> RunTable {
+    let prep = prepare(table);
+    let mut keep = vec![false; table.rows.len()];
+    for &c in prep.sides[0].iter().flatten() {
+        for &r in &prep.clusters[c] {
+            keep[r] = true;
+        }
+    }
+    RunTable {
+        points: table.points.clone(),
+        rows: table
+            .rows
+            .iter()
+            .zip(&keep)
+            .filter(|(_, &k)| k)
+            .map(|(r, _)| r.clone())
+            .collect(),
+    }
+}
+
 /// The held-out analysis of the table (the points as given).
 pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
     let prep = prepare(table);
@@ -1150,6 +1238,7 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
             mode: m,
             detectors,
             features,
+            mean_min_loss: interval(&format!("{k}.mean_min_loss")),
             monitor_q: point
                 .get(&format!("{k}.monitor.q"))
                 .copied()

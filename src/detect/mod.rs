@@ -59,6 +59,7 @@
 pub(crate) mod bootstrap;
 mod detector;
 mod error;
+pub mod explore;
 mod features;
 mod heldout;
 mod isolation;
@@ -275,6 +276,7 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
             pd_target: opts.pd_target,
             replicates: opts.bootstrap_replicates,
             seed: 1,
+            set_discriminant: false,
         },
     );
     if heldout.is_none() {

@@ -3,6 +3,7 @@
 //! temporary files and renames.
 pub mod calibration;
 pub mod chart;
+pub mod explore;
 pub mod figures;
 pub mod heldout;
 pub mod paper;
