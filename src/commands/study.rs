@@ -78,6 +78,7 @@ pub fn run(
         runs: summary.runs,
         backend: summary.backend.clone(),
         ideal,
+        exploration: None,
     };
     let headline = super::roc::analyse(
         &summary.runs_csv,

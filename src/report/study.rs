@@ -22,6 +22,8 @@ pub struct StudyContext {
     /// The idealized population of the same scenario, analysed alike (none when the scenario
     /// is the idealized one).
     pub ideal: Option<IdealRun>,
+    /// Which sensors to buy: the explorer on this population's every sensor.
+    pub exploration: Option<crate::detect::explore::Exploration>,
 }
 
 /// The study's idealized population: its results, runs and time.
@@ -43,7 +45,16 @@ pub fn write_report(
     out: &Path,
     ctx: Option<&StudyContext>,
 ) -> anyhow::Result<String> {
-    let figs = figures(table, res, out)?;
+    let mut figs = figures(table, res, out)?;
+    if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
+        use super::explore::{pareto_svg, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
+        write_atomic(&out.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
+        write_atomic(&out.join(PARETO_SVG), pareto_svg(e).as_bytes())?;
+        figs.files.push((
+            PARETO_SVG.to_string(),
+            "Sensors against the mean smallest detectable loss".to_string(),
+        ));
+    }
     let md = report(table, res, &figs, ctx);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     Ok(headline(res, ctx))
@@ -751,6 +762,9 @@ fn report(
     }
     if let Some(h) = &res.heldout {
         super::heldout::section(&mut md, h);
+    }
+    if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
+        super::explore::section(&mut md, e);
     }
     let _ = writeln!(
         md,
