@@ -56,6 +56,12 @@ pub fn select(choice: BackendChoice, gpu_lacks: &[String]) -> anyhow::Result<Sel
         },
     };
     notes.push(format!("backend: {}", backend.describe()));
+    if !backend.covariance() {
+        notes.push(
+            "backend: the GPU engine does not accumulate the window covariance yet: a sweep              writes no covariance.csv and no feature columns (--backend cpu writes them)"
+                .into(),
+        );
+    }
     Ok(Selected { backend, notes })
 }
 

@@ -7,6 +7,11 @@
 //! back is bit-identical to the one written. Tables of earlier versions, without `vehicle` and
 //! `payload_kg` ([`Layout::Legacy`]), are still read (vehicle 0, no payload).
 //!
+//! Beside it, covariance.csv ([`COVARIANCE_FILE`]) holds per row the measured window covariance
+//! of every pair of points (`config,realization,vehicle,window,cov_<i>_<j>…`), from which the
+//! RMS of any linear combination of points follows; runs.csv's columns after the points are the
+//! scenario's named features, computed from it.
+//!
 //! Must not: know where the rows come from (sweep, merge, measured data) or what they are used
 //! for.
 
@@ -14,7 +19,8 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-/// The leading columns of runs.csv, in order; every later column is a measurement point.
+/// The leading columns of runs.csv, in order; every later column is a measurement point or a
+/// named feature (an RMS in m/s² either way).
 pub const LEADING_COLUMNS: [&str; 11] = [
     "config",
     "realization",
@@ -254,6 +260,106 @@ pub fn parse_fields_in(
     })
 }
 
+/// The window-covariance table of a sweep, beside its runs.csv.
+pub const COVARIANCE_FILE: &str = "covariance.csv";
+
+/// The key columns of covariance.csv (those of runs.csv that name a row).
+pub const COVARIANCE_KEY_COLUMNS: [&str; 4] = ["config", "realization", "vehicle", "window"];
+
+/// The value columns of covariance.csv for `points`: `cov_<i>_<j>` for every pair i ≤ j in
+/// packed order (`engine::pairs`).
+pub fn covariance_columns<S: AsRef<str>>(points: &[S]) -> Vec<String> {
+    let p = points.len();
+    (0..p)
+        .flat_map(|i| (i..p).map(move |j| (i, j)))
+        .map(|(i, j)| format!("cov_{}_{}", points[i].as_ref(), points[j].as_ref()))
+        .collect()
+}
+
+/// The header line of covariance.csv for `points`, with its newline.
+pub fn covariance_header<S: AsRef<str>>(points: &[S]) -> String {
+    let mut cols: Vec<String> = COVARIANCE_KEY_COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    cols.extend(covariance_columns(points));
+    cols.join(",") + "\n"
+}
+
+/// One row of covariance.csv: the measured window covariance of one window of one run, keyed
+/// as its runs.csv row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CovarianceRow {
+    pub config: u32,
+    pub realization: u64,
+    pub vehicle: u32,
+    pub window: u32,
+    /// Mean of y_i·y_j over the window for every pair i ≤ j, packed ((m/s²)², sensor gains and
+    /// noise applied); the diagonal is the square of the runs.csv point column.
+    pub cov: Vec<f64>,
+}
+
+impl CovarianceRow {
+    /// Appends the row, with its newline, to `buf`.
+    pub fn write_to(&self, buf: &mut String) {
+        let _ = write!(
+            buf,
+            "{},{},{},{}",
+            self.config, self.realization, self.vehicle, self.window
+        );
+        for v in &self.cov {
+            let _ = write!(buf, ",{v}");
+        }
+        buf.push('\n');
+    }
+}
+
+/// Parses the fields of one covariance.csv row of `n_points` points: integer keys, finite
+/// numbers, a non-negative diagonal.
+pub fn parse_covariance_fields(
+    fields: &[&str],
+    n_points: usize,
+) -> Result<CovarianceRow, FieldError> {
+    let lead = COVARIANCE_KEY_COLUMNS.len();
+    let expected = lead + n_points * (n_points + 1) / 2;
+    if fields.len() != expected {
+        return Err(FieldError::Count {
+            expected,
+            found: fields.len(),
+        });
+    }
+    let integer = |c: usize| -> Result<u64, FieldError> {
+        fields[c]
+            .parse::<u64>()
+            .map_err(|_| FieldError::Integer { column: c })
+    };
+    let small = |c: usize| -> Result<u32, FieldError> {
+        u32::try_from(integer(c)?).map_err(|_| FieldError::Integer { column: c })
+    };
+    let mut cov = Vec::with_capacity(expected - lead);
+    let mut c = lead;
+    for i in 0..n_points {
+        for j in i..n_points {
+            let v = match fields[c].parse::<f64>() {
+                Ok(v) if v.is_finite() => v,
+                _ => return Err(FieldError::Number { column: c }),
+            };
+            if i == j && v < 0.0 {
+                return Err(FieldError::Negative { column: c });
+            }
+            cov.push(v);
+            c += 1;
+        }
+    }
+    Ok(CovarianceRow {
+        config: small(0)?,
+        realization: integer(1)?,
+        vehicle: small(2)?,
+        window: small(3)?,
+        cov,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,6 +410,38 @@ mod tests {
             Err(FieldError::Count {
                 expected: 12,
                 found: 11
+            })
+        );
+    }
+
+    #[test]
+    fn a_covariance_row_parses_back_bit_for_bit_and_names_a_bad_column() {
+        let row = CovarianceRow {
+            config: 2,
+            realization: 9,
+            vehicle: 1,
+            window: 3,
+            cov: vec![0.1 + 0.2, -1.0 / 3.0, 2.0],
+        };
+        let mut s = String::new();
+        row.write_to(&mut s);
+        let fields: Vec<&str> = s.trim_end().split(',').collect();
+        assert_eq!(parse_covariance_fields(&fields, 2), Ok(row));
+        assert_eq!(
+            covariance_header(&["A", "B"]),
+            "config,realization,vehicle,window,cov_A_A,cov_A_B,cov_B_B\n"
+        );
+        // The off-diagonal may be negative, the diagonal not.
+        let bad = ["2", "9", "1", "3", "1", "-1", "-2"];
+        assert_eq!(
+            parse_covariance_fields(&bad, 2),
+            Err(FieldError::Negative { column: 6 })
+        );
+        assert_eq!(
+            parse_covariance_fields(&bad[..6], 2),
+            Err(FieldError::Count {
+                expected: 7,
+                found: 6
             })
         );
     }

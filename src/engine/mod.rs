@@ -130,11 +130,48 @@ pub struct RunJob {
     pub grid: TimeGrid,
 }
 
-/// The reduced result of a run: mean square of every output point per window, in (m/s²)².
+/// The reduced result of a run: mean square of every output point per window, in (m/s²)², and
+/// where the engine accumulates it, the window covariance (mean of y_i·y_j).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOutput {
     /// `mean_square[window][point]`.
     pub mean_square: Vec<Vec<f64>>,
+    /// `covariance[window][pair]`: the mean of y_i·y_j over the window for every pair i ≤ j,
+    /// packed row by row ([`pair_index`]), in (m/s²)². Its diagonal is `mean_square`, bit for
+    /// bit. `None` from an engine that does not accumulate it (the GPU engine, for now).
+    pub covariance: Option<Vec<Vec<f64>>>,
+}
+
+/// Entries of the packed upper triangle (diagonal included) of `p` points: p(p + 1)/2.
+pub fn pair_count(p: usize) -> usize {
+    p * (p + 1) / 2
+}
+
+/// Index of pair (i, j), i ≤ j < p, in the packed upper triangle (row by row: (0,0), (0,1) …
+/// (0,p−1), (1,1) …).
+pub fn pair_index(p: usize, i: usize, j: usize) -> usize {
+    debug_assert!(i <= j && j < p);
+    i * (2 * p - i + 1) / 2 + (j - i)
+}
+
+/// The pairs (i, j), i ≤ j < p, in packed order.
+pub fn pairs(p: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..p).flat_map(move |i| (i..p).map(move |j| (i, j)))
+}
+
+/// The mean square wᵀ C w of the combination Σ w_k y_{point_k} from a packed covariance of `p`
+/// points (`terms` are (point, coefficient); a point may repeat). Not clamped: rounding can
+/// leave it slightly negative where the combination cancels (a left-minus-right difference of
+/// identical points).
+pub fn combination_mean_square(cov: &[f64], p: usize, terms: &[(usize, f64)]) -> f64 {
+    let mut s = 0.0;
+    for &(a, wa) in terms {
+        for &(b, wb) in terms {
+            let (i, j) = if a <= b { (a, b) } else { (b, a) };
+            s += wa * wb * cov[pair_index(p, i, j)];
+        }
+    }
+    s
 }
 
 impl RunOutput {
@@ -157,6 +194,10 @@ pub trait Backend: Send + Sync {
     /// many at a time; results do not depend on it).
     fn batch_hint(&self) -> usize {
         1
+    }
+    /// Whether [`RunOutput::covariance`] is filled (the CPU engines; not the GPU engine yet).
+    fn covariance(&self) -> bool {
+        true
     }
 }
 

@@ -80,9 +80,15 @@ pub fn simulate(
             hist.eta.push([eta[0], eta[1], eta[2], eta[3]]);
         })?
     } else {
-        run_steps(job, run, None)?
+        run_steps(job, run, None, true)?
     };
     Ok((out, hist))
+}
+
+/// [`simulate`] without the window covariance (`covariance` is `None`; the mean squares are
+/// bit-identical): what the accumulation costs is measured against it (`railfault bench`).
+pub fn simulate_mean_squares(job: &RunJob, run: usize) -> Result<RunOutput, EngineError> {
+    run_steps(job, run, None, false)
 }
 
 /// A sample handed to an observer: time (s), the inputs u (m: the centreline level under each
@@ -97,13 +103,14 @@ pub fn simulate_observed(
     run: usize,
     observe: &mut Observer,
 ) -> Result<RunOutput, EngineError> {
-    run_steps(job, run, Some(observe))
+    run_steps(job, run, Some(observe), true)
 }
 
 fn run_steps(
     job: &RunJob,
     run: usize,
     mut observe: Option<&mut Observer>,
+    covariance: bool,
 ) -> Result<RunOutput, EngineError> {
     let f = Flat::new(&job.system);
     let grid = job.grid;
@@ -119,6 +126,12 @@ fn run_steps(
     let mut w = vec![0.0; f.m2];
     let mut y = vec![0.0; f.p];
     let mut sums = vec![vec![0.0; f.p]; grid.n_windows];
+    let pairs = if covariance {
+        super::pair_count(f.p)
+    } else {
+        0
+    };
+    let mut cov = vec![vec![0.0; pairs]; grid.n_windows];
     let eval_end = grid.eval_start + grid.n_windows * grid.window_steps;
     let last = if observe.is_some() {
         grid.n_steps
@@ -134,6 +147,13 @@ fn run_steps(
             let win = (step - grid.eval_start) / grid.window_steps;
             for (s, yi) in sums[win].iter_mut().zip(&y) {
                 *s += yi * yi;
+            }
+            // Each product summed in sample order, as the squares: the diagonal is `sums`.
+            let mut c = cov[win].iter_mut();
+            for (i, yi) in y.iter().enumerate() {
+                for (yj, s) in y[i..].iter().zip(c.by_ref()) {
+                    *s += yi * yj;
+                }
             }
         }
         if let Some(obs) = observe.as_mut() {
@@ -163,11 +183,15 @@ fn run_steps(
         });
     }
     let inv = 1.0 / grid.window_steps as f64;
-    let mean_square = sums
-        .into_iter()
-        .map(|s| s.into_iter().map(|v| v * inv).collect())
-        .collect();
-    Ok(RunOutput { mean_square })
+    let mean = |s: Vec<Vec<f64>>| -> Vec<Vec<f64>> {
+        s.into_iter()
+            .map(|s| s.into_iter().map(|v| v * inv).collect())
+            .collect()
+    };
+    Ok(RunOutput {
+        mean_square: mean(sums),
+        covariance: covariance.then(|| mean(cov)),
+    })
 }
 
 /// The CPU f64 backend: one run per rayon task.

@@ -57,6 +57,11 @@ impl Backend for GpuBackend {
         }
         .min(self.ctx.max_runs_per_batch())
     }
+
+    /// Not yet: the kernels accumulate squares only (the GPU-for-fleets issue adds products).
+    fn covariance(&self) -> bool {
+        false
+    }
 }
 
 /// What [`bench()`] measured.

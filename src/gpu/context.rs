@@ -265,11 +265,20 @@ impl GpuContext {
         mut on_batch: impl FnMut(usize, Vec<RunOutput>),
     ) -> Result<(), GpuError> {
         let wg = self.step_workgroup();
-        for range in schedule::split_batches(jobs, self.max_runs_per_batch(), wg, &self.dev.limits)?
-        {
+        // Systems of more than 8 outputs run as parts (`parts`); errors name the caller's job.
+        let parts = super::parts::split(jobs);
+        let mut joiner = super::parts::Joiner::new(&parts);
+        let batches =
+            schedule::split_batches(&parts.jobs, self.max_runs_per_batch(), wg, &self.dev.limits)
+                .map_err(|e| parts.remap(e))?;
+        for range in batches {
             let first = range.start;
-            let out = self.run_batch(&jobs[range], first)?;
-            on_batch(first, out);
+            let out = self
+                .run_batch(&parts.jobs[range], first)
+                .map_err(|e| parts.remap(e))?;
+            if let Some((first_job, done)) = joiner.add(first, out) {
+                on_batch(first_job, done);
+            }
         }
         Ok(())
     }
@@ -483,7 +492,10 @@ fn collect_outputs(
             }
             mean_square.push(row);
         }
-        out.push(RunOutput { mean_square });
+        out.push(RunOutput {
+            mean_square,
+            covariance: None,
+        });
     }
     Ok(out)
 }

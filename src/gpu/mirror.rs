@@ -117,7 +117,21 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 
 /// Mirrors the whole GPU pipeline for one job in f32 (nodes on demand instead of a ring, one
 /// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
+/// A system of more than 8 outputs runs as its parts, as on the GPU ([`super::parts`]).
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
+    let parts = super::parts::split(std::slice::from_ref(job));
+    let mut joiner = super::parts::Joiner::new(&parts);
+    let outs = parts
+        .jobs
+        .iter()
+        .map(simulate_part)
+        .collect::<Result<Vec<_>, _>>()?;
+    let (_, mut joined) = joiner.add(0, outs).expect("every part of the job ran");
+    Ok(joined.pop().expect("one job"))
+}
+
+/// [`simulate`] for a system the step kernel takes (at most 8 outputs).
+fn simulate_part(job: &RunJob) -> Result<RunOutput, String> {
     let sys: PackedSystem = layout::pack_system(&job.system)?;
     let input = layout::pack_track_input(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
     let ti = input.params;
@@ -188,5 +202,8 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
                 .collect()
         })
         .collect();
-    Ok(RunOutput { mean_square })
+    Ok(RunOutput {
+        mean_square,
+        covariance: None,
+    })
 }

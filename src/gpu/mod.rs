@@ -14,7 +14,8 @@
 //! * [`schedule`]: the batch planner (pure data); [`layout`]: the host twins of the shaders'
 //!   structs and the packing into them; [`shaders`]: the WGSL sources (shaders/common.wgsl's
 //!   shared structs prepended to each kernel) and each kernel's bindings; [`mirror`]: the
-//!   kernels in f32 on the CPU, for the tests.
+//!   kernels in f32 on the CPU, for the tests; [`parts`]: systems of more than 8 outputs run
+//!   as parts of at most 8 (the 20-DOF model's 14 points: two parts).
 //!
 //! # How a batch runs
 //! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices)
@@ -55,6 +56,7 @@ mod device;
 mod error;
 pub mod layout;
 pub mod mirror;
+pub mod parts;
 pub mod schedule;
 pub mod shaders;
 

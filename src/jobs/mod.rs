@@ -49,6 +49,11 @@ pub fn gpu_lacks(sc: &Scenario) -> Vec<String> {
     if !sc.fleet.is_nominal() {
         out.push("per-vehicle systems (fleet tolerances or payload)".to_string());
     }
+    if sc.has_own_features() {
+        // The built-in features it omits (a GPU sweep writes no covariance.csv and no feature
+        // columns); features the scenario asks for by name it refuses.
+        out.push("the window covariance (the scenario's [features])".to_string());
+    }
     out
 }
 

@@ -40,11 +40,28 @@ impl ModelKind {
             Self::Dof20 => 20,
         }
     }
-    /// Names of the measurement points, in output order (docs/model.md §4).
+    /// Names of the measurement points, in output order (docs/model.md §4): the front bogie's
+    /// frame points and axle boxes (the paper's), then the rear bogie's frame points above
+    /// wheelsets 3, 4 and its axle boxes, then the carbody above each bogie centre. The rear
+    /// bogie has no roll, so its left and right points are one point each (B3, not B31 and B32).
     pub fn point_names(self) -> &'static [&'static str] {
         match self {
-            Self::Dof15 => &["B1", "B2", "Bw1", "Bw2"],
-            Self::Dof20 => &["B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22"],
+            Self::Dof15 => &[
+                "B1", "B2", "Bw1", "Bw2", "B3", "B4", "Bw3", "Bw4", "C1", "C2",
+            ],
+            Self::Dof20 => &[
+                "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22", "B3", "B4", "Bw3",
+                "Bw4", "C1", "C2",
+            ],
+        }
+    }
+
+    /// How many of [`Self::point_names`] the paper's output set had (the front bogie's points):
+    /// the later ones were appended, so every earlier column keeps its index.
+    pub fn front_bogie_points(self) -> usize {
+        match self {
+            Self::Dof15 => 4,
+            Self::Dof20 => 8,
         }
     }
     /// Names of the generalised coordinates, in DOF order.
@@ -317,14 +334,39 @@ fn assemble15(p: &VehicleParams, d: &DampingFactors, rear: f64) -> Model {
     planar_bogie(&mut a, p, 3, 4, [7, 8], [11, 12], [0, 1], [f1, f2]);
     planar_bogie(&mut a, p, 5, 6, [9, 10], [13, 14], [2, 3], [rear, rear]);
     let ab = p.ab_m();
-    let mut s = DMatrix::zeros(4, 15);
+    let mut s = DMatrix::zeros(10, 15);
     s[(0, 3)] = 1.0; // B1 = zb1 + a_b θb1
     s[(0, 4)] = ab;
     s[(1, 3)] = 1.0; // B2 = zb1 − a_b θb1
     s[(1, 4)] = -ab;
     s[(2, 7)] = 1.0; // Bw1 = zw1
     s[(3, 8)] = 1.0; // Bw2 = zw2
+    rear_and_carbody_points(&mut s, 4, p, (5, 6), (9, 10));
     a.finish(ModelKind::Dof15, Inputs::Centreline, s)
+}
+
+/// The points after the front bogie's, from row `first`: B3, B4 (rear frame above wheelsets
+/// 3, 4: z_b2 ± a_b θ_b2), Bw3, Bw4 (their axle boxes), C1, C2 (carbody above each bogie centre:
+/// z_c ± a_c θ_c + ε T_c). `rear` is (z_b2, θ_b2), `wheels` (z_w3, z_w4); the carbody is DOFs 0–2.
+fn rear_and_carbody_points(
+    s: &mut DMatrix<f64>,
+    first: usize,
+    p: &VehicleParams,
+    rear: (usize, usize),
+    wheels: (usize, usize),
+) {
+    let (ab, ac, eps) = (p.ab_m(), p.ac_m(), p.epsilon());
+    for (i, x) in [ab, -ab].into_iter().enumerate() {
+        s[(first + i, rear.0)] = 1.0;
+        s[(first + i, rear.1)] = x;
+    }
+    s[(first + 2, wheels.0)] = 1.0;
+    s[(first + 3, wheels.1)] = 1.0;
+    for (i, x) in [ac, -ac].into_iter().enumerate() {
+        s[(first + 4 + i, 0)] = 1.0;
+        s[(first + 4 + i, 1)] = x;
+        s[(first + 4 + i, 2)] = eps;
+    }
 }
 
 /// Lateral coordinate of side k (0 = wheel "1", 1 = wheel "2") at half-base `half`.
@@ -378,7 +420,7 @@ fn assemble20(p: &VehicleParams, d: &DampingFactors, rear: f64, inputs: Inputs) 
             a.kelvin(&[(zr, 1.0)], p.track_stiffness, p.track_damping);
         }
     }
-    let mut s = DMatrix::zeros(8, 20);
+    let mut s = DMatrix::zeros(14, 20);
     // B11 B21 Bw11 Bw21 B12 B22 Bw12 Bw22: frame points above wheel jk, axle boxes of wheel jk.
     for k in 0..2 {
         let yb = side(k, b);
@@ -394,6 +436,7 @@ fn assemble20(p: &VehicleParams, d: &DampingFactors, rear: f64, inputs: Inputs) 
             s[(box_row, phw)] = yb;
         }
     }
+    rear_and_carbody_points(&mut s, 8, p, (6, 7), (12, 13));
     a.finish(ModelKind::Dof20, inputs, s)
 }
 

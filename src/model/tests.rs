@@ -75,8 +75,9 @@ fn twenty_dof_with_equal_dampers_equals_fifteen_dof() {
         let d = DampingFactors::from_array([f; 4]);
         let s15 = assemble(ModelKind::Dof15, &p, &d);
         let s20 = assemble(ModelKind::Dof20, &p, &d);
-        // B11/B12 ≡ B1, B21/B22 ≡ B2, Bw11/Bw12 ≡ Bw1, Bw21/Bw22 ≡ Bw2.
-        let map = [
+        // B11/B12 ≡ B1, B21/B22 ≡ B2, Bw11/Bw12 ≡ Bw1, Bw21/Bw22 ≡ Bw2; the rear bogie and
+        // carbody points (B3 B4 Bw3 Bw4 C1 C2) are the same rows after them in both models.
+        let mut map = vec![
             (0, 0),
             (1, 1),
             (2, 2),
@@ -86,6 +87,9 @@ fn twenty_dof_with_equal_dampers_equals_fifteen_dof() {
             (6, 2),
             (7, 3),
         ];
+        map.extend((0..6).map(|i| (8 + i, 4 + i)));
+        assert_eq!(s20.s.nrows(), ModelKind::Dof20.point_names().len());
+        assert_eq!(s15.s.nrows(), ModelKind::Dof15.point_names().len());
         for w in [0.5, 2.0, 8.0, 30.0, 80.0, 400.0, 4000.0] {
             let h15 = accel_response(&s15, w);
             let h20 = accel_response(&s20, w);
@@ -203,4 +207,46 @@ fn stiffest_mode_is_the_rail_near_711_hz() {
         .find(|m| m.participation[0].0 == "Tc")
         .expect("a bending mode");
     assert!((bending.frequency_hz / 7.99 - 1.0).abs() < 0.05);
+}
+
+/// The appended points are the docs/model.md §4 formulas, read off by DOF name (so a wrong DOF
+/// index or sign in the point rows shows), and the paper's points keep their rows.
+#[test]
+fn rear_bogie_and_carbody_points_follow_their_formulas() {
+    let p = VehicleParams::default();
+    let (ab, ac, eps) = (p.ab_m(), p.ac_m(), p.epsilon());
+    for kind in [ModelKind::Dof15, ModelKind::Dof20] {
+        let m = assemble(kind, &p, &DampingFactors::HEALTHY);
+        let names = kind.dof_names();
+        // A displacement with every DOF distinct: q_i = 1 + i/7.
+        let q = DMatrix::from_fn(kind.dofs(), 1, |i, _| 1.0 + i as f64 / 7.0);
+        let at = |n: &str| q[(names.iter().position(|d| *d == n).unwrap(), 0)];
+        let y = &m.s * &q;
+        let point = |n: &str| y[(kind.point_names().iter().position(|d| *d == n).unwrap(), 0)];
+        let want = [
+            ("B3", at("zb2") + ab * at("thb2")),
+            ("B4", at("zb2") - ab * at("thb2")),
+            ("Bw3", at("zw3")),
+            ("Bw4", at("zw4")),
+            ("C1", at("zc") + ac * at("thc") + eps * at("Tc")),
+            ("C2", at("zc") - ac * at("thc") + eps * at("Tc")),
+        ];
+        for (n, v) in want {
+            assert!(
+                (point(n) - v).abs() <= 1e-12 * v.abs(),
+                "{kind:?} {n}: {} vs {v}",
+                point(n)
+            );
+        }
+        let paper = kind.front_bogie_points();
+        assert_eq!(
+            &kind.point_names()[..2],
+            if paper == 8 {
+                &["B11", "B21"]
+            } else {
+                &["B1", "B2"]
+            }
+        );
+        assert_eq!(kind.point_names().len(), paper + 6);
+    }
 }

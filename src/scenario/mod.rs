@@ -5,6 +5,7 @@
 //! Owns parsing and validation only; it builds no model and runs nothing.
 
 pub mod dist;
+pub mod features;
 
 use std::collections::BTreeMap;
 
@@ -341,10 +342,14 @@ pub struct Scenario {
     pub sweep: SweepSection,
     pub fleet: FleetSection,
     pub sensors: SensorSection,
+    /// `[features]`: name → linear combination of points (see [`features`]); absent: the
+    /// model's built-in features ([`features::defaults`]); an empty section: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub features: Option<BTreeMap<String, String>>,
 }
 
 const SECTIONS: &[&str] = &[
-    "vehicle", "track", "run", "damping", "sweep", "fleet", "sensors",
+    "vehicle", "track", "run", "damping", "sweep", "fleet", "sensors", "features",
 ];
 
 /// Whether `full` (section.key) takes a distribution: a number or a `{dist = …}` table.
@@ -444,7 +449,7 @@ fn check_keys(doc: &toml::Table, origin: &str) -> Result<(), ScenarioError> {
         };
         for k in inner.keys() {
             let full = format!("{sec}.{k}");
-            if sec == "sweep" && k == "spread" {
+            if (sec == "sweep" && k == "spread") || sec == "features" {
                 continue;
             }
             if !known.contains(&full) {
@@ -479,6 +484,19 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
         let V::Table(inner) = v else { continue };
         for (k, val) in inner.iter_mut() {
             let full = format!("{sec}.{k}");
+            if sec == "features" {
+                if !matches!(val, V::String(_)) {
+                    return Err(ScenarioError::Type {
+                        origin: origin.into(),
+                        message: format!(
+                            "{full} = {val}: expected a string, {}, found {}",
+                            features::SYNTAX,
+                            type_name(val)
+                        ),
+                    });
+                }
+                continue;
+            }
             // Models may be written as 15 or "15".
             if k == "model" {
                 if let V::Integer(i) = val {
@@ -613,7 +631,7 @@ fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
         .split_once('.')
         .ok_or_else(|| err("the key must be section.key, e.g. track.sigma_mm"))?;
     let full = format!("{sec}.{k}");
-    let spread_key = sec == "sweep" && k.starts_with("spread.");
+    let spread_key = (sec == "sweep" && k.starts_with("spread.")) || sec == "features";
     if !spread_key && !known_keys().contains(&full) {
         return Err(ScenarioError::UnknownKey {
             origin: "--set".into(),
@@ -744,8 +762,31 @@ impl Scenario {
         }
     }
 
+    /// The named features of the sweep's model: the `[features]` section, else the model's
+    /// built-in ones. Refused (naming the feature and the syntax) where an expression does not
+    /// parse or names a point the model does not have.
+    pub fn features(&self) -> Result<Vec<features::Feature>, ScenarioError> {
+        let model = self.sweep.model;
+        let resolved = match &self.features {
+            Some(f) => features::resolve(f.iter().map(|(k, v)| (k.as_str(), v.as_str())), model),
+            None => features::resolve(features::defaults(model).iter().copied(), model),
+        };
+        resolved.map_err(|(key, value, allowed)| ScenarioError::Range {
+            key,
+            value,
+            allowed,
+        })
+    }
+
+    /// Whether the scenario asks for named features in a `[features]` section of its own (the
+    /// GPU engine, which has no covariance yet, refuses those; the built-in ones it omits).
+    pub fn has_own_features(&self) -> bool {
+        self.features.as_ref().is_some_and(|f| !f.is_empty())
+    }
+
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.features()?;
         let v = &self.vehicle;
         range(
             "vehicle.secondary_lateral_base",

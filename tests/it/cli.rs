@@ -82,7 +82,7 @@ fn rms_json_gives_the_points_in_m_s2() {
     let b2 = v["points"]["B2"].as_f64().unwrap();
     assert!((100.0 * (b1 / 1.56 - 1.0) - 7.69).abs() < 1.0, "B1 {b1}");
     assert!((100.0 * (b2 / 1.69 - 1.0) - 8.87).abs() < 1.0, "B2 {b2}");
-    assert_eq!(v["points"].as_object().unwrap().len(), 4);
+    assert_eq!(v["points"].as_object().unwrap().len(), 10);
     let o = run(&[
         "rms",
         "--model",
@@ -95,7 +95,7 @@ fn rms_json_gives_the_points_in_m_s2() {
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let p = v["points"].as_object().unwrap();
-    assert_eq!(p.len(), 8);
+    assert_eq!(p.len(), 14);
     // The removed damper raises the frame point above it (B11) more than its twin (B12).
     assert!(p["B11"].as_f64().unwrap() > p["B12"].as_f64().unwrap());
 }
@@ -119,7 +119,8 @@ fn simulate_writes_csv_and_svg() {
     let mut lines = body.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t_s,eta1_m,eta2_m,eta3_m,eta4_m,B1_m_s2,B2_m_s2,Bw1_m_s2,Bw2_m_s2"
+        "t_s,eta1_m,eta2_m,eta3_m,eta4_m,B1_m_s2,B2_m_s2,Bw1_m_s2,Bw2_m_s2,B3_m_s2,B4_m_s2,\
+         Bw3_m_s2,Bw4_m_s2,C1_m_s2,C2_m_s2"
     );
     let n = lines.count();
     // 300 m at 137 km/h and 2048 samples/s.

@@ -397,7 +397,7 @@ fn sensors_measure_gain_squared_times_mean_square_plus_noise_squared() {
     let m = csv_rows(&measured.join("runs.csv"));
     let t = csv_rows(&perfect.join("runs.csv"));
     let points: Vec<String> = m[0][11..].to_vec();
-    assert_eq!(points.len(), 8);
+    assert_eq!(points, ModelKind::Dof20.point_names());
     for (rm, rt) in m[1..].iter().zip(&t[1..]) {
         assert_eq!(rm[..11], rt[..11]);
         let v: usize = rm[2].parse().unwrap();

@@ -175,10 +175,19 @@ fn mirror_of_the_shaders_matches_the_f64_engine() {
 /// of one track, speed and delays share one track input.
 #[test]
 fn batch_groups_runs_by_system_and_track() {
-    let a = system(ModelKind::Dof20, [1.0; 4]);
-    let a2 = system(ModelKind::Dof20, [1.0; 4]);
-    let b = system(ModelKind::Dof20, [0.5, 1.0, 1.0, 1.0]);
-    let c = system(ModelKind::Dof15, [1.0; 4]);
+    // The schedule takes systems of at most 8 outputs (wider ones run as parts, gpu::parts):
+    // the paper's points of each model.
+    let paper = |kind: ModelKind, f: [f64; 4]| {
+        let mut s = (*system(kind, f)).clone();
+        let p = kind.front_bogie_points();
+        s.c = s.c.rows(0, p).into_owned();
+        s.d = s.d.rows(0, p).into_owned();
+        Arc::new(s)
+    };
+    let a = paper(ModelKind::Dof20, [1.0; 4]);
+    let a2 = paper(ModelKind::Dof20, [1.0; 4]);
+    let b = paper(ModelKind::Dof20, [0.5, 1.0, 1.0, 1.0]);
+    let c = paper(ModelKind::Dof15, [1.0; 4]);
     let t0 = track(1.4, false, 1, 0);
     let t1 = track(1.4, false, 1, 1);
     let jobs = vec![

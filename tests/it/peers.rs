@@ -86,7 +86,7 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
     // The matrices are engine::discretize of the scenario's model, and its state space.
     let ss = jobs::run_state_space(&sc).unwrap();
     let sys = engine::discretize(&ss, sc.run.dt_s);
-    let (n, m, p) = (40, 4, 8);
+    let (n, m, p) = (40, 4, 14);
     assert_eq!((sys.n_states(), sys.n_inputs(), sys.n_outputs()), (n, m, p));
     assert_matrix(&dir, "phi.npy", &sys.phi);
     assert_matrix(&dir, "gamma.npy", &sys.gamma);
@@ -226,7 +226,7 @@ fn scipy_lsim_agrees_at_the_frame_points() {
     let v = peer("scipy_lsim.py", &dir);
     assert_eq!(v["peer"], "scipy_lsim");
     let by_point = v["rel_rms_diff_by_point"].as_object().unwrap();
-    assert_eq!(by_point.len(), 8);
+    assert_eq!(by_point.len(), 14);
     for (point, rel) in by_point {
         let rel = rel.as_f64().unwrap();
         eprintln!("lsim (first-order hold) vs reference at {point}: {rel:.2e}");

@@ -30,6 +30,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     k: &K,
     jobs: &[RunJob],
     idx: &[usize],
+    covariance: bool,
 ) -> Vec<LaneResult> {
     let lane_job: [&RunJob; L] = std::array::from_fn(|l| &jobs[idx[l.min(idx.len() - 1)]]);
     let dt = lane_job[0].system.dt_s;
@@ -47,10 +48,21 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     let ns = k.state_len();
     let mut z = vec![[0.0f64; L]; ns];
     let mut scratch = vec![[0.0f64; L]; ns];
-    let mut acc = vec![[0.0f64; L]; p_out.div_ceil(P) * P];
+    // The squares (padded to whole output groups), then the products y_i·y_j, i < j.
+    let p_pad = p_out.div_ceil(P) * P;
+    let n_cross = if covariance {
+        p_out * (p_out - 1) / 2
+    } else {
+        0
+    };
+    let mut acc = vec![[0.0f64; L]; p_pad + n_cross];
     let mut sums: Vec<Vec<Vec<f64>>> = lane_job
         .iter()
         .map(|j| vec![vec![0.0; p_out]; j.grid.n_windows])
+        .collect();
+    let mut cross: Vec<Vec<Vec<f64>>> = lane_job
+        .iter()
+        .map(|j| vec![vec![0.0; n_cross]; j.grid.n_windows])
         .collect();
     let mut mask = [0.0f64; L];
     let mut err: [Option<f64>; L] = [None; L];
@@ -75,6 +87,10 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
                 for q in 0..p_out {
                     sums[l][win][q] = acc[q][l];
                     acc[q][l] = 0.0;
+                }
+                for k in 0..n_cross {
+                    cross[l][win][k] = acc[p_pad + k][l];
+                    acc[p_pad + k][l] = 0.0;
                 }
             }
             if s == end[l] {
@@ -150,11 +166,33 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
                 Some(t_s) => Err(EngineError::Diverged { run, t_s }),
                 None => {
                     let inv = 1.0 / lane_job[l].grid.window_steps as f64;
-                    let mean_square = sums[l]
+                    let mean_square: Vec<Vec<f64>> = sums[l]
                         .iter()
                         .map(|s| s.iter().map(|v| v * inv).collect())
                         .collect();
-                    Ok(RunOutput { mean_square })
+                    // Packed upper triangle: the diagonal is the mean square itself.
+                    let covariance = covariance.then(|| {
+                        mean_square
+                            .iter()
+                            .zip(&cross[l])
+                            .map(|(ms, c)| {
+                                let mut off = c.iter();
+                                crate::engine::pairs(p_out)
+                                    .map(|(i, j)| {
+                                        if i == j {
+                                            ms[i]
+                                        } else {
+                                            off.next().expect("one product per pair") * inv
+                                        }
+                                    })
+                                    .collect()
+                            })
+                            .collect()
+                    });
+                    Ok(RunOutput {
+                        mean_square,
+                        covariance,
+                    })
                 }
             };
             (run, r)
@@ -187,8 +225,9 @@ macro_rules! block_variants {
                     k: &K,
                     jobs: &[RunJob],
                     idx: &[usize],
+                    cov: bool,
                 ) -> Vec<LaneResult> {
-                    run_block::<K, Avx2, L, P, W>(k, jobs, idx)
+                    run_block::<K, Avx2, L, P, W>(k, jobs, idx, cov)
                 }
             }
 
@@ -200,8 +239,9 @@ macro_rules! block_variants {
                     k: &K,
                     jobs: &[RunJob],
                     idx: &[usize],
+                    cov: bool,
                 ) -> Vec<LaneResult> {
-                    run_block::<K, Portable, L, P, W>(k, jobs, idx)
+                    run_block::<K, Portable, L, P, W>(k, jobs, idx, cov)
                 }
             }
 
@@ -211,6 +251,7 @@ macro_rules! block_variants {
                 k: &K,
                 jobs: &[RunJob],
                 idx: &[usize],
+                cov: bool,
             ) -> Vec<LaneResult> {
                 let small = k.outputs() <= 4;
                 match isa {
@@ -220,17 +261,17 @@ macro_rules! block_variants {
                         // FMA (`Isa::detect`, `BatchedBackend::with_isa`).
                         unsafe {
                             if small {
-                                avx2::run::<K, L, 4, W>(k, jobs, idx)
+                                avx2::run::<K, L, 4, W>(k, jobs, idx, cov)
                             } else {
-                                avx2::run::<K, L, 8, W>(k, jobs, idx)
+                                avx2::run::<K, L, 8, W>(k, jobs, idx, cov)
                             }
                         }
                     }
                     _ => {
                         if small {
-                            portable::run::<K, L, 4, W>(k, jobs, idx)
+                            portable::run::<K, L, 4, W>(k, jobs, idx, cov)
                         } else {
-                            portable::run::<K, L, 8, W>(k, jobs, idx)
+                            portable::run::<K, L, 8, W>(k, jobs, idx, cov)
                         }
                     }
                 }
@@ -261,7 +302,8 @@ impl<const W: usize> Lanewise<W> for Dense<W> {
     }
 }
 
-/// Runs one block of `lanes` (4 or 8) lanes: run `idx[i]` with kernel `ks[i]` (one kernel for
+/// Runs one block of `lanes` (4 or 8) lanes, with the window covariance if `covariance`: run
+/// `idx[i]` with kernel `ks[i]` (one kernel for
 /// all: broadcast coefficients; several of one shape: per-lane coefficients, the same
 /// arithmetic per lane). Short blocks are padded with copies of the last run.
 pub(super) fn dispatch<K: Lanewise<W>, const W: usize>(
@@ -270,21 +312,22 @@ pub(super) fn dispatch<K: Lanewise<W>, const W: usize>(
     ks: &[&K],
     jobs: &[RunJob],
     idx: &[usize],
+    covariance: bool,
 ) -> Vec<LaneResult> {
     assert_eq!(ks.len(), idx.len(), "one kernel per run");
     let shared = ks.iter().all(|k| std::ptr::eq(*k, ks[0]));
     match (lanes, shared) {
-        (8, true) => shared::lanes::<K, 8, W>(isa, ks[0], jobs, idx),
-        (_, true) => shared::lanes::<K, 4, W>(isa, ks[0], jobs, idx),
+        (8, true) => shared::lanes::<K, 8, W>(isa, ks[0], jobs, idx, covariance),
+        (_, true) => shared::lanes::<K, 4, W>(isa, ks[0], jobs, idx, covariance),
         (8, false) => {
             let lane_ks: [&K; 8] = std::array::from_fn(|l| ks[l.min(ks.len() - 1)]);
             let k = K::lanes_of(&lane_ks);
-            per_lane::lanes::<_, 8, W>(isa, &k, jobs, idx)
+            per_lane::lanes::<_, 8, W>(isa, &k, jobs, idx, covariance)
         }
         (_, false) => {
             let lane_ks: [&K; 4] = std::array::from_fn(|l| ks[l.min(ks.len() - 1)]);
             let k = K::lanes_of(&lane_ks);
-            per_lane::lanes::<_, 4, W>(isa, &k, jobs, idx)
+            per_lane::lanes::<_, 4, W>(isa, &k, jobs, idx, covariance)
         }
     }
 }

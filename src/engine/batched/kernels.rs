@@ -513,7 +513,8 @@ impl<const W: usize> Dense<W> {
 }
 
 /// A stepping kernel over L lanes (L/4 vectors) with W input entries: `step` advances one
-/// sample and, if `Y`, adds the masked squares of y_n to `acc`; `physical` recovers a lane's x̃
+/// sample and, if `Y`, adds the masked squares of y_n to `acc` (and the products y_i·y_j to its
+/// tail where it has one, see `outputs_into`); `physical` recovers a lane's x̃
 /// for the divergence guard.
 pub(super) trait Kern<const W: usize>: Sync {
     fn state_len(&self) -> usize;
@@ -542,21 +543,34 @@ fn input_vectors<A: Simd, const L: usize, const W: usize>(
     wv
 }
 
-/// Adds the masked squares of the outputs y = C z + D̃ w (C transposed per group) to `acc`.
+/// Most outputs a system may have when the window covariance is accumulated (the products are
+/// formed from one register array of every output).
+pub const MAX_COVARIANCE_OUTPUTS: usize = 32;
+
+/// Adds the masked squares of the outputs y = C z + D̃ w (C transposed per group) to
+/// `acc[..groups·P]`, and, when `acc` is longer, the masked products y_i·y_j (i < j < p, packed
+/// row by row) to the rest: the same multiply-add as a square, so each lane's diagonal is what
+/// it is without the products.
 #[inline(always)]
 fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize>(
     ct: &[E],
     d: &[[E; W]],
+    p: usize,
     z: &[[f64; L]],
     w: &[[f64; L]; W],
     mask: &[f64; L],
     acc: &mut [[f64; L]],
 ) {
     let ns = z.len();
-    for (gi, (dg, accg)) in d.chunks_exact(P).zip(acc.chunks_exact_mut(P)).enumerate() {
-        let cg = &ct[gi * ns * P..(gi + 1) * ns * P];
-        for v in (0..L).step_by(4) {
-            let wv = input_vectors::<A, L, W>(w, v);
+    let p_pad = d.len() / P * P;
+    let (diag, cross) = acc.split_at_mut(p_pad);
+    let products = !cross.is_empty();
+    for v in (0..L).step_by(4) {
+        let wv = input_vectors::<A, L, W>(w, v);
+        let m = A::load(&mask[v..]);
+        let mut all = [A::splat(0.0); MAX_COVARIANCE_OUTPUTS];
+        for (gi, (dg, accg)) in d.chunks_exact(P).zip(diag.chunks_exact_mut(P)).enumerate() {
+            let cg = &ct[gi * ns * P..(gi + 1) * ns * P];
             let mut y = [A::splat(0.0); P];
             for (yr, dr) in y.iter_mut().zip(dg) {
                 *yr = A::vmul(dr[0].v::<A>(v), wv[0]);
@@ -572,10 +586,28 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
                     *yr = A::vfma(cs[r].v::<A>(v), zv, *yr);
                 }
             }
-            let m = A::load(&mask[v..]);
             for (yr, ar) in y.iter().zip(accg.iter_mut()) {
                 let old = A::load(&ar[v..]);
                 A::store(A::vfma(A::vmul(*yr, m), *yr, old), &mut ar[v..]);
+            }
+            if products {
+                for (r, yr) in y.iter().enumerate() {
+                    if gi * P + r < p {
+                        all[gi * P + r] = *yr;
+                    }
+                }
+            }
+        }
+        if products {
+            let mut k = 0;
+            for i in 0..p {
+                let yi = A::vmul(all[i], m);
+                for yj in &all[i + 1..p] {
+                    let ar = &mut cross[k];
+                    let old = A::load(&ar[v..]);
+                    A::store(A::vfma(yi, *yj, old), &mut ar[v..]);
+                    k += 1;
+                }
             }
         }
     }
@@ -599,7 +631,7 @@ impl<const W: usize, E: Coef> Kern<W> for Modal<W, E> {
         acc: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, z, w, mask, acc);
+            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc);
         }
         for v in (0..L).step_by(4) {
             let wv = input_vectors::<A, L, W>(w, v);
@@ -651,7 +683,7 @@ impl<const W: usize, E: Coef> Kern<W> for Dense<W, E> {
         acc: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, z, w, mask, acc);
+            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc);
         }
         let n4 = self.n4;
         for v in (0..L).step_by(4) {

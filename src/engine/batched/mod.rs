@@ -103,6 +103,7 @@ pub struct BatchedBackend {
     lanes: usize,
     isa: Isa,
     kernel: KernelChoice,
+    covariance: bool,
 }
 
 impl std::fmt::Debug for BatchedBackend {
@@ -125,7 +126,15 @@ impl BatchedBackend {
             lanes: 4,
             isa: Isa::detect(),
             kernel: KernelChoice::Auto,
+            covariance: true,
         }
+    }
+
+    /// Whether to accumulate the window covariance (on by default; off only to measure what it
+    /// costs: the mean squares are bit-identical either way).
+    pub fn with_covariance(mut self, covariance: bool) -> Self {
+        self.covariance = covariance;
+        self
     }
 
     /// Runs on a pool of its own with `threads` threads.
@@ -183,6 +192,22 @@ impl BatchedBackend {
                 ),
             });
         }
+        if self.covariance {
+            if let Some((run, j)) = jobs
+                .iter()
+                .enumerate()
+                .find(|(_, j)| j.system.n_outputs() > kernels::MAX_COVARIANCE_OUTPUTS)
+            {
+                return Err(EngineError::Unsupported {
+                    run,
+                    why: format!(
+                        "{} outputs (the batched engine's covariance takes at most {})",
+                        j.system.n_outputs(),
+                        kernels::MAX_COVARIANCE_OUTPUTS
+                    ),
+                });
+            }
+        }
         let groups = group_by_system(jobs);
         let kernels: Vec<GroupKernel> = groups
             .par_iter()
@@ -230,28 +255,28 @@ impl BatchedBackend {
                     GroupKernel::Modal8(m) => Some(m),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
             }
             GroupKernel::Modal12(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Modal12(m) => Some(m),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
             }
             GroupKernel::Dense8(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Dense8(d) => Some(d),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
             }
             GroupKernel::Dense12(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Dense12(d) => Some(d),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
             }
         }
     }

@@ -1,0 +1,220 @@
+//! Named features: linear combinations of measurement points (`[features]`, e.g.
+//! `roll1 = "B11 - B12"`, `pitch = "0.5*B11 + 0.5*B12 - 0.5*B21 - 0.5*B22"`), whose RMS per
+//! window the sweep writes beside the point columns from the window covariance.
+//!
+//! Owns the expression syntax, its parser and the built-in defaults of each model. Must not
+//! compute anything from data (the combination's mean square is `engine::combination_mean_square`).
+//!
+//! Syntax: `[sign] term { (+|-) term }`, a term being `POINT`, `NUMBER*POINT` or `NUMBER POINT`,
+//! with NUMBER a decimal such as `0.5`, `2` or `1e-3` and POINT a point name of the sweep's model;
+//! spaces are free. A point named twice adds its coefficients; a combination whose coefficients
+//! are all zero is refused.
+
+use crate::model::ModelKind;
+
+/// The syntax, for messages.
+pub const SYNTAX: &str = "a linear combination of points such as \"B11 - B12\", \
+                          \"0.5*B11 + 0.5*B12 - B3\" or \"-2 Bw11 + Bw21\"";
+
+/// One named feature, resolved against a model's points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Feature {
+    pub name: String,
+    /// The expression as written.
+    pub expr: String,
+    /// (point index, coefficient), each point once, in point order.
+    pub terms: Vec<(usize, f64)>,
+}
+
+/// The built-in features of each model (used where the scenario has no `[features]` section).
+/// 20-DOF: the front bogie frame's roll above each wheelset (left minus right), its pitch and
+/// twist, the axle boxes' left-minus-right differences, front minus rear bogie bounce, and the
+/// carbody's front minus rear. 15-DOF (no roll): pitch, front/rear and carbody.
+pub fn defaults(model: ModelKind) -> &'static [(&'static str, &'static str)] {
+    match model {
+        ModelKind::Dof20 => &[
+            ("roll1", "B11 - B12"),
+            ("roll2", "B21 - B22"),
+            ("pitch", "0.5*B11 + 0.5*B12 - 0.5*B21 - 0.5*B22"),
+            ("twist", "B11 - B12 - B21 + B22"),
+            ("box_roll1", "Bw11 - Bw12"),
+            ("box_roll2", "Bw21 - Bw22"),
+            (
+                "front_rear",
+                "0.25*B11 + 0.25*B12 + 0.25*B21 + 0.25*B22 - 0.5*B3 - 0.5*B4",
+            ),
+            ("carbody_pitch", "C1 - C2"),
+        ],
+        ModelKind::Dof15 => &[
+            ("pitch", "B1 - B2"),
+            ("front_rear", "0.5*B1 + 0.5*B2 - 0.5*B3 - 0.5*B4"),
+            ("carbody_pitch", "C1 - C2"),
+        ],
+    }
+}
+
+/// Whether `name` can name a feature: a letter or `_` first, then letters, digits and `_`.
+pub fn valid_name(name: &str) -> bool {
+    let mut c = name.chars();
+    matches!(c.next(), Some(ch) if ch.is_ascii_alphabetic() || ch == '_')
+        && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
+}
+
+/// Parses `expr` against `points`; the error says what is wrong (the caller names the key).
+pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
+    let s: Vec<char> = expr.chars().filter(|c| !c.is_whitespace()).collect();
+    if s.is_empty() {
+        return Err("empty".into());
+    }
+    let mut coef = vec![0.0; points.len()];
+    let mut used = vec![false; points.len()];
+    let mut i = 0;
+    let mut first = true;
+    while i < s.len() {
+        // Sign: required between terms, optional before the first.
+        let mut sign = 1.0;
+        match s[i] {
+            '+' => i += 1,
+            '-' => {
+                sign = -1.0;
+                i += 1
+            }
+            _ if first => {}
+            c => return Err(format!("expected + or - before {c:?}")),
+        }
+        first = false;
+        // Optional number.
+        let start = i;
+        while i < s.len()
+            && (s[i].is_ascii_digit()
+                || s[i] == '.'
+                || ((s[i] == 'e' || s[i] == 'E') && i > start && i + 1 < s.len() && {
+                    let n = s[i + 1];
+                    n.is_ascii_digit() || n == '-' || n == '+'
+                })
+                || ((s[i] == '-' || s[i] == '+') && i > start && matches!(s[i - 1], 'e' | 'E')))
+        {
+            i += 1;
+        }
+        let mut value = 1.0;
+        if i > start {
+            let text: String = s[start..i].iter().collect();
+            value = text
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("{text:?} is not a number"))?;
+            if i < s.len() && s[i] == '*' {
+                i += 1;
+            }
+        }
+        // Point name.
+        let start = i;
+        while i < s.len() && (s[i].is_ascii_alphanumeric() || s[i] == '_') {
+            i += 1;
+        }
+        if i == start {
+            return Err(match s.get(i) {
+                Some(c) => format!("expected a point name at {c:?}"),
+                None => "expected a point name at the end".into(),
+            });
+        }
+        let name: String = s[start..i].iter().collect();
+        let p = points.iter().position(|q| *q == name).ok_or_else(|| {
+            format!(
+                "no point {name:?} in this model (its points: {})",
+                points.join(", ")
+            )
+        })?;
+        coef[p] += sign * value;
+        used[p] = true;
+    }
+    let terms: Vec<(usize, f64)> = (0..points.len())
+        .filter(|&p| used[p] && coef[p] != 0.0)
+        .map(|p| (p, coef[p]))
+        .collect();
+    if terms.is_empty() {
+        return Err("every coefficient is zero".into());
+    }
+    Ok(terms)
+}
+
+/// Resolves (name, expression) pairs against `model`'s points; the error names the feature
+/// (`features.NAME`), its expression and the allowed syntax.
+pub fn resolve<'a>(
+    pairs: impl IntoIterator<Item = (&'a str, &'a str)>,
+    model: ModelKind,
+) -> Result<Vec<Feature>, (String, String, String)> {
+    let points = model.point_names();
+    let mut out: Vec<Feature> = Vec::new();
+    for (name, expr) in pairs {
+        let key = format!("features.{name}");
+        let bad = |why: String| (key.clone(), format!("{expr:?}"), why);
+        if !valid_name(name) {
+            return Err(bad(
+                "a feature name is a letter or _ then letters, digits or _".into(),
+            ));
+        }
+        if points.contains(&name) || crate::runs_csv::LEADING_COLUMNS.contains(&name) {
+            return Err(bad(format!(
+                "{name:?} is already a column of runs.csv; choose another name"
+            )));
+        }
+        let terms = parse(expr, points).map_err(|why| {
+            bad(format!(
+                "{why}; allowed: {SYNTAX} ({}-DOF model)",
+                model.label()
+            ))
+        })?;
+        out.push(Feature {
+            name: name.to_string(),
+            expr: expr.to_string(),
+            terms,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const P: &[&str] = &["B11", "B21", "B12", "B22", "Bw11"];
+
+    #[test]
+    fn combinations_parse_with_their_coefficients() {
+        assert_eq!(parse("B11 - B12", P), Ok(vec![(0, 1.0), (2, -1.0)]));
+        assert_eq!(parse("0.5*B11+0.5 * B12", P), Ok(vec![(0, 0.5), (2, 0.5)]));
+        assert_eq!(parse("-2 Bw11 + B21", P), Ok(vec![(1, 1.0), (4, -2.0)]));
+        assert_eq!(
+            parse("1e-1*B11 + 2.5E+0*B22", P),
+            Ok(vec![(0, 0.1), (3, 2.5)])
+        );
+        assert_eq!(parse("B11 + B11 - B21", P), Ok(vec![(0, 2.0), (1, -1.0)]));
+    }
+
+    #[test]
+    fn bad_expressions_say_what_is_wrong() {
+        for (e, why) in [
+            ("", "empty"),
+            ("B11 -", "end"),
+            ("B11 B12", "expected + or -"),
+            ("B11 - X9", "no point \"X9\""),
+            ("B11 - B11", "zero"),
+            ("0.5.5*B11", "not a number"),
+            ("B11 * 2", "expected + or -"),
+            ("B11 - *B12", "point name"),
+        ] {
+            let err = parse(e, P).expect_err(e);
+            assert!(err.contains(why), "{e:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn every_default_parses_in_its_model() {
+        for m in [ModelKind::Dof15, ModelKind::Dof20] {
+            let f = resolve(defaults(m).iter().copied(), m).expect("defaults parse");
+            assert_eq!(f.len(), defaults(m).len());
+        }
+    }
+}
