@@ -49,6 +49,13 @@ pub enum Command {
         /// Also draw the accelerations to this SVG file.
         #[arg(long)]
         svg: Option<PathBuf>,
+        /// Integrate realization R of the scenario's sweep instead of its [run] (the same track,
+        /// vehicle and system as the sweep), each sample marked with the window it counts in.
+        #[arg(long, value_name = "R")]
+        realization: Option<u64>,
+        /// With --realization: the sweep's configuration (0 = healthy, in runs.csv's order).
+        #[arg(long, value_name = "K", requires = "realization")]
+        config: Option<usize>,
     },
     /// Regenerates the paper's Table 2 and Figs 13, 16–20 side by side with hers.
     Reproduce {
@@ -328,12 +335,28 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             };
             commands::rms::run(&scenario(&common, false, "")?, m, format(f), backend(&b))
         }
-        Command::Simulate { common, out, svg } => commands::simulate::run(
-            &scenario(&common, false, "")?,
-            &out,
-            svg.as_deref(),
-            &inputs(&common),
-        ),
+        Command::Simulate {
+            common,
+            out,
+            svg,
+            realization,
+            config,
+        } => {
+            let which = match realization {
+                Some(realization) => commands::simulate::Which::Sweep {
+                    config: config.unwrap_or(0),
+                    realization,
+                },
+                None => commands::simulate::Which::Run,
+            };
+            commands::simulate::run(
+                &scenario(&common, which != commands::simulate::Which::Run, "")?,
+                which,
+                &out,
+                svg.as_deref(),
+                &inputs(&common),
+            )
+        }
         Command::Reproduce { common, out } => {
             commands::reproduce::run(&scenario(&common, false, "")?, &out, &inputs(&common))
         }

@@ -1,5 +1,7 @@
 //! `railfault simulate`: one run's track input and accelerations, streamed to CSV (optionally
-//! drawn to SVG).
+//! drawn to SVG): the scenario's `[run]`, or with `--realization` one run of its sweep (the same
+//! track, vehicle, payload and system as a sweep of the scenario integrates), each sample marked
+//! with the RMS window it counts in.
 
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -8,6 +10,7 @@ use std::path::Path;
 use anyhow::Context;
 
 use crate::engine::reference::{self, History};
+use crate::engine::RunJob;
 use crate::files::{self, is_within};
 use crate::jobs;
 use crate::scenario::Scenario;
@@ -15,9 +18,23 @@ use crate::scenario::Scenario;
 /// Samples kept per point for the SVG (min and max of each bucket of the whole run).
 const SVG_BUCKETS: usize = 2000;
 
-/// Integrates the `[run]` configuration and writes every sample to `out` (and a chart to `svg`);
-/// `inputs` are files the command read (the scenario), which no output may replace.
-pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> anyhow::Result<()> {
+/// Which run `simulate` integrates: the `[run]` section, or configuration `config` ×
+/// realization `realization` of the sweep's plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Which {
+    Run,
+    Sweep { config: usize, realization: u64 },
+}
+
+/// Integrates the chosen run and writes every sample to `out` (and a chart to `svg`); `inputs`
+/// are files the command read (the scenario), which no output may replace.
+pub fn run(
+    sc: &Scenario,
+    which: Which,
+    out: &Path,
+    svg: Option<&Path>,
+    inputs: &[&Path],
+) -> anyhow::Result<()> {
     for (flag, p) in std::iter::once(("--out", out)).chain(svg.map(|s| ("--svg", s))) {
         for input in inputs {
             if is_within(p, input) {
@@ -37,17 +54,47 @@ pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> a
             );
         }
     }
-    let ss = jobs::run_state_space(sc)?;
-    let mut s = sc.clone();
-    s.run.window_s = 0.0;
-    let job = jobs::single_job(&s, &ss)?;
-    let names = sc.run.model.point_names();
+    let (job, names, windows) = match which {
+        Which::Run => {
+            let ss = jobs::run_state_space(sc)?;
+            let mut s = sc.clone();
+            s.run.window_s = 0.0;
+            (
+                jobs::single_job(&s, &ss)?,
+                sc.run.model.point_names(),
+                false,
+            )
+        }
+        Which::Sweep {
+            config,
+            realization,
+        } => (
+            sweep_job(sc, config, realization)?,
+            sc.sweep.model.point_names(),
+            true,
+        ),
+    };
+    let grid = job.grid;
+    let eval_end = grid.eval_start + grid.n_windows * grid.window_steps;
+    // The window a sample counts in (−1: before the evaluation, or after the last whole window).
+    let window_of = |step: usize| -> i64 {
+        if step >= grid.eval_start && step < eval_end {
+            ((step - grid.eval_start) / grid.window_steps) as i64
+        } else {
+            -1
+        }
+    };
+    let dt_s = job.system.dt_s;
 
     let tmp = files::temporary_sibling(out);
     let written = (|| -> anyhow::Result<(crate::engine::RunOutput, History)> {
         let file = fs::File::create(&tmp).with_context(|| format!("--out {}", out.display()))?;
         let mut w = BufWriter::new(file);
-        let mut head = String::from("t_s,eta1_m,eta2_m,eta3_m,eta4_m");
+        let mut head = String::from(if windows {
+            "t_s,window,eta1_m,eta2_m,eta3_m,eta4_m"
+        } else {
+            "t_s,eta1_m,eta2_m,eta3_m,eta4_m"
+        });
         if job.system.n_inputs() > 4 {
             // The cross-level h under wheelsets 1 and 2: rail k carries eta_j ∓ h_j.
             head += ",h1_m,h2_m";
@@ -64,6 +111,10 @@ pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> a
                 return;
             }
             let mut line = format!("{t}");
+            if windows {
+                let step = (t / dt_s).round() as usize;
+                line += &format!(",{}", window_of(step));
+            }
             for v in e {
                 line += &format!(",{v}");
             }
@@ -104,13 +155,40 @@ pub fn run(sc: &Scenario, out: &Path, svg: Option<&Path>, inputs: &[&Path]) -> a
         .zip(&rms)
         .map(|(n, v)| format!("{n} {v:.4}"))
         .collect();
+    let what = if windows {
+        "true (no sensor gain or noise: see vehicles.csv) RMS of window 0"
+    } else {
+        "RMS after the ramp"
+    };
     eprintln!(
-        "wrote {} ({} samples); RMS after the ramp [m/s²]: {}",
+        "wrote {} ({} samples); {what} [m/s²]: {}",
         out.display(),
         job.grid.n_steps,
         summary.join(", ")
     );
     Ok(())
+}
+
+/// The run of the sweep's plan at (`config`, `realization`), built as the sweep builds it
+/// ([`jobs::SweepJobs`]): refused, naming the range, outside the plan.
+fn sweep_job(sc: &Scenario, config: usize, realization: u64) -> anyhow::Result<RunJob> {
+    jobs::check_sweep(sc)?;
+    let mut plan = jobs::SweepJobs::new(sc);
+    let configs = plan.configs().len();
+    if config >= configs {
+        anyhow::bail!(
+            "--config {config}: the sweep has configurations 0 ..= {} (0 is the healthy one)",
+            configs - 1
+        );
+    }
+    let nr = sc.sweep.realizations as u64;
+    if realization >= nr {
+        anyhow::bail!(
+            "--realization {realization}: the sweep has realizations 0 ..= {} (sweep.realizations              = {nr})",
+            nr - 1
+        );
+    }
+    Ok(plan.run(config as u64 * nr + realization)?.job)
 }
 
 /// Keeps, per bucket of samples and point, the samples where the minimum and the maximum

@@ -106,6 +106,21 @@ impl Vehicle {
         g * g * mean_square + n * n
     }
 
+    /// A window's measured covariance from the true one (both packed, `engine::pairs` order):
+    /// g_i g_j C_ij + δ_ij n_i², so its diagonal is [`Self::measured`] bit for bit.
+    pub fn measured_covariance(&self, cov: &[f64]) -> Vec<f64> {
+        crate::engine::pairs(self.gain.len())
+            .zip(cov)
+            .map(|((i, j), &c)| {
+                if i == j {
+                    self.measured(i, c)
+                } else {
+                    self.gain[i] * self.gain[j] * c
+                }
+            })
+            .collect()
+    }
+
     /// The columns of vehicles.csv for `points`, after `vehicle`.
     pub fn columns(points: &[&str]) -> Vec<String> {
         let mut c: Vec<String> = DampingFactors::NAMES

@@ -131,93 +131,58 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     let total = first.manifest.configs * first.manifest.realizations;
     let windows = Windows::of(&sc)?;
     let nr = first.manifest.realizations;
+    for s in &shards {
+        if s.manifest.features != first.manifest.features
+            || s.manifest.covariance != first.manifest.covariance
+        {
+            return Err(SweepError::Conflict(format!(
+                "{} has the feature columns {:?} (covariance.csv: {}) but {} has {:?} ({}): \
+                 shards of one merge come from one kind of engine",
+                s.csv.display(),
+                s.manifest.features,
+                s.manifest.covariance,
+                first.csv.display(),
+                first.manifest.features,
+                first.manifest.covariance
+            )));
+        }
+    }
+    let columns = first.manifest.columns();
     let points = &first.manifest.points;
-    let head = runs_csv::header(points);
-    let mut names: Vec<&str> = runs_csv::LEADING_COLUMNS.to_vec();
-    names.extend(points.iter().map(String::as_str));
-
-    // Every row, keyed by (run index, window), checked against the plan.
-    let mut rows: HashMap<(u64, u64), (String, usize)> = HashMap::new();
-    for (si, s) in shards.iter().enumerate() {
-        let text = crate::files::read_capped(
-            &s.csv,
-            crate::files::max_table_bytes(),
-            "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
-        )?;
-        let text = String::from_utf8(text).map_err(|e| SweepError::Parse {
-            path: s.csv.clone(),
-            line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count() as u64,
-            message: "not UTF-8".into(),
-        })?;
-        if !text.starts_with(&head) {
-            return Err(SweepError::Parse {
-                path: s.csv.clone(),
-                line: 1,
-                message: format!("header does not match the manifest ({})", head.trim()),
-            });
-        }
-        if !text.ends_with('\n') {
-            return Err(SweepError::Parse {
-                path: s.csv.clone(),
-                line: text.lines().count() as u64,
-                message: "the last row is truncated; finish the shard with --resume first".into(),
-            });
-        }
-        for (i, line) in text.lines().enumerate().skip(1) {
-            let bad = |message: String| SweepError::Parse {
-                path: s.csv.clone(),
-                line: i as u64 + 1,
-                message,
-            };
-            let fields: Vec<&str> = line.split(',').collect();
-            let row = runs_csv::parse_fields(&fields, points.len())
-                .map_err(|e| bad(e.describe(&names, &fields)))?;
-            let run = row.config as u64 * nr + row.realization;
-            if row.realization >= nr || run >= total || row.window as u64 >= windows.of_run(run) {
-                return Err(bad(format!(
-                    "config {} realization {} window {} is not in the sweep's plan",
-                    row.config, row.realization, row.window
-                )));
-            }
-            if !s.shard.owns(run) {
-                return Err(bad(format!(
-                    "run {run} belongs to shard {}/{n}, not to this shard {}",
-                    run % n + 1,
-                    s.manifest.shard
-                )));
-            }
-            if let Some((_, other)) = rows.insert((run, row.window as u64), (line.to_string(), si))
-            {
-                return Err(SweepError::Conflict(format!(
-                    "overlapping rows: config {} realization {} window {} is in both {} and {}",
-                    row.config,
-                    row.realization,
-                    row.window,
-                    shards[other].csv.display(),
-                    s.csv.display()
-                )));
-            }
-        }
-    }
+    let head = runs_csv::header(&columns);
+    let mut names: Vec<String> = runs_csv::LEADING_COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    names.extend(columns.iter().cloned());
+    let runs_key = |f: &[&str]| {
+        runs_csv::parse_fields(f, columns.len()).map(|r| (r.config, r.realization, r.window))
+    };
+    let plan = Plan {
+        total,
+        nr,
+        n,
+        windows: &windows,
+    };
+    let rows = read_rows(&shards, "runs.csv", &head, &names, &plan, &runs_key)?;
+    let cov = if first.manifest.covariance {
+        let chead = runs_csv::covariance_header(points);
+        let mut cnames: Vec<String> = runs_csv::COVARIANCE_KEY_COLUMNS
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        cnames.extend(runs_csv::covariance_columns(points));
+        let cov_key = |f: &[&str]| {
+            runs_csv::parse_covariance_fields(f, points.len())
+                .map(|r| (r.config, r.realization, r.window))
+        };
+        let cfile = runs_csv::COVARIANCE_FILE;
+        let crows = read_rows(&shards, cfile, &chead, &cnames, &plan, &cov_key)?;
+        Some((chead, crows))
+    } else {
+        None
+    };
     let expected: u64 = (0..total).map(|r| windows.of_run(r)).sum();
-    if rows.len() as u64 != expected {
-        let missing = (0..total)
-            .flat_map(|r| (0..windows.of_run(r)).map(move |w| (r, w)))
-            .find(|k| !rows.contains_key(k))
-            .expect("fewer rows than planned, so one is missing");
-        return Err(SweepError::Conflict(format!(
-            "merge: {} of {expected} planned rows present; e.g. config {} realization {} window \
-             {} is missing (shard {}/{n}): finish that shard with --resume first",
-            rows.len(),
-            missing.0 / nr,
-            missing.0 % nr,
-            missing.1,
-            missing.0 % n + 1
-        )));
-    }
 
     // Refuse to replace an earlier merge of another scenario; the set refuses the rest.
     let old_manifest = out_dir.join("manifest.json");
@@ -235,13 +200,17 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     }
     let input_dirs: Vec<&Path> = shards.iter().map(|s| s.dir.as_path()).collect();
     let set = OutputSet::begin(out_dir, "merge", &input_dirs, &[])?;
-    let mut out = head;
-    for run in 0..total {
-        for w in 0..windows.of_run(run) {
-            out.push_str(&rows[&(run, w)].0);
-            out.push('\n');
+    let canonical = |head: String, rows: &HashMap<(u64, u64), (String, usize)>| {
+        let mut out = head;
+        for run in 0..total {
+            for w in 0..windows.of_run(run) {
+                out.push_str(&rows[&(run, w)].0);
+                out.push('\n');
+            }
         }
-    }
+        out
+    };
+    let out = canonical(head, &rows);
     let mut m = first.manifest.clone();
     m.shard = "1/1".into();
     m.rows_expected = expected;
@@ -253,6 +222,12 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         super::store::vehicles_csv(&sc).as_bytes(),
     )?;
     set.write("runs.csv", out.as_bytes())?;
+    if let Some((chead, crows)) = &cov {
+        set.write(
+            runs_csv::COVARIANCE_FILE,
+            canonical(chead.clone(), crows).as_bytes(),
+        )?;
+    }
     set.write("manifest.json", &m.to_json())?;
     set.commit()?;
     Ok(SweepSummary {
@@ -263,4 +238,117 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         backend: "merge of shards".into(),
         notes: Vec::new(),
     })
+}
+
+/// What the rows of a merge are checked against.
+struct Plan<'a> {
+    total: u64,
+    nr: u64,
+    n: u64,
+    windows: &'a Windows,
+}
+
+/// The (config, realization, window) key of a row's fields, or what is wrong with them.
+type RowKey<'a> = dyn Fn(&[&str]) -> Result<(u32, u64, u32), runs_csv::FieldError> + 'a;
+
+/// Every row of `file` (runs.csv or covariance.csv) of every shard, keyed by (run index,
+/// window), checked against the plan: the header, whole lines (a truncated last row is refused
+/// naming its line), each row's fields (`key` parses them), its shard, no overlap, and every
+/// planned row present.
+fn read_rows(
+    shards: &[Input],
+    file: &str,
+    head: &str,
+    names: &[String],
+    plan: &Plan,
+    key: &RowKey,
+) -> Result<HashMap<(u64, u64), (String, usize)>, SweepError> {
+    let (total, nr, n, windows) = (plan.total, plan.nr, plan.n, plan.windows);
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let mut rows: HashMap<(u64, u64), (String, usize)> = HashMap::new();
+    for (si, s) in shards.iter().enumerate() {
+        let path = s.dir.join(file);
+        if !path.exists() {
+            return Err(SweepError::Conflict(format!(
+                "{}: missing; its manifest says the shard has one",
+                path.display()
+            )));
+        }
+        let text = crate::files::read_capped(
+            &path,
+            crate::files::max_table_bytes(),
+            "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+        )?;
+        let text = String::from_utf8(text).map_err(|e| SweepError::Parse {
+            path: path.clone(),
+            line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count() as u64,
+            message: "not UTF-8".into(),
+        })?;
+        if !text.starts_with(head) {
+            return Err(SweepError::Parse {
+                path: path.clone(),
+                line: 1,
+                message: format!("header does not match the manifest ({})", head.trim()),
+            });
+        }
+        if !text.ends_with('\n') {
+            return Err(SweepError::Parse {
+                path: path.clone(),
+                line: text.lines().count() as u64,
+                message: "the last row is truncated; finish the shard with --resume first".into(),
+            });
+        }
+        for (i, line) in text.lines().enumerate().skip(1) {
+            let bad = |message: String| SweepError::Parse {
+                path: path.clone(),
+                line: i as u64 + 1,
+                message,
+            };
+            let fields: Vec<&str> = line.split(',').collect();
+            let (config, realization, window) =
+                key(&fields).map_err(|e| bad(e.describe(&names, &fields)))?;
+            let run = config as u64 * nr + realization;
+            if realization >= nr || run >= total || window as u64 >= windows.of_run(run) {
+                return Err(bad(format!(
+                    "config {config} realization {realization} window {window} is not in the \
+                     sweep's plan"
+                )));
+            }
+            if !s.shard.owns(run) {
+                return Err(bad(format!(
+                    "run {run} belongs to shard {}/{n}, not to this shard {}",
+                    run % n + 1,
+                    s.manifest.shard
+                )));
+            }
+            if let Some((_, other)) = rows.insert((run, window as u64), (line.to_string(), si)) {
+                return Err(SweepError::Conflict(format!(
+                    "overlapping rows: config {config} realization {realization} window {window} \
+                     is in both {} and {}",
+                    shards[other].dir.join(file).display(),
+                    path.display()
+                )));
+            }
+        }
+    }
+    let expected: u64 = (0..total).map(|r| windows.of_run(r)).sum();
+    if rows.len() as u64 != expected {
+        let missing = (0..total)
+            .flat_map(|r| (0..windows.of_run(r)).map(move |w| (r, w)))
+            .find(|k| !rows.contains_key(k))
+            .expect("fewer rows than planned, so one is missing");
+        return Err(SweepError::Conflict(format!(
+            "merge: {} of {expected} planned rows of {file} present; e.g. config {} realization \
+             {} window {} is missing (shard {}/{n}): finish that shard with --resume first",
+            rows.len(),
+            missing.0 / nr,
+            missing.0 % nr,
+            missing.1,
+            missing.0 % n + 1
+        )));
+    }
+    Ok(rows)
 }

@@ -128,8 +128,22 @@ pub fn run_sweep(
         total,
     };
     let windows = Windows::of(sc)?;
-    let manifest = Manifest::new(sc, opts.shard, mine, &windows);
-    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, mine, &windows, opts)?;
+    // The named features need the window covariance: an engine without it (the GPU engine)
+    // writes neither covariance.csv nor the built-in features, and refuses the scenario's own.
+    let covariance = backend.covariance();
+    let features = if covariance {
+        sc.features()
+            .map_err(|e| SweepError::Conflict(e.to_string()))?
+    } else if sc.has_own_features() {
+        return Err(SweepError::Conflict(format!(
+            "{}: the engine does not accumulate the window covariance that the scenario's              [features] need; use --backend cpu",
+            backend.describe()
+        )));
+    } else {
+        Vec::new()
+    };
+    let manifest = Manifest::new(sc, opts.shard, mine, &windows, &features, covariance);
+    let mut file = RunsFile::open(opts.out_dir, sc, &manifest, features, mine, &windows, opts)?;
     let done_runs = file.completed_runs();
     (opts.progress)(done_runs, mine.len());
     let batch = sc.sweep.batch.max(backend.batch_hint()).max(1) as u64;

@@ -1,11 +1,13 @@
-//! The sweep's folder: `runs.csv` (whole rows appended per batch), `scenario.toml` (the resolved
-//! scenario) and `manifest.json` (version, seed, scenario hash, shard, rows expected, and
-//! whether the sweep is complete).
+//! The sweep's folder: `runs.csv` (whole rows appended per batch), `covariance.csv` (the window
+//! covariance of the same rows, where the engine accumulates it), `scenario.toml` (the resolved
+//! scenario) and `manifest.json` (version, seed, scenario hash, shard, points, features, rows
+//! expected, and whether the sweep is complete).
 //!
-//! Every file but runs.csv is written to a temporary file and renamed. runs.csv only ever grows
-//! by whole batches; a failed write is rolled back to the last whole batch, and on `--resume`
-//! every kept row is validated (field count, UTF-8, finite numbers, plan order) and the file is
-//! cut back to the last valid complete run, which the summary reports.
+//! Every other file is written to a temporary file and renamed. runs.csv and covariance.csv only
+//! ever grow by whole batches, together; a failed write is rolled back to the last whole batch
+//! in both, and on `--resume` every kept row of both is validated (field count, UTF-8, finite
+//! numbers, plan order) and both are cut back to the last valid complete run they share, which
+//! the summary reports.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -17,7 +19,8 @@ use super::{Shard, ShardRuns, SweepError, SweepOptions, Windows};
 use crate::engine::RunOutput;
 use crate::files::{is_within, write_atomic, DirLock, LOCK_FILE};
 use crate::jobs::{configurations, PlannedRun, SweepJobs};
-use crate::runs_csv::{self, RunRow};
+use crate::runs_csv::{self, CovarianceRow, RunRow, COVARIANCE_FILE};
+use crate::scenario::features::Feature;
 use crate::scenario::Scenario;
 
 /// `manifest.json`.
@@ -28,6 +31,13 @@ pub struct Manifest {
     pub seed: u64,
     pub model: String,
     pub points: Vec<String>,
+    /// The named features, the runs.csv columns after the points (absent in folders of earlier
+    /// versions: none).
+    #[serde(default)]
+    pub features: Vec<String>,
+    /// Whether covariance.csv is written beside runs.csv (not by the GPU engine yet).
+    #[serde(default)]
+    pub covariance: bool,
     pub configs: u64,
     pub realizations: u64,
     /// "K/N".
@@ -53,7 +63,15 @@ pub fn scenario_hash(sc: &Scenario) -> String {
 
 impl Manifest {
     /// The manifest of `sc`'s sweep (or one shard of it).
-    pub(crate) fn new(sc: &Scenario, shard: Shard, runs: ShardRuns, windows: &Windows) -> Self {
+    /// With `features` written after the points, and covariance.csv if `covariance`.
+    pub(crate) fn new(
+        sc: &Scenario,
+        shard: Shard,
+        runs: ShardRuns,
+        windows: &Windows,
+        features: &[Feature],
+        covariance: bool,
+    ) -> Self {
         Self {
             railfault_version: env!("CARGO_PKG_VERSION").to_string(),
             scenario_hash: scenario_hash(sc),
@@ -66,6 +84,8 @@ impl Manifest {
                 .iter()
                 .map(|s| s.to_string())
                 .collect(),
+            features: features.iter().map(|f| f.name.clone()).collect(),
+            covariance,
             configs: configurations(sc).len() as u64,
             realizations: sc.sweep.realizations as u64,
             shard: format!("{}/{}", shard.k, shard.n),
@@ -73,6 +93,11 @@ impl Manifest {
             rows_expected: (0..runs.len()).map(|j| windows.of_run(runs.get(j))).sum(),
             complete: Some(false),
         }
+    }
+
+    /// The runs.csv columns after the leading ones: the points, then the features.
+    pub fn columns(&self) -> Vec<String> {
+        self.points.iter().chain(&self.features).cloned().collect()
     }
 
     /// The shard count N of "K/N".
@@ -141,7 +166,7 @@ pub fn is_sweep_of(dir: &Path, sc: &Scenario) -> Result<bool, SweepError> {
 /// this to its own earlier output; never to a folder another process holds).
 pub fn retire(dir: &Path) -> Result<(), SweepError> {
     let _lock = DirLock::acquire(dir)?;
-    for f in ["manifest.json", "runs.csv"] {
+    for f in ["manifest.json", "runs.csv", COVARIANCE_FILE] {
         match fs::remove_file(dir.join(f)) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(&dir.join(f))(e)),
             _ => {}
@@ -194,11 +219,19 @@ pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
     Ok(None)
 }
 
-/// runs.csv opened for appending, with the folder locked.
+/// covariance.csv opened for appending beside runs.csv.
+struct CovFile {
+    path: PathBuf,
+    file: File,
+}
+
+/// runs.csv (and covariance.csv) opened for appending, with the folder locked.
 pub struct RunsFile {
     dir: PathBuf,
     path: PathBuf,
     file: File,
+    cov: Option<CovFile>,
+    features: Vec<Feature>,
     manifest: Manifest,
     completed: u64,
     rows: u64,
@@ -206,13 +239,27 @@ pub struct RunsFile {
     _lock: DirLock,
 }
 
+/// Opens `path` for writing at its end after cutting it to `keep` bytes.
+fn open_at(path: &Path, keep: u64) -> Result<File, SweepError> {
+    let mut file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(io(path))?;
+    file.set_len(keep).map_err(io(path))?;
+    file.seek(SeekFrom::End(0)).map_err(io(path))?;
+    Ok(file)
+}
+
 impl RunsFile {
     /// Prepares `dir` for the sweep described by `manifest` (runs `mine`, with `windows`
-    /// rows each); with `resume`, keeps the valid complete runs already there and cuts the rest.
+    /// rows each, and `features` after the points); with `resume`, keeps the valid complete runs
+    /// already there (in runs.csv and covariance.csv alike) and cuts the rest.
     pub(crate) fn open(
         dir: &Path,
         sc: &Scenario,
         manifest: &Manifest,
+        features: Vec<Feature>,
         mine: ShardRuns,
         windows: &Windows,
         opts: &SweepOptions,
@@ -221,7 +268,10 @@ impl RunsFile {
         let lock = DirLock::acquire(dir)?;
         let mpath = dir.join("manifest.json");
         let path = dir.join("runs.csv");
-        let head = runs_csv::header(&manifest.points);
+        let cpath = dir.join(COVARIANCE_FILE);
+        let columns = manifest.columns();
+        let head = runs_csv::header(&columns);
+        let chead = runs_csv::covariance_header(&manifest.points);
         let ours = mpath.exists();
         for input in opts.inputs {
             if is_within(input, dir) && !ours {
@@ -253,6 +303,20 @@ impl RunsFile {
                     dir.display()
                 )));
             }
+            if path.exists() && old.covariance != manifest.covariance {
+                let (had, has) = if old.covariance {
+                    ("with", "an engine without it (the GPU engine)")
+                } else {
+                    ("without", "an engine with it")
+                };
+                return Err(SweepError::Conflict(format!(
+                    "{} was started {had} the window covariance (covariance.csv and the feature \
+                     columns); this resume runs on {has}: resume it with the backend it was \
+                     started on (--backend {})",
+                    dir.display(),
+                    if old.covariance { "cpu" } else { "gpu" }
+                )));
+            }
         } else if path.exists() {
             return Err(SweepError::Conflict(format!(
                 "{} has a runs.csv without manifest.json (not written by this sweep); choose \
@@ -266,27 +330,79 @@ impl RunsFile {
         write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
         write_atomic(&dir.join(VEHICLES_FILE), vehicles_csv(sc).as_bytes())?;
         let mut notes = Vec::new();
-        let (completed, rows, keep) = if path.exists() {
-            let scan = scan_existing(&path, &head, sc, mine, windows, manifest.points.len())?;
+        let n_cols = columns.len();
+        let n_points = manifest.points.len();
+        let runs_key = |fields: &[&str]| -> Result<Key, runs_csv::FieldError> {
+            let r = runs_csv::parse_fields(fields, n_cols)?;
+            Ok(Key {
+                config: r.config,
+                realization: r.realization,
+                window: r.window,
+                damping: Some(r.damping),
+            })
+        };
+        let cov_key = |fields: &[&str]| -> Result<Key, runs_csv::FieldError> {
+            let r = runs_csv::parse_covariance_fields(fields, n_points)?;
+            Ok(Key {
+                config: r.config,
+                realization: r.realization,
+                window: r.window,
+                damping: None,
+            })
+        };
+        let mut names: Vec<String> = runs_csv::LEADING_COLUMNS
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        names.extend(columns.iter().cloned());
+        let mut cnames: Vec<String> = runs_csv::COVARIANCE_KEY_COLUMNS
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        cnames.extend(runs_csv::covariance_columns(&manifest.points));
+        let plan = Plan { sc, mine, windows };
+        let (completed, rows, keep, ckeep) = if path.exists() {
+            let mut scan = scan_existing(&path, &head, &plan, &names, u64::MAX, &runs_key)?;
+            let mut ckeep = None;
+            if manifest.covariance {
+                if !cpath.exists() {
+                    write_atomic(&cpath, chead.as_bytes())?;
+                }
+                let cscan = scan_existing(&cpath, &chead, &plan, &cnames, scan.runs, &cov_key)?;
+                if cscan.runs < scan.runs {
+                    scan = scan_existing(&path, &head, &plan, &names, cscan.runs, &runs_key)?;
+                }
+                if let Some(note) = cscan.cut {
+                    notes.push(note);
+                }
+                ckeep = Some(cscan.keep);
+            }
             if let Some(note) = scan.cut {
                 notes.push(note);
             }
-            (scan.runs, scan.rows, scan.keep)
+            (scan.runs, scan.rows, scan.keep, ckeep)
         } else {
             write_atomic(&path, head.as_bytes())?;
-            (0, 0, head.len() as u64)
+            let ckeep = manifest.covariance.then(|| chead.len() as u64);
+            if manifest.covariance {
+                write_atomic(&cpath, chead.as_bytes())?;
+            }
+            (0, 0, head.len() as u64, ckeep)
         };
-        let mut file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .open(&path)
-            .map_err(io(&path))?;
-        file.set_len(keep).map_err(io(&path))?;
-        file.seek(SeekFrom::End(0)).map_err(io(&path))?;
+        let file = open_at(&path, keep)?;
+        let cov = match ckeep {
+            Some(k) => Some(CovFile {
+                file: open_at(&cpath, k)?,
+                path: cpath,
+            }),
+            None => None,
+        };
         Ok(Self {
             dir: dir.to_path_buf(),
             path,
             file,
+            cov,
+            features,
             manifest,
             completed,
             rows,
@@ -312,8 +428,8 @@ impl RunsFile {
         &self.notes
     }
 
-    /// Appends the rows of one batch as one write; on failure the file is cut back to its
-    /// length before the batch, so only whole rows remain.
+    /// Appends the rows of one batch as one write to each file; on failure both are cut back
+    /// to their length before the batch, so only whole rows of whole runs remain.
     pub fn append(
         &mut self,
         factory: &SweepJobs,
@@ -321,42 +437,96 @@ impl RunsFile {
         outputs: &[RunOutput],
     ) -> Result<(), SweepError> {
         let mut buf = String::new();
+        let mut cbuf = String::new();
         let mut rows = 0;
-        for (p, out) in runs.iter().zip(outputs) {
-            let damping = factory.configs()[p.config].damping.as_array();
-            let vehicle = &factory.vehicles()[p.draw.vehicle_index as usize];
+        let p = self.manifest.points.len();
+        for (p_run, out) in runs.iter().zip(outputs) {
+            let damping = factory.configs()[p_run.config].damping.as_array();
+            let vehicle = &factory.vehicles()[p_run.draw.vehicle_index as usize];
+            let cov = match (&self.cov, &out.covariance) {
+                (None, _) => None,
+                (Some(_), Some(c)) => Some(c),
+                (Some(_), None) => {
+                    return Err(SweepError::Conflict(
+                        "the engine returned no window covariance for a sweep that writes \
+                         covariance.csv"
+                            .into(),
+                    ))
+                }
+            };
             for (w, ms) in out.mean_square.iter().enumerate() {
+                let mut rms: Vec<f64> = ms
+                    .iter()
+                    .enumerate()
+                    .map(|(q, v)| vehicle.measured(q, *v).sqrt())
+                    .collect();
+                if let Some(cov) = cov {
+                    let measured = vehicle.measured_covariance(&cov[w]);
+                    // Clamped: where a combination cancels (left minus right of identical
+                    // points) rounding may leave wᵀCw a hair below zero.
+                    rms.extend(self.features.iter().map(|f| {
+                        crate::engine::combination_mean_square(&measured, p, &f.terms)
+                            .max(0.0)
+                            .sqrt()
+                    }));
+                    CovarianceRow {
+                        config: p_run.config as u32,
+                        realization: p_run.realization,
+                        vehicle: p_run.draw.vehicle_index,
+                        window: w as u32,
+                        cov: measured,
+                    }
+                    .write_to(&mut cbuf);
+                }
                 RunRow {
-                    config: p.config as u32,
-                    realization: p.realization,
-                    vehicle: p.draw.vehicle_index,
+                    config: p_run.config as u32,
+                    realization: p_run.realization,
+                    vehicle: p_run.draw.vehicle_index,
                     window: w as u32,
                     damping,
-                    sigma_mm: p.draw.sigma_mm,
-                    speed_kmh: p.draw.speed_kmh,
-                    payload_kg: p.draw.payload_kg,
-                    rms: ms
-                        .iter()
-                        .enumerate()
-                        .map(|(q, v)| vehicle.measured(q, *v).sqrt())
-                        .collect(),
+                    sigma_mm: p_run.draw.sigma_mm,
+                    speed_kmh: p_run.draw.speed_kmh,
+                    payload_kg: p_run.draw.payload_kg,
+                    rms,
                 }
                 .write_to(&mut buf);
                 rows += 1;
             }
         }
         let before = self.file.stream_position().map_err(io(&self.path))?;
+        let cbefore = match &mut self.cov {
+            Some(c) => Some(c.file.stream_position().map_err(io(&c.path))?),
+            None => None,
+        };
+        let rollback = |this: &mut Self| {
+            let _ = this.file.set_len(before);
+            let _ = this.file.seek(SeekFrom::Start(before));
+            if let (Some(c), Some(cb)) = (&mut this.cov, cbefore) {
+                let _ = c.file.set_len(cb);
+                let _ = c.file.seek(SeekFrom::Start(cb));
+            }
+        };
         let res = self
             .file
             .write_all(buf.as_bytes())
             .and_then(|_| self.file.flush());
         if let Err(e) = res {
-            let _ = self.file.set_len(before);
-            let _ = self.file.seek(SeekFrom::Start(before));
+            rollback(self);
             return Err(SweepError::Io {
                 path: self.path.clone(),
                 source: e,
             });
+        }
+        if let Some(c) = &mut self.cov {
+            let res = c
+                .file
+                .write_all(cbuf.as_bytes())
+                .and_then(|_| c.file.flush());
+            if let Err(e) = res {
+                let path = c.path.clone();
+                rollback(self);
+                return Err(SweepError::Io { path, source: e });
+            }
         }
         self.completed += runs.len() as u64;
         self.rows += rows;
@@ -366,13 +536,16 @@ impl RunsFile {
     /// Marks the sweep complete in its manifest (after the last row is on disk).
     pub fn finish(&mut self) -> Result<(), SweepError> {
         self.file.sync_all().map_err(io(&self.path))?;
+        if let Some(c) = &self.cov {
+            c.file.sync_all().map_err(io(&c.path))?;
+        }
         self.manifest.complete = Some(true);
         write_atomic(&self.dir.join("manifest.json"), &self.manifest.to_json())?;
         Ok(())
     }
 }
 
-/// What [`scan_existing`] keeps of a runs.csv.
+/// What [`scan_existing`] keeps of a runs.csv or covariance.csv.
 struct Scan {
     runs: u64,
     rows: u64,
@@ -382,17 +555,34 @@ struct Scan {
     cut: Option<String>,
 }
 
-/// Reads an existing runs.csv and validates every row against the plan: the header, then for
-/// each run of `mine` its `windows` rows in order, each with the right key and damping and
-/// finite non-negative values. Everything from the first row that fails (or the first
-/// incomplete run) on is cut.
+/// What a scan checks of a row against the plan.
+struct Key {
+    config: u32,
+    realization: u64,
+    window: u32,
+    /// runs.csv rows carry their damping; covariance.csv rows do not.
+    damping: Option<[f64; 4]>,
+}
+
+/// The plan the kept rows are checked against.
+struct Plan<'a> {
+    sc: &'a Scenario,
+    mine: ShardRuns,
+    windows: &'a Windows,
+}
+
+/// Reads an existing runs.csv (or covariance.csv: `parse` reads a row's key) and validates
+/// every row against the plan: the header, then for each run of `plan.mine` its rows in order,
+/// each with the right key (and damping) and finite values, at most `max_runs` runs.
+/// Everything from the first row that fails (or the first incomplete run, or the first run past
+/// `max_runs`) on is cut.
 fn scan_existing(
     path: &Path,
     head: &str,
-    sc: &Scenario,
-    mine: ShardRuns,
-    windows: &Windows,
-    n_points: usize,
+    plan: &Plan,
+    names: &[String],
+    max_runs: u64,
+    parse: &dyn Fn(&[&str]) -> Result<Key, runs_csv::FieldError>,
 ) -> Result<Scan, SweepError> {
     let mut bytes = Vec::new();
     File::open(path)
@@ -408,11 +598,10 @@ fn scan_existing(
             ),
         });
     }
+    let (sc, mine, windows) = (plan.sc, plan.mine, plan.windows);
     let configs = configurations(sc);
     let nr = sc.sweep.realizations as u64;
-    let mut names: Vec<&str> = runs_csv::LEADING_COLUMNS.to_vec();
-    let points = sc.sweep.model.point_names();
-    names.extend_from_slice(points);
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let mut pos = head.len();
     let mut line_no = 1u64;
     let mut scan = Scan {
@@ -431,13 +620,20 @@ fn scan_existing(
             problem = Some((line_no, "more rows than the sweep plans".into()));
             break;
         }
+        if scan.runs >= max_runs {
+            problem = Some((
+                line_no,
+                format!("the other table of the folder holds only {max_runs} complete runs"),
+            ));
+            break;
+        }
         let i = mine.get(scan.runs);
         let Ok(line) = std::str::from_utf8(raw) else {
             problem = Some((line_no, "not UTF-8".into()));
             break;
         };
         let fields: Vec<&str> = line.split(',').collect();
-        let row = match runs_csv::parse_fields(&fields, n_points) {
+        let row = match parse(&fields) {
             Ok(r) => r,
             Err(e) => {
                 problem = Some((line_no, e.describe(&names, &fields)));
@@ -457,10 +653,13 @@ fn scan_existing(
             ));
             break;
         }
-        if row.damping != want_damping {
+        if row.damping.is_some_and(|d| d != want_damping) {
             problem = Some((
                 line_no,
-                format!("damping {:?} is not configuration {config}'s", row.damping),
+                format!(
+                    "damping {:?} is not configuration {config}'s",
+                    row.damping.unwrap_or_default()
+                ),
             ));
             break;
         }
