@@ -6,7 +6,8 @@
 //! random phases is Σ_k U_k² |Σ_j H_j e^{−iΩ_k d_j}|² / 2 — what the Monte Carlo mean of the
 //! time-domain mean square converges to. Where the rails differ, the cross-level h enters the
 //! inputs 4 and 5 (under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]); being
-//! independent of η, its lines add their own mean square.
+//! independent of η, its lines add their own mean square. The same sums over products of two
+//! points' phasors give the stationary covariance ([`stationary_covariance`]).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
@@ -117,6 +118,41 @@ pub fn stationary_mean_square(
         add(cross_level_gains(ss, w, speed_mps, delays_m), u);
     }
     ms
+}
+
+/// Exact stationary covariance E[y_i y_j] of every pair of points i ≤ j ((m/s²)², packed as
+/// [`super::pair_index`]): Σ_k U_k² Re(g_ik conj(g_jk)) / 2 over the centreline lines plus, if
+/// given, the cross-level lines — what the Monte Carlo mean of the window covariance converges
+/// to. Its diagonal is [`stationary_mean_square`] bit for bit, so the expected mean square of a
+/// combination wᵀy is [`super::combination_mean_square`] of it.
+pub fn stationary_covariance(
+    ss: &StateSpace,
+    centreline: (&[f64], &[f64]),
+    cross_level: Option<(&[f64], &[f64])>,
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+) -> Vec<f64> {
+    let p = ss.n_outputs();
+    let mut cov = vec![0.0; super::pair_count(p)];
+    let mut add = |gains: Vec<DVector<Complex<f64>>>, amp: &[f64]| {
+        for (g, u) in gains.iter().zip(amp) {
+            for ((i, j), v) in super::pairs(p).zip(cov.iter_mut()) {
+                *v += if i == j {
+                    0.5 * u * u * g[i].norm_sqr()
+                } else {
+                    0.5 * u * u * (g[i] * g[j].conj()).re
+                };
+            }
+        }
+    };
+    add(
+        line_gains(ss, centreline.0, speed_mps, delays_m),
+        centreline.1,
+    );
+    if let Some((w, u)) = cross_level {
+        add(cross_level_gains(ss, w, speed_mps, delays_m), u);
+    }
+    cov
 }
 
 /// The closed-form steady state of one realization (ramp ignored), sampled at t = n·dt for n in

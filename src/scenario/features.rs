@@ -27,16 +27,19 @@ pub struct Feature {
 }
 
 /// The built-in features of each model (used where the scenario has no `[features]` section).
-/// 20-DOF: the front bogie frame's roll above each wheelset (left minus right), its pitch and
-/// twist, the axle boxes' left-minus-right differences, front minus rear bogie bounce, and the
-/// carbody's front minus rear. 15-DOF (no roll): pitch, front/rear and carbody.
+/// 20-DOF: the front bogie frame's roll above each wheelset (left minus right) and its pitch,
+/// the twist at the axle boxes (the frame is rigid: its own B11 − B12 − B21 + B22 is zero), the
+/// axle boxes' left-minus-right differences, front minus rear bogie bounce, and the carbody's
+/// front minus rear. 15-DOF (no roll): pitch, front/rear and carbody.
 pub fn defaults(model: ModelKind) -> &'static [(&'static str, &'static str)] {
     match model {
         ModelKind::Dof20 => &[
             ("roll1", "B11 - B12"),
             ("roll2", "B21 - B22"),
             ("pitch", "0.5*B11 + 0.5*B12 - 0.5*B21 - 0.5*B22"),
-            ("twist", "B11 - B12 - B21 + B22"),
+            // The frame is rigid, so B11 − B12 − B21 + B22 is identically zero; the twist is the
+            // wheelsets' (the track's), seen at the axle boxes.
+            ("twist", "Bw11 - Bw12 - Bw21 + Bw22"),
             ("box_roll1", "Bw11 - Bw12"),
             ("box_roll2", "Bw21 - Bw22"),
             (

@@ -2,6 +2,7 @@
 mod batched;
 mod cli;
 mod common;
+mod explorer;
 mod faults;
 mod fleet;
 mod gpu;
