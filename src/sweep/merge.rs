@@ -200,7 +200,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     }
     let input_dirs: Vec<&Path> = shards.iter().map(|s| s.dir.as_path()).collect();
     let set = OutputSet::begin(out_dir, "merge", &input_dirs, &[])?;
-    let canonical = |head: String, rows: &HashMap<(u64, u64), (String, usize)>| {
+    let canonical = |head: String, rows: &Rows| {
         let mut out = head;
         for run in 0..total {
             for w in 0..windows.of_run(run) {
@@ -248,6 +248,9 @@ struct Plan<'a> {
     windows: &'a Windows,
 }
 
+/// Each row's text and the index of its shard, by (run index, window).
+type Rows = HashMap<(u64, u64), (String, usize)>;
+
 /// The (config, realization, window) key of a row's fields, or what is wrong with them.
 type RowKey<'a> = dyn Fn(&[&str]) -> Result<(u32, u64, u32), runs_csv::FieldError> + 'a;
 
@@ -262,10 +265,10 @@ fn read_rows(
     names: &[String],
     plan: &Plan,
     key: &RowKey,
-) -> Result<HashMap<(u64, u64), (String, usize)>, SweepError> {
+) -> Result<Rows, SweepError> {
     let (total, nr, n, windows) = (plan.total, plan.nr, plan.n, plan.windows);
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let mut rows: HashMap<(u64, u64), (String, usize)> = HashMap::new();
+    let mut rows: Rows = HashMap::new();
     for (si, s) in shards.iter().enumerate() {
         let path = s.dir.join(file);
         if !path.exists() {

@@ -383,7 +383,7 @@ impl RunsFile {
             (scan.runs, scan.rows, scan.keep, ckeep)
         } else {
             write_atomic(&path, head.as_bytes())?;
-            let ckeep = manifest.covariance.then(|| chead.len() as u64);
+            let ckeep = manifest.covariance.then_some(chead.len() as u64);
             if manifest.covariance {
                 write_atomic(&cpath, chead.as_bytes())?;
             }

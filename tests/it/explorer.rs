@@ -410,3 +410,78 @@ fn scenario_features_are_columns_and_bad_ones_are_exit_2() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("realizations 0 ..="), "{}", text(&o));
 }
+
+/// Guards covariance.csv under the sweep folder's rules: shards merged give the one-shot
+/// covariance.csv byte for byte; a shard whose covariance.csv lost the end of its last row is
+/// refused naming the file and line (exit 2); a resume after covariance.csv was cut mid-run
+/// cuts runs.csv back to the runs both hold, says so, and completes both to the one-shot bytes.
+#[test]
+fn covariance_csv_merges_resumes_and_refuses_a_torn_shard() {
+    let d = scratch("explorer-merge");
+    let one = d.join("one");
+    assert!(sweep(&one, &[]).status.success());
+    let read = |p: &std::path::Path| std::fs::read(p).unwrap();
+    let cfile = railfault::runs_csv::COVARIANCE_FILE;
+    let mut shards = Vec::new();
+    for k in 1..=2 {
+        let s = d.join(format!("s{k}"));
+        let o = sweep(&s, &["--shard", &format!("{k}/2")]);
+        assert!(o.status.success(), "{}", text(&o));
+        shards.push(s);
+    }
+    let merged = d.join("merged");
+    let (s1, s2) = (shards[0].join("runs.csv"), shards[1].join("runs.csv"));
+    let o = run(&[
+        "merge",
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(read(&merged.join(cfile)), read(&one.join(cfile)));
+    assert_eq!(read(&merged.join("runs.csv")), read(&one.join("runs.csv")));
+
+    // A torn last row in one shard's covariance.csv.
+    let torn = shards[1].join(cfile);
+    let body = read(&torn);
+    let lines = body.iter().filter(|&&b| b == b'\n').count();
+    std::fs::write(&torn, &body[..body.len() - 7]).unwrap();
+    let o = run(&[
+        "merge",
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        "--out",
+        d.join("m2").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let msg = text(&o);
+    assert!(
+        msg.contains(&format!("{cfile} line {lines}")) && msg.contains("truncated"),
+        "{msg}"
+    );
+
+    // Resume after covariance.csv lost part of a run: both files are cut to the runs they
+    // share and completed.
+    let res = d.join("resume");
+    assert!(sweep(&res, &[]).status.success());
+    let cpath = res.join(cfile);
+    let body = read(&cpath);
+    let cut = body.len() * 2 / 3;
+    std::fs::write(&cpath, &body[..cut]).unwrap();
+    let o = run(&{
+        // Not quiet: the cut is reported.
+        let mut a = crate::cli::sweep_args(res.to_str().unwrap(), &[]);
+        a.retain(|x| *x != "--quiet");
+        a.push("--resume");
+        a
+    });
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("cut") && text(&o).contains(cfile),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(read(&cpath), read(&one.join(cfile)));
+    assert_eq!(read(&res.join("runs.csv")), read(&one.join("runs.csv")));
+}
