@@ -642,15 +642,33 @@ fn a_failing_writer_keeps_the_rows_already_written() {
     let o = Command::new("sh").args(["-c", &script]).output().unwrap();
     let msg = text(&o);
     assert_eq!(o.status.code(), Some(2), "{msg}");
-    assert!(msg.contains("runs.csv"), "{msg}");
+    // covariance.csv, the larger file, may be the one the limit stops first.
+    assert!(
+        msg.contains("runs.csv") || msg.contains("covariance.csv"),
+        "{msg}"
+    );
+    let cov =
+        |d: &Path| std::fs::read_to_string(d.join(railfault::runs_csv::COVARIANCE_FILE)).unwrap();
     let partial = rows(&out);
     assert!(partial.ends_with('\n'), "a torn row was left behind");
     assert!(rows(&reference).starts_with(&partial));
+    let partial_cov = cov(&out);
+    assert!(
+        partial_cov.ends_with('\n'),
+        "a torn covariance row was left behind"
+    );
+    assert!(cov(&reference).starts_with(&partial_cov));
+    assert_eq!(
+        partial.lines().count(),
+        partial_cov.lines().count(),
+        "both tables keep the same whole batches"
+    );
     let mut again: Vec<&str> = args.iter().map(String::as_str).collect();
     again.push("--resume");
     let o = run(&again);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(rows(&reference), rows(&out));
+    assert_eq!(cov(&reference), cov(&out));
 }
 
 #[test]

@@ -396,7 +396,9 @@ fn sensors_measure_gain_squared_times_mean_square_plus_noise_squared() {
     let vh = &veh[0];
     let m = csv_rows(&measured.join("runs.csv"));
     let t = csv_rows(&perfect.join("runs.csv"));
-    let points: Vec<String> = m[0][11..].to_vec();
+    // The point columns; the named features after them are checked in tests/it/explorer.rs.
+    let n_points = ModelKind::Dof20.point_names().len();
+    let points: Vec<String> = m[0][11..11 + n_points].to_vec();
     assert_eq!(points, ModelKind::Dof20.point_names());
     for (rm, rt) in m[1..].iter().zip(&t[1..]) {
         assert_eq!(rm[..11], rt[..11]);

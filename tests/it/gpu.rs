@@ -598,7 +598,18 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
     let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
     let (g, c) = (read("gpu"), read("cpu"));
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
-    assert_eq!(g[0], c[0], "headers differ");
+    // The GPU engine has no covariance yet: its runs.csv is the CPU one without the feature
+    // columns, and it writes no covariance.csv.
+    assert!(
+        c[0].starts_with(&format!("{},", g[0])),
+        "the GPU header is the CPU one less its features: {} / {}",
+        g[0],
+        c[0]
+    );
+    assert!(!dir
+        .join("gpu")
+        .join(railfault::runs_csv::COVARIANCE_FILE)
+        .exists());
     assert_eq!(g.len(), c.len(), "row counts differ");
     assert_eq!(
         g.len(),
