@@ -7,7 +7,7 @@
 //!
 //! Syntax: `[sign] term { (+|-) term }`, a term being `POINT`, `NUMBER*POINT` or `NUMBER POINT`,
 //! with NUMBER a decimal such as `0.5`, `2` or `1e-3` and POINT a point name of the sweep's model;
-//! spaces are free. A point named twice adds its coefficients; a combination whose coefficients
+//! spaces are free between tokens. A point named twice adds its coefficients; a combination whose coefficients
 //! are all zero is refused.
 
 use crate::model::ModelKind;
@@ -65,14 +65,20 @@ pub fn valid_name(name: &str) -> bool {
 
 /// Parses `expr` against `points`; the error says what is wrong (the caller names the key).
 pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
-    let s: Vec<char> = expr.chars().filter(|c| !c.is_whitespace()).collect();
-    if s.is_empty() {
+    let s: Vec<char> = expr.chars().collect();
+    let skip = |i: &mut usize| {
+        while *i < s.len() && s[*i].is_whitespace() {
+            *i += 1;
+        }
+    };
+    if s.iter().all(|c| c.is_whitespace()) {
         return Err("empty".into());
     }
     let mut coef = vec![0.0; points.len()];
     let mut used = vec![false; points.len()];
     let mut i = 0;
     let mut first = true;
+    skip(&mut i);
     while i < s.len() {
         // Sign: required between terms, optional before the first.
         let mut sign = 1.0;
@@ -86,6 +92,7 @@ pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
             c => return Err(format!("expected + or - before {c:?}")),
         }
         first = false;
+        skip(&mut i);
         // Optional number.
         let start = i;
         while i < s.len()
@@ -107,8 +114,10 @@ pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
                 .ok()
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| format!("{text:?} is not a number"))?;
+            skip(&mut i);
             if i < s.len() && s[i] == '*' {
                 i += 1;
+                skip(&mut i);
             }
         }
         // Point name.
@@ -131,6 +140,7 @@ pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
         })?;
         coef[p] += sign * value;
         used[p] = true;
+        skip(&mut i);
     }
     let terms: Vec<(usize, f64)> = (0..points.len())
         .filter(|&p| used[p] && coef[p] != 0.0)
