@@ -49,6 +49,13 @@ pub enum Command {
         /// Also draw the accelerations to this SVG file.
         #[arg(long)]
         svg: Option<PathBuf>,
+        /// Integrate realization R of the scenario's sweep instead of its [run] (the same track,
+        /// vehicle and system as the sweep), each sample marked with the window it counts in.
+        #[arg(long, value_name = "R")]
+        realization: Option<u64>,
+        /// With --realization: the sweep's configuration (0 = healthy, in runs.csv's order).
+        #[arg(long, value_name = "K", requires = "realization")]
+        config: Option<usize>,
     },
     /// Regenerates the paper's Table 2 and Figs 13, 16–20 side by side with hers.
     Reproduce {
@@ -87,6 +94,24 @@ pub enum Command {
         /// missing.
         #[arg(long)]
         allow_partial: bool,
+    },
+    /// Which sensors to buy: every set of up to K sensors, its detectors fitted on training
+    /// units and scored held out (smallest detectable loss per damper, isolation), the best set
+    /// of each size chosen on training units; sensor_sets.csv, a figure and explore.md.
+    Explore {
+        /// runs.csv of a sweep (its scenario.toml beside it names the features), or measured
+        /// rows in its format.
+        #[arg(long)]
+        runs: PathBuf,
+        /// Output folder: new, empty, or an earlier `explore` output (replaced whole).
+        #[arg(long)]
+        out: PathBuf,
+        /// Largest set size (1 ..= 6; sets grow fast: 14 points give 469 sets of up to 3).
+        #[arg(long, default_value_t = 2)]
+        max_sensors: usize,
+        /// Bootstrap replicates per set (0: point estimates only).
+        #[arg(long, default_value_t = 100)]
+        replicates: usize,
     },
     /// Applies a detector.json (written by `roc` and `study`) to new rows: another sweep, or
     /// measured RMS values in the runs.csv format (config 0 marks each vehicle's healthy
@@ -328,12 +353,28 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             };
             commands::rms::run(&scenario(&common, false, "")?, m, format(f), backend(&b))
         }
-        Command::Simulate { common, out, svg } => commands::simulate::run(
-            &scenario(&common, false, "")?,
-            &out,
-            svg.as_deref(),
-            &inputs(&common),
-        ),
+        Command::Simulate {
+            common,
+            out,
+            svg,
+            realization,
+            config,
+        } => {
+            let which = match realization {
+                Some(realization) => commands::simulate::Which::Sweep {
+                    config: config.unwrap_or(0),
+                    realization,
+                },
+                None => commands::simulate::Which::Run,
+            };
+            commands::simulate::run(
+                &scenario(&common, which != commands::simulate::Which::Run, "")?,
+                which,
+                &out,
+                svg.as_deref(),
+                &inputs(&common),
+            )
+        }
         Command::Reproduce { common, out } => {
             commands::reproduce::run(&scenario(&common, false, "")?, &out, &inputs(&common))
         }
@@ -367,6 +408,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             allow_partial,
         } => commands::roc::run(&runs, &out, allow_partial),
         Command::Merge { inputs, out } => commands::merge::run(&inputs, &out),
+        Command::Explore {
+            runs,
+            out,
+            max_sensors,
+            replicates,
+        } => commands::explore::run(&runs, &out, max_sensors, replicates),
         Command::Detect {
             detector,
             runs,

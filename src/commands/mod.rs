@@ -4,6 +4,7 @@
 
 pub mod bench;
 pub mod detect;
+pub mod explore;
 pub mod export;
 pub mod merge;
 pub mod modes;

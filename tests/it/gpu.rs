@@ -175,10 +175,19 @@ fn mirror_of_the_shaders_matches_the_f64_engine() {
 /// of one track, speed and delays share one track input.
 #[test]
 fn batch_groups_runs_by_system_and_track() {
-    let a = system(ModelKind::Dof20, [1.0; 4]);
-    let a2 = system(ModelKind::Dof20, [1.0; 4]);
-    let b = system(ModelKind::Dof20, [0.5, 1.0, 1.0, 1.0]);
-    let c = system(ModelKind::Dof15, [1.0; 4]);
+    // The schedule takes systems of at most 8 outputs (wider ones run as parts, gpu::parts):
+    // the paper's points of each model.
+    let paper = |kind: ModelKind, f: [f64; 4]| {
+        let mut s = (*system(kind, f)).clone();
+        let p = kind.front_bogie_points();
+        s.c = s.c.rows(0, p).into_owned();
+        s.d = s.d.rows(0, p).into_owned();
+        Arc::new(s)
+    };
+    let a = paper(ModelKind::Dof20, [1.0; 4]);
+    let a2 = paper(ModelKind::Dof20, [1.0; 4]);
+    let b = paper(ModelKind::Dof20, [0.5, 1.0, 1.0, 1.0]);
+    let c = paper(ModelKind::Dof15, [1.0; 4]);
     let t0 = track(1.4, false, 1, 0);
     let t1 = track(1.4, false, 1, 1);
     let jobs = vec![
@@ -589,7 +598,18 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
     let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
     let (g, c) = (read("gpu"), read("cpu"));
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
-    assert_eq!(g[0], c[0], "headers differ");
+    // The GPU engine has no covariance yet: its runs.csv is the CPU one without the feature
+    // columns, and it writes no covariance.csv.
+    assert!(
+        c[0].starts_with(&format!("{},", g[0])),
+        "the GPU header is the CPU one less its features: {} / {}",
+        g[0],
+        c[0]
+    );
+    assert!(!dir
+        .join("gpu")
+        .join(railfault::runs_csv::COVARIANCE_FILE)
+        .exists());
     assert_eq!(g.len(), c.len(), "row counts differ");
     assert_eq!(
         g.len(),

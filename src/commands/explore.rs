@@ -1,0 +1,132 @@
+//! `railfault explore`: which k sensors detect each damper best, and how well.
+
+use std::path::Path;
+
+use crate::detect::explore::{explore, Column, Exploration, ExploreOptions};
+use crate::detect::RunTable;
+use crate::files::{write_atomic, OutputSet};
+use crate::model::ModelKind;
+use crate::report::explore::{pareto_svg, section, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
+use crate::scenario::Scenario;
+
+/// The files `explore` writes.
+pub const FILES: [&str; 3] = [SENSOR_SETS_CSV, PARETO_SVG, "explore.md"];
+
+/// The paper's four sensors (one side of the front bogie).
+pub const PAPER_SENSORS: [&str; 4] = ["B11", "B21", "Bw11", "Bw21"];
+
+/// The table's sensors (its columns that are model points) and named features (the columns the
+/// sweep's scenario, next to `runs`, or the model's built-in features define), with the sensors
+/// each needs. A column that is neither is a sensor of its own (measured data).
+pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
+    let sc_path = runs.with_file_name("scenario.toml");
+    let sc = if sc_path.is_file() {
+        let text = std::fs::read_to_string(&sc_path)?;
+        Some(Scenario::from_toml(&text, &sc_path.display().to_string(), &[])?)
+    } else {
+        None
+    };
+    let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
+        if table.points.iter().any(|p| p == "B11") {
+            ModelKind::Dof20
+        } else {
+            ModelKind::Dof15
+        }
+    });
+    let points = model.point_names();
+    let features = match &sc {
+        Some(s) => s.features()?,
+        None => {
+            let defaults = crate::scenario::features::defaults(model).iter().copied();
+            crate::scenario::features::resolve(defaults, model)
+                .map_err(|(k, v, why)| anyhow::anyhow!("{k} = {v}: {why}"))?
+        }
+    };
+    let mut sensors = Vec::new();
+    let mut named = Vec::new();
+    for (c, name) in table.points.iter().enumerate() {
+        if points.contains(&name.as_str()) {
+            sensors.push(c);
+        } else if !features.iter().any(|f| f.name == *name) {
+            sensors.push(c);
+        }
+    }
+    for f in &features {
+        let needs: Option<Vec<usize>> = f
+            .terms
+            .iter()
+            .map(|&(p, _)| {
+                let point = points.get(p)?;
+                let col = table.points.iter().position(|x| x == point)?;
+                sensors.iter().position(|&s| s == col)
+            })
+            .collect();
+        if let Some(needs) = needs {
+            named.push(Column {
+                name: f.name.clone(),
+                needs,
+            });
+        }
+    }
+    Ok((sensors, named))
+}
+
+/// Explores `table` (read from `runs`) with sets of up to `max_sensors`.
+pub fn exploration(
+    table: &RunTable,
+    runs: &Path,
+    opts: &ExploreOptions,
+) -> anyhow::Result<Exploration> {
+    let (sensors, features) = columns(table, runs)?;
+    if sensors.is_empty() {
+        anyhow::bail!("{}: no sensor columns to explore", runs.display());
+    }
+    let reference: Vec<usize> = PAPER_SENSORS
+        .iter()
+        .filter_map(|p| table.points.iter().position(|x| x == p))
+        .collect();
+    explore(table, &sensors, &features, &reference, opts).ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: the held-out analysis needs at least two units (vehicles or realizations) with \
+             healthy and faulty rows",
+            runs.display()
+        )
+    })
+}
+
+/// Writes the explorer's files into `dir`; the report section is returned too.
+pub fn write(e: &Exploration, dir: &Path) -> anyhow::Result<String> {
+    write_atomic(&dir.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
+    write_atomic(&dir.join(PARETO_SVG), pareto_svg(e).as_bytes())?;
+    let mut md = String::new();
+    section(&mut md, e);
+    write_atomic(&dir.join("explore.md"), md.as_bytes())?;
+    Ok(md)
+}
+
+/// `railfault explore --runs FILE --out DIR [--max-sensors K] [--replicates N]`.
+pub fn run(runs: &Path, out: &Path, max_sensors: usize, replicates: usize) -> anyhow::Result<()> {
+    if !(1..=6).contains(&max_sensors) {
+        anyhow::bail!("--max-sensors {max_sensors}: allowed 1 ..= 6");
+    }
+    if replicates > 2000 {
+        anyhow::bail!("--replicates {replicates}: allowed 0 ..= 2000");
+    }
+    let table = crate::detect::read_runs(runs)?;
+    let opts = ExploreOptions {
+        max_sensors,
+        replicates,
+        ..ExploreOptions::default()
+    };
+    let n_sets = {
+        let (s, _) = columns(&table, runs)?;
+        crate::detect::explore::subsets(s.len(), max_sensors).len()
+    };
+    eprintln!("explore: {n_sets} sensor sets of up to {max_sensors}, {replicates} bootstrap replicates each");
+    let e = exploration(&table, runs, &opts)?;
+    let set = OutputSet::begin(out, "explore", &[runs], &[])?;
+    let md = write(&e, set.dir())?;
+    set.commit()?;
+    eprintln!("{md}");
+    Ok(())
+}
