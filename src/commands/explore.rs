@@ -22,7 +22,11 @@ pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec
     let sc_path = runs.with_file_name("scenario.toml");
     let sc = if sc_path.is_file() {
         let text = std::fs::read_to_string(&sc_path)?;
-        Some(Scenario::from_toml(&text, &sc_path.display().to_string(), &[])?)
+        Some(Scenario::from_toml(
+            &text,
+            &sc_path.display().to_string(),
+            &[],
+        )?)
     } else {
         None
     };

@@ -9,6 +9,11 @@ use crate::report::study::{IdealRun, StudyContext};
 use crate::scenario::Scenario;
 use crate::sweep::Shard;
 
+/// The study's sensor sets: up to this many sensors (the command goes further).
+pub const STUDY_MAX_SENSORS: usize = 2;
+/// Bootstrap replicates of each sensor set in the study.
+pub const STUDY_EXPLORE_REPLICATES: usize = 50;
+
 /// The folder of the idealized population's sweep inside a study's output.
 pub const IDEAL_SWEEP: &str = "ideal-sweep";
 
@@ -72,13 +77,28 @@ pub fn run(
             seconds: t1.elapsed().as_secs_f64(),
         })
     };
+    // Which sensors to buy, on this population's every sensor (sets of up to two; larger sets
+    // are for `railfault explore`).
+    let table = crate::detect::read_runs(&summary.runs_csv)?;
+    let opts = crate::detect::explore::ExploreOptions {
+        max_sensors: STUDY_MAX_SENSORS,
+        replicates: STUDY_EXPLORE_REPLICATES,
+        ..Default::default()
+    };
+    let exploration = match super::explore::exploration(&table, &summary.runs_csv, &opts) {
+        Ok(e) => Some(e),
+        Err(e) => {
+            eprintln!("study: no sensor-set exploration: {e:#}");
+            None
+        }
+    };
     let ctx = StudyContext {
         scenario: sc.clone(),
         sweep_seconds,
         runs: summary.runs,
         backend: summary.backend.clone(),
         ideal,
-        exploration: None,
+        exploration,
     };
     let headline = super::roc::analyse(
         &summary.runs_csv,

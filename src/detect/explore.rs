@@ -76,6 +76,9 @@ pub struct SetResult {
     /// The selection score on the training units (lower is better; NaN where the training
     /// half could not be split again).
     pub selection_score: f64,
+    /// Its tie-breaker (higher is better): the mean over dampers of the inner held-out AUC at
+    /// the smallest tested loss, for sets that reach no loss at all.
+    pub selection_auc: f64,
     pub modes: Vec<SetMode>,
 }
 
@@ -200,8 +203,21 @@ pub fn explore(
                 .find(|m| m.mode == mode)
                 .map_or(f64::NAN, |m| m.mean_min_loss.value)
         };
-        let selection_score =
-            held(&columns_of(&train, &cols), 0).map_or(f64::NAN, |h| score_of(&h, selection_mode));
+        let inner = held(&columns_of(&train, &cols), 0);
+        let selection_score = inner
+            .as_ref()
+            .map_or(f64::NAN, |h| score_of(h, selection_mode));
+        let selection_auc = inner
+            .as_ref()
+            .and_then(|h| h.modes.iter().find(|m| m.mode == selection_mode))
+            .map_or(f64::NAN, |m| {
+                let v: Vec<f64> = m
+                    .detectors
+                    .iter()
+                    .filter_map(|d| d.levels.first().map(|l| l.auc.value))
+                    .collect();
+                v.iter().sum::<f64>() / v.len().max(1) as f64
+            });
         let h = held(&columns_of(table, &cols), opts.replicates)?;
         method.clone_from(&h.method);
         let modes = h
@@ -229,6 +245,7 @@ pub fn explore(
             sensors: set.clone(),
             columns: cols.iter().map(|&c| table.points[c].clone()).collect(),
             selection_score,
+            selection_auc,
             modes,
         });
     }
@@ -238,7 +255,12 @@ pub fn explore(
                 .iter()
                 .enumerate()
                 .filter(|(_, r)| r.sensors.len() == k && r.selection_score.is_finite())
-                .min_by(|a, b| a.1.selection_score.total_cmp(&b.1.selection_score))
+                .min_by(|a, b| {
+                    let key = |r: &SetResult| (r.selection_score, -r.selection_auc.max(0.0));
+                    key(a.1)
+                        .partial_cmp(&key(b.1))
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                })
                 .map(|(i, _)| i)
         })
         .collect();

@@ -254,3 +254,60 @@ fn a_drawn_loss_is_one_per_run_in_its_range_and_shards_merge_to_the_one_shot_swe
         "{msg}"
     );
 }
+
+#[test]
+fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
+    let d = scratch("explore");
+    let s = d.join("sweep");
+    let o = sweep(&s, FLEET);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = d.join("ex");
+    let runs = s.join("runs.csv");
+    let o = run(&[
+        "explore",
+        "--runs",
+        runs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--max-sensors",
+        "1",
+        "--replicates",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (h, rows) = csv_rows(&out.join("sensor_sets.csv"));
+    // Every point of the 20-DOF model is a sensor; one set each, plus the paper's four, in two
+    // monitoring modes.
+    let points = railfault::model::ModelKind::Dof20.point_names().len();
+    assert_eq!(rows.len(), 2 * (points + 1));
+    for col in ["c11_min_loss_lo", "mean_min_loss_hi", "isolation_lo"] {
+        assert!(h.iter().any(|c| c == col), "{col}: {h:?}");
+    }
+    let chosen = h.iter().position(|c| c == "chosen").unwrap();
+    let size = h.iter().position(|c| c == "size").unwrap();
+    assert_eq!(
+        rows.iter().filter(|r| r[chosen] == "true").count(),
+        2,
+        "one chosen set of size 1, in both modes"
+    );
+    assert!(rows
+        .iter()
+        .filter(|r| r[chosen] == "true")
+        .all(|r| r[size] == "1"));
+    assert!(std::fs::read_to_string(out.join("explore.md"))
+        .unwrap()
+        .contains("## Which sensors to buy"));
+    for bad in ["0", "7"] {
+        let o = run(&[
+            "explore",
+            "--runs",
+            runs.to_str().unwrap(),
+            "--out",
+            d.join("bad").to_str().unwrap(),
+            "--max-sensors",
+            bad,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(text(&o).contains("--max-sensors"), "{}", text(&o));
+    }
+}
