@@ -49,9 +49,8 @@ pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec
     let mut sensors = Vec::new();
     let mut named = Vec::new();
     for (c, name) in table.points.iter().enumerate() {
-        if points.contains(&name.as_str()) {
-            sensors.push(c);
-        } else if !features.iter().any(|f| f.name == *name) {
+        // A model point, or a column no feature defines (a measured channel of its own).
+        if points.contains(&name.as_str()) || !features.iter().any(|f| f.name == *name) {
             sensors.push(c);
         }
     }
