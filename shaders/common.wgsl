@@ -30,7 +30,7 @@ struct TrackInput {
     line_offset: u32,
     line_count: u32,
     node_g: u32,
-    pad0: u32,
+    cross_count: u32,
     delay_min: i32,
     delay_max: i32,
     speed_mps: f32,
@@ -38,7 +38,7 @@ struct TrackInput {
     inv_g: f32,
     inv_node_m: f32,
     ramp_m: f32,
-    pad1: u32,
+    cross_offset: u32,
 }
 
 // One run slot of the step kernel (`layout::Run`).

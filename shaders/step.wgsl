@@ -2,8 +2,9 @@
 //   x̃_{n+1} = x̃_n + (Φ − I) x̃_n + Γ w_n,   y_n = C̃ x̃_n + D̃ w_n,
 // with the per-window sums of y² accumulated (Kahan, f32) for steps in the evaluation range.
 //
-// Matrices are 4×4 f32 blocks: the states padded to 4·NB, the outputs to 4·PB, w = [η; η̇] is two
-// vec4. Φ is stored as Φ − I: its f32 rounding then perturbs the eigenvalues ~|Φ − I| times
+// Matrices are 4×4 f32 blocks: the states padded to 4·NB, the outputs to 4·PB, w is NW vec4:
+// [η_1..η_4], [η̇_1..η̇_4] and, with cross-level inputs (m = 6), [h_1, h_2, ḣ_1, ḣ_2]
+// (src/gpu/layout.rs `input_column`). Φ is stored as Φ − I: its f32 rounding then perturbs the eigenvalues ~|Φ − I| times
 // less than rounding Φ itself, which matters for the lightly damped carbody modes over 1e5 steps.
 // All runs of a workgroup share one system; its blocks are copied into workgroup memory at the
 // start of each dispatch.
@@ -11,28 +12,31 @@
 // The Φ product runs column block by column block (x_J times every row block), which lets the
 // compiler keep the new state in registers: on llvmpipe this is 1.7× faster than row blocks.
 //
-// w_n comes from the nodes of shaders/track_nodes.wgsl: a quintic Hermite between the two nodes
-// around each wheelset, times the smoothing ramp. Every loop has a short constant trip count
+// w_n comes from the nodes of shaders/track_nodes.wgsl (two per node: the centreline and the
+// cross-level): a quintic Hermite between the two nodes around each wheelset, times the
+// smoothing ramp. Every loop has a short constant trip count
 // except the step loop; the host sizes the chunk (step1 - step0) from llvmpipe's per-invocation
 // loop budget (see src/gpu/layout.rs `steps_per_dispatch`). Each invocation adds the steps it
 // executed to `status.x`, and a final 2-iteration loop proves the budget was not exhausted
 // (`status.y` counts invocations where it was), so a truncated loop is reported, not silent.
 //
 // CPU mirror: src/gpu/mirror.rs (`simulate`), loop for loop: keep the two in sync.
-// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl (prepended at load, see
-// src/gpu/shaders.rs). Keep the bindings in sync with `Shader::Step` in src/gpu/shaders.rs.
+// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl and `wheel_input` from
+// shaders/input.wgsl (both prepended at load, see src/gpu/shaders.rs). Keep the bindings in sync with `Shader::Step` in src/gpu/shaders.rs.
 
 // State blocks (states padded to 4·NB) and output blocks; set per pipeline.
 override NB: u32 = 10u;
 override PB: u32 = 2u;
+// Input blocks: 2 (m = 4) or 3 (m = 6).
+override NW: u32 = 2u;
 
 // Largest NB: the host gives each slot NB_MAX vec4 of `state` (layout::NB_MAX; checked by
 // tests/it/gpu_shaders.rs, as is MAT_MAX).
 const NB_MAX: u32 = 10u;
 // Runs per workgroup; set per adapter (src/gpu/context.rs `step_workgroup`).
 override WG: u32 = 64u;
-// NB_MAX² (Φ − I) + 2·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 2·PB_MAX (D̃), PB_MAX = 2.
-const MAT_MAX: u32 = 144u;
+// NB_MAX² (Φ − I) + 3·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 3·PB_MAX (D̃), PB_MAX = 2.
+const MAT_MAX: u32 = 156u;
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
@@ -48,42 +52,6 @@ const MAT_MAX: u32 = 144u;
 
 var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
 
-// (η, η̇) under wheelset j at step n.
-fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32) -> vec2<f32> {
-    let m = i32(n) - ti.delay_steps[j];
-    if (m < 0) {
-        return vec2<f32>(0.0);
-    }
-    let mu = u32(m);
-    let frac = ti.delay_frac[j];
-    let x_m = (f32(mu) + frac) * ti.step_m;
-    if (x_m <= 0.0) {
-        return vec2<f32>(0.0);
-    }
-    let i = mu / ti.node_g;
-    let r = mu - i * ti.node_g;
-    let a = nodes[ring_base + i % disp.node_ring];
-    let b = nodes[ring_base + (i + 1u) % disp.node_ring];
-    let t = (f32(r) + frac) * ti.inv_g;
-    // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
-    let dp = b.x - a.x;
-    let c3 = 10.0 * dp - 6.0 * a.y - 4.0 * b.y - 1.5 * a.z + 0.5 * b.z;
-    let c4 = -15.0 * dp + 8.0 * a.y + 7.0 * b.y + 1.5 * a.z - b.z;
-    let c5 = 6.0 * dp - 3.0 * (a.y + b.y) - 0.5 * (a.z - b.z);
-    let v = a.x + t * (a.y + t * (0.5 * a.z + t * (c3 + t * (c4 + t * c5))));
-    let dv = a.y + t * (a.z + t * (3.0 * c3 + t * (4.0 * c4 + t * (5.0 * c5))));
-    // Smoothing ramp f = 10u³ − 15u⁴ + 6u⁵ over [0, ramp_m].
-    var f = 1.0;
-    var df = 0.0;
-    if (x_m < ti.ramp_m) {
-        let u = x_m / ti.ramp_m;
-        let u2 = u * u;
-        f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
-        df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
-    }
-    return vec2<f32>(f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
-}
-
 fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<f32>) {
     let y = v - *comp;
     let t = *sum + y;
@@ -97,9 +65,9 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     let slot = wg * WG + li;
     // Block offsets in `mats`.
     let gam = NB * NB;
-    let cm = gam + 2u * NB;
+    let cm = gam + NW * NB;
     let dm = cm + PB * NB;
-    let n_mats = dm + 2u * PB;
+    let n_mats = dm + NW * PB;
     let mat_base = runs[wg * WG].mat_offset;
     for (var k = li; k < n_mats; k += WG) {
         mats[k] = matrices[mat_base + k];
@@ -151,19 +119,33 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     for (var n = n0; n < n1; n++) {
         var w0 = vec4<f32>(0.0);
         var w1 = vec4<f32>(0.0);
+        var w2 = vec4<f32>(0.0);
         for (var j = 0u; j < 4u; j++) {
-            let e = wheel_input(ti, ring_base, n, j);
+            let e = wheel_input(ti, ring_base, n, j, 0u);
             w0[j] = e.x;
             w1[j] = e.y;
         }
+        if (NW > 2u) {
+            for (var j = 0u; j < 2u; j++) {
+                let e = wheel_input(ti, ring_base, n, j, 1u);
+                w2[j] = e.x;
+                w2[j + 2u] = e.y;
+            }
+        }
         if (n >= run.eval_start) {
             var y0 = mats[dm] * w0 + mats[dm + 1u] * w1;
+            if (NW > 2u) {
+                y0 += mats[dm + 2u] * w2;
+            }
             for (var jb = 0u; jb < NB; jb++) {
                 y0 += mats[cm + jb] * x[jb];
             }
             kahan(&s0, &c0, y0 * y0);
             if (PB > 1u) {
-                var y1 = mats[dm + 2u] * w0 + mats[dm + 3u] * w1;
+                var y1 = mats[dm + NW] * w0 + mats[dm + NW + 1u] * w1;
+                if (NW > 2u) {
+                    y1 += mats[dm + NW + 2u] * w2;
+                }
                 for (var jb = 0u; jb < NB; jb++) {
                     y1 += mats[cm + NB + jb] * x[jb];
                 }
@@ -188,7 +170,10 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         }
         var xn: array<vec4<f32>, NB_MAX>;
         for (var ib = 0u; ib < NB; ib++) {
-            xn[ib] = x[ib] + mats[gam + 2u * ib] * w0 + mats[gam + 2u * ib + 1u] * w1;
+            xn[ib] = x[ib] + mats[gam + NW * ib] * w0 + mats[gam + NW * ib + 1u] * w1;
+            if (NW > 2u) {
+                xn[ib] += mats[gam + NW * ib + 2u] * w2;
+            }
         }
         for (var jb = 0u; jb < NB; jb++) {
             let xj = x[jb];

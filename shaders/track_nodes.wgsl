@@ -1,6 +1,7 @@
 // Track-input nodes: for every track input (one track realization at one speed), the raw
 // irregularity S(x) = Σ U_k cos(Ω_k x + φ_k) and its first two derivatives at the nodes
-// x_i = i·Δx, scaled to the node spacing: (S, Δx·S', Δx²·S''). shaders/step.wgsl interpolates
+// x_i = i·Δx, scaled to the node spacing: (S, Δx·S', Δx²·S''), for the centreline lines and for
+// the cross-level lines (zero when the input has none): two vec4 per node. shaders/step.wgsl interpolates
 // them with a quintic Hermite for every wheelset and step.
 //
 // Phases are u32 fixed point in turns (2^32 = one turn), so wrap-around is exact:
@@ -68,6 +69,15 @@ fn sincos_turns(theta: u32) -> vec2<f32> {
     }
 }
 
+// Line `k`'s (U cos θ, −UΩΔx sin θ, −U(ΩΔx)² cos θ) at node i.
+fn line_term(k: u32, i: u32) -> vec3<f32> {
+    let ph = line_phase[k];
+    let am = line_amp[k];
+    let theta = ph.x + i * ph.y + mul_hi(i, ph.z);
+    let sc = sincos_turns(theta);
+    return vec3<f32>(am.x * sc.y, -am.y * sc.x, -am.z * sc.y);
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ii = gid.x / disp.node_new;
@@ -90,16 +100,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l_end = min(disp.line_end, ti.line_count);
     var acc = vec3<f32>(0.0);
     for (var l = disp.line_first; l < l_end; l++) {
-        let ph = line_phase[ti.line_offset + l];
-        let am = line_amp[ti.line_offset + l];
-        let theta = ph.x + iu * ph.y + mul_hi(iu, ph.z);
-        let sc = sincos_turns(theta);
-        acc += vec3<f32>(am.x * sc.y, -am.y * sc.x, -am.z * sc.y);
+        acc += line_term(ti.line_offset + l, iu);
     }
-    let at = ii * disp.node_ring + iu % disp.node_ring;
+    let h_end = min(disp.line_end, ti.cross_count);
+    var acc_h = vec3<f32>(0.0);
+    for (var l = disp.line_first; l < h_end; l++) {
+        acc_h += line_term(ti.cross_offset + l, iu);
+    }
+    let at = 2u * (ii * disp.node_ring + iu % disp.node_ring);
     if (disp.accumulate != 0u) {
         nodes[at] += vec4<f32>(acc, 0.0);
+        nodes[at + 1u] += vec4<f32>(acc_h, 0.0);
     } else {
         nodes[at] = vec4<f32>(acc, 0.0);
+        nodes[at + 1u] = vec4<f32>(acc_h, 0.0);
     }
 }

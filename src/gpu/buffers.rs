@@ -72,7 +72,7 @@ impl BatchSizes {
             lines: plan.line_phase.len().max(1) as u64 * v4,
             runs: std::mem::size_of_val(plan.runs.as_slice()) as u64,
             matrices: std::mem::size_of_val(plan.matrices.as_slice()) as u64,
-            nodes: plan.track_inputs.len() as u64 * plan.node_ring as u64 * v4,
+            nodes: plan.track_inputs.len() as u64 * plan.node_ring as u64 * 2 * v4,
             state: plan.slots() as u64 * NB_MAX as u64 * v4,
             sums: plan.sums_len.max(1) as u64 * v4,
             status: plan.slots() as u64 * 8,
@@ -225,23 +225,30 @@ impl BatchBuffers {
         })
     }
 
-    /// The step kernel's bindings (shaders/step.wgsl).
+    /// A step kernel's bindings (shaders/step.wgsl, or shaders/fleet.wgsl, which reads the
+    /// system buffer as vec4 `coefs`).
     pub fn step_bind_group(
         &self,
         dev: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         sizes: &BatchSizes,
+        shader: Shader,
     ) -> wgpu::BindGroup {
+        let systems = if shader == Shader::Fleet {
+            "coefs"
+        } else {
+            "matrices"
+        };
         dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("railfault step bind group"),
             layout,
             entries: &entries(
-                Shader::Step,
+                shader,
                 vec![
                     ("disp", bind(&self.dispatch, DISPATCH_BYTES)),
                     ("inputs", bind(&self.track_inputs, sizes.track_inputs)),
                     ("runs", bind(&self.runs, sizes.runs)),
-                    ("matrices", bind(&self.matrices, sizes.matrices)),
+                    (systems, bind(&self.matrices, sizes.matrices)),
                     ("nodes", bind(&self.nodes, sizes.nodes)),
                     ("state", bind(&self.state, sizes.state)),
                     ("sums", bind(&self.sums, sizes.sums)),

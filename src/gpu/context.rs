@@ -8,7 +8,8 @@ use std::sync::{mpsc, Mutex};
 
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
-use super::schedule::{self, Op, Schedule};
+use super::layout::SystemClass;
+use super::schedule::{self, Kernel, KernelLayout, Op, Schedule};
 use super::shaders::{shader_source, Shader};
 use super::{GpuError, PartialRun};
 use crate::engine::{RunJob, RunOutput};
@@ -34,9 +35,17 @@ pub struct GpuOptions {
     /// Only for experiments: too many steps make a software device cut its loops short, which
     /// the runner then reports as [`GpuError::Truncated`].
     pub steps_per_dispatch: Option<u32>,
-    /// Runs per step-kernel workgroup; default 64 on hardware, 16 on a software adapter (which
-    /// spreads workgroups over CPU cores, so small batches want small workgroups).
+    /// Runs per dense step-kernel workgroup; default 64 on hardware, 16 on a software adapter
+    /// (which spreads workgroups over CPU cores, so small batches want small workgroups).
     pub runs_per_workgroup: Option<u32>,
+    /// Run every system with the dense kernel, even where the modal fleet kernel could (for
+    /// comparisons; the default takes the modal kernel where its f32 gate passes).
+    pub dense_only: bool,
+    /// Lanes per run of the fleet kernel, for tests of the layout on an adapter whose subgroup
+    /// is wider: a power of two from 4 up to the default
+    /// ([`fleet_lanes`](super::layout::fleet_lanes) of the adapter's smallest subgroup); other
+    /// values are rounded into that range.
+    pub fleet_lanes: Option<u32>,
     /// Fill the result, state and node buffers with NaN before every batch, so anything the
     /// shaders fail to write is reported ([`GpuError::NotWritten`]) instead of read as stale data.
     pub poison_outputs: bool,
@@ -51,7 +60,10 @@ pub struct GpuContext {
     step_layout: wgpu::BindGroupLayout,
     step_pipeline_layout: wgpu::PipelineLayout,
     step_module: wgpu::ShaderModule,
-    step_pipelines: Mutex<HashMap<(u32, u32), wgpu::ComputePipeline>>,
+    fleet_layout: wgpu::BindGroupLayout,
+    fleet_pipeline_layout: wgpu::PipelineLayout,
+    fleet_module: Option<wgpu::ShaderModule>,
+    step_pipelines: Mutex<HashMap<(Kernel, SystemClass), wgpu::ComputePipeline>>,
     buffers: Mutex<Buffers>,
 }
 
@@ -71,8 +83,21 @@ impl GpuContext {
             label: Some("railfault step.wgsl"),
             source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Step))),
         });
+        let fleet_module = dev.subgroups.then(|| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some("railfault fleet.wgsl"),
+                source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Fleet))),
+            })
+        });
         let node_layout = bind_layout(device, "railfault node bindings", Shader::TrackNodes);
         let step_layout = bind_layout(device, "railfault step bindings", Shader::Step);
+        let fleet_layout = bind_layout(device, "railfault fleet bindings", Shader::Fleet);
+        let fleet_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("railfault fleet pipeline layout"),
+                bind_group_layouts: &[Some(&fleet_layout)],
+                immediate_size: 0,
+            });
         let node_pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("railfault node pipeline layout"),
             bind_group_layouts: &[Some(&node_layout)],
@@ -101,6 +126,9 @@ impl GpuContext {
             step_layout,
             step_pipeline_layout,
             step_module,
+            fleet_layout,
+            fleet_pipeline_layout,
+            fleet_module,
             step_pipelines: Mutex::new(HashMap::new()),
             buffers: Mutex::new(Buffers::new()),
             dev,
@@ -143,33 +171,96 @@ impl GpuContext {
             .min(self.dev.limits.max_compute_workgroup_size_x)
     }
 
-    fn step_pipeline(&self, nb: u32, pb: u32) -> Result<wgpu::ComputePipeline, GpuError> {
+    /// The fleet kernel's (lanes per run, invocations per workgroup) on this device, or `None`
+    /// without subgroup operations: L from the adapter's smallest subgroup
+    /// ([`fleet_lanes`](super::layout::fleet_lanes)), the workgroup a multiple of its largest.
+    pub fn fleet_layout(&self) -> Option<(u32, u32)> {
+        self.fleet_module.as_ref()?;
+        let (lo, hi) = self.dev.summary.subgroup_sizes;
+        let natural = super::layout::fleet_lanes(lo);
+        let lanes = self
+            .options
+            .fleet_lanes
+            .map_or(natural, |l| super::layout::fleet_lanes(l).min(natural));
+        let wg = super::layout::FLEET_WORKGROUP
+            .max(hi)
+            .min(self.dev.limits.max_compute_invocations_per_workgroup)
+            .min(self.dev.limits.max_compute_workgroup_size_x);
+        (wg % hi.max(1) == 0 && wg % lanes == 0).then_some((lanes, wg))
+    }
+
+    /// How batches are laid out on this device.
+    pub fn kernel_layout(&self) -> KernelLayout {
+        KernelLayout {
+            step_wg: self.step_workgroup(),
+            fleet: self.fleet_layout(),
+            loop_budget: self.dev.summary.is_software,
+            chunk_steps: self.options.steps_per_dispatch,
+            force_dense: self.options.dense_only,
+        }
+    }
+
+    fn step_pipeline(
+        &self,
+        kernel: Kernel,
+        c: SystemClass,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let mut cache = self.step_pipelines.lock().unwrap();
-        if let Some(p) = cache.get(&(nb, pb)) {
+        if let Some(p) = cache.get(&(kernel, c)) {
             return Ok(p.clone());
         }
         let scope = self
             .dev
             .device
             .push_error_scope(wgpu::ErrorFilter::Validation);
-        let label = format!(
-            "railfault step pipeline NB={nb} PB={pb} WG={}",
-            self.step_workgroup()
-        );
+        let (label, layout, module, constants) = match (kernel, &self.fleet_module) {
+            (Kernel::Modal, Some(module)) => {
+                let (lanes, wg) = self.fleet_layout().expect("a fleet layout with the module");
+                (
+                    format!(
+                        "railfault fleet pipeline NBLK={} PB={} NW={} L={lanes} WG={wg}",
+                        c.nb, c.pb, c.nw
+                    ),
+                    &self.fleet_pipeline_layout,
+                    module,
+                    vec![
+                        ("NBLK", c.nb as f64),
+                        ("PB", c.pb as f64),
+                        ("NW", c.nw as f64),
+                        ("L", lanes as f64),
+                        ("KB", c.nb.div_ceil(lanes) as f64),
+                        ("WG", wg as f64),
+                    ],
+                )
+            }
+            _ => (
+                format!(
+                    "railfault step pipeline NB={} PB={} NW={} WG={}",
+                    c.nb,
+                    c.pb,
+                    c.nw,
+                    self.step_workgroup()
+                ),
+                &self.step_pipeline_layout,
+                &self.step_module,
+                vec![
+                    ("NB", c.nb as f64),
+                    ("PB", c.pb as f64),
+                    ("NW", c.nw as f64),
+                    ("WG", self.step_workgroup() as f64),
+                ],
+            ),
+        };
         let p = self
             .dev
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&label),
-                layout: Some(&self.step_pipeline_layout),
-                module: &self.step_module,
+                layout: Some(layout),
+                module,
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &[
-                        ("NB", nb as f64),
-                        ("PB", pb as f64),
-                        ("WG", self.step_workgroup() as f64),
-                    ],
+                    constants: &constants,
                     zero_initialize_workgroup_memory: false,
                 },
                 cache: None,
@@ -177,7 +268,7 @@ impl GpuContext {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(scope_error(e, &format!("building the {label}"), 0));
         }
-        cache.insert((nb, pb), p.clone());
+        cache.insert((kernel, c), p.clone());
         Ok(p)
     }
 
@@ -264,8 +355,9 @@ impl GpuContext {
         jobs: &[RunJob],
         mut on_batch: impl FnMut(usize, Vec<RunOutput>),
     ) -> Result<(), GpuError> {
-        let wg = self.step_workgroup();
-        for range in schedule::split_batches(jobs, self.max_runs_per_batch(), wg, &self.dev.limits)?
+        let chunk = self.kernel_layout().planning_chunk();
+        for range in
+            schedule::split_batches(jobs, self.max_runs_per_batch(), chunk, &self.dev.limits)?
         {
             let first = range.start;
             let out = self.run_batch(&jobs[range], first)?;
@@ -290,17 +382,17 @@ impl GpuContext {
 
     /// One batch: upload, every chunk in one submission, one readback.
     fn run_batch(&self, jobs: &[RunJob], first_run: usize) -> Result<Vec<RunOutput>, GpuError> {
-        let plan = Schedule::new(
+        let plan = Schedule::with_layout(
             jobs,
             first_run,
-            self.step_workgroup(),
-            self.options.steps_per_dispatch,
+            &self.kernel_layout(),
+            self.dev.limits.max_compute_workgroups_per_dimension,
         )?;
         self.check_health("starting a batch")?;
         let pipelines = plan
             .classes
             .iter()
-            .map(|c| self.step_pipeline(c.nb, c.pb))
+            .map(|c| self.step_pipeline(c.kernel, c.class))
             .collect::<Result<Vec<_>, _>>()?;
         let stride = schedule::dispatch_stride(self.dev.limits.min_uniform_buffer_offset_alignment);
         let dispatch_bytes = plan.dispatch_bytes(stride);
@@ -320,7 +412,11 @@ impl GpuContext {
             self.options.poison_outputs,
         );
         let node_bg = bufs.node_bind_group(dev, &self.node_layout, &sizes);
-        let step_bg = bufs.step_bind_group(dev, &self.step_layout, &sizes);
+        let step_bg = bufs.step_bind_group(dev, &self.step_layout, &sizes, Shader::Step);
+        let fleet_bg = self
+            .fleet_module
+            .as_ref()
+            .map(|_| bufs.step_bind_group(dev, &self.fleet_layout, &sizes, Shader::Fleet));
 
         // The chunks go in groups of submissions, each waited for, so a cancellation request
         // (a signal) stops the batch within one group's time instead of the whole batch's.
@@ -361,8 +457,12 @@ impl GpuContext {
                         class,
                         workgroups,
                     } => {
+                        let bg = match (plan.classes[class as usize].kernel, &fleet_bg) {
+                            (Kernel::Modal, Some(bg)) => bg,
+                            _ => &step_bg,
+                        };
                         pass.set_pipeline(&pipelines[class as usize]);
-                        pass.set_bind_group(0, &step_bg, &[entry * stride]);
+                        pass.set_bind_group(0, bg, &[entry * stride]);
                         pass.dispatch_workgroups(workgroups, 1, 1);
                     }
                 }
@@ -430,6 +530,11 @@ impl GpuContext {
     }
 }
 
+/// What the plan assumed of the subgroups: (runs per fleet workgroup).
+fn plan_subgroups(plan: &Schedule) -> u32 {
+    plan.fleet_wg_runs
+}
+
 /// Checks the step counters and turns the Kahan pairs into mean squares.
 fn collect_outputs(
     jobs: &[RunJob],
@@ -445,6 +550,12 @@ fn collect_outputs(
         let r = plan.runs[slot];
         let (done, budget_hits) = (status[2 * slot] as u64, status[2 * slot + 1]);
         let expected = r.eval_end as u64;
+        if budget_hits >> 16 != 0 {
+            return Err(GpuError::SubgroupLayout {
+                run,
+                sizes: format!("{:?}", plan_subgroups(plan)),
+            });
+        }
         if done != expected || budget_hits != 0 {
             return Err(GpuError::Truncated {
                 run,

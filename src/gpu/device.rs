@@ -25,6 +25,8 @@ pub struct AdapterSummary {
     pub driver: String,
     /// A CPU implementation (llvmpipe, lavapipe, SwiftShader): correct but slow.
     pub is_software: bool,
+    /// The adapter's smallest and largest subgroup sizes.
+    pub subgroup_sizes: (u32, u32),
 }
 
 impl AdapterSummary {
@@ -42,6 +44,7 @@ impl AdapterSummary {
                 .trim()
                 .to_string(),
             is_software,
+            subgroup_sizes: (info.subgroup_min_size, info.subgroup_max_size),
         }
     }
 
@@ -171,6 +174,8 @@ pub(super) struct Device {
     pub queue: wgpu::Queue,
     /// The limits the device was opened with.
     pub limits: wgpu::Limits,
+    /// Whether the device was opened with subgroup operations (the fleet kernel).
+    pub subgroups: bool,
     pub health: Arc<Health>,
 }
 
@@ -226,9 +231,15 @@ pub(super) fn open(choice: AdapterChoice) -> Result<Device, GpuError> {
             ..wgpu::Limits::downlevel_defaults()
         };
     }
+    let subgroups = adapter.features().contains(wgpu::Features::SUBGROUP);
+    let required_features = if subgroups {
+        wgpu::Features::SUBGROUP
+    } else {
+        wgpu::Features::empty()
+    };
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("railfault device"),
-        required_features: wgpu::Features::empty(),
+        required_features,
         required_limits: limits.clone(),
         experimental_features: wgpu::ExperimentalFeatures::disabled(),
         memory_hints: wgpu::MemoryHints::Performance,
@@ -256,6 +267,7 @@ pub(super) fn open(choice: AdapterChoice) -> Result<Device, GpuError> {
         device,
         queue,
         limits,
+        subgroups,
         health,
     })
 }

@@ -70,6 +70,14 @@ pub enum GpuError {
         /// Non-empty when the loop-budget sentinel fired.
         budget: &'static str,
     },
+    /// The fleet kernel found its subgroups not laid out as it assumes (consecutive invocations,
+    /// aligned to its lanes per run); nothing it computed is used.
+    #[error(
+        "run {run}: this adapter's subgroups are not runs of consecutive invocations aligned to \
+         the fleet kernel's lanes ({sizes} runs per workgroup); rerun with \
+         GpuOptions::dense_only or the CPU engine (--backend cpu)"
+    )]
+    SubgroupLayout { run: usize, sizes: String },
     /// A window's sum was never written (still the NaN poison) although every step ran.
     #[error("run {run}, window {window}: the GPU never wrote this result")]
     NotWritten { run: usize, window: usize },

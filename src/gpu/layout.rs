@@ -17,14 +17,19 @@ pub const LOOP_BUDGET: u32 = 65_535;
 /// Invocations per workgroup of the node kernel (`@workgroup_size` in shaders/track_nodes.wgsl);
 /// the step kernel's is an override constant chosen per adapter.
 pub const WORKGROUP: u32 = 64;
-/// 4×4 blocks of the largest system (`MAT_MAX` in shaders/step.wgsl).
-pub const MAT_MAX: u32 = 144;
+/// 4×4 blocks of the largest system (`MAT_MAX` in shaders/step.wgsl): Φ − I (10 × 10), Γ
+/// (10 × 3), C̃ (2 × 10), D̃ (2 × 3).
+pub const MAT_MAX: u32 = 156;
 /// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
 pub const NB_MAX: usize = 10;
 /// Largest number of 4-output blocks (8 outputs).
 pub const PB_MAX: usize = 2;
-/// The input w = [η_1..η_4, η̇_1..η̇_4].
-pub const N_INPUTS: usize = 4;
+/// Track inputs m the kernels take: 4 (the centreline level under each wheelset) or 6 (with the
+/// cross-level under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]).
+pub const INPUT_COUNTS: [usize; 2] = [4, 6];
+/// Largest number of vec4 blocks of the input w: with m = 6 the kernels hold
+/// w as [η_1..η_4], [η̇_1..η̇_4], [h_1, h_2, ḣ_1, ḣ_2].
+pub const NW_MAX: u32 = 3;
 /// Lines per node dispatch: keeps the node kernel's line loop inside [`LOOP_BUDGET`].
 pub const LINES_PER_DISPATCH: u32 = 16_384;
 /// Target phase advance of the fastest line between two nodes \[rad\]: the quintic Hermite's
@@ -76,7 +81,8 @@ pub struct TrackInput {
     pub line_count: u32,
     /// Steps per node interval G.
     pub node_g: u32,
-    pub pad0: u32,
+    /// Cross-level lines (0: identical rails, or a system without cross-level inputs).
+    pub cross_count: u32,
     /// min and max of `delay_steps`.
     pub delay_min: i32,
     pub delay_max: i32,
@@ -90,7 +96,8 @@ pub struct TrackInput {
     pub inv_node_m: f32,
     /// L_0 \[m\].
     pub ramp_m: f32,
-    pub pad1: u32,
+    /// First cross-level line in the line arrays.
+    pub cross_offset: u32,
 }
 
 /// One run slot. Keep in sync with `Run` in shaders/common.wgsl.
@@ -112,11 +119,13 @@ pub struct Run {
 }
 
 /// A system as 4×4 f32 blocks (column-major, like WGSL's `mat4x4<f32>`), in the order the step
-/// kernel expects: Φ − I (NB × NB), Γ (NB × 2), C̃ (PB × NB), D̃ (PB × 2), each row-of-blocks major.
+/// kernel expects: Φ − I (NB × NB), Γ (NB × NW), C̃ (PB × NB), D̃ (PB × NW), each row-of-blocks
+/// major. The NW input blocks are [`input_column`]'s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedSystem {
     pub nb: u32,
     pub pb: u32,
+    pub nw: u32,
     pub blocks: Vec<[f32; 16]>,
 }
 
@@ -125,19 +134,39 @@ impl PackedSystem {
         (self.nb * self.nb) as usize
     }
     pub fn cm(&self) -> usize {
-        self.gam() + 2 * self.nb as usize
+        self.gam() + (self.nw * self.nb) as usize
     }
     pub fn dm(&self) -> usize {
         self.cm() + (self.pb * self.nb) as usize
     }
 }
 
-/// The (NB, PB) a system needs, or why the GPU kernels cannot take it.
-pub fn system_class(sys: &DiscreteSystem) -> Result<(u32, u32), String> {
+/// A system's kernel class: state blocks NB, output blocks PB, input blocks NW (2 for m = 4, 3
+/// for m = 6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SystemClass {
+    pub nb: u32,
+    pub pb: u32,
+    pub nw: u32,
+}
+
+/// The column of w = [u; u̇] (2m entries) that entry `k` of the kernels' NW·4 input entries
+/// holds, if any: block 0 is η_1..η_4, block 1 η̇_1..η̇_4, block 2 (m = 6) h_1, h_2, ḣ_1, ḣ_2.
+pub fn input_column(m: usize, k: usize) -> Option<usize> {
+    match (k / 4, k % 4) {
+        (0, j) => Some(j),
+        (1, j) => Some(m + j),
+        (2, j) if m == 6 => Some(if j < 2 { 4 + j } else { m + 2 + j }),
+        _ => None,
+    }
+}
+
+/// The class a system needs, or why the GPU kernels cannot take it.
+pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
     let (n, m, p) = (sys.n_states(), sys.n_inputs(), sys.n_outputs());
-    if m != N_INPUTS {
+    if !INPUT_COUNTS.contains(&m) {
         return Err(format!(
-            "the system has {m} track inputs, the GPU kernels take {N_INPUTS}"
+            "the system has {m} track inputs, the GPU kernels take {INPUT_COUNTS:?}"
         ));
     }
     if n == 0 || n > 4 * NB_MAX {
@@ -152,13 +181,18 @@ pub fn system_class(sys: &DiscreteSystem) -> Result<(u32, u32), String> {
             4 * PB_MAX
         ));
     }
-    Ok((n.div_ceil(4) as u32, p.div_ceil(4) as u32))
+    Ok(SystemClass {
+        nb: n.div_ceil(4) as u32,
+        pb: p.div_ceil(4) as u32,
+        nw: if m == 6 { 3 } else { 2 },
+    })
 }
 
 /// Packs a system into f32 blocks (Φ − I is formed in f64 before rounding).
 pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
-    let (nb, pb) = system_class(sys)?;
+    let SystemClass { nb, pb, nw } = system_class(sys)?;
     let n = sys.n_states();
+    let m = sys.n_inputs();
     let block = |get: &dyn Fn(usize, usize) -> f64, rows: usize, cols: usize, bi, bj| {
         let mut b = [0f32; 16];
         for c in 0..4 {
@@ -172,11 +206,18 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
         b
     };
     let phi_m = |i: usize, j: usize| sys.phi[(i, j)] - if i == j { 1.0 } else { 0.0 };
-    let gam = |i: usize, j: usize| sys.gamma[(i, j)];
+    let col = |k: usize| input_column(m, k).unwrap_or(usize::MAX);
+    let gam = |i: usize, k: usize| match col(k) {
+        usize::MAX => 0.0,
+        j => sys.gamma[(i, j)],
+    };
     let c = |i: usize, j: usize| sys.c[(i, j)];
-    let d = |i: usize, j: usize| sys.d[(i, j)];
-    let (p, m2) = (sys.n_outputs(), 2 * N_INPUTS);
-    let (nbu, pbu) = (nb as usize, pb as usize);
+    let d = |i: usize, k: usize| match col(k) {
+        usize::MAX => 0.0,
+        j => sys.d[(i, j)],
+    };
+    let (p, m2) = (sys.n_outputs(), 4 * nw as usize);
+    let (nbu, pbu, nwu) = (nb as usize, pb as usize, nw as usize);
     let mut blocks = Vec::new();
     for bi in 0..nbu {
         for bj in 0..nbu {
@@ -184,7 +225,7 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
         }
     }
     for bi in 0..nbu {
-        for bj in 0..2 {
+        for bj in 0..nwu {
             blocks.push(block(&gam, n, m2, bi, bj));
         }
     }
@@ -194,11 +235,11 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
         }
     }
     for bi in 0..pbu {
-        for bj in 0..2 {
+        for bj in 0..nwu {
             blocks.push(block(&d, p, m2, bi, bj));
         }
     }
-    Ok(PackedSystem { nb, pb, blocks })
+    Ok(PackedSystem { nb, pb, nw, blocks })
 }
 
 /// A track input's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
@@ -237,15 +278,31 @@ pub fn node_g(omega_max_rad_m: f64, step_m: f64) -> u32 {
     ((NODE_PHASE_RAD / per_step).floor() as u32).clamp(1, NODE_G_MAX)
 }
 
-/// Packs the input of a run: its track at its speed, step and delays.
+/// Packs the centreline input of a run: its track at its speed, step and delays.
 pub fn pack_track_input(
     track: &Realization,
     speed_mps: f64,
     dt_s: f64,
     delays_m: [f64; 4],
 ) -> PackedTrackInput {
+    pack_track_input_with(track, speed_mps, dt_s, delays_m, false)
+}
+
+/// Packs the input of a run; with `cross` and a track whose rails differ, its cross-level lines
+/// follow the centreline lines (`cross_offset` = `line_offset` + `line_count` once placed), and
+/// the nodes hold both processes at one spacing, chosen for the fastest line of either.
+pub fn pack_track_input_with(
+    track: &Realization,
+    speed_mps: f64,
+    dt_s: f64,
+    delays_m: [f64; 4],
+    cross: bool,
+) -> PackedTrackInput {
     let step_m = speed_mps * dt_s;
-    let omega_max = track.omega_rad_m.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+    let cross_lines = track.cross_level.as_ref().filter(|_| cross);
+    let fastest = |w: &[f64]| w.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+    let omega_max =
+        fastest(&track.omega_rad_m).max(cross_lines.map_or(0.0, |h| fastest(&h.omega_rad_m)));
     let g = node_g(omega_max, step_m);
     let node_m = g as f64 * step_m;
     let mut delay_steps = [0i32; 4];
@@ -256,32 +313,31 @@ pub fn pack_track_input(
         delay_steps[j] = c as i32;
         delay_frac[j] = (c - d) as f32;
     }
-    let phase = track
-        .omega_rad_m
-        .iter()
-        .zip(&track.phase_rad)
-        .map(|(&w, &ph)| {
+    let mut phase = Vec::new();
+    let mut amp = Vec::new();
+    let mut add = |omega: &[f64], ph: &[f64], u: &[f64]| {
+        for ((&w, &ph), &u) in omega.iter().zip(ph).zip(u) {
             let (hi, lo) = turns_fixed64(w * node_m / TAU);
-            [turns_fixed32(ph / TAU), hi, lo, 0]
-        })
-        .collect();
-    let amp = track
-        .omega_rad_m
-        .iter()
-        .zip(&track.amp_m)
-        .map(|(&w, &u)| {
+            phase.push([turns_fixed32(ph / TAU), hi, lo, 0]);
             let wd = w * node_m;
-            [u as f32, (u * wd) as f32, (u * wd * wd) as f32, 0.0]
-        })
-        .collect();
+            amp.push([u as f32, (u * wd) as f32, (u * wd * wd) as f32, 0.0]);
+        }
+    };
+    add(&track.omega_rad_m, &track.phase_rad, &track.amp_m);
+    let line_count = track.omega_rad_m.len() as u32;
+    let mut cross_count = 0;
+    if let Some(h) = cross_lines {
+        add(&h.omega_rad_m, &h.phase_rad, &h.amp_m);
+        cross_count = h.omega_rad_m.len() as u32;
+    }
     PackedTrackInput {
         params: TrackInput {
             delay_steps,
             delay_frac,
             line_offset: 0,
-            line_count: track.omega_rad_m.len() as u32,
+            line_count,
             node_g: g,
-            pad0: 0,
+            cross_count,
             delay_min: *delay_steps.iter().min().unwrap_or(&0),
             delay_max: *delay_steps.iter().max().unwrap_or(&0),
             speed_mps: speed_mps as f32,
@@ -289,7 +345,7 @@ pub fn pack_track_input(
             inv_g: 1.0 / g as f32,
             inv_node_m: (1.0 / node_m) as f32,
             ramp_m: track.ramp_m as f32,
-            pad1: 0,
+            cross_offset: line_count,
         },
         phase,
         amp,
@@ -327,29 +383,135 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
     first.max(later).max(1) as u32
 }
 
-/// Loop iterations one step of the step kernel costs at most under llvmpipe's budget, counting
-/// every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop itself, the 4
-/// wheelsets, PB output rows of NB blocks, and NB state rows of NB blocks.
-pub fn step_iterations(nb: u32, pb: u32) -> u32 {
-    1 + (4 + 2) + pb * (nb + 2) + (nb + 2) + nb * (nb + 2)
+/// Loop iterations one step of the dense step kernel costs at most under llvmpipe's budget,
+/// counting every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop
+/// itself, the 4 wheelsets and the 2 cross-level ones, PB output rows of NB blocks, the Γ loop
+/// over NB state rows, and NB state columns of NB blocks.
+pub fn step_iterations(c: SystemClass) -> u32 {
+    let SystemClass { nb, pb, .. } = c;
+    1 + (4 + 2) + (2 + 2) + pb * (nb + 2) + (nb + 2) + (nb + 2) + nb * (nb + 2)
 }
 
 /// Loop iterations of one dispatch outside the step loop, counted as rolled: the matrix copy
-/// (`MAT_MAX / wg`), the wheelset set-up, the state load and store, the sentinel, plus slack.
+/// (`MAT_MAX / wg`), the state load and store, the sentinel, plus slack.
 pub fn setup_iterations(nb: u32, wg: u32) -> u32 {
-    MAT_MAX.div_ceil(wg.max(1)) + 2 + (4 + 2) + 2 * (nb + 2) + (2 + 2) + 16
+    MAT_MAX.div_ceil(wg.max(1)) + 2 + 2 * (nb + 2) + (2 + 2) + 16
 }
 
-/// Steps per dispatch for systems of class (NB, PB) in workgroups of `wg`: the loop budget, less
-/// the set-up, over the per-step bound, with a 10 % margin (≈ 290 steps for 40 states, 8 outputs;
-/// llvmpipe actually unrolls the inner loops and spends ~23 iterations a step, so a chunk uses
-/// about a tenth of its budget).
-pub fn steps_per_dispatch(nb: u32, pb: u32, wg: u32) -> u32 {
-    let usable = LOOP_BUDGET.saturating_sub(setup_iterations(nb, wg)) as u64 * 9 / 10;
-    (usable / step_iterations(nb, pb) as u64).max(1) as u32
+/// Steps per dispatch of the dense kernel under llvmpipe's loop budget for systems of class `c`
+/// in workgroups of `wg`: the budget, less the set-up, over the per-step bound, with a 10 %
+/// margin (361 steps for 40 states, 8 outputs and m = 4, 352 with m = 6; llvmpipe actually
+/// unrolls the inner loops, so a chunk uses a fraction of its budget).
+pub fn steps_per_dispatch(c: SystemClass, wg: u32) -> u32 {
+    let usable = LOOP_BUDGET.saturating_sub(setup_iterations(c.nb, wg)) as u64 * 9 / 10;
+    (usable / step_iterations(c) as u64).max(1) as u32
 }
 
 /// Steps a job integrates: samples 0..eval_end (y at the last one is the last one summed).
 pub fn job_steps(job: &RunJob) -> usize {
     job.grid.eval_start + job.grid.n_windows * job.grid.window_steps
+}
+
+/// Modal blocks (2 states each) of the largest system (`NBLK` ≤ 20 in shaders/fleet.wgsl).
+pub const NBLK_MAX: u32 = 20;
+/// Invocations per workgroup of the fleet kernel at least (a multiple of the largest subgroup).
+pub const FLEET_WORKGROUP: u32 = 64;
+/// Steps per dispatch on an adapter without a loop budget (hardware GPUs): long enough that a
+/// dispatch's launch (~5–10 µs) is < 1 % of its work at ~1e10 system-steps/s over ≥ 64k runs,
+/// short enough that a dispatch stays far below any watchdog and a cancellation is prompt.
+pub const HARDWARE_CHUNK_STEPS: u32 = 2048;
+
+/// Lanes per run of the fleet kernel on an adapter whose subgroups are at least `min_subgroup`
+/// wide: 8 (so 20 modal blocks take 3 per lane and 8 outputs one per lane), or the subgroup when
+/// it is narrower (WebGPU guarantees ≥ 4). A power of two that divides every subgroup size the
+/// adapter may use.
+pub fn fleet_lanes(min_subgroup: u32) -> u32 {
+    let s = min_subgroup.clamp(4, 8);
+    1 << (31 - s.leading_zeros())
+}
+
+/// Packs a system's modal form ([`super::modal`]) for shaders/fleet.wgsl, as 4×4 f32 units of the
+/// system buffer (vec4 in groups of four; the layout is in the shader's header). Returns the
+/// class (with `nb` the number of modal blocks) and the units.
+pub fn pack_modal(
+    form: &super::modal::ModalForm,
+    sys: &DiscreteSystem,
+) -> Result<(SystemClass, Vec<[f32; 16]>), String> {
+    let dense = system_class(sys)?;
+    let (pb, nw) = (dense.pb, dense.nw);
+    let nblk = form.blocks.len() as u32;
+    if nblk > NBLK_MAX {
+        return Err(format!(
+            "{nblk} modal blocks, the fleet kernel takes {NBLK_MAX}"
+        ));
+    }
+    let m = sys.n_inputs();
+    let p = sys.n_outputs();
+    let ns = 2 * nblk as usize;
+    let g = |row: usize, k: usize| match input_column(m, k) {
+        Some(j) if row < ns => form.g[(row, j)] as f32,
+        _ => 0.0,
+    };
+    let c = |q: usize, s: usize| {
+        if q < p && s < ns {
+            form.c[(q, s)] as f32
+        } else {
+            0.0
+        }
+    };
+    let d = |q: usize, k: usize| match input_column(m, k) {
+        Some(j) if q < p => sys.d[(q, j)] as f32,
+        _ => 0.0,
+    };
+    let mut v: Vec<[f32; 4]> = Vec::new();
+    for (b, blk) in form.blocks.iter().enumerate() {
+        v.push(blk.map(|x| x as f32));
+        for r in 0..2 {
+            for i in 0..nw as usize {
+                v.push(std::array::from_fn(|e| g(2 * b + r, 4 * i + e)));
+            }
+        }
+        for j in 0..2 * pb as usize {
+            let (q0, q1, s0, s1) = (2 * j, 2 * j + 1, 2 * b, 2 * b + 1);
+            v.push([c(q0, s0), c(q1, s0), c(q0, s1), c(q1, s1)]);
+        }
+    }
+    for q in 0..4 * pb as usize {
+        for i in 0..nw as usize {
+            v.push(std::array::from_fn(|e| d(q, 4 * i + e)));
+        }
+    }
+    while !v.len().is_multiple_of(4) {
+        v.push([0.0; 4]);
+    }
+    let units = v
+        .chunks(4)
+        .map(|u| std::array::from_fn(|i| u[i / 4][i % 4]))
+        .collect();
+    Ok((SystemClass { nb: nblk, pb, nw }, units))
+}
+
+/// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
+/// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
+/// broadcast of 2·NW·2 entries, per output pair the blocks, the butterfly (log₂ L) and the owned
+/// outputs (2), the Kahan and window loops over the owned outputs, and the block update.
+pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
+    let kb = c.nb.div_ceil(lanes);
+    let log = lanes.trailing_zeros();
+    let pairs = 2 * c.pb;
+    1 + 4 + (2 * c.nw + 2) + (pairs + 2) + pairs * ((kb + 2) + (log + 2) + 4) + 8 + (kb + 2)
+}
+
+/// Loop iterations of one fleet dispatch outside the step loop, counted as rolled: the
+/// coefficient and state loads, the D̃ rows, the sums, the sentinel, the stores, plus slack.
+pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
+    let kb = c.nb.div_ceil(lanes);
+    (kb + 2) + kb * ((c.nw + 2) + (2 * c.pb + 2)) + 4 + 2 * (c.nw + 2) + 4 + 4 + (kb + 2) + 4 + 16
+}
+
+/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): ≈ 800
+/// for 40 states, 8 outputs, m = 6 and L = 8.
+pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
+    let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
+    (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32
 }

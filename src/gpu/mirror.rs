@@ -36,10 +36,22 @@ pub fn sincos_turns(theta: u32) -> (f32, f32) {
     }
 }
 
-/// Mirrors the node kernel for node `i` of a track input: (S, Δx S', Δx² S'').
+/// Mirrors the node kernel for node `i` of a track input's centreline: (S, Δx S', Δx² S'').
 pub fn input_node(ti: &PackedTrackInput, i: u32) -> [f32; 3] {
+    input_node_of(ti, i, 0)
+}
+
+/// Mirrors the node kernel for node `i` of process `ch` (0: centreline, 1: cross-level, zero
+/// without cross-level lines).
+pub fn input_node_of(ti: &PackedTrackInput, i: u32, ch: usize) -> [f32; 3] {
+    let p = &ti.params;
+    let lines = if ch == 0 {
+        0..p.line_count as usize
+    } else {
+        p.line_count as usize..(p.line_count + p.cross_count) as usize
+    };
     let mut acc = [0f32; 3];
-    for (ph, am) in ti.phase.iter().zip(&ti.amp) {
+    for (ph, am) in ti.phase[lines.clone()].iter().zip(&ti.amp[lines]) {
         let theta = ph[0]
             .wrapping_add(i.wrapping_mul(ph[1]))
             .wrapping_add(mul_hi(i, ph[2]));
@@ -119,15 +131,25 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 /// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let sys: PackedSystem = layout::pack_system(&job.system)?;
-    let input = layout::pack_track_input(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
+    let input = layout::pack_track_input_with(
+        &job.track,
+        job.speed_mps,
+        job.system.dt_s,
+        job.delays_m,
+        super::schedule::wants_cross(job),
+    );
     let ti = input.params;
-    let (nb, pb) = (sys.nb as usize, sys.pb as usize);
+    let (nb, pb, nw) = (sys.nb as usize, sys.pb as usize, sys.nw as usize);
     let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
     let plan = job.grid;
     let eval_end = layout::job_steps(job) as u32;
     let n_nodes = (layout::node_hi(&ti, eval_end) + 1).max(0) as usize;
     let nodes: Vec<[f32; 3]> = (0..n_nodes as u32).map(|i| input_node(&input, i)).collect();
+    let cross: Vec<[f32; 3]> = (0..n_nodes as u32)
+        .map(|i| input_node_of(&input, i, 1))
+        .collect();
     let node = |i: u32| nodes[i as usize];
+    let cross_node = |i: u32| cross[i as usize];
     let m = &sys.blocks;
     let mut x = vec![[0f32; 4]; nb];
     let mut xn = vec![[0f32; 4]; nb];
@@ -135,20 +157,33 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let (mut win, mut pos) = (0usize, 0usize);
     let (mut s0, mut c0, mut s1, mut c1) = ([0f32; 4], [0f32; 4], [0f32; 4], [0f32; 4]);
     for n in 0..eval_end {
-        let (mut w0, mut w1) = ([0f32; 4], [0f32; 4]);
+        let (mut w0, mut w1, mut w2) = ([0f32; 4], [0f32; 4], [0f32; 4]);
         for j in 0..4 {
             let (e, de) = wheel_input(&ti, &node, n, j);
             w0[j] = e;
             w1[j] = de;
         }
+        if nw > 2 {
+            for j in 0..2 {
+                let (e, de) = wheel_input(&ti, &cross_node, n, j);
+                w2[j] = e;
+                w2[j + 2] = de;
+            }
+        }
         if n as usize >= plan.eval_start {
             let mut y0 = add(mat_vec(&m[dm], w0), mat_vec(&m[dm + 1], w1));
+            if nw > 2 {
+                y0 = add(y0, mat_vec(&m[dm + 2], w2));
+            }
             for (jb, xj) in x.iter().enumerate() {
                 y0 = add(y0, mat_vec(&m[cm + jb], *xj));
             }
             kahan(&mut s0, &mut c0, y0.map(|v| v * v));
             if pb > 1 {
-                let mut y1 = add(mat_vec(&m[dm + 2], w0), mat_vec(&m[dm + 3], w1));
+                let mut y1 = add(mat_vec(&m[dm + nw], w0), mat_vec(&m[dm + nw + 1], w1));
+                if nw > 2 {
+                    y1 = add(y1, mat_vec(&m[dm + nw + 2], w2));
+                }
                 for (jb, xj) in x.iter().enumerate() {
                     y1 = add(y1, mat_vec(&m[cm + nb + jb], *xj));
                 }
@@ -164,9 +199,12 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
         }
         for (ib, xi) in xn.iter_mut().enumerate() {
             *xi = add(
-                add(x[ib], mat_vec(&m[gam + 2 * ib], w0)),
-                mat_vec(&m[gam + 2 * ib + 1], w1),
+                add(x[ib], mat_vec(&m[gam + nw * ib], w0)),
+                mat_vec(&m[gam + nw * ib + 1], w1),
             );
+            if nw > 2 {
+                *xi = add(*xi, mat_vec(&m[gam + nw * ib + 2], w2));
+            }
         }
         for (jb, xj) in x.iter().enumerate() {
             for (ib, xi) in xn.iter_mut().enumerate() {

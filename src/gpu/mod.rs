@@ -55,6 +55,7 @@ mod device;
 mod error;
 pub mod layout;
 pub mod mirror;
+pub mod modal;
 pub mod schedule;
 pub mod shaders;
 

@@ -7,18 +7,102 @@ use std::ops::Range;
 use std::sync::Arc;
 
 use super::layout::{
-    self, Dispatch, PackedSystem, Run, TrackInput, LINES_PER_DISPATCH, NB_MAX, WORKGROUP,
+    self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH, NB_MAX,
+    WORKGROUP,
 };
 use super::GpuError;
 use crate::engine::{DiscreteSystem, RunJob};
 
-/// Runs of one (NB, PB) class: one step dispatch per chunk covers its workgroups.
+/// Which step kernel runs a class.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kernel {
+    /// shaders/step.wgsl: dense Φ − I, one run per invocation, one system per workgroup.
+    Dense,
+    /// shaders/fleet.wgsl: modal, L lanes per run, any system per run.
+    Modal,
+}
+
+/// Runs of one kernel and class: one step dispatch per chunk covers its workgroups.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Class {
-    pub nb: u32,
-    pub pb: u32,
+    pub kernel: Kernel,
+    /// For [`Kernel::Modal`], `class.nb` counts modal blocks of 2 states.
+    pub class: SystemClass,
     pub wg_first: u32,
     pub wg_count: u32,
+}
+
+impl Class {
+    pub fn nb(&self) -> u32 {
+        self.class.nb
+    }
+    pub fn pb(&self) -> u32 {
+        self.class.pb
+    }
+}
+
+/// How the kernels are laid out on the adapter (from [`super::GpuContext`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KernelLayout {
+    /// Runs per workgroup of the dense kernel.
+    pub step_wg: u32,
+    /// The fleet kernel's lanes per run and invocations per workgroup; `None` without subgroup
+    /// operations (every system then runs dense).
+    pub fleet: Option<(u32, u32)>,
+    /// Whether the adapter has llvmpipe's loop budget (a software Vulkan device): the chunk then
+    /// comes from the budget, else [`layout::HARDWARE_CHUNK_STEPS`].
+    pub loop_budget: bool,
+    /// Overrides the chunk length.
+    pub chunk_steps: Option<u32>,
+    /// Runs every system dense (for comparisons).
+    pub force_dense: bool,
+}
+
+impl KernelLayout {
+    /// The dense kernel only, `step_wg` runs per workgroup, chunks from the loop budget.
+    pub fn dense(step_wg: u32, chunk_steps: Option<u32>) -> Self {
+        Self {
+            step_wg,
+            fleet: None,
+            loop_budget: true,
+            chunk_steps,
+            force_dense: true,
+        }
+    }
+
+    /// Runs per workgroup of the fleet kernel.
+    pub fn fleet_runs_per_wg(&self) -> u32 {
+        self.fleet.map_or(1, |(l, wg)| wg / l)
+    }
+
+    /// The chunk for a class of `kernel`.
+    fn chunk_for(&self, kernel: Kernel, c: SystemClass) -> u32 {
+        if !self.loop_budget {
+            return layout::HARDWARE_CHUNK_STEPS;
+        }
+        match (kernel, self.fleet) {
+            (Kernel::Modal, Some((l, _))) => layout::fleet_steps_per_dispatch(c, l),
+            _ => layout::steps_per_dispatch(c, self.step_wg),
+        }
+    }
+
+    /// A chunk length that suits every class (the budget's for the costliest).
+    pub fn planning_chunk(&self) -> u32 {
+        self.chunk_steps.unwrap_or_else(|| {
+            if self.loop_budget {
+                layout::steps_per_dispatch(
+                    SystemClass {
+                        nb: layout::NB_MAX as u32,
+                        pb: layout::PB_MAX as u32,
+                        nw: layout::NW_MAX,
+                    },
+                    self.step_wg,
+                )
+            } else {
+                layout::HARDWARE_CHUNK_STEPS
+            }
+        })
+    }
 }
 
 /// One dispatch in encode order.
@@ -43,10 +127,14 @@ pub struct Schedule {
     pub runs: Vec<Run>,
     pub matrices: Vec<[f32; 16]>,
     pub classes: Vec<Class>,
-    /// Runs per step-kernel workgroup.
+    /// Runs per dense-kernel workgroup.
     pub step_wg: u32,
+    /// Runs per fleet-kernel workgroup.
+    pub fleet_wg_runs: u32,
     /// Slot of each job of the batch.
     pub slot_of_job: Vec<u32>,
+    /// The kernel of each job.
+    pub kernel_of_job: Vec<Kernel>,
     /// vec4s in the sums buffer.
     pub sums_len: u32,
     pub chunk_steps: u32,
@@ -70,7 +158,7 @@ fn same_system(a: &Arc<DiscreteSystem>, b: &Arc<DiscreteSystem>) -> bool {
 }
 
 /// Checks what the kernels need of one job (`run` is its index in the caller's slice).
-pub fn check_job(job: &RunJob, run: usize) -> Result<(u32, u32), GpuError> {
+pub fn check_job(job: &RunJob, run: usize) -> Result<SystemClass, GpuError> {
     let unsupported = |why: String| GpuError::Unsupported { run, why };
     let class = layout::system_class(&job.system).map_err(unsupported)?;
     let p = job.grid;
@@ -93,111 +181,228 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<(u32, u32), GpuError> {
     if job.track.amp_m.len() != k || job.track.phase_rad.len() != k {
         return Err(unsupported("track line arrays of unequal length".into()));
     }
+    if let Some(h) = &job.track.cross_level {
+        let k = h.omega_rad_m.len();
+        if h.amp_m.len() != k || h.phase_rad.len() != k {
+            return Err(unsupported(
+                "cross-level line arrays of unequal length".into(),
+            ));
+        }
+    }
     Ok(class)
 }
 
+/// Whether the run's input has cross-level lines: a system with m = 6 on a track whose rails
+/// differ (a centreline-only system ignores the cross-level, as the CPU engines do).
+pub fn wants_cross(job: &RunJob) -> bool {
+    job.system.n_inputs() == 6 && job.track.cross_level.is_some()
+}
+
 /// The per-job share of each buffer, for sizing batches (an upper bound: no sharing assumed).
-pub fn job_bytes(job: &RunJob, class: (u32, u32)) -> [u64; 4] {
-    let input = layout::pack_track_input(&job.track, job.speed_mps, job.system.dt_s, job.delays_m);
-    let l = layout::steps_per_dispatch(1, 1, 1);
-    let lines = 16 * job.track.omega_rad_m.len() as u64;
-    let nodes = 16 * layout::node_ring(&input.params, l) as u64;
-    let sums = 32 * (job.grid.n_windows as u64) * class.1 as u64;
+pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4] {
+    let input = layout::pack_track_input_with(
+        &job.track,
+        job.speed_mps,
+        job.system.dt_s,
+        job.delays_m,
+        wants_cross(job),
+    );
+    let lines = 16 * input.phase.len() as u64;
+    let nodes = 32 * layout::node_ring(&input.params, chunk_steps) as u64;
+    let sums = 32 * (job.grid.n_windows as u64) * class.pb as u64;
     let state = 16 * NB_MAX as u64;
     [lines, nodes, sums, state]
 }
 
-/// Splits `jobs` into consecutive batches that respect `max_runs` and the buffer and dispatch
-/// limits.
+/// Splits `jobs` into consecutive batches that respect `max_runs` and the buffer limits, as
+/// even as those allow: the runs are first counted into the fewest batches, then spread over
+/// that many, so a 65,537-run sweep with a 65,536 cap runs as two halves, not 65,536 + 1 (a
+/// one-run tail would cost a full batch's time on a GPU).
 pub fn split_batches(
     jobs: &[RunJob],
     max_runs: usize,
-    step_wg: u32,
+    chunk_steps: u32,
     limits: &wgpu::Limits,
 ) -> Result<Vec<Range<usize>>, GpuError> {
     let cap = limits
         .max_storage_buffer_binding_size
         .min(limits.max_buffer_size)
         .min(u32::MAX as u64);
-    // Padding to whole workgroups at most doubles the slots of a batch of distinct systems.
-    let max_slots = limits.max_compute_workgroups_per_dimension as u64 * step_wg as u64 / 2;
-    let mut out = Vec::new();
-    let mut start = 0;
-    let mut acc = [0u64; 4];
+    let mut bytes = Vec::with_capacity(jobs.len());
     for (i, job) in jobs.iter().enumerate() {
         let class = check_job(job, i)?;
-        let b = job_bytes(job, class);
+        let b = job_bytes(job, class, chunk_steps);
         if b.iter().any(|&v| v > cap) {
             return Err(GpuError::Unsupported {
                 run: i,
                 why: format!("one run needs {b:?} bytes of buffers, over this adapter's {cap}"),
             });
         }
-        let n = i - start;
-        let fits = n < max_runs
-            && (n as u64 + 1) * step_wg as u64 <= max_slots
-            && acc.iter().zip(&b).all(|(a, v)| a + v <= cap);
-        if !fits {
-            out.push(start..i);
-            start = i;
-            acc = [0; 4];
+        bytes.push(b);
+    }
+    let greedy = |max_runs: usize| {
+        let mut out = Vec::new();
+        let mut start = 0;
+        let mut acc = [0u64; 4];
+        for (i, b) in bytes.iter().enumerate() {
+            let fits = i - start < max_runs && acc.iter().zip(b).all(|(a, v)| a + v <= cap);
+            if !fits {
+                out.push(start..i);
+                start = i;
+                acc = [0; 4];
+            }
+            for (a, v) in acc.iter_mut().zip(b) {
+                *a += v;
+            }
         }
-        for (a, v) in acc.iter_mut().zip(&b) {
-            *a += v;
+        if start < bytes.len() {
+            out.push(start..bytes.len());
+        }
+        out
+    };
+    let first = greedy(max_runs.max(1));
+    if first.len() <= 1 {
+        return Ok(first);
+    }
+    let even = greedy(jobs.len().div_ceil(first.len()));
+    Ok(if even.len() <= first.len() {
+        even
+    } else {
+        first
+    })
+}
+
+/// A hash of a system's step and matrices (bits), for grouping equal systems in linear time.
+fn system_key(s: &DiscreteSystem) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    s.dt_s.to_bits().hash(&mut h);
+    for m in [&s.phi, &s.gamma, &s.c, &s.d] {
+        (m.nrows(), m.ncols()).hash(&mut h);
+        for v in m.iter() {
+            v.to_bits().hash(&mut h);
         }
     }
-    if start < jobs.len() {
-        out.push(start..jobs.len());
-    }
-    Ok(out)
+    h.finish()
+}
+
+/// One distinct system of a batch: its kernel, class, packed units and runs.
+struct Group {
+    system: Arc<DiscreteSystem>,
+    kernel: Kernel,
+    class: SystemClass,
+    units: Vec<[f32; 16]>,
+    members: Vec<usize>,
 }
 
 impl Schedule {
-    /// Lays out `jobs` (indices in errors count from `first_run`) in workgroups of `step_wg`
-    /// runs. `chunk_steps` overrides the budget-derived dispatch length.
+    /// Lays out `jobs` for the dense kernel only (indices in errors count from `first_run`) in
+    /// workgroups of `step_wg` runs. `chunk_steps` overrides the budget-derived dispatch length.
     pub fn new(
         jobs: &[RunJob],
         first_run: usize,
         step_wg: u32,
         chunk_steps: Option<u32>,
     ) -> Result<Self, GpuError> {
-        // Unique systems, in order of first use, with their runs.
-        let mut systems: Vec<(Arc<DiscreteSystem>, PackedSystem, Vec<usize>)> = Vec::new();
+        Self::with_layout(
+            jobs,
+            first_run,
+            &KernelLayout::dense(step_wg, chunk_steps),
+            u16::MAX as u32,
+        )
+    }
+
+    /// Lays out `jobs` with `kl`: systems whose modal form passes the f32 gate
+    /// ([`super::modal`]) go to the fleet kernel when the adapter has one, the rest to the dense
+    /// kernel; no step dispatch has more than `max_workgroups` workgroups.
+    pub fn with_layout(
+        jobs: &[RunJob],
+        first_run: usize,
+        kl: &KernelLayout,
+        max_workgroups: u32,
+    ) -> Result<Self, GpuError> {
+        // Distinct systems, in order of first use, with their runs.
+        let mut groups: Vec<Group> = Vec::new();
+        let mut by_ptr: HashMap<usize, usize> = HashMap::new();
+        let mut by_key: HashMap<u64, Vec<usize>> = HashMap::new();
         for (i, job) in jobs.iter().enumerate() {
             check_job(job, first_run + i)?;
-            match systems.iter_mut().find(|s| same_system(&s.0, &job.system)) {
-                Some(s) => s.2.push(i),
+            let ptr = Arc::as_ptr(&job.system) as usize;
+            let found = by_ptr.get(&ptr).copied().or_else(|| {
+                let key = system_key(&job.system);
+                by_key.get(&key).and_then(|cands| {
+                    cands
+                        .iter()
+                        .copied()
+                        .find(|&g| same_system(&groups[g].system, &job.system))
+                })
+            });
+            let g = match found {
+                Some(g) => g,
                 None => {
-                    let packed =
-                        layout::pack_system(&job.system).map_err(|why| GpuError::Unsupported {
-                            run: first_run + i,
-                            why,
-                        })?;
-                    systems.push((job.system.clone(), packed, vec![i]));
+                    let unsupported = |why| GpuError::Unsupported {
+                        run: first_run + i,
+                        why,
+                    };
+                    let modal = match (kl.fleet, kl.force_dense) {
+                        (Some(_), false) => super::modal::modal_form(&job.system)
+                            .ok()
+                            .and_then(|f| layout::pack_modal(&f, &job.system).ok()),
+                        _ => None,
+                    };
+                    let (kernel, class, units) = match modal {
+                        Some((class, units)) => (Kernel::Modal, class, units),
+                        None => {
+                            let packed: PackedSystem =
+                                layout::pack_system(&job.system).map_err(unsupported)?;
+                            let class = SystemClass {
+                                nb: packed.nb,
+                                pb: packed.pb,
+                                nw: packed.nw,
+                            };
+                            (Kernel::Dense, class, packed.blocks)
+                        }
+                    };
+                    groups.push(Group {
+                        system: job.system.clone(),
+                        kernel,
+                        class,
+                        units,
+                        members: Vec::new(),
+                    });
+                    let g = groups.len() - 1;
+                    by_key.entry(system_key(&job.system)).or_default().push(g);
+                    g
                 }
-            }
+            };
+            by_ptr.insert(ptr, g);
+            groups[g].members.push(i);
         }
-        // Unique track inputs: same track (by Arc), speed, step and delays.
+        // Distinct track inputs: same track (by Arc), speed, step, delays and cross-level use.
         let mut track_inputs = Vec::new();
         let mut line_phase = Vec::new();
         let mut line_amp = Vec::new();
         let mut input_of_job = Vec::with_capacity(jobs.len());
-        let mut seen: HashMap<(usize, u64, u64, [u64; 4]), u32> = HashMap::new();
+        let mut seen: HashMap<(usize, u64, u64, [u64; 4], bool), u32> = HashMap::new();
         for job in jobs {
+            let cross = wants_cross(job);
             let key = (
                 Arc::as_ptr(&job.track) as usize,
                 job.speed_mps.to_bits(),
                 job.system.dt_s.to_bits(),
                 job.delays_m.map(f64::to_bits),
+                cross,
             );
             let idx = *seen.entry(key).or_insert_with(|| {
-                let mut input = layout::pack_track_input(
+                let mut input = layout::pack_track_input_with(
                     &job.track,
                     job.speed_mps,
                     job.system.dt_s,
                     job.delays_m,
+                    cross,
                 );
                 input.params.line_offset = line_phase.len() as u32;
+                input.params.cross_offset = input.params.line_offset + input.params.line_count;
                 line_phase.extend_from_slice(&input.phase);
                 line_amp.extend_from_slice(&input.amp);
                 track_inputs.push(input.params);
@@ -205,23 +410,46 @@ impl Schedule {
             });
             input_of_job.push(idx);
         }
-        // Slots: class by class, system by system, each system padded to whole workgroups.
-        let mut class_keys: Vec<(u32, u32)> = systems.iter().map(|s| (s.1.nb, s.1.pb)).collect();
+        // Slots: class by class; a dense system fills whole workgroups of its own, the runs of a
+        // modal class are packed back to back whatever their systems.
+        let fleet_runs = kl.fleet_runs_per_wg();
+        let mut class_keys: Vec<(Kernel, SystemClass)> =
+            groups.iter().map(|g| (g.kernel, g.class)).collect();
         class_keys.sort_unstable();
         class_keys.dedup();
         let mut runs = Vec::new();
         let mut matrices = Vec::new();
         let mut classes = Vec::new();
         let mut slot_of_job = vec![0u32; jobs.len()];
+        let mut kernel_of_job = vec![Kernel::Dense; jobs.len()];
         let mut sums_len = 0u32;
-        for &(nb, pb) in &class_keys {
-            let wg_first = runs.len() as u32 / step_wg;
-            for (_, packed, members) in systems.iter().filter(|s| (s.1.nb, s.1.pb) == (nb, pb)) {
+        for &(kernel, class) in &class_keys {
+            let per_wg = match kernel {
+                Kernel::Dense => kl.step_wg,
+                Kernel::Modal => fleet_runs,
+            };
+            let pad = |runs: &mut Vec<Run>, mat_offset: u32| {
+                while !(runs.len() as u32).is_multiple_of(per_wg) {
+                    runs.push(Run {
+                        mat_offset,
+                        ..Run::default()
+                    });
+                }
+            };
+            pad(&mut runs, 0);
+            let wg_first = runs.len() as u32 / per_wg;
+            let mut last_offset = 0;
+            for g in groups
+                .iter()
+                .filter(|g| (g.kernel, g.class) == (kernel, class))
+            {
                 let mat_offset = matrices.len() as u32;
-                matrices.extend_from_slice(&packed.blocks);
-                for &i in members {
+                last_offset = mat_offset;
+                matrices.extend_from_slice(&g.units);
+                for &i in &g.members {
                     let job = &jobs[i];
                     slot_of_job[i] = runs.len() as u32;
+                    kernel_of_job[i] = kernel;
                     runs.push(Run {
                         track_input: input_of_job[i],
                         eval_start: job.grid.eval_start as u32,
@@ -232,27 +460,26 @@ impl Schedule {
                         mat_offset,
                         live: 1,
                     });
-                    sums_len += job.grid.n_windows as u32 * pb * 2;
+                    sums_len += job.grid.n_windows as u32 * class.pb * 2;
                 }
-                while !(runs.len() as u32).is_multiple_of(step_wg) {
-                    runs.push(Run {
-                        mat_offset,
-                        ..Run::default()
-                    });
+                if kernel == Kernel::Dense {
+                    pad(&mut runs, mat_offset);
                 }
             }
+            pad(&mut runs, last_offset);
             classes.push(Class {
-                nb,
-                pb,
+                kernel,
+                class,
                 wg_first,
-                wg_count: runs.len() as u32 / step_wg - wg_first,
+                wg_count: runs.len() as u32 / per_wg - wg_first,
             });
         }
-        let chunk = chunk_steps
+        let chunk = kl
+            .chunk_steps
             .unwrap_or_else(|| {
                 class_keys
                     .iter()
-                    .map(|&(nb, pb)| layout::steps_per_dispatch(nb, pb, step_wg))
+                    .map(|&(k, c)| kl.chunk_for(k, c))
                     .min()
                     .unwrap_or(1)
             })
@@ -268,9 +495,14 @@ impl Schedule {
             .map(|t| layout::node_new(t, chunk))
             .max()
             .unwrap_or(1);
-        let max_lines = track_inputs.iter().map(|t| t.line_count).max().unwrap_or(0);
+        let max_lines = track_inputs
+            .iter()
+            .map(|t| t.line_count.max(t.cross_count))
+            .max()
+            .unwrap_or(0);
         let line_blocks = max_lines.div_ceil(LINES_PER_DISPATCH).max(1);
         let node_wgs = (track_inputs.len() as u32 * node_new).div_ceil(WORKGROUP);
+        let max_wg = max_workgroups.max(1);
         let mut dispatches = Vec::new();
         let mut ops = Vec::new();
         let mut step0 = 0;
@@ -297,15 +529,20 @@ impl Schedule {
                 });
             }
             for (ci, c) in classes.iter().enumerate() {
-                ops.push(Op::Step {
-                    entry: dispatches.len() as u32,
-                    class: ci as u32,
-                    workgroups: c.wg_count,
-                });
-                dispatches.push(Dispatch {
-                    wg_first: c.wg_first,
-                    ..base
-                });
+                let mut first = 0;
+                while first < c.wg_count {
+                    let n = (c.wg_count - first).min(max_wg);
+                    ops.push(Op::Step {
+                        entry: dispatches.len() as u32,
+                        class: ci as u32,
+                        workgroups: n,
+                    });
+                    dispatches.push(Dispatch {
+                        wg_first: c.wg_first + first,
+                        ..base
+                    });
+                    first += n;
+                }
             }
             step0 = step1;
         }
@@ -316,8 +553,10 @@ impl Schedule {
             runs,
             matrices,
             classes,
-            step_wg,
+            step_wg: kl.step_wg,
+            fleet_wg_runs: fleet_runs,
             slot_of_job,
+            kernel_of_job,
             sums_len,
             chunk_steps: chunk,
             total_steps,

@@ -6,14 +6,20 @@
 
 /// shaders/common.wgsl: the shared structs.
 pub const COMMON_SOURCE: &str = include_str!("../../shaders/common.wgsl");
+/// shaders/input.wgsl: the track input under a wheelset, for both step kernels.
+pub const INPUT_SOURCE: &str = include_str!("../../shaders/input.wgsl");
 
 /// A kernel of the engine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Shader {
     /// shaders/track_nodes.wgsl: the track-input nodes.
     TrackNodes,
-    /// shaders/step.wgsl: the state recursion and the window sums.
+    /// shaders/step.wgsl: the dense state recursion and the window sums, one run per
+    /// invocation, one system per workgroup.
     Step,
+    /// shaders/fleet.wgsl: the modal recursion, L lanes of a subgroup per run, any system per
+    /// run (needs subgroup operations).
+    Fleet,
     /// shaders/peak_fma.wgsl: the FP32 ceiling for `railfault bench`.
     PeakFma,
 }
@@ -61,17 +67,36 @@ const STEP_BINDINGS: [Binding; 8] = [
     b("status", Access::ReadWrite),
 ];
 
+/// Keep in sync with the `@binding`s of shaders/fleet.wgsl (the step kernel's, with the system
+/// buffer read as vec4).
+const FLEET_BINDINGS: [Binding; 8] = [
+    b("disp", Access::Uniform),
+    b("inputs", Access::Read),
+    b("runs", Access::Read),
+    b("coefs", Access::Read),
+    b("nodes", Access::Read),
+    b("state", Access::ReadWrite),
+    b("sums", Access::ReadWrite),
+    b("status", Access::ReadWrite),
+];
+
 /// shaders/peak_fma.wgsl (its pipeline derives the layout from the shader).
 const PEAK_FMA_BINDINGS: [Binding; 1] = [b("out", Access::ReadWrite)];
 
 impl Shader {
-    pub const ALL: [Shader; 3] = [Shader::TrackNodes, Shader::Step, Shader::PeakFma];
+    pub const ALL: [Shader; 4] = [
+        Shader::TrackNodes,
+        Shader::Step,
+        Shader::Fleet,
+        Shader::PeakFma,
+    ];
 
     /// Its file under shaders/.
     pub fn file_name(self) -> &'static str {
         match self {
             Shader::TrackNodes => "track_nodes.wgsl",
             Shader::Step => "step.wgsl",
+            Shader::Fleet => "fleet.wgsl",
             Shader::PeakFma => "peak_fma.wgsl",
         }
     }
@@ -81,6 +106,7 @@ impl Shader {
         match self {
             Shader::TrackNodes => include_str!("../../shaders/track_nodes.wgsl"),
             Shader::Step => include_str!("../../shaders/step.wgsl"),
+            Shader::Fleet => include_str!("../../shaders/fleet.wgsl"),
             Shader::PeakFma => include_str!("../../shaders/peak_fma.wgsl"),
         }
     }
@@ -91,16 +117,33 @@ impl Shader {
         match self {
             Shader::TrackNodes => &NODE_BINDINGS,
             Shader::Step => &STEP_BINDINGS,
+            Shader::Fleet => &FLEET_BINDINGS,
             Shader::PeakFma => &PEAK_FMA_BINDINGS,
         }
     }
+
+    /// Whether it uses subgroup operations (the device must have `Features::SUBGROUP`).
+    pub fn needs_subgroups(self) -> bool {
+        self == Shader::Fleet
+    }
+
+    /// Whether shaders/input.wgsl is prepended (the kernels that read the track input).
+    fn reads_input(self) -> bool {
+        matches!(self, Shader::Step | Shader::Fleet)
+    }
 }
 
-/// The WGSL the engine compiles for `shader`: shaders/common.wgsl, then the shader's own file
-/// (after a marker line naming it, so a compiler message's context shows which file it is in).
+/// The WGSL the engine compiles for `shader`: shaders/common.wgsl, shaders/input.wgsl for the
+/// step kernels, then the shader's own file (each after a marker line naming it, so a compiler
+/// message's context shows which file it is in).
 pub fn shader_source(shader: Shader) -> String {
+    let input = if shader.reads_input() {
+        format!("\n// ---- shaders/input.wgsl ----\n{INPUT_SOURCE}")
+    } else {
+        String::new()
+    };
     format!(
-        "{COMMON_SOURCE}\n// ---- shaders/{} ----\n{}",
+        "{COMMON_SOURCE}{input}\n// ---- shaders/{} ----\n{}",
         shader.file_name(),
         shader.own_source()
     )

@@ -40,16 +40,11 @@ pub fn grid(
 }
 
 /// What the runs of `sc` need that the GPU engine does not have yet (empty: it takes them).
-pub fn gpu_lacks(sc: &Scenario) -> Vec<String> {
-    let mut out = Vec::new();
-    let per_wheel = |kind: ModelKind| kind == ModelKind::Dof20 && sc.track.cross_level_ratio > 0.0;
-    if per_wheel(sc.sweep.model) || per_wheel(sc.run.model) {
-        out.push("per-wheel inputs (track.cross_level_ratio > 0)".to_string());
-    }
-    if !sc.fleet.is_nominal() {
-        out.push("per-vehicle systems (fleet tolerances or payload)".to_string());
-    }
-    out
+/// Per-wheel inputs (cross-level, m = 6) and per-vehicle systems (fleet tolerances, payload)
+/// it has; a feature it lacks is named here, so `--backend gpu` refuses it (exit 2) and `auto`
+/// takes the CPU engine.
+pub fn gpu_lacks(_sc: &Scenario) -> Vec<String> {
+    Vec::new()
 }
 
 /// Refuses a 15-DOF model with unequal dampers on one wheelset (it cannot represent them).

@@ -414,29 +414,29 @@ fn sensors_measure_gain_squared_times_mean_square_plus_noise_squared() {
     }
 }
 
+/// Guards the backend choice for a fleet with cross-level input: the GPU engine takes it (or,
+/// on a machine without a Vulkan device, exits 2 saying so), and `auto` runs it. That the GPU's
+/// rows agree with the CPU's is tests/it/gpu.rs `gpu_fleet_sweep_rows_equal_cpu_sweep_rows`.
 #[test]
-fn the_gpu_engine_refuses_what_it_lacks_and_auto_takes_the_cpu() {
+fn the_gpu_engine_takes_fleets_and_auto_runs_them() {
     let d = scratch("fleet-gpu");
     let out = d.join("s");
     let mut args = vec!["sweep", "--backend", "gpu", "--out", out.to_str().unwrap()];
     args.extend_from_slice(crate::cli::SMALL);
     args.extend_from_slice(FLEET);
     let o = run(&args);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    let msg = text(&o);
-    assert!(
-        msg.contains("per-wheel inputs") && msg.contains("per-vehicle systems"),
-        "{msg}"
-    );
-    assert!(!out.join("runs.csv").exists(), "nothing written");
+    if o.status.success() {
+        assert!(out.join("runs.csv").exists(), "{}", text(&o));
+    } else {
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(text(&o).contains("Vulkan"), "{}", text(&o));
+    }
+    let out2 = d.join("a");
     args[2] = "auto";
+    args[4] = out2.to_str().unwrap();
     let o = run(&args);
     assert!(o.status.success(), "{}", text(&o));
-    assert!(
-        text(&o).contains("auto takes the CPU engine"),
-        "{}",
-        text(&o)
-    );
+    assert!(!text(&o).contains("lacks"), "{}", text(&o));
 }
 
 #[test]

@@ -20,14 +20,14 @@ use std::sync::{Arc, OnceLock};
 use railfault::engine::input::InputGen;
 use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::{Backend, EngineError, RunJob, RunOutput};
-use railfault::gpu::schedule::Schedule;
+use railfault::gpu::schedule::{Kernel, KernelLayout, Schedule};
 use railfault::gpu::{
     self, layout, mirror, AdapterChoice, GpuBackend, GpuContext, GpuError, GpuOptions,
 };
-use railfault::model::ModelKind;
+use railfault::model::{Inputs, ModelKind, VehicleParams};
 use railfault::track::{self, TrackSpec};
 
-use crate::common::{job, system, track_spec, DT_S};
+use crate::common::{job, per_wheel, system, track_spec, DT_S};
 
 /// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
 const RMS_RTOL: f64 = 1e-3;
@@ -198,16 +198,16 @@ fn batch_groups_runs_by_system_and_track() {
     assert_eq!(plan.classes.len(), 2);
     assert_eq!(
         (
-            plan.classes[0].nb,
-            plan.classes[0].pb,
+            plan.classes[0].nb(),
+            plan.classes[0].pb(),
             plan.classes[0].wg_count
         ),
         (8, 1, 1)
     );
     assert_eq!(
         (
-            plan.classes[1].nb,
-            plan.classes[1].pb,
+            plan.classes[1].nb(),
+            plan.classes[1].pb(),
             plan.classes[1].wg_count
         ),
         (10, 2, 2)
@@ -572,15 +572,27 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
         "--set",
         "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
     ];
-    let gpu_out = sweep_cli("gpu", &dir.join("gpu"), &args);
+    let rows = compare_sweep_rows(&dir, &args, "sweep");
+    if let Some(rows) = rows {
+        assert_eq!(
+            rows,
+            5 * 3 * 2,
+            "5 configurations × 3 realizations × 2 windows"
+        );
+    }
+}
+
+/// Runs the sweep `args` on both engines into `dir` and compares the rows: keys exactly, every
+/// point's RMS within 1e-3 relative. Returns the number of rows, or `None` when skipped.
+fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
+    let gpu_out = sweep_cli("gpu", &dir.join("gpu"), args);
     if !gpu_out.status.success() {
         let msg = String::from_utf8_lossy(&gpu_out.stderr).into_owned();
         assert_eq!(gpu_out.status.code(), Some(2), "GPU sweep failed: {msg}");
         assert!(msg.contains("Vulkan"), "unexpected GPU sweep error: {msg}");
-        skip::<()>(&msg);
-        return;
+        return skip(&msg);
     }
-    let cpu_out = sweep_cli("cpu", &dir.join("cpu"), &args);
+    let cpu_out = sweep_cli("cpu", &dir.join("cpu"), args);
     assert!(
         cpu_out.status.success(),
         "{}",
@@ -591,11 +603,6 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
     assert_eq!(g[0], c[0], "headers differ");
     assert_eq!(g.len(), c.len(), "row counts differ");
-    assert_eq!(
-        g.len(),
-        1 + 5 * 3 * 2,
-        "5 configurations × 3 realizations × 2 windows"
-    );
     let n_keys = railfault::runs_csv::LEADING_COLUMNS.len();
     let mut worst = 0.0f64;
     for (row, (gl, cl)) in g.iter().zip(&c).enumerate().skip(1) {
@@ -613,7 +620,8 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
             worst = worst.max(rel);
         }
     }
-    eprintln!("sweep GPU vs CPU: worst relative RMS difference {worst:.2e}");
+    eprintln!("{what} GPU vs CPU: worst relative RMS difference {worst:.2e}");
+    Some(g.len() - 1)
 }
 
 /// Guards the message for a missing device, whatever this machine has: with the Vulkan loader
@@ -770,7 +778,14 @@ const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
 /// dampers at 0 (the least damped systems), one damper out, healthy, two speeds.
 #[test]
 fn gpu_matches_its_cpu_mirror_to_f32_rounding() {
-    let Some(ctx) = shared_context() else { return };
+    // The mirror is the dense kernel's.
+    let Some(ctx) = own_context(GpuOptions {
+        poison_outputs: true,
+        dense_only: true,
+        ..GpuOptions::default()
+    }) else {
+        return;
+    };
     let cases = [
         (
             ModelKind::Dof20,
@@ -833,4 +848,272 @@ fn gpu_matches_its_cpu_mirror_to_f32_rounding() {
         "GPU vs mirror, worst relative mean-square difference: frame points {worst_frame:.2e} \
          per window, axle boxes {worst_axle_box:.2e} over the run"
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fleets: per-wheel inputs (m = 6) and per-vehicle systems.
+
+/// A track with cross-level lines (ratio 0.35).
+fn cross_track(sigma_mm: f64, seed: u64, index: u64) -> Arc<track::Realization> {
+    let s = TrackSpec {
+        cross_level_ratio: 0.35,
+        jitter: true,
+        ..track_spec(sigma_mm)
+    };
+    Arc::new(track::realization(&s, seed, index))
+}
+
+/// Vehicle `v` of a small fleet: masses, stiffnesses and dampers spread by a few percent.
+fn fleet_vehicle(v: usize) -> VehicleParams {
+    let p = VehicleParams::default();
+    let f = |k: usize| 1.0 + 0.04 * ((v as f64 * 0.618_034 + k as f64 * 0.29).fract() - 0.5);
+    VehicleParams {
+        carbody_mass: p.carbody_mass * f(0),
+        bogie_mass: p.bogie_mass * f(1),
+        secondary_stiffness: p.secondary_stiffness * f(2),
+        secondary_damping: p.secondary_damping * f(3),
+        primary_stiffness: p.primary_stiffness * f(4),
+        primary_damping: p.primary_damping * f(5),
+        ..p
+    }
+}
+
+/// Guards the cross-level input of the GPU (the second node sequence, its lines after the
+/// centreline's, the delays of wheelsets 1 and 2): h and ḣ under both front wheelsets over a
+/// 1 km run agree with the f64 reference input (`InputGen` with per-wheel inputs) as closely
+/// as the centreline does, and the centreline is unchanged by the cross-level lines' presence.
+#[test]
+fn cross_level_nodes_reproduce_the_reference_input() {
+    let tr = cross_track(1.6, 8, 1);
+    let (_, sys) = per_wheel(&VehicleParams::default(), [1.0; 4]);
+    let j = job(&sys, &tr, SPEED_KMH, 1000.0, 0.0);
+    let ps = layout::pack_track_input_with(&tr, j.speed_mps, DT_S, j.delays_m, true);
+    assert!(ps.params.cross_count > 0);
+    let n_steps = j.grid.n_steps as u32;
+    let n_nodes = (layout::node_hi(&ps.params, n_steps) + 1) as u32;
+    let nodes: Vec<[[f32; 3]; 2]> = (0..n_nodes)
+        .map(|i| {
+            [
+                mirror::input_node_of(&ps, i, 0),
+                mirror::input_node_of(&ps, i, 1),
+            ]
+        })
+        .collect();
+    let mut gen = InputGen::with_inputs(&tr, j.speed_mps, DT_S, j.delays_m, Inputs::PerWheel);
+    let mut w = [0.0; 12];
+    let (mut err, mut ms) = ([0.0f64; 4], [0.0f64; 4]);
+    for n in 0..n_steps {
+        gen.next_into(&mut w);
+        for ch in 0..6 {
+            let (wheel, p) = if ch < 4 { (ch, 0) } else { (ch - 4, 1) };
+            let node = |i: u32| nodes[i as usize][p];
+            let (e, de) = mirror::wheel_input(&ps.params, &node, n, wheel);
+            let k = 2 * p;
+            err[k] = err[k].max((e as f64 - w[ch]).abs());
+            err[k + 1] = err[k + 1].max((de as f64 - w[6 + ch]).abs());
+            ms[k] += w[ch] * w[ch];
+            ms[k + 1] += w[6 + ch] * w[6 + ch];
+        }
+    }
+    for (q, (name, tol, count)) in [
+        ("η", 1e-5, 4.0),
+        ("η̇", 3e-4, 4.0),
+        ("h", 1e-5, 2.0),
+        ("ḣ", 3e-4, 2.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let rms = (ms[q] / (count * n_steps as f64)).sqrt();
+        assert!(
+            err[q] < tol * rms,
+            "{name}: worst error {:e} vs RMS {rms:e}",
+            err[q]
+        );
+    }
+}
+
+/// Guards the fleet layout's planning (no GPU needed): runs of distinct systems that pass the
+/// f32 modal gate share workgroups (8 lanes per run, 8 runs per 64-invocation workgroup: 21
+/// runs of 21 systems take 24 slots, not 21 workgroups), a system that fails it (all primary
+/// dampers at 0) runs dense in a workgroup of its own, and the dense-only layout puts every
+/// system in its own workgroup.
+#[test]
+fn fleet_layout_packs_runs_of_distinct_systems() {
+    let mut jobs: Vec<RunJob> = (0..21)
+        .map(|v| {
+            let (_, sys) = per_wheel(&fleet_vehicle(v), [1.0; 4]);
+            job(&sys, &cross_track(1.5, 4, v as u64), SPEED_KMH, 300.0, 0.0)
+        })
+        .collect();
+    let (_, zero) = per_wheel(&VehicleParams::default(), [0.0; 4]);
+    jobs.push(job(&zero, &cross_track(1.5, 4, 99), SPEED_KMH, 300.0, 0.0));
+    let kl = KernelLayout {
+        step_wg: 16,
+        fleet: Some((8, 64)),
+        loop_budget: true,
+        chunk_steps: None,
+        force_dense: false,
+    };
+    let plan = Schedule::with_layout(&jobs, 0, &kl, 65_535).unwrap();
+    assert_eq!(plan.classes.len(), 2, "{:?}", plan.classes);
+    for (i, k) in plan.kernel_of_job.iter().enumerate() {
+        let want = if i < 21 { Kernel::Modal } else { Kernel::Dense };
+        assert_eq!(*k, want, "run {i}");
+    }
+    let modal = plan
+        .classes
+        .iter()
+        .find(|c| c.kernel == Kernel::Modal)
+        .unwrap();
+    assert_eq!(modal.class.nb, 20, "40 states in 20 modal blocks");
+    assert_eq!(modal.class.nw, 3, "m = 6: three input blocks");
+    assert_eq!(modal.wg_count, 3, "21 runs in workgroups of 8");
+    assert_eq!(
+        plan.slots(),
+        16 + 24,
+        "one dense workgroup, three fleet workgroups"
+    );
+    assert!(plan.chunk_steps >= 300, "chunk {}", plan.chunk_steps);
+
+    let dense = Schedule::with_layout(&jobs, 0, &KernelLayout::dense(16, None), 65_535).unwrap();
+    assert!(dense.kernel_of_job.iter().all(|k| *k == Kernel::Dense));
+    assert_eq!(dense.slots(), 22 * 16, "a workgroup per system");
+}
+
+/// Guards batch sizing: 65,537 runs with a 65,536-run cap become two even batches, not
+/// 65,536 + 1, and a cap the runs fit in gives one batch.
+#[test]
+fn batches_are_even_without_a_tiny_tail() {
+    let j = job(
+        &system(ModelKind::Dof15, [1.0; 4]),
+        &track(1.5, false, 1, 0),
+        SPEED_KMH,
+        300.0,
+        0.0,
+    );
+    let jobs = vec![j; 65_537];
+    let limits = wgpu::Limits {
+        max_storage_buffer_binding_size: 1 << 31,
+        max_buffer_size: 1 << 31,
+        ..wgpu::Limits::default()
+    };
+    let b = railfault::gpu::schedule::split_batches(&jobs, 65_536, 400, &limits).unwrap();
+    assert_eq!(b, vec![0..32_769, 32_769..65_537]);
+    let b = railfault::gpu::schedule::split_batches(&jobs[..1000], 65_536, 400, &limits).unwrap();
+    assert_eq!(b, vec![0..1000]);
+}
+
+/// Guards the fleet kernel on the GPU against the f64 reference engine (an independent method:
+/// dense f64 stepping of the physical state, exact input): 20 vehicles, each its own 20-DOF
+/// system with per-wheel inputs on its own cross-level track (ratio 0.35), 1 km at 137 km/h in
+/// 2 s windows, plus one dense-kernel system (primary dampers at 0) in the same batch; every
+/// window and point within 1e-3. It runs with the adapter's lanes per run and again with 4
+/// (on llvmpipe's 8-wide subgroups: two runs per subgroup, 5 blocks and 2 outputs per lane, the
+/// layout of a 4-wide adapter), so the layout is exercised whatever the CI adapter's subgroup.
+#[test]
+fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
+    let mut jobs: Vec<RunJob> = (0..20)
+        .map(|v| {
+            let damping = if v % 5 == 3 {
+                [1.0, 0.5, 1.0, 1.0]
+            } else {
+                [1.0; 4]
+            };
+            let (_, sys) = per_wheel(&fleet_vehicle(v), damping);
+            job(
+                &sys,
+                &cross_track(1.55, 12, v as u64),
+                SPEED_KMH,
+                1000.0,
+                2.0,
+            )
+        })
+        .collect();
+    let (_, zero) = per_wheel(&VehicleParams::default(), [0.0; 4]);
+    jobs.push(job(
+        &zero,
+        &cross_track(1.55, 12, 50),
+        SPEED_KMH,
+        1000.0,
+        2.0,
+    ));
+    let want = cpu(&jobs);
+    for lanes in [None, Some(4)] {
+        let Some(ctx) = own_context(GpuOptions {
+            poison_outputs: true,
+            fleet_lanes: lanes,
+            ..GpuOptions::default()
+        }) else {
+            return;
+        };
+        let kl = ctx.kernel_layout();
+        let Some((l, _)) = kl.fleet else {
+            eprintln!(
+                "no subgroup operations on {}: every run is dense",
+                ctx.adapter_info()
+            );
+            let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert_rms_close(g, w, RMS_RTOL, &format!("dense run {i}"));
+            }
+            return;
+        };
+        let plan = Schedule::with_layout(&jobs, 0, &kl, 65_535).unwrap();
+        assert!(plan.kernel_of_job[..20].iter().all(|k| *k == Kernel::Modal));
+        assert_eq!(plan.kernel_of_job[20], Kernel::Dense);
+        let got = ctx
+            .run(&jobs)
+            .unwrap_or_else(|e| panic!("GPU, {l} lanes per run: {e}"));
+        let mut worst = 0.0f64;
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            let what = format!("fleet run {i}, {l} lanes per run");
+            worst = worst.max(assert_rms_close(g, w, RMS_RTOL, &what));
+        }
+        eprintln!(
+            "fleet GPU ({l} lanes per run, {}) vs CPU f64: worst relative RMS difference \
+             {worst:.2e}",
+            ctx.adapter_info()
+        );
+    }
+}
+
+/// The acceptance test for fleets: the same fleet sweep (per-vehicle primary dampers, secondary
+/// stiffness and payload, cross-level ratio 0.35, damper faults) on both engines gives the same
+/// rows — keys exactly, every point's RMS within 1e-3.
+#[test]
+fn gpu_fleet_sweep_rows_equal_cpu_sweep_rows() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("gpu_vs_cpu_fleet_sweep");
+    let _ = std::fs::remove_dir_all(&dir);
+    let args = [
+        "--set",
+        "sweep.realizations=4",
+        "--set",
+        "sweep.dampers=[\"c11\",\"c22\"]",
+        "--set",
+        "sweep.reductions=[0.5,1.0]",
+        "--set",
+        "sweep.window_s=5",
+        "--set",
+        "sweep.seed=5",
+        "--set",
+        "track.length_m=800",
+        "--set",
+        "track.jitter=true",
+        "--set",
+        "track.cross_level_ratio=0.35",
+        "--set",
+        "fleet.vehicles=4",
+        "--set",
+        "fleet.primary_damping={dist=\"lognormal\", median=1.0, cv=0.1}",
+        "--set",
+        "fleet.secondary_stiffness={dist=\"uniform\", min=0.95, max=1.05}",
+        "--set",
+        "fleet.payload_kg={dist=\"uniform\", min=0, max=6400}",
+        "--set",
+        "sweep.speed_kmh={dist=\"uniform\", min=120, max=150}",
+        "--set",
+        "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
+    ];
+    compare_sweep_rows(&dir, &args, "fleet sweep");
 }

@@ -21,7 +21,7 @@ fn validate_wgsl(src: &str) -> Result<Module, String> {
     let module = parse(src)?;
     naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
+        naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
     )
     .validate(&module)
     .map_err(|e| e.emit_to_string(src))?;
@@ -48,6 +48,7 @@ fn every_shader_validates_with_naga() {
         .map(|s| s.file_name().to_string())
         .collect();
     known.insert("common.wgsl".into());
+    known.insert("input.wgsl".into());
     assert_eq!(on_disk, known, "shaders/ against gpu::Shader::ALL");
 
     let common = validate_wgsl(COMMON_SOURCE)
@@ -124,7 +125,7 @@ fn host_structs() -> Vec<(&'static str, usize, Vec<HostField>)> {
             line_offset,
             line_count,
             node_g,
-            pad0,
+            cross_count,
             delay_min,
             delay_max,
             speed_mps,
@@ -132,7 +133,7 @@ fn host_structs() -> Vec<(&'static str, usize, Vec<HostField>)> {
             inv_g,
             inv_node_m,
             ramp_m,
-            pad1,
+            cross_offset,
         }),
         host_struct!(Run {
             track_input,
@@ -235,6 +236,7 @@ fn host_element_bytes(name: &str) -> Option<usize> {
         "inputs" => size_of::<TrackInput>(),
         "runs" => size_of::<Run>(),
         "matrices" => size_of::<[f32; 16]>(),
+        "coefs" => size_of::<[f32; 4]>(),
         "line_phase" => size_of::<[u32; 4]>(),
         "line_amp" | "nodes" | "state" | "sums" | "out" => size_of::<[f32; 4]>(),
         "status" => size_of::<[u32; 2]>(),

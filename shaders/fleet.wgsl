@@ -1,0 +1,265 @@
+// The modal kernel, cluster-cooperative: L consecutive lanes of a subgroup integrate one run in
+// its system's real modal form, each lane holding KB of the run's 2×2 modal blocks with their
+// coefficients in registers for the whole dispatch:
+//   z_{n+1} = z_n + (Λ − I) z_n + Ĝ w_n,   y_n = Ĉ z_n + D̃ w_n.
+// Every run may have its own system (a fleet: each vehicle × configuration its own Φ): a lane
+// loads its run's coefficients once per dispatch, so a workgroup of runs of WG / L different
+// systems costs what one of a shared system costs.
+//
+// Per step: the lanes that own an input channel (c ≡ lane mod L; 4 channels, or 6 with the
+// cross-level) interpolate it (shaders/input.wgsl) and the cluster broadcasts the 2m entries of
+// w with subgroupShuffle; each lane forms its blocks' share of y = Ĉ z, the cluster sums it with
+// a subgroupShuffleXor butterfly (every lane gets the same bits), and the lane owning output q
+// (q ≡ lane mod L) adds D̃ w and keeps that output's Kahan sums; finally each lane advances its
+// blocks. L is the same on every adapter that has a subgroup of at least 8 (src/gpu/layout.rs
+// `fleet_lanes`), so a run's arithmetic does not depend on the adapter's subgroup size.
+//
+// Layout assumption: a subgroup is a run of consecutive local invocations, aligned to L (true of
+// every Vulkan implementation for a one-dimensional workgroup, but not promised by the spec); the
+// kernel checks it once per dispatch and flags a violation in `status.y` (bit 16), which the host
+// reports instead of returning wrong numbers.
+//
+// Coefficients (src/gpu/layout.rs `pack_modal`), in vec4 from `mat_offset · 4`: per block b,
+// BS = 1 + 2·NW + 2·PB vec4: (Λ_b − I) as (b00, b01, b10, b11); Ĝ row 2b (NW vec4); Ĝ row 2b+1;
+// Ĉ as (C[2j][2b], C[2j+1][2b], C[2j][2b+1], C[2j+1][2b+1]) for j < 2·PB. After NBLK blocks, D̃
+// rows q < 4·PB, NW vec4 each.
+//
+// The step loop runs over the whole dispatch in every lane (subgroup operations need the whole
+// subgroup); a run that has ended, or a padding slot, computes but does not store. Loops have
+// constant trip counts (override constants) except the step loop; the host sizes a dispatch for
+// llvmpipe's loop budget where that applies (`layout::fleet_steps_per_dispatch`) and a sentinel
+// catches a cut-short loop, as in shaders/step.wgsl.
+//
+// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl and `wheel_input` from
+// shaders/input.wgsl. Keep the bindings in sync with `Shader::Fleet` in src/gpu/shaders.rs.
+
+// Modal blocks (states padded to 2·NBLK), output blocks (outputs padded to 4·PB), input blocks.
+override NBLK: u32 = 20u;
+override PB: u32 = 2u;
+override NW: u32 = 2u;
+// Lanes per run, blocks per lane (⌈NBLK / L⌉), invocations per workgroup (a multiple of the
+// adapter's largest subgroup).
+override L: u32 = 8u;
+override KB: u32 = 3u;
+override WG: u32 = 64u;
+
+// Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 8, m ≤ 6.
+const KB_MAX: u32 = 5u;
+const KO_MAX: u32 = 2u;
+const KC_MAX: u32 = 2u;
+// State vec4 per slot, as in shaders/step.wgsl (layout::NB_MAX).
+const NB_MAX: u32 = 10u;
+
+@group(0) @binding(0) var<uniform> disp: Dispatch;
+@group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
+@group(0) @binding(2) var<storage, read> runs: array<Run>;
+@group(0) @binding(3) var<storage, read> coefs: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read> nodes: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> state: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> sums: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
+
+@compute @workgroup_size(WG)
+fn main(
+    @builtin(local_invocation_index) li: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(subgroup_invocation_id) sid: u32,
+    @builtin(subgroup_size) sg_size: u32,
+) {
+    let lane = li % L;
+    let slot = (disp.wg_first + wid.x) * (WG / L) + li / L;
+    let base = sid - sid % L;
+    let first = subgroupShuffle(li, base);
+    let layout_ok = subgroupAll(sid % L == lane && sg_size % L == 0u && first == li - lane);
+
+    let run = runs[slot];
+    let live = run.live != 0u;
+    let ti = inputs[run.track_input];
+    let ring_base = run.track_input * disp.node_ring;
+    let bs = 1u + 2u * NW + 2u * PB;
+    let mb = run.mat_offset * 4u;
+    let st = slot * NB_MAX;
+    let n0 = disp.step0;
+    let n_ch = 2u * NW;
+    let n_out = 4u * PB;
+
+    // This lane's blocks: coefficients and state.
+    var blk: array<vec4<f32>, KB_MAX>;
+    var g: array<vec4<f32>, 30>; // [k][row r][input block i] at k·6 + r·3 + i
+    var cc: array<vec4<f32>, 20>; // [k][j] at k·4 + j
+    var z: array<vec2<f32>, KB_MAX>;
+    for (var k = 0u; k < KB; k++) {
+        let b = lane + k * L;
+        if (b < NBLK) {
+            let at = mb + b * bs;
+            blk[k] = coefs[at];
+            for (var i = 0u; i < NW; i++) {
+                g[k * 6u + i] = coefs[at + 1u + i];
+                g[k * 6u + 3u + i] = coefs[at + 1u + NW + i];
+            }
+            for (var j = 0u; j < 2u * PB; j++) {
+                cc[k * 4u + j] = coefs[at + 1u + 2u * NW + j];
+            }
+            if (n0 > 0u && live) {
+                let v = state[st + b / 2u];
+                z[k] = select(v.xy, v.zw, b % 2u == 1u);
+            }
+        }
+    }
+    // The D̃ rows of the outputs this lane owns.
+    var dq: array<vec4<f32>, 6>; // [ko][i] at ko·3 + i
+    for (var ko = 0u; ko < KO_MAX; ko++) {
+        let q = lane + ko * L;
+        if (q < n_out) {
+            for (var i = 0u; i < NW; i++) {
+                dq[ko * 3u + i] = coefs[mb + NBLK * bs + q * NW + i];
+            }
+        }
+    }
+
+    // Window bookkeeping (the same in every lane of the cluster) and the owned outputs' sums.
+    var win = 0u;
+    var pos = 0u;
+    var ks: array<f32, KO_MAX>;
+    var kc: array<f32, KO_MAX>;
+    if (live && n0 > run.eval_start) {
+        let off = n0 - run.eval_start;
+        win = off / run.window_steps;
+        pos = off - win * run.window_steps;
+        if (pos != 0u && win < run.n_windows) {
+            for (var ko = 0u; ko < KO_MAX; ko++) {
+                let q = lane + ko * L;
+                if (q < n_out) {
+                    let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                    ks[ko] = sums[b][q % 4u];
+                    kc[ko] = sums[b + 1u][q % 4u];
+                }
+            }
+        }
+    }
+
+    var done = 0u;
+    for (var n = n0; n < disp.step1; n++) {
+        let act = live && n < run.eval_end;
+        // The channels this lane owns, then w broadcast to the cluster.
+        var e: array<vec2<f32>, KC_MAX>;
+        for (var kk = 0u; kk < KC_MAX; kk++) {
+            let c = lane + kk * L;
+            if (act && c < n_ch) {
+                let cross = c >= 4u;
+                e[kk] = wheel_input(ti, ring_base, n, select(c, c - 4u, cross), u32(cross));
+            }
+        }
+        var w0 = vec4<f32>(0.0);
+        var w1 = vec4<f32>(0.0);
+        var w2 = vec4<f32>(0.0);
+        for (var c = 0u; c < n_ch; c++) {
+            let v = subgroupShuffle(e[c / L], base + c % L);
+            if (c < 4u) {
+                w0[c] = v.x;
+                w1[c] = v.y;
+            } else {
+                w2[c - 4u] = v.x;
+                w2[c - 2u] = v.y;
+            }
+        }
+        // y = Ĉ z summed over the cluster; each lane keeps its owned outputs.
+        var ymine: array<f32, KO_MAX>;
+        for (var j = 0u; j < 2u * PB; j++) {
+            var part = vec2<f32>(0.0);
+            for (var k = 0u; k < KB; k++) {
+                let cj = cc[k * 4u + j];
+                part += cj.xy * z[k].x + cj.zw * z[k].y;
+            }
+            for (var mask = 1u; mask < L; mask = mask << 1u) {
+                part += subgroupShuffleXor(part, mask);
+            }
+            for (var ko = 0u; ko < KO_MAX; ko++) {
+                let q = lane + ko * L;
+                ymine[ko] += select(0.0, part.x, q == 2u * j) + select(0.0, part.y, q == 2u * j + 1u);
+            }
+        }
+        if (act && n >= run.eval_start) {
+            for (var ko = 0u; ko < KO_MAX; ko++) {
+                var y = ymine[ko] + dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
+                if (NW > 2u) {
+                    y += dot(dq[ko * 3u + 2u], w2);
+                }
+                let v = y * y - kc[ko];
+                let t = ks[ko] + v;
+                kc[ko] = (t - ks[ko]) - v;
+                ks[ko] = t;
+            }
+            pos += 1u;
+            if (pos == run.window_steps) {
+                for (var ko = 0u; ko < KO_MAX; ko++) {
+                    let q = lane + ko * L;
+                    if (q < n_out) {
+                        let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                        sums[b][q % 4u] = ks[ko];
+                        sums[b + 1u][q % 4u] = kc[ko];
+                    }
+                    ks[ko] = 0.0;
+                    kc[ko] = 0.0;
+                }
+                win += 1u;
+                pos = 0u;
+            }
+        }
+        if (act) {
+            for (var k = 0u; k < KB; k++) {
+                let zk = z[k];
+                let bk = blk[k];
+                var d0 = bk.x * zk.x + bk.y * zk.y + dot(g[k * 6u], w0) + dot(g[k * 6u + 1u], w1);
+                var d1 = bk.z * zk.x + bk.w * zk.y + dot(g[k * 6u + 3u], w0)
+                    + dot(g[k * 6u + 4u], w1);
+                if (NW > 2u) {
+                    d0 += dot(g[k * 6u + 2u], w2);
+                    d1 += dot(g[k * 6u + 5u], w2);
+                }
+                z[k] = zk + vec2<f32>(d0, d1);
+            }
+            done += 1u;
+        }
+    }
+
+    // Runs 2 iterations unless the loop budget is spent (then at most 1).
+    var sentinel = 0u;
+    for (var k = 0u; k < disp.two; k++) {
+        sentinel += 1u;
+    }
+
+    if (!live) {
+        return;
+    }
+    for (var k = 0u; k < KB; k++) {
+        let b = lane + k * L;
+        if (b < NBLK) {
+            let i = st + b / 2u;
+            let h = 2u * (b % 2u);
+            state[i][h] = z[k].x;
+            state[i][h + 1u] = z[k].y;
+        }
+    }
+    if (pos != 0u) {
+        for (var ko = 0u; ko < KO_MAX; ko++) {
+            let q = lane + ko * L;
+            if (q < n_out) {
+                let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                sums[b][q % 4u] = ks[ko];
+                sums[b + 1u][q % 4u] = kc[ko];
+            }
+        }
+    }
+    if (lane == 0u) {
+        var st_now = status[slot];
+        st_now.x += done;
+        if (sentinel != 2u) {
+            st_now.y += 1u;
+        }
+        if (!layout_ok) {
+            st_now.y += 1u << 16u;
+        }
+        status[slot] = st_now;
+    }
+}
