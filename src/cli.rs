@@ -152,6 +152,9 @@ pub enum Command {
         /// Also write the table here (markdown).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Only the GPU kernel rows (dense, modal, fleet layout), not the CPU engines and peers.
+        #[arg(long)]
+        gpu_only: bool,
     },
 }
 
@@ -403,10 +406,12 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             runs,
             backend: b,
             out,
+            gpu_only,
         } => commands::bench::run(
             &scenario(&common, false, crate::bench::BENCH_TOML)?,
             runs,
             backend(&b),
+            gpu_only,
             out.as_deref(),
         ),
     }

@@ -6,6 +6,8 @@ use std::collections::HashMap;
 use std::ops::Range;
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 use super::layout::{
     self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH, NB_MAX,
     WORKGROUP,
@@ -288,7 +290,6 @@ fn system_key(s: &DiscreteSystem) -> u64 {
 
 /// One distinct system of a batch: its kernel, class, packed units and runs.
 struct Group {
-    system: Arc<DiscreteSystem>,
     kernel: Kernel,
     class: SystemClass,
     units: Vec<[f32; 16]>,
@@ -321,8 +322,9 @@ impl Schedule {
         kl: &KernelLayout,
         max_workgroups: u32,
     ) -> Result<Self, GpuError> {
-        // Distinct systems, in order of first use, with their runs.
-        let mut groups: Vec<Group> = Vec::new();
+        // Distinct systems, in order of first use, with their runs; then each one's kernel and
+        // packing, in parallel (a fleet has as many systems as runs, ~1 ms each to transform).
+        let mut systems: Vec<(Arc<DiscreteSystem>, usize, Vec<usize>)> = Vec::new();
         let mut by_ptr: HashMap<usize, usize> = HashMap::new();
         let mut by_key: HashMap<u64, Vec<usize>> = HashMap::new();
         for (i, job) in jobs.iter().enumerate() {
@@ -330,54 +332,53 @@ impl Schedule {
             let ptr = Arc::as_ptr(&job.system) as usize;
             let found = by_ptr.get(&ptr).copied().or_else(|| {
                 let key = system_key(&job.system);
-                by_key.get(&key).and_then(|cands| {
+                let hit = by_key.get(&key).and_then(|cands| {
                     cands
                         .iter()
                         .copied()
-                        .find(|&g| same_system(&groups[g].system, &job.system))
-                })
-            });
-            let g = match found {
-                Some(g) => g,
-                None => {
-                    let unsupported = |why| GpuError::Unsupported {
-                        run: first_run + i,
-                        why,
-                    };
-                    let modal = match (kl.fleet, kl.force_dense) {
-                        (Some(_), false) => super::modal::modal_form(&job.system)
-                            .ok()
-                            .and_then(|f| layout::pack_modal(&f, &job.system).ok()),
-                        _ => None,
-                    };
-                    let (kernel, class, units) = match modal {
-                        Some((class, units)) => (Kernel::Modal, class, units),
-                        None => {
-                            let packed: PackedSystem =
-                                layout::pack_system(&job.system).map_err(unsupported)?;
-                            let class = SystemClass {
-                                nb: packed.nb,
-                                pb: packed.pb,
-                                nw: packed.nw,
-                            };
-                            (Kernel::Dense, class, packed.blocks)
-                        }
-                    };
-                    groups.push(Group {
-                        system: job.system.clone(),
-                        kernel,
-                        class,
-                        units,
-                        members: Vec::new(),
-                    });
-                    let g = groups.len() - 1;
-                    by_key.entry(system_key(&job.system)).or_default().push(g);
-                    g
+                        .find(|&g| same_system(&systems[g].0, &job.system))
+                });
+                if hit.is_none() {
+                    by_key.entry(key).or_default().push(systems.len());
                 }
-            };
+                hit
+            });
+            let g = found.unwrap_or_else(|| {
+                systems.push((job.system.clone(), first_run + i, Vec::new()));
+                systems.len() - 1
+            });
             by_ptr.insert(ptr, g);
-            groups[g].members.push(i);
+            systems[g].2.push(i);
         }
+        let modal_ok = kl.fleet.is_some() && !kl.force_dense;
+        let groups: Vec<Group> = systems
+            .into_par_iter()
+            .map(|(system, run, members)| {
+                let modal = modal_ok
+                    .then(|| super::modal::modal_form(&system).ok())
+                    .flatten()
+                    .and_then(|f| layout::pack_modal(&f, &system).ok());
+                let (kernel, class, units) = match modal {
+                    Some((class, units)) => (Kernel::Modal, class, units),
+                    None => {
+                        let packed: PackedSystem = layout::pack_system(&system)
+                            .map_err(|why| GpuError::Unsupported { run, why })?;
+                        let class = SystemClass {
+                            nb: packed.nb,
+                            pb: packed.pb,
+                            nw: packed.nw,
+                        };
+                        (Kernel::Dense, class, packed.blocks)
+                    }
+                };
+                Ok(Group {
+                    kernel,
+                    class,
+                    units,
+                    members,
+                })
+            })
+            .collect::<Result<_, GpuError>>()?;
         // Distinct track inputs: same track (by Arc), speed, step, delays and cross-level use.
         let mut track_inputs = Vec::new();
         let mut line_phase = Vec::new();
