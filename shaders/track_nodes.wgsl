@@ -11,7 +11,10 @@
 // polynomials accurate to ~1e-7 (the built-ins only promise 2^-11 absolute in Vulkan).
 //
 // Nodes live in a ring of `node_ring` entries per track input (node i at i mod node_ring);
-// each chunk computes only the nodes it adds. CPU mirror: src/gpu/mirror.rs (`input_node`).
+// each chunk computes only the nodes it adds. An invocation takes an aligned block of K = 8
+// nodes: the exact angle at the block's first node, then a rotation per node (4 FMAs instead of
+// a fixed-point product and a polynomial sin/cos), so a node costs ~11 operations per line
+// instead of ~35; a node's value depends only on its index, not on the chunking. CPU mirror: src/gpu/mirror.rs (`input_node`).
 //
 // `Dispatch` and `TrackInput` come from shaders/common.wgsl (prepended at load, see
 // src/gpu/shaders.rs). Keep the bindings in sync with `Shader::TrackNodes` there.
@@ -69,19 +72,16 @@ fn sincos_turns(theta: u32) -> vec2<f32> {
     }
 }
 
-// Line `k`'s (U cos θ, −UΩΔx sin θ, −U(ΩΔx)² cos θ) at node i.
-fn line_term(k: u32, i: u32) -> vec3<f32> {
-    let ph = line_phase[k];
-    let am = line_amp[k];
-    let theta = ph.x + i * ph.y + mul_hi(i, ph.z);
-    let sc = sincos_turns(theta);
-    return vec3<f32>(am.x * sc.y, -am.y * sc.x, -am.z * sc.y);
-}
+// Nodes per invocation: an invocation evaluates the nodes of one aligned block
+// [K·b, K·b + K) (those of them this chunk adds), each line's angle exactly at the block's first
+// node and rotated from there (layout::NODE_BLOCK).
+const K: u32 = 8u;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let ii = gid.x / disp.node_new;
-    let k = gid.x - ii * disp.node_new;
+    let per_input = disp.node_new / K + 2u;
+    let ii = gid.x / per_input;
+    let kb = gid.x - ii * per_input;
     if (ii >= arrayLength(&inputs)) {
         return;
     }
@@ -92,27 +92,55 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         first = node_hi(ti, disp.step0) + 1;
     }
     let last = node_hi(ti, disp.step1);
-    let i = first + i32(k);
-    if (i > last) {
+    if (last < first) {
         return;
     }
-    let iu = u32(i);
+    let i0 = (u32(first) / K + kb) * K;
+    if (i0 > u32(last)) {
+        return;
+    }
+    var acc: array<vec3<f32>, 8>;
+    var acc_h: array<vec3<f32>, 8>;
     let l_end = min(disp.line_end, ti.line_count);
-    var acc = vec3<f32>(0.0);
     for (var l = disp.line_first; l < l_end; l++) {
-        acc += line_term(ti.line_offset + l, iu);
+        add_line(ti.line_offset + l, i0, &acc);
     }
     let h_end = min(disp.line_end, ti.cross_count);
-    var acc_h = vec3<f32>(0.0);
     for (var l = disp.line_first; l < h_end; l++) {
-        acc_h += line_term(ti.cross_offset + l, iu);
+        add_line(ti.cross_offset + l, i0, &acc_h);
     }
-    let at = 2u * (ii * disp.node_ring + iu % disp.node_ring);
-    if (disp.accumulate != 0u) {
-        nodes[at] += vec4<f32>(acc, 0.0);
-        nodes[at + 1u] += vec4<f32>(acc_h, 0.0);
-    } else {
-        nodes[at] = vec4<f32>(acc, 0.0);
-        nodes[at + 1u] = vec4<f32>(acc_h, 0.0);
+    for (var k = 0u; k < K; k++) {
+        let i = i0 + k;
+        if (i < u32(first) || i > u32(last)) {
+            continue;
+        }
+        let at = 2u * (ii * disp.node_ring + i % disp.node_ring);
+        if (disp.accumulate != 0u) {
+            nodes[at] += vec4<f32>(acc[k], 0.0);
+            nodes[at + 1u] += vec4<f32>(acc_h[k], 0.0);
+        } else {
+            nodes[at] = vec4<f32>(acc[k], 0.0);
+            nodes[at + 1u] = vec4<f32>(acc_h[k], 0.0);
+        }
+    }
+}
+
+// Adds line `k`'s (U cos θ, −UΩΔx sin θ, −U(ΩΔx)² cos θ) at nodes i0..i0 + K to `acc`: the
+// angle exactly at i0 (fixed point), then rotated by δ = ΩΔx per node with (cos δ − 1, sin δ)
+// from the line's fourth components (f32 bits in line_phase.w, line_amp.w).
+fn add_line(k: u32, i0: u32, acc: ptr<function, array<vec3<f32>, 8>>) {
+    let ph = line_phase[k];
+    let am = line_amp[k];
+    let theta = ph.x + i0 * ph.y + mul_hi(i0, ph.z);
+    let sc = sincos_turns(theta);
+    var s = sc.x;
+    var c = sc.y;
+    let cm1 = bitcast<f32>(ph.w);
+    let sn = am.w;
+    for (var j = 0u; j < K; j++) {
+        (*acc)[j] += vec3<f32>(am.x * c, -am.y * s, -am.z * c);
+        let c2 = c + (c * cm1 - s * sn);
+        s = s + (s * cm1 + c * sn);
+        c = c2;
     }
 }

@@ -894,14 +894,21 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
         .into_par_iter()
         .map(|r| Arc::new(track::realization(&spec, sc.run.seed, r)))
         .collect();
+    // `per` runs per system; `per` = 0: one system and one track for all runs (the node
+    // kernel then evaluates one track input, so the difference from the shared-system row is
+    // the cost of the track input).
     let build = |per: usize| {
-        let systems = fleet_systems(sc, inputs, runs.div_ceil(per));
+        let systems = fleet_systems(sc, inputs, runs.div_ceil(per.max(1)));
         tracks
             .iter()
             .enumerate()
             .map(|(r, tr)| RunJob {
-                system: systems[r / per].clone(),
-                track: tr.clone(),
+                system: systems[if per == 0 { 0 } else { r / per }].clone(),
+                track: if per == 0 {
+                    tracks[0].clone()
+                } else {
+                    tr.clone()
+                },
                 speed_mps,
                 delays_m: delays,
                 grid,
@@ -912,8 +919,24 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
     let cpu = BatchedBackend::new();
     // (kernel, case, context, runs per system)
     let cases: Vec<(&'static str, String, &GpuContext, usize)> = vec![
-        ("dense", "one system shared by all runs".into(), &dense_ctx, runs),
-        ("modal", "one system shared by all runs".into(), &modal_ctx, runs),
+        (
+            "dense",
+            "one system shared by all runs".into(),
+            &dense_ctx,
+            runs,
+        ),
+        (
+            "modal",
+            "one system shared by all runs".into(),
+            &modal_ctx,
+            runs,
+        ),
+        (
+            "modal",
+            "one system and one track for all runs".into(),
+            &modal_ctx,
+            0,
+        ),
         (
             "fleet layout (modal)",
             format!("{RUNS_PER_SYSTEM} runs per system"),
@@ -980,7 +1003,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
             kernel,
             case: case.clone(),
             runs,
-            systems: runs.div_ceil(*per),
+            systems: if *per == 0 { 1 } else { runs.div_ceil(*per) },
             seconds: best[i],
             setup_s: setup[i],
             system_steps: runs as f64 * steps,
@@ -1007,7 +1030,10 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
         sc.track.length_m,
         sc.run.speed_kmh,
         sc.run.dt_s,
-        lanes.map_or("— (no subgroup operations: the dense kernel runs everything)".into(), |l| l.to_string()),
+        lanes.map_or(
+            "— (no subgroup operations: the dense kernel runs everything)".into(),
+            |l| l.to_string()
+        ),
         peak.map_or("not measured".into(), |p| format!("{p:.1} GFLOP/s")),
     );
     let _ = writeln!(
@@ -1053,9 +1079,17 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
         "- fleet sweep (a system per run) / shared-system sweep, per run: {:.2} against the \
          modal kernel, {:.2} against the faster shared-system kernel (target ≤ 1.5); \
          {RUNS_PER_SYSTEM} runs per system: {:.2}.",
-        ms(3) / ms(1),
-        ms(3) / ms(0).min(ms(1)),
-        ms(2) / ms(1)
+        ms(4) / ms(1),
+        ms(4) / ms(0).min(ms(1)),
+        ms(3) / ms(1)
+    );
+    let _ = writeln!(
+        s,
+        "- The track input (a track per run: the node kernel over both processes' lines, and \
+         the interpolation under each wheelset) costs {:.0} % of the shared-system modal \
+         sweep's time: the row with one track for all runs has the node kernel evaluate one \
+         track input instead of {runs}, the interpolation unchanged.",
+        100.0 * (1.0 - ms(2) / ms(1))
     );
     let _ = writeln!(
         s,

@@ -33,8 +33,11 @@ pub const NW_MAX: u32 = 3;
 /// Lines per node dispatch: keeps the node kernel's line loop inside [`LOOP_BUDGET`].
 pub const LINES_PER_DISPATCH: u32 = 16_384;
 /// Target phase advance of the fastest line between two nodes \[rad\]: the quintic Hermite's
-/// error is then ~(0.5)⁶/46080 ≈ 3e-7 of that line's amplitude, and less for the others.
-pub const NODE_PHASE_RAD: f64 = 0.5;
+/// error is then ~1/46080 ≈ 2e-5 of that line's amplitude (the fastest lines are the weakest:
+/// ~1e-7 of the input's RMS), and less for the others; ~25 steps between nodes at 137 km/h.
+pub const NODE_PHASE_RAD: f64 = 1.0;
+/// Nodes per invocation of the node kernel (`K` in shaders/track_nodes.wgsl).
+pub const NODE_BLOCK: u32 = 8;
 /// Longest node spacing in steps.
 pub const NODE_G_MAX: u32 = 64;
 
@@ -318,9 +321,16 @@ pub fn pack_track_input_with(
     let mut add = |omega: &[f64], ph: &[f64], u: &[f64]| {
         for ((&w, &ph), &u) in omega.iter().zip(ph).zip(u) {
             let (hi, lo) = turns_fixed64(w * node_m / TAU);
-            phase.push([turns_fixed32(ph / TAU), hi, lo, 0]);
             let wd = w * node_m;
-            amp.push([u as f32, (u * wd) as f32, (u * wd * wd) as f32, 0.0]);
+            // The rotation per node: cos δ − 1 (as 2 sin²(δ/2), without cancellation), sin δ.
+            let cm1 = (-2.0 * (0.5 * wd).sin().powi(2)) as f32;
+            phase.push([turns_fixed32(ph / TAU), hi, lo, cm1.to_bits()]);
+            amp.push([
+                u as f32,
+                (u * wd) as f32,
+                (u * wd * wd) as f32,
+                wd.sin() as f32,
+            ]);
         }
     };
     add(&track.omega_rad_m, &track.phase_rad, &track.amp_m);

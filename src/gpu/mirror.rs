@@ -42,7 +42,8 @@ pub fn input_node(ti: &PackedTrackInput, i: u32) -> [f32; 3] {
 }
 
 /// Mirrors the node kernel for node `i` of process `ch` (0: centreline, 1: cross-level, zero
-/// without cross-level lines).
+/// without cross-level lines): each line's exact angle at the first node of i's block of
+/// [`layout::NODE_BLOCK`], rotated to i.
 pub fn input_node_of(ti: &PackedTrackInput, i: u32, ch: usize) -> [f32; 3] {
     let p = &ti.params;
     let lines = if ch == 0 {
@@ -50,12 +51,20 @@ pub fn input_node_of(ti: &PackedTrackInput, i: u32, ch: usize) -> [f32; 3] {
     } else {
         p.line_count as usize..(p.line_count + p.cross_count) as usize
     };
+    let k = layout::NODE_BLOCK;
+    let i0 = i - i % k;
     let mut acc = [0f32; 3];
     for (ph, am) in ti.phase[lines.clone()].iter().zip(&ti.amp[lines]) {
         let theta = ph[0]
-            .wrapping_add(i.wrapping_mul(ph[1]))
-            .wrapping_add(mul_hi(i, ph[2]));
-        let (sn, cs) = sincos_turns(theta);
+            .wrapping_add(i0.wrapping_mul(ph[1]))
+            .wrapping_add(mul_hi(i0, ph[2]));
+        let (mut sn, mut cs) = sincos_turns(theta);
+        let (cm1, rs) = (f32::from_bits(ph[3]), am[3]);
+        for _ in i0..i {
+            let c2 = cs + (cs * cm1 - sn * rs);
+            sn += sn * cm1 + cs * rs;
+            cs = c2;
+        }
         acc[0] += am[0] * cs;
         acc[1] += -am[1] * sn;
         acc[2] += -am[2] * cs;

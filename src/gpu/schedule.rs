@@ -502,7 +502,8 @@ impl Schedule {
             .max()
             .unwrap_or(0);
         let line_blocks = max_lines.div_ceil(LINES_PER_DISPATCH).max(1);
-        let node_wgs = (track_inputs.len() as u32 * node_new).div_ceil(WORKGROUP);
+        let node_wgs =
+            (track_inputs.len() as u32 * (node_new / layout::NODE_BLOCK + 2)).div_ceil(WORKGROUP);
         let max_wg = max_workgroups.max(1);
         let mut dispatches = Vec::new();
         let mut ops = Vec::new();

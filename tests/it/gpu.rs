@@ -129,6 +129,11 @@ fn input_nodes_reproduce_the_reference_input() {
         }
         for (q, tol) in [(0, 1e-5), (1, 3e-4)] {
             let rms = (ms[q] / (4 * n_steps) as f64).sqrt();
+            eprintln!(
+                "jitter {jitter}, {speed_kmh} km/h, {}: worst error {:.2e} of the RMS",
+                ["η", "η̇"][q],
+                err[q] / rms
+            );
             assert!(
                 err[q] < tol * rms,
                 "jitter {jitter}, {speed_kmh} km/h, {}: worst error {:e} vs RMS {rms:e}",
@@ -925,6 +930,7 @@ fn cross_level_nodes_reproduce_the_reference_input() {
     .enumerate()
     {
         let rms = (ms[q] / (count * n_steps as f64)).sqrt();
+        eprintln!("{name}: worst error {:.2e} of the RMS", err[q] / rms);
         assert!(
             err[q] < tol * rms,
             "{name}: worst error {:e} vs RMS {rms:e}",

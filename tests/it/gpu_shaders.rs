@@ -319,7 +319,10 @@ fn wgsl_size_constants_match_the_host() {
     let step = module_of(Shader::Step);
     assert_eq!(const_u32(&step, "NB_MAX") as usize, layout::NB_MAX);
     assert_eq!(const_u32(&step, "MAT_MAX"), layout::MAT_MAX);
+    let fleet = module_of(Shader::Fleet);
+    assert_eq!(const_u32(&fleet, "NB_MAX") as usize, layout::NB_MAX);
     let nodes = module_of(Shader::TrackNodes);
+    assert_eq!(const_u32(&nodes, "K"), layout::NODE_BLOCK);
     let main = nodes
         .entry_points
         .iter()
