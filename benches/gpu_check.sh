@@ -10,12 +10,15 @@
 #   Build it elsewhere and carry it over, e.g.
 #     cargo build --release && mkdir -p target/gpu-check && strip -o target/gpu-check/railfault target/release/railfault
 #     RAILFAULT_BIN=target/gpu-check/railfault benches/gpu_check.sh
-# Both modes then run the same sweep on `--backend gpu` and `--backend cpu` (full 2 km 20-DOF
-# runs, failed dampers included) and compare every row (tolerance 1e-3 relative), and
-# `railfault bench --backend gpu` with $RAILFAULT_BENCH_RUNS (default 65,536 runs: ~1,000
-# workgroups of 64, enough to fill a large GPU; the CPU rows take at most 4,096 of them);
-# $RAILFAULT_CHECK_REALIZATIONS (default 64) sets the sweep's realizations per configuration.
-# Writes OUT_DIR/gpu_check.md (and the log next to it). Exits non-zero on any failure.
+# Both modes then run two sweeps on `--backend gpu` and `--backend cpu` and compare every row
+# (keys exactly, every point within 1e-3 relative): shared systems (full 2 km 20-DOF runs, failed
+# dampers included) and a fleet (every vehicle its own system, cross-level input, so the fleet
+# kernel with m = 6 runs); then `railfault bench --backend gpu --gpu-only` with
+# $RAILFAULT_BENCH_RUNS (default 65,536 runs in flight) for the GPU kernel rows (dense, modal,
+# fleet layout; system-steps/s and the fraction of the measured FMA peak).
+# $RAILFAULT_CHECK_REALIZATIONS (default 64) sets the sweeps' realizations (and the fleet's
+# vehicles). Writes OUT_DIR/gpu_check.md: one table of the sweep checks and the kernel table
+# (the log next to it). Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 OUT_DIR="${1:-${OUT:-results/bench}}"
@@ -58,43 +61,63 @@ else
   } >> "$REPORT"
 fi
 
-echo "== sweep, GPU vs CPU" | tee -a "$LOG"
-SWEEP_DIR="$(mktemp -d)"
-REALS="${RAILFAULT_CHECK_REALIZATIONS:-64}"
-SETS=(--set "sweep.realizations=$REALS" --set 'sweep.dampers=["c11","c12","c21","c22"]'
-      --set 'sweep.reductions=[0.5,1.0]' --set sweep.window_s=20 --set track.jitter=true
-      --set 'sweep.speed_kmh={dist="uniform", min=120, max=150}'
-      --set 'sweep.sigma_mm={dist="lognormal", median=1.55, cv=0.12}')
-t0=$(date +%s.%N)
-"$BIN" sweep --backend gpu --out "$SWEEP_DIR/gpu" "${SETS[@]}" >>"$LOG" 2>&1 || status=1
-t1=$(date +%s.%N)
-"$BIN" sweep --backend cpu --out "$SWEEP_DIR/cpu" "${SETS[@]}" >>"$LOG" 2>&1 || status=1
-t2=$(date +%s.%N)
-if [ -f "$SWEEP_DIR/gpu/runs.csv" ] && [ -f "$SWEEP_DIR/cpu/runs.csv" ]; then
-  cmp_line=$(paste -d '|' "$SWEEP_DIR/gpu/runs.csv" "$SWEEP_DIR/cpu/runs.csv" | awk -F'|' '
-    NR == 1 { next }
-    { n = split($1, g, ","); m = split($2, c, ",");
-      if (n != m) { bad++; next }
-      for (i = 1; i <= 9; i++) if (g[i] != c[i]) keys++;
-      for (i = 10; i <= n; i++) { d = g[i] - c[i]; if (d < 0) d = -d; r = d / (c[i] < 0 ? -c[i] : c[i]);
-        if (r > worst) worst = r; if (r > 1e-3) over++ } rows++ }
-    END { printf "%d rows, worst relative RMS difference %.2e, %d values over 1e-3, %d key mismatches, %d bad rows\n", rows, worst, over, keys, bad
-          exit (over > 0 || keys > 0 || bad > 0) }') || status=1
-  {
-    echo "## sweep --backend gpu vs --backend cpu (9 configurations × $REALS realizations, 2 km, 20 s windows)"
-    echo
-    echo "$cmp_line"
-    echo
-    awk -v a="$t0" -v b="$t1" -v c="$t2" \
-      'BEGIN { printf "GPU sweep %.1f s, CPU sweep %.1f s (wall, including start-up).\n\n", b - a, c - b }'
-  } >> "$REPORT"
-else
-  echo "sweep failed: see $LOG" >> "$REPORT"; status=1
-fi
-rm -rf "$SWEEP_DIR"
+# compare_sweep NAME DESCRIPTION SETS...: the same sweep on both engines, every row compared
+# (keys exactly, every point within 1e-3 relative); one line of the summary table.
+compare_sweep() {
+  local name="$1" what="$2"; shift 2
+  echo "== $name, GPU vs CPU" | tee -a "$LOG"
+  local dir; dir="$(mktemp -d)"
+  local t0 t1 t2 line
+  t0=$(date +%s.%N)
+  "$BIN" sweep --backend gpu --out "$dir/gpu" "$@" >>"$LOG" 2>&1 || status=1
+  t1=$(date +%s.%N)
+  "$BIN" sweep --backend cpu --out "$dir/cpu" "$@" >>"$LOG" 2>&1 || status=1
+  t2=$(date +%s.%N)
+  if [ -f "$dir/gpu/runs.csv" ] && [ -f "$dir/cpu/runs.csv" ]; then
+    line=$(paste -d '|' "$dir/gpu/runs.csv" "$dir/cpu/runs.csv" | awk -F'|' '
+      NR == 1 { n = split($1, h, ","); for (i = 1; i <= n; i++) if (h[i] ~ /^B/ && !first) first = i; next }
+      { n = split($1, g, ","); m = split($2, c, ",");
+        if (n != m) { bad++; next }
+        for (i = 1; i < first; i++) if (g[i] != c[i]) keys++;
+        for (i = first; i <= n; i++) { d = g[i] - c[i]; if (d < 0) d = -d; r = d / (c[i] < 0 ? -c[i] : c[i]);
+          if (r > worst) worst = r; if (r > 1e-3) over++ } rows++ }
+      END { printf "%d rows | %.2e | %d | %d", rows, worst, over, keys + bad
+            exit (over > 0 || keys > 0 || bad > 0 || rows == 0) }') || status=1
+    line="$line | $(awk -v a="$t0" -v b="$t1" -v c="$t2" 'BEGIN { printf "%.1f s / %.1f s", b - a, c - b }')"
+  else
+    line="failed (see gpu_check.log) | — | — | — | —"; status=1
+  fi
+  echo "| $name: $what | $line |" >> "$TABLE"
+  rm -rf "$dir"
+}
 
-echo "== bench ($RUNS runs)" | tee -a "$LOG"
-if "$BIN" bench --backend gpu --runs "$RUNS" --out "$OUT_DIR/bench_gpu.md" >>"$LOG" 2>&1; then
+REALS="${RAILFAULT_CHECK_REALIZATIONS:-64}"
+TABLE="$(mktemp)"
+{
+  echo "| check | rows | worst rel. RMS diff GPU vs CPU | values over 1e-3 | key mismatches | wall GPU / CPU |"
+  echo "|---|---:|---:|---:|---:|---:|"
+} > "$TABLE"
+COMMON=(--set "sweep.realizations=$REALS" --set 'sweep.reductions=[0.5,1.0]' --set sweep.window_s=20
+        --set track.jitter=true --set 'sweep.speed_kmh={dist="uniform", min=120, max=150}'
+        --set 'sweep.sigma_mm={dist="lognormal", median=1.55, cv=0.12}')
+compare_sweep "shared systems" "9 configurations × $REALS realizations, 2 km, 20 s windows, centreline input" \
+  "${COMMON[@]}" --set 'sweep.dampers=["c11","c12","c21","c22"]'
+# A fleet: every vehicle its own system (primary dampers, secondary stiffness, payload), cross-level.
+compare_sweep "fleet" "$REALS vehicles (own primary dampers, secondary stiffness, payload), cross-level ratio 0.35, c11/c22 faults" \
+  "${COMMON[@]}" --set 'sweep.dampers=["c11","c22"]' --set "fleet.vehicles=$REALS" \
+  --set 'fleet.primary_damping={dist="lognormal", median=1.0, cv=0.1}' \
+  --set 'fleet.secondary_stiffness={dist="uniform", min=0.95, max=1.05}' \
+  --set 'fleet.payload_kg={dist="uniform", min=0, max=6400}' --set track.cross_level_ratio=0.35
+{
+  echo "## GPU vs CPU sweeps"
+  echo
+  cat "$TABLE"
+  echo
+} >> "$REPORT"
+rm -f "$TABLE"
+
+echo "== GPU kernel bench ($RUNS runs)" | tee -a "$LOG"
+if "$BIN" bench --backend gpu --gpu-only --runs "$RUNS" --out "$OUT_DIR/bench_gpu.md" >>"$LOG" 2>&1; then
   cat "$OUT_DIR/bench_gpu.md" >> "$REPORT"
 else
   status=1
