@@ -42,6 +42,9 @@ override NW: u32 = 2u;
 override L: u32 = 8u;
 override KB: u32 = 3u;
 override WG: u32 = 64u;
+// Owned outputs per lane (⌈4·PB / L⌉) and owned input channels per lane (⌈2·NW / L⌉).
+override KO: u32 = 1u;
+override KC: u32 = 1u;
 
 // Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 8, m ≤ 6.
 const KB_MAX: u32 = 5u;
@@ -108,7 +111,7 @@ fn main(
     }
     // The D̃ rows of the outputs this lane owns.
     var dq: array<vec4<f32>, 6>; // [ko][i] at ko·3 + i
-    for (var ko = 0u; ko < KO_MAX; ko++) {
+    for (var ko = 0u; ko < KO; ko++) {
         let q = lane + ko * L;
         if (q < n_out) {
             for (var i = 0u; i < NW; i++) {
@@ -127,7 +130,7 @@ fn main(
         win = off / run.window_steps;
         pos = off - win * run.window_steps;
         if (pos != 0u && win < run.n_windows) {
-            for (var ko = 0u; ko < KO_MAX; ko++) {
+            for (var ko = 0u; ko < KO; ko++) {
                 let q = lane + ko * L;
                 if (q < n_out) {
                     let b = run.sums_offset + (win * PB + q / 4u) * 2u;
@@ -143,7 +146,7 @@ fn main(
         let act = live && n < run.eval_end;
         // The channels this lane owns, then w broadcast to the cluster.
         var e: array<vec2<f32>, KC_MAX>;
-        for (var kk = 0u; kk < KC_MAX; kk++) {
+        for (var kk = 0u; kk < KC; kk++) {
             let c = lane + kk * L;
             if (act && c < n_ch) {
                 let cross = c >= 4u;
@@ -174,13 +177,13 @@ fn main(
             for (var mask = 1u; mask < L; mask = mask << 1u) {
                 part += subgroupShuffleXor(part, mask);
             }
-            for (var ko = 0u; ko < KO_MAX; ko++) {
+            for (var ko = 0u; ko < KO; ko++) {
                 let q = lane + ko * L;
                 ymine[ko] += select(0.0, part.x, q == 2u * j) + select(0.0, part.y, q == 2u * j + 1u);
             }
         }
         if (act && n >= run.eval_start) {
-            for (var ko = 0u; ko < KO_MAX; ko++) {
+            for (var ko = 0u; ko < KO; ko++) {
                 var y = ymine[ko] + dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
                 if (NW > 2u) {
                     y += dot(dq[ko * 3u + 2u], w2);
@@ -192,7 +195,7 @@ fn main(
             }
             pos += 1u;
             if (pos == run.window_steps) {
-                for (var ko = 0u; ko < KO_MAX; ko++) {
+                for (var ko = 0u; ko < KO; ko++) {
                     let q = lane + ko * L;
                     if (q < n_out) {
                         let b = run.sums_offset + (win * PB + q / 4u) * 2u;
@@ -241,8 +244,10 @@ fn main(
             state[i][h + 1u] = z[k].y;
         }
     }
-    if (pos != 0u) {
-        for (var ko = 0u; ko < KO_MAX; ko++) {
+    // A run that ended before this dispatch has win = n_windows and pos ≠ 0 here; its (zero)
+    // sums must not land on the next run's first window.
+    if (pos != 0u && win < run.n_windows) {
+        for (var ko = 0u; ko < KO; ko++) {
             let q = lane + ko * L;
             if (q < n_out) {
                 let b = run.sums_offset + (win * PB + q / 4u) * 2u;

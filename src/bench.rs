@@ -898,7 +898,8 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
     // kernel then evaluates one track input, so the difference from the shared-system row is
     // the cost of the track input).
     let build = |per: usize| {
-        let systems = fleet_systems(sc, inputs, runs.div_ceil(per.max(1)));
+        let count = if per == 0 { 1 } else { runs.div_ceil(per) };
+        let systems = fleet_systems(sc, inputs, count);
         tracks
             .iter()
             .enumerate()

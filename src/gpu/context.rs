@@ -229,6 +229,8 @@ impl GpuContext {
                         ("NW", c.nw as f64),
                         ("L", lanes as f64),
                         ("KB", c.nb.div_ceil(lanes) as f64),
+                        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
+                        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
                         ("WG", wg as f64),
                     ],
                 )

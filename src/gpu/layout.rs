@@ -509,7 +509,9 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let log = lanes.trailing_zeros();
     let pairs = 2 * c.pb;
-    1 + 4 + (2 * c.nw + 2) + (pairs + 2) + pairs * ((kb + 2) + (log + 2) + 4) + 8 + (kb + 2)
+    let ko = (4 * c.pb).div_ceil(lanes) + 2;
+    let kc = (2 * c.nw).div_ceil(lanes) + 2;
+    1 + kc + (2 * c.nw + 2) + (pairs + 2) + pairs * ((kb + 2) + (log + 2) + ko) + 2 * ko + (kb + 2)
 }
 
 /// Loop iterations of one fleet dispatch outside the step loop, counted as rolled: the

@@ -1013,10 +1013,13 @@ fn batches_are_even_without_a_tiny_tail() {
 /// Guards the fleet kernel on the GPU against the f64 reference engine (an independent method:
 /// dense f64 stepping of the physical state, exact input): 20 vehicles, each its own 20-DOF
 /// system with per-wheel inputs on its own cross-level track (ratio 0.35), 1 km at 137 km/h in
-/// 2 s windows, plus one dense-kernel system (primary dampers at 0) in the same batch; every
-/// window and point within 1e-3. It runs with the adapter's lanes per run and again with 4
-/// (on llvmpipe's 8-wide subgroups: two runs per subgroup, 5 blocks and 2 outputs per lane, the
-/// layout of a 4-wide adapter), so the layout is exercised whatever the CI adapter's subgroup.
+/// 2 s windows, at speeds from 120 to 158 km/h (so the runs of a workgroup end in different
+/// dispatches: a run that has ended must not write into its neighbour's sums), plus one
+/// dense-kernel system (primary dampers at 0) in the same batch; every window and point within
+/// 1e-3, outputs poisoned. It runs with the adapter's lanes per run, again with 4 (on llvmpipe's
+/// 8-wide subgroups: two runs per subgroup, 5 blocks and 2 outputs per lane, the layout of a
+/// 4-wide adapter), so the layout is exercised whatever the CI adapter's subgroup, and with
+/// 300-step dispatches.
 #[test]
 fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
     let mut jobs: Vec<RunJob> = (0..20)
@@ -1027,13 +1030,9 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
                 [1.0; 4]
             };
             let (_, sys) = per_wheel(&fleet_vehicle(v), damping);
-            job(
-                &sys,
-                &cross_track(1.55, 12, v as u64),
-                SPEED_KMH,
-                1000.0,
-                2.0,
-            )
+            // Speeds differ, so runs of one workgroup end in different dispatches.
+            let kmh = 120.0 + 2.0 * v as f64;
+            job(&sys, &cross_track(1.55, 12, v as u64), kmh, 1000.0, 2.0)
         })
         .collect();
     let (_, zero) = per_wheel(&VehicleParams::default(), [0.0; 4]);
@@ -1045,10 +1044,11 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
         2.0,
     ));
     let want = cpu(&jobs);
-    for lanes in [None, Some(4)] {
+    for (lanes, chunk) in [(None, None), (Some(4), None), (None, Some(300))] {
         let Some(ctx) = own_context(GpuOptions {
             poison_outputs: true,
             fleet_lanes: lanes,
+            steps_per_dispatch: chunk,
             ..GpuOptions::default()
         }) else {
             return;
@@ -1073,12 +1073,12 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
             .unwrap_or_else(|e| panic!("GPU, {l} lanes per run: {e}"));
         let mut worst = 0.0f64;
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-            let what = format!("fleet run {i}, {l} lanes per run");
+            let what = format!("fleet run {i}, {l} lanes per run, chunk {chunk:?}");
             worst = worst.max(assert_rms_close(g, w, RMS_RTOL, &what));
         }
         eprintln!(
-            "fleet GPU ({l} lanes per run, {}) vs CPU f64: worst relative RMS difference \
-             {worst:.2e}",
+            "fleet GPU ({l} lanes per run, chunk {chunk:?}, {}) vs CPU f64: worst relative RMS \
+             difference {worst:.2e}",
             ctx.adapter_info()
         );
     }
