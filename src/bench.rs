@@ -904,7 +904,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
             .iter()
             .enumerate()
             .map(|(r, tr)| RunJob {
-                system: systems[if per == 0 { 0 } else { r / per }].clone(),
+                system: systems[r.checked_div(per).unwrap_or(0)].clone(),
                 track: if per == 0 {
                     tracks[0].clone()
                 } else {
