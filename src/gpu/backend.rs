@@ -47,13 +47,15 @@ impl Backend for GpuBackend {
         self.ctx.run(jobs).map_err(EngineError::from)
     }
 
-    /// Thousands of runs in flight on a hardware GPU; on a software adapter (~1e6
-    /// system-steps/s) 128 runs, so a sweep's batches still finish every few seconds.
+    /// 65,536 runs in flight on a hardware GPU (an H100 holds ~10 fleet-kernel warps of 4 runs
+    /// per SM at once: 132 SMs × 10 × 4 ≈ 5,300 runs resident, so 65,536 runs are ~12 waves and
+    /// the last wave's tail is small); on a software adapter (~1e6 system-steps/s) 128 runs, so
+    /// a sweep's batches still finish every few seconds.
     fn batch_hint(&self) -> usize {
         if self.ctx.adapter_info().is_software {
             128
         } else {
-            8192
+            65_536
         }
         .min(self.ctx.max_runs_per_batch())
     }

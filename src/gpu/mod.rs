@@ -10,42 +10,51 @@
 //! * `device.rs`: the Vulkan instance, adapters and their ranking ([`AdapterSummary`],
 //!   [`probe`]), opening a device, its health.
 //! * `buffers.rs`: the buffers reused across batches, a batch's sizes, upload and bind groups.
-//! * `context.rs`: [`GpuContext`]: the pipelines, running planned batches, readback.
+//! * `context.rs`: [`GpuContext`]: the pipelines, the kernel layout, running planned batches,
+//!   readback.
 //! * [`schedule`]: the batch planner (pure data); [`layout`]: the host twins of the shaders'
-//!   structs and the packing into them; [`shaders`]: the WGSL sources (shaders/common.wgsl's
-//!   shared structs prepended to each kernel) and each kernel's bindings; [`mirror`]: the
-//!   kernels in f32 on the CPU, for the tests.
+//!   structs and the packing into them; [`modal`]: the modal form and its f32 gate;
+//!   [`shaders`]: the WGSL sources (shaders/common.wgsl's shared structs prepended to each
+//!   kernel, shaders/input.wgsl to the step kernels) and each kernel's bindings; [`mirror`]:
+//!   the node and dense kernels in f32 on the CPU, for the tests.
 //!
 //! # How a batch runs
-//! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices)
-//!   form a group: its matrices are uploaded once, as f32 4×4 blocks with Φ − I in place of Φ,
-//!   and each workgroup of 64 runs of one group copies them into workgroup memory. One thread
-//!   integrates one run.
-//! * Runs sharing a track, speed and delays share a track input ([`layout::TrackInput`]). Per
-//!   time chunk the node kernel evaluates, for every track input, the raw irregularity and its two derivatives at nodes
-//!   G steps apart (G chosen so the fastest line turns ≤ 0.5 rad between nodes), from u32
-//!   fixed-point phases in turns (exact wrap-around, ≤ 3e-9 rad before the f32 reduction,
-//!   ≤ 2.4e-8 rad after) and polynomial sin/cos (~1e-7). The step kernel interpolates each
-//!   wheelset's η and η̇ with a quintic Hermite between nodes (error ~3e-7 of the fastest
-//!   line's amplitude) and applies the ramp. Input costs ~1/G of a direct sum per step, well
-//!   under the matrix step.
-//! * Time is cut into dispatches of [`layout::steps_per_dispatch`] steps (≈ 290 for 40 states),
-//!   sized so that even with no loop unrolled the step kernel stays inside llvmpipe's
-//!   65,535-iteration loop budget; each invocation counts the steps it executed and runs a
+//! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices,
+//!   found by hash) form a group. A group whose real modal form passes the f32 gate
+//!   ([`modal`]) runs on the fleet kernel (shaders/fleet.wgsl): 8 lanes of a subgroup per run
+//!   (fewer on a narrower adapter), each holding a few 2×2 blocks Λ − I with their Ĝ rows and Ĉ
+//!   columns in registers, w broadcast and y summed with subgroup operations; runs of any
+//!   systems share its workgroups, so a fleet (a system per vehicle) keeps the lanes as busy as
+//!   a shared system does. Other groups run on the dense kernel (shaders/step.wgsl): a
+//!   workgroup of 64 runs (16 on a software adapter) per system, its f32 4×4 blocks (Φ − I in
+//!   place of Φ) copied into workgroup memory, one invocation per run.
+//! * Systems have 4 inputs (the centreline) or 6 (with the cross-level under wheelsets 1 and 2);
+//!   runs sharing a track, speed, step and delays share a track input ([`layout::TrackInput`]).
+//!   Per time chunk the node kernel evaluates, for every track input, the centreline and the
+//!   cross-level sums and their two derivatives at nodes G steps apart (the fastest line turns
+//!   ≤ 1 rad between nodes), in aligned blocks of 8: each line's angle exactly at the block's
+//!   first node from u32 fixed-point phases (exact wrap-around), then a rotation per node. The
+//!   step kernels interpolate each wheelset's (u, u̇) with a quintic Hermite between nodes
+//!   (shaders/input.wgsl) and apply the ramp; the input costs 10–13 % of a sweep (llvmpipe).
+//! * Time is cut into dispatches: on a software adapter sized so that even with no loop
+//!   unrolled a kernel stays inside llvmpipe's 65,535-iteration loop budget
+//!   ([`layout::steps_per_dispatch`], [`layout::fleet_steps_per_dispatch`]), on hardware
+//!   [`layout::HARDWARE_CHUNK_STEPS`]; each invocation counts the steps it executed and runs a
 //!   sentinel loop, so a truncated loop is reported ([`GpuError::Truncated`]), never silent.
 //! * Per run and window the sums of y² are accumulated on the GPU (Kahan in f32) and read back
 //!   once per batch; the host forms (sum − compensation) / samples in f64.
-//! * Batches are limited by [`GpuOptions::max_runs_per_batch`] and the device's buffer and
-//!   dispatch limits; [`GpuContext::run_batches`] hands over each finished batch, so a device
-//!   error loses only the batch in flight.
+//! * Batches are limited by [`GpuOptions::max_runs_per_batch`] (65,536 on hardware) and the
+//!   device's buffer limits and split evenly; [`GpuContext::run_batches`] hands over each
+//!   finished batch, so a device error loses only the batch in flight.
 //!
 //! # Accuracy
 //! Against the f64 CPU engine the RMS agrees to ~1e-4 relative at every point (f32 rounding
-//! of the blocks and of the state; measured on 15- and 20-DOF models, dampers at 0 included);
-//! the tests hold it to 1e-3.
-//! Against its CPU mirror ([`mirror`]: the same arithmetic in the same order) a GPU differs
-//! only by its compiler's contraction into FMAs, which the response amplifies: on llvmpipe 1.3e-5
-//! relative in the mean squares of 0.25 s windows at the frame points, 6.7e-5 over a 300 m run
+//! of the blocks and of the state; measured on 15- and 20-DOF models, dampers at 0 included,
+//! and on fleets of per-vehicle systems with cross-level input: 1.5e-4); the tests hold it to
+//! 1e-3.
+//! Against its CPU mirror ([`mirror`]: the dense kernel's arithmetic in the same order) a GPU differs
+//! only by its compiler's contraction into FMAs, which the response amplifies: on llvmpipe 1.6e-5
+//! relative in the mean squares of 0.25 s windows at the frame points, 9.7e-5 over a 300 m run
 //! at the axle boxes (docs/engines.md); the tests hold 2e-4 and 1e-3.
 
 pub mod backend;
