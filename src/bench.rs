@@ -981,18 +981,26 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
             if trial == 0 {
                 let want = cpu.run(&jobs[..n_acc])?;
                 acc[i] = worst_rel(&out[..n_acc], &want);
+                // A run of more points than a kernel takes runs as parts (`gpu::parts`): its
+                // flops per step are its parts'.
+                let parts = crate::gpu::parts::split(&jobs[..1]);
                 let plan = crate::gpu::schedule::Schedule::with_layout(
-                    &jobs[..1],
+                    &parts.jobs,
                     0,
                     &ctx.kernel_layout(),
                     u16::MAX as u32,
                 )?;
-                flops[i] = match (plan.kernel_of_job[0], lanes) {
-                    (crate::gpu::schedule::Kernel::Modal, Some(l)) => {
-                        fleet_kernel_flops(&jobs[0].system, l)
-                    }
-                    _ => dense_kernel_flops(&jobs[0].system),
-                };
+                flops[i] = parts
+                    .jobs
+                    .iter()
+                    .zip(&plan.kernel_of_job)
+                    .map(|(j, k)| match (k, lanes) {
+                        (crate::gpu::schedule::Kernel::Modal, Some(l)) => {
+                            fleet_kernel_flops(&j.system, l)
+                        }
+                        _ => dense_kernel_flops(&j.system),
+                    })
+                    .sum();
             }
         }
     }
