@@ -45,6 +45,8 @@ pub const BENCH_TOML: &str = "[run]\nmodel = \"20\"\n";
 enum Kind {
     Reference,
     Batched,
+    /// The batched engine with the window covariance, as a CPU sweep runs it.
+    BatchedCovariance,
     Gpu,
     NumPy,
     Lsim,
@@ -600,7 +602,9 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyh
         accuracy: None,
         note: "exact discretisation, phasor input".into(),
     });
-    let batch = BatchedBackend::new();
+    // The engine against the peers computes what they compute (mean squares per point); a
+    // sweep also accumulates the window covariance, measured in the next row.
+    let batch = BatchedBackend::new().with_covariance(false);
     // Warm-up.
     time_backend(&batch, &jobs[..1])?;
     // At most 4096 runs: a few hundred blocks per thread already give the per-run figure,
@@ -615,7 +619,19 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyh
         system_steps: n_batch as f64 * steps,
         ceiling: ceil64(gemm.0),
         accuracy: Some(worst_rel(&out_batch[..n_ref], &reference)),
-        note: batch.describe(),
+        note: format!("{}; mean squares only, as the peers", batch.describe()),
+    });
+    let with_cov = BatchedBackend::new();
+    let (t_cov, out_cov) = time_backend(&with_cov, &jobs[..n_batch])?;
+    rows.push(Row {
+        kind: Kind::BatchedCovariance,
+        engine: format!("railfault CPU f64 batched + window covariance ({threads} threads)"),
+        runs: n_batch,
+        seconds: t_cov,
+        system_steps: n_batch as f64 * steps,
+        ceiling: ceil64(gemm.0),
+        accuracy: Some(worst_rel(&out_cov[..n_ref], &reference)),
+        note: "as a CPU sweep runs it: also the mean of y_i·y_j for every pair of points".into(),
     });
 
     // The GPU engine: any adapter for the bench, labelled.
