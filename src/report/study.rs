@@ -182,9 +182,15 @@ fn min_detectable(
     feature: &str,
 ) -> Option<crate::detect::Interval> {
     let m = res.heldout.as_ref()?.modes.first()?;
+    // The held-out ratios are a/b in table order with a direction chosen on training units, so
+    // b/a is the same detector.
+    let reversed = feature
+        .split_once('/')
+        .map(|(a, b)| format!("{b}/{a}"))
+        .unwrap_or_default();
     m.features
         .iter()
-        .find(|f| f.damper == d && f.feature == feature)
+        .find(|f| f.damper == d && (f.feature == feature || f.feature == reversed))
         .map(|f| f.min_loss)
 }
 
@@ -798,7 +804,9 @@ fn report(
                 .collect();
             let ml = min_detectable(res, d, &f)
                 .map(|x| super::heldout::loss(&x))
-                .unwrap_or_else(|| "– (a discriminant: see the held-out section)".into());
+                .unwrap_or_else(|| {
+                    "– (a discriminant, fitted per level: see the held-out section)".into()
+                });
             let pair = pairs_of(res, d, &f);
             let _ = writeln!(md, "| {d} | {f}{pair} | {} | {ml} |", aucs.join("; "));
         }
