@@ -949,6 +949,57 @@ fn report(
             );
         }
     }
+    if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
+        let mode = e.selection_mode;
+        let mean = |i: usize| {
+            e.sets[i]
+                .modes
+                .iter()
+                .find(|m| m.mode == mode)
+                .map(|m| m.mean_min_loss)
+        };
+        let names = |i: usize| -> String {
+            let v: Vec<&str> = e.sets[i]
+                .sensors
+                .iter()
+                .map(|&k| e.sensors[k].as_str())
+                .collect();
+            v.join(" + ")
+        };
+        let best: Vec<String> = e
+            .best
+            .iter()
+            .enumerate()
+            .filter_map(|(k, b)| {
+                let i = (*b)?;
+                let m = mean(i)?;
+                let how = if m.value >= crate::detect::explore::UNREACHED {
+                    "no damper reaches Pd 90 % within the tested losses".to_string()
+                } else {
+                    format!("mean smallest loss {}", super::heldout::loss(&m))
+                };
+                Some(format!(
+                    "{} sensor{}: {} ({how})",
+                    k + 1,
+                    if k == 0 { "" } else { "s" },
+                    names(i),
+                ))
+            })
+            .collect();
+        if let (false, Some(r)) = (best.is_empty(), e.reference) {
+            if let Some(m) = mean(r) {
+                let _ = writeln!(
+                    md,
+                    "- Where to mount the sensors ({}, held out, chosen on training units): {}; \
+                     the paper's four: {}. Where the intervals do not overlap, the choice \
+                     matters.",
+                    mode.label(),
+                    best.join("; "),
+                    super::heldout::loss(&m)
+                );
+            }
+        }
+    }
     let frame_vs_box = ["B11", "B21", "B1", "B2"];
     let best_single = ranked_features(res, true);
     if let Some((top, auc)) = best_single.first() {
