@@ -12,6 +12,7 @@ pub mod batched;
 pub mod cancel;
 pub mod discretize;
 pub mod input;
+pub(crate) mod modal;
 pub mod reference;
 pub mod spectral;
 

@@ -20,7 +20,7 @@
 //! Otherwise the dense kernel (shaders/step.wgsl) runs the system. This is independent of the
 //! batched CPU engine's own transform (whose gate is set for f64), by design of the layering.
 
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use crate::engine::DiscreteSystem;
 
@@ -57,147 +57,23 @@ fn refuse<T>(why: impl Into<String>) -> Result<T, Refused> {
     Err(Refused { why: why.into() })
 }
 
-/// Inverse iteration for the eigenvector of `a` at `mu` (unit 2-norm), orthogonal to `cluster`
-/// (the vectors already found for eigenvalues within rounding of `mu`).
-fn eigenvector(
-    a: &DMatrix<f64>,
-    mu: Complex<f64>,
-    seed: usize,
-    cluster: &[&DVector<Complex<f64>>],
-) -> Option<DVector<Complex<f64>>> {
-    let n = a.nrows();
-    let scale = a.norm().max(f64::MIN_POSITIVE);
-    let shift = mu + Complex::new(1.0, 1.0) * (8.0 * f64::EPSILON * scale);
-    let mut m: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
-    for i in 0..n {
-        m[(i, i)] -= shift;
-    }
-    let lu = m.lu();
-    let mut v = DVector::from_fn(n, |i, _| {
-        let k = i + 3 * seed;
-        Complex::new(
-            1.0 + 0.37 * ((7 * k) % 11) as f64,
-            0.21 * ((5 * k) % 13) as f64,
-        )
-    });
-    for _ in 0..3 {
-        v = lu.solve(&v)?;
-        for u in cluster {
-            let proj = u.dotc(&v);
-            v -= *u * proj;
-        }
-        let nv = v.norm();
-        if !nv.is_finite() || nv == 0.0 {
-            return None;
-        }
-        v /= Complex::new(nv, 0.0);
-    }
-    Some(v)
-}
-
 /// The modal form of `sys`, or why the f32 modal kernel should not run it.
 pub fn modal_form(sys: &DiscreteSystem) -> Result<ModalForm, Refused> {
     let n = sys.n_states();
-    if n == 0 {
-        return refuse("the system has no states");
+    let dec = crate::engine::modal::decompose(&sys.phi).map_err(|why| Refused { why })?;
+    let (kappa, residual) = (dec.kappa, dec.residual);
+    let mut lam = dec.blocks;
+    if n % 2 == 1 {
+        // The padding state of a lone real eigenvalue's block stays put (Λ − I = 0 there).
+        lam.last_mut().expect("a block")[3] = 1.0;
     }
-    let mut pb = sys.phi.clone();
-    let dbal = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut pb);
-    let Some(schur) = nalgebra::linalg::Schur::try_new(pb.clone(), f64::EPSILON, 10_000) else {
-        return refuse("the real Schur form did not converge");
-    };
-    let eig = schur.complex_eigenvalues();
-    let scale = pb.norm();
-    let tol = 1e3 * f64::EPSILON * scale;
-    let mut pairs: Vec<Complex<f64>> = eig.iter().filter(|e| e.im > tol).copied().collect();
-    let mut reals: Vec<f64> = eig
-        .iter()
-        .filter(|e| e.im.abs() <= tol)
-        .map(|e| e.re)
-        .collect();
-    if 2 * pairs.len() + reals.len() != n {
-        return refuse("the eigenvalues do not split into conjugate pairs and real ones");
-    }
-    pairs.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
-    reals.sort_by(|a, b| a.total_cmp(b));
     let ns = n + n % 2;
-    let mut wb = DMatrix::<f64>::zeros(n, n);
-    let mut lam: Vec<[f64; 4]> = Vec::new();
-    let mut found: Vec<(Complex<f64>, DVector<Complex<f64>>)> = Vec::new();
-    let cluster_tol = 1e-9 * scale;
-    let mut solve = |mu: Complex<f64>| -> Option<DVector<Complex<f64>>> {
-        let near: Vec<&DVector<Complex<f64>>> = found
-            .iter()
-            .filter(|(m, _)| (m - mu).norm() <= cluster_tol)
-            .map(|(_, v)| v)
-            .collect();
-        let v = eigenvector(&pb, mu, found.len(), &near)?;
-        found.push((mu, v.clone()));
-        Some(v)
-    };
-    let mut col = 0;
-    for &mu in &pairs {
-        let Some(v) = solve(mu) else {
-            return refuse(format!("no eigenvector at {mu}"));
-        };
-        for i in 0..n {
-            wb[(i, col)] = v[i].re;
-            wb[(i, col + 1)] = v[i].im;
-        }
-        // Φ [vr vi] = [vr vi] [[a, b], [−b, a]] for μ = a + ib.
-        lam.push([mu.re, mu.im, -mu.im, mu.re]);
-        col += 2;
-    }
-    for (k, &mu) in reals.iter().enumerate() {
-        let Some(mut v) = solve(Complex::new(mu, 0.0)) else {
-            return refuse(format!("no eigenvector at {mu}"));
-        };
-        let imax = (0..n)
-            .max_by(|&a, &b| v[a].norm().total_cmp(&v[b].norm()))
-            .unwrap_or(0);
-        let ph = v[imax].conj() / v[imax].norm();
-        v *= ph;
-        for i in 0..n {
-            wb[(i, col)] = v[i].re;
-        }
-        if k % 2 == 0 {
-            lam.push([mu, 0.0, 0.0, 1.0]);
-        } else {
-            lam.last_mut().expect("a block")[3] = mu;
-        }
-        col += 1;
-    }
-    for j in 2 * pairs.len()..n {
-        let nj = wb.column(j).norm();
-        if nj == 0.0 || !nj.is_finite() {
-            return refuse("a zero eigenvector");
-        }
-        wb.column_mut(j).unscale_mut(nj);
-    }
-    let Some(wbinv) = wb.clone().try_inverse() else {
-        return refuse("the modal matrix is singular");
-    };
-    let norm1 = |m: &DMatrix<f64>| {
-        (0..m.ncols())
-            .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
-            .fold(0.0, f64::max)
-    };
-    let kappa = norm1(&wb) * norm1(&wbinv);
-    let mut lm = DMatrix::<f64>::zeros(n, n);
-    for (b, m) in lam.iter().enumerate() {
-        for (r, c, v) in [(0, 0, m[0]), (0, 1, m[1]), (1, 0, m[2]), (1, 1, m[3])] {
-            if 2 * b + r < n && 2 * b + c < n {
-                lm[(2 * b + r, 2 * b + c)] = v;
-            }
-        }
-    }
-    let residual = (&pb * &wb - &wb * &lm).norm() / (scale * wb.norm());
     let eps32 = f32::EPSILON as f64;
     let mut sensitivity = 0.0f64;
     for s in 0..n {
         let (b, r) = (s / 2, s % 2);
         let m = lam[b];
-        let (mag, dist) = if s < 2 * pairs.len() {
+        let (mag, dist) = if s < 2 * dec.n_pairs {
             let mag = (m[0] * m[0] + m[1] * m[1]).sqrt();
             (mag, ((m[0] - 1.0).powi(2) + m[1] * m[1]).sqrt())
         } else {
@@ -214,13 +90,7 @@ pub fn modal_form(sys: &DiscreteSystem) -> Result<ModalForm, Refused> {
              f32 error = {sensitivity:.2e}, at most {F32_SENSITIVITY_MAX:.0e})"
         ));
     }
-    // Undo the balancing exactly: W = D W_b, W⁻¹ = W_b⁻¹ D⁻¹.
-    let mut w = wb;
-    let mut winv = wbinv;
-    for i in 0..n {
-        w.row_mut(i).scale_mut(dbal[i]);
-        winv.column_mut(i).unscale_mut(dbal[i]);
-    }
+    let (w, winv) = (dec.w, dec.winv);
     let m = sys.gamma.ncols();
     let mut g = DMatrix::<f64>::zeros(ns, m);
     g.rows_mut(0, n).copy_from(&(&winv * &sys.gamma));

@@ -6,8 +6,6 @@
 //! steps the lanes of one block by one sample; it must not know about runs, grids or the track
 //! (the block loop does).
 
-use nalgebra::{Complex, DMatrix, DVector};
-
 use super::simd::Simd;
 use crate::engine::DiscreteSystem;
 
@@ -232,47 +230,6 @@ impl<const W: usize> Dense<W> {
 
 type ModalFailure = (String, f64, f64, f64);
 
-/// Inverse iteration for the eigenvector of `a` at eigenvalue `mu` (unit 2-norm), from start
-/// vector number `seed`, kept orthogonal to `cluster` (the unit eigenvectors already found for
-/// eigenvalues within rounding of `mu`: a repeated eigenvalue gets an orthonormal basis of its
-/// eigenspace; the residual check refuses the result if the eigenvalues were in fact distinct
-/// with skewed vectors).
-fn eigenvector(
-    a: &DMatrix<f64>,
-    mu: Complex<f64>,
-    seed: usize,
-    cluster: &[&DVector<Complex<f64>>],
-) -> Option<DVector<Complex<f64>>> {
-    let n = a.nrows();
-    let scale = a.norm().max(f64::MIN_POSITIVE);
-    let shift = mu + Complex::new(1.0, 1.0) * (8.0 * f64::EPSILON * scale);
-    let mut m: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
-    for i in 0..n {
-        m[(i, i)] -= shift;
-    }
-    let lu = m.lu();
-    let mut v = DVector::from_fn(n, |i, _| {
-        let k = i + 3 * seed;
-        Complex::new(
-            1.0 + 0.37 * ((7 * k) % 11) as f64,
-            0.21 * ((5 * k) % 13) as f64,
-        )
-    });
-    for _ in 0..3 {
-        v = lu.solve(&v)?;
-        for u in cluster {
-            let proj = u.dotc(&v);
-            v -= *u * proj;
-        }
-        let nv = v.norm();
-        if !nv.is_finite() || nv == 0.0 {
-            return None;
-        }
-        v /= Complex::new(nv, 0.0);
-    }
-    Some(v)
-}
-
 /// The modal transform of Φ, or why it is refused; with its conditioning and residual. `W` is
 /// the system's input width 2m.
 pub(super) fn modal_transform<const W: usize>(
@@ -281,109 +238,19 @@ pub(super) fn modal_transform<const W: usize>(
     assert_eq!(2 * sys.n_inputs(), W, "input width");
     let n = sys.n_states();
     let fail = |why: String| Err((why, f64::INFINITY, f64::INFINITY, f64::INFINITY));
-    if n == 0 {
-        return fail("the system has no states".into());
-    }
-    // Balance by powers of two (exact): Φ_b = D⁻¹ Φ D, so W = D W_b.
-    let mut pb = sys.phi.clone();
-    let dbal = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut pb);
-    let Some(schur) = nalgebra::linalg::Schur::try_new(pb.clone(), f64::EPSILON, 10_000) else {
-        return fail("the real Schur form did not converge".into());
+    let dec = match super::super::modal::decompose(&sys.phi) {
+        Ok(d) => d,
+        Err(why) => return fail(why),
     };
-    let eig = schur.complex_eigenvalues();
-    let scale = pb.norm();
-    let tol = 1e3 * f64::EPSILON * scale;
-    let mut pairs: Vec<Complex<f64>> = eig.iter().filter(|e| e.im > tol).copied().collect();
-    let mut reals: Vec<f64> = eig
-        .iter()
-        .filter(|e| e.im.abs() <= tol)
-        .map(|e| e.re)
-        .collect();
-    if 2 * pairs.len() + reals.len() != n {
-        return fail("eigenvalues do not split into conjugate pairs and real ones".into());
-    }
-    pairs.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
-    reals.sort_by(|a, b| a.total_cmp(b));
-    let mut wb = DMatrix::<f64>::zeros(n, n);
-    let mut blk = Vec::new();
-    let mut col = 0;
-    let mut found: Vec<(Complex<f64>, DVector<Complex<f64>>)> = Vec::new();
-    let cluster_tol = 1e-9 * scale;
-    let solve = |mu: Complex<f64>, found: &mut Vec<(Complex<f64>, DVector<Complex<f64>>)>| {
-        let near: Vec<&DVector<Complex<f64>>> = found
-            .iter()
-            .filter(|(m, _)| (m - mu).norm() <= cluster_tol)
-            .map(|(_, v)| v)
-            .collect();
-        let v = eigenvector(&pb, mu, found.len(), &near)?;
-        found.push((mu, v.clone()));
-        Some(v)
-    };
-    for &mu in &pairs {
-        let Some(v) = solve(mu, &mut found) else {
-            return fail(format!("no eigenvector at {mu}"));
-        };
-        for i in 0..n {
-            wb[(i, col)] = v[i].re;
-            wb[(i, col + 1)] = v[i].im;
-        }
-        // Φ [vr vi] = [vr vi] [[a, b], [−b, a]] for μ = a + ib.
-        blk.push([mu.re, mu.im, -mu.im, mu.re]);
-        col += 2;
-    }
-    for (k, &mu) in reals.iter().enumerate() {
-        let Some(mut v) = solve(Complex::new(mu, 0.0), &mut found) else {
-            return fail(format!("no eigenvector at {mu}"));
-        };
-        let imax = (0..n)
-            .max_by(|&a, &b| v[a].norm().total_cmp(&v[b].norm()))
-            .unwrap_or(0);
-        let ph = v[imax].conj() / v[imax].norm();
-        v *= ph;
-        for i in 0..n {
-            wb[(i, col)] = v[i].re;
-        }
-        if k % 2 == 0 {
-            blk.push([mu, 0.0, 0.0, 0.0]);
-        } else {
-            blk.last_mut().expect("a block")[3] = mu;
-        }
-        col += 1;
-    }
-    // Unit columns for the reals; a pair's two columns share the scale of their complex vector
-    // (already of unit norm), which keeps its block a scaled rotation.
-    for j in 2 * pairs.len()..n {
-        let nj = wb.column(j).norm();
-        if nj == 0.0 || !nj.is_finite() {
-            return fail("a zero eigenvector".into());
-        }
-        wb.column_mut(j).unscale_mut(nj);
-    }
-    let Some(wbinv) = wb.clone().try_inverse() else {
-        return fail("the modal matrix is singular".into());
-    };
-    let norm1 = |m: &DMatrix<f64>| {
-        (0..m.ncols())
-            .map(|j| m.column(j).iter().map(|v| v.abs()).sum::<f64>())
-            .fold(0.0, f64::max)
-    };
-    let kappa = norm1(&wb) * norm1(&wbinv);
+    let (kappa, residual) = (dec.kappa, dec.residual);
+    let blk = dec.blocks;
     let nb = blk.len();
-    let mut lam = DMatrix::<f64>::zeros(n, n);
-    for (b, m) in blk.iter().enumerate() {
-        for (r, c, v) in [(0, 0, m[0]), (0, 1, m[1]), (1, 0, m[2]), (1, 1, m[3])] {
-            if 2 * b + r < n && 2 * b + c < n {
-                lam[(2 * b + r, 2 * b + c)] = v;
-            }
-        }
-    }
-    let residual = (&pb * &wb - &wb * &lam).norm() / (scale * wb.norm());
     // Rounding moves an eigenvalue by ~ε‖Φ‖·cond(μ); a mode's response changes by that over
     // its distance 1 − |μ| from the unit circle. The dense kernel uses Φ's own entries instead.
     let mut sensitivity = 0.0f64;
     let mut c0 = 0;
     for b in &blk {
-        let mags = if c0 < 2 * pairs.len() {
+        let mags = if c0 < 2 * dec.n_pairs {
             [(b[0] * b[0] + b[1] * b[1]).sqrt(); 2]
         } else {
             [b[0].abs(), b[3].abs()]
@@ -392,9 +259,8 @@ pub(super) fn modal_transform<const W: usize>(
             if c0 >= n {
                 break;
             }
-            let cond = wb.column(c0).norm() * wbinv.row(c0).norm();
             let gap = (1.0 - m).abs();
-            sensitivity = sensitivity.max(f64::EPSILON * scale * cond / gap);
+            sensitivity = sensitivity.max(f64::EPSILON * dec.scale * dec.cond[c0] / gap);
             c0 += 1;
         }
     }
@@ -412,13 +278,7 @@ pub(super) fn modal_transform<const W: usize>(
             sensitivity,
         ));
     }
-    // Undo the balancing exactly: W = D W_b, W⁻¹ = W_b⁻¹ D⁻¹.
-    let mut w = wb;
-    let mut winv = wbinv;
-    for i in 0..n {
-        w.row_mut(i).scale_mut(dbal[i]);
-        winv.column_mut(i).unscale_mut(dbal[i]);
-    }
+    let (w, winv) = (dec.w, dec.winv);
     let gh = &winv * &sys.gamma;
     let ch = &sys.c * &w;
     let ns = 2 * nb;
