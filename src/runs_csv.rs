@@ -192,6 +192,26 @@ pub fn parse_fields(fields: &[&str], n_points: usize) -> Result<RunRow, FieldErr
     parse_fields_in(Layout::Fleet, fields, n_points)
 }
 
+/// Field `c` as a whole number.
+fn field_integer(fields: &[&str], c: usize) -> Result<u64, FieldError> {
+    fields[c]
+        .parse::<u64>()
+        .map_err(|_| FieldError::Integer { column: c })
+}
+
+/// Field `c` as a whole number that fits 32 bits.
+fn field_small(fields: &[&str], c: usize) -> Result<u32, FieldError> {
+    u32::try_from(field_integer(fields, c)?).map_err(|_| FieldError::Integer { column: c })
+}
+
+/// Field `c` as a finite number.
+fn field_real(fields: &[&str], c: usize) -> Result<f64, FieldError> {
+    match fields[c].parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(FieldError::Number { column: c }),
+    }
+}
+
 /// Parses the fields of one row of a `layout` table with `n_points` point columns.
 pub fn parse_fields_in(
     layout: Layout,
@@ -206,20 +226,9 @@ pub fn parse_fields_in(
             found: fields.len(),
         });
     }
-    let integer = |c: usize| -> Result<u64, FieldError> {
-        fields[c]
-            .parse::<u64>()
-            .map_err(|_| FieldError::Integer { column: c })
-    };
-    let small = |c: usize| -> Result<u32, FieldError> {
-        u32::try_from(integer(c)?).map_err(|_| FieldError::Integer { column: c })
-    };
-    let real = |c: usize| -> Result<f64, FieldError> {
-        match fields[c].parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(FieldError::Number { column: c }),
-        }
-    };
+    let integer = |c: usize| field_integer(fields, c);
+    let small = |c: usize| field_small(fields, c);
+    let real = |c: usize| field_real(fields, c);
     let non_negative = |c: usize| -> Result<f64, FieldError> {
         let v = real(c)?;
         if v < 0.0 {
@@ -328,22 +337,13 @@ pub fn parse_covariance_fields(
             found: fields.len(),
         });
     }
-    let integer = |c: usize| -> Result<u64, FieldError> {
-        fields[c]
-            .parse::<u64>()
-            .map_err(|_| FieldError::Integer { column: c })
-    };
-    let small = |c: usize| -> Result<u32, FieldError> {
-        u32::try_from(integer(c)?).map_err(|_| FieldError::Integer { column: c })
-    };
+    let integer = |c: usize| field_integer(fields, c);
+    let small = |c: usize| field_small(fields, c);
     let mut cov = Vec::with_capacity(expected - lead);
     let mut c = lead;
     for i in 0..n_points {
         for j in i..n_points {
-            let v = match fields[c].parse::<f64>() {
-                Ok(v) if v.is_finite() => v,
-                _ => return Err(FieldError::Number { column: c }),
-            };
+            let v = field_real(fields, c)?;
             if i == j && v < 0.0 {
                 return Err(FieldError::Negative { column: c });
             }
