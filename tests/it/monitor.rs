@@ -30,6 +30,18 @@ fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
     (h, rows)
 }
 
+/// `railfault roc` on the sweep in `sweep` into `out`, which must succeed.
+fn roc(sweep: &std::path::Path, out: &std::path::Path) {
+    let o = run(&[
+        "roc",
+        "--runs",
+        sweep.join("runs.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
 #[test]
 fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
     let d = scratch("monitor");
@@ -37,14 +49,7 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
     let o = sweep(&train, FLEET);
     assert!(o.status.success(), "{}", text(&o));
     let analysis = d.join("analysis");
-    let o = run(&[
-        "roc",
-        "--runs",
-        train.join("runs.csv").to_str().unwrap(),
-        "--out",
-        analysis.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    roc(&train, &analysis);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(analysis.join("detector.json")).unwrap())
             .unwrap();
@@ -224,14 +229,7 @@ fn a_drawn_loss_is_one_per_run_in_its_range_and_shards_merge_to_the_one_shot_swe
     );
     // The held-out analysis reads the drawn runs row by row (not as levels).
     let out = d.join("analysis");
-    let o = run(&[
-        "roc",
-        "--runs",
-        one.join("runs.csv").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    roc(&one, &out);
     let (h, rows) = csv_rows(&out.join("heldout.csv"));
     let n_drawn = h.iter().position(|c| c == "n_drawn_test").unwrap();
     let reduction = h.iter().position(|c| c == "reduction").unwrap();
