@@ -10,8 +10,11 @@
 // cross-level) interpolate it (shaders/input.wgsl) and the cluster broadcasts the 2m entries of
 // w with subgroupShuffle; each lane forms its blocks' share of y = Ĉ z, the cluster sums it with
 // a subgroupShuffleXor butterfly (every lane gets the same bits), and the lane owning output q
-// (q ≡ lane mod L) adds D̃ w and keeps that output's Kahan sums; finally each lane advances its
-// blocks. L is the same on every adapter that has a subgroup of at least 8 (src/gpu/layout.rs
+// (q ≡ lane mod L) adds its share D̃_q w to the cluster sum before the butterfly, so every lane
+// ends with all of y, and keeps output q's Kahan sums of y_q². For the window covariance the
+// cluster shares out the pairs (i, j), i < j < NP (pair k to lane k mod L), each lane keeping
+// the Kahan sums of (y_i − y_j)² of its pairs; the host forms E[y_i y_j] from them in f64
+// (shaders/step.wgsl says why). Finally each lane advances its blocks. L is the same on every adapter that has a subgroup of at least 8 (src/gpu/layout.rs
 // `fleet_lanes`), so a run's arithmetic does not depend on the adapter's subgroup size.
 //
 // Layout assumption: a subgroup is a run of consecutive local invocations, aligned to L (true of
@@ -23,6 +26,9 @@
 // BS = 1 + 2·NW + 2·PB vec4: (Λ_b − I) as (b00, b01, b10, b11); Ĝ row 2b (NW vec4); Ĝ row 2b+1;
 // Ĉ as (C[2j][2b], C[2j+1][2b], C[2j][2b+1], C[2j+1][2b+1]) for j < 2·PB. After NBLK blocks, D̃
 // rows q < 4·PB, NW vec4 each.
+//
+// Sums (per run and window, 2·(PB + QB) vec4, as in shaders/step.wgsl): per output block the
+// Kahan sums of y² and their compensations, then per pair block those of (y_i − y_j)².
 //
 // The step loop runs over the whole dispatch in every lane (subgroup operations need the whole
 // subgroup); a run that has ended, or a padding slot, computes but does not store. Loops have
@@ -45,11 +51,18 @@ override WG: u32 = 64u;
 // Owned outputs per lane (⌈4·PB / L⌉) and owned input channels per lane (⌈2·NW / L⌉).
 override KO: u32 = 1u;
 override KC: u32 = 1u;
+// The outputs themselves (≤ 4·PB), the pair blocks per window (0: no covariance) and the pairs
+// each lane owns (⌈NP(NP − 1)/2 / L⌉, 0 without covariance).
+override NP: u32 = 8u;
+override QB: u32 = 0u;
+override KP: u32 = 0u;
 
-// Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 8, m ≤ 6.
+// Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 16, m ≤ 6.
 const KB_MAX: u32 = 5u;
-const KO_MAX: u32 = 2u;
+const KO_MAX: u32 = 4u;
 const KC_MAX: u32 = 2u;
+const KP_MAX: u32 = 30u;
+const P_MAX: u32 = 16u;
 // State vec4 per slot, as in shaders/step.wgsl (layout::NB_MAX).
 const NB_MAX: u32 = 10u;
 
@@ -89,7 +102,7 @@ fn main(
     // This lane's blocks: coefficients and state.
     var blk: array<vec4<f32>, KB_MAX>;
     var g: array<vec4<f32>, 30>; // [k][row r][input block i] at k·6 + r·3 + i
-    var cc: array<vec4<f32>, 20>; // [k][j] at k·4 + j
+    var cc: array<vec4<f32>, 40>; // [k][j] at k·8 + j
     var z: array<vec2<f32>, KB_MAX>;
     for (var k = 0u; k < KB; k++) {
         let b = lane + k * L;
@@ -101,7 +114,7 @@ fn main(
                 g[k * 6u + 3u + i] = coefs[at + 1u + NW + i];
             }
             for (var j = 0u; j < 2u * PB; j++) {
-                cc[k * 4u + j] = coefs[at + 1u + 2u * NW + j];
+                cc[k * 8u + j] = coefs[at + 1u + 2u * NW + j];
             }
             if (n0 > 0u && live) {
                 let v = state[st + b / 2u];
@@ -110,7 +123,7 @@ fn main(
         }
     }
     // The D̃ rows of the outputs this lane owns.
-    var dq: array<vec4<f32>, 6>; // [ko][i] at ko·3 + i
+    var dq: array<vec4<f32>, 12>; // [ko][i] at ko·3 + i
     for (var ko = 0u; ko < KO; ko++) {
         let q = lane + ko * L;
         if (q < n_out) {
@@ -120,22 +133,55 @@ fn main(
         }
     }
 
-    // Window bookkeeping (the same in every lane of the cluster) and the owned outputs' sums.
+    // The pairs this lane owns, k = lane + kp·L of the NP(NP − 1)/2 in packed order, as
+    // (i, j) in the low and high half-words (j = 0: none).
+    let n_pairs = select(0u, NP * (NP - 1u) / 2u, QB > 0u);
+    var pij: array<u32, KP_MAX>;
+    for (var kp = 0u; kp < KP; kp++) {
+        var k = lane + kp * L;
+        if (k < n_pairs) {
+            var i = 0u;
+            for (var r = 0u; r < P_MAX; r++) {
+                let row = NP - 1u - i;
+                if (i + 1u < NP && k >= row) {
+                    k -= row;
+                    i += 1u;
+                }
+            }
+            pij[kp] = i | ((i + 1u + k) << 16u);
+        }
+    }
+
+    // Window bookkeeping (the same in every lane of the cluster), the owned outputs' sums and
+    // the owned pairs' sums. Output q's sums sit at vec4 `ws·win + 2·(q / 4)` of the run's, pair
+    // k's at `ws·win + 2·(PB + k / 4)`, component q % 4 or k % 4.
+    let ws = 2u * (PB + QB);
     var win = 0u;
     var pos = 0u;
     var ks: array<f32, KO_MAX>;
     var kc: array<f32, KO_MAX>;
+    var kps: array<f32, KP_MAX>;
+    var kpc: array<f32, KP_MAX>;
     if (live && n0 > run.eval_start) {
         let off = n0 - run.eval_start;
         win = off / run.window_steps;
         pos = off - win * run.window_steps;
         if (pos != 0u && win < run.n_windows) {
+            let b0 = run.sums_offset + win * ws;
             for (var ko = 0u; ko < KO; ko++) {
                 let q = lane + ko * L;
                 if (q < n_out) {
-                    let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                    let b = b0 + (q / 4u) * 2u;
                     ks[ko] = sums[b][q % 4u];
                     kc[ko] = sums[b + 1u][q % 4u];
+                }
+            }
+            for (var kp = 0u; kp < KP; kp++) {
+                let k = lane + kp * L;
+                if (k < n_pairs) {
+                    let b = b0 + (PB + k / 4u) * 2u;
+                    kps[kp] = sums[b][k % 4u];
+                    kpc[kp] = sums[b + 1u][k % 4u];
                 }
             }
         }
@@ -166,44 +212,74 @@ fn main(
                 w2[c - 2u] = v.y;
             }
         }
-        // y = Ĉ z summed over the cluster; each lane keeps its owned outputs.
+        // y = Ĉ z + D̃ w summed over the cluster (each owner adds its outputs' D̃ w to its
+        // share), so every lane holds all of y; each keeps its owned outputs.
+        var dw: array<f32, KO_MAX>;
+        for (var ko = 0u; ko < KO; ko++) {
+            dw[ko] = dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
+            if (NW > 2u) {
+                dw[ko] += dot(dq[ko * 3u + 2u], w2);
+            }
+        }
         var ymine: array<f32, KO_MAX>;
+        var yall: array<f32, P_MAX>;
         for (var j = 0u; j < 2u * PB; j++) {
             var part = vec2<f32>(0.0);
             for (var k = 0u; k < KB; k++) {
-                let cj = cc[k * 4u + j];
+                let cj = cc[k * 8u + j];
                 part += cj.xy * z[k].x + cj.zw * z[k].y;
             }
+            let q0 = 2u * j;
+            part.x += select(0.0, dw[q0 / L], q0 % L == lane);
+            part.y += select(0.0, dw[(q0 + 1u) / L], (q0 + 1u) % L == lane);
             for (var mask = 1u; mask < L; mask = mask << 1u) {
                 part += subgroupShuffleXor(part, mask);
             }
+            yall[q0] = part.x;
+            yall[q0 + 1u] = part.y;
             for (var ko = 0u; ko < KO; ko++) {
                 let q = lane + ko * L;
-                ymine[ko] += select(0.0, part.x, q == 2u * j) + select(0.0, part.y, q == 2u * j + 1u);
+                ymine[ko] += select(0.0, part.x, q == q0) + select(0.0, part.y, q == q0 + 1u);
             }
         }
         if (act && n >= run.eval_start) {
             for (var ko = 0u; ko < KO; ko++) {
-                var y = ymine[ko] + dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
-                if (NW > 2u) {
-                    y += dot(dq[ko * 3u + 2u], w2);
-                }
+                let y = ymine[ko];
                 let v = y * y - kc[ko];
                 let t = ks[ko] + v;
                 kc[ko] = (t - ks[ko]) - v;
                 ks[ko] = t;
             }
+            for (var kp = 0u; kp < KP; kp++) {
+                let ij = pij[kp];
+                let d = yall[ij & 0xffffu] - yall[ij >> 16u];
+                let v = d * d - kpc[kp];
+                let t = kps[kp] + v;
+                kpc[kp] = (t - kps[kp]) - v;
+                kps[kp] = t;
+            }
             pos += 1u;
             if (pos == run.window_steps) {
+                let b0 = run.sums_offset + win * ws;
                 for (var ko = 0u; ko < KO; ko++) {
                     let q = lane + ko * L;
                     if (q < n_out) {
-                        let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                        let b = b0 + (q / 4u) * 2u;
                         sums[b][q % 4u] = ks[ko];
                         sums[b + 1u][q % 4u] = kc[ko];
                     }
                     ks[ko] = 0.0;
                     kc[ko] = 0.0;
+                }
+                for (var kp = 0u; kp < KP; kp++) {
+                    let k = lane + kp * L;
+                    if (k < n_pairs) {
+                        let b = b0 + (PB + k / 4u) * 2u;
+                        sums[b][k % 4u] = kps[kp];
+                        sums[b + 1u][k % 4u] = kpc[kp];
+                    }
+                    kps[kp] = 0.0;
+                    kpc[kp] = 0.0;
                 }
                 win += 1u;
                 pos = 0u;
@@ -247,12 +323,21 @@ fn main(
     // A run that ended before this dispatch has win = n_windows and pos ≠ 0 here; its (zero)
     // sums must not land on the next run's first window.
     if (pos != 0u && win < run.n_windows) {
+        let b0 = run.sums_offset + win * ws;
         for (var ko = 0u; ko < KO; ko++) {
             let q = lane + ko * L;
             if (q < n_out) {
-                let b = run.sums_offset + (win * PB + q / 4u) * 2u;
+                let b = b0 + (q / 4u) * 2u;
                 sums[b][q % 4u] = ks[ko];
                 sums[b + 1u][q % 4u] = kc[ko];
+            }
+        }
+        for (var kp = 0u; kp < KP; kp++) {
+            let k = lane + kp * L;
+            if (k < n_pairs) {
+                let b = b0 + (PB + k / 4u) * 2u;
+                sums[b][k % 4u] = kps[kp];
+                sums[b + 1u][k % 4u] = kpc[kp];
             }
         }
     }

@@ -1,6 +1,9 @@
 // The state recursion of many runs, one invocation per run, over one chunk of time steps:
 //   x̃_{n+1} = x̃_n + (Φ − I) x̃_n + Γ w_n,   y_n = C̃ x̃_n + D̃ w_n,
-// with the per-window sums of y² accumulated (Kahan, f32) for steps in the evaluation range.
+// with the per-window sums of y² accumulated (Kahan, f32) for steps in the evaluation range and,
+// for the window covariance, the sums of (y_i − y_j)² of every pair of outputs: the host forms
+// E[y_i y_j] = (E[y_i²] + E[y_j²] − E[(y_i − y_j)²]) / 2 in f64, so a left-minus-right
+// combination keeps the digits f32 would lose to cancellation in E[y_i²] + E[y_j²] − 2E[y_i y_j].
 //
 // Matrices are 4×4 f32 blocks: the states padded to 4·NB, the outputs to 4·PB, w is NW vec4:
 // [η_1..η_4], [η̇_1..η̇_4] and, with cross-level inputs (m = 6), [h_1, h_2, ḣ_1, ḣ_2]
@@ -29,14 +32,20 @@ override NB: u32 = 10u;
 override PB: u32 = 2u;
 // Input blocks: 2 (m = 4) or 3 (m = 6).
 override NW: u32 = 2u;
+// The outputs themselves (≤ 4·PB) and the vec4 blocks of pair sums per window: QB = 0 without
+// the window covariance, else ⌈NP(NP − 1)/2 / 4⌉ (src/gpu/layout.rs `pair_blocks`).
+override NP: u32 = 8u;
+override QB: u32 = 0u;
 
 // Largest NB: the host gives each slot NB_MAX vec4 of `state` (layout::NB_MAX; checked by
-// tests/it/gpu_shaders.rs, as is MAT_MAX).
+// tests/it/gpu_shaders.rs, as are MAT_MAX, PB_MAX and QB_MAX).
 const NB_MAX: u32 = 10u;
+const PB_MAX: u32 = 4u;
+const QB_MAX: u32 = 30u;
 // Runs per workgroup; set per adapter (src/gpu/context.rs `step_workgroup`).
 override WG: u32 = 64u;
-// NB_MAX² (Φ − I) + 3·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 3·PB_MAX (D̃), PB_MAX = 2.
-const MAT_MAX: u32 = 156u;
+// NB_MAX² (Φ − I) + 3·NB_MAX (Γ) + PB_MAX·NB_MAX (C̃) + 3·PB_MAX (D̃).
+const MAT_MAX: u32 = 182u;
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
@@ -45,18 +54,20 @@ const MAT_MAX: u32 = 156u;
 @group(0) @binding(4) var<storage, read> nodes: array<vec4<f32>>;
 // NB_MAX vec4 per slot.
 @group(0) @binding(5) var<storage, read_write> state: array<vec4<f32>>;
-// Per run and window, per output block: (Kahan sum, Kahan compensation).
+// Per run and window 2·(PB + QB) vec4: per output block (Kahan sum of y², compensation), then
+// per pair block (Kahan sum of (y_i − y_j)², compensation).
 @group(0) @binding(6) var<storage, read_write> sums: array<vec4<f32>>;
 // Per slot: (steps executed, invocations that exhausted the loop budget).
 @group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
 
 var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
 
-fn kahan(sum: ptr<function, vec4<f32>>, comp: ptr<function, vec4<f32>>, v: vec4<f32>) {
-    let y = v - *comp;
-    let t = *sum + y;
-    *comp = (t - *sum) - y;
-    *sum = t;
+// One Kahan step: (sum, compensation) after adding v. (A function of values rather than of
+// pointers to the arrays' elements, which naga's SPIR-V writer mishandles.)
+fn kahan(sum: vec4<f32>, comp: vec4<f32>, v: vec4<f32>) -> mat2x4<f32> {
+    let y = v - comp;
+    let t = sum + y;
+    return mat2x4<f32>(t, (t - sum) - y);
 }
 
 @compute @workgroup_size(WG)
@@ -86,6 +97,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
     let ti = inputs[run.track_input];
     let ring_base = run.track_input * disp.node_ring;
     let st = slot * NB_MAX;
+    let ws = 2u * (PB + QB);
 
     var x: array<vec4<f32>, NB_MAX>;
     if (n0 > 0u) {
@@ -93,24 +105,27 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
             x[ib] = state[st + ib];
         }
     }
-    // Window bookkeeping: `win` is the current window, `pos` the samples already in it.
+    // Window bookkeeping: `win` is the current window, `pos` the samples already in it; the
+    // window's Kahan sums of the output blocks (s, c) and of the pair blocks (ps, pc).
     var win = 0u;
     var pos = 0u;
-    var s0 = vec4<f32>(0.0);
-    var c0 = vec4<f32>(0.0);
-    var s1 = vec4<f32>(0.0);
-    var c1 = vec4<f32>(0.0);
+    var s: array<vec4<f32>, PB_MAX>;
+    var c: array<vec4<f32>, PB_MAX>;
+    var ps: array<vec4<f32>, QB_MAX>;
+    var pc: array<vec4<f32>, QB_MAX>;
     if (n0 > run.eval_start) {
         let off = n0 - run.eval_start;
         win = off / run.window_steps;
         pos = off - win * run.window_steps;
         if (pos != 0u) {
-            let b = run.sums_offset + win * PB * 2u;
-            s0 = sums[b];
-            c0 = sums[b + 1u];
-            if (PB > 1u) {
-                s1 = sums[b + 2u];
-                c1 = sums[b + 3u];
+            let b = run.sums_offset + win * ws;
+            for (var ob = 0u; ob < PB; ob++) {
+                s[ob] = sums[b + 2u * ob];
+                c[ob] = sums[b + 2u * ob + 1u];
+            }
+            for (var qb = 0u; qb < QB; qb++) {
+                ps[qb] = sums[b + 2u * (PB + qb)];
+                pc[qb] = sums[b + 2u * (PB + qb) + 1u];
             }
         }
     }
@@ -133,37 +148,55 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
             }
         }
         if (n >= run.eval_start) {
-            var y0 = mats[dm] * w0 + mats[dm + 1u] * w1;
-            if (NW > 2u) {
-                y0 += mats[dm + 2u] * w2;
-            }
-            for (var jb = 0u; jb < NB; jb++) {
-                y0 += mats[cm + jb] * x[jb];
-            }
-            kahan(&s0, &c0, y0 * y0);
-            if (PB > 1u) {
-                var y1 = mats[dm + NW] * w0 + mats[dm + NW + 1u] * w1;
+            var y: array<vec4<f32>, PB_MAX>;
+            for (var ob = 0u; ob < PB; ob++) {
+                var v = mats[dm + NW * ob] * w0 + mats[dm + NW * ob + 1u] * w1;
                 if (NW > 2u) {
-                    y1 += mats[dm + NW + 2u] * w2;
+                    v += mats[dm + NW * ob + 2u] * w2;
                 }
                 for (var jb = 0u; jb < NB; jb++) {
-                    y1 += mats[cm + NB + jb] * x[jb];
+                    v += mats[cm + ob * NB + jb] * x[jb];
                 }
-                kahan(&s1, &c1, y1 * y1);
+                y[ob] = v;
+                let k = kahan(s[ob], c[ob], v * v);
+                s[ob] = k[0];
+                c[ob] = k[1];
+            }
+            // The pairs (i, j), i < j < NP, four at a time in packed order.
+            var pi = 0u;
+            var pj = 1u;
+            for (var qb = 0u; qb < QB; qb++) {
+                var dv = vec4<f32>(0.0);
+                for (var e = 0u; e < 4u; e++) {
+                    if (pj < NP) {
+                        let d = y[pi / 4u][pi % 4u] - y[pj / 4u][pj % 4u];
+                        dv[e] = d * d;
+                        pj += 1u;
+                        if (pj == NP) {
+                            pi += 1u;
+                            pj = pi + 1u;
+                        }
+                    }
+                }
+                let k = kahan(ps[qb], pc[qb], dv);
+                ps[qb] = k[0];
+                pc[qb] = k[1];
             }
             pos += 1u;
             if (pos == run.window_steps) {
-                let b = run.sums_offset + win * PB * 2u;
-                sums[b] = s0;
-                sums[b + 1u] = c0;
-                if (PB > 1u) {
-                    sums[b + 2u] = s1;
-                    sums[b + 3u] = c1;
+                let b = run.sums_offset + win * ws;
+                for (var ob = 0u; ob < PB; ob++) {
+                    sums[b + 2u * ob] = s[ob];
+                    sums[b + 2u * ob + 1u] = c[ob];
+                    s[ob] = vec4<f32>(0.0);
+                    c[ob] = vec4<f32>(0.0);
                 }
-                s0 = vec4<f32>(0.0);
-                c0 = vec4<f32>(0.0);
-                s1 = vec4<f32>(0.0);
-                c1 = vec4<f32>(0.0);
+                for (var qb = 0u; qb < QB; qb++) {
+                    sums[b + 2u * (PB + qb)] = ps[qb];
+                    sums[b + 2u * (PB + qb) + 1u] = pc[qb];
+                    ps[qb] = vec4<f32>(0.0);
+                    pc[qb] = vec4<f32>(0.0);
+                }
                 win += 1u;
                 pos = 0u;
             }
@@ -195,12 +228,14 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         state[st + ib] = x[ib];
     }
     if (pos != 0u) {
-        let b = run.sums_offset + win * PB * 2u;
-        sums[b] = s0;
-        sums[b + 1u] = c0;
-        if (PB > 1u) {
-            sums[b + 2u] = s1;
-            sums[b + 3u] = c1;
+        let b = run.sums_offset + win * ws;
+        for (var ob = 0u; ob < PB; ob++) {
+            sums[b + 2u * ob] = s[ob];
+            sums[b + 2u * ob + 1u] = c[ob];
+        }
+        for (var qb = 0u; qb < QB; qb++) {
+            sums[b + 2u * (PB + qb)] = ps[qb];
+            sums[b + 2u * (PB + qb) + 1u] = pc[qb];
         }
     }
     var st_now = status[slot];

@@ -24,26 +24,12 @@ pub struct Selected {
     pub notes: Vec<String>,
 }
 
-/// Picks the backend for `choice`; `gpu_lacks` names what the work needs that the GPU engine
-/// does not have yet (then `gpu` is refused and `auto` takes the CPU engine).
-pub fn select(choice: BackendChoice, gpu_lacks: &[String]) -> anyhow::Result<Selected> {
+/// Picks the backend for `choice`.
+pub fn select(choice: BackendChoice) -> anyhow::Result<Selected> {
     let mut notes = Vec::new();
     let backend: Box<dyn Backend> = match choice {
         BackendChoice::Cpu => Box::new(BatchedBackend::new()),
-        BackendChoice::Gpu if !gpu_lacks.is_empty() => {
-            return Err(GpuError::Lacks {
-                what: gpu_lacks.join(" and "),
-            }
-            .into())
-        }
         BackendChoice::Gpu => gpu_backend(false)?,
-        BackendChoice::Auto if !gpu_lacks.is_empty() => {
-            notes.push(format!(
-                "backend: auto takes the CPU engine: the GPU engine lacks {}",
-                gpu_lacks.join(" and ")
-            ));
-            Box::new(BatchedBackend::new())
-        }
         BackendChoice::Auto => match hardware_gpu() {
             Some(name) => {
                 notes.push(format!("backend: auto found a hardware GPU ({name})"));
@@ -56,12 +42,6 @@ pub fn select(choice: BackendChoice, gpu_lacks: &[String]) -> anyhow::Result<Sel
         },
     };
     notes.push(format!("backend: {}", backend.describe()));
-    if !backend.covariance() {
-        notes.push(
-            "backend: the GPU engine does not accumulate the window covariance yet: a sweep              writes no covariance.csv and no feature columns (--backend cpu writes them)"
-                .into(),
-        );
-    }
     Ok(Selected { backend, notes })
 }
 
@@ -92,7 +72,7 @@ pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
         if let Some(g) = cause.downcast_ref::<GpuError>() {
             return Some(matches!(
                 g,
-                GpuError::NoAdapter { .. } | GpuError::Unsupported { .. } | GpuError::Lacks { .. }
+                GpuError::NoAdapter { .. } | GpuError::Unsupported { .. }
             ));
         }
         match cause.downcast_ref::<EngineError>() {

@@ -862,6 +862,15 @@ fn dense_kernel_flops(sys: &DiscreteSystem) -> f64 {
     2.0 * (n4 * n4 + n4 * w + p4 * n4 + p4 * w)
 }
 
+/// Flops of the window covariance per system-step: a difference and a square per pair of
+/// outputs, over the pair slots the kernel runs (⌈pairs / L⌉ · L on the fleet kernel).
+fn pair_flops(sys: &DiscreteSystem, lanes: Option<usize>) -> f64 {
+    let p = sys.n_outputs();
+    let pairs = p * p.saturating_sub(1) / 2;
+    let slots = lanes.map_or(pairs, |l| pairs.div_ceil(l) * l);
+    2.0 * slots as f64
+}
+
 /// Flops the fleet kernel executes per system-step with `lanes` lanes per run: per block slot
 /// (⌈blocks / L⌉ · L, padding included) the 2×2 block, two Ĝ rows and its Ĉ columns; D̃ w of
 /// the owned outputs; the butterfly's adds.
@@ -886,6 +895,10 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
     let modal_ctx = GpuContext::new(GpuOptions::default())?;
     let dense_ctx = GpuContext::new(GpuOptions {
         dense_only: true,
+        ..GpuOptions::default()
+    })?;
+    let squares_ctx = GpuContext::new(GpuOptions {
+        skip_covariance: true,
         ..GpuOptions::default()
     })?;
     let info = modal_ctx.adapter_info().clone();
@@ -950,6 +963,12 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
         ),
         (
             "modal",
+            "one system shared by all runs, mean squares only (no covariance)".into(),
+            &squares_ctx,
+            runs,
+        ),
+        (
+            "modal",
             "one system and one track for all runs".into(),
             &modal_ctx,
             0,
@@ -972,7 +991,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
     let mut short = warm[0].clone();
     short.grid.n_steps = short.grid.eval_start + 2;
     short.grid.window_steps = 2;
-    for c in [&modal_ctx, &dense_ctx] {
+    for c in [&modal_ctx, &dense_ctx, &squares_ctx] {
         c.run(std::slice::from_ref(&short))
             .map_err(|e| anyhow::anyhow!("{e}"))?;
     }
@@ -997,26 +1016,21 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
             if trial == 0 {
                 let want = cpu.run(&jobs[..n_acc])?;
                 acc[i] = worst_rel(&out[..n_acc], &want);
-                // A run of more points than a kernel takes runs as parts (`gpu::parts`): its
-                // flops per step are its parts'.
-                let parts = crate::gpu::parts::split(&jobs[..1]);
                 let plan = crate::gpu::schedule::Schedule::with_layout(
-                    &parts.jobs,
+                    &jobs[..1],
                     0,
                     &ctx.kernel_layout(),
                     u16::MAX as u32,
                 )?;
-                flops[i] = parts
-                    .jobs
-                    .iter()
-                    .zip(&plan.kernel_of_job)
-                    .map(|(j, k)| match (k, lanes) {
-                        (crate::gpu::schedule::Kernel::Modal, Some(l)) => {
-                            fleet_kernel_flops(&j.system, l)
-                        }
-                        _ => dense_kernel_flops(&j.system),
-                    })
-                    .sum();
+                let sys = &jobs[0].system;
+                let cov = ctx.kernel_layout().covariance;
+                flops[i] = match (plan.kernel_of_job[0], lanes) {
+                    (crate::gpu::schedule::Kernel::Modal, Some(l)) => {
+                        fleet_kernel_flops(sys, l)
+                            + if cov { pair_flops(sys, Some(l)) } else { 0.0 }
+                    }
+                    _ => dense_kernel_flops(sys) + if cov { pair_flops(sys, None) } else { 0.0 },
+                };
             }
         }
     }
@@ -1104,9 +1118,16 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
         "- fleet sweep (a system per run) / shared-system sweep, per run: {:.2} against the \
          modal kernel, {:.2} against the faster shared-system kernel (target ≤ 1.5); \
          {RUNS_PER_SYSTEM} runs per system: {:.2}.",
-        ms(4) / ms(1),
-        ms(4) / ms(0).min(ms(1)),
-        ms(3) / ms(1)
+        ms(5) / ms(1),
+        ms(5) / ms(0).min(ms(1)),
+        ms(4) / ms(1)
+    );
+    let _ = writeln!(
+        s,
+        "- The window covariance (the pair sums of every two points, for the feature columns) \
+         costs {:.0} % of the shared-system modal sweep's time (against the same sweep with mean \
+         squares only).",
+        100.0 * (ms(1) / ms(2) - 1.0)
     );
     let _ = writeln!(
         s,
@@ -1114,7 +1135,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
          the interpolation under each wheelset) costs {:.0} % of the shared-system modal \
          sweep's time: the row with one track for all runs has the node kernel evaluate one \
          track input instead of {runs}, the interpolation unchanged.",
-        100.0 * (1.0 - ms(2) / ms(1))
+        100.0 * (1.0 - ms(3) / ms(1))
     );
     let _ = writeln!(
         s,

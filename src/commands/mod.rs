@@ -89,14 +89,12 @@ pub(crate) fn print_stdout(s: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Prints the backend selection's notes (unless `quiet`) and returns the backend for the runs
-/// of `sc`.
+/// Prints the backend selection's notes (unless `quiet`) and returns the backend.
 pub(crate) fn backend(
     choice: BackendChoice,
     quiet: bool,
-    sc: &crate::scenario::Scenario,
 ) -> anyhow::Result<Box<dyn engine::Backend>> {
-    let s = backend::select(choice, &crate::jobs::gpu_lacks(sc))?;
+    let s = backend::select(choice)?;
     if !quiet {
         for n in &s.notes {
             eprintln!("{n}");

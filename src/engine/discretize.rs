@@ -27,6 +27,10 @@ pub struct DiscreteSystem {
     /// G₁ (n × m) and H₁ (n × m): x = x̃ + G₁u + H₁u̇ recovers the physical state.
     pub g1: DMatrix<f64>,
     pub h1: DMatrix<f64>,
+    /// Output pairs (left, right) that mirror each other in the vehicle's plane of symmetry
+    /// (`model::ModelKind::mirror_pairs`); the GPU engine accumulates the covariance of their
+    /// half-sums and half-differences. Empty: none.
+    pub mirror: Vec<(usize, usize)>,
 }
 
 impl DiscreteSystem {
@@ -91,5 +95,6 @@ pub fn discretize(ss: &StateSpace, dt_s: f64) -> DiscreteSystem {
         d,
         g1,
         h1,
+        mirror: ss.mirror.clone(),
     }
 }

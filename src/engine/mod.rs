@@ -139,7 +139,8 @@ pub struct RunOutput {
     pub mean_square: Vec<Vec<f64>>,
     /// `covariance[window][pair]`: the mean of y_i·y_j over the window for every pair i ≤ j,
     /// packed row by row ([`pair_index`]), in (m/s²)². Its diagonal is `mean_square`, bit for
-    /// bit. `None` from an engine that does not accumulate it (the GPU engine, for now).
+    /// bit. `None` from an engine that does not accumulate it (the GPU engine with
+    /// `GpuOptions::skip_covariance`).
     pub covariance: Option<Vec<Vec<f64>>>,
 }
 
@@ -196,7 +197,7 @@ pub trait Backend: Send + Sync {
     fn batch_hint(&self) -> usize {
         1
     }
-    /// Whether [`RunOutput::covariance`] is filled (the CPU engines; not the GPU engine yet).
+    /// Whether [`RunOutput::covariance`] is filled (every engine, unless told not to).
     fn covariance(&self) -> bool {
         true
     }

@@ -47,8 +47,8 @@ impl Backend for GpuBackend {
         self.ctx.run(jobs).map_err(EngineError::from)
     }
 
-    /// 65,536 runs in flight on a hardware GPU (an H100 holds ~10 fleet-kernel warps of 4 runs
-    /// per SM at once: 132 SMs × 10 × 4 ≈ 5,300 runs resident, so 65,536 runs are ~12 waves and
+    /// 65,536 runs in flight on a hardware GPU (an H100 holds ~8 fleet-kernel warps of 4 runs
+    /// per SM at once: 132 SMs × 8 × 4 ≈ 4,200 runs resident, so 65,536 runs are ~15 waves and
     /// the last wave's tail is small); on a software adapter (~1e6 system-steps/s) 128 runs, so
     /// a sweep's batches still finish every few seconds.
     fn batch_hint(&self) -> usize {
@@ -60,9 +60,9 @@ impl Backend for GpuBackend {
         .min(self.ctx.max_runs_per_batch())
     }
 
-    /// Not yet: the kernels accumulate squares only (the GPU-for-fleets issue adds products).
+    /// Unless the context was opened with `GpuOptions::skip_covariance`.
     fn covariance(&self) -> bool {
-        false
+        !self.ctx.options().skip_covariance
     }
 }
 

@@ -46,6 +46,9 @@ pub struct GpuOptions {
     /// ([`fleet_lanes`](super::layout::fleet_lanes) of the adapter's smallest subgroup); other
     /// values are rounded into that range.
     pub fleet_lanes: Option<u32>,
+    /// Accumulate the mean squares only, not the window covariance (for measuring what the
+    /// covariance costs; a sweep then writes neither covariance.csv nor the feature columns).
+    pub skip_covariance: bool,
     /// Fill the result, state and node buffers with NaN before every batch, so anything the
     /// shaders fail to write is reported ([`GpuError::NotWritten`]) instead of read as stale data.
     pub poison_outputs: bool,
@@ -197,6 +200,7 @@ impl GpuContext {
             loop_budget: self.dev.summary.is_software,
             chunk_steps: self.options.steps_per_dispatch,
             force_dense: self.options.dense_only,
+            covariance: !self.options.skip_covariance,
         }
     }
 
@@ -218,8 +222,8 @@ impl GpuContext {
                 let (lanes, wg) = self.fleet_layout().expect("a fleet layout with the module");
                 (
                     format!(
-                        "railfault fleet pipeline NBLK={} PB={} NW={} L={lanes} WG={wg}",
-                        c.nb, c.pb, c.nw
+                        "railfault fleet pipeline NBLK={} PB={} NW={} NP={} QB={} L={lanes} WG={wg}",
+                        c.nb, c.pb, c.nw, c.np, c.qb
                     ),
                     &self.fleet_pipeline_layout,
                     module,
@@ -231,16 +235,21 @@ impl GpuContext {
                         ("KB", c.nb.div_ceil(lanes) as f64),
                         ("KO", (4 * c.pb).div_ceil(lanes) as f64),
                         ("KC", (2 * c.nw).div_ceil(lanes) as f64),
+                        ("NP", c.np as f64),
+                        ("QB", c.qb as f64),
+                        ("KP", super::layout::fleet_pairs_per_lane(c, lanes) as f64),
                         ("WG", wg as f64),
                     ],
                 )
             }
             _ => (
                 format!(
-                    "railfault step pipeline NB={} PB={} NW={} WG={}",
+                    "railfault step pipeline NB={} PB={} NW={} NP={} QB={} WG={}",
                     c.nb,
                     c.pb,
                     c.nw,
+                    c.np,
+                    c.qb,
                     self.step_workgroup()
                 ),
                 &self.step_pipeline_layout,
@@ -249,6 +258,8 @@ impl GpuContext {
                     ("NB", c.nb as f64),
                     ("PB", c.pb as f64),
                     ("NW", c.nw as f64),
+                    ("NP", c.np as f64),
+                    ("QB", c.qb as f64),
                     ("WG", self.step_workgroup() as f64),
                 ],
             ),
@@ -357,25 +368,18 @@ impl GpuContext {
         jobs: &[RunJob],
         mut on_batch: impl FnMut(usize, Vec<RunOutput>),
     ) -> Result<(), GpuError> {
-        let chunk = self.kernel_layout().planning_chunk();
-        // Systems of more than 8 outputs run as parts (`parts`); errors name the caller's job.
-        let parts = super::parts::split(jobs);
-        let mut joiner = super::parts::Joiner::new(&parts);
+        let kl = self.kernel_layout();
         let batches = schedule::split_batches(
-            &parts.jobs,
+            jobs,
             self.max_runs_per_batch(),
-            chunk,
+            kl.planning_chunk(),
+            kl.covariance,
             &self.dev.limits,
-        )
-        .map_err(|e| parts.remap(e))?;
+        )?;
         for range in batches {
             let first = range.start;
-            let out = self
-                .run_batch(&parts.jobs[range], first)
-                .map_err(|e| parts.remap(e))?;
-            if let Some((first_job, done)) = joiner.add(first, out) {
-                on_batch(first_job, done);
-            }
+            let out = self.run_batch(&jobs[range], first)?;
+            on_batch(first, out);
         }
         Ok(())
     }
@@ -582,36 +586,82 @@ fn collect_outputs(
                 },
             });
         }
-        let p = job.system.n_outputs();
-        let pb = p.div_ceil(4);
-        let inv = 1.0 / r.window_steps as f64;
-        let mut mean_square = Vec::with_capacity(r.n_windows as usize);
-        for w in 0..r.n_windows as usize {
-            let mut row = Vec::with_capacity(p);
-            for q in 0..p {
-                let b = r.sums_offset as usize + (w * pb + q / 4) * 2;
-                let (sb, cb) = (sums[4 * b + q % 4], sums[4 * (b + 1) + q % 4]);
-                if sb == POISON_BITS || cb == POISON_BITS {
-                    return Err(GpuError::NotWritten { run, window: w });
-                }
-                let (s, c) = (f32::from_bits(sb) as f64, f32::from_bits(cb) as f64);
-                let v = (s - c) * inv;
-                if !v.is_finite() {
-                    let end = job.grid.eval_start + (w + 1) * job.grid.window_steps;
-                    return Err(GpuError::Diverged {
-                        run,
-                        window: w,
-                        t_s: end as f64 * job.system.dt_s,
-                    });
-                }
-                row.push(v);
-            }
-            mean_square.push(row);
-        }
-        out.push(RunOutput {
-            mean_square,
-            covariance: None,
-        });
+        out.push(window_outputs(job, run, plan.covariance, r, sums)?);
     }
     Ok(out)
+}
+
+/// One run's mean squares and, where the kernel accumulated them, its window covariance from
+/// the read-back Kahan pairs: `E[y_q²]` = (sum − compensation) / samples, and from the pair sums
+/// D_ij = `E[(y_i − y_j)²]`, in f64, `E[y_i y_j]` = (`E[y_i²]` + `E[y_j²]` − D_ij) / 2 (its diagonal is
+/// the mean squares bit for bit).
+fn window_outputs(
+    job: &RunJob,
+    run: usize,
+    covariance: bool,
+    r: super::layout::Run,
+    sums: &[u32],
+) -> Result<RunOutput, GpuError> {
+    let p = job.system.n_outputs();
+    let pb = p.div_ceil(4);
+    let qb = if covariance {
+        super::layout::pair_blocks(p as u32) as usize
+    } else {
+        0
+    };
+    let ws = 2 * (pb + qb);
+    let inv = 1.0 / r.window_steps as f64;
+    let n_pairs = p * (p - 1) / 2;
+    let pairs = super::layout::output_pairs(&job.system, covariance);
+    let mut mean_square = Vec::with_capacity(r.n_windows as usize);
+    let mut cov_rows = Vec::with_capacity(if covariance { r.n_windows as usize } else { 0 });
+    for w in 0..r.n_windows as usize {
+        let base = r.sums_offset as usize + w * ws;
+        let value = |block: usize, k: usize| -> Result<f64, GpuError> {
+            let b = base + 2 * block;
+            let (sb, cb) = (sums[4 * b + k], sums[4 * (b + 1) + k]);
+            if sb == POISON_BITS || cb == POISON_BITS {
+                return Err(GpuError::NotWritten { run, window: w });
+            }
+            let v = (f32::from_bits(sb) as f64 - f32::from_bits(cb) as f64) * inv;
+            if !v.is_finite() {
+                let end = job.grid.eval_start + (w + 1) * job.grid.window_steps;
+                return Err(GpuError::Diverged {
+                    run,
+                    window: w,
+                    t_s: end as f64 * job.system.dt_s,
+                });
+            }
+            Ok(v)
+        };
+        let mut row = (0..p)
+            .map(|q| value(q / 4, q % 4))
+            .collect::<Result<Vec<f64>, _>>()?;
+        if covariance {
+            let d = (0..n_pairs)
+                .map(|k| value(pb + k / 4, k % 4))
+                .collect::<Result<Vec<f64>, _>>()?;
+            let mut cov = Vec::with_capacity(crate::engine::pair_count(p));
+            let mut k = 0;
+            for (i, j) in crate::engine::pairs(p) {
+                if i == j {
+                    cov.push(row[i]);
+                } else {
+                    cov.push(0.5 * (row[i] + row[j] - d[k]));
+                    k += 1;
+                }
+            }
+            // The kernels' outputs are the mirror pairs' half-sums and half-differences.
+            let cov = super::layout::points_covariance(&cov, p, pairs);
+            for (q, v) in row.iter_mut().enumerate() {
+                *v = cov[crate::engine::pair_index(p, q, q)];
+            }
+            cov_rows.push(cov);
+        }
+        mean_square.push(row);
+    }
+    Ok(RunOutput {
+        mean_square,
+        covariance: covariance.then_some(cov_rows),
+    })
 }

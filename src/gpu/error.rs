@@ -26,12 +26,6 @@ pub enum GpuError {
         #[source]
         source: wgpu::RequestDeviceError,
     },
-    /// A scenario whose runs need what the GPU engine does not have yet.
-    #[error(
-        "--backend gpu: the GPU engine does not take this scenario yet: it lacks {what}; use \
-         --backend cpu (or auto, which picks the CPU engine for it)"
-    )]
-    Lacks { what: String },
     /// A system or job the GPU kernels cannot take.
     #[error("run {run}: not supported by the GPU engine: {why}")]
     Unsupported { run: usize, why: String },

@@ -7,6 +7,7 @@
 use std::f64::consts::TAU;
 
 use bytemuck::{Pod, Zeroable};
+use nalgebra::DMatrix;
 
 use crate::engine::{DiscreteSystem, RunJob};
 use crate::track::Realization;
@@ -18,12 +19,15 @@ pub const LOOP_BUDGET: u32 = 65_535;
 /// the step kernel's is an override constant chosen per adapter.
 pub const WORKGROUP: u32 = 64;
 /// 4×4 blocks of the largest system (`MAT_MAX` in shaders/step.wgsl): Φ − I (10 × 10), Γ
-/// (10 × 3), C̃ (2 × 10), D̃ (2 × 3).
-pub const MAT_MAX: u32 = 156;
+/// (10 × 3), C̃ (4 × 10), D̃ (4 × 3).
+pub const MAT_MAX: u32 = 182;
 /// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
 pub const NB_MAX: usize = 10;
-/// Largest number of 4-output blocks (8 outputs).
-pub const PB_MAX: usize = 2;
+/// Largest number of 4-output blocks (16 outputs: the 20-DOF model's 14 points in one run).
+pub const PB_MAX: usize = 4;
+/// Largest number of vec4 blocks of pair sums per window (`QB_MAX` in both step kernels): the
+/// 120 pairs of 16 outputs.
+pub const QB_MAX: u32 = 30;
 /// Track inputs m the kernels take: 4 (the centreline level under each wheelset) or 6 (with the
 /// cross-level under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]).
 pub const INPUT_COUNTS: [usize; 2] = [4, 6];
@@ -145,12 +149,42 @@ impl PackedSystem {
 }
 
 /// A system's kernel class: state blocks NB, output blocks PB, input blocks NW (2 for m = 4, 3
-/// for m = 6).
+/// for m = 6), the outputs NP themselves, and QB, the vec4 blocks of pair sums per window (0
+/// without the window covariance; [`pair_blocks`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SystemClass {
     pub nb: u32,
     pub pb: u32,
     pub nw: u32,
+    pub np: u32,
+    pub qb: u32,
+}
+
+impl SystemClass {
+    /// The class with the window covariance's pair sums (`covariance`) or without.
+    pub fn with_pairs(self, covariance: bool) -> Self {
+        Self {
+            qb: if covariance { pair_blocks(self.np) } else { 0 },
+            ..self
+        }
+    }
+
+    /// vec4 of the sums buffer per window: a (sum, compensation) pair of vec4 per output block
+    /// and per pair block.
+    pub fn window_vec4s(self) -> u32 {
+        2 * (self.pb + self.qb)
+    }
+}
+
+/// The pairs (i, j), i < j < `np`, whose sums of (y_i − y_j)² the kernels accumulate for the
+/// window covariance: np(np − 1)/2, in packed order ((0,1), (0,2) … (1,2) …).
+pub fn pair_count(np: u32) -> u32 {
+    np * np.saturating_sub(1) / 2
+}
+
+/// vec4 blocks that hold the pair sums of `np` outputs.
+pub fn pair_blocks(np: u32) -> u32 {
+    pair_count(np).div_ceil(4)
 }
 
 /// The column of w = [u; u̇] (2m entries) that entry `k` of the kernels' NW·4 input entries
@@ -188,12 +222,72 @@ pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
         nb: n.div_ceil(4) as u32,
         pb: p.div_ceil(4) as u32,
         nw: if m == 6 { 3 } else { 2 },
+        np: p as u32,
+        qb: 0,
     })
 }
 
-/// Packs a system into f32 blocks (Φ − I is formed in f64 before rounding).
-pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
-    let SystemClass { nb, pb, nw } = system_class(sys)?;
+/// The mirror pairs whose half-sums and half-differences the kernels output in place of the
+/// points themselves: the system's own ([`DiscreteSystem::mirror`]) with the window covariance,
+/// none without it (the mean squares of the points then come straight from the kernels).
+pub fn output_pairs(sys: &DiscreteSystem, covariance: bool) -> &[(usize, usize)] {
+    let p = sys.n_outputs();
+    if covariance && sys.mirror.iter().all(|&(l, r)| l < p && r < p && l != r) {
+        &sys.mirror
+    } else {
+        &[]
+    }
+}
+
+/// The rows of an output matrix (C̃ or D̃, or the modal Ĉ) for the outputs the kernels
+/// accumulate, y' = T y: for every mirror pair (l, r) row l becomes (row l + row r)/2 and row
+/// r (row l − row r)/2, formed in f64 before the f32 rounding, so a left-minus-right
+/// difference is computed from its own coefficients rather than as the small difference of two
+/// rounded outputs. The other rows are unchanged.
+pub fn output_rows(m: &DMatrix<f64>, pairs: &[(usize, usize)]) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for &(l, r) in pairs {
+        for k in 0..m.ncols() {
+            let (a, b) = (m[(l, k)], m[(r, k)]);
+            out[(l, k)] = 0.5 * (a + b);
+            out[(r, k)] = 0.5 * (a - b);
+        }
+    }
+    out
+}
+
+/// The packed window covariance of the points (`engine::pairs` order) from that of the
+/// kernels' outputs y' = T y ([`output_rows`]): y_l = y'_l + y'_r and y_r = y'_l − y'_r for
+/// every mirror pair, so `E[y_i y_j]` is a sum of at most four entries of the outputs'
+/// covariance, in f64.
+pub fn points_covariance(cov: &[f64], p: usize, pairs: &[(usize, usize)]) -> Vec<f64> {
+    if pairs.is_empty() {
+        return cov.to_vec();
+    }
+    // y_i as Σ coefficient · y'_a.
+    let mut terms: Vec<Vec<(usize, f64)>> = (0..p).map(|i| vec![(i, 1.0)]).collect();
+    for &(l, r) in pairs {
+        terms[l] = vec![(l, 1.0), (r, 1.0)];
+        terms[r] = vec![(l, 1.0), (r, -1.0)];
+    }
+    let at = |a: usize, b: usize| cov[crate::engine::pair_index(p, a.min(b), a.max(b))];
+    crate::engine::pairs(p)
+        .map(|(i, j)| {
+            let mut v = 0.0;
+            for &(a, ca) in &terms[i] {
+                for &(b, cb) in &terms[j] {
+                    v += ca * cb * at(a, b);
+                }
+            }
+            v
+        })
+        .collect()
+}
+
+/// Packs a system into f32 blocks (Φ − I is formed in f64 before rounding), its outputs those
+/// of `pairs` ([`output_rows`]).
+pub fn pack_system(sys: &DiscreteSystem, pairs: &[(usize, usize)]) -> Result<PackedSystem, String> {
+    let SystemClass { nb, pb, nw, .. } = system_class(sys)?;
     let n = sys.n_states();
     let m = sys.n_inputs();
     let block = |get: &dyn Fn(usize, usize) -> f64, rows: usize, cols: usize, bi, bj| {
@@ -214,10 +308,11 @@ pub fn pack_system(sys: &DiscreteSystem) -> Result<PackedSystem, String> {
         usize::MAX => 0.0,
         j => sys.gamma[(i, j)],
     };
-    let c = |i: usize, j: usize| sys.c[(i, j)];
+    let (cm, dm) = (output_rows(&sys.c, pairs), output_rows(&sys.d, pairs));
+    let c = |i: usize, j: usize| cm[(i, j)];
     let d = |i: usize, k: usize| match col(k) {
         usize::MAX => 0.0,
-        j => sys.d[(i, j)],
+        j => dm[(i, j)],
     };
     let (p, m2) = (sys.n_outputs(), 4 * nw as usize);
     let (nbu, pbu, nwu) = (nb as usize, pb as usize, nw as usize);
@@ -395,25 +490,43 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
 
 /// Loop iterations one step of the dense step kernel costs at most under llvmpipe's budget,
 /// counting every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop
-/// itself, the 4 wheelsets and the 2 cross-level ones, PB output rows of NB blocks, the Γ loop
-/// over NB state rows, and NB state columns of NB blocks.
+/// itself, the 4 wheelsets and the 2 cross-level ones, PB output rows of NB blocks, QB pair
+/// blocks of 4, the window's stores (counted every step), the Γ loop over NB state rows, and
+/// NB state columns of NB blocks.
 pub fn step_iterations(c: SystemClass) -> u32 {
-    let SystemClass { nb, pb, .. } = c;
-    1 + (4 + 2) + (2 + 2) + pb * (nb + 2) + (nb + 2) + (nb + 2) + nb * (nb + 2)
+    let SystemClass { nb, pb, qb, .. } = c;
+    1 + (4 + 2)
+        + (2 + 2)
+        + (pb + 2)
+        + pb * (nb + 2)
+        + (qb + 2)
+        + qb * (4 + 2)
+        + (pb + 2)
+        + (qb + 2)
+        + (nb + 2)
+        + (nb + 2)
+        + nb * (nb + 2)
 }
 
 /// Loop iterations of one dispatch outside the step loop, counted as rolled: the matrix copy
-/// (`MAT_MAX / wg`), the state load and store, the sentinel, plus slack.
-pub fn setup_iterations(nb: u32, wg: u32) -> u32 {
-    MAT_MAX.div_ceil(wg.max(1)) + 2 + 2 * (nb + 2) + (2 + 2) + 16
+/// (`MAT_MAX / wg`), the state load and store, the sums' load and store, the sentinel, plus
+/// slack.
+pub fn setup_iterations(c: SystemClass, wg: u32) -> u32 {
+    MAT_MAX.div_ceil(wg.max(1))
+        + 2
+        + 2 * (c.nb + 2)
+        + 2 * (c.pb + 2)
+        + 2 * (c.qb + 2)
+        + (2 + 2)
+        + 16
 }
 
 /// Steps per dispatch of the dense kernel under llvmpipe's loop budget for systems of class `c`
 /// in workgroups of `wg`: the budget, less the set-up, over the per-step bound, with a 10 %
-/// margin (361 steps for 40 states, 8 outputs and m = 4, 352 with m = 6; llvmpipe actually
-/// unrolls the inner loops, so a chunk uses a fraction of its budget).
+/// margin (269 steps for 40 states, 14 outputs and m = 6 without the covariance, 146 with it;
+/// llvmpipe actually unrolls the inner loops, so a chunk uses a fraction of its budget).
 pub fn steps_per_dispatch(c: SystemClass, wg: u32) -> u32 {
-    let usable = LOOP_BUDGET.saturating_sub(setup_iterations(c.nb, wg)) as u64 * 9 / 10;
+    let usable = LOOP_BUDGET.saturating_sub(setup_iterations(c, wg)) as u64 * 9 / 10;
     (usable / step_iterations(c) as u64).max(1) as u32
 }
 
@@ -432,7 +545,7 @@ pub const FLEET_WORKGROUP: u32 = 64;
 pub const HARDWARE_CHUNK_STEPS: u32 = 2048;
 
 /// Lanes per run of the fleet kernel on an adapter whose subgroups are at least `min_subgroup`
-/// wide: 8 (so 20 modal blocks take 3 per lane and 8 outputs one per lane), or the subgroup when
+/// wide: 8 (so 20 modal blocks take 3 per lane and 16 outputs two per lane), or the subgroup when
 /// it is narrower (WebGPU guarantees ≥ 4). A power of two that divides every subgroup size the
 /// adapter may use.
 pub fn fleet_lanes(min_subgroup: u32) -> u32 {
@@ -446,6 +559,7 @@ pub fn fleet_lanes(min_subgroup: u32) -> u32 {
 pub fn pack_modal(
     form: &super::modal::ModalForm,
     sys: &DiscreteSystem,
+    pairs: &[(usize, usize)],
 ) -> Result<(SystemClass, Vec<[f32; 16]>), String> {
     let dense = system_class(sys)?;
     let (pb, nw) = (dense.pb, dense.nw);
@@ -462,15 +576,16 @@ pub fn pack_modal(
         Some(j) if row < ns => form.g[(row, j)] as f32,
         _ => 0.0,
     };
+    let (cm, dm) = (output_rows(&form.c, pairs), output_rows(&sys.d, pairs));
     let c = |q: usize, s: usize| {
         if q < p && s < ns {
-            form.c[(q, s)] as f32
+            cm[(q, s)] as f32
         } else {
             0.0
         }
     };
     let d = |q: usize, k: usize| match input_column(m, k) {
-        Some(j) if q < p => sys.d[(q, j)] as f32,
+        Some(j) if q < p => dm[(q, j)] as f32,
         _ => 0.0,
     };
     let mut v: Vec<[f32; 4]> = Vec::new();
@@ -498,31 +613,61 @@ pub fn pack_modal(
         .chunks(4)
         .map(|u| std::array::from_fn(|i| u[i / 4][i % 4]))
         .collect();
-    Ok((SystemClass { nb: nblk, pb, nw }, units))
+    Ok((SystemClass { nb: nblk, ..dense }, units))
 }
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
 /// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
-/// broadcast of 2·NW·2 entries, per output pair the blocks, the butterfly (log₂ L) and the owned
-/// outputs (2), the Kahan and window loops over the owned outputs, and the block update.
+/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair the blocks, the
+/// butterfly (log₂ L) and the owned outputs (2), the Kahan loops over the owned outputs and
+/// pairs, the window's stores (counted every step) and the block update.
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let log = lanes.trailing_zeros();
     let pairs = 2 * c.pb;
     let ko = (4 * c.pb).div_ceil(lanes) + 2;
     let kc = (2 * c.nw).div_ceil(lanes) + 2;
-    1 + kc + (2 * c.nw + 2) + (pairs + 2) + pairs * ((kb + 2) + (log + 2) + ko) + 2 * ko + (kb + 2)
+    let kp = fleet_pairs_per_lane(c, lanes) + 2;
+    1 + kc
+        + (2 * c.nw + 2)
+        + ko
+        + (pairs + 2)
+        + pairs * ((kb + 2) + (log + 2) + ko)
+        + 2 * ko
+        + 2 * kp
+        + (kb + 2)
+}
+
+/// Pairs of outputs each lane of the fleet kernel owns (`KP`): ⌈NP(NP − 1)/2 / L⌉, 0 without
+/// the covariance.
+pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
+    if c.qb == 0 {
+        0
+    } else {
+        pair_count(c.np).div_ceil(lanes)
+    }
 }
 
 /// Loop iterations of one fleet dispatch outside the step loop, counted as rolled: the
-/// coefficient and state loads, the D̃ rows, the sums, the sentinel, the stores, plus slack.
+/// coefficient and state loads, the D̃ rows, the owned pairs' indices, the sums, the sentinel,
+/// the stores, plus slack.
 pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
-    (kb + 2) + kb * ((c.nw + 2) + (2 * c.pb + 2)) + 4 + 2 * (c.nw + 2) + 4 + 4 + (kb + 2) + 4 + 16
+    let ko = (4 * c.pb).div_ceil(lanes) + 2;
+    let kp = fleet_pairs_per_lane(c, lanes);
+    (kb + 2)
+        + kb * ((c.nw + 2) + (2 * c.pb + 2))
+        + ko * (c.nw + 2)
+        + (kp + 2) * (4 * PB_MAX as u32 + 2)
+        + 2 * (ko + kp + 4)
+        + 4
+        + (kb + 2)
+        + 4
+        + 16
 }
 
-/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): ≈ 800
-/// for 40 states, 8 outputs, m = 6 and L = 8.
+/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 379 for
+/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 327 with it.
 pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
     let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
     (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32

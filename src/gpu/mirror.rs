@@ -138,22 +138,10 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 
 /// Mirrors the whole GPU pipeline for one job in f32 (nodes on demand instead of a ring, one
 /// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
-/// A system of more than 8 outputs runs as its parts, as on the GPU ([`super::parts`]).
+/// The dense kernel's pair sums (the window covariance) are not mirrored: the tests hold them
+/// to the f64 engines instead.
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
-    let parts = super::parts::split(std::slice::from_ref(job));
-    let mut joiner = super::parts::Joiner::new(&parts);
-    let outs = parts
-        .jobs
-        .iter()
-        .map(simulate_part)
-        .collect::<Result<Vec<_>, _>>()?;
-    let (_, mut joined) = joiner.add(0, outs).expect("every part of the job ran");
-    Ok(joined.pop().expect("one job"))
-}
-
-/// [`simulate`] for a system the step kernel takes (at most 8 outputs).
-fn simulate_part(job: &RunJob) -> Result<RunOutput, String> {
-    let sys: PackedSystem = layout::pack_system(&job.system)?;
+    let sys: PackedSystem = layout::pack_system(&job.system, &[])?;
     let input = layout::pack_track_input_with(
         &job.track,
         job.speed_mps,
@@ -176,9 +164,10 @@ fn simulate_part(job: &RunJob) -> Result<RunOutput, String> {
     let m = &sys.blocks;
     let mut x = vec![[0f32; 4]; nb];
     let mut xn = vec![[0f32; 4]; nb];
-    let mut sums = vec![[[0f32; 4]; 4]; plan.n_windows]; // [window][s0, c0, s1, c1]
+    // [window][output block] (Kahan sum, compensation).
+    let mut sums = vec![vec![([0f32; 4], [0f32; 4]); pb]; plan.n_windows];
     let (mut win, mut pos) = (0usize, 0usize);
-    let (mut s0, mut c0, mut s1, mut c1) = ([0f32; 4], [0f32; 4], [0f32; 4], [0f32; 4]);
+    let mut acc = vec![([0f32; 4], [0f32; 4]); pb];
     for n in 0..eval_end {
         let (mut w0, mut w1, mut w2) = ([0f32; 4], [0f32; 4], [0f32; 4]);
         for j in 0..4 {
@@ -194,28 +183,22 @@ fn simulate_part(job: &RunJob) -> Result<RunOutput, String> {
             }
         }
         if n as usize >= plan.eval_start {
-            let mut y0 = add(mat_vec(&m[dm], w0), mat_vec(&m[dm + 1], w1));
-            if nw > 2 {
-                y0 = add(y0, mat_vec(&m[dm + 2], w2));
-            }
-            for (jb, xj) in x.iter().enumerate() {
-                y0 = add(y0, mat_vec(&m[cm + jb], *xj));
-            }
-            kahan(&mut s0, &mut c0, y0.map(|v| v * v));
-            if pb > 1 {
-                let mut y1 = add(mat_vec(&m[dm + nw], w0), mat_vec(&m[dm + nw + 1], w1));
+            for (ob, (s, c)) in acc.iter_mut().enumerate() {
+                let mut y = add(
+                    mat_vec(&m[dm + nw * ob], w0),
+                    mat_vec(&m[dm + nw * ob + 1], w1),
+                );
                 if nw > 2 {
-                    y1 = add(y1, mat_vec(&m[dm + nw + 2], w2));
+                    y = add(y, mat_vec(&m[dm + nw * ob + 2], w2));
                 }
                 for (jb, xj) in x.iter().enumerate() {
-                    y1 = add(y1, mat_vec(&m[cm + nb + jb], *xj));
+                    y = add(y, mat_vec(&m[cm + ob * nb + jb], *xj));
                 }
-                kahan(&mut s1, &mut c1, y1.map(|v| v * v));
+                kahan(s, c, y.map(|v| v * v));
             }
             pos += 1;
             if pos == plan.window_steps {
-                sums[win] = [s0, c0, s1, c1];
-                (s0, c0, s1, c1) = ([0f32; 4], [0f32; 4], [0f32; 4], [0f32; 4]);
+                sums[win] = std::mem::replace(&mut acc, vec![([0f32; 4], [0f32; 4]); pb]);
                 win += 1;
                 pos = 0;
             }
@@ -243,8 +226,8 @@ fn simulate_part(job: &RunJob) -> Result<RunOutput, String> {
         .map(|w| {
             (0..p)
                 .map(|q| {
-                    let (b, k) = (2 * (q / 4), q % 4);
-                    (w[b][k] as f64 - w[b + 1][k] as f64) * inv
+                    let (s, c) = w[q / 4];
+                    (s[q % 4] as f64 - c[q % 4] as f64) * inv
                 })
                 .collect()
         })

@@ -16,8 +16,7 @@
 //!   structs and the packing into them; [`modal`]: the modal form and its f32 gate;
 //!   [`shaders`]: the WGSL sources (shaders/common.wgsl's shared structs prepended to each
 //!   kernel, shaders/input.wgsl to the step kernels) and each kernel's bindings; [`mirror`]:
-//!   the node and dense kernels in f32 on the CPU, for the tests; [`parts`]: systems of more than 8
-//!   outputs run as parts of at most 8 (the 20-DOF model's 14 points: two parts).
+//!   the node and dense kernels' mean squares in f32 on the CPU, for the tests.
 //!
 //! # How a batch runs
 //! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices,
@@ -42,8 +41,13 @@
 //!   ([`layout::steps_per_dispatch`], [`layout::fleet_steps_per_dispatch`]), on hardware
 //!   [`layout::HARDWARE_CHUNK_STEPS`]; each invocation counts the steps it executed and runs a
 //!   sentinel loop, so a truncated loop is reported ([`GpuError::Truncated`]), never silent.
-//! * Per run and window the sums of y² are accumulated on the GPU (Kahan in f32) and read back
-//!   once per batch; the host forms (sum − compensation) / samples in f64.
+//! * Per run and window the sums of y² and, for the window covariance, of (y_i − y_j)² for
+//!   every pair of outputs are accumulated on the GPU (Kahan in f32) and read back once per
+//!   batch; the host forms (sum − compensation) / samples and `E[y_i y_j]` = (`E[y_i²]` + `E[y_j²]` −
+//!   `E[(y_i − y_j)²]`) / 2 in f64. The outputs of a system's mirror pairs (left and right points,
+//!   [`crate::engine::DiscreteSystem::mirror`]) are their half-sums and half-differences, their
+//!   rows formed in f64, and the host turns the covariance back to the points
+//!   ([`layout::points_covariance`]): a left-minus-right feature never cancels in f32.
 //! * Batches are limited by [`GpuOptions::max_runs_per_batch`] (65,536 on hardware) and the
 //!   device's buffer limits and split evenly; [`GpuContext::run_batches`] hands over each
 //!   finished batch, so a device error loses only the batch in flight.
@@ -66,7 +70,6 @@ mod error;
 pub mod layout;
 pub mod mirror;
 pub mod modal;
-pub mod parts;
 pub mod schedule;
 pub mod shaders;
 

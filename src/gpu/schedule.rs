@@ -58,6 +58,8 @@ pub struct KernelLayout {
     pub chunk_steps: Option<u32>,
     /// Runs every system dense (for comparisons).
     pub force_dense: bool,
+    /// Accumulates the window covariance (the pair sums) besides the mean squares.
+    pub covariance: bool,
 }
 
 impl KernelLayout {
@@ -69,6 +71,7 @@ impl KernelLayout {
             loop_budget: true,
             chunk_steps,
             force_dense: true,
+            covariance: false,
         }
     }
 
@@ -92,12 +95,16 @@ impl KernelLayout {
     pub fn planning_chunk(&self) -> u32 {
         self.chunk_steps.unwrap_or_else(|| {
             if self.loop_budget {
+                let np = 4 * layout::PB_MAX as u32;
                 layout::steps_per_dispatch(
                     SystemClass {
                         nb: layout::NB_MAX as u32,
                         pb: layout::PB_MAX as u32,
                         nw: layout::NW_MAX,
-                    },
+                        np,
+                        qb: 0,
+                    }
+                    .with_pairs(self.covariance),
                     self.step_wg,
                 )
             } else {
@@ -139,6 +146,8 @@ pub struct Schedule {
     pub kernel_of_job: Vec<Kernel>,
     /// vec4s in the sums buffer.
     pub sums_len: u32,
+    /// Whether the sums hold the pair sums of the window covariance.
+    pub covariance: bool,
     pub chunk_steps: u32,
     pub total_steps: u32,
     pub node_ring: u32,
@@ -211,7 +220,7 @@ pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4]
     );
     let lines = 16 * input.phase.len() as u64;
     let nodes = 32 * layout::node_ring(&input.params, chunk_steps) as u64;
-    let sums = 32 * (job.grid.n_windows as u64) * class.pb as u64;
+    let sums = 16 * (job.grid.n_windows as u64) * class.window_vec4s() as u64;
     let state = 16 * NB_MAX as u64;
     [lines, nodes, sums, state]
 }
@@ -224,6 +233,7 @@ pub fn split_batches(
     jobs: &[RunJob],
     max_runs: usize,
     chunk_steps: u32,
+    covariance: bool,
     limits: &wgpu::Limits,
 ) -> Result<Vec<Range<usize>>, GpuError> {
     let cap = limits
@@ -232,7 +242,7 @@ pub fn split_batches(
         .min(u32::MAX as u64);
     let mut bytes = Vec::with_capacity(jobs.len());
     for (i, job) in jobs.iter().enumerate() {
-        let class = check_job(job, i)?;
+        let class = check_job(job, i)?.with_pairs(covariance);
         let b = job_bytes(job, class, chunk_steps);
         if b.iter().any(|&v| v > cap) {
             return Err(GpuError::Unsupported {
@@ -354,26 +364,29 @@ impl Schedule {
         let groups: Vec<Group> = systems
             .into_par_iter()
             .map(|(system, run, members)| {
+                let pairs = layout::output_pairs(&system, kl.covariance);
                 let modal = modal_ok
                     .then(|| super::modal::modal_form(&system).ok())
                     .flatten()
-                    .and_then(|f| layout::pack_modal(&f, &system).ok());
+                    .and_then(|f| layout::pack_modal(&f, &system, pairs).ok());
                 let (kernel, class, units) = match modal {
                     Some((class, units)) => (Kernel::Modal, class, units),
                     None => {
-                        let packed: PackedSystem = layout::pack_system(&system)
+                        let packed: PackedSystem = layout::pack_system(&system, pairs)
                             .map_err(|why| GpuError::Unsupported { run, why })?;
                         let class = SystemClass {
                             nb: packed.nb,
                             pb: packed.pb,
                             nw: packed.nw,
+                            np: system.n_outputs() as u32,
+                            qb: 0,
                         };
                         (Kernel::Dense, class, packed.blocks)
                     }
                 };
                 Ok(Group {
                     kernel,
-                    class,
+                    class: class.with_pairs(kl.covariance),
                     units,
                     members,
                 })
@@ -461,7 +474,7 @@ impl Schedule {
                         mat_offset,
                         live: 1,
                     });
-                    sums_len += job.grid.n_windows as u32 * class.pb * 2;
+                    sums_len += job.grid.n_windows as u32 * class.window_vec4s();
                 }
                 if kernel == Kernel::Dense {
                     pad(&mut runs, mat_offset);
@@ -560,6 +573,7 @@ impl Schedule {
             slot_of_job,
             kernel_of_job,
             sums_len,
+            covariance: kl.covariance,
             chunk_steps: chunk,
             total_steps,
             node_ring,

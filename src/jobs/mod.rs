@@ -39,20 +39,6 @@ pub fn grid(
     })
 }
 
-/// What the runs of `sc` need that the GPU engine does not have yet (empty: it takes them).
-/// Per-wheel inputs (cross-level, m = 6) and per-vehicle systems (fleet tolerances, payload)
-/// it has; what it lacks is named here, so `--backend gpu` refuses it (exit 2) and `auto`
-/// takes the CPU engine.
-pub fn gpu_lacks(sc: &Scenario) -> Vec<String> {
-    let mut out = Vec::new();
-    if sc.has_own_features() {
-        // The built-in features it omits (a GPU sweep writes no covariance.csv and no feature
-        // columns); features the scenario asks for by name it refuses.
-        out.push("the window covariance (the scenario's [features])".to_string());
-    }
-    out
-}
-
 /// Refuses a 15-DOF model with unequal dampers on one wheelset (it cannot represent them).
 fn check_model_damping(sc: &Scenario, kind: ModelKind) -> anyhow::Result<()> {
     let d = &sc.damping;

@@ -56,6 +56,19 @@ impl ModelKind {
         }
     }
 
+    /// The points that are mirror images of each other in the vehicle's longitudinal plane of
+    /// symmetry, as (left, right) output indices: the front bogie's left and right frame points
+    /// and axle boxes of the 20-DOF model (B11/B12, B21/B22, Bw11/Bw12, Bw21/Bw22); none on the
+    /// 15-DOF model, which has no roll. The GPU engine accumulates the window covariance of
+    /// their half-sums and half-differences, so a left-minus-right feature keeps its digits in
+    /// f32 (docs/engines.md).
+    pub fn mirror_pairs(self) -> &'static [(usize, usize)] {
+        match self {
+            Self::Dof15 => &[],
+            Self::Dof20 => &[(0, 4), (1, 5), (2, 6), (3, 7)],
+        }
+    }
+
     /// How many of [`Self::point_names`] the paper's output set had (the front bogie's points):
     /// the later ones were appended, so every earlier column keeps its index.
     pub fn front_bogie_points(self) -> usize {
@@ -156,6 +169,8 @@ pub struct StateSpace {
     pub b: DMatrix<f64>,
     pub c: DMatrix<f64>,
     pub d: DMatrix<f64>,
+    /// Output pairs that mirror each other ([`ModelKind::mirror_pairs`]).
+    pub mirror: Vec<(usize, usize)>,
 }
 
 impl StateSpace {
@@ -459,7 +474,13 @@ impl Model {
         b.view_mut((n, 0), (n, m)).copy_from(&(&minv * &self.f));
         let sa = &self.s * a.view((n, 0), (n, 2 * n));
         let d = &self.s * &minv * &self.f;
-        StateSpace { a, b, c: sa, d }
+        StateSpace {
+            a,
+            b,
+            c: sa,
+            d,
+            mirror: self.kind.mirror_pairs().to_vec(),
+        }
     }
 }
 

@@ -792,8 +792,8 @@ impl Scenario {
         })
     }
 
-    /// Whether the scenario asks for named features in a `[features]` section of its own (the
-    /// GPU engine, which has no covariance yet, refuses those; the built-in ones it omits).
+    /// Whether the scenario asks for named features in a `[features]` section of its own (an
+    /// engine without the window covariance refuses those; the built-in ones it omits).
     pub fn has_own_features(&self) -> bool {
         self.features.as_ref().is_some_and(|f| !f.is_empty())
     }

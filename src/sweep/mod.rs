@@ -128,8 +128,9 @@ pub fn run_sweep(
         total,
     };
     let windows = Windows::of(sc)?;
-    // The named features need the window covariance: an engine without it (the GPU engine)
-    // writes neither covariance.csv nor the built-in features, and refuses the scenario's own.
+    // The named features need the window covariance: an engine without it (the GPU engine with
+    // `GpuOptions::skip_covariance`) writes neither covariance.csv nor the built-in features,
+    // and refuses the scenario's own.
     let covariance = backend.covariance();
     let features = if covariance {
         sc.features()

@@ -165,6 +165,7 @@ fn defective_system_falls_back_to_the_dense_kernel() {
         d: dm,
         g1: base.g1.rows(0, n).into_owned(),
         h1: base.h1.rows(0, n).into_owned(),
+        mirror: Vec::new(),
     });
     let r = batched::kernel_report(&sys);
     assert_eq!(r.kind, KernelKind::Dense, "κ = {:.3e}", r.kappa);

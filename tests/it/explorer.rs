@@ -363,8 +363,9 @@ fn idealized_left_minus_right_features_are_zero_to_rounding() {
 
 /// Guards `[features]`: a scenario's own features become the columns after the points, in
 /// name order; a bad expression or name is exit 2 naming the key and the syntax; the GPU
-/// engine refuses a scenario's own features (exit 2 naming the covariance) and `auto` takes
-/// the CPU engine for it; `simulate --realization` outside the plan is exit 2.
+/// engine writes the same columns, within 1e-3 of the CPU engine's (a left-minus-right one
+/// also within 1e-6 of the row's largest point RMS: on an idealized vehicle it is zero); a
+/// missing Vulkan device is exit 2; `simulate --realization` outside the plan is exit 2.
 #[test]
 fn scenario_features_are_columns_and_bad_ones_are_exit_2() {
     let d = scratch("explorer-own");
@@ -398,8 +399,34 @@ fn scenario_features_are_columns_and_bad_ones_are_exit_2() {
     a.extend_from_slice(crate::cli::SMALL);
     a.extend_from_slice(&own);
     let o = run(&a);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(text(&o).contains("window covariance"), "{}", text(&o));
+    if o.status.success() {
+        let gpu = std::fs::read_to_string(gout.join("runs.csv")).unwrap();
+        let (g, c): (Vec<&str>, Vec<&str>) = (gpu.lines().collect(), body.lines().collect());
+        assert_eq!(g[0], c[0], "the GPU writes the same columns");
+        assert_eq!(g.len(), c.len());
+        let n = c[0].split(',').count();
+        for (gl, cl) in g.iter().zip(&c).skip(1) {
+            let num = |l: &str| -> Vec<f64> { l.split(',').map(|v| v.parse().unwrap()).collect() };
+            let (gv, cv) = (num(gl), num(cl));
+            let top = cv[n - 16..n - 2].iter().cloned().fold(0.0, f64::max);
+            for k in n - 2..n {
+                let d = ((gv[k] - cv[k]).abs() - 1e-6 * top).max(0.0);
+                assert!(
+                    d <= 1e-3 * cv[k].abs(),
+                    "{}: GPU {} vs CPU {}",
+                    c[0],
+                    gv[k],
+                    cv[k]
+                );
+            }
+        }
+    } else {
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(text(&o).contains("Vulkan"), "{}", text(&o));
+        if std::env::var_os("RAILFAULT_REQUIRE_GPU").is_some_and(|v| v == "1") {
+            panic!("RAILFAULT_REQUIRE_GPU=1 and no GPU sweep: {}", text(&o));
+        }
+    }
     let o = run(&[
         "simulate",
         "--realization",

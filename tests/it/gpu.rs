@@ -68,6 +68,33 @@ fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) ->
     worst
 }
 
+/// Every window's covariance entry of `got` within 2·RMS_RTOL·√(C_ii C_jj) of `want`'s (what a
+/// 1e-3 relative error in each point's RMS allows); returns the worst, in units of √(C_ii C_jj).
+#[track_caller]
+fn assert_cov_close(got: &RunOutput, want: &RunOutput, what: &str) -> f64 {
+    let (g, w) = (
+        got.covariance.as_ref().expect("GPU covariance"),
+        want.covariance.as_ref().expect("CPU covariance"),
+    );
+    assert_eq!(g.len(), w.len(), "{what}: window count");
+    let p = got.mean_square[0].len();
+    let mut worst = 0.0f64;
+    for (win, (gw, ww)) in g.iter().zip(w).enumerate() {
+        for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
+            let d = |a: usize| ww[railfault::engine::pair_index(p, a, a)];
+            let rel = (gw[k] - ww[k]).abs() / (d(i) * d(j)).sqrt();
+            assert!(
+                rel <= 2.0 * RMS_RTOL,
+                "{what}, window {win}, pair ({i}, {j}): {} vs {} ({rel:.2e} of √(C_ii C_jj))",
+                gw[k],
+                ww[k]
+            );
+            worst = worst.max(rel);
+        }
+    }
+    worst
+}
+
 fn cpu(jobs: &[RunJob]) -> Vec<RunOutput> {
     ReferenceBackend.run(jobs).expect("CPU engine")
 }
@@ -180,8 +207,7 @@ fn mirror_of_the_shaders_matches_the_f64_engine() {
 /// of one track, speed and delays share one track input.
 #[test]
 fn batch_groups_runs_by_system_and_track() {
-    // The schedule takes systems of at most 8 outputs (wider ones run as parts, gpu::parts):
-    // the paper's points of each model.
+    // The paper's points of each model (4 and 8 outputs: one and two output blocks).
     let paper = |kind: ModelKind, f: [f64; 4]| {
         let mut s = (*system(kind, f)).clone();
         let p = kind.front_bogie_points();
@@ -596,8 +622,12 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
     }
 }
 
-/// Runs the sweep `args` on both engines into `dir` and compares the rows: keys exactly, every
-/// point's RMS within 1e-3 relative. Returns the number of rows, or `None` when skipped.
+/// Runs the sweep `args` on both engines into `dir` and compares the rows: headers and keys
+/// exactly, every point's and feature's RMS within 1e-3 relative (a feature also within 1e-6 of
+/// the row's largest point RMS: a left-minus-right feature of an idealized vehicle is zero, and
+/// the CPU engine's f64 floor for it is ~1e-7 of the points' RMS, docs/engines.md), every entry of the window
+/// covariance (covariance.csv) within 2e-3 of √(C_ii C_jj), what a 1e-3 relative error in each
+/// point's RMS allows. Returns the number of rows, or `None` when skipped.
 fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
     let gpu_out = sweep_cli("gpu", &dir.join("gpu"), args);
     if !gpu_out.status.success() {
@@ -615,28 +645,32 @@ fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
     let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
     let (g, c) = (read("gpu"), read("cpu"));
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
-    // The GPU engine has no covariance yet: its runs.csv is the CPU one without the feature
-    // columns, and it writes no covariance.csv.
-    assert!(
-        c[0].starts_with(&format!("{},", g[0])),
-        "the GPU header is the CPU one less its features: {} / {}",
-        g[0],
-        c[0]
+    assert_eq!(
+        g[0], c[0],
+        "runs.csv headers (the GPU writes the feature columns too)"
     );
-    assert!(!dir
-        .join("gpu")
-        .join(railfault::runs_csv::COVARIANCE_FILE)
-        .exists());
     assert_eq!(g.len(), c.len(), "row counts differ");
     let n_keys = railfault::runs_csv::LEADING_COLUMNS.len();
+    let names: Vec<&str> = g[0].split(',').collect();
+    let is_point = |k: usize| ModelKind::Dof20.point_names().contains(&names[n_keys + k]);
     let mut worst = 0.0f64;
     for (row, (gl, cl)) in g.iter().zip(&c).enumerate().skip(1) {
         let gf: Vec<&str> = gl.split(',').collect();
         let cf: Vec<&str> = cl.split(',').collect();
         assert_eq!(gf[..n_keys], cf[..n_keys], "row {row}: keys differ");
+        let values: Vec<f64> = cf[n_keys..].iter().map(|v| v.parse().unwrap()).collect();
+        let largest_point = (0..values.len())
+            .filter(|&k| is_point(k))
+            .map(|k| values[k])
+            .fold(0.0, f64::max);
         for (k, (a, b)) in gf[n_keys..].iter().zip(&cf[n_keys..]).enumerate() {
             let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
-            let rel = (a - b).abs() / b.abs();
+            let floor = if is_point(k) {
+                0.0
+            } else {
+                1e-6 * largest_point
+            };
+            let rel = ((a - b).abs() - floor).max(0.0) / b.abs().max(f64::MIN_POSITIVE);
             assert!(
                 rel <= RMS_RTOL,
                 "row {row}, {}: GPU {a} vs CPU {b} ({rel:.2e} relative)",
@@ -645,7 +679,46 @@ fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
             worst = worst.max(rel);
         }
     }
-    eprintln!("{what} GPU vs CPU: worst relative RMS difference {worst:.2e}");
+    eprintln!("{what} GPU vs CPU: worst relative RMS difference {worst:.2e} (points and features)");
+    let cov = |d: &str| {
+        std::fs::read_to_string(dir.join(d).join(railfault::runs_csv::COVARIANCE_FILE))
+            .unwrap_or_else(|e| panic!("{d} sweep: covariance.csv: {e}"))
+    };
+    let (g, c) = (cov("gpu"), cov("cpu"));
+    let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
+    assert_eq!(g[0], c[0], "covariance.csv headers");
+    assert_eq!(g.len(), c.len(), "covariance.csv row counts differ");
+    let n_keys = railfault::runs_csv::COVARIANCE_KEY_COLUMNS.len();
+    let mut worst = 0.0f64;
+    for (row, (gl, cl)) in g.iter().zip(&c).enumerate().skip(1) {
+        let parse = |l: &str| -> Vec<f64> {
+            l.split(',')
+                .skip(n_keys)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        };
+        assert_eq!(
+            gl.split(',').take(n_keys).collect::<Vec<_>>(),
+            cl.split(',').take(n_keys).collect::<Vec<_>>(),
+            "covariance row {row}: keys differ"
+        );
+        let (gv, cv) = (parse(gl), parse(cl));
+        let p = ((8.0 * cv.len() as f64 + 1.0).sqrt() as usize - 1) / 2;
+        assert_eq!(railfault::engine::pair_count(p), cv.len());
+        let diag = |i: usize| cv[railfault::engine::pair_index(p, i, i)];
+        for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
+            let scale = (diag(i) * diag(j)).sqrt();
+            let rel = (gv[k] - cv[k]).abs() / scale;
+            assert!(
+                rel <= 2.0 * RMS_RTOL,
+                "covariance row {row}, pair ({i}, {j}): GPU {} vs CPU {} ({rel:.2e} of √(C_ii C_jj))",
+                gv[k],
+                cv[k]
+            );
+            worst = worst.max(rel);
+        }
+    }
+    eprintln!("{what} GPU vs CPU: worst covariance difference {worst:.2e} of √(C_ii C_jj)");
     Some(g.len() - 1)
 }
 
@@ -959,12 +1032,6 @@ fn cross_level_nodes_reproduce_the_reference_input() {
     }
 }
 
-/// The job's first part (its first 8 outputs, `gpu::parts`): what the schedule plans for a
-/// system of more points than a kernel takes.
-fn first_part(j: RunJob) -> RunJob {
-    railfault::gpu::parts::split(&[j]).jobs.swap_remove(0)
-}
-
 /// Guards the fleet layout's planning (no GPU needed): runs of distinct systems that pass the
 /// f32 modal gate share workgroups (8 lanes per run, 8 runs per 64-invocation workgroup: 21
 /// runs of 21 systems take 24 slots, not 21 workgroups), a system that fails it (all primary
@@ -980,13 +1047,13 @@ fn fleet_layout_packs_runs_of_distinct_systems() {
         .collect();
     let (_, zero) = per_wheel(&VehicleParams::default(), [0.0; 4]);
     jobs.push(job(&zero, &cross_track(1.5, 4, 99), SPEED_KMH, 300.0, 0.0));
-    let jobs: Vec<RunJob> = jobs.into_iter().map(first_part).collect();
     let kl = KernelLayout {
         step_wg: 16,
         fleet: Some((8, 64)),
         loop_budget: true,
         chunk_steps: None,
         force_dense: false,
+        covariance: true,
     };
     let plan = Schedule::with_layout(&jobs, 0, &kl, 65_535).unwrap();
     assert_eq!(plan.classes.len(), 2, "{:?}", plan.classes);
@@ -1007,7 +1074,9 @@ fn fleet_layout_packs_runs_of_distinct_systems() {
         16 + 24,
         "one dense workgroup, three fleet workgroups"
     );
-    assert!(plan.chunk_steps >= 300, "chunk {}", plan.chunk_steps);
+    // The dense class with its 91 pair sums per step sets the chunk (the fleet kernel's alone
+    // would be ~440 steps): ~150 steps, still far from a launch per step.
+    assert!(plan.chunk_steps >= 100, "chunk {}", plan.chunk_steps);
 
     let dense = Schedule::with_layout(&jobs, 0, &KernelLayout::dense(16, None), 65_535).unwrap();
     assert!(dense.kernel_of_job.iter().all(|k| *k == Kernel::Dense));
@@ -1018,22 +1087,23 @@ fn fleet_layout_packs_runs_of_distinct_systems() {
 /// 65,536 + 1, and a cap the runs fit in gives one batch.
 #[test]
 fn batches_are_even_without_a_tiny_tail() {
-    let j = first_part(job(
+    let j = job(
         &system(ModelKind::Dof15, [1.0; 4]),
         &track(1.5, false, 1, 0),
         SPEED_KMH,
         300.0,
         0.0,
-    ));
+    );
     let jobs = vec![j; 65_537];
     let limits = wgpu::Limits {
         max_storage_buffer_binding_size: 1 << 31,
         max_buffer_size: 1 << 31,
         ..wgpu::Limits::default()
     };
-    let b = railfault::gpu::schedule::split_batches(&jobs, 65_536, 400, &limits).unwrap();
+    let b = railfault::gpu::schedule::split_batches(&jobs, 65_536, 400, true, &limits).unwrap();
     assert_eq!(b, vec![0..32_769, 32_769..65_537]);
-    let b = railfault::gpu::schedule::split_batches(&jobs[..1000], 65_536, 400, &limits).unwrap();
+    let b =
+        railfault::gpu::schedule::split_batches(&jobs[..1000], 65_536, 400, true, &limits).unwrap();
     assert_eq!(b, vec![0..1000]);
 }
 
@@ -1092,29 +1162,24 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
             }
             return;
         };
-        // The 14-point systems run as two parts each; every part of the 20 vehicles is modal,
-        // both of the last system dense.
-        let parts = railfault::gpu::parts::split(&jobs);
-        let plan = Schedule::with_layout(&parts.jobs, 0, &kl, 65_535).unwrap();
-        for (k, &owner) in parts.owner.iter().enumerate() {
-            let want = if owner < 20 {
-                Kernel::Modal
-            } else {
-                Kernel::Dense
-            };
-            assert_eq!(plan.kernel_of_job[k], want, "part {k} of job {owner}");
+        // The 14-point systems of the 20 vehicles run modal, the last system dense.
+        let plan = Schedule::with_layout(&jobs, 0, &kl, 65_535).unwrap();
+        for (k, kernel) in plan.kernel_of_job.iter().enumerate() {
+            let want = if k < 20 { Kernel::Modal } else { Kernel::Dense };
+            assert_eq!(*kernel, want, "job {k}");
         }
         let got = ctx
             .run(&jobs)
             .unwrap_or_else(|e| panic!("GPU, {l} lanes per run: {e}"));
-        let mut worst = 0.0f64;
+        let (mut worst, mut worst_cov) = (0.0f64, 0.0f64);
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
             let what = format!("fleet run {i}, {l} lanes per run, chunk {chunk:?}");
             worst = worst.max(assert_rms_close(g, w, RMS_RTOL, &what));
+            worst_cov = worst_cov.max(assert_cov_close(g, w, &what));
         }
         eprintln!(
             "fleet GPU ({l} lanes per run, chunk {chunk:?}, {}) vs CPU f64: worst relative RMS \
-             difference {worst:.2e}",
+             difference {worst:.2e}, covariance {worst_cov:.2e} of √(C_ii C_jj)",
             ctx.adapter_info()
         );
     }
@@ -1158,4 +1223,122 @@ fn gpu_fleet_sweep_rows_equal_cpu_sweep_rows() {
         "sweep.sigma_mm={dist=\"lognormal\", median=1.55, cv=0.12}",
     ];
     compare_sweep_rows(&dir, &args, "fleet sweep");
+}
+
+/// Guards the window covariance's left-minus-right features on the GPU against the f64
+/// reference engine. With rails that differ only slightly (cross-level ratio 0.01, so the roll
+/// of the frame and the axle boxes is a few percent of their vertical motion), roll1 (B11 −
+/// B12), box_roll1 (Bw11 − Bw12) and the twist (Bw11 − Bw12 − Bw21 + Bw22) keep 1e-3 in every
+/// window: the kernels output the mirror pairs' half-sums and half-differences (their rows
+/// formed in f64) and accumulate (y_i − y_j)², so nothing cancels in f32. With identical rails
+/// (an idealized healthy vehicle, whose roll is zero) the features stay below 1e-6 of B11's RMS,
+/// as the CPU engine's do. The same runs with the basis switched off (no mirror pairs) are
+/// printed for comparison: what f32 cancellation would leave.
+#[test]
+fn gpu_left_minus_right_features_keep_their_digits() {
+    let Some(ctx) = shared_context() else {
+        return;
+    };
+    let features: [(&str, &[(usize, f64)]); 3] = [
+        ("roll1", &[(0, 1.0), (4, -1.0)]),
+        ("box_roll1", &[(2, 1.0), (6, -1.0)]),
+        ("twist", &[(2, 1.0), (6, -1.0), (3, -1.0), (7, 1.0)]),
+    ];
+    let rms_of = |out: &RunOutput, w: usize, terms: &[(usize, f64)]| {
+        let cov = &out.covariance.as_ref().expect("covariance")[w];
+        // wᵀCw of a zero feature may round below zero; a sweep clamps it the same way.
+        railfault::engine::combination_mean_square(cov, out.mean_square[w].len(), terms)
+            .max(0.0)
+            .sqrt()
+    };
+    let (_, sys) = per_wheel(&VehicleParams::default(), [1.0; 4]);
+    let mut plain = (*sys).clone();
+    plain.mirror.clear();
+    let plain = Arc::new(plain);
+    let slight = |index: u64| {
+        let s = TrackSpec {
+            cross_level_ratio: 0.01,
+            ..track_spec(1.5)
+        };
+        Arc::new(track::realization(&s, 41, index))
+    };
+    let jobs: Vec<RunJob> = (0..2)
+        .map(|i| job(&sys, &slight(i), SPEED_KMH, 1000.0, 2.0))
+        .chain((0..2).map(|i| job(&sys, &track(1.5, false, 41, i), SPEED_KMH, 1000.0, 2.0)))
+        .collect();
+    let want = cpu(&jobs);
+    let got = ctx.run(&jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let plain_jobs: Vec<RunJob> = jobs
+        .iter()
+        .map(|j| RunJob {
+            system: plain.clone(),
+            ..j.clone()
+        })
+        .collect();
+    let without = ctx.run(&plain_jobs).unwrap_or_else(|e| panic!("GPU: {e}"));
+    for (name, terms) in features {
+        let (mut worst, mut worst_plain, mut ideal) = (0.0f64, 0.0f64, 0.0f64);
+        for (i, ((g, w), p)) in got.iter().zip(&want).zip(&without).enumerate() {
+            for win in 0..w.mean_square.len() {
+                let b11 = w.mean_square[win][0].sqrt();
+                let (a, b, c) = (
+                    rms_of(g, win, terms),
+                    rms_of(w, win, terms),
+                    rms_of(p, win, terms),
+                );
+                if i < 2 {
+                    assert!(
+                        b > 1e-3 * b11,
+                        "{name}: the rails differ, so it is not zero ({b:e})"
+                    );
+                    let rel = (a / b - 1.0).abs();
+                    assert!(
+                        rel <= RMS_RTOL,
+                        "run {i}, window {win}, {name}: GPU {a:e} vs CPU {b:e} ({rel:.2e} relative)"
+                    );
+                    worst = worst.max(rel);
+                    worst_plain = worst_plain.max((c / b - 1.0).abs());
+                } else {
+                    assert!(
+                        a <= 1e-6 * b11 && b <= 1e-6 * b11,
+                        "run {i}, window {win}, {name} of an idealized vehicle: GPU {a:e}, CPU \
+                         {b:e}, B11 {b11:e}"
+                    );
+                    ideal = ideal.max(c / b11);
+                }
+            }
+        }
+        eprintln!(
+            "{name}: GPU vs CPU f64 at cross-level ratio 0.01: worst {worst:.2e} relative \
+             ({worst_plain:.2e} without the half-sum/difference outputs); identical rails: \
+             without them {ideal:.2e} of B11's RMS"
+        );
+    }
+}
+
+/// Guards the host's back-transform of the window covariance (no GPU needed): the covariance
+/// of the half-sums and half-differences of the mirror pairs, T Σ Tᵀ of a random positive
+/// definite Σ of 14 points, comes back to Σ (to 1e-12), whatever the pairs.
+#[test]
+fn covariance_of_half_sums_and_differences_comes_back_to_the_points() {
+    use nalgebra::DMatrix;
+    let p = 14;
+    let a = DMatrix::from_fn(p, p, |i, j| ((i * p + j) as f64 * 0.731).sin());
+    let sigma = &a * a.transpose() + DMatrix::identity(p, p);
+    for pairs in [vec![], vec![(0, 4), (1, 5), (2, 6), (3, 7)], vec![(13, 2)]] {
+        let t = railfault::gpu::layout::output_rows(&DMatrix::identity(p, p), &pairs);
+        let prime = &t * &sigma * t.transpose();
+        let packed: Vec<f64> = railfault::engine::pairs(p)
+            .map(|(i, j)| prime[(i, j)])
+            .collect();
+        let back = railfault::gpu::layout::points_covariance(&packed, p, &pairs);
+        for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
+            assert!(
+                (back[k] - sigma[(i, j)]).abs() <= 1e-12 * sigma[(i, i)].max(sigma[(j, j)]),
+                "pairs {pairs:?}, ({i}, {j}): {} vs {}",
+                back[k],
+                sigma[(i, j)]
+            );
+        }
+    }
 }
