@@ -311,16 +311,27 @@ fn const_u32(module: &Module, name: &str) -> u32 {
     }
 }
 
-/// Guards the sizes the host allocates by: the step kernel's NB_MAX (state vec4 per slot) and
-/// MAT_MAX (workgroup copy of the blocks), and the node kernel's workgroup size, against
-/// `gpu::layout`.
+/// Guards the sizes the host allocates by: the step kernel's NB_MAX (state vec4 per slot),
+/// PB_MAX and QB_MAX (output and pair blocks) and MAT_MAX (workgroup copy of the blocks: Φ − I,
+/// Γ, C̃ and D̃ of the largest system), the fleet kernel's register arrays at the narrowest
+/// layout (L = 4: 5 blocks, 4 outputs, 30 pairs a lane for 16 outputs), and the node kernel's
+/// workgroup size, against `gpu::layout`.
 #[test]
 fn wgsl_size_constants_match_the_host() {
     let step = module_of(Shader::Step);
+    let (nb, pb, nw) = (layout::NB_MAX as u32, layout::PB_MAX as u32, layout::NW_MAX);
     assert_eq!(const_u32(&step, "NB_MAX") as usize, layout::NB_MAX);
+    assert_eq!(const_u32(&step, "PB_MAX"), pb);
+    assert_eq!(const_u32(&step, "QB_MAX"), layout::QB_MAX);
+    assert_eq!(layout::QB_MAX, layout::pair_blocks(4 * pb));
     assert_eq!(const_u32(&step, "MAT_MAX"), layout::MAT_MAX);
+    assert_eq!(layout::MAT_MAX, nb * nb + nw * nb + pb * nb + nw * pb);
     let fleet = module_of(Shader::Fleet);
     assert_eq!(const_u32(&fleet, "NB_MAX") as usize, layout::NB_MAX);
+    assert_eq!(const_u32(&fleet, "P_MAX"), 4 * pb);
+    assert!(const_u32(&fleet, "KO_MAX") >= (4 * pb).div_ceil(4));
+    assert!(const_u32(&fleet, "KB_MAX") >= layout::NBLK_MAX.div_ceil(4));
+    assert!(const_u32(&fleet, "KP_MAX") >= layout::pair_count(4 * pb).div_ceil(4));
     let nodes = module_of(Shader::TrackNodes);
     assert_eq!(const_u32(&nodes, "K"), layout::NODE_BLOCK);
     let main = nodes
