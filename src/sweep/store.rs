@@ -35,7 +35,8 @@ pub struct Manifest {
     /// versions: none).
     #[serde(default)]
     pub features: Vec<String>,
-    /// Whether covariance.csv is written beside runs.csv (not by the GPU engine yet).
+    /// Whether covariance.csv is written beside runs.csv (by every engine of this version, unless
+    /// told not to; false in folders of earlier GPU sweeps).
     #[serde(default)]
     pub covariance: bool,
     pub configs: u64,
@@ -305,16 +306,18 @@ impl RunsFile {
             }
             if path.exists() && old.covariance != manifest.covariance {
                 let (had, has) = if old.covariance {
-                    ("with", "an engine without it (the GPU engine)")
+                    ("with", "an engine without it")
                 } else {
-                    ("without", "an engine with it")
+                    (
+                        "without",
+                        "an engine with it (every engine of this version has it)",
+                    )
                 };
                 return Err(SweepError::Conflict(format!(
                     "{} was started {had} the window covariance (covariance.csv and the feature \
-                     columns); this resume runs on {has}: resume it with the backend it was \
-                     started on (--backend {})",
+                     columns); this resume runs on {has}, whose rows would not match: run the \
+                     sweep again into another --out folder",
                     dir.display(),
-                    if old.covariance { "cpu" } else { "gpu" }
                 )));
             }
         } else if path.exists() {

@@ -512,3 +512,75 @@ fn covariance_csv_merges_resumes_and_refuses_a_torn_shard() {
     assert_eq!(read(&cpath), read(&one.join(cfile)));
     assert_eq!(read(&res.join("runs.csv")), read(&one.join("runs.csv")));
 }
+
+/// Guards a sweep on an engine without the window covariance (the GPU engine with
+/// `skip_covariance`; here the batched engine with it off): it writes neither covariance.csv
+/// nor the feature columns, refuses a scenario's own `[features]` naming the covariance, and a
+/// folder started with the covariance is refused on resume by it, and the reverse, saying why
+/// (the rows would not match), not merged into wrong rows.
+#[test]
+fn an_engine_without_the_covariance_writes_no_features_and_is_not_mixed_in() {
+    use railfault::engine::batched::BatchedBackend;
+    use railfault::sweep::{run_sweep, Shard, SweepError, SweepOptions};
+    let d = scratch("explorer-no-covariance");
+    let sets = |extra: &[&str]| {
+        let mut s: Vec<String> = [
+            "sweep.realizations=2",
+            "sweep.reductions=[1.0]",
+            "sweep.dampers=[\"c11\"]",
+            "track.length_m=300",
+            "sweep.window_s=0",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        s.extend(extra.iter().map(|s| s.to_string()));
+        railfault::scenario::Scenario::defaults_with(&s).unwrap()
+    };
+    let no_progress = |_: u64, _: u64| {};
+    let (plain_dir, full_dir, own_dir) = (d.join("plain"), d.join("full"), d.join("own"));
+    let opts = |out: &'static str, resume: bool| SweepOptions {
+        out_dir: match out {
+            "plain" => &plain_dir,
+            "full" => &full_dir,
+            _ => &own_dir,
+        },
+        shard: Shard::ALL,
+        resume,
+        progress: &no_progress,
+        inputs: &[],
+    };
+    let plain = BatchedBackend::new().with_covariance(false);
+    let full = BatchedBackend::new();
+    let sc = sets(&[]);
+    run_sweep(&sc, &plain, &opts("plain", false)).unwrap();
+    run_sweep(&sc, &full, &opts("full", false)).unwrap();
+    let head = |dir: &str| {
+        let s = std::fs::read_to_string(d.join(dir).join("runs.csv")).unwrap();
+        s.lines().next().unwrap().to_string()
+    };
+    assert!(head("plain").ends_with(",C1,C2"), "{}", head("plain"));
+    assert!(head("full").ends_with(",carbody_pitch"), "{}", head("full"));
+    assert!(!d
+        .join("plain")
+        .join(railfault::runs_csv::COVARIANCE_FILE)
+        .exists());
+    assert!(d
+        .join("full")
+        .join(railfault::runs_csv::COVARIANCE_FILE)
+        .exists());
+
+    let own = sets(&["features.zz=B11 - B12"]);
+    let e = run_sweep(&own, &plain, &opts("own", false)).unwrap_err();
+    assert!(
+        matches!(&e, SweepError::Conflict(m) if m.contains("window covariance")),
+        "{e}"
+    );
+    for (dir, engine) in [("full", &plain), ("plain", &full)] {
+        let e = run_sweep(&sc, engine, &opts(dir, true)).unwrap_err();
+        assert!(
+            matches!(&e, SweepError::Conflict(m) if m.contains("would not match")),
+            "{dir}: {e}"
+        );
+    }
+}

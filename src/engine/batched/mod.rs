@@ -391,4 +391,9 @@ impl Backend for BatchedBackend {
             None => self.run_all(jobs),
         }
     }
+
+    /// Unless made [`with_covariance(false)`](BatchedBackend::with_covariance).
+    fn covariance(&self) -> bool {
+        self.covariance
+    }
 }
