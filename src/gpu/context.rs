@@ -553,7 +553,9 @@ fn plan_subgroups(plan: &Schedule) -> u32 {
     plan.fleet_wg_runs
 }
 
-/// Checks the step counters and turns the Kahan pairs into mean squares.
+/// Checks the step counters and turns the Kahan pairs into mean squares (and covariances), runs
+/// in parallel (a batch of 65,536 14-point runs has ~1.7 million windows); the error reported
+/// is that of the first failing run in job order.
 fn collect_outputs(
     jobs: &[RunJob],
     first_run: usize,
@@ -561,34 +563,38 @@ fn collect_outputs(
     sums: &[u32],
     status: &[u32],
 ) -> Result<Vec<RunOutput>, GpuError> {
-    let mut out = Vec::with_capacity(jobs.len());
-    for (i, job) in jobs.iter().enumerate() {
-        let run = first_run + i;
-        let slot = plan.slot_of_job[i] as usize;
-        let r = plan.runs[slot];
-        let (done, budget_hits) = (status[2 * slot] as u64, status[2 * slot + 1]);
-        let expected = r.eval_end as u64;
-        if budget_hits >> 16 != 0 {
-            return Err(GpuError::SubgroupLayout {
-                run,
-                sizes: format!("{:?}", plan_subgroups(plan)),
-            });
-        }
-        if done != expected || budget_hits != 0 {
-            return Err(GpuError::Truncated {
-                run,
-                done,
-                expected,
-                budget: if budget_hits != 0 {
-                    " and exhausted the software device's loop budget"
-                } else {
-                    ""
-                },
-            });
-        }
-        out.push(window_outputs(job, run, plan.covariance, r, sums)?);
-    }
-    Ok(out)
+    use rayon::prelude::*;
+    let results: Vec<Result<RunOutput, GpuError>> = jobs
+        .par_iter()
+        .enumerate()
+        .map(|(i, job)| {
+            let run = first_run + i;
+            let slot = plan.slot_of_job[i] as usize;
+            let r = plan.runs[slot];
+            let (done, budget_hits) = (status[2 * slot] as u64, status[2 * slot + 1]);
+            let expected = r.eval_end as u64;
+            if budget_hits >> 16 != 0 {
+                return Err(GpuError::SubgroupLayout {
+                    run,
+                    sizes: format!("{:?}", plan_subgroups(plan)),
+                });
+            }
+            if done != expected || budget_hits != 0 {
+                return Err(GpuError::Truncated {
+                    run,
+                    done,
+                    expected,
+                    budget: if budget_hits != 0 {
+                        " and exhausted the software device's loop budget"
+                    } else {
+                        ""
+                    },
+                });
+            }
+            window_outputs(job, run, plan.covariance, r, sums)
+        })
+        .collect();
+    results.into_iter().collect()
 }
 
 /// One run's mean squares and, where the kernel accumulated them, its window covariance from
@@ -613,6 +619,7 @@ fn window_outputs(
     let inv = 1.0 / r.window_steps as f64;
     let n_pairs = p * (p - 1) / 2;
     let pairs = super::layout::output_pairs(&job.system, covariance);
+    let basis = (!pairs.is_empty()).then(|| super::layout::PointsBasis::new(p, pairs));
     let mut mean_square = Vec::with_capacity(r.n_windows as usize);
     let mut cov_rows = Vec::with_capacity(if covariance { r.n_windows as usize } else { 0 });
     for w in 0..r.n_windows as usize {
@@ -652,7 +659,10 @@ fn window_outputs(
                 }
             }
             // The kernels' outputs are the mirror pairs' half-sums and half-differences.
-            let cov = super::layout::points_covariance(&cov, p, pairs);
+            let cov = match &basis {
+                Some(b) => b.covariance(&cov),
+                None => cov,
+            };
             for (q, v) in row.iter_mut().enumerate() {
                 *v = cov[crate::engine::pair_index(p, q, q)];
             }

@@ -261,27 +261,45 @@ pub fn output_rows(m: &DMatrix<f64>, pairs: &[(usize, usize)]) -> DMatrix<f64> {
 /// every mirror pair, so `E[y_i y_j]` is a sum of at most four entries of the outputs'
 /// covariance, in f64.
 pub fn points_covariance(cov: &[f64], p: usize, pairs: &[(usize, usize)]) -> Vec<f64> {
-    if pairs.is_empty() {
-        return cov.to_vec();
+    PointsBasis::new(p, pairs).covariance(cov)
+}
+
+/// [`points_covariance`] for many windows of one system: each point y_i as its one or two
+/// terms ± y'_a, found once.
+pub struct PointsBasis {
+    p: usize,
+    /// Per point: (output, coefficient), one or two.
+    terms: Vec<[(usize, f64); 2]>,
+}
+
+impl PointsBasis {
+    pub fn new(p: usize, pairs: &[(usize, usize)]) -> Self {
+        let mut terms: Vec<[(usize, f64); 2]> = (0..p).map(|i| [(i, 1.0), (i, 0.0)]).collect();
+        for &(l, r) in pairs {
+            terms[l] = [(l, 1.0), (r, 1.0)];
+            terms[r] = [(l, 1.0), (r, -1.0)];
+        }
+        Self { p, terms }
     }
-    // y_i as Σ coefficient · y'_a.
-    let mut terms: Vec<Vec<(usize, f64)>> = (0..p).map(|i| vec![(i, 1.0)]).collect();
-    for &(l, r) in pairs {
-        terms[l] = vec![(l, 1.0), (r, 1.0)];
-        terms[r] = vec![(l, 1.0), (r, -1.0)];
-    }
-    let at = |a: usize, b: usize| cov[crate::engine::pair_index(p, a.min(b), a.max(b))];
-    crate::engine::pairs(p)
-        .map(|(i, j)| {
-            let mut v = 0.0;
-            for &(a, ca) in &terms[i] {
-                for &(b, cb) in &terms[j] {
-                    v += ca * cb * at(a, b);
+
+    /// The points' packed covariance from the outputs'.
+    pub fn covariance(&self, cov: &[f64]) -> Vec<f64> {
+        let p = self.p;
+        let at = |a: usize, b: usize| cov[crate::engine::pair_index(p, a.min(b), a.max(b))];
+        crate::engine::pairs(p)
+            .map(|(i, j)| {
+                let mut v = 0.0;
+                for &(a, ca) in &self.terms[i] {
+                    for &(b, cb) in &self.terms[j] {
+                        if ca != 0.0 && cb != 0.0 {
+                            v += ca * cb * at(a, b);
+                        }
+                    }
                 }
-            }
-            v
-        })
-        .collect()
+                v
+            })
+            .collect()
+    }
 }
 
 /// Packs a system into f32 blocks (Φ − I is formed in f64 before rounding), its outputs those
