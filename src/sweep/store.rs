@@ -226,6 +226,14 @@ struct CovFile {
     file: File,
 }
 
+/// One run's text for runs.csv and covariance.csv, and its rows.
+#[derive(Default)]
+struct RunText {
+    runs: String,
+    covariance: String,
+    rows: u64,
+}
+
 /// runs.csv (and covariance.csv) opened for appending, with the folder locked.
 pub struct RunsFile {
     dir: PathBuf,
@@ -439,64 +447,22 @@ impl RunsFile {
         runs: &[PlannedRun],
         outputs: &[RunOutput],
     ) -> Result<(), SweepError> {
+        // Each run's rows formatted in parallel (at GPU speeds formatting is the sweep's
+        // bottleneck: ~90 ns a number, ~260 numbers a 20-DOF run), joined in run order.
+        use rayon::prelude::*;
+        let per_run: Vec<Result<RunText, SweepError>> = runs
+            .par_iter()
+            .zip(outputs.par_iter())
+            .map(|(p_run, out)| self.run_text(factory, p_run, out))
+            .collect();
         let mut buf = String::new();
         let mut cbuf = String::new();
         let mut rows = 0;
-        let p = self.manifest.points.len();
-        for (p_run, out) in runs.iter().zip(outputs) {
-            let damping = factory.configs()[p_run.config]
-                .damping_of(p_run.realization)
-                .as_array();
-            let vehicle = &factory.vehicles()[p_run.draw.vehicle_index as usize];
-            let cov = match (&self.cov, &out.covariance) {
-                (None, _) => None,
-                (Some(_), Some(c)) => Some(c),
-                (Some(_), None) => {
-                    return Err(SweepError::Conflict(
-                        "the engine returned no window covariance for a sweep that writes \
-                         covariance.csv"
-                            .into(),
-                    ))
-                }
-            };
-            for (w, ms) in out.mean_square.iter().enumerate() {
-                let mut rms: Vec<f64> = ms
-                    .iter()
-                    .enumerate()
-                    .map(|(q, v)| vehicle.measured(q, *v).sqrt())
-                    .collect();
-                if let Some(cov) = cov {
-                    let measured = vehicle.measured_covariance(&cov[w]);
-                    // Clamped: where a combination cancels (left minus right of identical
-                    // points) rounding may leave wᵀCw a hair below zero.
-                    rms.extend(self.features.iter().map(|f| {
-                        crate::engine::combination_mean_square(&measured, p, &f.terms)
-                            .max(0.0)
-                            .sqrt()
-                    }));
-                    CovarianceRow {
-                        config: p_run.config as u32,
-                        realization: p_run.realization,
-                        vehicle: p_run.draw.vehicle_index,
-                        window: w as u32,
-                        cov: measured,
-                    }
-                    .write_to(&mut cbuf);
-                }
-                RunRow {
-                    config: p_run.config as u32,
-                    realization: p_run.realization,
-                    vehicle: p_run.draw.vehicle_index,
-                    window: w as u32,
-                    damping,
-                    sigma_mm: p_run.draw.sigma_mm,
-                    speed_kmh: p_run.draw.speed_kmh,
-                    payload_kg: p_run.draw.payload_kg,
-                    rms,
-                }
-                .write_to(&mut buf);
-                rows += 1;
-            }
+        for r in per_run {
+            let t = r?;
+            buf.push_str(&t.runs);
+            cbuf.push_str(&t.covariance);
+            rows += t.rows;
         }
         let before = self.file.stream_position().map_err(io(&self.path))?;
         let cbefore = match &mut self.cov {
@@ -536,6 +502,71 @@ impl RunsFile {
         self.completed += runs.len() as u64;
         self.rows += rows;
         Ok(())
+    }
+
+    /// The runs.csv rows and covariance.csv rows of one run, and how many windows they are.
+    fn run_text(
+        &self,
+        factory: &SweepJobs,
+        p_run: &PlannedRun,
+        out: &RunOutput,
+    ) -> Result<RunText, SweepError> {
+        let mut text = RunText::default();
+        let p = self.manifest.points.len();
+        let damping = factory.configs()[p_run.config]
+            .damping_of(p_run.realization)
+            .as_array();
+        let vehicle = &factory.vehicles()[p_run.draw.vehicle_index as usize];
+        let cov = match (&self.cov, &out.covariance) {
+            (None, _) => None,
+            (Some(_), Some(c)) => Some(c),
+            (Some(_), None) => {
+                return Err(SweepError::Conflict(
+                    "the engine returned no window covariance for a sweep that writes \
+                     covariance.csv"
+                        .into(),
+                ))
+            }
+        };
+        for (w, ms) in out.mean_square.iter().enumerate() {
+            let mut rms: Vec<f64> = ms
+                .iter()
+                .enumerate()
+                .map(|(q, v)| vehicle.measured(q, *v).sqrt())
+                .collect();
+            if let Some(cov) = cov {
+                let measured = vehicle.measured_covariance(&cov[w]);
+                // Clamped: where a combination cancels (left minus right of identical points)
+                // rounding may leave wᵀCw a hair below zero.
+                rms.extend(self.features.iter().map(|f| {
+                    crate::engine::combination_mean_square(&measured, p, &f.terms)
+                        .max(0.0)
+                        .sqrt()
+                }));
+                CovarianceRow {
+                    config: p_run.config as u32,
+                    realization: p_run.realization,
+                    vehicle: p_run.draw.vehicle_index,
+                    window: w as u32,
+                    cov: measured,
+                }
+                .write_to(&mut text.covariance);
+            }
+            RunRow {
+                config: p_run.config as u32,
+                realization: p_run.realization,
+                vehicle: p_run.draw.vehicle_index,
+                window: w as u32,
+                damping,
+                sigma_mm: p_run.draw.sigma_mm,
+                speed_kmh: p_run.draw.speed_kmh,
+                payload_kg: p_run.draw.payload_kg,
+                rms,
+            }
+            .write_to(&mut text.runs);
+            text.rows += 1;
+        }
+        Ok(text)
     }
 
     /// Marks the sweep complete in its manifest (after the last row is on disk).
