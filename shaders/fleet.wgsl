@@ -14,8 +14,9 @@
 // ends with all of y, and keeps output q's Kahan sums of y_q². For the window covariance the
 // cluster shares out the pairs (i, j), i < j < NP (pair k to lane k mod L), each lane keeping
 // the Kahan sums of (y_i − y_j)² of its pairs; the host forms E[y_i y_j] from them in f64
-// (shaders/step.wgsl says why). Finally each lane advances its blocks. L is the same on every adapter that has a subgroup of at least 8 (src/gpu/layout.rs
-// `fleet_lanes`), so a run's arithmetic does not depend on the adapter's subgroup size.
+// (shaders/step.wgsl says why). Finally each lane advances its blocks. L is the same on every
+// adapter that has a subgroup of at least 8 (src/gpu/layout.rs `fleet_lanes`), so a run's
+// arithmetic does not depend on the adapter's subgroup size.
 //
 // Layout assumption: a subgroup is a run of consecutive local invocations, aligned to L (true of
 // every Vulkan implementation for a one-dimensional workgroup, but not promised by the spec); the
@@ -134,7 +135,7 @@ fn main(
     }
 
     // The pairs this lane owns, k = lane + kp·L of the NP(NP − 1)/2 in packed order, as
-    // (i, j) in the low and high half-words (j = 0: none).
+    // (i, j) in the low and high half-words (slots past the last pair are never stored).
     let n_pairs = select(0u, NP * (NP - 1u) / 2u, QB > 0u);
     var pij: array<u32, KP_MAX>;
     for (var kp = 0u; kp < KP; kp++) {
