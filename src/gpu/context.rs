@@ -609,15 +609,12 @@ fn window_outputs(
     sums: &[u32],
 ) -> Result<RunOutput, GpuError> {
     let p = job.system.n_outputs();
-    let pb = p.div_ceil(4);
-    let qb = if covariance {
-        super::layout::pair_blocks(p as u32) as usize
-    } else {
-        0
-    };
-    let ws = 2 * (pb + qb);
+    let class = super::layout::system_class(&job.system)
+        .map_err(|why| GpuError::Unsupported { run, why })?
+        .with_pairs(covariance);
+    let (pb, ws) = (class.pb as usize, class.window_vec4s() as usize);
     let inv = 1.0 / r.window_steps as f64;
-    let n_pairs = p * (p - 1) / 2;
+    let n_pairs = super::layout::pair_count(class.np) as usize;
     let pairs = super::layout::output_pairs(&job.system, covariance);
     let basis = (!pairs.is_empty()).then(|| super::layout::PointsBasis::new(p, pairs));
     let mut mean_square = Vec::with_capacity(r.n_windows as usize);

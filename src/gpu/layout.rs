@@ -259,13 +259,7 @@ pub fn output_rows(m: &DMatrix<f64>, pairs: &[(usize, usize)]) -> DMatrix<f64> {
 /// The packed window covariance of the points (`engine::pairs` order) from that of the
 /// kernels' outputs y' = T y ([`output_rows`]): y_l = y'_l + y'_r and y_r = y'_l − y'_r for
 /// every mirror pair, so `E[y_i y_j]` is a sum of at most four entries of the outputs'
-/// covariance, in f64.
-pub fn points_covariance(cov: &[f64], p: usize, pairs: &[(usize, usize)]) -> Vec<f64> {
-    PointsBasis::new(p, pairs).covariance(cov)
-}
-
-/// [`points_covariance`] for many windows of one system: each point y_i as its one or two
-/// terms ± y'_a, found once.
+/// covariance, in f64. Each point's one or two terms ± y'_a are found once per system.
 pub struct PointsBasis {
     p: usize,
     /// Per point: (output, coefficient), one or two.

@@ -47,7 +47,7 @@
 //!   `E[(y_i − y_j)²]`) / 2 in f64. The outputs of a system's mirror pairs (left and right points,
 //!   [`crate::engine::DiscreteSystem::mirror`]) are their half-sums and half-differences, their
 //!   rows formed in f64, and the host turns the covariance back to the points
-//!   ([`layout::points_covariance`]): a left-minus-right feature never cancels in f32.
+//!   ([`layout::PointsBasis`]): a left-minus-right feature never cancels in f32.
 //! * Batches are limited by [`GpuOptions::max_runs_per_batch`] (65,536 on hardware) and the
 //!   device's buffer limits and split evenly; [`GpuContext::run_batches`] hands over each
 //!   finished batch, so a device error loses only the batch in flight.

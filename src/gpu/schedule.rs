@@ -372,15 +372,10 @@ impl Schedule {
                 let (kernel, class, units) = match modal {
                     Some((class, units)) => (Kernel::Modal, class, units),
                     None => {
-                        let packed: PackedSystem = layout::pack_system(&system, pairs)
-                            .map_err(|why| GpuError::Unsupported { run, why })?;
-                        let class = SystemClass {
-                            nb: packed.nb,
-                            pb: packed.pb,
-                            nw: packed.nw,
-                            np: system.n_outputs() as u32,
-                            qb: 0,
-                        };
+                        let unsupported = |why| GpuError::Unsupported { run, why };
+                        let packed: PackedSystem =
+                            layout::pack_system(&system, pairs).map_err(unsupported)?;
+                        let class = layout::system_class(&system).map_err(unsupported)?;
                         (Kernel::Dense, class, packed.blocks)
                     }
                 };
