@@ -78,19 +78,39 @@ fn assert_cov_close(got: &RunOutput, want: &RunOutput, what: &str) -> f64 {
     );
     assert_eq!(g.len(), w.len(), "{what}: window count");
     let p = got.mean_square[0].len();
+    g.iter()
+        .zip(w)
+        .enumerate()
+        .fold(0.0, |worst, (win, (gw, ww))| {
+            worst.max(assert_packed_cov_close(
+                gw,
+                ww,
+                p,
+                &format!("{what}, window {win}"),
+            ))
+        })
+}
+
+/// One packed covariance (`engine::pairs` order, `p` points) within 2·RMS_RTOL·√(C_ii C_jj) of
+/// `want`'s, entry by entry; returns the worst, in units of √(C_ii C_jj).
+#[track_caller]
+fn assert_packed_cov_close(got: &[f64], want: &[f64], p: usize, what: &str) -> f64 {
+    assert_eq!(
+        railfault::engine::pair_count(p),
+        want.len(),
+        "{what}: entries"
+    );
+    let diag = |a: usize| want[railfault::engine::pair_index(p, a, a)];
     let mut worst = 0.0f64;
-    for (win, (gw, ww)) in g.iter().zip(w).enumerate() {
-        for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
-            let d = |a: usize| ww[railfault::engine::pair_index(p, a, a)];
-            let rel = (gw[k] - ww[k]).abs() / (d(i) * d(j)).sqrt();
-            assert!(
-                rel <= 2.0 * RMS_RTOL,
-                "{what}, window {win}, pair ({i}, {j}): {} vs {} ({rel:.2e} of √(C_ii C_jj))",
-                gw[k],
-                ww[k]
-            );
-            worst = worst.max(rel);
-        }
+    for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
+        let rel = (got[k] - want[k]).abs() / (diag(i) * diag(j)).sqrt();
+        assert!(
+            rel <= 2.0 * RMS_RTOL,
+            "{what}, pair ({i}, {j}): GPU {} vs CPU {} ({rel:.2e} of √(C_ii C_jj))",
+            got[k],
+            want[k]
+        );
+        worst = worst.max(rel);
     }
     worst
 }
@@ -704,19 +724,8 @@ fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
         );
         let (gv, cv) = (parse(gl), parse(cl));
         let p = ((8.0 * cv.len() as f64 + 1.0).sqrt() as usize - 1) / 2;
-        assert_eq!(railfault::engine::pair_count(p), cv.len());
-        let diag = |i: usize| cv[railfault::engine::pair_index(p, i, i)];
-        for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
-            let scale = (diag(i) * diag(j)).sqrt();
-            let rel = (gv[k] - cv[k]).abs() / scale;
-            assert!(
-                rel <= 2.0 * RMS_RTOL,
-                "covariance row {row}, pair ({i}, {j}): GPU {} vs CPU {} ({rel:.2e} of √(C_ii C_jj))",
-                gv[k],
-                cv[k]
-            );
-            worst = worst.max(rel);
-        }
+        let what = format!("covariance row {row}");
+        worst = worst.max(assert_packed_cov_close(&gv, &cv, p, &what));
     }
     eprintln!("{what} GPU vs CPU: worst covariance difference {worst:.2e} of √(C_ii C_jj)");
     Some(g.len() - 1)
@@ -1331,7 +1340,7 @@ fn covariance_of_half_sums_and_differences_comes_back_to_the_points() {
         let packed: Vec<f64> = railfault::engine::pairs(p)
             .map(|(i, j)| prime[(i, j)])
             .collect();
-        let back = railfault::gpu::layout::points_covariance(&packed, p, &pairs);
+        let back = railfault::gpu::layout::PointsBasis::new(p, &pairs).covariance(&packed);
         for (k, (i, j)) in railfault::engine::pairs(p).enumerate() {
             assert!(
                 (back[k] - sigma[(i, j)]).abs() <= 1e-12 * sigma[(i, i)].max(sigma[(j, j)]),
