@@ -1023,14 +1023,15 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
                     u16::MAX as u32,
                 )?;
                 let sys = &jobs[0].system;
-                let cov = ctx.kernel_layout().covariance;
-                flops[i] = match (plan.kernel_of_job[0], lanes) {
+                // The kernel's own flops, and its lanes per run (None: one invocation a run).
+                let (step, per_run) = match (plan.kernel_of_job[0], lanes) {
                     (crate::gpu::schedule::Kernel::Modal, Some(l)) => {
-                        fleet_kernel_flops(sys, l)
-                            + if cov { pair_flops(sys, Some(l)) } else { 0.0 }
+                        (fleet_kernel_flops(sys, l), Some(l))
                     }
-                    _ => dense_kernel_flops(sys) + if cov { pair_flops(sys, None) } else { 0.0 },
+                    _ => (dense_kernel_flops(sys), None),
                 };
+                let pairs = ctx.kernel_layout().covariance;
+                flops[i] = step + if pairs { pair_flops(sys, per_run) } else { 0.0 };
             }
         }
     }
