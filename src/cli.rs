@@ -94,6 +94,8 @@ pub enum Command {
         /// missing.
         #[arg(long)]
         allow_partial: bool,
+        #[command(flatten)]
+        targets: TargetArgs,
     },
     /// Which sensors to buy: every set of up to K sensors, its detectors fitted on training
     /// units and scored held out (smallest detectable loss per damper, isolation), the best set
@@ -152,6 +154,8 @@ pub enum Command {
         resume: bool,
         #[arg(long, short)]
         quiet: bool,
+        #[command(flatten)]
+        targets: TargetArgs,
     },
     /// Exports the discrete matrices and the track inputs of N runs (for the peer benchmarks).
     Export {
@@ -181,6 +185,30 @@ pub enum Command {
         #[arg(long)]
         gpu_only: bool,
     },
+}
+
+/// What the detectors are calibrated for.
+#[derive(Args, Debug, Clone)]
+pub struct TargetArgs {
+    /// Target false-alarm rate of every detector and of the monitor on vehicles the study never
+    /// saw, as a fraction (0.05 = 5 %; 0 < pfa <= 0.5); written into detector.json.
+    #[arg(long, default_value_t = 0.05)]
+    pub pfa: f64,
+    /// Usable 20 s windows a vehicle records per day: the duty behind the report's false alarms
+    /// per vehicle per year and days to the first alarm.
+    #[arg(long, default_value_t = 24.0)]
+    pub windows_per_day: f64,
+}
+
+impl TargetArgs {
+    fn targets(&self) -> anyhow::Result<crate::detect::Targets> {
+        let t = crate::detect::Targets {
+            pfa: self.pfa,
+            windows_per_day: self.windows_per_day,
+        };
+        t.validate()?;
+        Ok(t)
+    }
 }
 
 /// Options shared by most commands.
@@ -409,7 +437,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             runs,
             out,
             allow_partial,
-        } => commands::roc::run(&runs, &out, allow_partial),
+            targets,
+        } => commands::roc::run(&runs, &out, allow_partial, &targets.targets()?),
         Command::Merge { inputs, out } => commands::merge::run(&inputs, &out),
         Command::Explore {
             runs,
@@ -437,6 +466,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             backend: b,
             resume,
             quiet,
+            targets,
         } => commands::study::run(
             &scenario(&common, true, STUDY_TOML)?,
             &out,
@@ -444,6 +474,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             resume,
             quiet,
             &inputs(&common),
+            &targets.targets()?,
         ),
         Command::Export { common, runs, out } => {
             commands::export::run(&scenario(&common, false, "")?, runs, &out)

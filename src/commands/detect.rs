@@ -8,7 +8,12 @@ use crate::detect::{self, Mode};
 use crate::files::OutputSet;
 
 /// The files `detect` writes.
-pub const FILES: [&str; 3] = ["alarms.csv", "vehicles_alarms.csv", "achieved.csv"];
+pub const FILES: [&str; 4] = [
+    "alarms.csv",
+    "vehicles_alarms.csv",
+    "achieved.csv",
+    "transfer.csv",
+];
 
 /// Applies `detector` in `mode` to `runs`, writing [`FILES`] into `out` as one set.
 pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Result<()> {
@@ -91,6 +96,29 @@ pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Resu
     set.write("alarms.csv", a.as_bytes())?;
     set.write("vehicles_alarms.csv", v.as_bytes())?;
     set.write("achieved.csv", s.as_bytes())?;
+    // The transfer check: the healthy rate against its prediction interval for data this size.
+    let mut t = String::from(
+        "mode,pfa_target,achieved,prediction_lo,prediction_hi,inside,vehicles,sections,windows\n",
+    );
+    if let (Some(tr), Some(h)) = (
+        &applied.transfer,
+        applied.achieved.iter().find(|x| x.label == "healthy"),
+    ) {
+        let _ = writeln!(
+            t,
+            "{},{},{},{},{},{},{},{},{}",
+            mode.key(),
+            file.pfa_target,
+            h.rate.value,
+            tr.lo,
+            tr.hi,
+            tr.inside,
+            tr.vehicles,
+            tr.sections,
+            tr.windows
+        );
+    }
+    set.write("transfer.csv", t.as_bytes())?;
     set.commit()?;
     let scored = applied.rows.iter().filter(|r| r.is_some()).count();
     let alarms = applied.rows.iter().flatten().filter(|r| r.alarm).count();
@@ -115,13 +143,35 @@ pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Resu
             fmt(&h.rate),
             fmt(&m.monitor_pfa)
         );
-        if let Some((inside, lo, hi)) = applied.transfer {
+        if let Some(t) = &applied.transfer {
             eprintln!(
-                "  {} the 95 % prediction interval {:.1}–{:.1} % for a study of this size",
-                if inside { "inside" } else { "OUTSIDE" },
-                100.0 * lo,
-                100.0 * hi
+                "  {} the 95 % prediction interval {:.1}–{:.1} % for {} vehicles × {:.1} \
+                 sections × {:.1} windows (from the training study's held-out alarms)",
+                if t.inside { "inside" } else { "OUTSIDE" },
+                100.0 * t.lo,
+                100.0 * t.hi,
+                t.vehicles,
+                t.sections,
+                t.windows
             );
+        }
+        let top: Vec<String> = applied
+            .vehicles
+            .iter()
+            .take(3)
+            .filter(|v| v.alarms > 0)
+            .map(|v| {
+                format!(
+                    "vehicle {} ({} of {} healthy rows, {:.0} % of the alarms)",
+                    v.vehicle,
+                    v.alarms,
+                    v.rows,
+                    100.0 * v.share
+                )
+            })
+            .collect();
+        if !top.is_empty() {
+            eprintln!("  most false alarms: {}", top.join(", "));
         }
     }
     Ok(())

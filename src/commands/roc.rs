@@ -6,17 +6,29 @@ use crate::detect;
 use crate::files::OutputSet;
 use crate::report::study::{write_report, StudyContext};
 
+/// What an analysis writes and for which targets.
+pub struct Analysis<'a> {
+    /// The command whose output folder it is (`roc` or `study`).
+    pub kind: &'a str,
+    /// The study's context for its report (none for `roc`).
+    pub ctx: Option<&'a StudyContext>,
+    /// Entries of the output folder the set keeps (a study's sweeps).
+    pub keep: &'a [&'a str],
+    /// Further inputs the output folder must not hold.
+    pub other_inputs: &'a [&'a Path],
+    pub targets: detect::Targets,
+}
+
 /// Analyses `runs` into the folder `out`, replaced as a set; refuses an incomplete sweep unless
 /// `allow_partial` (then says what is missing). Returns the headline summary.
 pub fn analyse(
     runs: &Path,
     out: &Path,
     allow_partial: bool,
-    kind: &str,
-    ctx: Option<&StudyContext>,
-    keep: &[&str],
-    other_inputs: &[&Path],
+    a: &Analysis,
 ) -> anyhow::Result<String> {
+    let (kind, ctx, keep, other_inputs, targets) =
+        (a.kind, a.ctx, a.keep, a.other_inputs, &a.targets);
     if let Some(missing) = crate::sweep::missing(runs)? {
         if !allow_partial {
             anyhow::bail!(
@@ -31,7 +43,7 @@ pub fn analyse(
         );
     }
     let full = detect::read_runs(runs)?;
-    let (table, res) = detect::analyze_paper_points(&full)?;
+    let (table, res) = detect::analyze_paper_points(&full, targets)?;
     let mut inputs = vec![runs];
     inputs.extend_from_slice(other_inputs);
     let set = OutputSet::begin(out, kind, &inputs, keep)?;
@@ -46,9 +58,21 @@ pub fn analyse(
     Ok(headline)
 }
 
-/// `railfault roc --runs FILE --out DIR [--allow-partial]`.
-pub fn run(runs: &Path, out: &Path, allow_partial: bool) -> anyhow::Result<()> {
-    let headline = analyse(runs, out, allow_partial, "roc", None, &[], &[])?;
+/// `railfault roc --runs FILE --out DIR [--allow-partial] [--pfa P]`.
+pub fn run(
+    runs: &Path,
+    out: &Path,
+    allow_partial: bool,
+    targets: &detect::Targets,
+) -> anyhow::Result<()> {
+    let a = Analysis {
+        kind: "roc",
+        ctx: None,
+        keep: &[],
+        other_inputs: &[],
+        targets: *targets,
+    };
+    let headline = analyse(runs, out, allow_partial, &a)?;
     eprintln!("{headline}");
     Ok(())
 }

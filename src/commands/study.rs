@@ -47,6 +47,7 @@ pub fn run(
     resume: bool,
     quiet: bool,
     inputs: &[&Path],
+    targets: &crate::detect::Targets,
 ) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let keep = ["sweep", IDEAL_SWEEP, crate::files::LOCK_FILE];
@@ -70,7 +71,7 @@ pub fn run(
         }
         let s = study_sweep(&isc, &out.join(IDEAL_SWEEP), b, resume, quiet, inputs, own)?;
         let table = crate::detect::read_runs(&s.runs_csv)?;
-        let (_, res) = crate::detect::analyze_paper_points(&table)?;
+        let (_, res) = crate::detect::analyze_paper_points(&table, targets)?;
         Some(IdealRun {
             results: res,
             runs: s.runs,
@@ -83,6 +84,7 @@ pub fn run(
     let opts = crate::detect::explore::ExploreOptions {
         max_sensors: STUDY_MAX_SENSORS,
         replicates: STUDY_EXPLORE_REPLICATES,
+        pfa: targets.pfa,
         ..Default::default()
     };
     let exploration = match super::explore::exploration(&table, &summary.runs_csv, &opts) {
@@ -100,15 +102,14 @@ pub fn run(
         ideal,
         exploration,
     };
-    let headline = super::roc::analyse(
-        &summary.runs_csv,
-        out,
-        false,
-        "study",
-        Some(&ctx),
-        &keep,
-        inputs,
-    )?;
+    let analysis = super::roc::Analysis {
+        kind: "study",
+        ctx: Some(&ctx),
+        keep: &keep,
+        other_inputs: inputs,
+        targets: *targets,
+    };
+    let headline = super::roc::analyse(&summary.runs_csv, out, false, &analysis)?;
     if !quiet {
         eprintln!("{headline}");
         eprintln!(

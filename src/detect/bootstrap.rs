@@ -18,6 +18,34 @@ const T975: [f64; 9] = [
 /// Fewer units than this on a side: the interval is estimate ± t × bootstrap SE.
 pub(crate) const FEW_UNITS: usize = 10;
 
+/// [`interval_of`] for a probability: with fewer than [`FEW_UNITS`] units the t interval is formed
+/// on the logit scale (replicates clamped to [0.5/n, 1 − 0.5/n] of their own value range so that
+/// 0 and 1 stay finite) and mapped back, so it lies in [0, 1]; the percentile interval does
+/// already.
+pub(crate) fn probability_interval_of(value: f64, mut v: Vec<f64>, g: usize) -> Interval {
+    v.retain(|x| !x.is_nan());
+    if g >= FEW_UNITS || v.len() < 2 || !value.is_finite() {
+        return interval_of(value, v, g);
+    }
+    let eps = 0.5 / v.len() as f64;
+    let logit = |p: f64| {
+        let p = p.clamp(eps, 1.0 - eps);
+        (p / (1.0 - p)).ln()
+    };
+    let l: Vec<f64> = v.iter().map(|&x| logit(x)).collect();
+    let n = l.len() as f64;
+    let m = l.iter().sum::<f64>() / n;
+    let se = (l.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let t = T975[(g.max(2) - 2).min(8)];
+    let back = |z: f64| 1.0 / (1.0 + (-z).exp());
+    let c = logit(value);
+    Interval {
+        value,
+        lo: back(c - t * se).min(value),
+        hi: back(c + t * se).max(value),
+    }
+}
+
 /// The 95 % interval of `value` from replicate values `v` (NaNs dropped) with `g` units: the
 /// percentile interval, or estimate ± t(g − 1) × SE with fewer than [`FEW_UNITS`] units.
 pub(crate) fn interval_of(value: f64, mut v: Vec<f64>, g: usize) -> Interval {
@@ -130,7 +158,7 @@ impl Bootstrap {
         let ones = vec![1u32; self.weights.first().map_or(0, Vec::len)];
         let value = stat(&ones);
         let v = self.weights.iter().map(|w| stat(w)).collect();
-        interval_of(value, v, self.units)
+        probability_interval_of(value, v, self.units)
     }
 
     /// The method line for these replicates.
@@ -167,7 +195,7 @@ pub(crate) fn clustered_rate(clusters: &[Vec<bool>], replicates: usize, seed: u6
             rate(&w)
         })
         .collect();
-    interval_of(value, v, clusters.len())
+    probability_interval_of(value, v, clusters.len())
 }
 
 /// A score and the cluster of its row.

@@ -15,14 +15,32 @@ use std::collections::BTreeMap;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
+use super::calibrate::{calibrated_threshold, t_quantile, Components};
 use super::features::ln_rms;
 use super::heldout::{resample, section_baselines};
 use super::{ConfigKind, DetectError, HeldOut, Interval, Mode, RunTable, ScoreDef};
 
 /// The `format` tag of detector.json.
 pub const FORMAT: &str = "railfault-detector";
-/// Its layout version.
-pub const VERSION: u32 = 1;
+/// Its layout version (2: calibrated thresholds recomputed from variance components).
+pub const VERSION: u32 = 2;
+
+/// JSON has no NaN or infinity: a non-finite number is `null`, read back as NaN.
+mod real_json {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
 
 /// One damper's detector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -35,10 +53,19 @@ pub struct DamperDetector {
     pub score: ScoreDef,
     /// +1: higher = fault.
     pub direction: f64,
-    /// Alarm alone: direction × score > threshold (set for `pfa_target`).
+    /// Standardisation of direction × score: z = (score − center) / scale.
+    pub center: f64,
+    pub scale: f64,
+    /// Variance components of the out-of-fold standardised healthy scores, from which every
+    /// threshold is computed (docs/design.md §8).
+    pub components: Components,
+    /// The thresholds alone and in the monitor for `baseline_sections` other sections
+    /// (informative: `detect` recomputes them for each row's own history).
+    #[serde(with = "real_json")]
     pub threshold: f64,
-    /// Alarm in the monitor: direction × score > monitor_threshold.
+    #[serde(with = "real_json")]
     pub monitor_threshold: f64,
+    pub baseline_sections: usize,
 }
 
 /// One monitoring mode: its detectors and the held-out false-alarm rate it was measured at.
@@ -47,12 +74,18 @@ pub struct ModeDetector {
     pub mode: Mode,
     /// What is subtracted from each row's ln RMS before scoring.
     pub baseline_rule: String,
+    /// How the thresholds were calibrated.
+    pub calibration_rule: String,
     pub detectors: Vec<DamperDetector>,
+    /// Per-detector content of the monitor (any detector alarms).
+    pub monitor_content: f64,
     /// The monitor's held-out false-alarm rate on the training study, with its interval.
     #[serde(with = "interval_json")]
     pub monitor_pfa: Interval,
-    /// Its held-out healthy samples (to size a prediction interval).
+    /// Its held-out healthy samples.
     pub monitor_pfa_n: usize,
+    /// Variance components of the held-out monitor alarms (sizes the transfer check).
+    pub monitor_alarm: Option<Components>,
 }
 
 /// JSON has no NaN: an absent interval end is `null`.
@@ -62,7 +95,7 @@ mod interval_json {
 
     #[derive(Serialize, Deserialize)]
     struct Json {
-        value: f64,
+        value: Option<f64>,
         lo: Option<f64>,
         hi: Option<f64>,
     }
@@ -70,7 +103,7 @@ mod interval_json {
     pub fn serialize<S: Serializer>(x: &Interval, s: S) -> Result<S::Ok, S::Error> {
         let f = |v: f64| v.is_finite().then_some(v);
         Json {
-            value: x.value,
+            value: f(x.value),
             lo: f(x.lo),
             hi: f(x.hi),
         }
@@ -80,7 +113,7 @@ mod interval_json {
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Interval, D::Error> {
         let j = Json::deserialize(d)?;
         Ok(Interval {
-            value: j.value,
+            value: j.value.unwrap_or(f64::NAN),
             lo: j.lo.unwrap_or(f64::NAN),
             hi: j.hi.unwrap_or(f64::NAN),
         })
@@ -95,8 +128,10 @@ pub struct DetectorFile {
     pub railfault_version: String,
     /// The points the scores read, in index order.
     pub points: Vec<String>,
-    /// The false-alarm rate the thresholds were set for.
+    /// The false-alarm rate the thresholds were set for (a fraction).
     pub pfa_target: f64,
+    /// The confidence of the fleet threshold's bound.
+    pub confidence: f64,
     /// How it was trained: unit, units, healthy samples.
     pub trained_on: String,
     pub modes: Vec<ModeDetector>,
@@ -111,6 +146,7 @@ impl DetectorFile {
             railfault_version: env!("CARGO_PKG_VERSION").into(),
             points: points.to_vec(),
             pfa_target: h.options.pfa,
+            confidence: h.confidence,
             trained_on: format!(
                 "{} training {}s ({} healthy samples); held-out figures on {} others",
                 h.units_train, h.unit, h.healthy_train, h.units_test
@@ -127,6 +163,7 @@ impl DetectorFile {
                                            sections"
                             .into(),
                     },
+                    calibration_rule: m.mode.rule().into(),
                     detectors: m
                         .detectors
                         .iter()
@@ -135,12 +172,18 @@ impl DetectorFile {
                             feature: d.feature.clone(),
                             score: d.score.clone(),
                             direction: d.direction,
+                            center: d.center,
+                            scale: d.scale,
+                            components: d.components.clone(),
                             threshold: d.threshold,
                             monitor_threshold: d.monitor_threshold,
+                            baseline_sections: d.baseline_sections,
                         })
                         .collect(),
+                    monitor_content: m.monitor_content,
                     monitor_pfa: m.monitor_pfa,
                     monitor_pfa_n: h.healthy_test,
+                    monitor_alarm: m.monitor_alarm.clone(),
                 })
                 .collect(),
         }
@@ -152,33 +195,53 @@ impl DetectorFile {
             .map_err(|e| format!("{origin}: not a detector.json: {e}"))?;
         if f.format != FORMAT || f.version != VERSION {
             return Err(format!(
-                "{origin}: format {:?} version {} (expected {FORMAT:?} version {VERSION})",
+                "{origin}: format {:?} version {} (expected {FORMAT:?} version {VERSION}; \
+                 refit it with `railfault roc`)",
                 f.format, f.version
+            ));
+        }
+        if !(f.pfa_target > 0.0 && f.pfa_target < 1.0) {
+            return Err(format!(
+                "{origin}: pfa_target {} is not a fraction in (0, 1)",
+                f.pfa_target
+            ));
+        }
+        if !(f.confidence > 0.0 && f.confidence < 1.0) {
+            return Err(format!(
+                "{origin}: confidence {} is not a fraction in (0, 1)",
+                f.confidence
             ));
         }
         let np = f.points.len();
         for m in &f.modes {
+            if !(m.monitor_content > 0.0 && m.monitor_content < 1.0) {
+                return Err(format!(
+                    "{origin}: mode {}: monitor_content {} is not a fraction in (0, 1)",
+                    m.mode.key(),
+                    m.monitor_content
+                ));
+            }
             for d in &m.detectors {
-                let ok_idx = |i: usize| i < np;
-                let ok = match &d.score {
-                    ScoreDef::Point { p } => ok_idx(*p),
-                    ScoreDef::Ratio { a, b } | ScoreDef::Fisher { a, b, .. } => {
-                        ok_idx(*a) && ok_idx(*b)
+                let ok = d.score.points().iter().all(|&i| i < np)
+                    && match &d.score {
+                        ScoreDef::Linear { idx, w, .. } => idx.len() == w.len(),
+                        _ => true,
                     }
-                    ScoreDef::Linear { idx, w, c } => {
-                        idx.iter().all(|&i| ok_idx(i))
-                            && idx.len() == w.len()
-                            && w.iter().all(|x| x.is_finite())
-                            && c.is_finite()
-                    }
-                };
+                    && d.score.is_finite();
+                let c = &d.components;
                 let finite = d.direction.abs() == 1.0
-                    && d.threshold.is_finite()
-                    && d.monitor_threshold.is_finite();
+                    && d.center.is_finite()
+                    && d.scale.is_finite()
+                    && d.scale > 0.0
+                    && [c.mean, c.ms_vehicle, c.ms_section, c.ms_window]
+                        .iter()
+                        .all(|v| v.is_finite() && *v >= -1e300)
+                    && c.windows_per_section >= 1.0
+                    && c.sections_per_vehicle >= 1.0;
                 if !ok || !finite || crate::model::Damper::from_name(&d.damper).is_none() {
                     return Err(format!(
                         "{origin}: detector {} of mode {}: point index out of range, direction \
-                         not ±1, non-finite threshold or unknown damper",
+                         not ±1, non-finite coefficient, scale or component, or unknown damper",
                         d.damper,
                         m.mode.key()
                     ));
@@ -187,6 +250,37 @@ impl DetectorFile {
         }
         Ok(f)
     }
+}
+
+/// The 95 % prediction interval of the monitor's false-alarm rate on a new fleet of `vehicles`
+/// vehicles with `sections` sections of `windows` windows each: the training study's held-out
+/// rate ± t(V − 1) × √(its variance + the new fleet's sampling variance), both from the held-out
+/// alarms' variance components (vehicle, section, window); clamped to [0, 1].
+pub fn transfer_interval(
+    m: &ModeDetector,
+    vehicles: usize,
+    sections: f64,
+    windows: f64,
+) -> Option<(f64, f64)> {
+    let c = m.monitor_alarm.as_ref()?;
+    if c.vehicles < 2 || vehicles == 0 || !m.monitor_pfa.value.is_finite() {
+        return None;
+    }
+    let own = c.ms_vehicle / c.vehicles as f64;
+    let new = c
+        .variance(
+            1.0,
+            1.0 / sections.max(1.0),
+            1.0 / (sections * windows).max(1.0),
+        )
+        .value
+        / vehicles as f64;
+    let t = t_quantile(0.975, c.df_vehicle);
+    let half = t * (own + new).sqrt();
+    Some((
+        (m.monitor_pfa.value - half).max(0.0),
+        (m.monitor_pfa.value + half).min(1.0),
+    ))
 }
 
 /// Alarms of one row.
@@ -209,6 +303,29 @@ pub struct Achieved {
     pub rate: Interval,
 }
 
+/// The transfer check of a healthy rate: the rate achieved against the prediction interval of
+/// the training study's held-out rate for data of this size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transfer {
+    pub inside: bool,
+    pub lo: f64,
+    pub hi: f64,
+    /// The size it was computed for: vehicles, sections per vehicle, windows per section.
+    pub vehicles: usize,
+    pub sections: f64,
+    pub windows: f64,
+}
+
+/// One vehicle's monitor alarms on its healthy rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleAlarms {
+    pub vehicle: u32,
+    pub rows: usize,
+    pub alarms: usize,
+    /// Its share of all healthy-row alarms.
+    pub share: f64,
+}
+
 /// The application of one mode to a table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Applied {
@@ -217,12 +334,15 @@ pub struct Applied {
     pub rows: Vec<Option<RowAlarms>>,
     /// Monitor alarm rate on healthy rows (the false-alarm rate) and per fault configuration (Pd).
     pub achieved: Vec<Achieved>,
-    /// Whether the healthy rate lies inside the 95 % prediction interval of the training
-    /// study's held-out rate (both estimates' standard errors combined), with the interval.
-    pub transfer: Option<(bool, f64, f64)>,
+    /// Whether the healthy rate lies inside the 95 % prediction interval for a fleet of this
+    /// size (vehicles, sections, windows).
+    pub transfer: Option<Transfer>,
+    /// Vehicles by their healthy-row alarms, most first.
+    pub vehicles: Vec<VehicleAlarms>,
 }
 
-/// Scores `table` with `file`'s detectors in `mode`.
+/// Scores `table` with `file`'s detectors in `mode`. Thresholds are the detector's calibrated
+/// ones, recomputed per row for its own baseline history in baseline mode.
 pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applied, DetectError> {
     let m = file
         .modes
@@ -257,12 +377,27 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         let baseline_row = |r: usize| table.rows[r].config == 0;
         section_baselines(&x, np, &all, &vehicle, &section, &baseline_row)
     });
+    let bound = mode.bound();
+    let mut memo: BTreeMap<(usize, usize, bool), f64> = BTreeMap::new();
+    let mut threshold = |d: usize, n: usize, monitor: bool| -> f64 {
+        *memo.entry((d, n, monitor)).or_insert_with(|| {
+            let det = &m.detectors[d];
+            let content = if monitor {
+                m.monitor_content
+            } else {
+                1.0 - file.pfa_target
+            };
+            calibrated_threshold(&det.components, bound, det.center, det.scale, content, 1, n)
+        })
+    };
     let rows: Vec<Option<RowAlarms>> = all
         .iter()
         .map(|&r| {
             let mut xr = x[r * np..(r + 1) * np].to_vec();
+            let mut n = 0;
             if let Some(bases) = &bases {
-                let base = bases[r].as_ref()?;
+                let (base, sections) = bases[r].as_ref()?;
+                n = *sections;
                 for (v, b) in xr.iter_mut().zip(base) {
                     *v -= b;
                 }
@@ -272,15 +407,10 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
                 .iter()
                 .map(|d| d.direction * d.score.eval(&xr))
                 .collect();
-            let alarms = scores
-                .iter()
-                .zip(&m.detectors)
-                .map(|(s, d)| *s > d.threshold)
+            let alarms = (0..scores.len())
+                .map(|d| scores[d] > threshold(d, n, false))
                 .collect();
-            let alarm = scores
-                .iter()
-                .zip(&m.detectors)
-                .any(|(s, d)| *s > d.monitor_threshold);
+            let alarm = (0..scores.len()).any(|d| scores[d] > threshold(d, n, true));
             Some(RowAlarms {
                 scores,
                 alarms,
@@ -323,20 +453,62 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
             rate: cluster_rate(table, members, &alarm_of),
         });
     }
-    let transfer = achieved.iter().find(|a| a.label == "healthy").map(|a| {
-        let se = |x: &Interval| (x.hi - x.lo) / (2.0 * 1.96);
-        let s = (se(&a.rate).powi(2) + se(&m.monitor_pfa).powi(2)).sqrt();
-        let (lo, hi) = (
-            m.monitor_pfa.value - 1.96 * s,
-            m.monitor_pfa.value + 1.96 * s,
-        );
-        ((lo..=hi).contains(&a.rate.value), lo.max(0.0), hi.min(1.0))
-    });
+    let healthy = groups.get("healthy").cloned().unwrap_or_default();
+    let mut per_vehicle: BTreeMap<u32, (usize, usize)> = BTreeMap::new();
+    let mut sizes: BTreeMap<u32, BTreeMap<u64, usize>> = BTreeMap::new();
+    for &r in &healthy {
+        let row = &table.rows[r];
+        let e = per_vehicle.entry(row.vehicle).or_default();
+        e.0 += 1;
+        e.1 += usize::from(alarm_of(r));
+        *sizes
+            .entry(row.vehicle)
+            .or_default()
+            .entry(row.realization)
+            .or_default() += 1;
+    }
+    let total_alarms: usize = per_vehicle.values().map(|v| v.1).sum();
+    let mut vehicles: Vec<VehicleAlarms> = per_vehicle
+        .iter()
+        .map(|(&vehicle, &(n, a))| VehicleAlarms {
+            vehicle,
+            rows: n,
+            alarms: a,
+            share: if total_alarms == 0 {
+                0.0
+            } else {
+                a as f64 / total_alarms as f64
+            },
+        })
+        .collect();
+    vehicles.sort_by(|a, b| b.alarms.cmp(&a.alarms).then(a.vehicle.cmp(&b.vehicle)));
+    let harmonic = |v: &mut dyn Iterator<Item = f64>| {
+        let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + 1.0 / x, n + 1));
+        n as f64 / s
+    };
+    let transfer = achieved
+        .iter()
+        .find(|a| a.label == "healthy")
+        .and_then(|a| {
+            let v = sizes.len();
+            let s = harmonic(&mut sizes.values().map(|x| x.len() as f64));
+            let w = harmonic(&mut sizes.values().flat_map(|x| x.values().map(|&n| n as f64)));
+            let (lo, hi) = transfer_interval(m, v, s, w)?;
+            Some(Transfer {
+                inside: (lo..=hi).contains(&a.rate.value),
+                lo,
+                hi,
+                vehicles: v,
+                sections: s,
+                windows: w,
+            })
+        });
     Ok(Applied {
         mode,
         rows,
         achieved,
         transfer,
+        vehicles,
     })
 }
 

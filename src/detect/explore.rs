@@ -9,18 +9,21 @@
 //!
 //! **Nested selection.** Picking the best of hundreds of sets is itself a choice, so it is made
 //! on the training units alone: the held-out analysis of the training half (which splits it
-//! again into an inner training and validation half) gives each set a selection score, the mean
-//! over dampers of its smallest detectable loss (a loss never reached counts as
-//! [`UNREACHED`]); the set with the lowest score per size is the chosen one, and its reported
-//! numbers are those of the outer held-out units, which played no part in the choice.
+//! again into an inner training and validation half) ranks each set by the number of dampers
+//! whose smallest detectable loss it reaches, then by the mean loss over those it reaches, then
+//! by its mean inner AUC at the smallest tested loss ([`RANKING`]); a loss never reached is not
+//! averaged as a number. The first set per size is the chosen one, and its reported numbers are
+//! those of the outer held-out units, which played no part in the choice.
 
 use serde::Serialize;
 
 use super::heldout::training_table;
 use super::{held_out, Damper, HeldOutOptions, Interval, Mode, RunTable};
 
-/// A loss never reached counts as this in a selection score (beyond the tested range).
-pub const UNREACHED: f64 = 1.25;
+/// How sets are ranked, in words (the report quotes it).
+pub const RANKING: &str = "dampers reached (more first), then the mean smallest detectable loss \
+                           over the dampers reached (lower first), then the mean AUC at the \
+                           smallest tested loss (higher first), all on the training units";
 
 /// A column of the table the explorer can use.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -58,11 +61,14 @@ pub struct SetMode {
     pub mode: Mode,
     /// Per damper: the detector's feature and its smallest detectable loss.
     pub min_loss: Vec<(Damper, String, Interval)>,
-    /// Mean over dampers of the smallest detectable loss (not reached = [`UNREACHED`]).
-    pub mean_min_loss: Interval,
-    /// Balanced isolation accuracy (equal priors) over healthy and every damper class.
+    /// Dampers whose smallest detectable loss is reached, and the mean loss over those.
+    pub reached: Interval,
+    pub mean_reached_loss: Interval,
+    /// The monitor's held-out false-alarm rate (the rate the losses are read at).
+    pub monitor_pfa: Interval,
+    /// Accuracy of naming the damper given that the monitor detected the fault.
     pub isolation: Interval,
-    /// Balanced isolation accuracy at the smallest tested loss.
+    /// The same at the smallest tested loss.
     pub isolation_lowest: Option<(f64, Interval)>,
 }
 
@@ -73,8 +79,9 @@ pub struct SetResult {
     pub sensors: Vec<usize>,
     /// The columns the set's detectors could use.
     pub columns: Vec<String>,
-    /// The selection score on the training units (lower is better; NaN where the training
-    /// half could not be split again).
+    /// The selection on the training units: dampers reached (more is better) and the mean loss
+    /// over those (lower is better); NaN where the training half could not be split again.
+    pub selection_reached: f64,
     pub selection_score: f64,
     /// Its tie-breaker (higher is better): the mean over dampers of the inner held-out AUC at
     /// the smallest tested loss, for sets that reach no loss at all.
@@ -97,6 +104,16 @@ pub struct Exploration {
     /// How the intervals were formed.
     pub method: String,
     pub options: ExploreOptions,
+}
+
+/// A total order key of a finite f64.
+fn ordered(x: f64) -> i64 {
+    let b = x.to_bits() as i64;
+    if b < 0 {
+        b ^ i64::MAX
+    } else {
+        b
+    }
 }
 
 /// All subsets of 0..n of size 1..=k, in size then lexicographic order.
@@ -154,6 +171,8 @@ pub fn explore(
                 replicates,
                 seed: 3,
                 set_discriminant: true,
+                feature_table: false,
+                decisions: false,
             },
         )
     };
@@ -197,16 +216,12 @@ pub fn explore(
                 }
             }
         }
-        let score_of = |h: &super::HeldOut, mode: Mode| -> f64 {
-            h.modes
-                .iter()
-                .find(|m| m.mode == mode)
-                .map_or(f64::NAN, |m| m.mean_min_loss.value)
-        };
         let inner = held(&columns_of(&train, &cols), 0);
-        let selection_score = inner
+        let inner_mode = inner
             .as_ref()
-            .map_or(f64::NAN, |h| score_of(h, selection_mode));
+            .and_then(|h| h.modes.iter().find(|m| m.mode == selection_mode));
+        let selection_reached = inner_mode.map_or(f64::NAN, |m| m.reached.value);
+        let selection_score = inner_mode.map_or(f64::NAN, |m| m.mean_reached_loss.value);
         let selection_auc = inner
             .as_ref()
             .and_then(|h| h.modes.iter().find(|m| m.mode == selection_mode))
@@ -231,36 +246,47 @@ pub fn explore(
                     .collect();
                 SetMode {
                     mode: m.mode,
-                    mean_min_loss: m.mean_min_loss,
+                    reached: m.reached,
+                    mean_reached_loss: m.mean_reached_loss,
+                    monitor_pfa: m.monitor_pfa,
                     min_loss,
-                    isolation: m.isolation_overall,
+                    isolation: m.isolation_conditional,
                     isolation_lowest: m
                         .isolation
                         .first()
-                        .map(|l| (l.reduction, l.balanced_accuracy)),
+                        .map(|l| (l.reduction, l.conditional_accuracy)),
                 }
             })
             .collect();
         results.push(SetResult {
             sensors: set.clone(),
             columns: cols.iter().map(|&c| table.points[c].clone()).collect(),
+            selection_reached,
             selection_score,
             selection_auc,
             modes,
         });
     }
+    // Ranking key: more dampers reached, lower mean loss over those, higher AUC (NaN last).
+    let rank = |r: &SetResult| {
+        let key = |x: f64| if x.is_finite() { (0u8, x) } else { (1, 0.0) };
+        let score = key(r.selection_score);
+        let auc = key(-r.selection_auc);
+        (
+            std::cmp::Reverse(r.selection_reached as u64),
+            score.0,
+            ordered(score.1),
+            auc.0,
+            ordered(auc.1),
+        )
+    };
     let best = (1..=opts.max_sensors.min(sensors.len()))
         .map(|k| {
             results
                 .iter()
                 .enumerate()
-                .filter(|(_, r)| r.sensors.len() == k && r.selection_score.is_finite())
-                .min_by(|a, b| {
-                    let key = |r: &SetResult| (r.selection_score, -r.selection_auc.max(0.0));
-                    key(a.1)
-                        .partial_cmp(&key(b.1))
-                        .unwrap_or(std::cmp::Ordering::Equal)
-                })
+                .filter(|(_, r)| r.sensors.len() == k && r.selection_reached.is_finite())
+                .min_by(|a, b| rank(a.1).cmp(&rank(b.1)))
                 .map(|(i, _)| i)
         })
         .collect();
@@ -330,27 +356,28 @@ mod tests {
         let best2 = &e.sets[e.best[1].unwrap()];
         assert_eq!(best2.sensors, vec![0, 1], "{:?}", best2.columns);
         let best1 = &e.sets[e.best[0].unwrap()];
-        let mean = |s: &SetResult| {
+        let mode = |s: &SetResult| {
             s.modes
                 .iter()
                 .find(|m| m.mode == e.selection_mode)
                 .unwrap()
-                .mean_min_loss
+                .clone()
         };
         // The choice is made in the per-vehicle baseline mode (a fleet): B11 − B12 has noise sd
         // 0.042, and the baseline (the mean of the vehicle's 6 healthy rows on its other
-        // sections) adds 1/6 of its variance: sd 0.0458. Pd 0.9 at 5 % needs 0.3 r = (1.645 +
-        // 1.282)·0.0458: r = 0.447. B11 alone keeps the track (sd 0.153): never 0.9 within the
-        // tested range of this 0.3 signature.
+        // sections) adds 1/6 of its variance: sd 0.0458. With that variance known, Pd 0.9 at 5 %
+        // needs 0.3 r = (1.645 + 1.282)·0.0458: r = 0.447, a floor for any calibrated rule; the
+        // baseline rule, estimating each vehicle's spread from its 4 sections, pays with a
+        // higher threshold (t quantiles of few degrees of freedom), so r lies above 0.447 but
+        // well within the tested range. B11 alone keeps the track (sd 0.153): never 0.9 within
+        // the tested range of this 0.3 signature, so it reaches no damper.
         assert_eq!(e.selection_mode, Mode::Baseline);
-        let (m2, m1) = (mean(best2), mean(best1));
-        assert!((m2.value - 0.447).abs() < 0.08, "{m2:?}");
-        assert!(m2.lo <= 0.447 && 0.447 <= m2.hi, "{m2:?}");
-        assert!(m1.value > 0.9, "{m1:?}");
-        assert!(
-            m2.hi < m1.lo,
-            "the pair's interval lies below the single point's"
-        );
+        let (m2, m1) = (mode(best2), mode(best1));
+        assert_eq!(m2.reached.value, 1.0);
+        let loss = m2.mean_reached_loss;
+        assert!(loss.value > 0.447 - 0.03 && loss.value < 0.7, "{loss:?}");
+        assert_eq!(m1.reached.value, 0.0, "{m1:?}");
+        assert!(m1.mean_reached_loss.value.is_nan());
         // A feature needing B11 and B12 is offered to the sets holding both only.
         let mut t2 = t.clone();
         t2.points.push("roll".into());

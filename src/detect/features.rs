@@ -7,7 +7,7 @@
 //! healthy and faulty rows).
 
 use super::bootstrap::{
-    interval_of, sorted_scores, weighted_auc, weighted_tpr_at, Bootstrap, Scored,
+    probability_interval_of, sorted_scores, weighted_auc, weighted_tpr_at, Bootstrap, Scored,
 };
 use super::lda;
 use super::{auc, roc_curve, ConfigSummary, Feature, FeatureResult, RunTable};
@@ -94,7 +94,7 @@ pub(super) fn evaluate(
         let band: Vec<(f64, f64)> = (0..fprs.len())
             .map(|k| {
                 let v: Vec<f64> = per_rep.iter().map(|r| r[k]).collect();
-                let iv = interval_of(at[k], v, boot.units);
+                let iv = probability_interval_of(at[k], v, boot.units);
                 (iv.lo, iv.hi)
             })
             .collect();

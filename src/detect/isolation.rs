@@ -169,7 +169,7 @@ pub(crate) fn isolate(
         .collect();
     let ci = |stat: &dyn Fn(&[Vec<f64>]) -> f64, m: usize| -> Interval {
         let v = replicates.iter().map(|r| stat(&r[m])).collect();
-        super::bootstrap::interval_of(stat(&point[m]), v, boot.units)
+        super::bootstrap::probability_interval_of(stat(&point[m]), v, boot.units)
     };
     let frac_ci = |m: usize| -> Vec<Vec<Interval>> {
         (0..nk)

@@ -57,7 +57,10 @@
 //! the held-out section's balanced accuracy, with equal priors stated, is the one to act on.
 
 pub(crate) mod bootstrap;
+pub mod calibrate;
+pub mod curve;
 mod detector;
+pub mod duty;
 mod error;
 pub mod explore;
 mod features;
@@ -69,29 +72,33 @@ mod paper_rule;
 mod results;
 mod roc;
 mod runs;
+pub mod score;
 
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 
+pub use curve::CURVE_LOSSES;
 pub use detector::{
     apply, Achieved, Applied, DamperDetector, DetectorFile, ModeDetector, RowAlarms,
 };
 pub use error::DetectError;
 use features::{best2, evaluate, ln_rms, plain_features};
 pub use heldout::{
-    held_out, DetectorResult, FeatureScore, HeldOut, HeldOutOptions, Interval, IsolationLevel,
-    LevelResult, Mode, ModeResult, ScoreDef, CURVE_LOSSES,
+    held_out, AggregateDamper, AggregationResult, DetectorResult, FeatureScore, HeldOut,
+    HeldOutOptions, HistoryResult, Interval, IsolationLevel, LevelResult, Mode, ModeResult,
+    AGGREGATE_WINDOWS, HISTORY_SECTIONS,
 };
 pub use isolation::{IsoClass, IsolationResult, ReductionIsolation};
 pub use output::{write_outputs, OUTPUT_FILES};
 use paper_rule::paper_rule;
 pub use results::{
     ConfigSummary, DetectOptions, DetectResults, Feature, FeatureResult, PaperRuleResult,
-    RuleDetection,
+    RuleDetection, Targets,
 };
 pub use roc::{auc, operating_point, roc_curve, OperatingPoint, RocCurve};
 pub use runs::{config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS};
+pub use score::ScoreDef;
 
 fn check_table(table: &RunTable) -> Result<(), DetectError> {
     if table.points.is_empty() {
@@ -277,6 +284,8 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
             replicates: opts.bootstrap_replicates,
             seed: 1,
             set_discriminant: false,
+            feature_table: true,
+            decisions: true,
         },
     );
     if heldout.is_none() {
@@ -322,7 +331,10 @@ pub fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
 /// The analysis of `roc` and `study`: the paper's four instrumented points (one side of the
 /// front bogie) when the table has them, with the paper's rule at the upper limits of Fig. 13's
 /// normal operating areas; returns the table as analysed and its results.
-pub fn analyze_paper_points(full: &RunTable) -> Result<(RunTable, DetectResults), DetectError> {
+pub fn analyze_paper_points(
+    full: &RunTable,
+    targets: &Targets,
+) -> Result<(RunTable, DetectResults), DetectError> {
     let names: Vec<&str> = crate::paper::POINTS
         .iter()
         .flat_map(|p| [p.0, p.1])
@@ -334,6 +346,8 @@ pub fn analyze_paper_points(full: &RunTable) -> Result<(RunTable, DetectResults)
             .iter()
             .filter_map(|p| crate::paper::normal_area(p).map(|(_, hi)| (p.clone(), hi)))
             .collect(),
+        sensitivity_pfa: targets.pfa,
+        windows_per_day: targets.windows_per_day,
         ..DetectOptions::default()
     };
     let res = analyze(&table, &opts)?;

@@ -7,7 +7,7 @@ use std::path::Path;
 use super::{DetectError, DetectResults, FeatureResult};
 
 /// The files [`write_outputs`] writes, in order.
-pub const OUTPUT_FILES: [&str; 11] = [
+pub const OUTPUT_FILES: [&str; 13] = [
     "roc.csv",
     "auc.csv",
     "sensitivity.csv",
@@ -19,6 +19,8 @@ pub const OUTPUT_FILES: [&str; 11] = [
     "heldout_monitor.csv",
     "heldout_isolation.csv",
     "heldout_curve.csv",
+    "heldout_aggregation.csv",
+    "heldout_history.csv",
 ];
 
 /// `value, value_lo, value_hi` of an interval.
@@ -43,11 +45,20 @@ fn heldout_rows(r: &DetectResults) -> Rows {
             "feature",
             "direction",
             "threshold",
+            "pfa_target",
             "reduction",
             "n_test",
             "n_drawn_test",
         ],
-        &["auc", "pd", "monitor_pd", "pfa", "min_loss"],
+        &[
+            "auc",
+            "pd",
+            "monitor_pd",
+            "pfa",
+            "min_loss",
+            "min_loss_isotonic",
+            "monitor_min_loss",
+        ],
     )];
     let Some(h) = &r.heldout else { return rows };
     for m in &h.modes {
@@ -59,11 +70,20 @@ fn heldout_rows(r: &DetectResults) -> Rows {
                     d.feature.clone(),
                     num(d.direction),
                     num(d.threshold),
+                    num(h.options.pfa),
                     num(l.reduction),
                     l.n_test.to_string(),
                     d.n_drawn_test.to_string(),
                 ];
-                for x in [&l.auc, &l.pd, &l.monitor_pd, &d.pfa, &d.min_loss] {
+                for x in [
+                    &l.auc,
+                    &l.pd,
+                    &l.monitor_pd,
+                    &d.pfa,
+                    &d.min_loss,
+                    &d.min_loss_isotonic,
+                    &d.monitor_min_loss,
+                ] {
                     row.extend(iv(x));
                 }
                 rows.push(row);
@@ -73,13 +93,17 @@ fn heldout_rows(r: &DetectResults) -> Rows {
     rows
 }
 
-/// The isotonic Pd curve of each mode's detector per damper, at the reported losses.
+/// The probit Pd curve of each mode's detector per damper, and its isotonic check, at the
+/// reported losses.
 fn heldout_curve_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![header(&["mode", "damper", "feature", "loss"], &["pd"])];
+    let mut rows = vec![header(
+        &["mode", "damper", "feature", "loss"],
+        &["pd", "pd_isotonic"],
+    )];
     let Some(h) = &r.heldout else { return rows };
     for m in &h.modes {
         for d in &m.detectors {
-            for (loss, pd) in &d.curve {
+            for ((loss, pd), (_, iso)) in d.curve.iter().zip(&d.curve_isotonic) {
                 let mut row = vec![
                     m.mode.key().to_string(),
                     d.damper.to_string(),
@@ -87,6 +111,7 @@ fn heldout_curve_rows(r: &DetectResults) -> Rows {
                     num(*loss),
                 ];
                 row.extend(iv(pd));
+                row.extend(iv(iso));
                 rows.push(row);
             }
         }
@@ -100,7 +125,9 @@ fn heldout_monitor_rows(r: &DetectResults) -> Rows {
         &[
             "mode",
             "pfa_target",
-            "per_detector_training_pfa",
+            "monitor_content",
+            "confidence",
+            "folds",
             "unit",
             "units_train",
             "units_test",
@@ -114,7 +141,9 @@ fn heldout_monitor_rows(r: &DetectResults) -> Rows {
         let mut row = vec![
             m.mode.key().to_string(),
             num(h.options.pfa),
-            num(m.monitor_q),
+            num(m.monitor_content),
+            num(h.confidence),
+            h.folds.to_string(),
             h.unit.clone(),
             h.units_train.to_string(),
             h.units_test.to_string(),
@@ -128,23 +157,96 @@ fn heldout_monitor_rows(r: &DetectResults) -> Rows {
     rows
 }
 
-/// Balanced isolation accuracy per mode and level (`overall` and healthy recall last).
+/// Isolation per mode and level: the share detected by the monitor and the accuracy of naming
+/// the damper among those (`overall` pooled over levels; `healthy_recall` the classifier's
+/// healthy class, apart).
 fn heldout_isolation_rows(r: &DetectResults) -> Rows {
-    let mut rows = vec![header(&["mode", "level"], &["balanced_accuracy"])];
+    let mut rows = vec![header(
+        &["mode", "level", "dampers"],
+        &["detected", "conditional_accuracy"],
+    )];
     let Some(h) = &r.heldout else { return rows };
     for m in &h.modes {
+        let nd = m.detectors.len().to_string();
         for l in &m.isolation {
-            let mut row = vec![m.mode.key().to_string(), num(l.reduction)];
-            row.extend(iv(&l.balanced_accuracy));
+            let mut row = vec![m.mode.key().to_string(), num(l.reduction), nd.clone()];
+            row.extend(iv(&l.detected));
+            row.extend(iv(&l.conditional_accuracy));
             rows.push(row);
         }
-        for (name, x) in [
-            ("overall", &m.isolation_overall),
-            ("healthy_recall", &m.healthy_recall),
+        let none = super::Interval {
+            value: f64::NAN,
+            lo: f64::NAN,
+            hi: f64::NAN,
+        };
+        for (name, det, x) in [
+            ("overall", &none, &m.isolation_conditional),
+            ("healthy_recall", &none, &m.healthy_recall),
         ] {
-            let mut row = vec![m.mode.key().to_string(), name.to_string()];
+            let mut row = vec![m.mode.key().to_string(), name.to_string(), nd.clone()];
+            row.extend(iv(det));
             row.extend(iv(x));
             rows.push(row);
+        }
+    }
+    rows
+}
+
+/// Decisions from the mean of N windows: per mode, N, damper and tested level.
+fn heldout_aggregation_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![header(
+        &[
+            "mode",
+            "windows",
+            "healthy_decisions",
+            "damper",
+            "reduction",
+        ],
+        &["monitor_pfa", "pfa", "pd", "monitor_pd", "min_loss"],
+    )];
+    let Some(h) = &r.heldout else { return rows };
+    for m in &h.modes {
+        for a in &m.aggregation {
+            for d in &a.dampers {
+                for (reduction, pd, mpd) in &d.pd {
+                    let mut row = vec![
+                        m.mode.key().to_string(),
+                        a.windows.to_string(),
+                        a.decisions.to_string(),
+                        d.damper.to_string(),
+                        num(*reduction),
+                    ];
+                    for x in [&a.monitor_pfa, &d.pfa, pd, mpd, &d.min_loss] {
+                        row.extend(iv(x));
+                    }
+                    rows.push(row);
+                }
+            }
+        }
+    }
+    rows
+}
+
+/// The per-vehicle baseline from 1, 2, 4 and all other sections (0 = all).
+fn heldout_history_rows(r: &DetectResults) -> Rows {
+    let mut rows = vec![header(
+        &["mode", "baseline_sections", "damper"],
+        &["monitor_pfa", "pfa", "min_loss"],
+    )];
+    let Some(h) = &r.heldout else { return rows };
+    for m in &h.modes {
+        for hist in &m.history {
+            for (damper, pfa, loss) in &hist.dampers {
+                let mut row = vec![
+                    m.mode.key().to_string(),
+                    hist.sections.to_string(),
+                    damper.to_string(),
+                ];
+                for x in [&hist.monitor_pfa, pfa, loss] {
+                    row.extend(iv(x));
+                }
+                rows.push(row);
+            }
         }
     }
     rows
@@ -433,7 +535,7 @@ pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectEr
         path: dir.to_path_buf(),
         source,
     })?;
-    let makers: [fn(&DetectResults) -> Rows; 11] = [
+    let makers: [fn(&DetectResults) -> Rows; 13] = [
         roc_rows,
         auc_rows,
         sensitivity_rows,
@@ -445,6 +547,8 @@ pub fn write_outputs(results: &DetectResults, dir: &Path) -> Result<(), DetectEr
         heldout_monitor_rows,
         heldout_isolation_rows,
         heldout_curve_rows,
+        heldout_aggregation_rows,
+        heldout_history_rows,
     ];
     for (name, make) in OUTPUT_FILES.iter().zip(makers) {
         write_csv(dir, name, &make(results))?;

@@ -19,6 +19,45 @@ pub struct DetectOptions {
     pub paper_limits: Vec<(String, f64)>,
     /// Bootstrap replicates of the held-out analysis's intervals (0: none).
     pub bootstrap_replicates: usize,
+    /// Usable windows a vehicle records per day (the duty of the per-year rates).
+    pub windows_per_day: f64,
+}
+
+/// What a user targets: the false-alarm rate (a fraction) and the duty of the per-year rates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Targets {
+    pub pfa: f64,
+    pub windows_per_day: f64,
+}
+
+impl Default for Targets {
+    fn default() -> Self {
+        Targets {
+            pfa: 0.05,
+            windows_per_day: 24.0,
+        }
+    }
+}
+
+impl Targets {
+    /// Checks both against their ranges (the flags' names in the message).
+    pub fn validate(&self) -> Result<(), DetectError> {
+        if !(self.pfa > 0.0 && self.pfa <= 0.5) {
+            return Err(DetectError::BadOption {
+                name: "pfa",
+                value: self.pfa,
+                expected: "a fraction with 0 < pfa <= 0.5 (0.05 is 5 %)",
+            });
+        }
+        if !(self.windows_per_day > 0.0 && self.windows_per_day <= 10_000.0) {
+            return Err(DetectError::BadOption {
+                name: "windows_per_day",
+                value: self.windows_per_day,
+                expected: "0 < windows per day <= 10000",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for DetectOptions {
@@ -28,6 +67,7 @@ impl Default for DetectOptions {
             sensitivity_pfa: 0.05,
             paper_limits: Vec::new(),
             bootstrap_replicates: 200,
+            windows_per_day: 24.0,
         }
     }
 }
@@ -35,18 +75,11 @@ impl Default for DetectOptions {
 impl DetectOptions {
     /// Check every option's range.
     pub fn validate(&self) -> Result<(), DetectError> {
-        let rate = |name, value: f64| {
-            if (0.0..1.0).contains(&value) {
-                Ok(())
-            } else {
-                Err(DetectError::BadOption {
-                    name,
-                    value,
-                    expected: "0 <= pfa < 1",
-                })
-            }
-        };
-        rate("sensitivity_pfa", self.sensitivity_pfa)?;
+        Targets {
+            pfa: self.sensitivity_pfa,
+            windows_per_day: self.windows_per_day,
+        }
+        .validate()?;
         if !(self.pd_target > 0.0 && self.pd_target <= 1.0) {
             return Err(DetectError::BadOption {
                 name: "pd_target",

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 
 use super::chart::{LegendPosition, LineChart, Series, SeriesStyle};
 use super::heldout::{loss, rate};
-use crate::detect::explore::{Exploration, SetMode, SetResult, UNREACHED};
+use crate::detect::explore::{Exploration, SetMode, SetResult, RANKING};
 use crate::detect::{Interval, Mode};
 
 /// The name of the table.
@@ -31,12 +31,13 @@ fn names(e: &Exploration, s: &SetResult) -> String {
 
 /// One row per set and mode: the set, whether it was chosen for its size (on training units)
 /// or is the reference, each damper's detector and smallest detectable loss, their mean, and
-/// the balanced isolation accuracy, each with its interval.
+/// the conditional isolation accuracy, each with its interval.
 pub fn sensor_sets_csv(e: &Exploration) -> String {
     let mut head = vec![
         "sensors".to_string(),
         "size".into(),
         "columns".into(),
+        "selection_reached".into(),
         "selection_score".into(),
         "selection_auc".into(),
         "chosen".into(),
@@ -49,7 +50,7 @@ pub fn sensor_sets_csv(e: &Exploration) -> String {
             head.push(format!("{d}_min_loss{s}"));
         }
     }
-    for n in ["mean_min_loss", "isolation"] {
+    for n in ["reached", "mean_reached_loss", "monitor_pfa", "isolation"] {
         for s in ["", "_lo", "_hi"] {
             head.push(format!("{n}{s}"));
         }
@@ -66,6 +67,7 @@ pub fn sensor_sets_csv(e: &Exploration) -> String {
                 names(e, s),
                 s.sensors.len().to_string(),
                 s.columns.join(" "),
+                num(s.selection_reached),
                 num(s.selection_score),
                 num(s.selection_auc),
                 e.best.contains(&Some(i)).to_string(),
@@ -81,7 +83,9 @@ pub fn sensor_sets_csv(e: &Exploration) -> String {
                     None => row.extend(std::iter::repeat_n(String::new(), 4)),
                 }
             }
-            row.extend(iv(&m.mean_min_loss));
+            row.extend(iv(&m.reached));
+            row.extend(iv(&m.mean_reached_loss));
+            row.extend(iv(&m.monitor_pfa));
             row.extend(iv(&m.isolation));
             match &m.isolation_lowest {
                 Some((r, x)) => {
@@ -100,55 +104,65 @@ fn mode_of(s: &SetResult, mode: Mode) -> Option<&SetMode> {
     s.modes.iter().find(|m| m.mode == mode)
 }
 
-/// Sensors against the mean smallest detectable loss: every set, the chosen set of each size
-/// with its interval, and the reference set.
+/// Sets per size as points: every set's mean smallest detectable loss over the dampers it
+/// reaches, and the chosen set of each size and the reference with their 95 % intervals as
+/// vertical bars (sets that reach no damper have no mean and are not drawn).
 pub fn pareto_svg(e: &Exploration) -> String {
     let mode = e.selection_mode;
     let y = |s: &SetResult, f: fn(&Interval) -> f64| {
-        mode_of(s, mode).map_or(f64::NAN, |m| f(&m.mean_min_loss).min(UNREACHED) * 100.0)
+        mode_of(s, mode).map_or(f64::NAN, |m| f(&m.mean_reached_loss) * 100.0)
     };
+    // Every set, spread a little within its size so that equal values stay visible.
+    let mut seen = std::collections::BTreeMap::<usize, usize>::new();
     let all: Vec<(f64, f64)> = e
         .sets
         .iter()
-        .map(|s| (s.sensors.len() as f64, y(s, |i| i.value)))
+        .map(|s| {
+            let k = seen.entry(s.sensors.len()).or_default();
+            *k += 1;
+            let jitter = ((*k % 9) as f64 - 4.0) * 0.03;
+            (s.sensors.len() as f64 + jitter, y(s, |i| i.value))
+        })
         .filter(|p| p.1.is_finite())
         .collect();
-    let chosen: Vec<&SetResult> = e.best.iter().flatten().map(|&i| &e.sets[i]).collect();
-    let line = |f: fn(&Interval) -> f64| -> Vec<(f64, f64)> {
-        chosen
-            .iter()
-            .map(|s| (s.sensors.len() as f64, y(s, f)))
-            .filter(|p| p.1.is_finite())
-            .collect()
+    type Points = Vec<(f64, f64)>;
+    let bars = |idx: &[usize], dx: f64| -> (Points, Points) {
+        let mut points = Vec::new();
+        let mut segments = Vec::new();
+        for &i in idx {
+            let s = &e.sets[i];
+            let x = s.sensors.len() as f64 + dx;
+            points.push((x, y(s, |i| i.value)));
+            let (lo, hi) = (y(s, |i| i.lo), y(s, |i| i.hi.min(1.0)));
+            segments.extend([(x, lo), (x, hi), (f64::NAN, f64::NAN)]);
+        }
+        (points, segments)
     };
+    let chosen: Vec<usize> = e.best.iter().flatten().copied().collect();
+    let (cp, cs) = bars(&chosen, 0.15);
     let kmax = e.sets.iter().map(|s| s.sensors.len()).max().unwrap_or(1) as f64;
-    let mut chart = LineChart::new(format!(
-        "Sensors against the mean smallest detectable loss ({}, held out)",
-        mode.label()
-    ))
-    .x_label("sensors in the set")
-    .y_label(format!(
-        "mean smallest detectable loss over dampers [%] (not reached = {:.0} %)",
-        100.0 * UNREACHED
-    ))
-    .x_range(0.5, kmax + 0.5)
-    .y_range(0.0, 100.0 * UNREACHED)
-    .legend(LegendPosition::TopRight)
-    .series(Series::new("every set", all).style(SeriesStyle::Markers))
-    .series(
-        Series::new("chosen on training units", line(|i| i.value)).style(SeriesStyle::LineMarkers),
-    )
-    .series(Series::new("chosen: 95 % lo", line(|i| i.lo)).dashed(true))
-    .series(Series::new("chosen: 95 % hi", line(|i| i.hi)).dashed(true));
+    let mut chart = LineChart::new(format!("Sensor sets ({}, held out)", mode.label()))
+        .x_label("sensors in the set")
+        .y_label("mean smallest loss, dampers reached [%]")
+        .x_range(0.0, kmax + 1.0)
+        .y_range(0.0, 100.0)
+        .legend(LegendPosition::Right)
+        .series(Series::new("every set", all).style(SeriesStyle::Markers))
+        .series(
+            Series::new("chosen on training units", cp)
+                .style(SeriesStyle::Markers)
+                .colour(Some(super::chart::palette(1))),
+        )
+        .series(Series::new("", cs).colour(Some(super::chart::palette(1))));
     if let Some(r) = e.reference {
-        let s = &e.sets[r];
-        chart = chart.series(
-            Series::new(
-                format!("reference: {}", names(e, s)),
-                vec![(s.sensors.len() as f64, y(s, |i| i.value))],
+        let (rp, rs) = bars(&[r], -0.15);
+        chart = chart
+            .series(
+                Series::new(format!("the paper's: {}", names(e, &e.sets[r])), rp)
+                    .style(SeriesStyle::Markers)
+                    .colour(Some(super::chart::palette(2))),
             )
-            .style(SeriesStyle::Markers),
-        );
+            .series(Series::new("", rs).colour(Some(super::chart::palette(2))));
     }
     chart.to_svg()
 }
@@ -162,20 +176,22 @@ pub fn section(md: &mut String, e: &Exploration) {
          alone allows: its best single point, named combination (roll, pitch, twist, \
          differences) or ratio, a two-point and a whole-set discriminant, chosen and thresholded \
          on training units at Pfa {:.0} %, scored on the held-out ones ({}). The best set of each \
-         size is chosen on the training units alone (an inner split of them), so its held-out \
-         numbers are not the best of many draws. Mode: {}. Smallest detectable loss with Pd ≥ \
-         {:.0} %; isolation is the balanced accuracy (equal priors) over healthy and each damper.\n",
+         size is chosen on the training units alone (an inner split of them), ranked by {}, so its \
+         held-out numbers are not the best of many draws. Mode: {}. Smallest detectable loss with \
+         Pd ≥ {:.0} % at the calibrated thresholds; isolation is the accuracy of naming the damper \
+         given that the monitor detected the fault.\n",
         e.options.max_sensors,
         e.sensors.len(),
         e.sensors.join(", "),
         100.0 * e.options.pfa,
         e.method,
+        RANKING,
         e.selection_mode.label(),
         100.0 * e.options.pd_target
     );
     let _ = writeln!(
         md,
-        "| set | sensors | c11 | c12 | c21 | c22 | mean | isolation |\n|---|---|---|---|---|---|---|---|"
+        "| set | sensors | c11 | c12 | c21 | c22 | dampers reached | mean over those | monitor Pfa | isolation |\n|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut rows: Vec<(String, usize)> = e
         .best
@@ -202,18 +218,20 @@ pub fn section(md: &mut String, e: &Exploration) {
         }
         let _ = writeln!(
             line,
-            " {} | {} |",
-            loss(&m.mean_min_loss),
+            " {:.0} | {} | {} | {} |",
+            m.reached.value,
+            loss(&m.mean_reached_loss),
+            rate(&m.monitor_pfa),
             rate(&m.isolation)
         );
         md.push_str(&line);
     }
     let _ = writeln!(
         md,
-        "\nA mean counts a loss never reached as {:.0} %. Where two sets' intervals overlap, the \
-         data do not say which is better. All {} sets, both modes: [{SENSOR_SETS_CSV}]({SENSOR_SETS_CSV}); \
-         figure: [{PARETO_SVG}]({PARETO_SVG}). Larger sets: `railfault explore --max-sensors K`.\n",
-        100.0 * UNREACHED,
+        "\nA loss never reached is not averaged: sets are compared first by the dampers they \
+         reach. Where two sets' intervals overlap, the data do not say which is better. All {} \
+         sets, both modes: [{SENSOR_SETS_CSV}]({SENSOR_SETS_CSV}); figure: \
+         [{PARETO_SVG}]({PARETO_SVG}). Larger sets: `railfault explore --max-sensors K`.\n",
         e.sets.len()
     );
 }

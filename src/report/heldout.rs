@@ -56,14 +56,22 @@ fn lowest(m: &ModeResult) -> Option<f64> {
         .min_by(f64::total_cmp)
 }
 
-/// One mode's table: per damper its detector, held-out Pfa, AUC and Pd at the lowest and at
-/// 50 % loss, and the smallest detectable loss.
-fn mode_table(md: &mut String, m: &ModeResult, pd_target: f64) {
+/// Whether a held-out rate is consistent with the target: the target lies in its interval or
+/// above its estimate.
+fn holds(x: &Interval, target: f64) -> bool {
+    x.value <= target || (x.lo.is_finite() && x.lo <= target)
+}
+
+/// One mode's headline table: per damper its detector, the held-out false-alarm rate it achieved
+/// beside the target, AUC and Pd at the lowest tested loss and at 50 %, and the smallest
+/// detectable loss (probit fit, its isotonic check, and the monitor's).
+fn mode_table(md: &mut String, m: &ModeResult, pfa: f64, pd_target: f64) {
     let low = lowest(m).unwrap_or(0.25);
     let (l, t) = (100.0 * low, 100.0 * pd_target);
     let _ = writeln!(
         md,
-        "| damper | detector (chosen on training units) | held-out Pfa | AUC at {l:.0} % | Pd at {l:.0} % | Pd at 50 % | smallest loss with Pd ≥ {t:.0} % |\n|---|---|---|---|---|---|---|"
+        "| damper | detector (chosen on training units) | held-out Pfa (target {:.0} %) | AUC at {l:.0} % | Pd at {l:.0} % | Pd at 50 % | smallest loss with Pd ≥ {t:.0} % | isotonic check | in the monitor |\n|---|---|---|---|---|---|---|---|---|",
+        100.0 * pfa
     );
     for d in &m.detectors {
         let cell = |r: f64, f: &dyn Fn(&crate::detect::LevelResult) -> String| {
@@ -71,7 +79,7 @@ fn mode_table(md: &mut String, m: &ModeResult, pd_target: f64) {
         };
         let _ = writeln!(
             md,
-            "| {} | {}{} | {} | {} | {} | {} | {} |",
+            "| {} | {}{} | {} | {} | {} | {} | {} | {} | {} |",
             d.damper,
             d.feature,
             if d.direction < 0.0 {
@@ -83,13 +91,15 @@ fn mode_table(md: &mut String, m: &ModeResult, pd_target: f64) {
             cell(low, &|l| value(&l.auc)),
             cell(low, &|l| rate(&l.pd)),
             cell(0.5, &|l| rate(&l.pd)),
-            loss(&d.min_loss)
+            loss(&d.min_loss),
+            loss(&d.min_loss_isotonic),
+            loss(&d.monitor_min_loss)
         );
     }
 }
 
 /// What an engineer can conclude from one mode, worded to hold across the intervals.
-fn conclusions(m: &ModeResult, pd_target: f64) -> Vec<String> {
+fn conclusions(m: &ModeResult, pfa: f64, pd_target: f64) -> Vec<String> {
     let mut out = Vec::new();
     for d in &m.detectors {
         let ml = &d.min_loss;
@@ -117,88 +127,269 @@ fn conclusions(m: &ModeResult, pd_target: f64) -> Vec<String> {
             )
         };
         out.push(s);
+        let (p, i) = (d.min_loss.value, d.min_loss_isotonic.value);
+        if p.is_finite() != i.is_finite() || (p.is_finite() && (p - i).abs() > 0.1) {
+            out.push(format!(
+                "{}: the probit and isotonic fits of Pd against loss cross the target at {} and \
+                 {} — the curve's shape is uncertain there",
+                d.damper,
+                loss(&Interval {
+                    value: p,
+                    lo: f64::NAN,
+                    hi: f64::NAN
+                }),
+                loss(&Interval {
+                    value: i,
+                    lo: f64::NAN,
+                    hi: f64::NAN
+                })
+            ));
+        }
+        if !holds(&d.pfa, pfa) {
+            out.push(format!(
+                "{}: its held-out false-alarm rate {} exceeds the target {:.0} %",
+                d.damper,
+                rate(&d.pfa),
+                100.0 * pfa
+            ));
+        }
     }
     out
 }
 
-/// Writes the held-out section.
-pub fn section(md: &mut String, h: &HeldOut) {
+/// The aggregation table of a mode: per N, the monitor's held-out false-alarm rate and each
+/// damper's smallest detectable loss.
+fn aggregation_table(md: &mut String, m: &ModeResult) {
+    let Some(first) = m.aggregation.first() else {
+        return;
+    };
+    let names: Vec<String> = first.dampers.iter().map(|d| d.damper.to_string()).collect();
+    let _ = writeln!(
+        md,
+        "| windows per decision | held-out healthy decisions | monitor Pfa | {} |\n|---|---|---|{}",
+        names
+            .iter()
+            .map(|n| format!("smallest loss {n}"))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(names.len())
+    );
+    for a in &m.aggregation {
+        let cells: Vec<String> = a.dampers.iter().map(|d| loss(&d.min_loss)).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} |",
+            a.windows,
+            a.decisions,
+            rate(&a.monitor_pfa),
+            cells.join(" | ")
+        );
+    }
+}
+
+/// The history table of the baseline mode.
+fn history_table(md: &mut String, m: &ModeResult) {
+    let Some(first) = m.history.first() else {
+        return;
+    };
+    let names: Vec<String> = first.dampers.iter().map(|d| d.0.to_string()).collect();
+    let _ = writeln!(
+        md,
+        "| baseline sections | monitor Pfa | {} |\n|---|---|{}",
+        names
+            .iter()
+            .map(|n| format!("smallest loss {n}"))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(names.len())
+    );
+    for h in &m.history {
+        let cells: Vec<String> = h.dampers.iter().map(|d| loss(&d.2)).collect();
+        let n = if h.sections == 0 {
+            "all others".to_string()
+        } else {
+            h.sections.to_string()
+        };
+        let _ = writeln!(
+            md,
+            "| {n} | {} | {} |",
+            rate(&h.monitor_pfa),
+            cells.join(" | ")
+        );
+    }
+}
+
+/// The duty table: false alarms per vehicle per year and the delay to the first alarm.
+fn duty_table(md: &mut String, m: &ModeResult, windows_per_day: f64, reduction: f64) {
+    let rows = crate::detect::duty::duty(m, windows_per_day, reduction);
+    let Some(first) = rows.first() else { return };
+    let names: Vec<String> = first.delay_days.iter().map(|d| d.0.to_string()).collect();
+    let _ = writeln!(
+        md,
+        "| windows per decision | decisions per day | monitor false alarms per vehicle per year | {} |\n|---|---|---|{}",
+        names
+            .iter()
+            .map(|n| format!("days to alarm, {n} at {:.0} %", 100.0 * reduction))
+            .collect::<Vec<_>>()
+            .join(" | "),
+        "---|".repeat(names.len())
+    );
+    let num = |x: &Interval| {
+        let f = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.1}")
+            } else {
+                "never".into()
+            }
+        };
+        if x.lo.is_nan() {
+            f(x.value)
+        } else {
+            format!("{} [{}, {}]", f(x.value), f(x.lo), f(x.hi))
+        }
+    };
+    for r in &rows {
+        let cells: Vec<String> = r.delay_days.iter().map(|d| num(&d.1)).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} | {} | {} |",
+            r.windows,
+            r.decisions_per_day,
+            num(&r.false_alarms_per_year),
+            cells.join(" | ")
+        );
+    }
+}
+
+/// Writes the held-out section; `windows_per_day` is the duty the yearly rates assume.
+pub fn section(md: &mut String, h: &HeldOut, windows_per_day: f64) {
+    let pfa = h.options.pfa;
     let _ = writeln!(md, "## Held-out detection with 95 % intervals\n");
     let _ = writeln!(
         md,
         "Every choice — the score of each damper's detector (each point, each ratio, each pair's \
-         Fisher discriminant, in ln RMS), its direction, its threshold at Pfa {pfa}, the joint \
-         calibration of the monitor and the isolation classifier — is made on the training \
-         units; every number below is measured on the held-out units. Units: {unit}s, ranked by \
-         id, even ranks train ({tr}), odd ranks held out ({te}); every configuration of a track \
-         section (all windows) stays on one side ({htr} training and {hte} held-out healthy \
-         samples). Intervals: {method}, redoing every choice in each replicate.\n",
-        pfa = format_args!("{:.0} %", 100.0 * h.options.pfa),
+         Fisher discriminant, in ln RMS), its direction, its threshold, the joint calibration of \
+         the monitor and the isolation classifier — is made on the training units; every number \
+         below is measured on the held-out units. Units: {unit}s, ranked by id, even ranks train \
+         ({tr}), odd ranks held out ({te}); every configuration of a track section (all windows) \
+         stays on one side ({htr} training and {hte} held-out healthy samples). The score is \
+         cross-fitted ({folds} folds by {unit}): each training {unit}'s healthy scores come from \
+         a score fitted without it, and the thresholds are calibrated on those out-of-fold \
+         scores for {unit}s the fit never saw, at a target false-alarm rate of {p} (docs/design.md \
+         §8). Intervals: {method}, redoing every choice in each replicate; they are for the \
+         procedure at this study's size (a new study of the same size would land inside them 95 % \
+         of the time), not for this one fitted detector.\n",
+        p = format_args!("{:.0} %", 100.0 * pfa),
         unit = h.unit,
         tr = h.units_train,
         te = h.units_test,
         htr = h.healthy_train,
         hte = h.healthy_test,
+        folds = h.folds,
         method = h.method
     );
     for m in &h.modes {
         let _ = writeln!(md, "### {}\n", capitalise(m.mode.label()));
         let _ = writeln!(
             md,
-            "{}\n",
+            "{} Thresholds: {}{}.\n",
             match m.mode {
                 Mode::Fleet => "One threshold per detector for every vehicle.",
                 Mode::Baseline =>
                     "Each row's ln RMS minus the mean ln RMS of the same vehicle's healthy runs on \
                      other track sections (its tolerances and sensor gains cancel; the track does \
-                     not), then one threshold per detector.",
+                     not), then one threshold per detector for the number of sections in the \
+                     baseline.",
+            },
+            m.mode.rule(),
+            match m.mode {
+                Mode::Fleet => format!(
+                    ", bounding P(false-alarm rate on a new {} ≤ target) ≥ {:.0} %",
+                    h.unit,
+                    100.0 * h.confidence
+                ),
+                Mode::Baseline => String::new(),
             }
         );
-        mode_table(md, m, h.options.pd_target);
+        mode_table(md, m, pfa, h.options.pd_target);
+        let differs = if holds(&m.monitor_pfa, pfa) {
+            "consistent with the target"
+        } else {
+            "above the target"
+        };
         let _ = writeln!(
             md,
-            "\nThe monitor (the four detectors together, alarm when any alarms), calibrated \
-             jointly on the training units so that together they stay within Pfa {:.0} % (each \
-             then at {:.1} % on the training rows): held-out false-alarm rate **{}**; left at \
-             their own {:.0} % each, the four together would alarm on {} of held-out healthy \
-             samples.\n",
-            100.0 * h.options.pfa,
-            100.0 * m.monitor_q,
+            "\nThe monitor (the detectors together, alarm when any alarms), each detector set at \
+             content {:.2} % so that under their out-of-fold correlation the OR of them stays \
+             within {:.0} %: held-out false-alarm rate **{}** ({differs}); left at their own \
+             thresholds, together they would alarm on {} of held-out healthy samples.\n",
+            100.0 * m.monitor_content,
+            100.0 * pfa,
             rate(&m.monitor_pfa),
-            100.0 * h.options.pfa,
             rate(&m.uncalibrated_pfa)
         );
+        let nd = m.detectors.len().max(1);
         let iso: Vec<String> = m
             .isolation
             .iter()
             .map(|l| {
                 format!(
-                    "{:.0} %: {}",
+                    "{:.0} %: {} of the detected (monitor detects {})",
                     100.0 * l.reduction,
-                    rate(&l.balanced_accuracy)
+                    rate(&l.conditional_accuracy),
+                    rate(&l.detected)
                 )
             })
             .collect();
         let _ = writeln!(
             md,
-            "Which damper failed (equal priors; balanced accuracy = mean recall of the four \
-             damper classes, chance 25 %): {}; over healthy and all dampers {} (healthy recall \
-             {}).\n",
+            "Which damper failed, given that the monitor detected a fault (a pooled-covariance \
+             Gaussian classifier trained on the training units; chance {:.0} %): {}; over every \
+             detected fault {}. The classifier's healthy class, apart: recall {}.\n",
+            100.0 / nd as f64,
             iso.join(", "),
-            rate(&m.isolation_overall),
+            rate(&m.isolation_conditional),
             rate(&m.healthy_recall)
         );
-        for c in conclusions(m, h.options.pd_target) {
+        for c in conclusions(m, pfa, h.options.pd_target) {
             let _ = writeln!(md, "- {c}.");
         }
+        let _ = writeln!(
+            md,
+            "\n**Decisions from N windows** (the mean score of a vehicle's N consecutive windows \
+             under one configuration, each threshold calibrated for N; smallest loss on the tested \
+             levels). Averaging removes window noise, so with larger N the slow nuisances — the \
+             vehicle's own tolerances, the track section, and what this model leaves out (drift, \
+             temperature, speed) — set the limit, not the window noise.\n"
+        );
+        aggregation_table(md, m);
+        if !m.history.is_empty() {
+            let _ = writeln!(
+                md,
+                "\n**How much healthy history a new vehicle needs**: the baseline from the 1, 2, 4 \
+                 or all other sections before each row's own (thresholds calibrated for that \
+                 history).\n"
+            );
+            history_table(md, m);
+        }
+        let _ = writeln!(
+            md,
+            "\n**Per vehicle and year**, for a duty of {windows_per_day:.0} usable 20 s windows a \
+             day every day (an assumption: set `--windows-per-day`), decisions on consecutive \
+             groups of N windows, treated as independent — optimistic for the delay, since a \
+             vehicle's decisions share its slow nuisances:\n"
+        );
+        duty_table(md, m, windows_per_day, 0.5);
         let _ = writeln!(md);
     }
     let _ = writeln!(
         md,
         "Data: [heldout.csv](heldout.csv), [heldout_monitor.csv](heldout_monitor.csv), \
-         [heldout_isolation.csv](heldout_isolation.csv) (each value with `_lo`, `_hi`). The \
-         fitted detectors of both modes, with the rates they were set for: \
-         [detector.json](detector.json); `railfault detect --detector detector.json --runs \
+         [heldout_isolation.csv](heldout_isolation.csv), [heldout_curve.csv](heldout_curve.csv), \
+         [heldout_aggregation.csv](heldout_aggregation.csv), \
+         [heldout_history.csv](heldout_history.csv) (each value with `_lo`, `_hi`). The fitted \
+         detectors of both modes, with the variance components their thresholds are computed \
+         from: [detector.json](detector.json); `railfault detect --detector detector.json --runs \
          FILE --out DIR` applies them to another sweep or to measured rows.\n"
     );
 }

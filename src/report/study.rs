@@ -148,30 +148,44 @@ fn dampers(res: &DetectResults) -> Vec<Damper> {
         .collect()
 }
 
-/// The best feature for damper `d` by mean AUC over its levels.
+/// The best plain feature for damper `d`, chosen by its mean AUC on the held-out analysis's
+/// training units (never on the held-out rows), with that training AUC; `None` without a
+/// held-out analysis.
 fn best_for(res: &DetectResults, d: Damper) -> Option<(String, f64)> {
-    let lv = levels(res, d);
-    let mut names: Vec<String> = res.features.iter().map(|f| f.kind.name()).collect();
-    names.dedup();
-    let mut best: Option<(String, f64)> = None;
-    let mut seen = std::collections::HashSet::new();
-    for n in names {
-        if !seen.insert(n.clone()) {
-            continue;
-        }
-        let aucs: Vec<f64> = lv
+    let m = res.heldout.as_ref()?.modes.first()?;
+    m.features
+        .iter()
+        .filter(|f| f.damper == d && res.features.iter().any(|x| x.kind.name() == f.feature))
+        .max_by(|a, b| a.train_auc.total_cmp(&b.train_auc))
+        .map(|f| (f.feature.clone(), f.train_auc))
+}
+
+/// Whether a feature comparing points beats every single point, held out: for each damper, the
+/// smallest detectable loss of its chosen detector against the best single point's (fleet
+/// threshold). `None` when no damper shows it or there is no held-out analysis.
+fn ratio_beats_points(res: &DetectResults) -> Option<String> {
+    let m = res.heldout.as_ref()?.modes.first()?;
+    let mut better = Vec::new();
+    for det in &m.detectors {
+        let single = m
+            .features
             .iter()
-            .filter_map(|(_, c)| res.feature(&n, *c).map(|f| f.auc))
-            .collect();
-        if aucs.is_empty() {
-            continue;
-        }
-        let m = aucs.iter().sum::<f64>() / aucs.len() as f64;
-        if best.as_ref().is_none_or(|b| m > b.1) {
-            best = Some((n, m));
+            .filter(|f| f.damper == det.damper && !f.feature.contains('/'))
+            .map(|f| f.min_loss.value)
+            .fold(f64::INFINITY, f64::min);
+        let chosen = det.min_loss.value;
+        if det.min_loss.hi < single || (chosen.is_finite() && !single.is_finite()) {
+            better.push(det.damper.to_string());
         }
     }
-    best
+    (!better.is_empty()).then(|| {
+        format!(
+            "Held out with a fleet threshold, a score comparing points detects a smaller loss \
+             than the best single point for {} (the track-quality spread moves every point \
+             together).",
+            better.join(", ")
+        )
+    })
 }
 
 /// The held-out smallest detectable loss of plain feature `feature` for damper `d` (fleet
@@ -412,16 +426,31 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
         Some(h) => {
             for m in &h.modes {
                 for det in &m.detectors {
+                    let pd25 = det
+                        .levels
+                        .iter()
+                        .find(|l| (l.reduction - 0.25).abs() < 1e-9)
+                        .map(|l| super::heldout::rate(&l.pd))
+                        .unwrap_or_else(|| "–".into());
                     let _ = writeln!(
                         s,
-                        "  {} {}: {} (held out), Pfa {}, smallest detectable loss {}",
+                        "  {} {}: {} (held out), Pfa {} (target {}), Pd at 25 % {pd25}, smallest \
+                         detectable loss {}",
                         m.mode.label(),
                         det.damper,
                         det.feature,
                         super::heldout::rate(&det.pfa),
+                        pct(h.options.pfa),
                         super::heldout::loss(&det.min_loss)
                     );
                 }
+                let _ = writeln!(
+                    s,
+                    "  {} monitor: Pfa {} (target {})",
+                    m.mode.label(),
+                    super::heldout::rate(&m.monitor_pfa),
+                    pct(h.options.pfa)
+                );
             }
         }
         None => {
@@ -767,7 +796,7 @@ fn report(
         population(&mut md, table, res, c);
     }
     if let Some(h) = &res.heldout {
-        super::heldout::section(&mut md, h);
+        super::heldout::section(&mut md, h, res.options.windows_per_day);
     }
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
         super::explore::section(&mut md, e);
@@ -951,13 +980,7 @@ fn report(
     }
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
         let mode = e.selection_mode;
-        let mean = |i: usize| {
-            e.sets[i]
-                .modes
-                .iter()
-                .find(|m| m.mode == mode)
-                .map(|m| m.mean_min_loss)
-        };
+        let mode_of = |i: usize| e.sets[i].modes.iter().find(|m| m.mode == mode);
         let names = |i: usize| -> String {
             let v: Vec<&str> = e.sets[i]
                 .sensors
@@ -966,36 +989,41 @@ fn report(
                 .collect();
             v.join(" + ")
         };
+        let summary = |m: &crate::detect::explore::SetMode| {
+            format!(
+                "{:.0} of {} dampers reached, mean smallest loss over those {}",
+                m.reached.value,
+                m.min_loss.len(),
+                super::heldout::loss(&m.mean_reached_loss)
+            )
+        };
         let best: Vec<String> = e
             .best
             .iter()
             .enumerate()
             .filter_map(|(k, b)| {
                 let i = (*b)?;
-                let m = mean(i)?;
-                let how = if m.value >= crate::detect::explore::UNREACHED {
-                    "no damper reaches Pd 90 % within the tested losses".to_string()
-                } else {
-                    format!("mean smallest loss {}", super::heldout::loss(&m))
-                };
+                let m = mode_of(i)?;
                 Some(format!(
-                    "{} sensor{}: {} ({how})",
+                    "{} sensor{}: {} ({})",
                     k + 1,
                     if k == 0 { "" } else { "s" },
                     names(i),
+                    summary(m)
                 ))
             })
             .collect();
         if let (false, Some(r)) = (best.is_empty(), e.reference) {
-            if let Some(m) = mean(r) {
+            if let Some(m) = mode_of(r) {
                 let _ = writeln!(
                     md,
-                    "- Where to mount the sensors ({}, held out, chosen on training units): {}; \
-                     the paper's four: {}. Where the intervals do not overlap, the choice \
+                    "- Where to mount the sensors ({}, held out, chosen on training units by {}): \
+                     {}; the paper's four: {}. Where the intervals do not overlap, the choice \
                      matters.",
                     mode.label(),
+                    crate::detect::explore::RANKING,
                     best.join("; "),
-                    super::heldout::loss(&m)
+                    summary(m)
                 );
             }
         }
@@ -1013,13 +1041,13 @@ fn report(
             }
         );
     }
+    if let Some(c) = ratio_beats_points(res) {
+        let _ = writeln!(md, "- {c}");
+    }
     let _ = writeln!(
         md,
-        "- Absolute RMS thresholds suffer from the track-quality spread: features that compare \
-         points (ratios, the two-point discriminant) separate faults far better than any single \
-         RMS level.\n- The results depend on the bogie roll inertia, which the paper does not \
-         give (see results/paper/report.md); use the real bogie's value before relying on the \
-         numbers.\n"
+        "- The results depend on the bogie roll inertia, which the paper does not give (see \
+         results/paper/report.md); use the real bogie's value before relying on the numbers.\n"
     );
     let _ = writeln!(md, "## Figures\n");
     for (f, cap) in &figs.files {
