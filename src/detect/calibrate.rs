@@ -144,6 +144,10 @@ pub fn ln_gamma(x: f64) -> f64 {
 /// trapezoid rule in ln V (an analytic integrand over an effectively infinite range, where the
 /// trapezoid rule converges geometrically).
 pub fn noncentral_t_cdf(t: f64, df: f64, delta: f64) -> f64 {
+    if !(t.is_finite() && df.is_finite() && delta.is_finite()) || df > 2000.0 {
+        // √(V/df) ≈ 1 + N(0, 1/(2 df)) for large df: T ≤ t ⟺ Z − t·ε ≤ t − δ.
+        return normal_cdf((t - delta) / (1.0 + t * t / (2.0 * df)).sqrt());
+    }
     let k = df / 2.0;
     let x0 = (2.0 * k).ln();
     let lo = x0 - (36.0 / k + 1.0);
@@ -151,7 +155,7 @@ pub fn noncentral_t_cdf(t: f64, df: f64, delta: f64) -> f64 {
     // The integrand's width in ln V is about 1/√k; a step of half of it leaves a trapezoid
     // error far below the erfc fit's 1.2e-7.
     let h = (0.5 / k.sqrt()).min(0.5);
-    let n = ((hi - lo) / h).ceil() as usize + 1;
+    let n = (((hi - lo) / h).ceil() as usize + 1).min(800);
     let h = (hi - lo) / (n - 1) as f64;
     let norm = k * 2f64.ln() + ln_gamma(k);
     let mut sum = 0.0;
@@ -174,7 +178,7 @@ pub fn noncentral_t_cdf(t: f64, df: f64, delta: f64) -> f64 {
 fn solve_increasing(f: &dyn Fn(f64) -> f64, p: f64, mut lo: f64, mut hi: f64) -> f64 {
     let (mut flo, mut fhi) = (f(lo) - p, f(hi) - p);
     let mut side = 0i8;
-    for _ in 0..100 {
+    for _ in 0..60 {
         let x = if fhi != flo {
             (lo * fhi - hi * flo) / (fhi - flo)
         } else {
@@ -182,7 +186,9 @@ fn solve_increasing(f: &dyn Fn(f64) -> f64, p: f64, mut lo: f64, mut hi: f64) ->
         };
         let x = x.clamp(lo.min(hi), lo.max(hi));
         let fx = f(x) - p;
-        if fx.abs() < 1e-13 || (hi - lo).abs() < 1e-12 * (1.0 + x.abs()) {
+        // The distribution functions here are accurate to ~1e-7 (the erfc fit), so a tighter
+        // tolerance would only chase rounding.
+        if fx.abs() < 1e-10 || (hi - lo).abs() < 1e-9 * (1.0 + x.abs()) {
             return x;
         }
         if fx < 0.0 {
@@ -477,7 +483,7 @@ impl Components {
         }
         let var = self.variance(1.0, 1.0 / sections, 1.0 / windows);
         let var_mean = self.ms_vehicle / self.vehicles as f64;
-        let n_eff = (var.value / var_mean).max(1.0);
+        let n_eff = (var.value / var_mean).clamp(1.0, 1e6);
         let k = tolerance_factor(content, confidence, n_eff, var.df);
         Some(self.mean + k * var.value.sqrt())
     }
@@ -627,22 +633,40 @@ pub fn joint_content(corr: &[f64], d: usize, target: f64) -> f64 {
             }
         }
     };
-    let mut rng = rand::rngs::StdRng::seed_from_u64(0x5eed_ca11);
-    const DRAWS: usize = 20_000;
-    let mut g = vec![0.0; d];
-    let mut maxima: Vec<f64> = (0..DRAWS)
-        .map(|_| {
-            for v in g.iter_mut() {
-                *v = standard_normal(&mut rng);
-            }
+    let (table, width) = normal_table(d);
+    let mut maxima: Vec<f64> = table
+        .chunks_exact(width)
+        .map(|g| {
             (0..d)
                 .map(|i| (0..=i).map(|j| l[(i, j)] * g[j]).sum::<f64>())
                 .fold(f64::NEG_INFINITY, f64::max)
         })
         .collect();
-    maxima.sort_by(f64::total_cmp);
     let k = (((1.0 - target) * DRAWS as f64).round() as usize).min(DRAWS - 1);
-    normal_cdf(maxima[k]).max(1.0 - target)
+    let (_, q, _) = maxima.select_nth_unstable_by(k, f64::total_cmp);
+    normal_cdf(*q).max(1.0 - target)
+}
+
+/// Draws of the monitor's joint content.
+const DRAWS: usize = 20_000;
+
+/// `DRAWS` rows of at least `d` fixed-seed standard normal draws (the table and its row width),
+/// made once per process for up to 8 detectors: the same draws for every call, so the content is
+/// a deterministic function of the correlation.
+fn normal_table(d: usize) -> (std::borrow::Cow<'static, [f64]>, usize) {
+    const WIDE: usize = 8;
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    let make = |w: usize| -> Vec<f64> {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(0x5eed_ca11);
+        (0..DRAWS * w).map(|_| standard_normal(&mut rng)).collect()
+    };
+    if d > WIDE {
+        return (std::borrow::Cow::Owned(make(d)), d);
+    }
+    (
+        std::borrow::Cow::Borrowed(TABLE.get_or_init(|| make(WIDE)).as_slice()),
+        WIDE,
+    )
 }
 
 /// A standard normal draw (Box–Muller).
