@@ -1,4 +1,8 @@
 //! Per-realization distributions of the sweep: a fixed number, uniform, or lognormal.
+//!
+//! Validation checks what is drawn, not only the parameters: a uniform's bounds lie in the
+//! allowed range, and so does a lognormal's +4σ point ([`Dist::upper_bound`]); a draw beyond it
+//! (probability 3·10⁻⁵) is clamped to the range by the plan, the one truncation rule.
 
 use serde::{Deserialize, Serialize};
 
@@ -69,7 +73,26 @@ impl Dist {
             }
             Dist::Tagged(Tagged::Lognormal { median, cv }) => {
                 range(&format!("{key}.median"), *median, lo, false, hi)?;
-                range(&format!("{key}.cv"), *cv, 0.0, true, 2.0)
+                range(&format!("{key}.cv"), *cv, 0.0, true, 2.0)?;
+                // The draws, not only the median, must stay in range: the +4σ point (exceeded
+                // by 3 draws in 100,000) is the bound; the rarer draws beyond are clamped.
+                let top = self.upper_bound();
+                if top > hi {
+                    return Err(ScenarioError::Range {
+                        key: key.into(),
+                        value: format!(
+                            "median = {}, cv = {} (draws reach {}, the +4σ point)",
+                            super::short_number(*median),
+                            super::short_number(*cv),
+                            super::short_number(top)
+                        ),
+                        allowed: format!(
+                            "draws at most {} (lower the median or the cv)",
+                            super::short_number(hi)
+                        ),
+                    });
+                }
+                Ok(())
             }
         }
     }

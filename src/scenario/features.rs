@@ -12,6 +12,10 @@
 
 use crate::model::ModelKind;
 
+/// Smallest and largest non-zero coefficient of a term.
+pub const MIN_COEFFICIENT: f64 = 1e-6;
+pub const MAX_COEFFICIENT: f64 = 1e6;
+
 /// The syntax, for messages.
 pub const SYNTAX: &str = "a linear combination of points such as \"B11 - B12\", \
                           \"0.5*B11 + 0.5*B12 - B3\" or \"-2 Bw11 + Bw21\"";
@@ -114,6 +118,14 @@ pub fn parse(expr: &str, points: &[&str]) -> Result<Vec<(usize, f64)>, String> {
                 .ok()
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| format!("{text:?} is not a number"))?;
+            // A mean square grows with the coefficient's square: beyond this the RMS column
+            // would overflow (or lose every digit) for any realistic acceleration.
+            if value != 0.0 && !(MIN_COEFFICIENT..=MAX_COEFFICIENT).contains(&value) {
+                return Err(format!(
+                    "coefficient {text} is outside the allowed {MIN_COEFFICIENT:e} ..= \
+                     {MAX_COEFFICIENT:e} (or 0)"
+                ));
+            }
             skip(&mut i);
             if i < s.len() && s[i] == '*' {
                 i += 1;
@@ -171,6 +183,17 @@ pub fn resolve<'a>(
         if points.contains(&name) || crate::runs_csv::LEADING_COLUMNS.contains(&name) {
             return Err(bad(format!(
                 "{name:?} is already a column of runs.csv; choose another name"
+            )));
+        }
+        // A point of the other model too: an analysis reads B1 or B11 as that point.
+        let other = [ModelKind::Dof15, ModelKind::Dof20]
+            .into_iter()
+            .find(|m| m.point_names().contains(&name));
+        if let Some(m) = other {
+            return Err(bad(format!(
+                "{name:?} is a measurement point of the {}-DOF model; a feature may not take a \
+                 point's name: choose another name",
+                m.label()
             )));
         }
         let terms = parse(expr, points).map_err(|why| {

@@ -6,6 +6,7 @@
 
 pub mod dist;
 pub mod features;
+mod validate;
 
 use std::collections::BTreeMap;
 
@@ -422,6 +423,16 @@ pub fn closest_key(key: &str) -> Option<String> {
             levenshtein(key, k.split('.').nth(1).unwrap_or(k))
         }
     };
+    // The same key in another section (`track.realizations` → `sweep.realizations`) is what
+    // was meant, however close a key of the typed section is.
+    if let Some((_, typed)) = key.split_once('.') {
+        if let Some(k) = keys
+            .iter()
+            .find(|k| k.split_once('.').map(|(_, kk)| kk) == Some(typed))
+        {
+            return Some(k.clone());
+        }
+    }
     // A key the typed one begins, followed by a unit or qualifier (`run.speed` → `run.speed_kmh`),
     // is what was meant, even where another key is fewer edits away (`run.seed`).
     let typed_key = key.rsplit('.').next().unwrap_or(key);
@@ -631,6 +642,42 @@ fn check_dist_table(full: &str, t: &mut toml::Table) -> Result<(), ScenarioError
     Ok(())
 }
 
+/// A value of the wrong shape (`track.sigma_band_m=[3.0]`) found when the document becomes a
+/// [`Scenario`], blamed on the first `--set` that brings it in (naming its key) where the file
+/// alone is well formed, else on the file.
+fn blame_type_error(
+    text: &str,
+    origin: &str,
+    sets: &[String],
+    e: &toml::de::Error,
+) -> ScenarioError {
+    let well_formed = |n: usize| -> bool {
+        let Ok(mut doc) = text.parse::<toml::Table>() else {
+            return false;
+        };
+        for s in &sets[..n] {
+            if apply_set(&mut doc, s).is_err() {
+                return false;
+            }
+        }
+        check_types(&mut doc, origin).is_ok()
+            && toml::Value::Table(doc).try_into::<Scenario>().is_ok()
+    };
+    if well_formed(0) {
+        if let Some(n) = (1..=sets.len()).find(|&n| !well_formed(n)) {
+            let key = sets[n - 1].split_once('=').map_or("", |(k, _)| k.trim());
+            return ScenarioError::Set {
+                arg: sets[n - 1].clone(),
+                message: format!("{key}: {}", e.message()),
+            };
+        }
+    }
+    ScenarioError::Type {
+        origin: origin.into(),
+        message: e.message().to_string(),
+    }
+}
+
 /// Parses a `--set section.key=value` argument into the document.
 fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
     let err = |m: &str| ScenarioError::Set {
@@ -654,6 +701,17 @@ fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
         });
     }
     let raw = raw.trim();
+    let digits = raw.strip_prefix(['-', '+']).unwrap_or(raw);
+    if !digits.is_empty()
+        && digits.bytes().all(|b| b.is_ascii_digit())
+        && raw.parse::<i64>().is_err()
+    {
+        return Err(err(&format!(
+            "{full} = {raw}: outside the integers a scenario holds ({} ..= {})",
+            i64::MIN,
+            i64::MAX
+        )));
+    }
     // A TOML value if it parses as one, else a bare string (e.g. QN1).
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("parsed key"),
@@ -708,12 +766,10 @@ impl Scenario {
             (None, e) => e,
         };
         check_types(&mut doc, origin).map_err(located)?;
-        let sc: Scenario = toml::Value::Table(doc)
-            .try_into()
-            .map_err(|e: toml::de::Error| ScenarioError::Type {
-                origin: origin.into(),
-                message: e.message().to_string(),
-            })?;
+        let sc: Scenario = match toml::Value::Table(doc).try_into() {
+            Ok(sc) => sc,
+            Err(e) => return Err(blame_type_error(text, origin, sets, &e)),
+        };
         sc.validate().map_err(located)?;
         Ok(sc)
     }
@@ -886,106 +942,6 @@ impl Scenario {
         }
         self.validate_sweep()
     }
-
-    fn validate_sweep(&self) -> Result<(), ScenarioError> {
-        let s = &self.sweep;
-        if s.realizations < 1 || s.realizations > 10_000_000 {
-            return Err(ScenarioError::Range {
-                key: "sweep.realizations".into(),
-                value: s.realizations.to_string(),
-                allowed: "allowed: 1 ..= 10000000".into(),
-            });
-        }
-        if s.batch < 1 || s.batch > 1_000_000 {
-            return Err(ScenarioError::Range {
-                key: "sweep.batch".into(),
-                value: s.batch.to_string(),
-                allowed: "allowed: 1 ..= 1000000".into(),
-            });
-        }
-        for d in &s.dampers {
-            if DampingFactors::index_of(d).is_none() {
-                return Err(ScenarioError::Range {
-                    key: "sweep.dampers".into(),
-                    value: format!("{d:?}"),
-                    allowed: "allowed damper names: c11, c12, c21, c22".into(),
-                });
-            }
-        }
-        for &x in &s.reductions {
-            range("sweep.reductions", x, 0.0, false, 1.0)?;
-        }
-        if let Some(r) = &s.reduction_range {
-            range("sweep.reduction_range.min", r.min, 0.0, false, 1.0)?;
-            range("sweep.reduction_range.max", r.max, 0.0, false, 1.0)?;
-            if r.max <= r.min {
-                return Err(ScenarioError::Range {
-                    key: "sweep.reduction_range".into(),
-                    value: format!("min = {}, max = {}", r.min, r.max),
-                    allowed: "allowed: 0 < min < max <= 1".into(),
-                });
-            }
-        }
-        for c in &s.configs {
-            for (name, x) in DampingFactors::NAMES
-                .iter()
-                .zip([c.c11, c.c12, c.c21, c.c22])
-            {
-                range(&format!("sweep.configs.{name}"), x, 0.0, true, 1.0)?;
-            }
-        }
-        if let Some(r) = &s.random {
-            range("sweep.random.min_factor", r.min_factor, 0.0, true, 1.0)?;
-            if r.count > 100_000 {
-                return Err(ScenarioError::Range {
-                    key: "sweep.random.count".into(),
-                    value: r.count.to_string(),
-                    allowed: "allowed: 0 ..= 100000".into(),
-                });
-            }
-        }
-        s.sigma_mm.validate("sweep.sigma_mm", 0.0, 50.0)?;
-        s.speed_kmh.validate("sweep.speed_kmh", 0.0, 600.0)?;
-        let vehicle_keys: Vec<String> = known_keys()
-            .into_iter()
-            .filter_map(|k| k.strip_prefix("vehicle.").map(str::to_string))
-            .collect();
-        for (k, &x) in &s.spread {
-            if !vehicle_keys.contains(k) {
-                let full = format!("vehicle.{k}");
-                return Err(ScenarioError::UnknownKey {
-                    origin: "sweep.spread".into(),
-                    key: k.clone(),
-                    hint: hint(&full),
-                });
-            }
-            range(&format!("sweep.spread.{k}"), x, 0.0, true, 0.5)?;
-        }
-        range("sweep.window_s", s.window_s, 0.0, true, 1e5)?;
-        self.validate_fleet()
-    }
-
-    fn validate_fleet(&self) -> Result<(), ScenarioError> {
-        let f = &self.fleet;
-        if f.vehicles < 1 || f.vehicles > 1_000_000 {
-            return Err(ScenarioError::Range {
-                key: "fleet.vehicles".into(),
-                value: f.vehicles.to_string(),
-                allowed: "allowed: 1 ..= 1000000".into(),
-            });
-        }
-        for (k, d) in f.tolerances() {
-            // A factor: positive, at most 3 (a lognormal's median and cv are checked).
-            d.validate(&format!("fleet.{k}"), 0.0, 3.0)?;
-        }
-        f.payload_kg
-            .validate_from_zero("fleet.payload_kg", self.vehicle.carbody_mass)?;
-        self.sensors.gain.validate("sensors.gain", 0.0, 3.0)?;
-        self.sensors
-            .noise_m_s2
-            .validate_from_zero("sensors.noise_m_s2", 100.0)?;
-        Ok(())
-    }
 }
 
 fn span_line(text: &str, span: Option<std::ops::Range<usize>>) -> String {
@@ -1012,12 +968,23 @@ pub(crate) fn range(
     } else {
         Err(ScenarioError::Range {
             key: key.into(),
-            value: x.to_string(),
+            value: short_number(x),
             allowed: format!(
                 "allowed: {lo} {} value <= {hi}",
                 if inclusive_lo { "<=" } else { "<" }
             ),
         })
+    }
+}
+
+/// `x` as written in a message: in full where that is short, else in scientific notation (a
+/// value such as 1e300 is not printed with 301 digits).
+pub(crate) fn short_number(x: f64) -> String {
+    let full = x.to_string();
+    if full.len() <= 24 {
+        full
+    } else {
+        format!("{x:e}")
     }
 }
 

@@ -1,0 +1,130 @@
+//! The checks of `[sweep]`, `[fleet]` and `[sensors]`: every count, factor and distribution in
+//! its range, no configuration given twice.
+
+use super::{hint, known_keys, range, Scenario, ScenarioError};
+use crate::model::DampingFactors;
+
+impl Scenario {
+    pub(super) fn validate_sweep(&self) -> Result<(), ScenarioError> {
+        let s = &self.sweep;
+        if s.realizations < 1 || s.realizations > 10_000_000 {
+            return Err(ScenarioError::Range {
+                key: "sweep.realizations".into(),
+                value: s.realizations.to_string(),
+                allowed: "allowed: 1 ..= 10000000".into(),
+            });
+        }
+        if s.batch < 1 || s.batch > 1_000_000 {
+            return Err(ScenarioError::Range {
+                key: "sweep.batch".into(),
+                value: s.batch.to_string(),
+                allowed: "allowed: 1 ..= 1000000".into(),
+            });
+        }
+        for d in &s.dampers {
+            if DampingFactors::index_of(d).is_none() {
+                return Err(ScenarioError::Range {
+                    key: "sweep.dampers".into(),
+                    value: format!("{d:?}"),
+                    allowed: "allowed damper names: c11, c12, c21, c22".into(),
+                });
+            }
+        }
+        for &x in &s.reductions {
+            range("sweep.reductions", x, 0.0, false, 1.0)?;
+        }
+        // A damper or reduction given twice would give two identical configurations.
+        if let Some(d) = first_repeat(&s.dampers) {
+            return Err(ScenarioError::Range {
+                key: "sweep.dampers".into(),
+                value: format!("{d:?}"),
+                allowed: "each damper at most once".into(),
+            });
+        }
+        if let Some(x) = first_repeat(&s.reductions) {
+            return Err(ScenarioError::Range {
+                key: "sweep.reductions".into(),
+                value: x.to_string(),
+                allowed: "each reduction at most once".into(),
+            });
+        }
+        if let Some(r) = &s.reduction_range {
+            range("sweep.reduction_range.min", r.min, 0.0, false, 1.0)?;
+            range("sweep.reduction_range.max", r.max, 0.0, false, 1.0)?;
+            if r.max <= r.min {
+                return Err(ScenarioError::Range {
+                    key: "sweep.reduction_range".into(),
+                    value: format!("min = {}, max = {}", r.min, r.max),
+                    allowed: "allowed: 0 < min < max <= 1".into(),
+                });
+            }
+        }
+        for c in &s.configs {
+            for (name, x) in DampingFactors::NAMES
+                .iter()
+                .zip([c.c11, c.c12, c.c21, c.c22])
+            {
+                range(&format!("sweep.configs.{name}"), x, 0.0, true, 1.0)?;
+            }
+        }
+        if let Some(r) = &s.random {
+            range("sweep.random.min_factor", r.min_factor, 0.0, true, 1.0)?;
+            if r.count > 100_000 {
+                return Err(ScenarioError::Range {
+                    key: "sweep.random.count".into(),
+                    value: r.count.to_string(),
+                    allowed: "allowed: 0 ..= 100000".into(),
+                });
+            }
+        }
+        s.sigma_mm.validate("sweep.sigma_mm", 0.0, 50.0)?;
+        s.speed_kmh.validate("sweep.speed_kmh", 0.0, 600.0)?;
+        let vehicle_keys: Vec<String> = known_keys()
+            .into_iter()
+            .filter_map(|k| k.strip_prefix("vehicle.").map(str::to_string))
+            .collect();
+        for (k, &x) in &s.spread {
+            if !vehicle_keys.contains(k) {
+                let full = format!("vehicle.{k}");
+                return Err(ScenarioError::UnknownKey {
+                    origin: "sweep.spread".into(),
+                    key: k.clone(),
+                    hint: hint(&full),
+                });
+            }
+            range(&format!("sweep.spread.{k}"), x, 0.0, true, 0.5)?;
+        }
+        range("sweep.window_s", s.window_s, 0.0, true, 1e5)?;
+        self.validate_fleet()
+    }
+
+    fn validate_fleet(&self) -> Result<(), ScenarioError> {
+        let f = &self.fleet;
+        if f.vehicles < 1 || f.vehicles > 1_000_000 {
+            return Err(ScenarioError::Range {
+                key: "fleet.vehicles".into(),
+                value: f.vehicles.to_string(),
+                allowed: "allowed: 1 ..= 1000000".into(),
+            });
+        }
+        for (k, d) in f.tolerances() {
+            // A factor: positive, at most 3 (a lognormal's median and cv are checked).
+            d.validate(&format!("fleet.{k}"), 0.0, 3.0)?;
+        }
+        f.payload_kg
+            .validate_from_zero("fleet.payload_kg", self.vehicle.carbody_mass)?;
+        self.sensors.gain.validate("sensors.gain", 0.0, 3.0)?;
+        self.sensors
+            .noise_m_s2
+            .validate_from_zero("sensors.noise_m_s2", 100.0)?;
+        Ok(())
+    }
+}
+
+/// The first value that `v` holds twice.
+fn first_repeat<T: PartialEq>(v: &[T]) -> Option<&T> {
+    v.iter()
+        .enumerate()
+        .find(|(i, x)| v[..*i].contains(x))
+        .map(|(_, x)| x)
+}
