@@ -7,6 +7,15 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
+/// Whether `e` is the machine's fault, not the input's: a full disk (ENOSPC), the file-size
+/// limit (EFBIG), a quota (EDQUOT) or a failing disk (EIO).
+pub fn is_resource_error(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::StorageFull | io::ErrorKind::FileTooLarge | io::ErrorKind::QuotaExceeded
+    ) || matches!(e.raw_os_error(), Some(5 | 27 | 28 | 122))
+}
+
 /// Marker file of a folder written as an [`OutputSet`]; it names the command that wrote it.
 pub const OUTPUT_MARKER: &str = ".railfault-output";
 
@@ -71,6 +80,7 @@ pub fn temporary_sibling(path: &Path) -> PathBuf {
 /// Writes `bytes` to `path` through a temporary sibling and a rename, so `path` holds either
 /// its old or its new content, never a part; the temporary is removed on failure.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    let _critical = crate::engine::cancel::critical();
     let tmp = temporary_sibling(path);
     let res = (|| {
         let mut f = File::create(&tmp)?;
@@ -105,12 +115,44 @@ fn process_start(pid: u32) -> Option<u64> {
 }
 
 /// An advisory lock on a folder: `folder/.railfault.lock` holds the holder's host, pid and
-/// process start time. A lock whose holder is provably gone (same host, no live process with
-/// that pid and start time) is taken over; any other is refused with how to clear it. Released
-/// when dropped.
+/// process start time. It is created whole (written to a private file, then hard-linked to its
+/// name, which fails if the name exists), so no reader sees it empty. A lock whose holder is
+/// provably gone (same host, no live process with that pid and start time) is taken over by
+/// renaming that very file aside (one rename of one inode succeeds; a process whose rename
+/// caught a fresh lock instead puts it back) and creating a new one; any other lock is refused
+/// with how to clear it. Released when dropped.
 #[derive(Debug)]
 pub struct DirLock {
     path: PathBuf,
+    _on_stop: crate::engine::cancel::RemoveOnStop,
+}
+
+/// What a lock file says and which file it is.
+struct Held {
+    host: String,
+    pid: u32,
+    start: u64,
+    /// (device, inode) of the file read.
+    id: (u64, u64),
+}
+
+fn read_held(path: &Path) -> io::Result<Held> {
+    use std::io::Read;
+    use std::os::unix::fs::MetadataExt;
+    let f = File::open(path)?;
+    let m = f.metadata()?;
+    let mut text = String::new();
+    f.take(4096).read_to_string(&mut text).unwrap_or_default();
+    let mut it = text.lines();
+    let host = it.next().unwrap_or("").trim().to_string();
+    let pid: u32 = it.next().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+    let start: u64 = it.next().and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+    Ok(Held {
+        host,
+        pid,
+        start,
+        id: (m.dev(), m.ino()),
+    })
 }
 
 impl DirLock {
@@ -128,40 +170,82 @@ impl DirLock {
             me,
             process_start(me).unwrap_or(0)
         );
-        for _ in 0..3 {
-            match OpenOptions::new().write(true).create_new(true).open(&path) {
-                Ok(mut f) => {
-                    f.write_all(text.as_bytes())
-                        .and_then(|_| f.sync_all())
-                        .map_err(io_err(&path))?;
-                    return Ok(Self { path });
-                }
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
-                    let held = fs::read_to_string(&path).unwrap_or_default();
-                    let mut it = held.lines();
-                    let host = it.next().unwrap_or("").to_string();
-                    let pid: u32 = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
-                    let start: u64 = it.next().and_then(|s| s.parse().ok()).unwrap_or(0);
-                    let gone = host == host_name()
-                        && pid != 0
-                        && match process_start(pid) {
-                            None => Path::new("/proc/self").exists(),
-                            Some(s) => start != 0 && s != start,
-                        };
-                    if !gone {
-                        return Err(FileError::Locked {
-                            path: dir.to_path_buf(),
-                            host,
-                            pid,
-                            lock: path,
-                        });
-                    }
-                    // The holder is gone: take the lock over (create_new again, so two
-                    // processes recovering at once cannot both win).
-                    let _ = fs::remove_file(&path);
-                }
-                Err(e) => return Err(io_err(&path)(e)),
+        // The lock's content, written whole before it takes the lock's name.
+        let tmp = path.with_file_name(format!(
+            "{}.new-{me}-{}",
+            path.file_name().unwrap_or_default().to_string_lossy(),
+            LOCK_SEQ.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+        ));
+        let _ = fs::remove_file(&tmp);
+        (|| {
+            let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
+            f.write_all(text.as_bytes())?;
+            f.sync_all()
+        })()
+        .map_err(|e| {
+            let _ = fs::remove_file(&tmp);
+            io_err(&tmp)(e)
+        })?;
+        let res = Self::take(&path, &tmp, dir);
+        let _ = fs::remove_file(&tmp);
+        res?;
+        Ok(Self {
+            _on_stop: crate::engine::cancel::remove_on_stop(path.clone()),
+            path,
+        })
+    }
+
+    /// Links `tmp` (the lock's content) to `path`, taking over a lock whose holder is gone.
+    fn take(path: &Path, tmp: &Path, dir: &Path) -> Result<(), FileError> {
+        for _ in 0..8 {
+            match fs::hard_link(tmp, path) {
+                Ok(()) => return Ok(()),
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(io_err(path)(e)),
             }
+            let held = match read_held(path) {
+                Ok(h) => h,
+                // Released (or taken aside) between the link and the read: try again.
+                Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(io_err(path)(e)),
+            };
+            if held.host.is_empty() || held.pid == 0 {
+                return Err(FileError::Refused {
+                    path: dir.to_path_buf(),
+                    why: format!(
+                        "is locked by {}, which names no holder (empty or damaged); if no \
+                         railfault process is writing there, remove it",
+                        path.display()
+                    ),
+                });
+            }
+            let gone = held.host == host_name()
+                && match process_start(held.pid) {
+                    None => Path::new("/proc/self").exists(),
+                    Some(s) => held.start != 0 && s != held.start,
+                };
+            if !gone {
+                return Err(FileError::Locked {
+                    path: dir.to_path_buf(),
+                    host: held.host,
+                    pid: held.pid,
+                    lock: path.to_path_buf(),
+                });
+            }
+            // Take the stale file aside by rename: of processes that read the same stale lock,
+            // one moves it; a later rename moves whatever holds the name by then, which is put
+            // back (hard link: never over a lock made meanwhile) unless it is that stale file.
+            let aside = tmp.with_extension("stale");
+            match fs::rename(path, &aside) {
+                Ok(()) => {}
+                Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(io_err(path)(e)),
+            }
+            let moved = read_held(&aside).map(|h| h.id).ok();
+            if moved != Some(held.id) {
+                let _ = fs::hard_link(&aside, path);
+            }
+            let _ = fs::remove_file(&aside);
         }
         Err(FileError::Refused {
             path: dir.to_path_buf(),
@@ -169,6 +253,9 @@ impl DirLock {
         })
     }
 }
+
+/// Distinguishes the lock files one process prepares (threads may lock several folders).
+static LOCK_SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 impl Drop for DirLock {
     fn drop(&mut self) {
@@ -285,6 +372,7 @@ pub struct OutputSet {
     tmp: PathBuf,
     kind: String,
     keep: Vec<String>,
+    _on_stop: crate::engine::cancel::RemoveOnStop,
     _lock: DirLock,
     committed: bool,
 }
@@ -298,6 +386,34 @@ impl OutputSet {
         inputs: &[&Path],
         keep: &[&str],
     ) -> Result<Self, FileError> {
+        Self::check(out, kind, inputs, keep)?;
+        let refuse = |why: String| FileError::Refused {
+            path: out.to_path_buf(),
+            why,
+        };
+        let (parent, name) =
+            parent_and_name(out).ok_or_else(|| refuse("names no folder".into()))?;
+        fs::create_dir_all(&parent).map_err(io_err(&parent))?;
+        let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
+        recover_leftovers(&parent, &name, out, keep)?;
+        let tmp = parent.join(format!(".{name}.{kind}-tmp-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&tmp);
+        let on_stop = crate::engine::cancel::remove_on_stop(tmp.clone());
+        fs::create_dir(&tmp).map_err(io_err(&tmp))?;
+        Ok(Self {
+            out: out.to_path_buf(),
+            tmp,
+            kind: kind.to_string(),
+            keep: keep.iter().map(|s| s.to_string()).collect(),
+            _on_stop: on_stop,
+            _lock: lock,
+            committed: false,
+        })
+    }
+
+    /// Whether [`OutputSet::begin`] would accept `out` (a command that works for a long time
+    /// before it begins its set checks this first); touches nothing.
+    pub fn check(out: &Path, kind: &str, inputs: &[&Path], keep: &[&str]) -> Result<(), FileError> {
         let refuse = |why: String| FileError::Refused {
             path: out.to_path_buf(),
             why,
@@ -343,22 +459,10 @@ impl OutputSet {
                 }
             }
         }
-        let (parent, name) =
-            parent_and_name(out).ok_or_else(|| refuse("names no folder".into()))?;
-        fs::create_dir_all(&parent).map_err(io_err(&parent))?;
-        let lock = DirLock::at(parent.join(format!(".{name}.lock")), out)?;
-        recover_leftovers(&parent, &name, out, keep)?;
-        let tmp = parent.join(format!(".{name}.{kind}-tmp-{}", std::process::id()));
-        let _ = fs::remove_dir_all(&tmp);
-        fs::create_dir(&tmp).map_err(io_err(&tmp))?;
-        Ok(Self {
-            out: out.to_path_buf(),
-            tmp,
-            kind: kind.to_string(),
-            keep: keep.iter().map(|s| s.to_string()).collect(),
-            _lock: lock,
-            committed: false,
-        })
+        if parent_and_name(out).is_none() {
+            return Err(refuse("names no folder".into()));
+        }
+        Ok(())
     }
 
     /// The staging folder files are written into.
@@ -382,6 +486,8 @@ impl OutputSet {
                 signal,
             });
         }
+        // The renames are not cut by a signal's watcher: the set is swapped in whole or not at all.
+        let _critical = crate::engine::cancel::critical();
         fs::write(self.tmp.join(OUTPUT_MARKER), format!("{}\n", self.kind))
             .map_err(io_err(&self.tmp))?;
         let mut moved = Vec::new();
@@ -457,18 +563,83 @@ pub fn max_table_bytes() -> u64 {
 pub fn read_capped(path: &Path, cap: u64, what: &str) -> Result<Vec<u8>, FileError> {
     use std::io::Read;
     let f = File::open(path).map_err(io_err(path))?;
+    check_size(path, &f, cap, what)?;
     let mut bytes = Vec::new();
     f.take(cap + 1)
         .read_to_end(&mut bytes)
         .map_err(io_err(path))?;
     if bytes.len() as u64 > cap {
-        return Err(FileError::Refused {
-            path: path.to_path_buf(),
-            why: format!(
-                "larger than the {} MiB allowed for {what}",
-                cap as f64 / (1u64 << 20) as f64
-            ),
-        });
+        return Err(too_large(path, cap, what));
     }
     Ok(bytes)
+}
+
+fn too_large(path: &Path, cap: u64, what: &str) -> FileError {
+    FileError::Refused {
+        path: path.to_path_buf(),
+        why: format!(
+            "larger than the {} MiB allowed for {what}",
+            cap as f64 / (1u64 << 20) as f64
+        ),
+    }
+}
+
+/// Refuses a regular file larger than `cap` before anything is read, and a character or block
+/// device (/dev/zero, a disk), which is never a table or a manifest; pipes are read up to `cap`.
+pub fn check_size(path: &Path, f: &File, cap: u64, what: &str) -> Result<(), FileError> {
+    use std::os::unix::fs::FileTypeExt;
+    let m = f.metadata().map_err(io_err(path))?;
+    let t = m.file_type();
+    if t.is_char_device() || t.is_block_device() {
+        return Err(FileError::Refused {
+            path: path.to_path_buf(),
+            why: format!("is a device, not a file; {what} is a regular file"),
+        });
+    }
+    if t.is_file() && m.len() > cap {
+        return Err(too_large(path, cap, what));
+    }
+    Ok(())
+}
+
+/// `path` opened for streaming: refused like [`read_capped`] refuses it, and then read through
+/// a limit, so a growing file or a pipe is cut (and refused) at `cap` bytes.
+pub fn open_capped(path: &Path, cap: u64, what: &'static str) -> Result<CappedReader, FileError> {
+    let f = File::open(path).map_err(io_err(path))?;
+    check_size(path, &f, cap, what)?;
+    Ok(CappedReader {
+        inner: io::BufReader::with_capacity(1 << 16, f),
+        left: cap,
+        cap,
+        what,
+    })
+}
+
+/// A reader that fails once more than its cap has been read (see [`open_capped`]).
+pub struct CappedReader {
+    inner: io::BufReader<File>,
+    left: u64,
+    cap: u64,
+    what: &'static str,
+}
+
+impl io::Read for CappedReader {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let want = buf
+            .len()
+            .min(self.left.saturating_add(1).min(usize::MAX as u64) as usize);
+        let n = self.inner.read(&mut buf[..want])?;
+        if n as u64 > self.left {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!(
+                    "larger than the {} MiB allowed for {}",
+                    self.cap as f64 / (1u64 << 20) as f64,
+                    self.what
+                ),
+            ));
+        }
+        self.left -= n as u64;
+        Ok(n)
+    }
 }

@@ -32,8 +32,9 @@ pub enum Format {
 }
 
 /// Exit code for an error: 128 + the signal for a command stopped by SIGINT (130), SIGTERM
-/// (143) or SIGHUP (129); 1 for a device failure mid-run; 2 for everything the user can fix
-/// (bad input, conflicting folders, a missing device).
+/// (143) or SIGHUP (129); 1 for a device failure mid-run or a machine's resource running out
+/// (a full disk, the file-size limit, a quota, an I/O error of the disk); 2 for everything the
+/// user can fix (bad input, conflicting folders, a missing device).
 pub fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
         match cause.downcast_ref::<SweepError>() {
@@ -52,6 +53,12 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
             return 128 + *signal as u8;
         }
     }
+    if e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(crate::files::is_resource_error)
+    }) {
+        return 1;
+    }
     match backend::is_user_error(e) {
         Some(false) => 1,
         _ => 2,
@@ -59,16 +66,23 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
 }
 
 /// SIGINT, SIGTERM and SIGHUP: the first asks every engine to stop at its next chunk (a sweep
-/// keeps every finished row and exits 128 + the signal); a second exits at once.
+/// keeps every finished row and exits 128 + the signal) and starts the watcher that stops the
+/// process within seconds if the work in progress does not check (`engine::cancel`); a second
+/// stops it at once (after the write in progress). SIGXFSZ (the file-size limit) is ignored:
+/// the write then fails with EFBIG, which the writers treat like a full disk.
 pub fn install_signal_handlers() {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM, SIGXFSZ};
+    let _ = signal_hook::flag::register(
+        SIGXFSZ,
+        std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    );
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
         return;
     };
     std::thread::spawn(move || {
         for sig in signals.forever() {
             if engine::cancel::request(sig) != 0 {
-                std::process::exit(128 + sig);
+                engine::cancel::stop_now(sig, std::time::Duration::from_secs(1));
             }
             let name = match sig {
                 SIGINT => "interrupt",
@@ -76,6 +90,7 @@ pub fn install_signal_handlers() {
                 _ => "SIGHUP",
             };
             eprintln!("\n{name}: stopping at the next chunk (a second signal exits at once)");
+            engine::cancel::stop_after_grace(sig);
         }
     });
 }
