@@ -112,6 +112,10 @@ pub enum Command {
         /// Bootstrap replicates per set (0: point estimates only).
         #[arg(long, default_value_t = 100)]
         replicates: usize,
+        /// Explore a sweep that is not complete (unfinished, still locked, or one shard); says
+        /// what is missing.
+        #[arg(long)]
+        allow_partial: bool,
     },
     /// Applies a detector.json (written by `roc` and `study`) to new rows: another sweep, or
     /// measured RMS values in the runs.csv format (config 0 marks each vehicle's healthy
@@ -131,6 +135,10 @@ pub enum Command {
         /// healthy baseline rows on other track sections.
         #[arg(long, value_enum, default_value_t = ModeArg::Baseline)]
         mode: ModeArg,
+        /// Score a sweep that is not complete (unfinished, still locked, or one shard); says
+        /// what is missing.
+        #[arg(long)]
+        allow_partial: bool,
     },
     /// Merges the runs.csv of shards of one sweep into DIR.
     Merge {
@@ -416,12 +424,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             max_sensors,
             replicates,
-        } => commands::explore::run(&runs, &out, max_sensors, replicates),
+            allow_partial,
+        } => commands::explore::run(&runs, &out, max_sensors, replicates, allow_partial),
         Command::Detect {
             detector,
             runs,
             out,
             mode,
+            allow_partial,
         } => commands::detect::run(
             &detector,
             &runs,
@@ -430,6 +440,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 ModeArg::Fleet => crate::detect::Mode::Fleet,
                 ModeArg::Baseline => crate::detect::Mode::Baseline,
             },
+            allow_partial,
         ),
         Command::Study {
             common,

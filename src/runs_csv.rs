@@ -323,6 +323,11 @@ impl CovarianceRow {
     }
 }
 
+/// The diagonal (C_ii, i in point order) of a packed covariance of `n_points` points.
+pub fn diagonal(cov: &[f64], n_points: usize) -> impl Iterator<Item = f64> + '_ {
+    (0..n_points).map(move |i| cov[i * n_points - i * (i.saturating_sub(1)) / 2])
+}
+
 /// Parses the fields of one covariance.csv row of `n_points` points: integer keys, finite
 /// numbers, a non-negative diagonal.
 pub fn parse_covariance_fields(

@@ -11,7 +11,18 @@ use crate::files::OutputSet;
 pub const FILES: [&str; 3] = ["alarms.csv", "vehicles_alarms.csv", "achieved.csv"];
 
 /// Applies `detector` in `mode` to `runs`, writing [`FILES`] into `out` as one set.
-pub fn run(detector: &Path, runs: &Path, out: &Path, mode: Mode) -> anyhow::Result<()> {
+/// Refuses an incomplete, locked or sharded sweep unless `allow_partial` (measured rows, with
+/// no manifest beside them, are read as they are).
+pub fn run(
+    detector: &Path,
+    runs: &Path,
+    out: &Path,
+    mode: Mode,
+    allow_partial: bool,
+) -> anyhow::Result<()> {
+    if let Some(warning) = crate::sweep::analysable(runs, allow_partial)? {
+        eprintln!("warning: {warning}");
+    }
     let bytes = crate::files::read_capped(detector, 16 << 20, "--detector")?;
     let text = String::from_utf8(bytes)
         .map_err(|_| anyhow::anyhow!("--detector {}: not UTF-8 text", detector.display()))?;

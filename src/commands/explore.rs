@@ -21,7 +21,13 @@ pub const PAPER_SENSORS: [&str; 4] = ["B11", "B21", "Bw11", "Bw21"];
 pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
     let sc_path = runs.with_file_name("scenario.toml");
     let sc = if sc_path.is_file() {
-        let text = std::fs::read_to_string(&sc_path)?;
+        let bytes = crate::files::read_capped(
+            &sc_path,
+            crate::files::MAX_SCENARIO_BYTES,
+            "the scenario.toml beside runs.csv",
+        )?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", sc_path.display()))?;
         Some(Scenario::from_toml(
             &text,
             &sc_path.display().to_string(),
@@ -107,15 +113,27 @@ pub fn write(e: &Exploration, dir: &Path) -> anyhow::Result<String> {
     Ok(md)
 }
 
-/// `railfault explore --runs FILE --out DIR [--max-sensors K] [--replicates N]`.
-pub fn run(runs: &Path, out: &Path, max_sensors: usize, replicates: usize) -> anyhow::Result<()> {
+/// `railfault explore --runs FILE --out DIR [--max-sensors K] [--replicates N]
+/// [--allow-partial]`.
+pub fn run(
+    runs: &Path,
+    out: &Path,
+    max_sensors: usize,
+    replicates: usize,
+    allow_partial: bool,
+) -> anyhow::Result<()> {
     if !(1..=6).contains(&max_sensors) {
         anyhow::bail!("--max-sensors {max_sensors}: allowed 1 ..= 6");
     }
     if replicates > 2000 {
         anyhow::bail!("--replicates {replicates}: allowed 0 ..= 2000");
     }
+    if let Some(warning) = crate::sweep::analysable(runs, allow_partial)? {
+        eprintln!("warning: {warning}");
+    }
+    crate::files::OutputSet::check(out, "explore", &[runs], &[])?;
     let table = crate::detect::read_runs(runs)?;
+    table.require_healthy_and_faulty(runs)?;
     let opts = ExploreOptions {
         max_sensors,
         replicates,

@@ -17,20 +17,11 @@ pub fn analyse(
     keep: &[&str],
     other_inputs: &[&Path],
 ) -> anyhow::Result<String> {
-    if let Some(missing) = crate::sweep::missing(runs)? {
-        if !allow_partial {
-            anyhow::bail!(
-                "{}: the sweep is incomplete ({missing}); finish it with `railfault sweep \
-                 --resume`, or analyse what is there with --allow-partial",
-                runs.display()
-            );
-        }
-        eprintln!(
-            "warning: {}: analysing an incomplete sweep ({missing})",
-            runs.display()
-        );
+    if let Some(warning) = crate::sweep::analysable(runs, allow_partial)? {
+        eprintln!("warning: {warning}");
     }
     let full = detect::read_runs(runs)?;
+    full.require_healthy_and_faulty(runs)?;
     let (table, res) = detect::analyze_paper_points(&full)?;
     let mut inputs = vec![runs];
     inputs.extend_from_slice(other_inputs);

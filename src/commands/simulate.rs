@@ -184,7 +184,8 @@ fn sweep_job(sc: &Scenario, config: usize, realization: u64) -> anyhow::Result<R
     let nr = sc.sweep.realizations as u64;
     if realization >= nr {
         anyhow::bail!(
-            "--realization {realization}: the sweep has realizations 0 ..= {} (sweep.realizations              = {nr})",
+            "--realization {realization}: the sweep has realizations 0 ..= {} (sweep.realizations \
+             = {nr})",
             nr - 1
         );
     }

@@ -52,6 +52,8 @@ pub fn run(
     let keep = ["sweep", IDEAL_SWEEP, crate::files::LOCK_FILE];
     // Put back what a study killed mid-swap left, before looking for its sweep.
     crate::files::recover(out, &keep)?;
+    // Refuse an unusable OUT now, not after the sweep.
+    crate::files::OutputSet::check(out, "study", inputs, &keep)?;
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("--out {}: cannot create it: {e}", out.display()))?;
     // One study at a time in a folder: the sweep and the analysis both write here.

@@ -109,12 +109,15 @@ pub fn config_label(damping: &[f64; 4]) -> String {
 ///
 /// Every malformed input is an error naming the file, the 1-based line and, where it applies, the
 /// column and the offending text; no input makes this panic.
+///
+/// The file is streamed, not read whole: memory holds the rows, and a file over the table cap
+/// (`RAILFAULT_MAX_TABLE_MIB`), a device, a NUL byte or a line over [`MAX_LINE_BYTES`] is
+/// refused as soon as it is seen.
 pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
-    let bytes = crate::files::read_capped(
+    let reader = crate::files::open_capped(
         path,
         crate::files::max_table_bytes(),
-        "a table \
-        (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+        "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
     )
     .map_err(|e| match e {
         crate::files::FileError::Io { source, .. } => DetectError::Io {
@@ -123,10 +126,91 @@ pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
         },
         other => DetectError::Io {
             path: path.to_path_buf(),
-            source: std::io::Error::other(other.to_string()),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
         },
     })?;
-    parse_runs(bytes.as_slice(), path)
+    parse_runs(TextGuard::new(reader), path)
+}
+
+/// `e`'s message without the leading path (the caller's error names it).
+fn strip(e: &crate::files::FileError, path: &Path) -> String {
+    let m = e.to_string();
+    let prefix = format!("{}: ", path.display());
+    m.strip_prefix(&prefix).map(str::to_string).unwrap_or(m)
+}
+
+/// Longest line of a table (bytes): a header of ~1 million columns, a row of as many numbers.
+pub const MAX_LINE_BYTES: usize = 16 << 20;
+
+/// A reader of text tables that fails on a NUL byte (never in a CSV file: /dev/zero, a binary
+/// file) and on a line longer than [`MAX_LINE_BYTES`], so one endless line cannot fill memory.
+struct TextGuard<R> {
+    inner: R,
+    line: usize,
+    offset: u64,
+}
+
+impl<R: Read> TextGuard<R> {
+    fn new(inner: R) -> Self {
+        Self {
+            inner,
+            line: 0,
+            offset: 0,
+        }
+    }
+}
+
+impl<R: Read> Read for TextGuard<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            match b {
+                0 => {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!("a NUL byte at byte {}: not a text table", self.offset),
+                    ))
+                }
+                b'\n' => self.line = 0,
+                _ => self.line += 1,
+            }
+            self.offset += 1;
+            if self.line > MAX_LINE_BYTES {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!(
+                        "a line longer than the {} MiB a table's line may have",
+                        MAX_LINE_BYTES >> 20
+                    ),
+                ));
+            }
+        }
+        Ok(n)
+    }
+}
+
+impl RunTable {
+    /// Refuses a table without healthy rows or without faulty ones (e.g. a healthy-only sweep):
+    /// detection statistics compare the two, and would be NaN.
+    pub fn require_healthy_and_faulty(&self, path: &Path) -> anyhow::Result<()> {
+        let healthy = self
+            .rows
+            .iter()
+            .filter(|r| ConfigKind::classify(&r.damping) == ConfigKind::Healthy)
+            .count();
+        let (what, fix) = match (healthy, self.rows.len() - healthy) {
+            (0, _) => ("no healthy rows (config 0)", "the sweep always has them"),
+            (_, 0) => (
+                "no faulty rows (every row is healthy)",
+                "give the sweep dampers and reductions",
+            ),
+            _ => return Ok(()),
+        };
+        anyhow::bail!(
+            "{}: {what}; the detection statistics compare healthy and faulty rows ({fix})",
+            path.display()
+        )
+    }
 }
 
 /// [`read_runs`] on any reader; `path` is used in messages only.
@@ -203,6 +287,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
             line: header_line,
         });
     }
+    let mut distinct = std::collections::HashSet::with_capacity(names.len());
     for (i, name) in names.iter().enumerate() {
         if name.is_empty() {
             return Err(DetectError::EmptyColumnName {
@@ -211,7 +296,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
                 index: i + 1,
             });
         }
-        if names[..i].contains(name) {
+        if !distinct.insert(name.as_str()) {
             return Err(DetectError::DuplicateColumn {
                 path: p(),
                 line: header_line,

@@ -4,10 +4,9 @@
 //! replaced as a set, never over an input or another sweep's results.
 
 use std::collections::HashMap;
-use std::fs;
 use std::path::{Path, PathBuf};
 
-use super::store::{io, read_manifest, scenario_hash, Manifest};
+use super::store::{read_manifest, scenario_hash, Manifest};
 use super::{Shard, SweepError, SweepSummary, Windows};
 use crate::files::{OutputSet, LOCK_FILE};
 use crate::runs_csv;
@@ -119,7 +118,13 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
 
     // The plan, from the scenario the shards were run with.
     let scen_path = first.dir.join("scenario.toml");
-    let scen_text = fs::read_to_string(&scen_path).map_err(io(&scen_path))?;
+    let scen_bytes =
+        crate::files::read_capped(&scen_path, crate::files::MAX_SCENARIO_BYTES, "a scenario")?;
+    let scen_text = String::from_utf8(scen_bytes).map_err(|_| SweepError::Parse {
+        path: scen_path.clone(),
+        line: 1,
+        message: "not UTF-8 text".into(),
+    })?;
     let sc = Scenario::from_toml(&scen_text, &scen_path.display().to_string(), &[])
         .map_err(|e| SweepError::Conflict(format!("{}: {e}", scen_path.display())))?;
     if scenario_hash(&sc) != first.manifest.scenario_hash {
@@ -155,8 +160,21 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         .map(|c| c.to_string())
         .collect();
     names.extend(columns.iter().cloned());
+    let n_points = points.len();
     let runs_key = |f: &[&str]| {
-        runs_csv::parse_fields(f, columns.len()).map(|r| (r.config, r.realization, r.window))
+        runs_csv::parse_fields(f, columns.len()).map(|r| RowKey {
+            config: r.config,
+            realization: r.realization,
+            window: r.window,
+            vehicle: r.vehicle,
+            drawn: Some(super::Drawn {
+                vehicle: r.vehicle,
+                sigma_mm: r.sigma_mm,
+                speed_kmh: r.speed_kmh,
+                payload_kg: r.payload_kg,
+            }),
+            points_rms: r.rms[..n_points].iter().map(|&x| x as f32).collect(),
+        })
     };
     let plan = Plan {
         total,
@@ -173,11 +191,34 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
             .collect();
         cnames.extend(runs_csv::covariance_columns(points));
         let cov_key = |f: &[&str]| {
-            runs_csv::parse_covariance_fields(f, points.len())
-                .map(|r| (r.config, r.realization, r.window))
+            runs_csv::parse_covariance_fields(f, points.len()).map(|r| RowKey {
+                config: r.config,
+                realization: r.realization,
+                window: r.window,
+                vehicle: r.vehicle,
+                drawn: None,
+                points_rms: runs_csv::diagonal(&r.cov, n_points)
+                    .map(|x| x.sqrt() as f32)
+                    .collect(),
+            })
         };
         let cfile = runs_csv::COVARIANCE_FILE;
         let crows = read_rows(&shards, cfile, &chead, &cnames, &plan, &cov_key)?;
+        for (k, (_, si, cov_rms)) in &crows {
+            let (_, _, runs_rms) = &rows[k];
+            let cov_rms: Vec<f64> = cov_rms.iter().map(|&x| f64::from(x)).collect();
+            if !super::store::diagonal_agrees(runs_rms.iter().map(|&x| f64::from(x)), &cov_rms) {
+                return Err(SweepError::Conflict(format!(
+                    "{}: config {} realization {} window {}: the diagonal is not the square of \
+                     runs.csv's point columns on the same row (a covariance.csv of another \
+                     scenario or seed)",
+                    shards[*si].dir.join(cfile).display(),
+                    k.0 / nr,
+                    k.0 % nr,
+                    k.1
+                )));
+            }
+        }
         Some((chead, crows))
     } else {
         None
@@ -190,8 +231,8 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         if let Ok(m) = read_manifest(&old_manifest) {
             if m.scenario_hash != first.manifest.scenario_hash {
                 return Err(SweepError::Conflict(format!(
-                    "--out {} holds the merged results of another scenario (hash {}); choose \
-                     another --out folder",
+                    "--out {} holds a sweep of another scenario (hash {}); choose another \
+                     --out folder",
                     out_dir.display(),
                     m.scenario_hash
                 )));
@@ -248,11 +289,23 @@ struct Plan<'a> {
     windows: &'a Windows,
 }
 
-/// Each row's text and the index of its shard, by (run index, window).
-type Rows = HashMap<(u64, u64), (String, usize)>;
+/// Each row's text, the index of its shard and its points' RMS, by (run index, window).
+type Rows = HashMap<(u64, u64), (String, usize, Vec<f32>)>;
 
-/// The (config, realization, window) key of a row's fields, or what is wrong with them.
-type RowKey<'a> = dyn Fn(&[&str]) -> Result<(u32, u64, u32), runs_csv::FieldError> + 'a;
+/// What a merge checks of a row.
+struct RowKey {
+    config: u32,
+    realization: u64,
+    window: u32,
+    vehicle: u32,
+    /// runs.csv rows carry the realization's draws.
+    drawn: Option<super::Drawn>,
+    /// The RMS at each point (covariance.csv: the square root of its diagonal).
+    points_rms: Vec<f32>,
+}
+
+/// The key of a row's fields, or what is wrong with them.
+type KeyOf<'a> = dyn Fn(&[&str]) -> Result<RowKey, runs_csv::FieldError> + 'a;
 
 /// Every row of `file` (runs.csv or covariance.csv) of every shard, keyed by (run index,
 /// window), checked against the plan: the header, whole lines (a truncated last row is refused
@@ -264,7 +317,7 @@ fn read_rows(
     head: &str,
     names: &[String],
     plan: &Plan,
-    key: &RowKey,
+    key: &KeyOf,
 ) -> Result<Rows, SweepError> {
     let (total, nr, n, windows) = (plan.total, plan.nr, plan.n, plan.windows);
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -311,8 +364,8 @@ fn read_rows(
                 message,
             };
             let fields: Vec<&str> = line.split(',').collect();
-            let (config, realization, window) =
-                key(&fields).map_err(|e| bad(e.describe(&names, &fields)))?;
+            let k = key(&fields).map_err(|e| bad(e.describe(&names, &fields)))?;
+            let (config, realization, window) = (k.config, k.realization, k.window);
             let run = config as u64 * nr + realization;
             if realization >= nr || run >= total || window as u64 >= windows.of_run(run) {
                 return Err(bad(format!(
@@ -327,7 +380,20 @@ fn read_rows(
                     s.manifest.shard
                 )));
             }
-            if let Some((_, other)) = rows.insert((run, window as u64), (line.to_string(), si)) {
+            let drawn = windows.drawn(run);
+            let why = match &k.drawn {
+                Some(found) => drawn.mismatch(found),
+                None if k.vehicle != drawn.vehicle => Some(format!(
+                    "vehicle {} is not the plan's vehicle {} for this realization",
+                    k.vehicle, drawn.vehicle
+                )),
+                None => None,
+            };
+            if let Some(why) = why {
+                return Err(bad(why));
+            }
+            let value = (line.to_string(), si, k.points_rms);
+            if let Some((_, other, _)) = rows.insert((run, window as u64), value) {
                 return Err(SweepError::Conflict(format!(
                     "overlapping rows: config {config} realization {realization} window {window} \
                      is in both {} and {}",

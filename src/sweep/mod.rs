@@ -13,7 +13,7 @@ pub mod store;
 use std::path::{Path, PathBuf};
 
 pub use merge::merge;
-pub use store::{is_sweep_of, missing, retire, Manifest, RunsFile};
+pub use store::{analysable, is_sweep_of, missing, retire, Manifest, RunsFile};
 
 use crate::engine::{self, Backend, EngineError};
 use crate::files::FileError;
@@ -26,6 +26,17 @@ pub enum SweepError {
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A batch could not be written (a full disk, the file-size limit): both tables were cut
+    /// back to the last whole batch.
+    #[error(
+        "{path}: {source}; runs.csv and covariance.csv are cut back to the last whole batch \
+         ({runs} runs kept): make room (or raise the file-size limit) and finish with --resume"
+    )]
+    Write {
+        path: PathBuf,
+        runs: u64,
         source: std::io::Error,
     },
     #[error("{path} line {line}: {message}")]
@@ -117,7 +128,8 @@ pub fn run_sweep(
     let total = factory.total_runs();
     if total > MAX_PLAN_RUNS {
         return Err(SweepError::Conflict(format!(
-            "the plan has {total} runs ({} configurations × {} realizations), above the {} a              sweep addresses; use fewer realizations or configurations",
+            "the plan has {total} runs ({} configurations × {} realizations), above the {} a \
+             sweep addresses; use fewer realizations or configurations",
             factory.configs().len(),
             sc.sweep.realizations,
             MAX_PLAN_RUNS
@@ -127,6 +139,13 @@ pub fn run_sweep(
         shard: opts.shard,
         total,
     };
+    if mine.len() == 0 {
+        return Err(SweepError::Conflict(format!(
+            "--shard {}/{}: the plan has only {total} runs, so this shard would have none; use \
+             at most {total} shards",
+            opts.shard.k, opts.shard.n
+        )));
+    }
     let windows = Windows::of(sc)?;
     // The named features need the window covariance: an engine without it (the GPU engine with
     // `GpuOptions::skip_covariance`) writes neither covariance.csv nor the built-in features,
@@ -137,7 +156,8 @@ pub fn run_sweep(
             .map_err(|e| SweepError::Conflict(e.to_string()))?
     } else if sc.has_own_features() {
         return Err(SweepError::Conflict(format!(
-            "{}: the engine does not accumulate the window covariance that the scenario's              [features] need; use --backend cpu",
+            "{}: the engine does not accumulate the window covariance that the scenario's \
+             [features] need; use --backend cpu",
             backend.describe()
         )));
     } else {
@@ -224,26 +244,68 @@ impl ShardRuns {
     }
 }
 
-/// Rows (windows) per run, which depend on the realization only (its speed): one entry per
-/// realization, so the plan's bookkeeping is O(realizations), not O(runs).
+/// What the plan draws for a realization and every row of its runs repeats: vehicle, σ,
+/// speed and payload.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Drawn {
+    pub vehicle: u32,
+    pub sigma_mm: f64,
+    pub speed_kmh: f64,
+    pub payload_kg: f64,
+}
+
+impl Drawn {
+    /// What is not as drawn in a row that has `found`, or `None`.
+    pub fn mismatch(&self, found: &Drawn) -> Option<String> {
+        let fields = [
+            ("vehicle", f64::from(self.vehicle), f64::from(found.vehicle)),
+            ("sigma_mm", self.sigma_mm, found.sigma_mm),
+            ("speed_kmh", self.speed_kmh, found.speed_kmh),
+            ("payload_kg", self.payload_kg, found.payload_kg),
+        ];
+        let (name, want, got) = fields.into_iter().find(|(_, a, b)| a != b)?;
+        Some(format!(
+            "{name} {got} is not the plan's draw {want} for this realization (a row of another \
+             scenario or seed)"
+        ))
+    }
+}
+
+/// Rows (windows) per run, which depend on the realization only (its speed), and what each
+/// realization draws: one entry per realization, so the plan's bookkeeping is O(realizations),
+/// not O(runs).
 pub(crate) struct Windows {
-    per_realization: Vec<u64>,
+    per_realization: Vec<(u64, Drawn)>,
 }
 
 impl Windows {
     pub fn of(sc: &Scenario) -> Result<Self, SweepError> {
         let per_realization = (0..sc.sweep.realizations as u64)
             .map(|r| {
+                if let Some(signal) = engine::cancel::requested() {
+                    return Err(SweepError::Engine(EngineError::Cancelled { signal }));
+                }
                 let d = draw(sc, r);
                 let delays = d.vehicle.wheelset_delays_m();
+                let drawn = Drawn {
+                    vehicle: d.vehicle_index,
+                    sigma_mm: d.sigma_mm,
+                    speed_kmh: d.speed_kmh,
+                    payload_kg: d.payload_kg,
+                };
                 jobs::grid(sc, d.speed_kmh / 3.6, &delays, sc.sweep.window_s)
-                    .map(|g| g.n_windows as u64)
+                    .map(|g| (g.n_windows as u64, drawn))
+                    .map_err(SweepError::from)
             })
             .collect::<Result<_, _>>()?;
         Ok(Self { per_realization })
     }
     /// Rows of run `i` (canonical index).
     pub fn of_run(&self, i: u64) -> u64 {
-        self.per_realization[(i % self.per_realization.len() as u64) as usize]
+        self.per_realization[(i % self.per_realization.len() as u64) as usize].0
+    }
+    /// What run `i` (canonical index) draws.
+    pub fn drawn(&self, i: u64) -> &Drawn {
+        &self.per_realization[(i % self.per_realization.len() as u64) as usize].1
     }
 }

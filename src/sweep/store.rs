@@ -118,8 +118,16 @@ pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ 
     }
 }
 
+/// Largest manifest.json read (bytes): a manifest is a small JSON file.
+pub const MAX_MANIFEST_BYTES: u64 = 1 << 20;
+
 pub(crate) fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
-    let text = fs::read_to_string(path).map_err(io(path))?;
+    let bytes = crate::files::read_capped(path, MAX_MANIFEST_BYTES, "a manifest.json")?;
+    let text = String::from_utf8(bytes).map_err(|_| SweepError::Parse {
+        path: path.to_path_buf(),
+        line: 1,
+        message: "not a railfault manifest: not UTF-8 text".into(),
+    })?;
     serde_json::from_str(&text).map_err(|e| SweepError::Parse {
         path: path.to_path_buf(),
         line: e.line() as u64,
@@ -194,7 +202,8 @@ pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
     }
     if m.shard != "1/1" {
         return Ok(Some(format!(
-            "it is shard {} of a sharded sweep; merge every shard first",
+            "it is shard {} of a sharded sweep; merge every shard with `railfault merge` and \
+             analyse the merged folder",
             m.shard
         )));
     }
@@ -211,6 +220,12 @@ pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
         lines += buf[..n].iter().filter(|&&b| b == b'\n').count() as u64;
     }
     let rows = lines.saturating_sub(1);
+    if rows > m.rows_expected {
+        return Ok(Some(format!(
+            "{rows} rows where the manifest plans {}; the table holds rows of something else",
+            m.rows_expected
+        )));
+    }
     if rows < m.rows_expected || m.complete == Some(false) {
         return Ok(Some(format!(
             "{rows} of {} rows; the manifest does not mark it complete",
@@ -218,6 +233,34 @@ pub fn missing(runs_csv: &Path) -> Result<Option<String>, SweepError> {
         )));
     }
     Ok(None)
+}
+
+/// Whether an analysis (`roc`, `explore`, `detect`, the study) may read `runs_csv`: refused,
+/// naming what is missing and how to complete it, when the sweep beside it is incomplete,
+/// locked, a shard or holds more rows than planned, unless `allow_partial`; then the warning
+/// to print is returned.
+pub fn analysable(runs_csv: &Path, allow_partial: bool) -> Result<Option<String>, SweepError> {
+    let Some(missing) = missing(runs_csv)? else {
+        return Ok(None);
+    };
+    let dir = runs_csv.parent().unwrap_or(Path::new("."));
+    let sharded = read_manifest(&dir.join("manifest.json"))?.shard != "1/1";
+    if !allow_partial {
+        let finish = if sharded {
+            "merge its shards with `railfault merge`"
+        } else {
+            "finish it with `railfault sweep --resume`"
+        };
+        return Err(SweepError::Conflict(format!(
+            "{}: the sweep is incomplete ({missing}); {finish}, or analyse what is there with \
+             --allow-partial",
+            runs_csv.display()
+        )));
+    }
+    Ok(Some(format!(
+        "{}: analysing an incomplete sweep ({missing})",
+        runs_csv.display()
+    )))
 }
 
 /// covariance.csv opened for appending beside runs.csv.
@@ -337,9 +380,6 @@ impl RunsFile {
         }
         let mut manifest = manifest.clone();
         manifest.complete = Some(false);
-        write_atomic(&mpath, &manifest.to_json())?;
-        write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
-        write_atomic(&dir.join(VEHICLES_FILE), vehicles_csv(sc).as_bytes())?;
         let mut notes = Vec::new();
         let n_cols = columns.len();
         let n_points = manifest.points.len();
@@ -349,7 +389,15 @@ impl RunsFile {
                 config: r.config,
                 realization: r.realization,
                 window: r.window,
+                vehicle: r.vehicle,
                 damping: Some(r.damping),
+                drawn: Some(super::Drawn {
+                    vehicle: r.vehicle,
+                    sigma_mm: r.sigma_mm,
+                    speed_kmh: r.speed_kmh,
+                    payload_kg: r.payload_kg,
+                }),
+                points_rms: r.rms[..n_points].to_vec(),
             })
         };
         let cov_key = |fields: &[&str]| -> Result<Key, runs_csv::FieldError> {
@@ -358,7 +406,12 @@ impl RunsFile {
                 config: r.config,
                 realization: r.realization,
                 window: r.window,
+                vehicle: r.vehicle,
                 damping: None,
+                drawn: None,
+                points_rms: runs_csv::diagonal(&r.cov, n_points)
+                    .map(f64::sqrt)
+                    .collect(),
             })
         };
         let mut names: Vec<String> = runs_csv::LEADING_COLUMNS
@@ -372,16 +425,60 @@ impl RunsFile {
             .collect();
         cnames.extend(runs_csv::covariance_columns(&manifest.points));
         let plan = Plan { sc, mine, windows };
-        let (completed, rows, keep, ckeep) = if path.exists() {
-            let mut scan = scan_existing(&path, &head, &plan, &names, u64::MAX, &runs_key)?;
+        let write_meta = |manifest: &Manifest| -> Result<(), SweepError> {
+            write_atomic(&mpath, &manifest.to_json())?;
+            write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
+            write_atomic(&dir.join(VEHICLES_FILE), vehicles_csv(sc).as_bytes())?;
+            Ok(())
+        };
+        let resuming = path.exists();
+        if !resuming {
+            write_meta(&manifest)?;
+        }
+        let (completed, rows, keep, ckeep) = if resuming {
+            let mut points = Vec::new();
+            let mut scan = scan_existing(
+                &path,
+                &head,
+                &plan,
+                &names,
+                u64::MAX,
+                &runs_key,
+                Points::Record(&mut points),
+            )?;
             let mut ckeep = None;
             if manifest.covariance {
+                let cscan = if cpath.exists() {
+                    scan_existing(
+                        &cpath,
+                        &chead,
+                        &plan,
+                        &cnames,
+                        scan.runs,
+                        &cov_key,
+                        Points::Compare(&points),
+                    )?
+                } else {
+                    Scan {
+                        runs: 0,
+                        rows: 0,
+                        keep: chead.len() as u64,
+                        cut: None,
+                    }
+                };
                 if !cpath.exists() {
                     write_atomic(&cpath, chead.as_bytes())?;
                 }
-                let cscan = scan_existing(&cpath, &chead, &plan, &cnames, scan.runs, &cov_key)?;
                 if cscan.runs < scan.runs {
-                    scan = scan_existing(&path, &head, &plan, &names, cscan.runs, &runs_key)?;
+                    scan = scan_existing(
+                        &path,
+                        &head,
+                        &plan,
+                        &names,
+                        cscan.runs,
+                        &runs_key,
+                        Points::Ignore,
+                    )?;
                 }
                 if let Some(note) = cscan.cut {
                     notes.push(note);
@@ -400,6 +497,11 @@ impl RunsFile {
             }
             (0, 0, head.len() as u64, ckeep)
         };
+        if resuming {
+            // Written only now that the kept rows passed: a resume that fails leaves an intact
+            // folder's manifest (complete or not) as it was.
+            write_meta(&manifest)?;
+        }
         let file = open_at(&path, keep)?;
         let cov = match ckeep {
             Some(k) => Some(CovFile {
@@ -464,6 +566,8 @@ impl RunsFile {
             cbuf.push_str(&t.covariance);
             rows += t.rows;
         }
+        // A signal's watcher waits for the batch: both tables hold it whole or not at all.
+        let _critical = crate::engine::cancel::critical();
         let before = self.file.stream_position().map_err(io(&self.path))?;
         let cbefore = match &mut self.cov {
             Some(c) => Some(c.file.stream_position().map_err(io(&c.path))?),
@@ -483,8 +587,9 @@ impl RunsFile {
             .and_then(|_| self.file.flush());
         if let Err(e) = res {
             rollback(self);
-            return Err(SweepError::Io {
+            return Err(SweepError::Write {
                 path: self.path.clone(),
+                runs: self.completed,
                 source: e,
             });
         }
@@ -496,7 +601,11 @@ impl RunsFile {
             if let Err(e) = res {
                 let path = c.path.clone();
                 rollback(self);
-                return Err(SweepError::Io { path, source: e });
+                return Err(SweepError::Write {
+                    path,
+                    runs: self.completed,
+                    source: e,
+                });
             }
         }
         self.completed += runs.len() as u64;
@@ -552,6 +661,14 @@ impl RunsFile {
                 }
                 .write_to(&mut text.covariance);
             }
+            if let Some(c) = rms.iter().position(|v| !v.is_finite()) {
+                let column = self.manifest.columns().get(c).cloned().unwrap_or_default();
+                return Err(SweepError::Conflict(format!(
+                    "run config {} realization {} window {w}: column {column} is {} (not a \
+                     finite number); no row of its batch was written",
+                    p_run.config, p_run.realization, rms[c]
+                )));
+            }
             RunRow {
                 config: p_run.config as u32,
                 realization: p_run.realization,
@@ -571,6 +688,7 @@ impl RunsFile {
 
     /// Marks the sweep complete in its manifest (after the last row is on disk).
     pub fn finish(&mut self) -> Result<(), SweepError> {
+        let _critical = crate::engine::cancel::critical();
         self.file.sync_all().map_err(io(&self.path))?;
         if let Some(c) = &self.cov {
             c.file.sync_all().map_err(io(&c.path))?;
@@ -596,8 +714,32 @@ struct Key {
     config: u32,
     realization: u64,
     window: u32,
-    /// runs.csv rows carry their damping; covariance.csv rows do not.
+    vehicle: u32,
+    /// runs.csv rows carry their damping and draws; covariance.csv rows do not.
     damping: Option<[f64; 4]>,
+    drawn: Option<super::Drawn>,
+    /// The RMS at each point (covariance.csv: the square root of its diagonal).
+    points_rms: Vec<f64>,
+}
+
+/// What a scan does with each kept row's point RMS: the runs.csv scan records them, the
+/// covariance.csv scan checks its diagonal against them.
+enum Points<'a> {
+    Ignore,
+    Record(&'a mut Vec<f32>),
+    Compare(&'a [f32]),
+}
+
+/// Relative tolerance between a point's RMS in runs.csv and the square root of covariance.csv's
+/// diagonal: the CPU engines write both from one number (equal to rounding), the f32 GPU engine
+/// from two accumulators (~1e-6 apart); a row of another scenario or seed differs by percent.
+pub(crate) const DIAGONAL_RTOL: f64 = 1e-4;
+
+/// Whether a covariance row's diagonal (as RMS) agrees with its runs.csv row's points.
+pub(crate) fn diagonal_agrees(runs_rms: impl Iterator<Item = f64>, cov_rms: &[f64]) -> bool {
+    runs_rms
+        .zip(cov_rms)
+        .all(|(a, &b)| (a - b).abs() <= DIAGONAL_RTOL * a.abs().max(b.abs()) + 1e-12)
 }
 
 /// The plan the kept rows are checked against.
@@ -619,11 +761,13 @@ fn scan_existing(
     names: &[String],
     max_runs: u64,
     parse: &dyn Fn(&[&str]) -> Result<Key, runs_csv::FieldError>,
+    mut points: Points,
 ) -> Result<Scan, SweepError> {
-    let mut bytes = Vec::new();
-    File::open(path)
-        .and_then(|mut f| f.read_to_end(&mut bytes))
-        .map_err(io(path))?;
+    let bytes = crate::files::read_capped(
+        path,
+        crate::files::max_table_bytes(),
+        "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+    )?;
     if !bytes.starts_with(head.as_bytes()) {
         return Err(SweepError::Parse {
             path: path.to_path_buf(),
@@ -698,6 +842,39 @@ fn scan_existing(
                 ),
             ));
             break;
+        }
+        let drawn = windows.drawn(i);
+        let why = match &row.drawn {
+            Some(found) => drawn.mismatch(found),
+            None if row.vehicle != drawn.vehicle => Some(format!(
+                "vehicle {} is not the plan's vehicle {} for this realization",
+                row.vehicle, drawn.vehicle
+            )),
+            None => None,
+        };
+        if let Some(why) = why {
+            problem = Some((line_no, why));
+            break;
+        }
+        let p = row.points_rms.len();
+        let k = (scan.rows + in_run) as usize;
+        match &mut points {
+            Points::Ignore => {}
+            Points::Record(v) => v.extend(row.points_rms.iter().map(|&x| x as f32)),
+            Points::Compare(v) => {
+                let runs_rms = v.get(k * p..(k + 1) * p).unwrap_or(&[]);
+                if runs_rms.len() != p
+                    || !diagonal_agrees(runs_rms.iter().map(|&x| f64::from(x)), &row.points_rms)
+                {
+                    problem = Some((
+                        line_no,
+                        "the diagonal is not the square of runs.csv's point columns on the same \
+                         row (a covariance.csv of another scenario or seed)"
+                            .into(),
+                    ));
+                    break;
+                }
+            }
         }
         in_run += 1;
         if in_run == windows.of_run(i) {
