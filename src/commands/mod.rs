@@ -39,6 +39,7 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
     for cause in e.chain() {
         match cause.downcast_ref::<SweepError>() {
             Some(SweepError::Interrupted { signal, .. })
+            | Some(SweepError::Engine(EngineError::Cancelled { signal }))
             | Some(SweepError::File(crate::files::FileError::Cancelled { signal, .. })) => {
                 return 128 + *signal as u8
             }

@@ -86,7 +86,14 @@ pub fn run(
     };
     let dt_s = job.system.dt_s;
 
+    if out.is_dir() {
+        anyhow::bail!(
+            "--out {}: is a folder; simulate writes one CSV file: name a file",
+            out.display()
+        );
+    }
     let tmp = files::temporary_sibling(out);
+    let _on_stop = crate::engine::cancel::remove_on_stop(tmp.clone());
     let written = (|| -> anyhow::Result<(crate::engine::RunOutput, History)> {
         let file = fs::File::create(&tmp).with_context(|| format!("--out {}", out.display()))?;
         let mut w = BufWriter::new(file);
@@ -148,7 +155,10 @@ pub fn run(
             return Err(e.into());
         }
     }
-    fs::rename(&tmp, out).with_context(|| format!("--out {}", out.display()))?;
+    if let Err(e) = fs::rename(&tmp, out) {
+        let _ = fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("--out {}: nothing was written", out.display()));
+    }
     let rms = res.rms()[0].clone();
     let summary: Vec<String> = names
         .iter()

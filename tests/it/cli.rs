@@ -641,7 +641,8 @@ fn a_failing_writer_keeps_the_rows_already_written() {
     );
     let o = Command::new("sh").args(["-c", &script]).output().unwrap();
     let msg = text(&o);
-    assert_eq!(o.status.code(), Some(2), "{msg}");
+    // The machine's fault, not the input's: exit 1.
+    assert_eq!(o.status.code(), Some(1), "{msg}");
     // covariance.csv, the larger file, may be the one the limit stops first.
     assert!(
         msg.contains("runs.csv") || msg.contains("covariance.csv"),

@@ -12,5 +12,6 @@ mod monitor;
 mod peers;
 mod physics;
 mod props;
+mod reliability;
 mod reports;
 mod slurm;

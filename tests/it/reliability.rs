@@ -1,0 +1,513 @@
+//! Round three of the fault campaign: a sweep folder holds only its own plan's rows (resume and
+//! merge check each row's draws and covariance.csv's diagonal), analyses refuse what is not a
+//! whole sweep, every long command stops within seconds of a signal without leaving staging
+//! folders, inputs are read with caps, and the scenario's draws stay in range.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use super::cli::{bin, rows, run, scratch, sweep, sweep_args, text};
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Replaces field `col` of line `line` (0-based, 0 = header) of `path`.
+fn edit_field(path: &Path, line: usize, col: usize, value: &str) {
+    let t = std::fs::read_to_string(path).unwrap();
+    let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
+    let mut f: Vec<&str> = lines[line].split(',').collect();
+    f[col] = value;
+    lines[line] = f.join(",");
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+}
+
+/// The sweep's arguments with --resume, not quiet (a resume's notes say what it cut).
+fn resume_args(out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = sweep_args(s(out), extra)
+        .into_iter()
+        .filter(|a| *a != "--quiet")
+        .map(String::from)
+        .collect();
+    a.push("--resume".into());
+    a
+}
+
+fn run_owned(args: &[String]) -> std::process::Output {
+    run(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+fn manifest(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("manifest.json")).unwrap()
+}
+
+/// A synthetic 14-point table of `configs` damping configurations (healthy first, then single
+/// dampers reduced) × `reals` realizations × `windows` windows, with fault signatures on the
+/// bogie points: large enough that `roc` and `explore` run for seconds.
+fn synthetic_table(path: &Path, configs: usize, reals: usize, windows: usize) {
+    use std::fmt::Write as _;
+    let pts = [
+        "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22", "B3", "B4", "Bw3", "Bw4", "C1",
+        "C2",
+    ];
+    let mut out = format!("{}", railfault::runs_csv::header(&pts));
+    let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut noise = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for c in 0..configs {
+        let mut d = [1.0f64; 4];
+        if c > 0 {
+            d[(c - 1) % 4] = 1.0 - 0.25 * (1 + (c - 1) / 4 % 4) as f64;
+        }
+        for r in 0..reals {
+            let sig = 1.5 + 0.01 * (r % 13) as f64;
+            for w in 0..windows {
+                let _ = write!(
+                    out,
+                    "{c},{r},{},{w},{},{},{},{},{sig},137,0",
+                    r % 32,
+                    d[0],
+                    d[1],
+                    d[2],
+                    d[3]
+                );
+                for i in 0..pts.len() {
+                    let fault = if i < 4 { 1.0 + 0.3 * (1.0 - d[i]) } else { 1.0 };
+                    let v = sig * (1.0 + 0.05 * i as f64) * fault * (1.0 + 0.1 * noise());
+                    let _ = write!(out, ",{v}");
+                }
+                out.push('\n');
+            }
+        }
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+/// Every entry of `dir` whose name starts with a dot and is not a lock of a finished writer.
+fn hidden(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+#[test]
+fn resume_and_merge_refuse_rows_that_contradict_the_plan() {
+    let d = scratch("plan_rows");
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &[]).status.success());
+    // A row whose σ is not its realization's draw (line 9: run 1 of config 0) is cut by resume.
+    let edited = d.join("edited");
+    assert!(sweep(&edited, &[]).status.success());
+    let first_run_rows = rows(&reference)
+        .lines()
+        .skip(1)
+        .take_while(|l| l.starts_with("0,0,"))
+        .count();
+    edit_field(&edited.join("runs.csv"), first_run_rows + 1, 8, "1.234");
+    let o = run_owned(&resume_args(&edited, &[]));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("sigma_mm 1.234 is not the plan's draw"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(rows(&edited), rows(&reference));
+    // A covariance.csv of another seed, same keys: its diagonal is not runs.csv's points.
+    let other = d.join("other_seed");
+    assert!(sweep(&other, &["--set", "sweep.seed=99"]).status.success());
+    let mixed = d.join("mixed");
+    assert!(sweep(&mixed, &[]).status.success());
+    std::fs::copy(other.join("covariance.csv"), mixed.join("covariance.csv")).unwrap();
+    let o = run_owned(&resume_args(&mixed, &[]));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("diagonal"), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(mixed.join("covariance.csv")).unwrap(),
+        std::fs::read(reference.join("covariance.csv")).unwrap()
+    );
+    // Merge: a shard whose runs.csv carries another scenario's draws is refused, naming the line.
+    let s1 = d.join("s1");
+    let s2 = d.join("s2");
+    assert!(sweep(&s1, &["--shard", "1/2"]).status.success());
+    assert!(sweep(&s2, &["--shard", "2/2"]).status.success());
+    edit_field(&s2.join("runs.csv"), 1, 10, "777");
+    let o = run(&["merge", s(&s1), s(&s2), "--out", s(&d.join("merged"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("line 2") && text(&o).contains("payload_kg 777"),
+        "{}",
+        text(&o)
+    );
+    // ... and a covariance.csv of another seed in a shard.
+    assert!(sweep(&s2, &["--shard", "2/2", "--resume"]).status.success());
+    let o2 = d.join("o2");
+    assert!(sweep(&o2, &["--shard", "2/2", "--set", "sweep.seed=99"])
+        .status
+        .success());
+    std::fs::copy(o2.join("covariance.csv"), s2.join("covariance.csv")).unwrap();
+    let o = run(&["merge", s(&s1), s(&s2), "--out", s(&d.join("merged"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("diagonal"), "{}", text(&o));
+    assert!(!d.join("merged").exists());
+}
+
+#[test]
+fn analyses_refuse_extra_rows_shards_locks_and_healthy_only_sweeps() {
+    let d = scratch("analysable");
+    let full = d.join("full");
+    assert!(sweep(&full, &[]).status.success());
+    let roc_out = d.join("roc");
+    let o = run(&[
+        "roc",
+        "--runs",
+        s(&full.join("runs.csv")),
+        "--out",
+        s(&roc_out),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let detector = roc_out.join("detector.json");
+    let commands = |runs: &Path, out: &Path| -> Vec<Vec<String>> {
+        let (r, o) = (s(runs).to_string(), s(out).to_string());
+        vec![
+            vec![
+                "roc".into(),
+                "--runs".into(),
+                r.clone(),
+                "--out".into(),
+                o.clone(),
+            ],
+            vec![
+                "explore".into(),
+                "--runs".into(),
+                r.clone(),
+                "--out".into(),
+                o.clone(),
+                "--replicates".into(),
+                "0".into(),
+            ],
+            vec![
+                "detect".into(),
+                "--mode".into(),
+                "fleet".into(),
+                "--detector".into(),
+                s(&detector).into(),
+                "--runs".into(),
+                r,
+                "--out".into(),
+                o,
+            ],
+        ]
+    };
+    let refused = |runs: &Path, what: &str| {
+        for args in commands(runs, &d.join("out")) {
+            let a: Vec<&str> = args.iter().map(String::as_str).collect();
+            let o = run(&a);
+            assert_eq!(o.status.code(), Some(2), "{}: {}", a[0], text(&o));
+            assert!(text(&o).contains(what), "{}: {}", a[0], text(&o));
+            assert!(!d.join("out").exists(), "{}", a[0]);
+        }
+    };
+    // More rows than the manifest plans.
+    let extra = d.join("extra");
+    assert!(sweep(&extra, &[]).status.success());
+    let mut t = rows(&extra);
+    let last = t.lines().last().unwrap().to_string();
+    let mut f: Vec<&str> = last.split(',').collect();
+    f[3] = "99";
+    t += &(f.join(",") + "\n");
+    std::fs::write(extra.join("runs.csv"), t).unwrap();
+    refused(&extra.join("runs.csv"), "where the manifest plans");
+    // One shard: told to merge.
+    let shard = d.join("shard");
+    assert!(sweep(&shard, &["--shard", "1/2"]).status.success());
+    refused(&shard.join("runs.csv"), "railfault merge");
+    // A folder still locked.
+    let locked = d.join("locked");
+    assert!(sweep(&locked, &[]).status.success());
+    std::fs::write(locked.join(".railfault.lock"), "elsewhere\n4242\n7\n").unwrap();
+    refused(&locked.join("runs.csv"), "still being written");
+    // --allow-partial lets explore and detect read the shard, with a warning.
+    for mut args in commands(&shard.join("runs.csv"), &d.join("partial")) {
+        args.push("--allow-partial".into());
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = run(&a);
+        assert!(o.status.success(), "{}: {}", a[0], text(&o));
+        assert!(text(&o).contains("incomplete"), "{}: {}", a[0], text(&o));
+        let _ = std::fs::remove_dir_all(d.join("partial"));
+    }
+    // Healthy-only: roc and explore would report NaN statistics.
+    let healthy = d.join("healthy");
+    assert!(sweep(&healthy, &["--set", "sweep.dampers=[]"])
+        .status
+        .success());
+    for args in &commands(&healthy.join("runs.csv"), &d.join("out"))[..2] {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", a[0], text(&o));
+        assert!(
+            text(&o).contains("no faulty rows"),
+            "{}: {}",
+            a[0],
+            text(&o)
+        );
+    }
+}
+
+#[test]
+fn a_failed_resume_leaves_a_complete_manifest_complete() {
+    let d = scratch("failed_resume");
+    let out = d.join("sweep");
+    assert!(sweep(&out, &[]).status.success());
+    let before = manifest(&out);
+    assert!(before.contains("\"complete\": true"));
+    let cov = out.join("covariance.csv");
+    let t = std::fs::read_to_string(&cov).unwrap();
+    std::fs::write(&cov, t.replacen("cov_", "COV_", 1)).unwrap();
+    let o = run(&[&sweep_args(s(&out), &[])[..], &["--resume"]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert_eq!(manifest(&out), before);
+    let o = run(&[
+        "roc",
+        "--runs",
+        s(&out.join("runs.csv")),
+        "--out",
+        s(&d.join("roc")),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn an_overflowing_feature_and_an_empty_shard_are_refused_before_any_row() {
+    let d = scratch("refused_plans");
+    let out = d.join("big");
+    let o = sweep(&out, &["--set", "features.big=1e200*B11"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("features.big") && text(&o).contains("1e6"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.join("runs.csv").exists());
+    // SMALL plans 5 × 6 = 30 runs: shard 31/40 would have none.
+    let out = d.join("empty_shard");
+    let o = sweep(&out, &["--shard", "31/40"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("only 30 runs"), "{}", text(&o));
+    assert!(!out.join("runs.csv").exists());
+}
+
+#[test]
+fn study_refuses_an_unusable_out_before_sweeping() {
+    let d = scratch("study_out");
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let mut args = vec!["study", "--backend", "cpu", "--quiet", "--out", s(&out)];
+    args.extend_from_slice(super::cli::SMALL);
+    let o = run(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("did not write"), "{}", text(&o));
+    assert!(
+        !out.join("sweep").exists(),
+        "the study swept before refusing"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+}
+
+#[test]
+fn devices_and_oversized_manifests_or_scenarios_are_refused_by_their_limit() {
+    let d = scratch("caps");
+    let o = run(&["roc", "--runs", "/dev/zero", "--out", s(&d.join("a"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("device"), "{}", text(&o));
+    // A manifest.json that is /dev/zero: roc, merge and resume name it, none runs out of memory.
+    let full = d.join("full");
+    assert!(sweep(&full, &[]).status.success());
+    std::fs::remove_file(full.join("manifest.json")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", full.join("manifest.json")).unwrap();
+    for args in [
+        vec![
+            "roc",
+            "--runs",
+            s(&full.join("runs.csv")),
+            "--out",
+            s(&d.join("b")),
+        ],
+        vec!["merge", s(&full), "--out", s(&d.join("c"))],
+        [&sweep_args(s(&full), &[])[..], &["--resume"]].concat(),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", args[0], text(&o));
+        assert!(
+            text(&o).contains("manifest.json"),
+            "{}: {}",
+            args[0],
+            text(&o)
+        );
+        assert!(text(&o).contains("device"), "{}: {}", args[0], text(&o));
+    }
+    // A 2 MiB scenario.toml beside measured rows: explore refuses it by the scenario limit.
+    let m = d.join("measured");
+    std::fs::create_dir_all(&m).unwrap();
+    synthetic_table(&m.join("runs.csv"), 5, 4, 2);
+    std::fs::write(m.join("scenario.toml"), "#".repeat(2 << 20)).unwrap();
+    let o = run(&[
+        "explore",
+        "--runs",
+        s(&m.join("runs.csv")),
+        "--out",
+        s(&d.join("e")),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("MiB allowed"), "{}", text(&o));
+    // A NUL byte (a binary file) is refused naming it, not parsed.
+    let mut bin_table = std::fs::read(m.join("runs.csv")).unwrap();
+    bin_table.extend_from_slice(&[0u8; 64]);
+    std::fs::write(d.join("bin.csv"), bin_table).unwrap();
+    let o = run(&[
+        "roc",
+        "--runs",
+        s(&d.join("bin.csv")),
+        "--out",
+        s(&d.join("f")),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("NUL byte"), "{}", text(&o));
+}
+
+/// Starts `args`, sends SIG`name` once `ready()` holds (or after `delay`), and returns the exit
+/// code and how long the process took to exit after the signal.
+fn signal_run(args: &[&str], name: &str, delay: Duration) -> (Option<i32>, Duration, String) {
+    let mut child = bin()
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    let st = Command::new("kill")
+        .args([&format!("-{name}"), &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let t0 = Instant::now();
+    // A generous bound: the promise is 5 s; a process still running at 20 s is killed.
+    loop {
+        if child.try_wait().unwrap().is_some() || t0.elapsed() > Duration::from_secs(20) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let waited = t0.elapsed();
+    let o = child.wait_with_output().unwrap();
+    (o.status.code(), waited, text(&o))
+}
+
+#[test]
+fn every_long_command_stops_soon_after_the_first_signal_and_leaves_no_staging_folder() {
+    let d = scratch("stop_soon");
+    let table = d.join("table");
+    std::fs::create_dir_all(&table).unwrap();
+    // roc on this table runs for several seconds without checking for signals itself.
+    synthetic_table(&table.join("runs.csv"), 21, 128, 8);
+    let csv = table.join("runs.csv");
+    let outs = d.join("outs");
+    std::fs::create_dir_all(&outs).unwrap();
+    let cases: Vec<(Vec<String>, &str, i32)> = vec![
+        (
+            vec!["roc", "--runs", s(&csv), "--out", s(&outs.join("roc"))],
+            "TERM",
+            143,
+        ),
+        (
+            vec![
+                "explore",
+                "--runs",
+                s(&csv),
+                "--out",
+                s(&outs.join("explore")),
+            ],
+            "INT",
+            130,
+        ),
+        (
+            // Planning ten million realizations takes many seconds before the first run.
+            sweep_args(
+                s(&outs.join("plan")),
+                &["--set", "sweep.realizations=10000000"],
+            ),
+            "HUP",
+            129,
+        ),
+    ]
+    .into_iter()
+    .map(|(a, n, c)| (a.into_iter().map(String::from).collect(), n, c))
+    .collect();
+    for (args, name, code) in &cases {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (got, waited, msg) = signal_run(&a, name, Duration::from_millis(800));
+        assert_eq!(got, Some(*code), "{} SIG{name}: {msg}", a[0]);
+        // 5 s is the promise; 10 s leaves a loaded machine its margin.
+        assert!(waited < Duration::from_secs(10), "{} took {waited:?}", a[0]);
+        assert_eq!(
+            hidden(&outs),
+            Vec::<String>::new(),
+            "{} left staging or locks",
+            a[0]
+        );
+    }
+    for f in ["roc", "explore"] {
+        assert!(
+            !outs.join(f).exists(),
+            "{f}: a half-written output appeared"
+        );
+    }
+}
+
+#[test]
+fn a_file_size_limit_is_a_full_disk_exit_1_with_whole_batches() {
+    // No `trap '' XFSZ`: railfault ignores the signal itself, so the write fails with EFBIG.
+    let d = scratch("xfsz");
+    let extra = [
+        "--set",
+        "sweep.batch=2",
+        "--set",
+        "sweep.realizations=8",
+        "--set",
+        "track.length_m=800",
+    ];
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &extra).status.success());
+    let out = d.join("full");
+    let quoted: Vec<String> = sweep_args(s(&out), &extra)
+        .iter()
+        .map(|a| format!("'{a}'"))
+        .collect();
+    let script = format!(
+        "ulimit -f 8; exec '{}' {}",
+        env!("CARGO_BIN_EXE_railfault"),
+        quoted.join(" ")
+    );
+    let o = Command::new("sh").args(["-c", &script]).output().unwrap();
+    let msg = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{msg}");
+    assert!(msg.contains("cut back to the last whole batch"), "{msg}");
+    let partial = rows(&out);
+    assert!(partial.ends_with('\n') && rows(&reference).starts_with(&partial));
+    let cov = |d: &PathBuf| std::fs::read_to_string(d.join("covariance.csv")).unwrap();
+    assert!(cov(&reference).starts_with(&cov(&out)));
+    assert_eq!(partial.lines().count(), cov(&out).lines().count());
+}
