@@ -117,10 +117,10 @@ fn process_start(pid: u32) -> Option<u64> {
 /// An advisory lock on a folder: `folder/.railfault.lock` holds the holder's host, pid and
 /// process start time. It is created whole (written to a private file, then hard-linked to its
 /// name, which fails if the name exists), so no reader sees it empty. A lock whose holder is
-/// provably gone (same host, no live process with that pid and start time) is taken over by
-/// renaming that very file aside (one rename of one inode succeeds; a process whose rename
-/// caught a fresh lock instead puts it back) and creating a new one; any other lock is refused
-/// with how to clear it. Released when dropped.
+/// provably gone (same host, no live process with that pid and start time) is taken over by the
+/// one process that creates a token named after that file's inode (an exclusive link: of
+/// processes that read the same stale lock one wins, the others look again and find the new
+/// lock); any other lock is refused with how to clear it. Released when dropped.
 #[derive(Debug)]
 pub struct DirLock {
     path: PathBuf,
@@ -153,6 +153,16 @@ fn read_held(path: &Path) -> io::Result<Held> {
         start,
         id: (m.dev(), m.ino()),
     })
+}
+
+/// Whether the holder of a lock is provably gone: on this host, no live process with its pid
+/// and start time.
+fn is_gone(held: &Held) -> bool {
+    held.host == host_name()
+        && match process_start(held.pid) {
+            None => Path::new("/proc/self").exists(),
+            Some(s) => held.start != 0 && s != held.start,
+        }
 }
 
 impl DirLock {
@@ -197,7 +207,7 @@ impl DirLock {
 
     /// Links `tmp` (the lock's content) to `path`, taking over a lock whose holder is gone.
     fn take(path: &Path, tmp: &Path, dir: &Path) -> Result<(), FileError> {
-        for _ in 0..8 {
+        for _ in 0..200 {
             match fs::hard_link(tmp, path) {
                 Ok(()) => return Ok(()),
                 Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
@@ -219,12 +229,7 @@ impl DirLock {
                     ),
                 });
             }
-            let gone = held.host == host_name()
-                && match process_start(held.pid) {
-                    None => Path::new("/proc/self").exists(),
-                    Some(s) => held.start != 0 && s != held.start,
-                };
-            if !gone {
+            if !is_gone(&held) {
                 return Err(FileError::Locked {
                     path: dir.to_path_buf(),
                     host: held.host,
@@ -232,20 +237,33 @@ impl DirLock {
                     lock: path.to_path_buf(),
                 });
             }
-            // Take the stale file aside by rename: of processes that read the same stale lock,
-            // one moves it; a later rename moves whatever holds the name by then, which is put
-            // back (hard link: never over a lock made meanwhile) unless it is that stale file.
-            let aside = tmp.with_extension("stale");
-            match fs::rename(path, &aside) {
-                Ok(()) => {}
-                Err(e) if e.kind() == io::ErrorKind::NotFound => continue,
-                Err(e) => return Err(io_err(path)(e)),
+            // One process takes this stale file over: the one that creates the token named
+            // after its inode. Only a token's holder removes a stale lock, so the file at `path`
+            // is still that one; the others wait and look again.
+            let name = path.file_name().unwrap_or_default().to_string_lossy();
+            let token = path.with_file_name(format!("{name}.takeover-{}-{}", held.id.0, held.id.1));
+            match fs::hard_link(tmp, &token) {
+                Ok(()) => {
+                    if read_held(path).map(|h| h.id).ok() == Some(held.id) {
+                        let _ = fs::remove_file(path);
+                    }
+                    let linked = fs::hard_link(tmp, path);
+                    let _ = fs::remove_file(&token);
+                    match linked {
+                        Ok(()) => return Ok(()),
+                        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+                        Err(e) => return Err(io_err(path)(e)),
+                    }
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+                    // A token whose holder died mid-takeover is cleared.
+                    if read_held(&token).is_ok_and(|t| t.pid != 0 && is_gone(&t)) {
+                        let _ = fs::remove_file(&token);
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+                Err(e) => return Err(io_err(&token)(e)),
             }
-            let moved = read_held(&aside).map(|h| h.id).ok();
-            if moved != Some(held.id) {
-                let _ = fs::hard_link(&aside, path);
-            }
-            let _ = fs::remove_file(&aside);
         }
         Err(FileError::Refused {
             path: dir.to_path_buf(),
@@ -641,5 +659,97 @@ impl io::Read for CappedReader {
         }
         self.left -= n as u64;
         Ok(n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fresh folder for one test.
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("railfault-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&d);
+        fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_stale_lock_is_taken_over_by_exactly_one_of_many_racers() {
+        // Threads of one process share its pid, so a lock one of them holds is live to the
+        // others: of racers that all read the same stale lock, exactly one may win each round.
+        let dir = scratch("lock-race");
+        let dead = {
+            let mut c = std::process::Command::new("true").spawn().unwrap();
+            let pid = c.id();
+            c.wait().unwrap();
+            pid
+        };
+        let racers = 8;
+        for round in 0..100 {
+            fs::write(dir.join(LOCK_FILE), format!("{}\n{dead}\n1\n", host_name())).unwrap();
+            let barrier = std::sync::Arc::new(std::sync::Barrier::new(racers));
+            let handles: Vec<_> = (0..racers)
+                .map(|_| {
+                    let (dir, barrier) = (dir.clone(), barrier.clone());
+                    std::thread::spawn(move || {
+                        barrier.wait();
+                        DirLock::acquire(&dir).ok()
+                    })
+                })
+                .collect();
+            let held: Vec<DirLock> = handles
+                .into_iter()
+                .filter_map(|h| h.join().unwrap())
+                .collect();
+            assert_eq!(
+                held.len(),
+                1,
+                "round {round}: {} racers hold the lock",
+                held.len()
+            );
+            let text = fs::read_to_string(dir.join(LOCK_FILE)).unwrap();
+            assert!(
+                text.contains(&format!("\n{}\n", std::process::id())),
+                "{text}"
+            );
+            drop(held);
+            assert!(
+                !dir.join(LOCK_FILE).exists(),
+                "round {round}: the lock outlived its holder"
+            );
+            let strays: Vec<_> = fs::read_dir(&dir).unwrap().flatten().collect();
+            assert!(
+                strays.is_empty(),
+                "round {round}: {strays:?} left beside the lock"
+            );
+        }
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_empty_lock_is_refused_saying_it_names_no_holder() {
+        let dir = scratch("lock-empty");
+        fs::write(dir.join(LOCK_FILE), "").unwrap();
+        let e = DirLock::acquire(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("names no holder") && e.contains(LOCK_FILE),
+            "{e}"
+        );
+        assert!(!e.contains("pid 0"), "{e}");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn devices_and_oversized_files_are_refused_before_they_are_read() {
+        let e = read_capped(Path::new("/dev/zero"), 1 << 20, "a table").unwrap_err();
+        assert!(e.to_string().contains("is a device"), "{e}");
+        let dir = scratch("caps");
+        let big = dir.join("big.csv");
+        // Sparse: 4 GiB long, nothing written; refused by its length alone.
+        File::create(&big).unwrap().set_len(4 << 30).unwrap();
+        let e = read_capped(&big, 1 << 20, "a table").unwrap_err();
+        assert!(e.to_string().contains("1 MiB allowed for a table"), "{e}");
+        let _ = fs::remove_dir_all(&dir);
     }
 }

@@ -701,20 +701,30 @@ fn apply_set(doc: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
         });
     }
     let raw = raw.trim();
+    // An integer key given an integer TOML cannot hold (it would be read as a string).
     let digits = raw.strip_prefix(['-', '+']).unwrap_or(raw);
-    if !digits.is_empty()
+    let integer_key = || {
+        toml::Value::try_from(Scenario::default())
+            .ok()
+            .and_then(|d| d.get(sec)?.get(k).map(toml::Value::is_integer))
+            .unwrap_or(false)
+    };
+    let long_integer = !digits.is_empty()
         && digits.bytes().all(|b| b.is_ascii_digit())
-        && raw.parse::<i64>().is_err()
-    {
+        && raw.parse::<i64>().is_err();
+    if long_integer && integer_key() {
         return Err(err(&format!(
-            "{full} = {raw}: outside the integers a scenario holds ({} ..= {})",
+            "{full} = {}: outside the integers a scenario holds ({} ..= {})",
+            short_digits(raw),
             i64::MIN,
             i64::MAX
         )));
     }
-    // A TOML value if it parses as one, else a bare string (e.g. QN1).
+    // A TOML value if it parses as one (a long integer for a real-valued key: that number),
+    // else a bare string (e.g. QN1).
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) if long_integer => toml::Value::Float(raw.parse::<f64>().unwrap_or(f64::INFINITY)),
         Err(_) => {
             if raw.is_empty() {
                 return Err(err("empty value"));
@@ -974,6 +984,20 @@ pub(crate) fn range(
                 if inclusive_lo { "<=" } else { "<" }
             ),
         })
+    }
+}
+
+/// A run of digits as written in a message: whole up to 24 digits, else its first and last.
+fn short_digits(raw: &str) -> String {
+    if raw.len() <= 24 {
+        raw.to_string()
+    } else {
+        format!(
+            "{}…{} ({} digits)",
+            &raw[..8],
+            &raw[raw.len() - 4..],
+            raw.len()
+        )
     }
 }
 

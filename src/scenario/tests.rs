@@ -102,3 +102,96 @@ fn malformed_toml_and_types_are_errors() {
     let e = Scenario::defaults_with(&["trackcomponents=3".into()]).unwrap_err();
     assert!(matches!(e, ScenarioError::Set { .. }), "{e}");
 }
+
+#[test]
+fn what_is_drawn_stays_in_range_or_the_scenario_is_refused() {
+    let set = |s: &str| Scenario::defaults_with(&[s.to_string()]);
+    // Payload median 20 t, cv 1.5: the median is inside the 41 t cap, the draws are not.
+    let e = set("fleet.payload_kg={dist=\"lognormal\", median=20000, cv=1.5}")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("fleet.payload_kg") && e.contains("41000"), "{e}");
+    // The independent truth: sampling it puts a large share of the draws above the cap.
+    let d = Dist::Tagged(dist::Tagged::Lognormal {
+        median: 20000.0,
+        cv: 1.5,
+    });
+    let n = 10_000;
+    let above = (0..n)
+        .filter(|&i| {
+            let (u, u2) = (
+                (i as f64 + 0.5) / n as f64,
+                ((i * 7919) % n) as f64 / n as f64,
+            );
+            d.sample(u, u2) > 41_000.0
+        })
+        .count();
+    assert!(above > n / 10, "{above} of {n} draws above the cap");
+    for s in [
+        "fleet.primary_damping={dist=\"lognormal\", median=1.0, cv=0.5}",
+        "sensors.gain={dist=\"lognormal\", median=1.5, cv=0.3}",
+    ] {
+        let e = set(s).unwrap_err().to_string();
+        assert!(e.contains("+4σ") && e.contains("at most 3"), "{s}: {e}");
+    }
+    // The study's own spreads stay well inside their ranges.
+    assert!(set("fleet.primary_damping={dist=\"lognormal\", median=1.0, cv=0.1}").is_ok());
+}
+
+#[test]
+fn repeated_dampers_or_reductions_are_refused() {
+    for (s, key) in [
+        ("sweep.dampers=[\"c11\", \"c21\", \"c11\"]", "sweep.dampers"),
+        ("sweep.reductions=[0.5, 0.25, 0.5]", "sweep.reductions"),
+    ] {
+        let e = Scenario::defaults_with(&[s.into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(key) && e.contains("at most once"), "{s}: {e}");
+    }
+}
+
+#[test]
+fn set_messages_name_the_argument_and_key() {
+    let err = |s: &str| {
+        Scenario::defaults_with(&[s.to_string()])
+            .unwrap_err()
+            .to_string()
+    };
+    let e = err("track.sigma_band_m=[3.0]");
+    assert!(
+        e.starts_with("--set track.sigma_band_m=[3.0]: track.sigma_band_m:"),
+        "{e}"
+    );
+    let e = err("sweep.reduction_range={min=0.1}");
+    assert!(
+        e.contains("sweep.reduction_range") && e.contains("max"),
+        "{e}"
+    );
+    let e = err("sweep.seed=9223372036854775808");
+    assert!(
+        e.contains("9223372036854775807") && !e.contains("string"),
+        "{e}"
+    );
+    let e = err("track.realizations=3");
+    assert!(e.contains("`sweep.realizations`"), "{e}");
+    // A huge number is written short (the argument itself is echoed as given).
+    let e = err(&format!("track.sigma_mm=1{}", "0".repeat(300)));
+    assert!(e.contains("= 1e300"), "{e}");
+    assert_eq!(e.matches(&"0".repeat(300)).count(), 1, "{e}");
+}
+
+#[test]
+fn features_may_not_take_a_point_name_of_either_model_nor_overflow() {
+    let err = |s: &str| {
+        Scenario::defaults_with(&["sweep.model=\"20\"".into(), s.to_string()])
+            .unwrap_err()
+            .to_string()
+    };
+    for name in ["B1", "Bw2", "B11"] {
+        let e = err(&format!("features.{name}=B11 - B12"));
+        assert!(e.contains(&format!("features.{name}")), "{name}: {e}");
+    }
+    let e = err("features.big=1e200*B11");
+    assert!(e.contains("features.big") && e.contains("1e6"), "{e}");
+}
