@@ -111,7 +111,7 @@ pub fn config_label(damping: &[f64; 4]) -> String {
 /// column and the offending text; no input makes this panic.
 ///
 /// The file is streamed, not read whole: memory holds the rows, and a file over the table cap
-/// (`RAILFAULT_MAX_TABLE_MIB`), a device, a NUL byte or a line over [`MAX_LINE_BYTES`] is
+/// (`RAILFAULT_MAX_TABLE_MIB`), a device, a NUL byte or a line over 16 MiB is
 /// refused as soon as it is seen.
 pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
     let reader = crate::files::open_capped(

@@ -51,7 +51,7 @@ fn synthetic_table(path: &Path, configs: usize, reals: usize, windows: usize) {
         "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22", "B3", "B4", "Bw3", "Bw4", "C1",
         "C2",
     ];
-    let mut out = format!("{}", railfault::runs_csv::header(&pts));
+    let mut out = railfault::runs_csv::header(&pts);
     let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut noise = || {
         x ^= x << 13;
@@ -77,7 +77,7 @@ fn synthetic_table(path: &Path, configs: usize, reals: usize, windows: usize) {
                     d[3]
                 );
                 for i in 0..pts.len() {
-                    let fault = if i < 4 { 1.0 + 0.3 * (1.0 - d[i]) } else { 1.0 };
+                    let fault = d.get(i).map_or(1.0, |f| 1.0 + 0.3 * (1.0 - f));
                     let v = sig * (1.0 + 0.05 * i as f64) * fault * (1.0 + 0.1 * noise());
                     let _ = write!(out, ",{v}");
                 }
