@@ -611,7 +611,11 @@ pub fn check_size(path: &Path, f: &File, cap: u64, what: &str) -> Result<(), Fil
     if t.is_char_device() || t.is_block_device() {
         return Err(FileError::Refused {
             path: path.to_path_buf(),
-            why: format!("is a device, not a file; {what} is a regular file"),
+            why: format!(
+                "is a device, not a file: read without end, it would be larger than the {} MiB \
+                 allowed for {what}",
+                cap as f64 / (1u64 << 20) as f64
+            ),
         });
     }
     if t.is_file() && m.len() > cap {
