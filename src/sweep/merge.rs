@@ -343,7 +343,10 @@ fn read_rows(
                 .count() as u64,
             message: "not UTF-8".into(),
         })?;
-        if !text.starts_with(head) {
+        // Read as roc reads a table: a leading BOM and CRLF line ends are accepted (the merge
+        // writes LF, byte for byte what a sweep writes).
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+        if text.lines().next() != Some(head.trim_end_matches('\n')) {
             return Err(SweepError::Parse {
                 path: path.clone(),
                 line: 1,

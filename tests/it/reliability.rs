@@ -511,3 +511,38 @@ fn a_file_size_limit_is_a_full_disk_exit_1_with_whole_batches() {
     assert!(cov(&reference).starts_with(&cov(&out)));
     assert_eq!(partial.lines().count(), cov(&out).lines().count());
 }
+
+#[test]
+fn merge_reads_crlf_and_bom_tables_as_roc_does() {
+    let d = scratch("crlf_merge");
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &[]).status.success());
+    let (s1, s2) = (d.join("s1"), d.join("s2"));
+    assert!(sweep(&s1, &["--shard", "1/2"]).status.success());
+    assert!(sweep(&s2, &["--shard", "2/2"]).status.success());
+    // Shard 2's tables as a Windows editor saves them: a BOM, CRLF line ends.
+    for f in ["runs.csv", "covariance.csv"] {
+        let t = std::fs::read_to_string(s2.join(f)).unwrap();
+        std::fs::write(s2.join(f), format!("\u{feff}{}", t.replace('\n', "\r\n"))).unwrap();
+    }
+    let o = run(&[
+        "roc",
+        "--runs",
+        s(&s2.join("runs.csv")),
+        "--out",
+        s(&d.join("r")),
+    ]);
+    assert!(
+        text(&o).contains("shard"),
+        "roc reads the table: {}",
+        text(&o)
+    );
+    let merged = d.join("merged");
+    let o = run(&["merge", s(&s1), s(&s2), "--out", s(&merged)]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(rows(&merged), rows(&reference));
+    assert_eq!(
+        std::fs::read(merged.join("covariance.csv")).unwrap(),
+        std::fs::read(reference.join("covariance.csv")).unwrap()
+    );
+}
