@@ -2,10 +2,96 @@
 //! [`Backend`], and the classification of engine errors into the user's (exit 2) and the
 //! device's (exit 1).
 //!
+//! The GPU engine's environment variables are read here and nowhere else, once per selection,
+//! into [`GpuOptions`] ([`gpu_options`]); the engine and the tests take the options.
+//!
 //! Must not: print (the selection's messages are returned to the command).
 
 use crate::engine::{batched::BatchedBackend, Backend, EngineError};
 use crate::gpu::{self, AdapterChoice, GpuBackend, GpuError, GpuOptions};
+
+/// `1`: `--backend gpu` and `railfault bench` may run on a software adapter (llvmpipe: CPU
+/// speed); without it they refuse one (exit 2). `auto` never picks a software adapter.
+pub const ALLOW_SOFTWARE_GPU: &str = "RAILFAULT_ALLOW_SOFTWARE_GPU";
+/// `1`: shader modules without naga's runtime checks ([`GpuOptions::trusted_shaders`]).
+pub const GPU_TRUSTED: &str = "RAILFAULT_GPU_TRUSTED";
+/// `8` or `16`: lanes per run of the fleet kernel ([`GpuOptions::fleet_lanes`]).
+pub const GPU_LANES: &str = "RAILFAULT_GPU_LANES";
+/// Steps per dispatch ([`GpuOptions::steps_per_dispatch`]), 1 to [`MAX_CHUNK_STEPS`].
+pub const GPU_CHUNK_STEPS: &str = "RAILFAULT_GPU_CHUNK_STEPS";
+/// The longest chunk [`GPU_CHUNK_STEPS`] may ask for.
+pub const MAX_CHUNK_STEPS: u32 = 1 << 20;
+
+/// A GPU environment variable with a value the engine does not take.
+#[derive(Debug, thiserror::Error)]
+#[error("{name}={value:?}: allowed {allowed}")]
+pub struct GpuEnvError {
+    pub name: &'static str,
+    pub value: String,
+    pub allowed: &'static str,
+}
+
+/// The GPU options for `choice` from the environment, read once: the adapter
+/// ([`ALLOW_SOFTWARE_GPU`]: a software adapter only for `--backend gpu` with the variable set)
+/// and the toggles ([`GPU_TRUSTED`], [`GPU_LANES`], [`GPU_CHUNK_STEPS`]).
+pub fn gpu_options(choice: BackendChoice) -> Result<GpuOptions, GpuEnvError> {
+    gpu_options_from(choice, |k| std::env::var(k).ok())
+}
+
+/// [`gpu_options`] with the variables from `var` (for tests: no environment writes).
+pub fn gpu_options_from(
+    choice: BackendChoice,
+    var: impl Fn(&str) -> Option<String>,
+) -> Result<GpuOptions, GpuEnvError> {
+    let get = |name: &'static str| var(name).filter(|v| !v.is_empty());
+    let flag = |name: &'static str| match get(name).as_deref() {
+        None | Some("0") => Ok(false),
+        Some("1") => Ok(true),
+        Some(v) => Err(GpuEnvError {
+            name,
+            value: v.to_string(),
+            allowed: "0 or 1",
+        }),
+    };
+    let allow_software = flag(ALLOW_SOFTWARE_GPU)?;
+    let trusted_shaders = flag(GPU_TRUSTED)?;
+    let fleet_lanes = match get(GPU_LANES).as_deref() {
+        None => None,
+        Some("8") => Some(8),
+        Some("16") => Some(16),
+        Some(v) => {
+            return Err(GpuEnvError {
+                name: GPU_LANES,
+                value: v.to_string(),
+                allowed: "8 or 16",
+            })
+        }
+    };
+    let steps_per_dispatch = match get(GPU_CHUNK_STEPS) {
+        None => None,
+        Some(v) => match v.parse::<u32>() {
+            Ok(n) if (1..=MAX_CHUNK_STEPS).contains(&n) => Some(n),
+            _ => {
+                return Err(GpuEnvError {
+                    name: GPU_CHUNK_STEPS,
+                    value: v,
+                    allowed: "1 to 1048576 steps",
+                })
+            }
+        },
+    };
+    Ok(GpuOptions {
+        adapter: if allow_software && choice == BackendChoice::Gpu {
+            AdapterChoice::AllowSoftware
+        } else {
+            AdapterChoice::RequireHardware
+        },
+        trusted_shaders,
+        fleet_lanes,
+        steps_per_dispatch,
+        ..GpuOptions::default()
+    })
+}
 
 /// Which engine integrates time-domain runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -14,7 +100,8 @@ pub enum BackendChoice {
     Auto,
     /// The batched CPU f64 engine.
     Cpu,
-    /// The GPU f32 engine on any Vulkan adapter (software ones included).
+    /// The GPU f32 engine on a hardware adapter (a software one only with
+    /// [`ALLOW_SOFTWARE_GPU`] set, [`AdapterChoice::AllowSoftware`]).
     Gpu,
 }
 
@@ -24,16 +111,29 @@ pub struct Selected {
     pub notes: Vec<String>,
 }
 
-/// Picks the backend for `choice`.
+/// Picks the backend for `choice`, the GPU options from the environment ([`gpu_options`]).
 pub fn select(choice: BackendChoice) -> anyhow::Result<Selected> {
+    let options = match choice {
+        BackendChoice::Cpu => GpuOptions::default(),
+        _ => gpu_options(choice)?,
+    };
+    select_with(choice, options)
+}
+
+/// Picks the backend for `choice` with the GPU engine's `options` (`auto` always requires a
+/// hardware adapter, whatever `options.adapter` says).
+pub fn select_with(choice: BackendChoice, options: GpuOptions) -> anyhow::Result<Selected> {
     let mut notes = Vec::new();
     let backend: Box<dyn Backend> = match choice {
         BackendChoice::Cpu => Box::new(BatchedBackend::new()),
-        BackendChoice::Gpu => gpu_backend(false)?,
+        BackendChoice::Gpu => Box::new(GpuBackend::new(options)?),
         BackendChoice::Auto => match hardware_gpu() {
             Some(name) => {
                 notes.push(format!("backend: auto found a hardware GPU ({name})"));
-                gpu_backend(true)?
+                Box::new(GpuBackend::new(GpuOptions {
+                    adapter: AdapterChoice::RequireHardware,
+                    ..options
+                })?)
             }
             None => {
                 notes.push("backend: auto found no hardware GPU; using the CPU engine".into());
@@ -52,19 +152,6 @@ fn hardware_gpu() -> Option<String> {
         .map(|a| a.name.clone())
 }
 
-/// The GPU backend (`require_hardware`: refuse a software adapter).
-fn gpu_backend(require_hardware: bool) -> anyhow::Result<Box<dyn Backend>> {
-    let options = GpuOptions {
-        adapter: if require_hardware {
-            AdapterChoice::RequireHardware
-        } else {
-            AdapterChoice::AllowSoftware
-        },
-        ..GpuOptions::default()
-    };
-    Ok(Box::new(GpuBackend::new(options)?))
-}
-
 /// Whether an engine error is the user's to fix (exit 2: no device, a job the GPU cannot take)
 /// rather than a device failure mid-run (exit 1); `None` when the error is not an engine's.
 pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
@@ -72,7 +159,9 @@ pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
         if let Some(g) = cause.downcast_ref::<GpuError>() {
             return Some(matches!(
                 g,
-                GpuError::NoAdapter { .. } | GpuError::Unsupported { .. }
+                GpuError::NoAdapter { .. }
+                    | GpuError::SoftwareAdapter { .. }
+                    | GpuError::Unsupported { .. }
             ));
         }
         match cause.downcast_ref::<EngineError>() {

@@ -33,6 +33,7 @@ use crate::backend::BackendChoice;
 use crate::engine::batched::{self, BatchedBackend};
 use crate::engine::reference::ReferenceBackend;
 use crate::engine::{discretize, Backend, DiscreteSystem, RunJob, RunOutput};
+use crate::gpu::GpuOptions;
 use crate::model::{self, Inputs, ModelKind, VehicleParams};
 use crate::scenario::{Scenario, STUDY_TOML};
 use crate::track;
@@ -498,7 +499,16 @@ fn cpu_model() -> String {
 
 /// Runs the benchmark and returns the markdown table; with `gpu_only`, only the GPU kernel
 /// section ([`gpu_kernels`]).
-pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyhow::Result<String> {
+///
+/// `gpu` opens the GPU engine's contexts ([`crate::backend::gpu_options`]: a software adapter
+/// is refused unless it says otherwise).
+pub fn run(
+    sc: &Scenario,
+    runs: usize,
+    b: BackendChoice,
+    gpu_only: bool,
+    gpu: &GpuOptions,
+) -> anyhow::Result<String> {
     if runs == 0 || runs > 100_000 {
         anyhow::bail!("--runs {runs}: allowed 1..=100000");
     }
@@ -509,7 +519,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyh
         if b == BackendChoice::Cpu {
             anyhow::bail!("--gpu-only measures the GPU engine: use --backend gpu or auto");
         }
-        return gpu_kernels(&sc, runs);
+        return gpu_kernels(&sc, runs, gpu);
     }
     let jobs = jobs(&sc, runs)?;
     let steps = jobs[0].grid.n_steps as f64;
@@ -637,7 +647,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyh
     // The GPU engine: any adapter for the bench, labelled.
     let mut gpu_ran = false;
     if b != BackendChoice::Cpu {
-        match crate::gpu::GpuBackend::new(crate::gpu::GpuOptions::default()) {
+        match crate::gpu::GpuBackend::new(gpu.clone()) {
             Ok(g) => {
                 let info = g.context().adapter_info().clone();
                 let mut warm = jobs[0].clone();
@@ -701,7 +711,7 @@ pub fn run(sc: &Scenario, runs: usize, b: BackendChoice, gpu_only: bool) -> anyh
     table.push('\n');
     table.push_str(&render_sharing(&sharing, threads));
     if gpu_ran {
-        match gpu_kernels(&sc, runs) {
+        match gpu_kernels(&sc, runs, gpu) {
             Ok(t) => {
                 table.push('\n');
                 table.push_str(&t);
@@ -889,17 +899,17 @@ fn fleet_kernel_flops(sys: &DiscreteSystem, lanes: usize) -> f64 {
 /// [`RUNS_PER_SYSTEM`] runs per system (vehicles with perturbed primary dampers, their assembly
 /// and discretisation included in the time). Each row's accuracy is its worst relative RMS
 /// difference from the batched CPU f64 engine over its first runs.
-pub fn gpu_kernels(sc: &Scenario, runs: usize) -> anyhow::Result<String> {
-    use crate::gpu::{GpuContext, GpuOptions};
+pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Result<String> {
+    use crate::gpu::GpuContext;
     use std::fmt::Write as _;
-    let modal_ctx = GpuContext::new(GpuOptions::default())?;
+    let modal_ctx = GpuContext::new(gpu.clone())?;
     let dense_ctx = GpuContext::new(GpuOptions {
         dense_only: true,
-        ..GpuOptions::default()
+        ..gpu.clone()
     })?;
     let squares_ctx = GpuContext::new(GpuOptions {
         skip_covariance: true,
-        ..GpuOptions::default()
+        ..gpu.clone()
     })?;
     let info = modal_ctx.adapter_info().clone();
     let peak = modal_ctx.fma_ceiling_gflops().ok();

@@ -180,6 +180,9 @@ pub enum Command {
         /// Only the GPU kernel rows (dense, modal, fleet layout), not the CPU engines and peers.
         #[arg(long)]
         gpu_only: bool,
+        /// Only list the Vulkan adapters present (hardware or software), then exit.
+        #[arg(long)]
+        adapters: bool,
     },
 }
 
@@ -448,12 +451,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export { common, runs, out } => {
             commands::export::run(&scenario(&common, false, "")?, runs, &out)
         }
+        Command::Bench { adapters: true, .. } => commands::bench::adapters(),
         Command::Bench {
             common,
             runs,
             backend: b,
             out,
             gpu_only,
+            adapters: false,
         } => commands::bench::run(
             &scenario(&common, false, crate::bench::BENCH_TOML)?,
             runs,

@@ -6,6 +6,25 @@ use super::print_stdout;
 use crate::backend::BackendChoice;
 use crate::scenario::Scenario;
 
+/// Prints the Vulkan adapters present, one a line, best first: `hardware` or `software`, then
+/// the adapter (for benches/gpu_check.sh's preflight).
+pub fn adapters() -> anyhow::Result<()> {
+    let found = crate::gpu::adapters_present();
+    let mut s = String::new();
+    for a in &found {
+        let kind = if a.is_software {
+            "software"
+        } else {
+            "hardware"
+        };
+        s.push_str(&format!("{kind}\t{a}\n"));
+    }
+    if found.is_empty() {
+        s.push_str("none\tno Vulkan adapter found\n");
+    }
+    print_stdout(&s)
+}
+
 /// Prints the bench table (and writes it to `out`).
 pub fn run(
     sc: &Scenario,
@@ -14,7 +33,11 @@ pub fn run(
     gpu_only: bool,
     out: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let table = crate::bench::run(sc, runs, b, gpu_only)?;
+    let gpu = match b {
+        BackendChoice::Cpu => crate::gpu::GpuOptions::default(),
+        _ => crate::backend::gpu_options(b)?,
+    };
+    let table = crate::bench::run(sc, runs, b, gpu_only, &gpu)?;
     print_stdout(&table)?;
     if let Some(p) = out {
         crate::files::write_atomic(p, table.as_bytes())?;

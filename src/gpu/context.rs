@@ -41,11 +41,17 @@ pub struct GpuOptions {
     /// Run every system with the dense kernel, even where the modal fleet kernel could (for
     /// comparisons; the default takes the modal kernel where its f32 gate passes).
     pub dense_only: bool,
-    /// Lanes per run of the fleet kernel, for tests of the layout on an adapter whose subgroup
-    /// is wider: a power of two from 4 up to the default
-    /// ([`fleet_lanes`](super::layout::fleet_lanes) of the adapter's smallest subgroup); other
-    /// values are rounded into that range.
+    /// Lanes per run of the fleet kernel: a power of two from 4 to 16, at most the adapter's
+    /// smallest subgroup (16 needs a subgroup of 16 or more: not llvmpipe's 8); other values
+    /// are rounded into that range. Default [`fleet_lanes`](super::layout::fleet_lanes) (8 where
+    /// the subgroup allows).
     pub fleet_lanes: Option<u32>,
+    /// Compile the kernels without naga's runtime checks (bounds clamps, loop bounding, guarded
+    /// integer division): every index the kernels compute is in range by construction (the
+    /// register arrays' bounds are the override constants' maxima, the buffers are sized by the
+    /// host's plan, which the layout tests check), so the checks only cost instructions, and on
+    /// some drivers keep the register arrays out of registers. Off by default; for A/B runs.
+    pub trusted_shaders: bool,
     /// Accumulate the mean squares only, not the window covariance (for measuring what the
     /// covariance costs; a sweep then writes neither covariance.csv nor the feature columns).
     pub skip_covariance: bool,
@@ -78,20 +84,28 @@ impl GpuContext {
         let dev = device::open(options.adapter)?;
         let device = &dev.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let node_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("railfault track_nodes.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::TrackNodes))),
-        });
-        let step_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("railfault step.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Step))),
-        });
-        let fleet_module = dev.subgroups.then(|| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("railfault fleet.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Fleet))),
-            })
-        });
+        let module = |label: &str, shader: Shader| {
+            let desc = wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(shader))),
+            };
+            if options.trusted_shaders {
+                // SAFETY: the kernels index only in range (see `GpuOptions::trusted_shaders`):
+                // register arrays by loop counters below their override-constant bounds, and
+                // buffers at offsets the host's plan sized them for.
+                unsafe {
+                    device
+                        .create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked())
+                }
+            } else {
+                device.create_shader_module(desc)
+            }
+        };
+        let node_module = module("railfault track_nodes.wgsl", Shader::TrackNodes);
+        let step_module = module("railfault step.wgsl", Shader::Step);
+        let fleet_module = dev
+            .subgroups
+            .then(|| module("railfault fleet.wgsl", Shader::Fleet));
         let node_layout = bind_layout(device, "railfault node bindings", Shader::TrackNodes);
         let step_layout = bind_layout(device, "railfault step bindings", Shader::Step);
         let fleet_layout = bind_layout(device, "railfault fleet bindings", Shader::Fleet);
@@ -180,11 +194,10 @@ impl GpuContext {
     pub fn fleet_layout(&self) -> Option<(u32, u32)> {
         self.fleet_module.as_ref()?;
         let (lo, hi) = self.dev.summary.subgroup_sizes;
-        let natural = super::layout::fleet_lanes(lo);
-        let lanes = self
-            .options
-            .fleet_lanes
-            .map_or(natural, |l| super::layout::fleet_lanes(l).min(natural));
+        let lanes = self.options.fleet_lanes.map_or_else(
+            || super::layout::fleet_lanes(lo),
+            |l| super::layout::fleet_lanes_up_to(l, lo),
+        );
         let wg = super::layout::FLEET_WORKGROUP
             .max(hi)
             .min(self.dev.limits.max_compute_invocations_per_workgroup)

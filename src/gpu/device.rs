@@ -134,6 +134,14 @@ pub fn probe() -> Option<AdapterSummary> {
     adapters(&new_instance()).into_iter().next().map(|(_, s)| s)
 }
 
+/// Every Vulkan adapter present, best first (as [`probe`] ranks them), without opening a device.
+pub fn adapters_present() -> Vec<AdapterSummary> {
+    adapters(&new_instance())
+        .into_iter()
+        .map(|(_, s)| s)
+        .collect()
+}
+
 /// Errors reported outside error scopes, and the device-lost callback's news.
 #[derive(Default)]
 pub(super) struct Health {
@@ -199,12 +207,13 @@ pub(super) fn open(choice: AdapterChoice) -> Result<Device, GpuError> {
         AdapterChoice::AllowSoftware => true,
     });
     let Some((adapter, summary)) = pick else {
+        if choice == AdapterChoice::RequireHardware && listing != "none" {
+            return Err(GpuError::SoftwareAdapter { adapters: listing });
+        }
         let (wanted, hint) = match choice {
-            AdapterChoice::RequireHardware => (
-                "hardware",
-                "; or allow a software adapter (AdapterChoice::AllowSoftware), or use the \
-                     CPU engine (--backend cpu)",
-            ),
+            AdapterChoice::RequireHardware => {
+                ("hardware", "; or use the CPU engine (--backend cpu)")
+            }
             AdapterChoice::AllowSoftware => (
                 "hardware or software",
                 "; or use the CPU engine (--backend cpu)",

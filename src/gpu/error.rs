@@ -19,6 +19,17 @@ pub enum GpuError {
         /// Extra advice (e.g. how to accept a software adapter).
         hint: &'static str,
     },
+    /// A hardware adapter was asked for and the only ones present are software (CPU) Vulkan
+    /// devices: the engine would run, at CPU speed.
+    #[error(
+        "no hardware GPU: the only Vulkan device is a software adapter ({adapters}), which runs \
+         the GPU engine at CPU speed; set RAILFAULT_ALLOW_SOFTWARE_GPU=1 to use it anyway (tests, \
+         CI), or use the CPU engine (--backend cpu)"
+    )]
+    SoftwareAdapter {
+        /// The adapters found, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) [Cpu, ...]`.
+        adapters: String,
+    },
     /// The adapter refused to open a device.
     #[error("could not open a device on {adapter}: {source}")]
     RequestDevice {

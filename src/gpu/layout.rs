@@ -565,6 +565,14 @@ pub fn fleet_lanes(min_subgroup: u32) -> u32 {
     1 << (31 - s.leading_zeros())
 }
 
+/// Lanes per run of the fleet kernel when `requested` are asked for on an adapter whose
+/// subgroups are at least `min_subgroup` wide: the power of two at or below `requested` in
+/// 4..=16, at most the subgroup (which must hold a whole run).
+pub fn fleet_lanes_up_to(requested: u32, min_subgroup: u32) -> u32 {
+    let pow2 = |v: u32| 1 << (31 - v.clamp(4, 16).leading_zeros());
+    pow2(requested).min(pow2(min_subgroup))
+}
+
 /// Packs a system's modal form ([`super::modal`]) for shaders/fleet.wgsl, as 4×4 f32 units of the
 /// system buffer (vec4 in groups of four; the layout is in the shader's header). Returns the
 /// class (with `nb` the number of modal blocks) and the units.

@@ -75,6 +75,6 @@ pub mod shaders;
 
 pub use backend::{bench, BenchReport, GpuBackend};
 pub use context::{GpuContext, GpuOptions};
-pub use device::{probe, AdapterChoice, AdapterSummary};
+pub use device::{adapters_present, probe, AdapterChoice, AdapterSummary};
 pub use error::{GpuError, PartialRun};
 pub use shaders::{shader_source, Shader};

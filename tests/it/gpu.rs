@@ -577,9 +577,8 @@ fn missing_adapter_errors_say_how_to_get_one() {
                 ..GpuOptions::default()
             });
             match r {
-                Err(GpuError::NoAdapter { wanted, found, .. }) => {
-                    assert_eq!(wanted, "hardware");
-                    assert!(found.contains(&a.name), "{found}");
+                Err(GpuError::SoftwareAdapter { adapters }) => {
+                    assert!(adapters.contains(&a.name), "{adapters}");
                 }
                 Err(e) => panic!("unexpected error {e}"),
                 Ok(_) => panic!("a software adapter was accepted as hardware"),
@@ -592,15 +591,90 @@ fn missing_adapter_errors_say_how_to_get_one() {
     }
 }
 
+/// Guards "hardware or a clear no": on a machine whose only adapter is software (llvmpipe),
+/// `--backend gpu` without RAILFAULT_ALLOW_SOFTWARE_GPU is refused with the typed error naming
+/// the adapter (exit 2, in-process and from the binary), with the option it opens, and `auto`
+/// takes the CPU engine. The variable is read once into the options: here they are passed in.
+#[test]
+fn a_software_adapter_is_refused_without_the_option() {
+    use railfault::backend::{self, BackendChoice, ALLOW_SOFTWARE_GPU};
+    fn env(v: Option<&'static str>) -> impl Fn(&str) -> Option<String> {
+        move |k| v.filter(|_| k == ALLOW_SOFTWARE_GPU).map(str::to_string)
+    }
+    let refuse = backend::gpu_options_from(BackendChoice::Gpu, env(None)).unwrap();
+    let allow = backend::gpu_options_from(BackendChoice::Gpu, env(Some("1"))).unwrap();
+    let auto = backend::gpu_options_from(BackendChoice::Auto, env(Some("1"))).unwrap();
+    assert_eq!(refuse.adapter, AdapterChoice::RequireHardware);
+    assert_eq!(allow.adapter, AdapterChoice::AllowSoftware);
+    assert_eq!(
+        auto.adapter,
+        AdapterChoice::RequireHardware,
+        "auto never takes software"
+    );
+    let bad = backend::gpu_options_from(BackendChoice::Gpu, env(Some("yes"))).unwrap_err();
+    assert!(bad.to_string().contains(ALLOW_SOFTWARE_GPU), "{bad}");
+    let a = match gpu::probe() {
+        Some(a) if a.is_software => a,
+        Some(a) => {
+            eprintln!("a hardware adapter is present ({a}): nothing to refuse");
+            return;
+        }
+        None => {
+            let _ = skip::<()>("no Vulkan adapter");
+            return;
+        }
+    };
+    let e = match backend::select_with(BackendChoice::Gpu, refuse) {
+        Err(e) => e,
+        Ok(s) => panic!("a software adapter was accepted: {}", s.backend.describe()),
+    };
+    assert!(
+        matches!(
+            e.downcast_ref::<GpuError>(),
+            Some(GpuError::SoftwareAdapter { .. })
+        ),
+        "{e:#}"
+    );
+    assert_eq!(railfault::commands::exit_code(&e), 2, "{e:#}");
+    assert!(e.to_string().contains(&a.name), "{e}");
+    let s = backend::select_with(BackendChoice::Gpu, allow).expect("allowed on request");
+    assert!(s.backend.describe().contains(&a.name));
+    let s = backend::select_with(BackendChoice::Auto, auto).unwrap();
+    assert!(
+        s.backend.describe().contains("CPU"),
+        "{}",
+        s.backend.describe()
+    );
+    // The binary reads the variable itself.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_railfault"))
+        .args(["rms", "--method", "time", "--backend", "gpu"])
+        .args(["--set", "track.length_m=300"])
+        .env_remove(ALLOW_SOFTWARE_GPU)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .expect("railfault runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no hardware GPU")
+            && err.contains(&a.name)
+            && err.contains(ALLOW_SOFTWARE_GPU),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
+
 // ---------------------------------------------------------------------------------------------
 // The binary: `railfault sweep --backend gpu` against `--backend cpu`.
 
-/// Runs `railfault sweep --quiet --backend <backend> --out <out>` with `args`.
+/// Runs `railfault sweep --quiet --backend <backend> --out <out>` with `args`, a software
+/// adapter allowed (these tests compare the engines' numbers, on llvmpipe where that is all).
 fn sweep_cli(backend: &str, out: &Path, args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_railfault"))
         .args(["sweep", "--quiet", "--backend", backend, "--out"])
         .arg(out)
         .args(args)
+        .env(railfault::backend::ALLOW_SOFTWARE_GPU, "1")
         .stdin(std::process::Stdio::null())
         .output()
         .expect("railfault runs")
@@ -750,7 +824,7 @@ fn no_vulkan_device_is_exit_2_and_auto_falls_back_to_the_cpu() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("no hardware or software Vulkan device")
+        err.contains("Vulkan device found (adapters seen: none)")
             && err.contains("mesa-vulkan-drivers")
             && err.contains("--backend cpu"),
         "{err}"
