@@ -4,7 +4,9 @@
 
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Mutex};
+use std::time::Instant;
 
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
@@ -74,6 +76,8 @@ pub struct GpuContext {
     fleet_module: Option<wgpu::ShaderModule>,
     step_pipelines: Mutex<HashMap<(Kernel, SystemClass), wgpu::ComputePipeline>>,
     buffers: Mutex<Buffers>,
+    /// Σ of the batches' dispatch time (see [`GpuContext::kernel_seconds`]).
+    kernel_ns: AtomicU64,
 }
 
 impl GpuContext {
@@ -148,6 +152,7 @@ impl GpuContext {
             fleet_module,
             step_pipelines: Mutex::new(HashMap::new()),
             buffers: Mutex::new(Buffers::new()),
+            kernel_ns: AtomicU64::new(0),
             dev,
         })
     }
@@ -449,29 +454,24 @@ impl GpuContext {
             .as_ref()
             .map(|_| bufs.step_bind_group(dev, &self.fleet_layout, &sizes, Shader::Fleet));
 
-        // The chunks go in groups of submissions, each waited for, so a cancellation request
-        // (a signal) stops the batch within one group's time instead of the whole batch's.
+        // The upload (and the status clear) is submitted and waited for on its own, so the
+        // kernel time below covers the dispatches alone. The chunks go in groups of
+        // submissions, each waited for, so a cancellation request (a signal) stops the batch
+        // within one group's time instead of the whole batch's.
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("railfault batch"),
+            label: Some("railfault batch upload"),
         });
         enc.clear_buffer(&bufs.status, 0, Some(sizes.status));
-        for (g, group) in plan.ops.chunks(OPS_PER_SUBMISSION).enumerate() {
-            if g > 0 {
-                self.dev.queue.submit([enc.finish()]);
-                if let Err(e) = self.dev.device.poll(wgpu::PollType::wait_indefinitely()) {
-                    self.check_health("running a batch")?;
-                    return Err(GpuError::Poll {
-                        what: "running a batch".into(),
-                        message: e.to_string(),
-                    });
-                }
-                if let Some(signal) = crate::engine::cancel::requested() {
-                    return Err(GpuError::Cancelled { signal });
-                }
-                enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("railfault batch"),
-                });
+        self.dev.queue.submit([enc.finish()]);
+        self.wait("uploading a batch")?;
+        let t_kernels = Instant::now();
+        for group in plan.ops.chunks(OPS_PER_SUBMISSION) {
+            if let Some(signal) = crate::engine::cancel::requested() {
+                return Err(GpuError::Cancelled { signal });
             }
+            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("railfault batch"),
+            });
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("railfault chunks"),
                 timestamp_writes: None,
@@ -498,7 +498,15 @@ impl GpuContext {
                     }
                 }
             }
+            drop(pass);
+            self.dev.queue.submit([enc.finish()]);
+            self.wait("running a batch")?;
         }
+        let kernel_ns = t_kernels.elapsed().as_nanos() as u64;
+        self.kernel_ns.fetch_add(kernel_ns, Ordering::Relaxed);
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("railfault batch readback"),
+        });
         enc.copy_buffer_to_buffer(&bufs.sums, 0, &bufs.staging, 0, sizes.sums);
         enc.copy_buffer_to_buffer(&bufs.status, 0, &bufs.staging, sizes.sums, sizes.status);
         self.dev.queue.submit([enc.finish()]);
@@ -520,6 +528,27 @@ impl GpuContext {
         self.check_health("running a batch")?;
         let (sums, status) = data.split_at((sizes.sums / 4) as usize);
         collect_outputs(jobs, first_run, &plan, sums, status)
+    }
+
+    /// Waits for everything submitted; a failure is the device's error (or the poll's) while
+    /// `what`.
+    fn wait(&self, what: &str) -> Result<(), GpuError> {
+        if let Err(e) = self.dev.device.poll(wgpu::PollType::wait_indefinitely()) {
+            self.check_health(what)?;
+            return Err(GpuError::Poll {
+                what: what.into(),
+                message: e.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Seconds the device spent on this context's dispatches since it was opened: from the
+    /// submission of each batch's first group of dispatches (its upload already done) to the
+    /// completion of its last, fences around the dispatches alone (no upload, readback or host
+    /// conversion). Take differences to time one call.
+    pub fn kernel_seconds(&self) -> f64 {
+        self.kernel_ns.load(Ordering::Relaxed) as f64 * 1e-9
     }
 
     fn read_back(&self, staging: &wgpu::Buffer, bytes: u64) -> Result<Vec<u32>, GpuError> {

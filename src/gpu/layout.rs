@@ -398,16 +398,16 @@ pub fn pack_track_input(
     pack_track_input_with(track, speed_mps, dt_s, delays_m, false)
 }
 
-/// Packs the input of a run; with `cross` and a track whose rails differ, its cross-level lines
-/// follow the centreline lines (`cross_offset` = `line_offset` + `line_count` once placed), and
-/// the nodes hold both processes at one spacing, chosen for the fastest line of either.
-pub fn pack_track_input_with(
+/// A run's [`TrackInput`] without its lines (`line_offset` 0, `cross_offset` = `line_count`):
+/// what sizing a batch needs (the line count, the node spacing and delays that size the node
+/// ring), at the cost of a pass over the wavenumbers instead of packing every line.
+pub fn track_input_params(
     track: &Realization,
     speed_mps: f64,
     dt_s: f64,
     delays_m: [f64; 4],
     cross: bool,
-) -> PackedTrackInput {
+) -> TrackInput {
     let step_m = speed_mps * dt_s;
     let cross_lines = track.cross_level.as_ref().filter(|_| cross);
     let fastest = |w: &[f64]| w.iter().fold(0.0f64, |a, w| a.max(w.abs()));
@@ -423,6 +423,38 @@ pub fn pack_track_input_with(
         delay_steps[j] = c as i32;
         delay_frac[j] = (c - d) as f32;
     }
+    let line_count = track.omega_rad_m.len() as u32;
+    TrackInput {
+        delay_steps,
+        delay_frac,
+        line_offset: 0,
+        line_count,
+        node_g: g,
+        cross_count: cross_lines.map_or(0, |h| h.omega_rad_m.len() as u32),
+        delay_min: *delay_steps.iter().min().unwrap_or(&0),
+        delay_max: *delay_steps.iter().max().unwrap_or(&0),
+        speed_mps: speed_mps as f32,
+        step_m: step_m as f32,
+        inv_g: 1.0 / g as f32,
+        inv_node_m: (1.0 / node_m) as f32,
+        ramp_m: track.ramp_m as f32,
+        cross_offset: line_count,
+    }
+}
+
+/// Packs the input of a run; with `cross` and a track whose rails differ, its cross-level lines
+/// follow the centreline lines (`cross_offset` = `line_offset` + `line_count` once placed), and
+/// the nodes hold both processes at one spacing, chosen for the fastest line of either.
+pub fn pack_track_input_with(
+    track: &Realization,
+    speed_mps: f64,
+    dt_s: f64,
+    delays_m: [f64; 4],
+    cross: bool,
+) -> PackedTrackInput {
+    let params = track_input_params(track, speed_mps, dt_s, delays_m, cross);
+    let cross_lines = track.cross_level.as_ref().filter(|_| cross);
+    let node_m = params.node_g as f64 * speed_mps * dt_s;
     let mut phase = Vec::new();
     let mut amp = Vec::new();
     let mut add = |omega: &[f64], ph: &[f64], u: &[f64]| {
@@ -441,32 +473,10 @@ pub fn pack_track_input_with(
         }
     };
     add(&track.omega_rad_m, &track.phase_rad, &track.amp_m);
-    let line_count = track.omega_rad_m.len() as u32;
-    let mut cross_count = 0;
     if let Some(h) = cross_lines {
         add(&h.omega_rad_m, &h.phase_rad, &h.amp_m);
-        cross_count = h.omega_rad_m.len() as u32;
     }
-    PackedTrackInput {
-        params: TrackInput {
-            delay_steps,
-            delay_frac,
-            line_offset: 0,
-            line_count,
-            node_g: g,
-            cross_count,
-            delay_min: *delay_steps.iter().min().unwrap_or(&0),
-            delay_max: *delay_steps.iter().max().unwrap_or(&0),
-            speed_mps: speed_mps as f32,
-            step_m: step_m as f32,
-            inv_g: 1.0 / g as f32,
-            inv_node_m: (1.0 / node_m) as f32,
-            ramp_m: track.ramp_m as f32,
-            cross_offset: line_count,
-        },
-        phase,
-        amp,
-    }
+    PackedTrackInput { params, phase, amp }
 }
 
 /// floor(a / b) for b > 0 (mirrors `floor_div` in shaders/track_nodes.wgsl).

@@ -209,17 +209,18 @@ pub fn wants_cross(job: &RunJob) -> bool {
     job.system.n_inputs() == 6 && job.track.cross_level.is_some()
 }
 
-/// The per-job share of each buffer, for sizing batches (an upper bound: no sharing assumed).
+/// The per-job share of each buffer, for sizing batches (an upper bound: no sharing assumed),
+/// from the track input's parameters ([`layout::track_input_params`]: no line is packed).
 pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4] {
-    let input = layout::pack_track_input_with(
+    let params = layout::track_input_params(
         &job.track,
         job.speed_mps,
         job.system.dt_s,
         job.delays_m,
         wants_cross(job),
     );
-    let lines = 16 * input.phase.len() as u64;
-    let nodes = 32 * layout::node_ring(&input.params, chunk_steps) as u64;
+    let lines = 16 * (params.line_count + params.cross_count) as u64;
+    let nodes = 32 * layout::node_ring(&params, chunk_steps) as u64;
     let sums = 16 * (job.grid.n_windows as u64) * class.window_vec4s() as u64;
     let state = 16 * NB_MAX as u64;
     [lines, nodes, sums, state]
@@ -387,37 +388,49 @@ impl Schedule {
                 })
             })
             .collect::<Result<_, GpuError>>()?;
-        // Distinct track inputs: same track (by Arc), speed, step, delays and cross-level use.
-        let mut track_inputs = Vec::new();
-        let mut line_phase = Vec::new();
-        let mut line_amp = Vec::new();
+        // Distinct track inputs: same track (by Arc), speed, step, delays and cross-level use;
+        // found in one pass, then packed once each, in parallel (~50 µs of trigonometry per
+        // input, on one core the host's largest share at GPU rates), and placed in order.
         let mut input_of_job = Vec::with_capacity(jobs.len());
+        let mut first_job = Vec::new();
         let mut seen: HashMap<(usize, u64, u64, [u64; 4], bool), u32> = HashMap::new();
-        for job in jobs {
-            let cross = wants_cross(job);
+        for (i, job) in jobs.iter().enumerate() {
             let key = (
                 Arc::as_ptr(&job.track) as usize,
                 job.speed_mps.to_bits(),
                 job.system.dt_s.to_bits(),
                 job.delays_m.map(f64::to_bits),
-                cross,
+                wants_cross(job),
             );
             let idx = *seen.entry(key).or_insert_with(|| {
-                let mut input = layout::pack_track_input_with(
+                first_job.push(i);
+                first_job.len() as u32 - 1
+            });
+            input_of_job.push(idx);
+        }
+        let packed: Vec<layout::PackedTrackInput> = first_job
+            .par_iter()
+            .map(|&i| {
+                let job = &jobs[i];
+                layout::pack_track_input_with(
                     &job.track,
                     job.speed_mps,
                     job.system.dt_s,
                     job.delays_m,
-                    cross,
-                );
-                input.params.line_offset = line_phase.len() as u32;
-                input.params.cross_offset = input.params.line_offset + input.params.line_count;
-                line_phase.extend_from_slice(&input.phase);
-                line_amp.extend_from_slice(&input.amp);
-                track_inputs.push(input.params);
-                track_inputs.len() as u32 - 1
-            });
-            input_of_job.push(idx);
+                    wants_cross(job),
+                )
+            })
+            .collect();
+        let n_lines = packed.iter().map(|p| p.phase.len()).sum();
+        let mut track_inputs = Vec::with_capacity(packed.len());
+        let mut line_phase = Vec::with_capacity(n_lines);
+        let mut line_amp = Vec::with_capacity(n_lines);
+        for mut input in packed {
+            input.params.line_offset = line_phase.len() as u32;
+            input.params.cross_offset = input.params.line_offset + input.params.line_count;
+            line_phase.extend_from_slice(&input.phase);
+            line_amp.extend_from_slice(&input.amp);
+            track_inputs.push(input.params);
         }
         // Slots: class by class; a dense system fills whole workgroups of its own, the runs of a
         // modal class are packed back to back whatever their systems.
