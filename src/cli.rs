@@ -183,6 +183,10 @@ pub enum Command {
         /// Only list the Vulkan adapters present (hardware or software), then exit.
         #[arg(long)]
         adapters: bool,
+        /// Only the host's share of a sweep at GPU rates (per-run CPU cost of each stage
+        /// around the kernels, with a backend that returns at once).
+        #[arg(long)]
+        host_share: bool,
     },
 }
 
@@ -455,10 +459,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench {
             common,
             runs,
+            out,
+            host_share: true,
+            ..
+        } => commands::bench::host_share(
+            &scenario(&common, false, crate::bench::BENCH_TOML)?,
+            runs,
+            out.as_deref(),
+        ),
+        Command::Bench {
+            common,
+            runs,
             backend: b,
             out,
             gpu_only,
-            adapters: false,
+            ..
         } => commands::bench::run(
             &scenario(&common, false, crate::bench::BENCH_TOML)?,
             runs,

@@ -11,6 +11,9 @@ struct GpuRow {
     systems: usize,
     /// Best wall time over the trials, setup of the systems included (s).
     seconds: f64,
+    /// Best over the trials of the device's time on the dispatches alone
+    /// ([`crate::gpu::GpuContext::kernel_seconds`]: no setup, upload, readback or conversion).
+    kernel_s: f64,
     /// The assembly and discretisation part of `seconds` (the modal transform is in the rest).
     setup_s: f64,
     system_steps: f64,
@@ -164,6 +167,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
             .map_err(|e| anyhow::anyhow!("{e}"))?;
     }
     let mut best = vec![f64::INFINITY; cases.len()];
+    let mut kernel_best = vec![f64::INFINITY; cases.len()];
     let mut acc = vec![0.0f64; cases.len()];
     let mut flops = vec![0.0f64; cases.len()];
     let mut setup = vec![0.0f64; cases.len()];
@@ -175,8 +179,10 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
             let t0 = Instant::now();
             let jobs = build(*per);
             let t1 = Instant::now();
+            let k0 = ctx.kernel_seconds();
             let out = ctx.run(&jobs).map_err(|e| anyhow::anyhow!("{e}"))?;
             let t = t0.elapsed().as_secs_f64();
+            kernel_best[i] = kernel_best[i].min(ctx.kernel_seconds() - k0);
             if t < best[i] {
                 best[i] = t;
                 setup[i] = (t1 - t0).as_secs_f64();
@@ -213,6 +219,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
             runs,
             systems: if *per == 0 { 1 } else { runs.div_ceil(*per) },
             seconds: best[i],
+            kernel_s: kernel_best[i],
             setup_s: setup[i],
             system_steps: runs as f64 * steps,
             flops_per_step: flops[i],
@@ -231,7 +238,9 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
         s,
         "Adapter: {adapter}. Runs: {runs} × {}-DOF with {}, {} m at {} km/h, dt = {:.6} s \
          ({steps} steps per run); fleet lanes per run: {}. Time from building the systems \
-         (assembly, discretisation, in parallel) to the results read back, best of \
+         (assembly, discretisation, in parallel) to the results read back (end to end), and \
+         the device's time on the dispatches alone (kernel only: fences around them, the \
+         upload done before), each the best of \
          {GPU_TRIALS} interleaved trials. Measured FP32 FMA peak: {}.\n",
         sc.run.model.label(),
         inputs_label(inputs),
@@ -246,27 +255,35 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
     );
     let _ = writeln!(
         s,
-        "| kernel | runs | systems | ms per run | of which assembly + discretisation | \
-         system-steps/s | kernel flops per step | GFLOP/s | % of FMA peak | × shared-system \
+        "| kernel | runs | systems | ms per run (end to end) | kernel-only ms per run | of which \
+         assembly + discretisation | system-steps/s (end to end) | system-steps/s (kernel only) \
+         | kernel flops per step | GFLOP/s (kernel only) | % of FMA peak | × shared-system \
          modal | worst rel. RMS diff vs CPU f64 |"
     );
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
     let modal_ms = 1e3 * rows[1].seconds / runs as f64;
     for r in &rows {
         let rate = r.system_steps / r.seconds;
-        let gf = rate * r.flops_per_step / 1e9;
+        let kernel_rate = r.system_steps / r.kernel_s;
+        let gf = kernel_rate * r.flops_per_step / 1e9;
         let pct = peak.map_or("—".into(), |p| format!("{:.1} %", 100.0 * gf / p));
         let ms = 1e3 * r.seconds / r.runs as f64;
         let _ = writeln!(
             s,
-            "| {}, {} | {} | {} | {:.2} | {:.2} | {:.3e} | {:.0} | {:.2} | {} | {:.2} | {:.1e} |",
+            "| {}, {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3e} | {:.3e} | {:.0} | {:.2} | {} | \
+             {:.2} | {:.1e} |",
             r.kernel,
             r.case,
             r.runs,
             r.systems,
             ms,
+            1e3 * r.kernel_s / r.runs as f64,
             1e3 * r.setup_s / r.runs as f64,
             rate,
+            kernel_rate,
             r.flops_per_step,
             gf,
             pct,

@@ -24,14 +24,17 @@
 //! * `sharing.rs`: the batched engine on runs of many systems ([`sharing`]).
 //! * `render.rs`: the main table's markdown.
 //! * `gpu.rs`: the GPU kernel section ([`gpu_kernels`]).
+//! * `host.rs`: the host's share of a sweep at GPU rates ([`host_share`]).
 
 mod gpu;
+mod host;
 mod peers;
 mod render;
 mod rss;
 mod sharing;
 
 pub use gpu::{gpu_kernels, GPU_TRIALS};
+pub use host::{host_share, render_host_share, HostShare, HostStage};
 pub use sharing::{
     render_sharing, sharing, SetupRow, Sharing, SharingRow, RUNS_PER_SYSTEM, SHARING_TRIALS,
 };

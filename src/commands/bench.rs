@@ -44,3 +44,13 @@ pub fn run(
     }
     Ok(())
 }
+
+/// Prints the host-share table (and writes it to `out`).
+pub fn host_share(sc: &Scenario, runs: usize, out: Option<&Path>) -> anyhow::Result<()> {
+    let table = crate::bench::render_host_share(&crate::bench::host_share(sc, runs)?);
+    print_stdout(&table)?;
+    if let Some(p) = out {
+        crate::files::write_atomic(p, table.as_bytes())?;
+    }
+    Ok(())
+}

@@ -595,10 +595,11 @@ fn plan_subgroups(plan: &Schedule) -> u32 {
     plan.fleet_wg_runs
 }
 
-/// Checks the step counters and turns the Kahan pairs into mean squares (and covariances), runs
+/// Checks the step counters and turns the read-back Kahan pairs (`sums`, `status`: the batch's
+/// buffers as u32) into mean squares (and covariances), runs
 /// in parallel (a batch of 65,536 14-point runs has ~1.7 million windows); the error reported
 /// is that of the first failing run in job order.
-fn collect_outputs(
+pub fn collect_outputs(
     jobs: &[RunJob],
     first_run: usize,
     plan: &Schedule,

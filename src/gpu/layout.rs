@@ -453,30 +453,43 @@ pub fn pack_track_input_with(
     cross: bool,
 ) -> PackedTrackInput {
     let params = track_input_params(track, speed_mps, dt_s, delays_m, cross);
-    let cross_lines = track.cross_level.as_ref().filter(|_| cross);
+    let n = (params.line_count + params.cross_count) as usize;
+    let mut phase = vec![[0u32; 4]; n];
+    let mut amp = vec![[0f32; 4]; n];
     let node_m = params.node_g as f64 * speed_mps * dt_s;
-    let mut phase = Vec::new();
-    let mut amp = Vec::new();
-    let mut add = |omega: &[f64], ph: &[f64], u: &[f64]| {
-        for ((&w, &ph), &u) in omega.iter().zip(ph).zip(u) {
-            let (hi, lo) = turns_fixed64(w * node_m / TAU);
-            let wd = w * node_m;
-            // The rotation per node: cos δ − 1 (as 2 sin²(δ/2), without cancellation), sin δ.
-            let cm1 = (-2.0 * (0.5 * wd).sin().powi(2)) as f32;
-            phase.push([turns_fixed32(ph / TAU), hi, lo, cm1.to_bits()]);
-            amp.push([
-                u as f32,
-                (u * wd) as f32,
-                (u * wd * wd) as f32,
-                wd.sin() as f32,
-            ]);
-        }
-    };
-    add(&track.omega_rad_m, &track.phase_rad, &track.amp_m);
-    if let Some(h) = cross_lines {
-        add(&h.omega_rad_m, &h.phase_rad, &h.amp_m);
-    }
+    write_lines(track, node_m, cross, &mut phase, &mut amp);
     PackedTrackInput { params, phase, amp }
+}
+
+/// Writes a track input's lines into `phase` and `amp` (each `line_count + cross_count` long,
+/// as [`track_input_params`] counts them): the centreline's, then with `cross` the
+/// cross-level's, for nodes `node_m` = G V dt apart. The batch plan writes every input's lines
+/// straight into its place in the batch's arrays this way, in parallel.
+pub fn write_lines(
+    track: &Realization,
+    node_m: f64,
+    cross: bool,
+    phase: &mut [[u32; 4]],
+    amp: &mut [[f32; 4]],
+) {
+    let cross_lines = track.cross_level.as_ref().filter(|_| cross);
+    let centre = (&track.omega_rad_m, &track.phase_rad, &track.amp_m);
+    let lines = std::iter::once(centre)
+        .chain(cross_lines.map(|h| (&h.omega_rad_m, &h.phase_rad, &h.amp_m)))
+        .flat_map(|(omega, ph, u)| omega.iter().zip(ph).zip(u));
+    for ((((&w, &ph), &u), p), a) in lines.zip(phase.iter_mut()).zip(amp.iter_mut()) {
+        let (hi, lo) = turns_fixed64(w * node_m / TAU);
+        let wd = w * node_m;
+        // The rotation per node: cos δ − 1 (as 2 sin²(δ/2), without cancellation), sin δ.
+        let cm1 = (-2.0 * (0.5 * wd).sin().powi(2)) as f32;
+        *p = [turns_fixed32(ph / TAU), hi, lo, cm1.to_bits()];
+        *a = [
+            u as f32,
+            (u * wd) as f32,
+            (u * wd * wd) as f32,
+            wd.sin() as f32,
+        ];
+    }
 }
 
 /// floor(a / b) for b > 0 (mirrors `floor_div` in shaders/track_nodes.wgsl).

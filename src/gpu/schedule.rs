@@ -408,11 +408,11 @@ impl Schedule {
             });
             input_of_job.push(idx);
         }
-        let packed: Vec<layout::PackedTrackInput> = first_job
+        let mut track_inputs: Vec<TrackInput> = first_job
             .par_iter()
             .map(|&i| {
                 let job = &jobs[i];
-                layout::pack_track_input_with(
+                layout::track_input_params(
                     &job.track,
                     job.speed_mps,
                     job.system.dt_s,
@@ -421,17 +421,34 @@ impl Schedule {
                 )
             })
             .collect();
-        let n_lines = packed.iter().map(|p| p.phase.len()).sum();
-        let mut track_inputs = Vec::with_capacity(packed.len());
-        let mut line_phase = Vec::with_capacity(n_lines);
-        let mut line_amp = Vec::with_capacity(n_lines);
-        for mut input in packed {
-            input.params.line_offset = line_phase.len() as u32;
-            input.params.cross_offset = input.params.line_offset + input.params.line_count;
-            line_phase.extend_from_slice(&input.phase);
-            line_amp.extend_from_slice(&input.amp);
-            track_inputs.push(input.params);
+        let mut n_lines = 0;
+        for t in &mut track_inputs {
+            t.line_offset = n_lines;
+            t.cross_offset = n_lines + t.line_count;
+            n_lines += t.line_count + t.cross_count;
         }
+        let mut line_phase = vec![[0u32; 4]; n_lines as usize];
+        let mut line_amp = vec![[0f32; 4]; n_lines as usize];
+        // Each input's lines straight into its place, over the cores (no per-input vectors
+        // to concatenate: at 65,536 runs those copies were the plan's serial cost).
+        let mut slots = Vec::with_capacity(track_inputs.len());
+        let (mut ph, mut am) = (&mut line_phase[..], &mut line_amp[..]);
+        for t in &track_inputs {
+            let n = (t.line_count + t.cross_count) as usize;
+            let (p0, p1) = std::mem::take(&mut ph).split_at_mut(n);
+            let (a0, a1) = std::mem::take(&mut am).split_at_mut(n);
+            slots.push((p0, a0));
+            (ph, am) = (p1, a1);
+        }
+        slots
+            .into_par_iter()
+            .zip(first_job.par_iter())
+            .zip(track_inputs.par_iter())
+            .for_each(|(((p, a), &i), t)| {
+                let job = &jobs[i];
+                let node_m = t.node_g as f64 * job.speed_mps * job.system.dt_s;
+                layout::write_lines(&job.track, node_m, wants_cross(job), p, a);
+            });
         // Slots: class by class; a dense system fills whole workgroups of its own, the runs of a
         // modal class are packed back to back whatever their systems.
         let fleet_runs = kl.fleet_runs_per_wg();
