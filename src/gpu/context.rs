@@ -245,19 +245,7 @@ impl GpuContext {
                     ),
                     &self.fleet_pipeline_layout,
                     module,
-                    vec![
-                        ("NBLK", c.nb as f64),
-                        ("PB", c.pb as f64),
-                        ("NW", c.nw as f64),
-                        ("L", lanes as f64),
-                        ("KB", c.nb.div_ceil(lanes) as f64),
-                        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
-                        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
-                        ("NP", c.np as f64),
-                        ("QB", c.qb as f64),
-                        ("KP", super::layout::fleet_pairs_per_lane(c, lanes) as f64),
-                        ("WG", wg as f64),
-                    ],
+                    super::layout::fleet_constants(c, lanes, wg).to_vec(),
                 )
             }
             _ => (

@@ -681,6 +681,25 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
         + (kb + 2)
 }
 
+/// The override constants of shaders/fleet.wgsl for systems of class `c` (`nb` modal blocks)
+/// at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is built with
+/// (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
+pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 11] {
+    [
+        ("NBLK", c.nb as f64),
+        ("PB", c.pb as f64),
+        ("NW", c.nw as f64),
+        ("L", lanes as f64),
+        ("KB", c.nb.div_ceil(lanes) as f64),
+        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
+        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
+        ("NP", c.np as f64),
+        ("QB", c.qb as f64),
+        ("KP", fleet_pairs_per_lane(c, lanes) as f64),
+        ("WG", wg as f64),
+    ]
+}
+
 /// Pairs of outputs each lane of the fleet kernel owns (`KP`): ⌈NP(NP − 1)/2 / L⌉, 0 without
 /// the covariance.
 pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {

@@ -341,3 +341,261 @@ fn wgsl_size_constants_match_the_host() {
         .unwrap();
     assert_eq!(main.workgroup_size, [layout::WORKGROUP, 1, 1]);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The fleet kernel's SPIR-V, as the Vulkan backend receives it: counted for docs/engines.md's
+// estimate (instructions of the step loop, the runtime checks, the register arrays).
+
+/// What one compilation of the fleet kernel holds.
+#[derive(Debug, Default, Clone, PartialEq)]
+struct SpirvCounts {
+    /// Instructions in `main`, and in the step loop's span (its header to its merge block).
+    main: usize,
+    step_loop: usize,
+    /// Instructions of the functions the step loop calls, once per call site, their own calls
+    /// included (`wheel_input`, and with the checks naga's guarded-division helpers).
+    called: usize,
+    /// In the step loop: integer divisions and remainders, selects, min/max/clamp calls (the
+    /// index clamps of naga's Restrict policy are UMin), loops (inner ones, rolled in SPIR-V),
+    /// subgroup shuffles.
+    divisions: usize,
+    selects: usize,
+    clamps: usize,
+    loops: usize,
+    shuffles: usize,
+    /// 32-bit words of `main`'s function-storage variables: the register arrays and locals a
+    /// lane holds (an upper bound on what it keeps live in registers, if the driver promotes them).
+    local_words: u64,
+}
+
+/// The fleet kernel for the 20-DOF model with m = 6 and the covariance (the bench's class:
+/// 20 modal blocks, 14 outputs, 91 pairs) at `lanes` lanes and 64 invocations per workgroup,
+/// compiled by naga to SPIR-V with wgpu's Vulkan options: with the runtime checks (`checked`:
+/// index clamps, loop bounding, guarded division) or without (`GpuOptions::trusted_shaders`).
+fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
+    use naga::back::spv;
+    use naga::proc::{BoundsCheckPolicies, BoundsCheckPolicy};
+    let src = shader_source(Shader::Fleet);
+    let module = parse(&src).unwrap();
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::default() | naga::valid::Capabilities::SUBGROUP,
+    )
+    .validate(&module)
+    .unwrap();
+    let class = layout::SystemClass {
+        nb: 20,
+        pb: 4,
+        nw: 3,
+        np: 14,
+        qb: 0,
+    }
+    .with_pairs(true);
+    let mut constants = naga::back::PipelineConstants::default();
+    for (k, v) in layout::fleet_constants(class, lanes, 64) {
+        constants.insert(k.to_string(), v);
+    }
+    let (module, info) = naga::back::pipeline_constants::process_overrides(
+        &module,
+        &info,
+        Some((naga::ShaderStage::Compute, "main")),
+        &constants,
+    )
+    .unwrap();
+    let policy = if checked {
+        BoundsCheckPolicy::Restrict
+    } else {
+        BoundsCheckPolicy::Unchecked
+    };
+    let options = spv::Options {
+        lang_version: (1, 3),
+        bounds_check_policies: BoundsCheckPolicies {
+            index: policy,
+            buffer: policy,
+            image_load: policy,
+            binding_array: BoundsCheckPolicy::Unchecked,
+        },
+        force_loop_bounding: checked,
+        emit_int_div_checks: checked,
+        ..spv::Options::default()
+    };
+    let pipeline = spv::PipelineOptions {
+        shader_stage: naga::ShaderStage::Compute,
+        entry_point: "main".into(),
+    };
+    spv::write_vec(&module, &info, &options, Some(&pipeline)).unwrap()
+}
+
+/// Counts [`SpirvCounts`] in a SPIR-V binary (its instructions are (word count << 16 | opcode)
+/// followed by operands; opcodes from the SPIR-V 1.3 specification).
+fn count_spirv(words: &[u32]) -> SpirvCounts {
+    const OP_EXT_INST: u32 = 12;
+    const OP_TYPE_BOOL: u32 = 20;
+    const OP_TYPE_INT: u32 = 21;
+    const OP_TYPE_FLOAT: u32 = 22;
+    const OP_TYPE_VECTOR: u32 = 23;
+    const OP_TYPE_MATRIX: u32 = 24;
+    const OP_TYPE_ARRAY: u32 = 28;
+    const OP_TYPE_STRUCT: u32 = 30;
+    const OP_TYPE_POINTER: u32 = 32;
+    const OP_CONSTANT: u32 = 43;
+    const OP_FUNCTION: u32 = 54;
+    const OP_FUNCTION_END: u32 = 56;
+    const OP_FUNCTION_CALL: u32 = 57;
+    const OP_ENTRY_POINT: u32 = 15;
+    const OP_VARIABLE: u32 = 59;
+    const OP_SELECT: u32 = 169;
+    const OP_LOOP_MERGE: u32 = 246;
+    const OP_LABEL: u32 = 248;
+    const DIVISIONS: [u32; 5] = [134, 135, 137, 138, 139]; // UDiv SDiv UMod SRem SMod
+    const SHUFFLES: [u32; 2] = [345, 346]; // GroupNonUniformShuffle, ShuffleXor
+                                           // GLSL.std.450 FMin UMin SMin FMax UMax SMax FClamp UClamp SClamp.
+    const MIN_MAX: [u32; 9] = [37, 38, 39, 40, 41, 42, 43, 44, 45];
+    let mut insts = Vec::new();
+    let mut at = 5;
+    while at < words.len() {
+        let n = (words[at] >> 16) as usize;
+        insts.push((words[at] & 0xffff, &words[at + 1..at + n]));
+        at += n;
+    }
+    let mut words_of: std::collections::HashMap<u32, u64> = Default::default();
+    let mut consts: std::collections::HashMap<u32, u64> = Default::default();
+    let mut pointee: std::collections::HashMap<u32, u32> = Default::default();
+    for &(op, a) in &insts {
+        match op {
+            OP_TYPE_BOOL => {
+                words_of.insert(a[0], 1);
+            }
+            OP_TYPE_INT | OP_TYPE_FLOAT => {
+                words_of.insert(a[0], (a[1] as u64).div_ceil(32));
+            }
+            OP_TYPE_VECTOR | OP_TYPE_MATRIX => {
+                let w = words_of.get(&a[1]).copied().unwrap_or(0);
+                words_of.insert(a[0], w * a[2] as u64);
+            }
+            OP_TYPE_ARRAY => {
+                let w = words_of.get(&a[1]).copied().unwrap_or(0);
+                words_of.insert(a[0], w * consts.get(&a[2]).copied().unwrap_or(0));
+            }
+            OP_TYPE_STRUCT => {
+                let w = a[1..].iter().map(|t| words_of.get(t).copied().unwrap_or(0));
+                words_of.insert(a[0], w.sum());
+            }
+            OP_TYPE_POINTER => {
+                pointee.insert(a[0], a[2]);
+            }
+            OP_CONSTANT => {
+                consts.insert(a[1], a[2] as u64);
+            }
+            _ => {}
+        }
+    }
+    // `main`'s instructions.
+    let entry = insts
+        .iter()
+        .find(|&&(op, _)| op == OP_ENTRY_POINT)
+        .map(|&(_, a)| a[1])
+        .expect("an entry point");
+    let start = insts
+        .iter()
+        .position(|&(op, a)| op == OP_FUNCTION && a[1] == entry)
+        .expect("main");
+    let end = start
+        + insts[start..]
+            .iter()
+            .position(|&(op, _)| op == OP_FUNCTION_END)
+            .unwrap();
+    let main = &insts[start..=end];
+    // Each loop's span: from its header's label to its merge block's label.
+    let label_at = |id: u32| {
+        main.iter()
+            .position(|&(op, a)| op == OP_LABEL && a[0] == id)
+            .unwrap()
+    };
+    let mut step = (0, 0);
+    for (k, &(op, a)) in main.iter().enumerate() {
+        if op == OP_LOOP_MERGE {
+            let header = main[..k]
+                .iter()
+                .rposition(|&(op, _)| op == OP_LABEL)
+                .unwrap();
+            let merge = label_at(a[0]);
+            if merge - header > step.1 - step.0 {
+                step = (header, merge);
+            }
+        }
+    }
+    let body = &main[step.0..step.1];
+    // Every function's instructions and the functions it calls, to size the calls.
+    let mut funcs: std::collections::HashMap<u32, (usize, Vec<u32>)> = Default::default();
+    let mut current = None;
+    for &(op, a) in &insts {
+        match op {
+            OP_FUNCTION => current = Some(a[1]),
+            OP_FUNCTION_END => current = None,
+            _ => {}
+        }
+        if let Some(f) = current {
+            let e = funcs.entry(f).or_default();
+            e.0 += 1;
+            if op == OP_FUNCTION_CALL {
+                e.1.push(a[2]);
+            }
+        }
+    }
+    fn size(f: u32, funcs: &std::collections::HashMap<u32, (usize, Vec<u32>)>) -> usize {
+        let (n, calls) = &funcs[&f];
+        n + calls.iter().map(|&g| size(g, funcs)).sum::<usize>()
+    }
+    let called = body
+        .iter()
+        .filter(|&&(op, _)| op == OP_FUNCTION_CALL)
+        .map(|&(_, a)| size(a[2], &funcs))
+        .sum();
+    let count = |f: &dyn Fn(u32, &[u32]) -> bool| body.iter().filter(|&&(op, a)| f(op, a)).count();
+    SpirvCounts {
+        main: main.len(),
+        step_loop: body.len(),
+        called,
+        divisions: count(&|op, _| DIVISIONS.contains(&op)),
+        selects: count(&|op, _| op == OP_SELECT),
+        clamps: count(&|op, a| op == OP_EXT_INST && MIN_MAX.contains(&a[3])),
+        loops: count(&|op, _| op == OP_LOOP_MERGE) - 1,
+        shuffles: count(&|op, _| SHUFFLES.contains(&op)),
+        local_words: main
+            .iter()
+            .filter(|&&(op, a)| op == OP_VARIABLE && a[2] == 7)
+            .map(|&(_, a)| words_of.get(&pointee[&a[0]]).copied().unwrap_or(0))
+            .sum(),
+    }
+}
+
+/// Guards what `GpuOptions::trusted_shaders` changes, and keeps the counts docs/engines.md's
+/// estimate is made of: the fleet kernel compiled with naga's runtime checks (as wgpu compiles
+/// it by default) has index clamps and guarded divisions in its step loop, and compiled trusted
+/// it has no index clamps, fewer instructions in and under the step loop and no loop-bounding
+/// counters among its locals. The counts are printed (`--nocapture`).
+#[test]
+fn fleet_kernel_spirv_counts_with_and_without_runtime_checks() {
+    // Static counts: the inner loops stay rolled in SPIR-V and the register arrays are declared
+    // at their maxima, so L changes neither (it changes the trip counts).
+    for lanes in [8] {
+        let checked = count_spirv(&fleet_spirv(true, lanes));
+        let trusted = count_spirv(&fleet_spirv(false, lanes));
+        eprintln!("fleet kernel, L = {lanes}, runtime checks on:  {checked:?}");
+        eprintln!("fleet kernel, L = {lanes}, trusted (checks off): {trusted:?}");
+        assert!(
+            checked.clamps > trusted.clamps,
+            "index clamps: {checked:?} {trusted:?}"
+        );
+        assert!(checked.step_loop + checked.called > trusted.step_loop + trusted.called);
+        assert!(checked.main > trusted.main);
+        assert_eq!(
+            checked.shuffles, trusted.shuffles,
+            "the same subgroup traffic"
+        );
+        // The checked module adds only the loop-bounding counters (a vec2<u32> per loop).
+        assert!(checked.local_words > trusted.local_words);
+        assert!(checked.shuffles > 0 && trusted.step_loop > 0);
+    }
+}
