@@ -25,16 +25,22 @@ impl Grow {
         }
     }
 
+    /// The buffer, of at least `size` bytes; regrown to 1.5× its old size when that is larger,
+    /// but never past the device's largest buffer and storage binding (so growth never asks
+    /// for more than the device takes when the batch itself fits).
     fn get(&mut self, device: &wgpu::Device, size: u64) -> wgpu::Buffer {
         let size = size.max(16).next_multiple_of(256);
         match &self.buf {
             Some(b) if b.size() >= size => b.clone(),
             old => {
-                let size = size.max(
-                    old.as_ref()
-                        .map_or(0, |b| b.size() / 2 * 3)
-                        .next_multiple_of(256),
-                );
+                let l = device.limits();
+                let cap = l.max_buffer_size.min(l.max_storage_buffer_binding_size) / 256 * 256;
+                let grown = old
+                    .as_ref()
+                    .map_or(0, |b| b.size() / 2 * 3)
+                    .next_multiple_of(256)
+                    .min(cap);
+                let size = size.max(grown);
                 let b = device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(self.label),
                     size,
