@@ -222,9 +222,12 @@ fn main(
                 dw[ko] += dot(dq[ko * 3u + 2u], w2);
             }
         }
+        // Over the ⌈NP / 2⌉ output pairs that hold an output, not the 2·PB of the padded
+        // blocks: a padded output's Ĉ and D̃ rows are zero, so its y (0) and its sums are
+        // unchanged by skipping it, and yall's padding entries stay 0.
         var ymine: array<f32, KO_MAX>;
         var yall: array<f32, P_MAX>;
-        for (var j = 0u; j < 2u * PB; j++) {
+        for (var j = 0u; j < (NP + 1u) / 2u; j++) {
             var part = vec2<f32>(0.0);
             for (var k = 0u; k < KB; k++) {
                 let cj = cc[k * 8u + j];

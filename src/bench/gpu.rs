@@ -43,15 +43,17 @@ fn pair_flops(sys: &DiscreteSystem, lanes: Option<usize>) -> f64 {
 }
 
 /// Flops the fleet kernel executes per system-step with `lanes` lanes per run: per block slot
-/// (⌈blocks / L⌉ · L, padding included) the 2×2 block, two Ĝ rows and its Ĉ columns; D̃ w of
-/// the owned outputs; the butterfly's adds.
+/// (⌈blocks / L⌉ · L, padding included) the 2×2 block, two Ĝ rows and its Ĉ columns for the
+/// ⌈outputs / 2⌉ output pairs; D̃ w of the owned outputs (of the padded blocks); the
+/// butterfly's adds.
 fn fleet_kernel_flops(sys: &DiscreteSystem, lanes: usize) -> f64 {
     let blocks = sys.n_states().div_ceil(2);
     let slots = blocks.div_ceil(lanes) * lanes;
     let w = if sys.n_inputs() == 6 { 12.0 } else { 8.0 };
     let p4 = 4.0 * sys.n_outputs().div_ceil(4) as f64;
-    let per_block = 2.0 * (4.0 + 2.0 * w + 2.0 * p4);
-    slots as f64 * per_block + 2.0 * p4 * w + p4 * lanes.trailing_zeros() as f64 * lanes as f64
+    let p2 = 2.0 * sys.n_outputs().div_ceil(2) as f64;
+    let per_block = 2.0 * (4.0 + 2.0 * w + 2.0 * p2);
+    slots as f64 * per_block + 2.0 * p4 * w + p2 * lanes.trailing_zeros() as f64 * lanes as f64
 }
 
 /// The GPU kernels on the scenario's runs with the per-wheel inputs (m = 6, the scenario's

@@ -661,13 +661,13 @@ pub fn pack_modal(
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
 /// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
-/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair the blocks, the
+/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair (⌈NP / 2⌉) the blocks, the
 /// butterfly (log₂ L) and the owned outputs (2), the Kahan loops over the owned outputs and
 /// pairs, the window's stores (counted every step) and the block update.
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let log = lanes.trailing_zeros();
-    let pairs = 2 * c.pb;
+    let pairs = c.np.div_ceil(2);
     let ko = (4 * c.pb).div_ceil(lanes) + 2;
     let kc = (2 * c.nw).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes) + 2;
@@ -728,8 +728,8 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
         + 16
 }
 
-/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 379 for
-/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 327 with it.
+/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 420 for
+/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 357 with it.
 pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
     let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
     (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32
