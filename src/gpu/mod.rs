@@ -48,6 +48,11 @@
 //!   [`crate::engine::DiscreteSystem::mirror`]) are their half-sums and half-differences, their
 //!   rows formed in f64, and the host turns the covariance back to the points
 //!   ([`layout::PointsBasis`]): a left-minus-right feature never cancels in f32.
+//! * The adapter: [`AdapterChoice::RequireHardware`] refuses a software one
+//!   ([`GpuError::SoftwareAdapter`]); the command line allows it only with
+//!   `RAILFAULT_ALLOW_SOFTWARE_GPU=1` (read in `crate::backend`, never here). Each batch's
+//!   dispatches are timed on their own, between fences ([`GpuContext::kernel_seconds`]), and
+//!   [`GpuOptions::trusted_shaders`] compiles the kernels without naga's runtime checks.
 //! * Batches are limited by [`GpuOptions::max_runs_per_batch`] (65,536 on hardware) and the
 //!   device's buffer limits and split evenly; [`GpuContext::run_batches`] hands over each
 //!   finished batch, so a device error loses only the batch in flight.

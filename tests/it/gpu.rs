@@ -1224,11 +1224,22 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
         2.0,
     ));
     let want = cpu(&jobs);
-    for (lanes, chunk) in [(None, None), (Some(4), None), (None, Some(300))] {
+    // 16 lanes where the subgroup holds them (not llvmpipe's 8), never more than it does.
+    assert_eq!(layout::fleet_lanes_up_to(16, 32), 16);
+    assert_eq!(layout::fleet_lanes_up_to(16, 8), 8);
+    assert_eq!(layout::fleet_lanes_up_to(12, 32), 8);
+    // The toggles: lanes, chunk, and the trusted modules (no runtime checks) agree alike.
+    for (lanes, chunk, trusted) in [
+        (None, None, false),
+        (Some(4), None, false),
+        (None, Some(300), false),
+        (Some(16), None, true),
+    ] {
         let Some(ctx) = own_context(GpuOptions {
             poison_outputs: true,
             fleet_lanes: lanes,
             steps_per_dispatch: chunk,
+            trusted_shaders: trusted,
             ..GpuOptions::default()
         }) else {
             return;
@@ -1256,12 +1267,13 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
             .unwrap_or_else(|e| panic!("GPU, {l} lanes per run: {e}"));
         let (mut worst, mut worst_cov) = (0.0f64, 0.0f64);
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-            let what = format!("fleet run {i}, {l} lanes per run, chunk {chunk:?}");
+            let what =
+                format!("fleet run {i}, {l} lanes per run, chunk {chunk:?}, trusted {trusted}");
             worst = worst.max(assert_rms_close(g, w, RMS_RTOL, &what));
             worst_cov = worst_cov.max(assert_cov_close(g, w, &what));
         }
         eprintln!(
-            "fleet GPU ({l} lanes per run, chunk {chunk:?}, {}) vs CPU f64: worst relative RMS \
+            "fleet GPU ({l} lanes per run, chunk {chunk:?}, trusted {trusted}, {}) vs CPU f64: worst relative RMS \
              difference {worst:.2e}, covariance {worst_cov:.2e} of √(C_ii C_jj)",
             ctx.adapter_info()
         );
