@@ -45,7 +45,7 @@ pub struct HostShare {
     pub windows: usize,
     pub steps: usize,
     pub stages: Vec<HostStage>,
-    /// A whole sweep of `sweep_runs` runs with [`Instant`] on all threads: wall µs per run with
+    /// A whole sweep of `sweep_runs` runs with `Instant` (the instant backend) on all threads: wall µs per run with
     /// the covariance (covariance.csv, the feature columns) and with mean squares only.
     pub sweep_runs: u64,
     pub sweep_us: (f64, f64),
@@ -99,7 +99,7 @@ fn best_of(mut f: impl FnMut()) -> f64 {
 
 /// Measures the host's stages on `runs` runs of the scenario's configuration (20-DOF, per-wheel
 /// inputs with cross-level, a track per run, 20 s windows as a sweep has them) and a sweep of
-/// about `runs` runs with [`Instant`].
+/// about `runs` runs with `Instant`.
 pub fn host_share(sc: &Scenario, runs: usize) -> anyhow::Result<HostShare> {
     let runs = runs.max(8);
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;

@@ -578,24 +578,23 @@ fn count_spirv(words: &[u32]) -> SpirvCounts {
 #[test]
 fn fleet_kernel_spirv_counts_with_and_without_runtime_checks() {
     // Static counts: the inner loops stay rolled in SPIR-V and the register arrays are declared
-    // at their maxima, so L changes neither (it changes the trip counts).
-    for lanes in [8] {
-        let checked = count_spirv(&fleet_spirv(true, lanes));
-        let trusted = count_spirv(&fleet_spirv(false, lanes));
-        eprintln!("fleet kernel, L = {lanes}, runtime checks on:  {checked:?}");
-        eprintln!("fleet kernel, L = {lanes}, trusted (checks off): {trusted:?}");
-        assert!(
-            checked.clamps > trusted.clamps,
-            "index clamps: {checked:?} {trusted:?}"
-        );
-        assert!(checked.step_loop + checked.called > trusted.step_loop + trusted.called);
-        assert!(checked.main > trusted.main);
-        assert_eq!(
-            checked.shuffles, trusted.shuffles,
-            "the same subgroup traffic"
-        );
-        // The checked module adds only the loop-bounding counters (a vec2<u32> per loop).
-        assert!(checked.local_words > trusted.local_words);
-        assert!(checked.shuffles > 0 && trusted.step_loop > 0);
-    }
+    // at their maxima, so L = 16 gives the same ones (it changes the trip counts).
+    let lanes = 8;
+    let checked = count_spirv(&fleet_spirv(true, lanes));
+    let trusted = count_spirv(&fleet_spirv(false, lanes));
+    eprintln!("fleet kernel, L = {lanes}, runtime checks on:  {checked:?}");
+    eprintln!("fleet kernel, L = {lanes}, trusted (checks off): {trusted:?}");
+    assert!(
+        checked.clamps > trusted.clamps,
+        "index clamps: {checked:?} {trusted:?}"
+    );
+    assert!(checked.step_loop + checked.called > trusted.step_loop + trusted.called);
+    assert!(checked.main > trusted.main);
+    assert_eq!(
+        checked.shuffles, trusted.shuffles,
+        "the same subgroup traffic"
+    );
+    // The checked module adds only the loop-bounding counters (a vec2<u32> per loop).
+    assert!(checked.local_words > trusted.local_words);
+    assert!(checked.shuffles > 0 && trusted.step_loop > 0);
 }
