@@ -192,6 +192,13 @@ pub enum Command {
         /// Only the GPU kernel rows (dense, modal, fleet layout), not the CPU engines and peers.
         #[arg(long)]
         gpu_only: bool,
+        /// Only list the Vulkan adapters present (hardware or software), then exit.
+        #[arg(long)]
+        adapters: bool,
+        /// Only the host's share of a sweep at GPU rates (per-run CPU cost of each stage
+        /// around the kernels, with a backend that returns at once).
+        #[arg(long)]
+        host_share: bool,
     },
 }
 
@@ -490,12 +497,25 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export { common, runs, out } => {
             commands::export::run(&scenario(&common, false, "")?, runs, &out)
         }
+        Command::Bench { adapters: true, .. } => commands::bench::adapters(),
+        Command::Bench {
+            common,
+            runs,
+            out,
+            host_share: true,
+            ..
+        } => commands::bench::host_share(
+            &scenario(&common, false, crate::bench::BENCH_TOML)?,
+            runs,
+            out.as_deref(),
+        ),
         Command::Bench {
             common,
             runs,
             backend: b,
             out,
             gpu_only,
+            ..
         } => commands::bench::run(
             &scenario(&common, false, crate::bench::BENCH_TOML)?,
             runs,

@@ -4,7 +4,9 @@
 
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Mutex};
+use std::time::Instant;
 
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
@@ -41,11 +43,17 @@ pub struct GpuOptions {
     /// Run every system with the dense kernel, even where the modal fleet kernel could (for
     /// comparisons; the default takes the modal kernel where its f32 gate passes).
     pub dense_only: bool,
-    /// Lanes per run of the fleet kernel, for tests of the layout on an adapter whose subgroup
-    /// is wider: a power of two from 4 up to the default
-    /// ([`fleet_lanes`](super::layout::fleet_lanes) of the adapter's smallest subgroup); other
-    /// values are rounded into that range.
+    /// Lanes per run of the fleet kernel: a power of two from 4 to 16, at most the adapter's
+    /// smallest subgroup (16 needs a subgroup of 16 or more: not llvmpipe's 8); other values
+    /// are rounded into that range. Default [`fleet_lanes`](super::layout::fleet_lanes) (8 where
+    /// the subgroup allows).
     pub fleet_lanes: Option<u32>,
+    /// Compile the kernels without naga's runtime checks (bounds clamps, loop bounding, guarded
+    /// integer division): every index the kernels compute is in range by construction (the
+    /// register arrays' bounds are the override constants' maxima, the buffers are sized by the
+    /// host's plan, which the layout tests check), so the checks only cost instructions, and on
+    /// some drivers keep the register arrays out of registers. Off by default; for A/B runs.
+    pub trusted_shaders: bool,
     /// Accumulate the mean squares only, not the window covariance (for measuring what the
     /// covariance costs; a sweep then writes neither covariance.csv nor the feature columns).
     pub skip_covariance: bool,
@@ -68,6 +76,8 @@ pub struct GpuContext {
     fleet_module: Option<wgpu::ShaderModule>,
     step_pipelines: Mutex<HashMap<(Kernel, SystemClass), wgpu::ComputePipeline>>,
     buffers: Mutex<Buffers>,
+    /// Σ of the batches' dispatch time (see [`GpuContext::kernel_seconds`]).
+    kernel_ns: AtomicU64,
 }
 
 impl GpuContext {
@@ -78,20 +88,28 @@ impl GpuContext {
         let dev = device::open(options.adapter)?;
         let device = &dev.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let node_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("railfault track_nodes.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::TrackNodes))),
-        });
-        let step_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("railfault step.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Step))),
-        });
-        let fleet_module = dev.subgroups.then(|| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("railfault fleet.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::Fleet))),
-            })
-        });
+        let module = |label: &str, shader: Shader| {
+            let desc = wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(shader))),
+            };
+            if options.trusted_shaders {
+                // SAFETY: the kernels index only in range (see `GpuOptions::trusted_shaders`):
+                // register arrays by loop counters below their override-constant bounds, and
+                // buffers at offsets the host's plan sized them for.
+                unsafe {
+                    device
+                        .create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked())
+                }
+            } else {
+                device.create_shader_module(desc)
+            }
+        };
+        let node_module = module("railfault track_nodes.wgsl", Shader::TrackNodes);
+        let step_module = module("railfault step.wgsl", Shader::Step);
+        let fleet_module = dev
+            .subgroups
+            .then(|| module("railfault fleet.wgsl", Shader::Fleet));
         let node_layout = bind_layout(device, "railfault node bindings", Shader::TrackNodes);
         let step_layout = bind_layout(device, "railfault step bindings", Shader::Step);
         let fleet_layout = bind_layout(device, "railfault fleet bindings", Shader::Fleet);
@@ -134,6 +152,7 @@ impl GpuContext {
             fleet_module,
             step_pipelines: Mutex::new(HashMap::new()),
             buffers: Mutex::new(Buffers::new()),
+            kernel_ns: AtomicU64::new(0),
             dev,
         })
     }
@@ -180,11 +199,10 @@ impl GpuContext {
     pub fn fleet_layout(&self) -> Option<(u32, u32)> {
         self.fleet_module.as_ref()?;
         let (lo, hi) = self.dev.summary.subgroup_sizes;
-        let natural = super::layout::fleet_lanes(lo);
-        let lanes = self
-            .options
-            .fleet_lanes
-            .map_or(natural, |l| super::layout::fleet_lanes(l).min(natural));
+        let lanes = self.options.fleet_lanes.map_or_else(
+            || super::layout::fleet_lanes(lo),
+            |l| super::layout::fleet_lanes_up_to(l, lo),
+        );
         let wg = super::layout::FLEET_WORKGROUP
             .max(hi)
             .min(self.dev.limits.max_compute_invocations_per_workgroup)
@@ -227,19 +245,7 @@ impl GpuContext {
                     ),
                     &self.fleet_pipeline_layout,
                     module,
-                    vec![
-                        ("NBLK", c.nb as f64),
-                        ("PB", c.pb as f64),
-                        ("NW", c.nw as f64),
-                        ("L", lanes as f64),
-                        ("KB", c.nb.div_ceil(lanes) as f64),
-                        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
-                        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
-                        ("NP", c.np as f64),
-                        ("QB", c.qb as f64),
-                        ("KP", super::layout::fleet_pairs_per_lane(c, lanes) as f64),
-                        ("WG", wg as f64),
-                    ],
+                    super::layout::fleet_constants(c, lanes, wg).to_vec(),
                 )
             }
             _ => (
@@ -436,29 +442,24 @@ impl GpuContext {
             .as_ref()
             .map(|_| bufs.step_bind_group(dev, &self.fleet_layout, &sizes, Shader::Fleet));
 
-        // The chunks go in groups of submissions, each waited for, so a cancellation request
-        // (a signal) stops the batch within one group's time instead of the whole batch's.
+        // The upload (and the status clear) is submitted and waited for on its own, so the
+        // kernel time below covers the dispatches alone. The chunks go in groups of
+        // submissions, each waited for, so a cancellation request (a signal) stops the batch
+        // within one group's time instead of the whole batch's.
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("railfault batch"),
+            label: Some("railfault batch upload"),
         });
         enc.clear_buffer(&bufs.status, 0, Some(sizes.status));
-        for (g, group) in plan.ops.chunks(OPS_PER_SUBMISSION).enumerate() {
-            if g > 0 {
-                self.dev.queue.submit([enc.finish()]);
-                if let Err(e) = self.dev.device.poll(wgpu::PollType::wait_indefinitely()) {
-                    self.check_health("running a batch")?;
-                    return Err(GpuError::Poll {
-                        what: "running a batch".into(),
-                        message: e.to_string(),
-                    });
-                }
-                if let Some(signal) = crate::engine::cancel::requested() {
-                    return Err(GpuError::Cancelled { signal });
-                }
-                enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("railfault batch"),
-                });
+        self.dev.queue.submit([enc.finish()]);
+        self.wait("uploading a batch")?;
+        let t_kernels = Instant::now();
+        for group in plan.ops.chunks(OPS_PER_SUBMISSION) {
+            if let Some(signal) = crate::engine::cancel::requested() {
+                return Err(GpuError::Cancelled { signal });
             }
+            let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("railfault batch"),
+            });
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("railfault chunks"),
                 timestamp_writes: None,
@@ -485,7 +486,15 @@ impl GpuContext {
                     }
                 }
             }
+            drop(pass);
+            self.dev.queue.submit([enc.finish()]);
+            self.wait("running a batch")?;
         }
+        let kernel_ns = t_kernels.elapsed().as_nanos() as u64;
+        self.kernel_ns.fetch_add(kernel_ns, Ordering::Relaxed);
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("railfault batch readback"),
+        });
         enc.copy_buffer_to_buffer(&bufs.sums, 0, &bufs.staging, 0, sizes.sums);
         enc.copy_buffer_to_buffer(&bufs.status, 0, &bufs.staging, sizes.sums, sizes.status);
         self.dev.queue.submit([enc.finish()]);
@@ -507,6 +516,27 @@ impl GpuContext {
         self.check_health("running a batch")?;
         let (sums, status) = data.split_at((sizes.sums / 4) as usize);
         collect_outputs(jobs, first_run, &plan, sums, status)
+    }
+
+    /// Waits for everything submitted; a failure is the device's error (or the poll's) while
+    /// `what`.
+    fn wait(&self, what: &str) -> Result<(), GpuError> {
+        if let Err(e) = self.dev.device.poll(wgpu::PollType::wait_indefinitely()) {
+            self.check_health(what)?;
+            return Err(GpuError::Poll {
+                what: what.into(),
+                message: e.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Seconds the device spent on this context's dispatches since it was opened: from the
+    /// submission of each batch's first group of dispatches (its upload already done) to the
+    /// completion of its last, fences around the dispatches alone (no upload, readback or host
+    /// conversion). Take differences to time one call.
+    pub fn kernel_seconds(&self) -> f64 {
+        self.kernel_ns.load(Ordering::Relaxed) as f64 * 1e-9
     }
 
     fn read_back(&self, staging: &wgpu::Buffer, bytes: u64) -> Result<Vec<u32>, GpuError> {
@@ -553,10 +583,11 @@ fn plan_subgroups(plan: &Schedule) -> u32 {
     plan.fleet_wg_runs
 }
 
-/// Checks the step counters and turns the Kahan pairs into mean squares (and covariances), runs
+/// Checks the step counters and turns the read-back Kahan pairs (`sums`, `status`: the batch's
+/// buffers as u32) into mean squares (and covariances), runs
 /// in parallel (a batch of 65,536 14-point runs has ~1.7 million windows); the error reported
 /// is that of the first failing run in job order.
-fn collect_outputs(
+pub fn collect_outputs(
     jobs: &[RunJob],
     first_run: usize,
     plan: &Schedule,

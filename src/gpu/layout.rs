@@ -398,16 +398,16 @@ pub fn pack_track_input(
     pack_track_input_with(track, speed_mps, dt_s, delays_m, false)
 }
 
-/// Packs the input of a run; with `cross` and a track whose rails differ, its cross-level lines
-/// follow the centreline lines (`cross_offset` = `line_offset` + `line_count` once placed), and
-/// the nodes hold both processes at one spacing, chosen for the fastest line of either.
-pub fn pack_track_input_with(
+/// A run's [`TrackInput`] without its lines (`line_offset` 0, `cross_offset` = `line_count`):
+/// what sizing a batch needs (the line count, the node spacing and delays that size the node
+/// ring), at the cost of a pass over the wavenumbers instead of packing every line.
+pub fn track_input_params(
     track: &Realization,
     speed_mps: f64,
     dt_s: f64,
     delays_m: [f64; 4],
     cross: bool,
-) -> PackedTrackInput {
+) -> TrackInput {
     let step_m = speed_mps * dt_s;
     let cross_lines = track.cross_level.as_ref().filter(|_| cross);
     let fastest = |w: &[f64]| w.iter().fold(0.0f64, |a, w| a.max(w.abs()));
@@ -423,49 +423,72 @@ pub fn pack_track_input_with(
         delay_steps[j] = c as i32;
         delay_frac[j] = (c - d) as f32;
     }
-    let mut phase = Vec::new();
-    let mut amp = Vec::new();
-    let mut add = |omega: &[f64], ph: &[f64], u: &[f64]| {
-        for ((&w, &ph), &u) in omega.iter().zip(ph).zip(u) {
-            let (hi, lo) = turns_fixed64(w * node_m / TAU);
-            let wd = w * node_m;
-            // The rotation per node: cos δ − 1 (as 2 sin²(δ/2), without cancellation), sin δ.
-            let cm1 = (-2.0 * (0.5 * wd).sin().powi(2)) as f32;
-            phase.push([turns_fixed32(ph / TAU), hi, lo, cm1.to_bits()]);
-            amp.push([
-                u as f32,
-                (u * wd) as f32,
-                (u * wd * wd) as f32,
-                wd.sin() as f32,
-            ]);
-        }
-    };
-    add(&track.omega_rad_m, &track.phase_rad, &track.amp_m);
     let line_count = track.omega_rad_m.len() as u32;
-    let mut cross_count = 0;
-    if let Some(h) = cross_lines {
-        add(&h.omega_rad_m, &h.phase_rad, &h.amp_m);
-        cross_count = h.omega_rad_m.len() as u32;
+    TrackInput {
+        delay_steps,
+        delay_frac,
+        line_offset: 0,
+        line_count,
+        node_g: g,
+        cross_count: cross_lines.map_or(0, |h| h.omega_rad_m.len() as u32),
+        delay_min: *delay_steps.iter().min().unwrap_or(&0),
+        delay_max: *delay_steps.iter().max().unwrap_or(&0),
+        speed_mps: speed_mps as f32,
+        step_m: step_m as f32,
+        inv_g: 1.0 / g as f32,
+        inv_node_m: (1.0 / node_m) as f32,
+        ramp_m: track.ramp_m as f32,
+        cross_offset: line_count,
     }
-    PackedTrackInput {
-        params: TrackInput {
-            delay_steps,
-            delay_frac,
-            line_offset: 0,
-            line_count,
-            node_g: g,
-            cross_count,
-            delay_min: *delay_steps.iter().min().unwrap_or(&0),
-            delay_max: *delay_steps.iter().max().unwrap_or(&0),
-            speed_mps: speed_mps as f32,
-            step_m: step_m as f32,
-            inv_g: 1.0 / g as f32,
-            inv_node_m: (1.0 / node_m) as f32,
-            ramp_m: track.ramp_m as f32,
-            cross_offset: line_count,
-        },
-        phase,
-        amp,
+}
+
+/// Packs the input of a run; with `cross` and a track whose rails differ, its cross-level lines
+/// follow the centreline lines (`cross_offset` = `line_offset` + `line_count` once placed), and
+/// the nodes hold both processes at one spacing, chosen for the fastest line of either.
+pub fn pack_track_input_with(
+    track: &Realization,
+    speed_mps: f64,
+    dt_s: f64,
+    delays_m: [f64; 4],
+    cross: bool,
+) -> PackedTrackInput {
+    let params = track_input_params(track, speed_mps, dt_s, delays_m, cross);
+    let n = (params.line_count + params.cross_count) as usize;
+    let mut phase = vec![[0u32; 4]; n];
+    let mut amp = vec![[0f32; 4]; n];
+    let node_m = params.node_g as f64 * speed_mps * dt_s;
+    write_lines(track, node_m, cross, &mut phase, &mut amp);
+    PackedTrackInput { params, phase, amp }
+}
+
+/// Writes a track input's lines into `phase` and `amp` (each `line_count + cross_count` long,
+/// as [`track_input_params`] counts them): the centreline's, then with `cross` the
+/// cross-level's, for nodes `node_m` = G V dt apart. The batch plan writes every input's lines
+/// straight into its place in the batch's arrays this way, in parallel.
+pub fn write_lines(
+    track: &Realization,
+    node_m: f64,
+    cross: bool,
+    phase: &mut [[u32; 4]],
+    amp: &mut [[f32; 4]],
+) {
+    let cross_lines = track.cross_level.as_ref().filter(|_| cross);
+    let centre = (&track.omega_rad_m, &track.phase_rad, &track.amp_m);
+    let lines = std::iter::once(centre)
+        .chain(cross_lines.map(|h| (&h.omega_rad_m, &h.phase_rad, &h.amp_m)))
+        .flat_map(|(omega, ph, u)| omega.iter().zip(ph).zip(u));
+    for ((((&w, &ph), &u), p), a) in lines.zip(phase.iter_mut()).zip(amp.iter_mut()) {
+        let (hi, lo) = turns_fixed64(w * node_m / TAU);
+        let wd = w * node_m;
+        // The rotation per node: cos δ − 1 (as 2 sin²(δ/2), without cancellation), sin δ.
+        let cm1 = (-2.0 * (0.5 * wd).sin().powi(2)) as f32;
+        *p = [turns_fixed32(ph / TAU), hi, lo, cm1.to_bits()];
+        *a = [
+            u as f32,
+            (u * wd) as f32,
+            (u * wd * wd) as f32,
+            wd.sin() as f32,
+        ];
     }
 }
 
@@ -565,6 +588,14 @@ pub fn fleet_lanes(min_subgroup: u32) -> u32 {
     1 << (31 - s.leading_zeros())
 }
 
+/// Lanes per run of the fleet kernel when `requested` are asked for on an adapter whose
+/// subgroups are at least `min_subgroup` wide: the power of two at or below `requested` in
+/// 4..=16, at most the subgroup (which must hold a whole run).
+pub fn fleet_lanes_up_to(requested: u32, min_subgroup: u32) -> u32 {
+    let pow2 = |v: u32| 1 << (31 - v.clamp(4, 16).leading_zeros());
+    pow2(requested).min(pow2(min_subgroup))
+}
+
 /// Packs a system's modal form ([`super::modal`]) for shaders/fleet.wgsl, as 4×4 f32 units of the
 /// system buffer (vec4 in groups of four; the layout is in the shader's header). Returns the
 /// class (with `nb` the number of modal blocks) and the units.
@@ -630,13 +661,13 @@ pub fn pack_modal(
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
 /// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
-/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair the blocks, the
+/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair (⌈NP / 2⌉) the blocks, the
 /// butterfly (log₂ L) and the owned outputs (2), the Kahan loops over the owned outputs and
 /// pairs, the window's stores (counted every step) and the block update.
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let log = lanes.trailing_zeros();
-    let pairs = 2 * c.pb;
+    let pairs = c.np.div_ceil(2);
     let ko = (4 * c.pb).div_ceil(lanes) + 2;
     let kc = (2 * c.nw).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes) + 2;
@@ -648,6 +679,25 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
         + 2 * ko
         + 2 * kp
         + (kb + 2)
+}
+
+/// The override constants of shaders/fleet.wgsl for systems of class `c` (`nb` modal blocks)
+/// at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is built with
+/// (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
+pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 11] {
+    [
+        ("NBLK", c.nb as f64),
+        ("PB", c.pb as f64),
+        ("NW", c.nw as f64),
+        ("L", lanes as f64),
+        ("KB", c.nb.div_ceil(lanes) as f64),
+        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
+        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
+        ("NP", c.np as f64),
+        ("QB", c.qb as f64),
+        ("KP", fleet_pairs_per_lane(c, lanes) as f64),
+        ("WG", wg as f64),
+    ]
 }
 
 /// Pairs of outputs each lane of the fleet kernel owns (`KP`): ⌈NP(NP − 1)/2 / L⌉, 0 without
@@ -678,8 +728,8 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
         + 16
 }
 
-/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 379 for
-/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 327 with it.
+/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 420 for
+/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 357 with it.
 pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
     let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
     (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32
