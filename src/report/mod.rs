@@ -7,4 +7,5 @@ pub mod explore;
 pub mod figures;
 pub mod heldout;
 pub mod paper;
+mod realism;
 pub mod study;

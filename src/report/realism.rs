@@ -1,0 +1,261 @@
+//! The study report's population and realism sections: the population the study ran on, its
+//! healthy RMS against the paper's measurements, and what realism costs (the idealized against
+//! the realistic population).
+//!
+//! Must not: compute statistics or physics (they come from [`crate::detect::DetectResults`] and
+//! the study's context).
+
+use std::fmt::Write as _;
+
+use super::study::{auc_ci, best_for, dampers, levels, pairs_of, pct, IdealRun, StudyContext};
+use crate::detect::{self, Damper, DetectResults, RunTable};
+use crate::scenario::Scenario;
+
+/// The fleet's description, its healthy RMS against the measurement with the calibration, and
+/// the comparison with the idealized population.
+pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults, c: &StudyContext) {
+    let s = &c.scenario;
+    let _ = writeln!(md, "## The healthy population\n");
+    if s.is_idealized() {
+        let _ = writeln!(
+            md,
+            "Idealized, as in the paper: every vehicle nominal, both rails of a wheelset alike, \
+             perfect sensors. Only track quality and speed vary between healthy runs, so the \
+             numbers below are upper bounds on what a real fleet allows.\n"
+        );
+    } else {
+        let f = &s.fleet;
+        let tol: Vec<String> = f
+            .tolerances()
+            .iter()
+            .map(|(k, d)| format!("{k} {}", d.describe()))
+            .collect();
+        let _ = writeln!(
+            md,
+            "A fleet of {} vehicles; realization r runs on vehicle r mod {} ({} track sections \
+             each). Per vehicle, factors on the nominal values: {} (each front-bogie damper its \
+             own). Payload per run: {} kg (carbody mass, pitch inertia and bending modal mass \
+             scaled with it). Sensors per vehicle and point: gain {}, noise floor {} m/s². Rails: \
+             cross-level ratio {} (σ {} mm is per rail); the front bogie's secondary at ±{} m. \
+             Every drawn value is in sweep/vehicles.csv.\n",
+            f.vehicles,
+            f.vehicles,
+            s.sweep.realizations.div_ceil(f.vehicles),
+            tol.join(", "),
+            f.payload_kg.describe(),
+            s.sensors.gain.describe(),
+            s.sensors.noise_m_s2.describe(),
+            s.track.cross_level_ratio,
+            s.sweep.sigma_mm.describe(),
+            s.vehicle.secondary_lateral_base / 2.0
+        );
+    }
+    healthy_vs_measured(md, table, s);
+    if let Some(ideal) = &c.ideal {
+        realism_cost(md, ideal, res);
+    }
+}
+
+/// Mean, SD and range of the healthy RMS at the paper's points against Table 2, and the
+/// calibration of the cross-level ratio and mean σ.
+pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenario) {
+    use crate::paper::{MEASURED_MEAN, MEASURED_RANGE};
+    let healthy: Vec<&detect::RunRow> = table
+        .rows
+        .iter()
+        .filter(|r| r.damping == [1.0; 4])
+        .collect();
+    let names = ["B11", "B21", "Bw11", "Bw21"];
+    let col = |n: &str| table.points.iter().position(|p| p == n);
+    if healthy.is_empty() || names.iter().any(|n| col(n).is_none()) {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "Healthy RMS (m/s²) of this population against the paper's 17 measured sequences \
+         (Table 2; one coach, so they calibrate track and speed, not fleet spread):\n\n\
+         | point | mean | SD | min – max | measured mean | measured min – max |\n|---|---|---|---|---|---|"
+    );
+    for (i, n) in names.iter().enumerate() {
+        let c = col(n).expect("checked");
+        let v: Vec<f64> = healthy.iter().map(|r| r.rms[c]).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sd =
+            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1).max(1) as f64).sqrt();
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let _ = writeln!(
+            md,
+            "| {n} | {m:.3} | {sd:.3} | {lo:.2} – {hi:.2} | {:.2} | {:.2} – {:.2} |",
+            MEASURED_MEAN[i], MEASURED_RANGE[i].0, MEASURED_RANGE[i].1
+        );
+    }
+    if s.is_idealized() || s.sweep.model != crate::model::ModelKind::Dof20 {
+        let _ = writeln!(md);
+        return;
+    }
+    let mut ratios = super::calibration::RATIOS.to_vec();
+    let best = super::calibration::best_fit(s);
+    for r in [best.ratio, s.track.cross_level_ratio] {
+        if !ratios.iter().any(|x| (x - r).abs() < 1e-9) {
+            ratios.push(r);
+        }
+    }
+    ratios.sort_by(f64::total_cmp);
+    let rows = super::calibration::calibrate(s, &ratios);
+    let _ = writeln!(
+        md,
+        "\nCalibration (exact stationary RMS of the nominal vehicle at the mean speed and \
+         payload): for each cross-level ratio, the mean σ per rail that fits the four measured \
+         means best, the RMS it predicts and the misfit (RMS of the relative differences). This \
+         scenario: ratio {}, mean σ {:.3} mm.\n\n\
+         | cross-level ratio | fitted mean σ (mm) | B11 | B21 | Bw11 | Bw21 | misfit |\n|---|---|---|---|---|---|---|",
+        s.track.cross_level_ratio,
+        s.sweep.sigma_mm.mean()
+    );
+    for r in &rows {
+        let mark = match (
+            (r.ratio - best.ratio).abs() < 1e-9,
+            (r.ratio - s.track.cross_level_ratio).abs() < 1e-9,
+        ) {
+            (true, true) => " (best fit; this scenario)",
+            (true, false) => " (best fit)",
+            (false, true) => " (this scenario)",
+            _ => "",
+        };
+        let _ = writeln!(
+            md,
+            "| {}{mark} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} % |",
+            r.ratio,
+            r.sigma_mm,
+            r.rms[0],
+            r.rms[1],
+            r.rms[2],
+            r.rms[3],
+            100.0 * r.misfit
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nRatio 0 is the paper's model (identical rails); 0.69 is the ORE B176 cross-level \
+         amplitude of the literature (A_h = A), which makes the axle boxes react far more than \
+         measured.\n"
+    );
+}
+
+/// Per damper, on the idealized and on this population: held-out Pd at the smallest tested loss
+/// and the smallest detectable loss, with intervals (in-sample when either lacks the held-out
+/// analysis).
+pub(super) fn realism_cost(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
+    use super::heldout::{loss, rate};
+    let _ = writeln!(
+        md,
+        "## What realism costs: idealized against realistic population\n"
+    );
+    let (Some(hi), Some(hr)) = (&ideal.results.heldout, &real.heldout) else {
+        return realism_cost_in_sample(md, ideal, real);
+    };
+    let _ = writeln!(
+        md,
+        "The same configurations, tracks, σ and speeds on the idealized population ({} runs, \
+         {:.1} s) and on this one, each analysed held out (see the next section for the method). \
+         Pd at the smallest tested loss and the smallest loss detected with Pd ≥ {:.0} % at Pfa \
+         {:.0} %, with 95 % intervals:\n",
+        ideal.runs,
+        ideal.seconds,
+        100.0 * hr.options.pd_target,
+        100.0 * hr.options.pfa
+    );
+    let mut head = String::from("| damper |");
+    let mut sep = String::from("|---|");
+    let columns: Vec<(&str, &crate::detect::ModeResult)> = hi
+        .modes
+        .iter()
+        .map(|m| ("idealized", m))
+        .chain(hr.modes.iter().map(|m| ("realistic", m)))
+        .collect();
+    for (pop, m) in &columns {
+        let _ = write!(head, " {pop}, {}: Pd | smallest loss |", m.mode.label());
+        sep += "---|---|";
+    }
+    let _ = writeln!(md, "{head}\n{sep}");
+    for d in crate::model::Damper::ALL {
+        let mut line = format!("| {d} |");
+        let mut any = false;
+        for (_, m) in &columns {
+            match m.detectors.iter().find(|x| x.damper == d) {
+                Some(x) => {
+                    any = true;
+                    let pd = x
+                        .levels
+                        .first()
+                        .map(|l| format!("{}: {}", pct(l.reduction), rate(&l.pd)))
+                        .unwrap_or_else(|| "–".into());
+                    let _ = write!(line, " {pd} | {} |", loss(&x.min_loss));
+                }
+                None => line += " – | – |",
+            }
+        }
+        if any {
+            let _ = writeln!(md, "{line}");
+        }
+    }
+    let mut line = String::from("| monitor Pfa (all four) |");
+    for (_, m) in &columns {
+        let _ = write!(line, " {} | |", rate(&m.monitor_pfa));
+    }
+    let _ = writeln!(md, "{line}");
+    let _ = writeln!(
+        md,
+        "\nThe idealized population's numbers are what the paper's setting promises; the \
+         realistic ones are what a fleet with tolerances, payload, sensor errors and differing \
+         rails allows. Act on the realistic ones, and on the intervals, not the point values.\n"
+    );
+}
+
+/// The comparison on descriptive numbers (tables without a held-out analysis).
+fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
+    let _ = writeln!(
+        md,
+        "The same configurations, tracks, σ and speeds on the idealized population \
+         ({} runs, {:.1} s) and on this one. Without a held-out analysis (too few units) only the \
+         AUC of each population's best feature per damper at the smallest tested loss is \
+         compared, with its 95 % interval; no threshold is set:\n",
+        ideal.runs, ideal.seconds,
+    );
+    let _ = writeln!(
+        md,
+        "| damper | idealized: feature | AUC | realistic: feature | AUC |\n|---|---|---|---|---|"
+    );
+    let cell = |res: &DetectResults, d: Damper| -> String {
+        match best_for(res, d) {
+            Some((f, _)) => {
+                let lv = levels(res, d);
+                let auc = lv
+                    .first()
+                    .and_then(|(_, cfg)| res.feature(&f, *cfg))
+                    .map(auc_ci)
+                    .unwrap_or("–".into());
+                format!("{f}{} | {auc}", pairs_of(res, d, &f))
+            }
+            None => "– | –".into(),
+        }
+    };
+    for d in dampers(real) {
+        let _ = writeln!(
+            md,
+            "| {d} | {} | {} |",
+            cell(&ideal.results, d),
+            cell(real, d)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe idealized population's numbers are what the paper's setting promises; the \
+         realistic ones are what a fleet with tolerances, payload, sensor errors and differing \
+         rails allows. Act on the realistic ones.\n"
+    );
+}
