@@ -122,7 +122,14 @@ pub struct Probit {
     pub b: f64,
     /// The largest loss observed: the curve is not extrapolated beyond it.
     pub max_loss: f64,
+    /// The data separate completely (Pd jumps from ~0 to ~1 between two observed losses): the
+    /// likelihood has no maximum, the slope ran to [`MAX_SLOPE`], and only the bracket of the
+    /// jump is known — read the crossing off the isotonic fit instead.
+    pub separated: bool,
 }
+
+/// The steepest probit slope per unit loss fitted (Pd from 10 % to 90 % over 0.5 % of loss).
+pub const MAX_SLOPE: f64 = 500.0;
 
 impl Probit {
     /// Pd at loss `r` (NaN beyond the observed range).
@@ -203,6 +210,14 @@ pub fn probit_fit(obs: &[(f64, f64, f64)]) -> Option<Probit> {
             db = -b;
             da = ga / iaa.max(1e-300);
         }
+        if b + db > MAX_SLOPE {
+            return Some(Probit {
+                a,
+                b: MAX_SLOPE,
+                max_loss,
+                separated: true,
+            });
+        }
         // Step halving keeps every step an ascent.
         let mut step = 1.0;
         let mut improved = false;
@@ -223,7 +238,12 @@ pub fn probit_fit(obs: &[(f64, f64, f64)]) -> Option<Probit> {
             break;
         }
     }
-    Some(Probit { a, b, max_loss })
+    Some(Probit {
+        a,
+        b,
+        max_loss,
+        separated: b >= MAX_SLOPE,
+    })
 }
 
 #[cfg(test)]
@@ -301,6 +321,10 @@ mod tests {
         assert_eq!(flat.crossing(0.9), f64::INFINITY);
         let high = probit_fit(&[(0.0, 0.95, 100.0), (1.0, 0.99, 100.0)]).unwrap();
         assert_eq!(high.crossing(0.9), 0.0);
+        // Complete separation (none at 0 of 100, all at 25 %): no maximum, said so.
+        let jump = probit_fit(&[(0.0, 0.0, 100.0), (0.25, 1.0, 100.0), (0.5, 1.0, 100.0)]);
+        assert!(jump.unwrap().separated);
+        assert!(!f.separated);
     }
 
     #[test]

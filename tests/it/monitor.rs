@@ -278,7 +278,7 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
     // monitoring modes.
     let points = railfault::model::ModelKind::Dof20.point_names().len();
     assert_eq!(rows.len(), 2 * (points + 1));
-    for col in ["c11_min_loss_lo", "mean_min_loss_hi", "isolation_lo"] {
+    for col in ["c11_min_loss_lo", "mean_reached_loss_hi", "isolation_lo"] {
         assert!(h.iter().any(|c| c == col), "{col}: {h:?}");
     }
     let chosen = h.iter().position(|c| c == "chosen").unwrap();

@@ -147,24 +147,21 @@ impl<'a> Thresholds<'a> {
     }
 }
 
-/// The smallest detectable loss of alarms: probit and isotonic over (loss, alarm rate, weight).
+/// The smallest detectable loss of alarms: probit and isotonic over (loss, alarm rate, weight),
+/// the isotonic standing in for the probit where the data separate completely.
 fn min_losses(obs: &[(f64, f64, f64)], target: f64) -> (f64, f64, Vec<f64>, Vec<f64>) {
     let iso = isotonic_curve(obs);
     let iso_loss = crossing(&iso, target);
-    let iso_curve = CURVE_LOSSES.iter().map(|&g| curve_at(&iso, g)).collect();
-    match probit_fit(obs) {
+    let iso_curve: Vec<f64> = CURVE_LOSSES.iter().map(|&g| curve_at(&iso, g)).collect();
+    match probit_fit(obs).filter(|f| !f.separated) {
         Some(f) => (
             f.crossing(target),
             iso_loss,
             CURVE_LOSSES.iter().map(|&g| f.at(g)).collect(),
             iso_curve,
         ),
-        None => (
-            f64::NAN,
-            iso_loss,
-            vec![f64::NAN; CURVE_LOSSES.len()],
-            iso_curve,
-        ),
+        // No probit curve (separated data, or one loss): the isotonic fit is the curve.
+        None => (iso_loss, iso_loss, iso_curve.clone(), iso_curve),
     }
 }
 
