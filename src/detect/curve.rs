@@ -65,25 +65,30 @@ pub fn weighted_pav(y: &[f64], w: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// The isotonic Pd curve: [`weighted_pav`] on the tie-pooled observations; each block of the fit
-/// becomes a knot at its weighted mean loss (a tested level stays at its loss), so that linear
-/// interpolation between knots does not jump at a block's edge. Returns (loss, Pd), increasing.
+/// The isotonic Pd curve: [`weighted_pav`] on the tie-pooled observations, as knots: each block
+/// of the fit holds its value from its first to its last loss, and the curve runs linearly
+/// between blocks (so a flat top reached at 25 % stays reached there, and the curve does not jump
+/// at a block's edge). Returns (loss, Pd), non-decreasing in both.
 pub fn isotonic_curve(obs: &[(f64, f64, f64)]) -> Vec<(f64, f64)> {
     let o = pooled(obs);
     let y: Vec<f64> = o.iter().map(|t| t.1).collect();
     let w: Vec<f64> = o.iter().map(|t| t.2).collect();
     let fit = weighted_pav(&y, &w);
-    let mut knots: Vec<(f64, f64, f64)> = Vec::new(); // (Σ w·x, Σ w, value)
-    for ((x, _, wt), f) in o.iter().zip(fit) {
-        match knots.last_mut() {
-            Some(k) if k.2 == f => {
-                k.0 += wt * x;
-                k.1 += wt;
-            }
-            _ => knots.push((wt * x, *wt, f)),
+    let mut blocks: Vec<(f64, f64, f64)> = Vec::new(); // (first loss, last loss, value)
+    for ((x, _, _), f) in o.iter().zip(fit) {
+        match blocks.last_mut() {
+            Some(b) if b.2 == f => b.1 = *x,
+            _ => blocks.push((*x, *x, f)),
         }
     }
-    knots.into_iter().map(|(sx, w, v)| (sx / w, v)).collect()
+    let mut knots = Vec::with_capacity(2 * blocks.len());
+    for (first, last, v) in blocks {
+        knots.push((first, v));
+        if last > first {
+            knots.push((last, v));
+        }
+    }
+    knots
 }
 
 /// The first loss at which a monotone curve reaches `target`, interpolating linearly between
@@ -274,9 +279,17 @@ mod tests {
         // Textbook: pooled (0.5, 2), (0, 2), (1, 2), (0.5, 2) → PAV 0.25, 0.25, 0.75, 0.75.
         let fit = weighted_pav(&[0.5, 0.0, 1.0, 0.5], &[2.0; 4]);
         assert_eq!(fit, vec![0.25, 0.25, 0.75, 0.75]);
-        let values: Vec<f64> = a.iter().map(|k| k.1).collect();
-        assert_eq!(values, vec![0.25, 0.75]);
-        assert!((a[0].0 - 0.15).abs() < 1e-15 && (a[1].0 - 0.35).abs() < 1e-15);
+        // Each block holds its value over its losses: 0.25 on 10–20 %, 0.75 on 30–40 %.
+        assert_eq!(a, vec![(0.1, 0.25), (0.2, 0.25), (0.3, 0.75), (0.4, 0.75)]);
+        // A flat top reached at the first tested loss crosses there, not at the top's mean loss.
+        let top = isotonic_curve(&[
+            (0.0, 0.02, 64.0),
+            (0.25, 1.0, 64.0),
+            (0.5, 1.0, 64.0),
+            (1.0, 1.0, 64.0),
+        ]);
+        let want = 0.25 * (0.9 - 0.02) / (1.0 - 0.02);
+        assert!((crossing(&top, 0.9) - want).abs() < 1e-12, "{top:?}");
     }
 
     #[test]

@@ -536,7 +536,10 @@ impl Decisions<'_> {
                 out.monitor_pd[d].push(rate(a.iter().map(|x| x.1)));
             }
             out.pfa[d] = pfa;
-            out.min_loss[d] = min_losses(&obs, self.target).0;
+            // Tested levels only (a drawn run is one decision): with nothing between the levels
+            // a probit's crossing is an extrapolation into the gap, so the isotonic fit (linear
+            // between the levels) is read.
+            out.min_loss[d] = min_losses(&obs, self.target).1;
         }
         out
     }
