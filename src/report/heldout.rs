@@ -157,6 +157,21 @@ fn conclusions(m: &ModeResult, pfa: f64, pd_target: f64) -> Vec<String> {
     out
 }
 
+/// A table header: the leading columns, then a smallest-loss column per damper.
+fn loss_header(md: &mut String, lead: &[&str], dampers: &[String]) {
+    let cols: Vec<String> = lead
+        .iter()
+        .map(|c| c.to_string())
+        .chain(dampers.iter().map(|n| format!("smallest loss {n}")))
+        .collect();
+    let _ = writeln!(
+        md,
+        "| {} |\n|{}",
+        cols.join(" | "),
+        "---|".repeat(cols.len())
+    );
+}
+
 /// The aggregation table of a mode: per N, the monitor's held-out false-alarm rate and each
 /// damper's smallest detectable loss.
 fn aggregation_table(md: &mut String, m: &ModeResult) {
@@ -164,15 +179,14 @@ fn aggregation_table(md: &mut String, m: &ModeResult) {
         return;
     };
     let names: Vec<String> = first.dampers.iter().map(|d| d.damper.to_string()).collect();
-    let _ = writeln!(
+    loss_header(
         md,
-        "| windows per decision | held-out healthy decisions | monitor Pfa | {} |\n|---|---|---|{}",
-        names
-            .iter()
-            .map(|n| format!("smallest loss {n}"))
-            .collect::<Vec<_>>()
-            .join(" | "),
-        "---|".repeat(names.len())
+        &[
+            "windows per decision",
+            "held-out healthy decisions",
+            "monitor Pfa",
+        ],
+        &names,
     );
     for a in &m.aggregation {
         let cells: Vec<String> = a.dampers.iter().map(|d| loss(&d.min_loss)).collect();
@@ -193,16 +207,7 @@ fn history_table(md: &mut String, m: &ModeResult) {
         return;
     };
     let names: Vec<String> = first.dampers.iter().map(|d| d.0.to_string()).collect();
-    let _ = writeln!(
-        md,
-        "| baseline sections | monitor Pfa | {} |\n|---|---|{}",
-        names
-            .iter()
-            .map(|n| format!("smallest loss {n}"))
-            .collect::<Vec<_>>()
-            .join(" | "),
-        "---|".repeat(names.len())
-    );
+    loss_header(md, &["baseline sections", "monitor Pfa"], &names);
     for h in &m.history {
         let cells: Vec<String> = h.dampers.iter().map(|d| loss(&d.2)).collect();
         let n = if h.sections == 0 {
