@@ -36,6 +36,11 @@ pub fn loss(x: &Interval) -> String {
             "not reached".to_string()
         }
     };
+    with_interval(x, one)
+}
+
+/// "v [lo, hi]" with each number written by `one` (the value alone without an interval).
+fn with_interval(x: &Interval, one: impl Fn(f64) -> String) -> String {
     if x.lo.is_nan() {
         one(x.value)
     } else {
@@ -240,18 +245,13 @@ fn duty_table(md: &mut String, m: &ModeResult, windows_per_day: f64, reduction: 
         "---|".repeat(names.len())
     );
     let num = |x: &Interval| {
-        let f = |v: f64| {
+        with_interval(x, |v: f64| {
             if v.is_finite() {
                 format!("{v:.1}")
             } else {
                 "never".into()
             }
-        };
-        if x.lo.is_nan() {
-            f(x.value)
-        } else {
-            format!("{} [{}, {}]", f(x.value), f(x.lo), f(x.hi))
-        }
+        })
     };
     for r in &rows {
         let cells: Vec<String> = r.delay_days.iter().map(|d| num(&d.1)).collect();
