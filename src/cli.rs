@@ -235,9 +235,13 @@ pub struct Common {
     /// Override a scenario value, e.g. --set track.sigma_mm=1.5 (repeatable).
     #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Model: 15 or 20 degrees of freedom.
-    #[arg(long, value_parser = ["15", "20"])]
+    /// Model: 15, 20 or 25 degrees of freedom (25: both bogies roll, every primary damper).
+    #[arg(long, value_parser = ["15", "20", "25"])]
     pub model: Option<String>,
+    /// Direction of travel: forward (wheelset 1 leads), reverse (wheelset 4 leads) or, for a
+    /// sweep, both (alternating by track section).
+    #[arg(long, value_parser = ["forward", "reverse", "both"])]
+    pub direction: Option<String>,
     /// Track quality (UIC 518): QN1 (σ = 1.4 mm) or QN2 (1.7 mm).
     #[arg(long, value_parser = ["QN1", "QN2"], ignore_case = true)]
     pub quality: Option<String>,
@@ -298,6 +302,19 @@ fn flag_sets(c: &Common, sweep: bool) -> anyhow::Result<Vec<String>> {
             sets.push(format!("sweep.model=\"{m}\""));
         }
     }
+    if let Some(d) = &c.direction {
+        match (d.as_str(), sweep) {
+            ("both", false) => anyhow::bail!(
+                "--direction both: a single run goes one way (allowed here: forward, reverse); \
+                 `both` is for a sweep"
+            ),
+            ("both", true) => {}
+            _ => sets.push(format!("run.direction=\"{d}\"")),
+        }
+        if sweep {
+            sets.push(format!("sweep.direction=\"{d}\""));
+        }
+    }
     if let Some(q) = &c.quality {
         sets.push(format!("track.quality=\"{}\"", q.to_ascii_uppercase()));
     }
@@ -318,12 +335,16 @@ fn flag_sets(c: &Common, sweep: bool) -> anyhow::Result<Vec<String>> {
             let (k, v) = part.split_once('=').ok_or_else(|| {
                 anyhow::anyhow!(
                     "--damping {d}: expected cJK=FACTOR pairs such as c11=0.5,c21=1 (dampers \
-                     c11, c12, c21, c22; factors 0..=1 of c_b)"
+                     c11, c12, c21, c22; c31, c32, c41, c42 with --model 25; factors 0..=1 of \
+                     c_b)"
                 )
             })?;
             let k = k.trim();
-            if crate::model::DampingFactors::index_of(k).is_none() {
-                anyhow::bail!("--damping {d}: unknown damper `{k}` (allowed: c11, c12, c21, c22)");
+            if crate::model::DampingFactors::index_of_any(k).is_none() {
+                anyhow::bail!(
+                    "--damping {d}: unknown damper `{k}` (allowed: c11, c12, c21, c22, and c31, \
+                     c32, c41, c42 with --model 25)"
+                );
             }
             let f: f64 = v.trim().parse().map_err(|_| {
                 anyhow::anyhow!(

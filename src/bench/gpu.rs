@@ -86,8 +86,10 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
     spec.jitter = false;
     spec.cross_level_ratio = match inputs {
         Inputs::Centreline => 0.0,
-        Inputs::PerWheel if sc.track.cross_level_ratio > 0.0 => sc.track.cross_level_ratio,
-        Inputs::PerWheel => 0.35,
+        Inputs::PerWheel | Inputs::BothBogies if sc.track.cross_level_ratio > 0.0 => {
+            sc.track.cross_level_ratio
+        }
+        Inputs::PerWheel | Inputs::BothBogies => 0.35,
     };
     let speed_mps = sc.run.speed_kmh / 3.6;
     let delays = sc.vehicle.wheelset_delays_m();

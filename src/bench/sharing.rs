@@ -143,8 +143,10 @@ pub fn sharing(sc: &Scenario, runs: usize) -> anyhow::Result<Sharing> {
         spec.jitter = false;
         spec.cross_level_ratio = match inp {
             Inputs::Centreline => 0.0,
-            Inputs::PerWheel if sc.track.cross_level_ratio > 0.0 => sc.track.cross_level_ratio,
-            Inputs::PerWheel => 0.3,
+            Inputs::PerWheel | Inputs::BothBogies if sc.track.cross_level_ratio > 0.0 => {
+                sc.track.cross_level_ratio
+            }
+            Inputs::PerWheel | Inputs::BothBogies => 0.3,
         };
         let tracks: Vec<_> = (0..runs as u64)
             .into_par_iter()
@@ -209,6 +211,7 @@ pub(super) fn inputs_label(i: Inputs) -> &'static str {
     match i {
         Inputs::Centreline => "m = 4 (centreline)",
         Inputs::PerWheel => "m = 6 (cross-level)",
+        Inputs::BothBogies => "m = 8 (cross-level, both bogies)",
     }
 }
 

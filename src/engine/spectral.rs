@@ -5,7 +5,8 @@
 //! y(t) = Re Σ_k U_k e^{iφ_k} [Σ_j H_j(iΩ_kV) e^{−iΩ_k d_j}] e^{iΩ_kVt}; its mean square over
 //! random phases is Σ_k U_k² |Σ_j H_j e^{−iΩ_k d_j}|² / 2 — what the Monte Carlo mean of the
 //! time-domain mean square converges to. Where the rails differ, the cross-level h enters the
-//! inputs 4 and 5 (under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]); being
+//! inputs 4 and 5 (under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]; 4–7 under all
+//! four with [`crate::model::Inputs::BothBogies`]); being
 //! independent of η, its lines add their own mean square. The same sums over products of two
 //! points' phasors give the stationary covariance ([`stationary_covariance`]).
 
@@ -68,7 +69,8 @@ pub fn line_gains(
     gains(ss, omega_rad_m, speed_mps, 0, delays_m)
 }
 
-/// Complex output phasor per cross-level line: Σ_{j=1,2} H_{4+j}(iΩ_kV) e^{−iΩ_k d_j}; zero for
+/// Complex output phasor per cross-level line: Σ_j H_{4+j}(iΩ_kV) e^{−iΩ_k d_j} over the
+/// wheelsets the system has a cross-level input for (1, 2 with 6 inputs; 1–4 with 8); zero for
 /// a system without cross-level inputs.
 pub fn cross_level_gains(
     ss: &StateSpace,
@@ -76,7 +78,7 @@ pub fn cross_level_gains(
     speed_mps: f64,
     delays_m: &[f64; 4],
 ) -> Vec<DVector<Complex<f64>>> {
-    gains(ss, omega_rad_m, speed_mps, N_INPUTS, &delays_m[..2])
+    gains(ss, omega_rad_m, speed_mps, N_INPUTS, &delays_m[..])
 }
 
 /// Exact stationary RMS of every output point for lines with amplitudes `amp_m` (m/s²).

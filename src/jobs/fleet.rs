@@ -94,10 +94,13 @@ impl Vehicle {
         with_payload(p, payload_kg)
     }
 
-    /// The damping factors of this vehicle's front dampers under a fault configuration.
+    /// The damping factors of this vehicle's front dampers under a fault configuration (a
+    /// rear-bogie fault's factors, 25-DOF only, pass through: the vehicle's own rear factor is
+    /// [`Self::rear_primary_damping`], on all four).
     pub fn damping(&self, fault: &DampingFactors) -> DampingFactors {
         let f = fault.as_array();
         DampingFactors::from_array(std::array::from_fn(|k| f[k] * self.front_damping[k]))
+            .with_rear(fault.rear())
     }
 
     /// A window's measured mean square at point `p` from the true one: g²·ms + n².

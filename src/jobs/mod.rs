@@ -33,15 +33,27 @@ pub fn grid(
         speed_mps,
         dt_s: sc.run.dt_s,
         ramp_m: sc.track.ramp_m,
-        delay_max_m: delays_m[3],
+        delay_max_m: delays_m.iter().fold(0.0, |a, &d| a.max(d)),
         settle_s: sc.run.settle_s,
         window_s,
     })
 }
 
-/// Refuses a 15-DOF model with unequal dampers on one wheelset (it cannot represent them).
+/// Refuses a 15-DOF model with unequal dampers on one wheelset, and a 15- or 20-DOF model with a
+/// rear-bogie damper off c_b (they cannot represent them).
 fn check_model_damping(sc: &Scenario, kind: ModelKind) -> anyhow::Result<()> {
     let d = &sc.damping;
+    if kind != ModelKind::Dof25 && d.rear_differs() {
+        anyhow::bail!(
+            "--model {} has one rear-bogie damping factor: damping c31 = {}, c32 = {}, c41 = {}, \
+             c42 = {} needs every rear damper at 1; use --model 25 for a rear-bogie fault",
+            kind.label(),
+            d.c31,
+            d.c32,
+            d.c41,
+            d.c42
+        );
+    }
     if kind == ModelKind::Dof15 && (d.c11 != d.c12 || d.c21 != d.c22) {
         anyhow::bail!(
             "--model 15 has one damper pair per wheelset: damping c11 = {}, c12 = {}, c21 = {}, \
@@ -116,7 +128,7 @@ pub fn run_jobs(
 ) -> anyhow::Result<Vec<RunJob>> {
     let spec = sc.track_spec(sc.sigma_mm());
     let speed_mps = sc.run.speed_kmh / 3.6;
-    let delays = sc.vehicle.wheelset_delays_m();
+    let delays = sc.vehicle.delays_m(sc.run.direction);
     let grid = grid(sc, speed_mps, &delays, sc.run.window_s)?;
     let system = Arc::new(engine::discretize(ss, sc.run.dt_s));
     Ok(realizations
@@ -140,7 +152,7 @@ pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
         (&l.omega_rad_m, &l.amp_m),
         h.as_ref().map(|h| (&h.omega_rad_m[..], &h.amp_m[..])),
         sc.run.speed_kmh / 3.6,
-        &sc.vehicle.wheelset_delays_m(),
+        &sc.vehicle.delays_m(sc.run.direction),
     )
     .into_iter()
     .map(f64::sqrt)

@@ -1,17 +1,19 @@
-//! The vehicle–track models: 15 DOF (Dumitriu §2) and 20 DOF (§5, front bogie with roll).
+//! The vehicle–track models: 15 DOF (Dumitriu §2), 20 DOF (§5, front bogie with roll) and 25 DOF
+//! (both bogies with roll, [`dof25`]).
 //!
 //! Owns the assembly of symmetric M, C, K, the input matrix F (track irregularity under each
 //! wheelset) and the selection of the measurement points, and their first-order state-space form.
 //! Pure functions of the parameters: no I/O, no GPU. The derivation is in docs/model.md.
 
 pub mod beam;
+pub mod dof25;
 pub mod modes;
 pub mod params;
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-pub use params::{Damper, DampingFactors, VehicleParams};
+pub use params::{Damper, DampingFactors, Direction, VehicleParams};
 
 /// Which of the paper's two models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -22,14 +24,19 @@ pub enum ModelKind {
     /// 20 DOF: as 15, with roll of bogie 1 and its wheelsets and one track mass per rail under them.
     #[serde(rename = "20")]
     Dof20,
+    /// 25 DOF: as 20, with the roll of bogie 2 and its wheelsets and one track mass per rail
+    /// under them too (docs/model.md §8).
+    #[serde(rename = "25")]
+    Dof25,
 }
 
 impl ModelKind {
-    /// Parses "15" or "20".
+    /// Parses "15", "20" or "25".
     pub fn parse(s: &str) -> Option<Self> {
         match s.trim() {
             "15" => Some(Self::Dof15),
             "20" => Some(Self::Dof20),
+            "25" => Some(Self::Dof25),
             _ => None,
         }
     }
@@ -38,6 +45,7 @@ impl ModelKind {
         match self {
             Self::Dof15 => 15,
             Self::Dof20 => 20,
+            Self::Dof25 => 25,
         }
     }
     /// Names of the measurement points, in output order (docs/model.md §4): the front bogie's
@@ -53,6 +61,7 @@ impl ModelKind {
                 "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22", "B3", "B4", "Bw3",
                 "Bw4", "C1", "C2",
             ],
+            Self::Dof25 => dof25::POINT_NAMES,
         }
     }
 
@@ -66,6 +75,16 @@ impl ModelKind {
         match self {
             Self::Dof15 => &[],
             Self::Dof20 => &[(0, 4), (1, 5), (2, 6), (3, 7)],
+            Self::Dof25 => &[
+                (0, 4),
+                (1, 5),
+                (2, 6),
+                (3, 7),
+                (8, 12),
+                (9, 13),
+                (10, 14),
+                (11, 15),
+            ],
         }
     }
 
@@ -74,7 +93,7 @@ impl ModelKind {
     pub fn front_bogie_points(self) -> usize {
         match self {
             Self::Dof15 => 4,
-            Self::Dof20 => 8,
+            Self::Dof20 | Self::Dof25 => 8,
         }
     }
     /// Names of the generalised coordinates, in DOF order.
@@ -88,6 +107,7 @@ impl ModelKind {
                 "zc", "thc", "Tc", "zb1", "thb1", "phb1", "zb2", "thb2", "zw1", "phw1", "zw2",
                 "phw2", "zw3", "zw4", "zr11", "zr12", "zr21", "zr22", "zr3", "zr4",
             ],
+            Self::Dof25 => dof25::DOF_NAMES,
         }
     }
     /// Label such as "15".
@@ -95,6 +115,7 @@ impl ModelKind {
         match self {
             Self::Dof15 => "15",
             Self::Dof20 => "20",
+            Self::Dof25 => "25",
         }
     }
 }
@@ -112,6 +133,9 @@ pub enum Inputs {
     /// η_j + s_k h_j (s = −1 for wheel 1, +1 for wheel 2). The 15-DOF model and the rear bogie
     /// have no roll and see the centreline only.
     PerWheel,
+    /// [η_1..η_4, h_1..h_4]: the centreline level and the cross-level under every wheelset
+    /// (the 25-DOF model, whose two bogies roll, on a track whose rails differ).
+    BothBogies,
 }
 
 impl Inputs {
@@ -120,11 +144,12 @@ impl Inputs {
         match self {
             Inputs::Centreline => N_INPUTS,
             Inputs::PerWheel => N_INPUTS + 2,
+            Inputs::BothBogies => 2 * N_INPUTS,
         }
     }
-    /// The inputs of a system with `m` inputs (4 or 6), if it is one of these.
+    /// The inputs of a system with `m` inputs (4, 6 or 8), if it is one of these.
     pub fn from_count(m: usize) -> Option<Inputs> {
-        [Inputs::Centreline, Inputs::PerWheel]
+        [Inputs::Centreline, Inputs::PerWheel, Inputs::BothBogies]
             .into_iter()
             .find(|i| i.count() == m)
     }
@@ -139,6 +164,16 @@ impl Inputs {
                 (false, 3),
                 (true, 0),
                 (true, 1),
+            ],
+            Inputs::BothBogies => &[
+                (false, 0),
+                (false, 1),
+                (false, 2),
+                (false, 3),
+                (true, 0),
+                (true, 1),
+                (true, 2),
+                (true, 3),
             ],
         }
     }
@@ -273,6 +308,7 @@ pub fn assemble_vehicle(
     match kind {
         ModelKind::Dof15 => assemble15(p, damping, rear_factor),
         ModelKind::Dof20 => assemble20(p, damping, rear_factor, inputs),
+        ModelKind::Dof25 => dof25::assemble25(p, damping, rear_factor, inputs),
     }
 }
 
@@ -425,7 +461,7 @@ fn assemble20(p: &VehicleParams, d: &DampingFactors, rear: f64, inputs: Inputs) 
             // Rail jk carries η_j + s_k h_j.
             let rail: &[(usize, f64)] = match inputs {
                 Inputs::Centreline => &[(w, 1.0)],
-                Inputs::PerWheel => &[(w, 1.0), (N_INPUTS + w, side(k, 1.0))],
+                _ => &[(w, 1.0), (N_INPUTS + w, side(k, 1.0))],
             };
             a.contact(
                 &[(zw, 1.0), (phw, ye), (zr, -1.0)],

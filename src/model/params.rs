@@ -122,15 +122,53 @@ impl VehicleParams {
         [0.0, wb, wc, wc + wb]
     }
 
+    /// The distances of [`Self::wheelset_delays_m`] for a coach running `direction`: in
+    /// reverse wheelset 4 leads, so wheelset j meets the irregularity d_4 − d_j behind it.
+    pub fn delays_m(&self, direction: Direction) -> [f64; 4] {
+        let d = self.wheelset_delays_m();
+        match direction {
+            Direction::Forward => d,
+            Direction::Reverse => std::array::from_fn(|j| d[3] - d[j]),
+        }
+    }
+
     /// ε = X_c(l_1): the bending eigenfunction at the secondary-suspension points.
     pub fn epsilon(&self) -> f64 {
         super::beam::epsilon(self.carbody_length, self.ac_m())
     }
 }
 
-/// Damping factors of the four primary dampers of bogie 1, as fractions of c_b.
+/// Which end of the coach leads: forward, wheelset 1 (the paper's); reverse, wheelset 4. The
+/// coach keeps its own coordinates (wheelset j, side k on the same rail): only the order in
+/// which the wheelsets meet the track changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    #[default]
+    Forward,
+    Reverse,
+}
+
+impl Direction {
+    /// "forward" or "reverse".
+    pub fn label(self) -> &'static str {
+        match self {
+            Direction::Forward => "forward",
+            Direction::Reverse => "reverse",
+        }
+    }
+    /// Whether this is [`Direction::Forward`] (for `skip_serializing_if`).
+    pub fn is_forward(&self) -> bool {
+        *self == Direction::Forward
+    }
+}
+
+/// Damping factors of the primary dampers, as fractions of c_b.
 ///
-/// Wheel jk is wheel k (1 = left, 2 = right, see docs/model.md) of wheelset j of the front bogie.
+/// Wheel jk is wheel k (1 = left, 2 = right, see docs/model.md) of wheelset j (1, 2 under the
+/// front bogie, 3, 4 under the rear one). The rear bogie's dampers c31…c42 can differ only in the
+/// 25-DOF model (the others have one rear factor per vehicle); they are written out only where
+/// they differ from 1, so a scenario without them reads and writes as before.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DampingFactors {
@@ -138,6 +176,18 @@ pub struct DampingFactors {
     pub c12: f64,
     pub c21: f64,
     pub c22: f64,
+    #[serde(skip_serializing_if = "is_one")]
+    pub c31: f64,
+    #[serde(skip_serializing_if = "is_one")]
+    pub c32: f64,
+    #[serde(skip_serializing_if = "is_one")]
+    pub c41: f64,
+    #[serde(skip_serializing_if = "is_one")]
+    pub c42: f64,
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
 }
 
 impl Default for DampingFactors {
@@ -153,9 +203,59 @@ impl DampingFactors {
         c12: 1.0,
         c21: 1.0,
         c22: 1.0,
+        c31: 1.0,
+        c32: 1.0,
+        c41: 1.0,
+        c42: 1.0,
     };
     /// Damper names in the order of [`Self::as_array`] (the names of [`Damper::ALL`]).
     pub const NAMES: [&'static str; 4] = ["c11", "c12", "c21", "c22"];
+    /// Every primary damper's name, in the order of [`Self::all`]: the front bogie's, then the
+    /// rear bogie's (`c31`, `c32`, `c41`, `c42`).
+    pub const ALL_NAMES: [&'static str; 8] =
+        ["c11", "c12", "c21", "c22", "c31", "c32", "c41", "c42"];
+
+    /// Every factor, `[c11, c12, c21, c22, c31, c32, c41, c42]`.
+    pub fn all(&self) -> [f64; 8] {
+        [
+            self.c11, self.c12, self.c21, self.c22, self.c31, self.c32, self.c41, self.c42,
+        ]
+    }
+    /// The rear bogie's factors `[c31, c32, c41, c42]`.
+    pub fn rear(&self) -> [f64; 4] {
+        [self.c31, self.c32, self.c41, self.c42]
+    }
+    /// Builds the factors from [`Self::all`]'s order.
+    pub fn from_all(a: [f64; 8]) -> Self {
+        Self {
+            c11: a[0],
+            c12: a[1],
+            c21: a[2],
+            c22: a[3],
+            c31: a[4],
+            c32: a[5],
+            c41: a[6],
+            c42: a[7],
+        }
+    }
+    /// Index (0..8) in [`Self::all`] of any primary damper's name such as `c42`.
+    pub fn index_of_any(name: &str) -> Option<usize> {
+        Self::ALL_NAMES.iter().position(|n| *n == name)
+    }
+    /// These factors with the rear bogie's set to `[c31, c32, c41, c42]`.
+    pub fn with_rear(self, r: [f64; 4]) -> Self {
+        Self {
+            c31: r[0],
+            c32: r[1],
+            c41: r[2],
+            c42: r[3],
+            ..self
+        }
+    }
+    /// Whether a rear-bogie damper differs from c_b (only the 25-DOF model can represent it).
+    pub fn rear_differs(&self) -> bool {
+        self.rear().iter().any(|&c| c != 1.0)
+    }
 
     /// The factors as `[c11, c12, c21, c22]`.
     pub fn as_array(&self) -> [f64; 4] {
@@ -168,11 +268,12 @@ impl DampingFactors {
             c12: a[1],
             c21: a[2],
             c22: a[3],
+            ..Self::HEALTHY
         }
     }
     /// Whether every damper is at c_b.
     pub fn is_healthy(&self) -> bool {
-        self.as_array().iter().all(|&c| c == 1.0)
+        self.all().iter().all(|&c| c == 1.0)
     }
     /// Index (0..4) of a damper name such as `c21`.
     pub fn index_of(name: &str) -> Option<usize> {

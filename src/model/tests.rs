@@ -23,6 +23,7 @@ fn faulty() -> DampingFactors {
         c12: 0.5,
         c21: 1.0,
         c22: 0.25,
+        ..DampingFactors::HEALTHY
     }
 }
 

@@ -34,7 +34,8 @@ pub struct Feature {
 /// 20-DOF: the front bogie frame's roll above each wheelset (left minus right) and its pitch,
 /// the twist at the axle boxes (the frame is rigid: its own B11 − B12 − B21 + B22 is zero), the
 /// axle boxes' left-minus-right differences, front minus rear bogie bounce, and the carbody's
-/// front minus rear. 15-DOF (no roll): pitch, front/rear and carbody.
+/// front minus rear. 25-DOF: the same for each bogie. 15-DOF (no roll): pitch, front/rear and
+/// carbody.
 pub fn defaults(model: ModelKind) -> &'static [(&'static str, &'static str)] {
     match model {
         ModelKind::Dof20 => &[
@@ -49,6 +50,26 @@ pub fn defaults(model: ModelKind) -> &'static [(&'static str, &'static str)] {
             (
                 "front_rear",
                 "0.25*B11 + 0.25*B12 + 0.25*B21 + 0.25*B22 - 0.5*B3 - 0.5*B4",
+            ),
+            ("carbody_pitch", "C1 - C2"),
+        ],
+        ModelKind::Dof25 => &[
+            ("roll1", "B11 - B12"),
+            ("roll2", "B21 - B22"),
+            ("pitch", "0.5*B11 + 0.5*B12 - 0.5*B21 - 0.5*B22"),
+            ("twist", "Bw11 - Bw12 - Bw21 + Bw22"),
+            ("box_roll1", "Bw11 - Bw12"),
+            ("box_roll2", "Bw21 - Bw22"),
+            ("roll3", "B31 - B32"),
+            ("roll4", "B41 - B42"),
+            ("rear_pitch", "0.5*B31 + 0.5*B32 - 0.5*B41 - 0.5*B42"),
+            ("rear_twist", "Bw31 - Bw32 - Bw41 + Bw42"),
+            ("box_roll3", "Bw31 - Bw32"),
+            ("box_roll4", "Bw41 - Bw42"),
+            (
+                "front_rear",
+                "0.25*B11 + 0.25*B12 + 0.25*B21 + 0.25*B22 - 0.25*B31 - 0.25*B32 - 0.25*B41 \
+                 - 0.25*B42",
             ),
             ("carbody_pitch", "C1 - C2"),
         ],

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 
 pub use dist::Dist;
 
-use crate::model::{DampingFactors, ModelKind, VehicleParams};
+use crate::model::{DampingFactors, Direction, ModelKind, VehicleParams};
 use crate::track::{Quality, TrackSpec};
 
 /// The embedded default study scenario (the README's main job).
@@ -137,8 +137,11 @@ impl Default for TrackSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
-    /// Model: 15 or 20 degrees of freedom.
+    /// Model: 15, 20 or 25 degrees of freedom.
     pub model: ModelKind,
+    /// Which end leads: "forward" (wheelset 1, the paper's) or "reverse" (wheelset 4).
+    #[serde(skip_serializing_if = "Direction::is_forward")]
+    pub direction: Direction,
     /// Vehicle speed (km/h).
     pub speed_kmh: f64,
     /// Time step (s; 2048 samples/s as the measurement).
@@ -157,6 +160,7 @@ impl Default for RunSection {
     fn default() -> Self {
         Self {
             model: ModelKind::Dof15,
+            direction: Direction::Forward,
             speed_kmh: 137.0,
             dt_s: 1.0 / 2048.0,
             settle_s: 2.0,
@@ -204,11 +208,32 @@ pub struct ReductionRange {
     pub max: f64,
 }
 
+/// `sweep.direction`: every run forward, every run reverse, or both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepDirection {
+    #[default]
+    Forward,
+    Reverse,
+    /// Alternating by track section: realization r runs on vehicle r mod V over section r div V,
+    /// forward on even sections and reverse on odd ones, so every vehicle runs both ways.
+    Both,
+}
+
+impl SweepDirection {
+    fn is_forward(&self) -> bool {
+        *self == SweepDirection::Forward
+    }
+}
+
 /// `[sweep]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepSection {
     pub model: ModelKind,
+    /// Direction of travel of the runs ([`SweepDirection`]).
+    #[serde(skip_serializing_if = "SweepDirection::is_forward")]
+    pub direction: SweepDirection,
     /// Realizations per configuration (the same tracks for every configuration).
     pub realizations: usize,
     pub seed: u64,
@@ -240,6 +265,7 @@ impl Default for SweepSection {
     fn default() -> Self {
         Self {
             model: ModelKind::Dof20,
+            direction: SweepDirection::Forward,
             realizations: 32,
             seed: 1,
             dampers: DampingFactors::NAMES
@@ -389,7 +415,17 @@ pub fn known_keys() -> Vec<String> {
             }
         }
     }
-    for extra in ["track.sigma_mm", "sweep.random", "sweep.reduction_range"] {
+    for extra in [
+        "track.sigma_mm",
+        "sweep.random",
+        "sweep.reduction_range",
+        "run.direction",
+        "sweep.direction",
+        "damping.c31",
+        "damping.c32",
+        "damping.c41",
+        "damping.c42",
+    ] {
         if !out.iter().any(|k| k == extra) {
             out.push(extra.to_string());
         }
@@ -533,6 +569,8 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
             let expected: &[&str] = match full.as_str() {
                 f if is_dist_key(f) => &["a number", "a table"],
                 "track.sigma_mm" => &["a number"],
+                "run.direction" | "sweep.direction" => &["a string"],
+                "damping.c31" | "damping.c32" | "damping.c41" | "damping.c42" => &["a number"],
                 "sweep.random" | "sweep.spread" | "sweep.reduction_range" => &["a table"],
                 _ => match defaults.get(sec).and_then(|t| t.get(k)) {
                     Some(V::Integer(_)) if matches!(val, V::Integer(i) if *i < 0) => {
@@ -575,6 +613,18 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                         expected.join(" or "),
                         type_name(val)
                     ),
+                });
+            }
+            let directions: &[&str] = match full.as_str() {
+                "run.direction" => &["forward", "reverse"],
+                "sweep.direction" => &["forward", "reverse", "both"],
+                _ => &[],
+            };
+            if !directions.is_empty() && !directions.contains(&val.as_str().unwrap_or_default()) {
+                return Err(ScenarioError::Range {
+                    key: full,
+                    value: val.to_string(),
+                    allowed: format!("allowed: \"{}\"", directions.join("\", \"")),
                 });
             }
         }
@@ -840,7 +890,7 @@ impl Scenario {
         range("run.dt_s", r.dt_s, 0.0, false, 0.01)?;
         range("run.settle_s", r.settle_s, 0.0, true, 1000.0)?;
         range("run.window_s", r.window_s, 0.0, true, 1e5)?;
-        for (name, c) in DampingFactors::NAMES.iter().zip(self.damping.as_array()) {
+        for (name, c) in DampingFactors::ALL_NAMES.iter().zip(self.damping.all()) {
             range(&format!("damping.{name}"), c, 0.0, true, 1.0)?;
         }
         self.validate_sweep()

@@ -21,12 +21,25 @@ impl Scenario {
                 allowed: "allowed: 1 ..= 1000000".into(),
             });
         }
+        let all = s.model == crate::model::ModelKind::Dof25;
         for d in &s.dampers {
-            if DampingFactors::index_of(d).is_none() {
+            let ok = match DampingFactors::index_of_any(d) {
+                Some(i) => i < 4 || all,
+                None => false,
+            };
+            if !ok {
                 return Err(ScenarioError::Range {
                     key: "sweep.dampers".into(),
                     value: format!("{d:?}"),
-                    allowed: "allowed damper names: c11, c12, c21, c22".into(),
+                    allowed: if all {
+                        "allowed damper names: c11, c12, c21, c22, c31, c32, c41, c42".into()
+                    } else {
+                        format!(
+                            "allowed damper names with sweep.model = \"{}\": c11, c12, c21, \
+                             c22 (the rear bogie's c31, c32, c41, c42 need sweep.model = \"25\")",
+                            s.model.label()
+                        )
+                    },
                 });
             }
         }

@@ -2,6 +2,7 @@
 mod batched;
 mod cli;
 mod common;
+mod dof25;
 mod explorer;
 mod faults;
 mod fleet;

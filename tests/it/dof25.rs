@@ -1,0 +1,197 @@
+//! The 25-DOF model (both bogies roll) against the 20-DOF model where the two must agree, and
+//! against the coach's front–rear symmetry: exact spectral RMS, the matrices and the modes.
+
+use railfault::jobs;
+use railfault::model::{self, modes, DampingFactors, Direction, Inputs, ModelKind};
+use railfault::scenario::Scenario;
+
+/// The exact spectral RMS of `rms --format json`, by point name, for the defaults with `sets`.
+fn rms(sets: &[&str]) -> Vec<(String, f64)> {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let sc = Scenario::defaults_with(&sets).expect("a valid scenario");
+    let ss = jobs::run_state_space(&sc).expect("a valid model");
+    let names = sc.run.model.point_names();
+    names
+        .iter()
+        .map(|n| n.to_string())
+        .zip(jobs::spectral_rms(&sc, &ss))
+        .collect()
+}
+
+fn point(v: &[(String, f64)], name: &str) -> f64 {
+    v.iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no point {name}"))
+        .1
+}
+
+/// The study's realistic coach (secondary springs and dampers at ±1 m) plus `extra`.
+fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+    let mut s = vec!["vehicle.secondary_lateral_base=2.0"];
+    s.extend_from_slice(extra);
+    s
+}
+
+const FRONT: [&str; 8] = [
+    "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22",
+];
+
+#[test]
+fn identical_rails_nominal_dampers_match_the_20_dof_model() {
+    for base in ["vehicle.secondary_lateral_base=0.0", "vehicle.secondary_lateral_base=2.0"] {
+        let a = rms(&[base, "run.model=\"20\""]);
+        let b = rms(&[base, "run.model=\"25\""]);
+        let mut worst = 0.0f64;
+        for p in FRONT.iter().chain(&["C1", "C2"]) {
+            worst = worst.max((point(&a, p) - point(&b, p)).abs());
+        }
+        for (rear20, rear25) in [
+            ("B3", ["B31", "B32"]),
+            ("B4", ["B41", "B42"]),
+            ("Bw3", ["Bw31", "Bw32"]),
+            ("Bw4", ["Bw41", "Bw42"]),
+        ] {
+            for p in rear25 {
+                worst = worst.max((point(&a, rear20) - point(&b, p)).abs());
+            }
+        }
+        eprintln!("{base}: max |25-DOF − 20-DOF| = {worst:.2e} m/s²");
+        assert!(worst < 1e-9, "{base}: {worst:e}");
+    }
+}
+
+#[test]
+fn a_front_fault_on_differing_rails_matches_the_20_dof_model_at_the_front_and_the_carbody() {
+    // The rear bogie's roll, excited by the cross-level under wheelsets 3 and 4, does not reach
+    // the carbody's vertical motion while the rear bogie is left–right symmetric.
+    for fault in ["damping.c11=0.5", "damping.c22=0.0"] {
+        let sets = with(&["track.cross_level_ratio=0.3", fault]);
+        let a = rms(&[&sets[..], &["run.model=\"20\""]].concat());
+        let b = rms(&[&sets[..], &["run.model=\"25\""]].concat());
+        let worst = FRONT
+            .iter()
+            .chain(&["C1", "C2"])
+            .map(|p| (point(&a, p) - point(&b, p)).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{fault}, ratio 0.3: max |25-DOF − 20-DOF| = {worst:.2e} m/s²");
+        assert!(worst < 1e-9, "{fault}: {worst:e}");
+        // Whereas the rear axle boxes of the 25-DOF model see the rails apart.
+        assert!(point(&b, "Bw31") > point(&a, "Bw3") * 1.01);
+    }
+}
+
+/// The point of the turned coach (wheelset j → 5 − j, side k → 3 − k; C1 ↔ C2) that is where
+/// `name` was.
+fn turned(name: &str) -> String {
+    match name {
+        "C1" => return "C2".into(),
+        "C2" => return "C1".into(),
+        _ => {}
+    }
+    let digits = name.trim_start_matches(|c: char| c.is_ascii_alphabetic());
+    let prefix = &name[..name.len() - digits.len()];
+    let d: Vec<u32> = digits.chars().map(|c| c.to_digit(10).unwrap()).collect();
+    format!("{prefix}{}{}", 5 - d[0], 3 - d[1])
+}
+
+#[test]
+fn the_turned_coach_in_reverse_sees_a_c42_fault_where_the_coach_saw_c11() {
+    let base = with(&["track.cross_level_ratio=0.3", "run.model=\"25\""]);
+    let a = rms(&[&base[..], &["damping.c11=0.5"]].concat());
+    let b = rms(&[&base[..], &["damping.c42=0.5", "run.direction=\"reverse\""]].concat());
+    let mut worst = 0.0f64;
+    for (p, v) in &a {
+        let q = turned(p);
+        worst = worst.max((v - point(&b, &q)).abs());
+    }
+    eprintln!("turned coach in reverse, c42 vs c11: max |difference| = {worst:.2e} m/s²");
+    assert!(worst < 1e-9);
+    for (p, q) in [
+        ("B11", "B42"),
+        ("Bw11", "Bw42"),
+        ("B21", "B32"),
+        ("B12", "B41"),
+        ("Bw21", "Bw32"),
+    ] {
+        assert_eq!(turned(p), q);
+    }
+    // And running reverse is not the same as running forward: the sensors see the difference.
+    let c = rms(&[&base[..], &["damping.c42=0.5"]].concat());
+    assert!((point(&b, "B42") - point(&c, "B42")).abs() > 1e-4);
+}
+
+#[test]
+fn the_25_dof_matrices_are_symmetric_and_the_points_read_the_right_dofs() {
+    let p = model::VehicleParams {
+        secondary_lateral_base: 2.0,
+        ..Default::default()
+    };
+    let d = DampingFactors::from_all([0.0, 0.5, 1.0, 0.25, 0.7, 1.0, 0.0, 0.9]);
+    let m = model::assemble_with(ModelKind::Dof25, &p, &d, Inputs::PerWheel);
+    assert_eq!(m.inputs, Inputs::BothBogies);
+    assert_eq!((m.n_dofs(), m.f.ncols(), m.s.nrows()), (25, 8, 18));
+    let ss = m.state_space();
+    assert_eq!((ss.n_states(), ss.b.ncols(), ss.n_outputs()), (50, 8, 18));
+    for (name, mat) in [("M", &m.m), ("C", &m.c), ("K", &m.k)] {
+        let asym = (mat - mat.transpose()).amax() / mat.amax();
+        assert!(asym == 0.0, "{name} asymmetric by {asym:e}");
+    }
+    assert!((&m.m - nalgebra::DMatrix::from_diagonal(&m.m.diagonal())).amax() == 0.0);
+    // A static unit lift of everything raises every point by 1 (the frames' and axle boxes'
+    // rows sum to 1 over z, and the carbody's over z_c).
+    for r in 0..18 {
+        let z: f64 = [0usize, 3, 6, 9, 11, 13, 15]
+            .iter()
+            .map(|&c| m.s[(r, c)])
+            .sum();
+        assert_eq!(z, 1.0, "row {r} ({})", ModelKind::Dof25.point_names()[r]);
+    }
+    // The reversed delays: wheelset 4 meets the irregularity first.
+    let f = p.delays_m(Direction::Forward);
+    let r = p.delays_m(Direction::Reverse);
+    assert_eq!(r[3], 0.0);
+    assert_eq!(r[0], f[3]);
+}
+
+#[test]
+fn the_25_dof_modes_are_the_20_dof_modes_and_a_second_set_of_its_roll_modes() {
+    // The nominal coach splits into the motions symmetric about the track centre line (the
+    // 15-DOF model's, the same in all three models: the secondaries' vertical parts sum to 2k_c,
+    // 2c_c) and, per rolling bogie, its roll with its wheelsets' and the antisymmetric rail
+    // motions under them; for a coach symmetric front to rear the rear bogie's roll subsystem is
+    // a copy of the front one's. So, as multisets of eigenvalues of A,
+    // eig(25) + eig(15) = 2 eig(20).
+    let p = model::VehicleParams {
+        secondary_lateral_base: 2.0,
+        ..Default::default()
+    };
+    let h = DampingFactors::HEALTHY;
+    let eig = |k: ModelKind| -> Vec<nalgebra::Complex<f64>> {
+        let a = model::assemble(k, &p, &h).state_space().a;
+        a.complex_eigenvalues().iter().copied().collect()
+    };
+    let sorted = |mut v: Vec<nalgebra::Complex<f64>>| {
+        v.sort_by(|a, b| a.im.total_cmp(&b.im).then(a.re.total_cmp(&b.re)));
+        v
+    };
+    let (e15, e20, e25) = (eig(ModelKind::Dof15), eig(ModelKind::Dof20), eig(ModelKind::Dof25));
+    assert_eq!((e15.len(), e20.len(), e25.len()), (30, 40, 50));
+    let lhs = sorted([e25, e15].concat());
+    let rhs = sorted([e20.clone(), e20].concat());
+    let worst = lhs
+        .iter()
+        .zip(&rhs)
+        .map(|(a, b)| (a - b).norm() / b.norm().max(1.0))
+        .fold(0.0, f64::max);
+    eprintln!("eig(25) + eig(15) vs 2 eig(20): max relative difference {worst:.2e}");
+    assert!(worst < 1e-7, "{worst:e}");
+    // The modal analysis agrees: the 25-DOF model's two lowest bogie-roll modes coincide.
+    let m25 = modes::modes(&model::assemble(ModelKind::Dof25, &p, &h));
+    let roll: Vec<f64> = m25
+        .iter()
+        .filter(|m| m.participation[0].0.starts_with("phb"))
+        .map(|m| m.frequency_hz)
+        .collect();
+    assert!(roll.len() >= 2, "{roll:?}");
+    assert!((roll[0] / roll[1] - 1.0).abs() < 1e-8, "{roll:?}");
+}
