@@ -145,6 +145,35 @@ pub fn select_with(choice: BackendChoice, options: GpuOptions) -> anyhow::Result
     Ok(Selected { backend, notes })
 }
 
+/// [`select`] for runs of `model` with `inputs` track inputs: where the GPU kernels cannot take
+/// the model's systems (the 25-DOF model: 50 states and 18 outputs), `gpu` is refused with a
+/// message that says why (exit 2) and `auto` takes the CPU engine.
+pub fn select_for(
+    choice: BackendChoice,
+    model: crate::model::ModelKind,
+    inputs: crate::model::Inputs,
+) -> anyhow::Result<Selected> {
+    let m = model.inputs_for(inputs).count();
+    let (n, p) = (2 * model.dofs(), model.point_names().len());
+    let Err(why) = gpu::layout::check_shape(n, m, p) else {
+        return select(choice);
+    };
+    let why = format!("the {}-DOF model: {why}", model.label());
+    match choice {
+        BackendChoice::Gpu => anyhow::bail!(
+            "--backend gpu cannot run {why} (this pass of the GPU engine takes at most 40 \
+             states, 16 outputs and 4 or 6 inputs); use --backend cpu or auto"
+        ),
+        BackendChoice::Cpu => select(BackendChoice::Cpu),
+        BackendChoice::Auto => {
+            let mut s = select_with(BackendChoice::Cpu, GpuOptions::default())?;
+            s.notes
+                .insert(0, format!("backend: auto takes the CPU engine for {why}"));
+            Ok(s)
+        }
+    }
+}
+
 /// The name of a hardware (non-software) adapter, if one is present.
 fn hardware_gpu() -> Option<String> {
     gpu::probe()

@@ -105,12 +105,15 @@ pub(crate) fn print_stdout(s: &str) -> anyhow::Result<()> {
     }
 }
 
-/// Prints the backend selection's notes (unless `quiet`) and returns the backend.
+/// Prints the backend selection's notes (unless `quiet`) and returns the backend for runs of
+/// `model` ([`backend::select_for`]).
 pub(crate) fn backend(
     choice: BackendChoice,
     quiet: bool,
+    model: crate::model::ModelKind,
+    inputs: crate::model::Inputs,
 ) -> anyhow::Result<Box<dyn engine::Backend>> {
-    let s = backend::select(choice)?;
+    let s = backend::select_for(choice, model, inputs)?;
     if !quiet {
         for n in &s.notes {
             eprintln!("{n}");

@@ -25,7 +25,12 @@ pub fn run(sc: &Scenario, method: Method, format: Format, b: BackendChoice) -> a
             let mut s = sc.clone();
             s.run.window_s = 0.0;
             let job = jobs::single_job(&s, &ss)?;
-            let backend = super::backend(b, format == Format::Json || format == Format::Csv)?;
+            let backend = super::backend(
+                b,
+                format == Format::Json || format == Format::Csv,
+                sc.run.model,
+                sc.inputs(),
+            )?;
             let out = backend.run(std::slice::from_ref(&job))?;
             out[0].rms()[0].clone()
         }

@@ -18,7 +18,7 @@ pub fn run(
     inputs: &[&Path],
 ) -> anyhow::Result<SweepSummary> {
     crate::jobs::check_sweep(sc)?;
-    let backend = super::backend(b, quiet)?;
+    let backend = super::backend(b, quiet, sc.sweep.model, sc.inputs())?;
     let progress = super::progress_fn(quiet);
     let t0 = std::time::Instant::now();
     let res = sweep::run_sweep(

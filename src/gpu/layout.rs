@@ -201,6 +201,19 @@ pub fn input_column(m: usize, k: usize) -> Option<usize> {
 /// The class a system needs, or why the GPU kernels cannot take it.
 pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
     let (n, m, p) = (sys.n_states(), sys.n_inputs(), sys.n_outputs());
+    check_shape(n, m, p)?;
+    Ok(SystemClass {
+        nb: n.div_ceil(4) as u32,
+        pb: p.div_ceil(4) as u32,
+        nw: if m == 6 { 3 } else { 2 },
+        np: p as u32,
+        qb: 0,
+    })
+}
+
+/// Whether the kernels take a system of `n` states, `m` track inputs and `p` outputs; the
+/// error says which limit it passes.
+pub fn check_shape(n: usize, m: usize, p: usize) -> Result<(), String> {
     if !INPUT_COUNTS.contains(&m) {
         return Err(format!(
             "the system has {m} track inputs, the GPU kernels take {INPUT_COUNTS:?}"
@@ -218,13 +231,7 @@ pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
             4 * PB_MAX
         ));
     }
-    Ok(SystemClass {
-        nb: n.div_ceil(4) as u32,
-        pb: p.div_ceil(4) as u32,
-        nw: if m == 6 { 3 } else { 2 },
-        np: p as u32,
-        qb: 0,
-    })
+    Ok(())
 }
 
 /// The mirror pairs whose half-sums and half-differences the kernels output in place of the

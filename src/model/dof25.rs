@@ -61,10 +61,7 @@ pub fn assemble25(
     rear_factor: f64,
     inputs: Inputs,
 ) -> Model {
-    let inputs = match inputs {
-        Inputs::Centreline => Inputs::Centreline,
-        Inputs::PerWheel | Inputs::BothBogies => Inputs::BothBogies,
-    };
+    let inputs = ModelKind::Dof25.inputs_for(inputs);
     let mut a = Assembler::new(25, inputs);
     carbody(&mut a, p);
     let f = d.all();

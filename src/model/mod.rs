@@ -110,6 +110,14 @@ impl ModelKind {
             Self::Dof25 => dof25::DOF_NAMES,
         }
     }
+    /// The inputs this model takes on a track whose inputs are `track` (the scenario's): the
+    /// 25-DOF model takes the cross-level under all four wheelsets where the rails differ.
+    pub fn inputs_for(self, track: Inputs) -> Inputs {
+        match (self, track) {
+            (Self::Dof25, Inputs::PerWheel) => Inputs::BothBogies,
+            (_, t) => t,
+        }
+    }
     /// Label such as "15".
     pub fn label(self) -> &'static str {
         match self {

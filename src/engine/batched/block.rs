@@ -34,7 +34,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
 ) -> Vec<LaneResult> {
     let lane_job: [&RunJob; L] = std::array::from_fn(|l| &jobs[idx[l.min(idx.len() - 1)]]);
     let dt = lane_job[0].system.dt_s;
-    let inputs_of = Inputs::from_count(W / 2).expect("4 or 6 inputs");
+    let inputs_of = Inputs::from_count(W / 2).expect("4, 6 or 8 inputs");
     let mut inputs: Vec<NodeInput> = lane_job
         .iter()
         .map(|j| NodeInput::with_inputs(&j.track, j.speed_mps, dt, j.delays_m, inputs_of))

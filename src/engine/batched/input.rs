@@ -27,8 +27,8 @@ const LINE_GROUP: usize = 8;
 const INTERVAL_COEFS: usize = 15;
 
 /// The input of one run, w_n = [u_n; u̇_n] at t_n = n·dt, from track nodes: u = [η_1..η_4]
-/// ([`Inputs::Centreline`]) or [η_1..η_4, h_1, h_2] ([`Inputs::PerWheel`], the cross-level h
-/// under wheelsets 1 and 2).
+/// ([`Inputs::Centreline`]), [η_1..η_4, h_1, h_2] ([`Inputs::PerWheel`], the cross-level h
+/// under wheelsets 1 and 2) or [η_1..η_4, h_1..h_4] ([`Inputs::BothBogies`]).
 ///
 /// Each process (the centreline level, the cross-level) is a raw track S(x) = Σ U_k cos(Ω_k x +
 /// φ_k) whose value and first three derivatives are summed at nodes x_i = i·Δx (Δx =
@@ -41,7 +41,7 @@ pub struct NodeInput {
     /// Number of inputs m (w has 2m entries).
     m: usize,
     centre: Nodes,
-    /// The cross-level's nodes at wheelsets 1 and 2 (`None`: centreline inputs only, or a track
+    /// The cross-level's nodes at wheelsets 1 and 2, or 1–4 (`None`: centreline inputs only, or a track
     /// with identical rails).
     cross: Option<Nodes>,
 }
@@ -68,13 +68,13 @@ impl NodeInput {
         );
         let centre = Nodes::new(lines, track.ramp_m, speed_mps, dt_s, delays_m, 4);
         let cross = match (inputs, &track.cross_level) {
-            (Inputs::PerWheel, Some(h)) => Some(Nodes::new(
+            (Inputs::PerWheel | Inputs::BothBogies, Some(h)) => Some(Nodes::new(
                 (&h.omega_rad_m[..], &h.amp_m[..], &h.phase_rad[..]),
                 track.ramp_m,
                 speed_mps,
                 dt_s,
                 delays_m,
-                2,
+                inputs.count() - 4,
             )),
             _ => None,
         };
@@ -109,7 +109,8 @@ impl NodeInput {
         self.centre.fill::<A, L, W, 0, 4>(n0, out, lane);
         if m > 4 {
             match &mut self.cross {
-                Some(c) => c.fill::<A, L, W, 4, 2>(n0, out, lane),
+                Some(c) if m == 6 => c.fill::<A, L, W, 4, 2>(n0, out, lane),
+                Some(c) => c.fill::<A, L, W, 4, 4>(n0, out, lane),
                 None => {
                     for w in out.iter_mut() {
                         for j in 4..m {

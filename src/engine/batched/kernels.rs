@@ -44,12 +44,13 @@ pub struct KernelReport {
 
 /// Chooses the kernel for a system: the modal form when its transform is well conditioned.
 ///
-/// Panics unless the system has 4 or 6 inputs.
+/// Panics unless the system has 4, 6 or 8 inputs.
 pub fn kernel_report(sys: &DiscreteSystem) -> KernelReport {
     let found = match sys.n_inputs() {
         4 => modal_transform::<8>(sys).map(|(_, a, b, c)| (a, b, c)),
         6 => modal_transform::<12>(sys).map(|(_, a, b, c)| (a, b, c)),
-        m => panic!("the batched engine takes 4 or 6 track inputs, not {m}"),
+        8 => modal_transform::<16>(sys).map(|(_, a, b, c)| (a, b, c)),
+        m => panic!("the batched engine takes 4, 6 or 8 track inputs, not {m}"),
     };
     match found {
         Ok((kappa, residual, sensitivity)) => KernelReport {

@@ -2,8 +2,9 @@
 //! systems' real modal form, with the track input interpolated between nodes along the track.
 //! A block holds L runs of one system (its coefficients broadcast to every lane) or of several
 //! systems of one shape (the same kernel kind, states, outputs, inputs and step; each lane its
-//! own coefficients). Systems have m = 4 inputs (the centreline level under each wheelset) or
-//! m = 6 (plus the cross-level under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]).
+//! own coefficients). Systems have m = 4 inputs (the centreline level under each wheelset),
+//! m = 6 (plus the cross-level under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]) or
+//! m = 8 (the cross-level under all four, [`crate::model::Inputs::BothBogies`]: the 25-DOF model).
 //!
 //! Owns: grouping jobs by system (by hash, then exact comparison), packing blocks (whole blocks
 //! per system, the rest pooled by shape), the modal transform and its conditioning check (a
@@ -58,13 +59,15 @@ pub enum KernelChoice {
 enum GroupKernel {
     Modal8(Modal<8>),
     Modal12(Modal<12>),
+    Modal16(Modal<16>),
     Dense8(Dense<8>),
     Dense12(Dense<12>),
+    Dense16(Dense<16>),
 }
 
 impl GroupKernel {
     /// The modal kernel where `choice` allows it and the transform is accepted, else the dense
-    /// one; `sys` has 4 or 6 inputs.
+    /// one; `sys` has 4, 6 or 8 inputs.
     fn new(sys: &DiscreteSystem, choice: KernelChoice) -> Self {
         let modal = choice == KernelChoice::Auto;
         match sys.n_inputs() {
@@ -72,9 +75,13 @@ impl GroupKernel {
                 Some(Ok((m, ..))) => Self::Modal8(m),
                 _ => Self::Dense8(Dense::new(sys)),
             },
-            _ => match modal.then(|| modal_transform::<12>(sys)) {
+            6 => match modal.then(|| modal_transform::<12>(sys)) {
                 Some(Ok((m, ..))) => Self::Modal12(m),
                 _ => Self::Dense12(Dense::new(sys)),
+            },
+            _ => match modal.then(|| modal_transform::<16>(sys)) {
+                Some(Ok((m, ..))) => Self::Modal16(m),
+                _ => Self::Dense16(Dense::new(sys)),
             },
         }
     }
@@ -83,8 +90,10 @@ impl GroupKernel {
         match self {
             Self::Modal8(k) => k.shape(dt_s),
             Self::Modal12(k) => k.shape(dt_s),
+            Self::Modal16(k) => k.shape(dt_s),
             Self::Dense8(k) => k.shape(dt_s),
             Self::Dense12(k) => k.shape(dt_s),
+            Self::Dense16(k) => k.shape(dt_s),
         }
     }
 }
@@ -182,12 +191,12 @@ impl BatchedBackend {
         if let Some((run, j)) = jobs
             .iter()
             .enumerate()
-            .find(|(_, j)| !matches!(j.system.n_inputs(), 4 | 6))
+            .find(|(_, j)| !matches!(j.system.n_inputs(), 4 | 6 | 8))
         {
             return Err(EngineError::Unsupported {
                 run,
                 why: format!(
-                    "{} track inputs (the batched engine takes 4 or 6)",
+                    "{} track inputs (the batched engine takes 4, 6 or 8)",
                     j.system.n_inputs()
                 ),
             });
@@ -274,6 +283,20 @@ impl BatchedBackend {
             GroupKernel::Dense12(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Dense12(d) => Some(d),
+                    _ => None,
+                });
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+            }
+            GroupKernel::Modal16(_) => {
+                let ks = pick(kernels, g, |k| match k {
+                    GroupKernel::Modal16(m) => Some(m),
+                    _ => None,
+                });
+                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+            }
+            GroupKernel::Dense16(_) => {
+                let ks = pick(kernels, g, |k| match k {
+                    GroupKernel::Dense16(d) => Some(d),
                     _ => None,
                 });
                 dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
