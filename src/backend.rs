@@ -158,11 +158,13 @@ pub fn select_for(
     let Err(why) = gpu::layout::check_shape(n, m, p) else {
         return select(choice);
     };
-    let why = format!("the {}-DOF model: {why}", model.label());
+    let why = format!(
+        "the {}-DOF model ({n} states, {p} outputs, {m} track inputs: {why})",
+        model.label()
+    );
     match choice {
         BackendChoice::Gpu => anyhow::bail!(
-            "--backend gpu cannot run {why} (this pass of the GPU engine takes at most 40 \
-             states, 16 outputs and 4 or 6 inputs); use --backend cpu or auto"
+            "--backend gpu cannot run {why}; use --backend cpu or auto (the CPU engine takes it)"
         ),
         BackendChoice::Cpu => select(BackendChoice::Cpu),
         BackendChoice::Auto => {

@@ -118,7 +118,10 @@ fn run_steps(
     let inputs =
         Inputs::from_count(job.system.n_inputs()).ok_or_else(|| EngineError::Unsupported {
             run,
-            why: format!("{} track inputs (4, 6 or 8 expected)", job.system.n_inputs()),
+            why: format!(
+                "{} track inputs (4, 6 or 8 expected)",
+                job.system.n_inputs()
+            ),
         })?;
     let mut gen = InputGen::with_inputs(&job.track, job.speed_mps, dt, job.delays_m, inputs);
     let mut x = vec![0.0; f.n];

@@ -32,13 +32,14 @@ fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
     s
 }
 
-const FRONT: [&str; 8] = [
-    "B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22",
-];
+const FRONT: [&str; 8] = ["B11", "B21", "Bw11", "Bw21", "B12", "B22", "Bw12", "Bw22"];
 
 #[test]
 fn identical_rails_nominal_dampers_match_the_20_dof_model() {
-    for base in ["vehicle.secondary_lateral_base=0.0", "vehicle.secondary_lateral_base=2.0"] {
+    for base in [
+        "vehicle.secondary_lateral_base=0.0",
+        "vehicle.secondary_lateral_base=2.0",
+    ] {
         let a = rms(&[base, "run.model=\"20\""]);
         let b = rms(&[base, "run.model=\"25\""]);
         let mut worst = 0.0f64;
@@ -174,7 +175,11 @@ fn the_25_dof_modes_are_the_20_dof_modes_and_a_second_set_of_its_roll_modes() {
         v.sort_by(|a, b| a.im.total_cmp(&b.im).then(a.re.total_cmp(&b.re)));
         v
     };
-    let (e15, e20, e25) = (eig(ModelKind::Dof15), eig(ModelKind::Dof20), eig(ModelKind::Dof25));
+    let (e15, e20, e25) = (
+        eig(ModelKind::Dof15),
+        eig(ModelKind::Dof20),
+        eig(ModelKind::Dof25),
+    );
     assert_eq!((e15.len(), e20.len(), e25.len()), (30, 40, 50));
     let lhs = sorted([e25, e15].concat());
     let rhs = sorted([e20.clone(), e20].concat());
@@ -194,4 +199,103 @@ fn the_25_dof_modes_are_the_20_dof_modes_and_a_second_set_of_its_roll_modes() {
         .collect();
     assert!(roll.len() >= 2, "{roll:?}");
     assert!((roll[0] / roll[1] - 1.0).abs() < 1e-8, "{roll:?}");
+}
+
+#[test]
+fn monte_carlo_mean_square_of_the_25_dof_model_in_reverse_is_the_spectral_one() {
+    // A rear fault, differing rails, the coach in reverse: the batched CPU engine's mean of 12
+    // full runs' mean squares lies within 3 standard errors of the exact spectral value at all
+    // 18 points, and the reference engine gives the batched one's first run to rounding.
+    use railfault::engine::{batched::BatchedBackend, reference, Backend};
+    let sets: Vec<String> = with(&[
+        "run.model=\"25\"",
+        "track.cross_level_ratio=0.3",
+        "damping.c42=0.5",
+        "damping.c11=0.8",
+        "run.direction=\"reverse\"",
+    ])
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let sc = Scenario::defaults_with(&sets).unwrap();
+    let ss = jobs::run_state_space(&sc).unwrap();
+    assert_eq!((ss.n_states(), ss.b.ncols(), ss.n_outputs()), (50, 8, 18));
+    let want: Vec<f64> = jobs::spectral_rms(&sc, &ss).iter().map(|r| r * r).collect();
+    let runs = jobs::run_jobs(&sc, &ss, 30..42).unwrap();
+    assert!(
+        runs.iter().all(|j| j.delays_m[3] == 0.0),
+        "wheelset 4 leads"
+    );
+    let out = BatchedBackend::new().run(&runs).unwrap();
+    let (one, _) = reference::simulate(&runs[0], 0, false).unwrap();
+    let mut worst_ref = 0.0f64;
+    let mut worst_se = 0.0f64;
+    for (q, name) in ModelKind::Dof25.point_names().iter().enumerate() {
+        worst_ref = worst_ref.max((one.mean_square[0][q] / out[0].mean_square[0][q] - 1.0).abs());
+        let x: Vec<f64> = out.iter().map(|o| o.mean_square[0][q]).collect();
+        let n = x.len() as f64;
+        let mean = x.iter().sum::<f64>() / n;
+        let sd = (x.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let se = sd / n.sqrt();
+        worst_se = worst_se.max((mean - want[q]).abs() / se);
+        assert!(
+            (mean - want[q]).abs() <= 3.0 * se + 1e-4 * want[q],
+            "{name}: MC mean square {mean} vs spectral {} (SE {se})",
+            want[q]
+        );
+    }
+    eprintln!(
+        "25-DOF reverse: MC vs spectral at most {worst_se:.2} SE; reference vs batched {worst_ref:.1e}"
+    );
+    assert!(worst_ref < 1e-6, "reference vs batched: {worst_ref:e}");
+}
+
+#[test]
+fn the_gpu_refuses_the_25_dof_model_and_auto_takes_the_cpu() {
+    use railfault::backend::{select_for, BackendChoice};
+    let e = select_for(BackendChoice::Gpu, ModelKind::Dof25, Inputs::PerWheel)
+        .err()
+        .expect("--backend gpu refuses the 25-DOF model");
+    let msg = e.to_string();
+    assert!(msg.contains("25-DOF") && msg.contains("50 states"), "{msg}");
+    let auto = select_for(BackendChoice::Auto, ModelKind::Dof25, Inputs::Centreline).unwrap();
+    assert!(
+        auto.backend.describe().contains("CPU"),
+        "{}",
+        auto.backend.describe()
+    );
+    // The command line: exit 2 with the reason, and auto runs it on the CPU.
+    let out = crate::cli::run(&[
+        "rms",
+        "--model",
+        "25",
+        "--method",
+        "time",
+        "--backend",
+        "gpu",
+        "--set",
+        "track.length_m=200",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("50 states"), "{err}");
+    let out = crate::cli::run(&[
+        "rms",
+        "--model",
+        "25",
+        "--method",
+        "time",
+        "--backend",
+        "auto",
+        "--format",
+        "json",
+        "--set",
+        "track.length_m=200",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
