@@ -5,7 +5,10 @@
 //! speed_kmh,payload_kg`, then the measured RMS at every measurement point (m/s²: the sensor's
 //! gain and noise applied). Numbers are written in Rust's shortest round-trip form, so a row read
 //! back is bit-identical to the one written. Tables of earlier versions, without `vehicle` and
-//! `payload_kg` ([`Layout::Legacy`]), are still read (vehicle 0, no payload).
+//! `payload_kg` ([`Layout::Legacy`]), are still read (vehicle 0, no payload). A sweep of the
+//! 25-DOF model or one that runs in reverse writes [`Layout::Directed`]: a `direction` column
+//! (`forward` / `reverse`) after `window` and the rear bogie's dampers c31, c32, c41, c42 after
+//! c22; the other layouts read as forward with the rear dampers at 1.
 //!
 //! Beside it, covariance.csv ([`COVARIANCE_FILE`]) holds per row the measured window covariance
 //! of every pair of points (`config,realization,vehicle,window,cov_<i>_<j>…`), from which the
@@ -18,6 +21,8 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
+
+use crate::model::Direction;
 
 /// The leading columns of runs.csv, in order; every later column is a measurement point or a
 /// named feature (an RMS in m/s² either way).
@@ -48,13 +53,36 @@ pub const LEGACY_COLUMNS: [&str; 9] = [
     "speed_kmh",
 ];
 
+/// The leading columns of a table with the direction of travel and all eight primary dampers.
+pub const DIRECTED_COLUMNS: [&str; 16] = [
+    "config",
+    "realization",
+    "vehicle",
+    "window",
+    "direction",
+    "c11",
+    "c12",
+    "c21",
+    "c22",
+    "c31",
+    "c32",
+    "c41",
+    "c42",
+    "sigma_mm",
+    "speed_kmh",
+    "payload_kg",
+];
+
 /// Which leading columns a table has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Layout {
-    /// [`LEADING_COLUMNS`] (what railfault writes).
+    /// [`LEADING_COLUMNS`] (what railfault writes for a forward sweep of the 15- or 20-DOF
+    /// model).
     Fleet,
     /// [`LEGACY_COLUMNS`] (tables of earlier versions).
     Legacy,
+    /// [`DIRECTED_COLUMNS`] (a sweep of the 25-DOF model, or one that runs in reverse).
+    Directed,
 }
 
 impl Layout {
@@ -63,20 +91,28 @@ impl Layout {
         match self {
             Layout::Fleet => &LEADING_COLUMNS,
             Layout::Legacy => &LEGACY_COLUMNS,
+            Layout::Directed => &DIRECTED_COLUMNS,
         }
     }
     /// The layout whose leading columns begin `names`, if any.
     pub fn detect<S: AsRef<str>>(names: &[S]) -> Option<Layout> {
-        [Layout::Fleet, Layout::Legacy].into_iter().find(|l| {
-            l.columns().len() <= names.len()
-                && l.columns().iter().zip(names).all(|(a, b)| *a == b.as_ref())
-        })
+        [Layout::Directed, Layout::Fleet, Layout::Legacy]
+            .into_iter()
+            .find(|l| {
+                l.columns().len() <= names.len()
+                    && l.columns().iter().zip(names).all(|(a, b)| *a == b.as_ref())
+            })
     }
 }
 
-/// The header line of runs.csv for `points`, with its newline.
+/// The header line of a [`Layout::Fleet`] runs.csv for `points`, with its newline.
 pub fn header<S: AsRef<str>>(points: &[S]) -> String {
-    let mut cols: Vec<&str> = LEADING_COLUMNS.to_vec();
+    header_in(Layout::Fleet, points)
+}
+
+/// The header line of a `layout` runs.csv for `points`, with its newline.
+pub fn header_in<S: AsRef<str>>(layout: Layout, points: &[S]) -> String {
+    let mut cols: Vec<&str> = layout.columns().to_vec();
     cols.extend(points.iter().map(|p| p.as_ref()));
     cols.join(",") + "\n"
 }
@@ -94,6 +130,10 @@ pub struct RunRow {
     pub window: u32,
     /// Damping factors c11, c12, c21, c22 (fractions of c_b; 1 = healthy, 0 = removed).
     pub damping: [f64; 4],
+    /// The rear bogie's c31, c32, c41, c42 (1 in a table without their columns).
+    pub rear: [f64; 4],
+    /// Direction of travel (forward in a table without the column).
+    pub direction: Direction,
     /// Track irregularity standard deviation (mm).
     pub sigma_mm: f64,
     /// Vehicle speed (km/h).
@@ -105,7 +145,51 @@ pub struct RunRow {
 }
 
 impl RunRow {
-    /// Appends the row, with its newline, to `buf`.
+    /// All eight damping factors, c11…c42.
+    pub fn factors(&self) -> [f64; 8] {
+        std::array::from_fn(|k| {
+            if k < 4 {
+                self.damping[k]
+            } else {
+                self.rear[k - 4]
+            }
+        })
+    }
+
+    /// Appends the row in `layout` ([`Layout::Fleet`] or [`Layout::Directed`]), with its
+    /// newline, to `buf`.
+    pub fn write_in(&self, layout: Layout, buf: &mut String) {
+        if layout != Layout::Directed {
+            return self.write_to(buf);
+        }
+        let (d, r) = (self.damping, self.rear);
+        let _ = write!(
+            buf,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.config,
+            self.realization,
+            self.vehicle,
+            self.window,
+            self.direction.label(),
+            d[0],
+            d[1],
+            d[2],
+            d[3],
+            r[0],
+            r[1],
+            r[2],
+            r[3],
+            self.sigma_mm,
+            self.speed_kmh,
+            self.payload_kg
+        );
+        for v in &self.rms {
+            let _ = write!(buf, ",{v}");
+        }
+        buf.push('\n');
+    }
+
+    /// Appends the row in [`Layout::Fleet`], with its newline, to `buf`.
     pub fn write_to(&self, buf: &mut String) {
         let d = self.damping;
         let _ = write!(
@@ -143,6 +227,8 @@ pub enum FieldError {
     Negative { column: usize },
     /// A damping factor outside 0..=1.
     Damping { column: usize },
+    /// A direction other than `forward` or `reverse`.
+    Direction { column: usize },
 }
 
 impl FieldError {
@@ -153,7 +239,8 @@ impl FieldError {
             FieldError::Integer { column }
             | FieldError::Number { column }
             | FieldError::Negative { column }
-            | FieldError::Damping { column } => Some(column),
+            | FieldError::Damping { column }
+            | FieldError::Direction { column } => Some(column),
         }
     }
 
@@ -180,6 +267,11 @@ impl FieldError {
             }
             FieldError::Damping { column } => format!(
                 "column {}: {:?} is not a damping factor in 0..=1",
+                name(column),
+                text(column)
+            ),
+            FieldError::Direction { column } => format!(
+                "column {}: {:?} is not a direction (allowed: forward, reverse)",
                 name(column),
                 text(column)
             ),
@@ -236,23 +328,40 @@ pub fn parse_fields_in(
         }
         Ok(v)
     };
-    // Column offset after `realization`: the fleet layout has `vehicle` there.
-    let o = usize::from(layout == Layout::Fleet);
+    // Column offset after `realization`: the fleet layout has `vehicle` there, the directed one
+    // `vehicle` and, after `window`, `direction`.
+    let o = usize::from(layout != Layout::Legacy);
+    let directed = layout == Layout::Directed;
     let config = small(0)?;
     let realization = integer(1)?;
     let vehicle = if o == 1 { small(2)? } else { 0 };
     let window = small(2 + o)?;
-    let mut damping = [0.0; 4];
-    for (k, d) in damping.iter_mut().enumerate() {
-        let v = real(3 + o + k)?;
+    let direction = match (directed, fields[4]) {
+        (false, _) => Direction::Forward,
+        (true, "forward") => Direction::Forward,
+        (true, "reverse") => Direction::Reverse,
+        (true, _) => return Err(FieldError::Direction { column: 4 }),
+    };
+    // First damper column, and how many there are.
+    let (first, n_dampers) = if directed { (5, 8) } else { (3 + o, 4) };
+    let mut factors = [1.0; 8];
+    for (k, d) in factors.iter_mut().take(n_dampers).enumerate() {
+        let v = real(first + k)?;
         if !(0.0..=1.0).contains(&v) {
-            return Err(FieldError::Damping { column: 3 + o + k });
+            return Err(FieldError::Damping { column: first + k });
         }
         *d = v;
     }
-    let sigma_mm = non_negative(7 + o)?;
-    let speed_kmh = non_negative(8 + o)?;
-    let payload_kg = if o == 1 { non_negative(10)? } else { 0.0 };
+    let after = first + n_dampers;
+    let sigma_mm = non_negative(after)?;
+    let speed_kmh = non_negative(after + 1)?;
+    let payload_kg = if o == 1 {
+        non_negative(after + 2)?
+    } else {
+        0.0
+    };
+    let damping = [factors[0], factors[1], factors[2], factors[3]];
+    let rear = [factors[4], factors[5], factors[6], factors[7]];
     let rms = (lead..expected)
         .map(non_negative)
         .collect::<Result<Vec<f64>, _>>()?;
@@ -262,6 +371,8 @@ pub fn parse_fields_in(
         vehicle,
         window,
         damping,
+        rear,
+        direction,
         sigma_mm,
         speed_kmh,
         payload_kg,
@@ -378,6 +489,8 @@ mod tests {
             vehicle: 5,
             window: 1,
             damping: [1.0, 0.25, 1.0, 1.0],
+            rear: [1.0; 4],
+            direction: Direction::Forward,
             sigma_mm: 0.1 + 0.2,
             speed_kmh: 137.0,
             payload_kg: 1234.5,
@@ -387,7 +500,27 @@ mod tests {
         row.write_to(&mut s);
         assert!(s.ends_with('\n'));
         let fields: Vec<&str> = s.trim_end().split(',').collect();
-        assert_eq!(parse_fields(&fields, 2), Ok(row));
+        assert_eq!(parse_fields(&fields, 2), Ok(row.clone()));
+        // The directed layout keeps the direction and the rear dampers.
+        let row = RunRow {
+            rear: [1.0, 0.5, 1.0, 0.1 + 0.2],
+            direction: Direction::Reverse,
+            ..row
+        };
+        let mut s = String::new();
+        row.write_in(Layout::Directed, &mut s);
+        let fields: Vec<&str> = s.trim_end().split(',').collect();
+        assert_eq!(fields[4], "reverse");
+        assert_eq!(parse_fields_in(Layout::Directed, &fields, 2), Ok(row));
+        let mut bad = fields.clone();
+        bad[4] = "sideways";
+        assert_eq!(
+            parse_fields_in(Layout::Directed, &bad, 2),
+            Err(FieldError::Direction { column: 4 })
+        );
+        let names = header_in(Layout::Directed, &["B11", "B42"]);
+        let names: Vec<&str> = names.trim_end().split(',').collect();
+        assert_eq!(Layout::detect(&names), Some(Layout::Directed));
     }
 
     #[test]

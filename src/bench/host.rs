@@ -233,6 +233,8 @@ pub fn host_share(sc: &Scenario, runs: usize) -> anyhow::Result<HostShare> {
         vehicle: 17,
         window: 1,
         damping: [1.0, 0.5, 1.0, 1.0],
+        rear: [1.0; 4],
+        direction: crate::model::Direction::Forward,
         sigma_mm: 1.553_217_8,
         speed_kmh: 137.123_456,
         payload_kg: 3_210.5,

@@ -120,6 +120,18 @@ pub enum DetectError {
         /// The offending text.
         text: String,
     },
+    /// A `direction` cell other than `forward` or `reverse`.
+    #[error("{} line {line}: column \"{column}\": \"{text}\" is not a direction (allowed: forward, reverse)", .path.display())]
+    BadDirection {
+        /// File being read.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// Column name.
+        column: String,
+        /// The offending text.
+        text: String,
+    },
     /// A real-valued column is unparsable, NaN or infinite.
     #[error("{} line {line}: column \"{column}\": \"{text}\" is not a finite number", .path.display())]
     BadNumber {

@@ -364,6 +364,12 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
                         column,
                         text,
                     },
+                    FieldError::Direction { .. } => DetectError::BadDirection {
+                        path: p(),
+                        line,
+                        column,
+                        text,
+                    },
                 }
             },
         )?;

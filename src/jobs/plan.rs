@@ -9,8 +9,8 @@ use rayon::prelude::*;
 
 use super::fleet::{self, Vehicle};
 use crate::engine::{discretize, DiscreteSystem, RunJob};
-use crate::model::{assemble_vehicle, DampingFactors, Inputs, ModelKind, VehicleParams};
-use crate::scenario::{Dist, Scenario};
+use crate::model::{assemble_vehicle, DampingFactors, Direction, Inputs, ModelKind, VehicleParams};
+use crate::scenario::{Dist, Scenario, SweepDirection};
 use crate::track::{self, Stream};
 
 /// A reduction drawn per run: damper `damper` loses a fraction uniform in [min, max] of its
@@ -53,9 +53,9 @@ impl Config {
         match &self.drawn {
             None => self.damping,
             Some(d) => {
-                let mut a = [1.0; 4];
+                let mut a = [1.0; 8];
                 a[d.damper] = 1.0 - d.reduction(r);
-                DampingFactors::from_array(a)
+                DampingFactors::from_all(a)
             }
         }
     }
@@ -69,21 +69,21 @@ pub fn configurations(sc: &Scenario) -> Vec<Config> {
     let dampers: Vec<usize> = s
         .dampers
         .iter()
-        .filter_map(|d| DampingFactors::index_of(d))
+        .filter_map(|d| DampingFactors::index_of_any(d))
         .collect();
     for &i in &dampers {
         for &r in &s.reductions {
-            let mut a = [1.0; 4];
+            let mut a = [1.0; 8];
             a[i] = 1.0 - r;
-            out.push(Config::fixed(DampingFactors::from_array(a)));
+            out.push(Config::fixed(DampingFactors::from_all(a)));
         }
     }
     if let Some(range) = &s.reduction_range {
         for &i in &dampers {
-            let mut a = [1.0; 4];
+            let mut a = [1.0; 8];
             a[i] = 1.0 - range.max;
             out.push(Config {
-                damping: DampingFactors::from_array(a),
+                damping: DampingFactors::from_all(a),
                 drawn: Some(DrawnReduction {
                     damper: i,
                     min: range.min,
@@ -120,8 +120,85 @@ pub struct Draw {
     pub vehicle_index: u32,
     /// Its payload (kg).
     pub payload_kg: f64,
-    /// The vehicle's parameters (tolerances, payload and `sweep.spread` applied).
+    /// The vehicle's parameters (tolerances, payload, `sweep.spread` and the section's common
+    /// damping factor applied).
     pub vehicle: VehicleParams,
+    /// The track section's own draws.
+    pub section: SectionDraw,
+    /// Which end leads on this section ([`direction_of`]).
+    pub direction: Direction,
+}
+
+/// The direction of realization `r` under `sweep.direction`: "both" runs even sections
+/// (section r div V of vehicle r mod V) forward and odd ones reverse, so every vehicle's
+/// baseline sees both directions.
+pub fn direction_of(sc: &Scenario, r: u64) -> Direction {
+    match sc.sweep.direction {
+        SweepDirection::Forward => Direction::Forward,
+        SweepDirection::Reverse => Direction::Reverse,
+        SweepDirection::Both if (r / sc.fleet.vehicles as u64) % 2 == 0 => Direction::Forward,
+        SweepDirection::Both => Direction::Reverse,
+    }
+}
+
+/// The draws of one track section (realization r: section r div V of vehicle r mod V).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SectionDraw {
+    /// Which of its vehicle's sections this is, in time order.
+    pub index: u64,
+    pub cross_level_ratio: f64,
+    pub omega_c_factor: f64,
+    pub rough_rail: Option<track::RoughRail>,
+    /// Factor on every damper of the vehicle.
+    pub common_damping: f64,
+    /// Factor on each point's sensor gain from its drift since the vehicle's first section
+    /// (empty without drift).
+    pub gain_drift: Vec<f64>,
+}
+
+impl SectionDraw {
+    /// The columns of sections.csv after realization, vehicle, section.
+    pub const COLUMNS: [&'static str; 5] = [
+        "cross_level_ratio",
+        "omega_c_factor",
+        "rough_rail",
+        "rough_rail_fraction",
+        "common_damping",
+    ];
+}
+
+/// The section draws of realization `r`, from (seed, r, [`Stream::Section`]).
+pub fn section_draw(sc: &Scenario, r: u64) -> SectionDraw {
+    let s = &sc.sweep;
+    let u = |i| track::uniform(s.seed, r, Stream::Section, i);
+    let cross_level_ratio = s
+        .cross_level_ratio
+        .as_ref()
+        .map_or(sc.track.cross_level_ratio, |d| {
+            d.sample(u(0), u(1)).clamp(0.0, 2.0)
+        });
+    let (lo, hi) = crate::scenario::OMEGA_C_FACTOR;
+    let omega_c_factor = s.omega_c_factor.sample(u(2), u(3)).clamp(lo, hi);
+    let fraction = s.rough_rail.sample(u(4), u(5)).clamp(0.0, 1.0);
+    let rough_rail = (fraction > 0.0).then(|| track::RoughRail {
+        rail: usize::from(u(6) >= 0.5),
+        fraction,
+    });
+    let index = r / sc.fleet.vehicles as u64;
+    let gain_drift = if sc.sensors.gain_drift > 0.0 {
+        let points = sc.sweep.model.point_names().len();
+        fleet::gain_drift(sc, fleet::vehicle_of(sc, r), index, points)
+    } else {
+        Vec::new()
+    };
+    SectionDraw {
+        index,
+        cross_level_ratio,
+        omega_c_factor,
+        rough_rail,
+        common_damping: s.common_damping.sample(u(7), u(8)).clamp(1e-3, 3.0),
+        gain_drift,
+    }
 }
 
 /// The draws of realization `r` (identical for every configuration: common random numbers).
@@ -150,17 +227,40 @@ pub fn draw(sc: &Scenario, r: u64) -> Draw {
     }
     let vehicle_index = fleet::vehicle_of(sc, r);
     let payload_kg = fleet::payload_kg(sc, r);
-    let vehicle = if sc.fleet.is_nominal() {
+    let mut vehicle = if sc.fleet.is_nominal() {
         base
     } else {
         fleet::vehicle(sc, vehicle_index, 0).params(&base, payload_kg)
     };
+    let section = section_draw(sc, r);
+    if section.common_damping != 1.0 {
+        vehicle.secondary_damping *= section.common_damping;
+    }
     Draw {
         sigma_mm,
         speed_kmh,
         vehicle_index,
         payload_kg,
         vehicle,
+        section,
+        direction: direction_of(sc, r),
+    }
+}
+
+impl Draw {
+    /// The wheelset delays of this run: its vehicle's, in its direction.
+    pub fn delays_m(&self) -> [f64; 4] {
+        self.vehicle.delays_m(self.direction)
+    }
+
+    /// The track of this section.
+    pub fn track_spec(&self, sc: &Scenario) -> track::TrackSpec {
+        sc.section_track_spec(
+            self.sigma_mm,
+            self.section.cross_level_ratio,
+            self.section.omega_c_factor,
+            self.section.rough_rail,
+        )
     }
 }
 
@@ -229,6 +329,7 @@ impl<'a> SweepJobs<'a> {
         // drawn reduction its own damping.
         let per_run = !self.sc.sweep.spread.is_empty()
             || !matches!(self.sc.fleet.payload_kg, Dist::Fixed(_))
+            || !matches!(self.sc.sweep.common_damping, Dist::Fixed(_))
             || self.configs[config].drawn.is_some();
         if per_run {
             SystemKey::Run {
@@ -245,12 +346,18 @@ impl<'a> SweepJobs<'a> {
 
     fn system(&self, config: usize, realization: u64, draw: &Draw) -> DiscreteSystem {
         let v = &self.vehicles[draw.vehicle_index as usize];
-        let damping = v.damping(&self.configs[config].damping_of(realization));
+        let common = draw.section.common_damping;
+        let mut damping = v.damping(&self.configs[config].damping_of(realization));
+        if common != 1.0 {
+            // The rear bogie's dampers take `common` through the rear factor below.
+            damping = DampingFactors::from_array(damping.as_array().map(|c| c * common))
+                .with_rear(damping.rear());
+        }
         let ss = assemble_vehicle(
             self.model,
             &draw.vehicle,
             &damping,
-            v.rear_primary_damping,
+            v.rear_primary_damping * common,
             self.inputs,
         )
         .state_space();
@@ -289,10 +396,10 @@ impl<'a> SweepJobs<'a> {
         let mut out = Vec::with_capacity(ids.len());
         for (&(config, realization), draw) in ids.iter().zip(draws) {
             let system = self.cache[&self.key(config, realization)].clone();
-            let spec = self.sc.track_spec(draw.sigma_mm);
+            let spec = draw.track_spec(self.sc);
             let realization_track = track::realization(&spec, self.sc.sweep.seed, realization);
             let speed_mps = draw.speed_kmh / 3.6;
-            let delays = draw.vehicle.wheelset_delays_m();
+            let delays = draw.delays_m();
             let grid = super::grid(self.sc, speed_mps, &delays, self.sc.sweep.window_s)?;
             out.push(PlannedRun {
                 config,

@@ -103,8 +103,8 @@ pub fn assemble25(
 }
 
 /// The carbody (DOFs 0–2) and both secondaries: springs (k_c each) at ±b_s and dampers (c_c
-/// each) at ±b_s against a carbody that does not roll, on each bogie's roll; a zero base is one
-/// element of 2k_c and 2c_c on the centre line (the paper's).
+/// each) at ±b_d against a carbody that does not roll, on each bogie's roll; a zero base is one
+/// element of 2k_c or 2c_c on the centre line (the paper's).
 fn carbody(a: &mut Assembler, p: &VehicleParams) {
     let (ac, eps) = (p.ac_m(), p.epsilon());
     a.mass(0, p.carbody_mass);
@@ -117,7 +117,7 @@ fn carbody(a: &mut Assembler, p: &VehicleParams) {
         let g = [(bogie.zb, 1.0), (0, -1.0), (1, -x), (2, -eps)];
         for (half_base, k, c) in [
             (p.bs_m(), p.secondary_stiffness, 0.0),
-            (p.bs_m(), 0.0, p.secondary_damping),
+            (p.bd_m(), 0.0, p.secondary_damping),
         ] {
             if half_base > 0.0 {
                 for s in 0..2 {

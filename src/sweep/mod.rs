@@ -286,7 +286,7 @@ impl Windows {
                     return Err(SweepError::Engine(EngineError::Cancelled { signal }));
                 }
                 let d = draw(sc, r);
-                let delays = d.vehicle.wheelset_delays_m();
+                let delays = d.delays_m();
                 let drawn = Drawn {
                     vehicle: d.vehicle_index,
                     sigma_mm: d.sigma_mm,

@@ -161,6 +161,53 @@ pub fn vehicles_csv(sc: &Scenario) -> String {
     out
 }
 
+/// The track-section table of a sweep folder.
+pub const SECTIONS_FILE: &str = "sections.csv";
+
+/// sections.csv of `sc`: one row per realization (a track section of one vehicle) with every
+/// value drawn for it — σ, speed, payload, cross-level ratio, Ω_c factor, rough rail (0 none,
+/// 1 or 2 the rail under that wheel) and its σ fraction, the common damping factor and each
+/// point's gain drift factor — so what the engines used can be audited row by row.
+pub fn sections_csv(sc: &Scenario) -> String {
+    use crate::jobs::SectionDraw;
+    use std::fmt::Write as _;
+    let points = sc.sweep.model.point_names();
+    let mut out = String::from("realization,vehicle,section,sigma_mm,speed_kmh,payload_kg");
+    for c in SectionDraw::COLUMNS {
+        let _ = write!(out, ",{c}");
+    }
+    if sc.sensors.gain_drift > 0.0 {
+        for p in points {
+            let _ = write!(out, ",gain_drift_{p}");
+        }
+    }
+    out.push('\n');
+    for r in 0..sc.sweep.realizations as u64 {
+        let d = crate::jobs::draw(sc, r);
+        let s = &d.section;
+        let (rail, fraction) = s
+            .rough_rail
+            .map_or((0, 0.0), |rr| (rr.rail + 1, rr.fraction));
+        let _ = write!(
+            out,
+            "{r},{},{},{},{},{},{},{},{rail},{fraction},{}",
+            d.vehicle_index,
+            s.index,
+            d.sigma_mm,
+            d.speed_kmh,
+            d.payload_kg,
+            s.cross_level_ratio,
+            s.omega_c_factor,
+            s.common_damping
+        );
+        for g in &s.gain_drift {
+            let _ = write!(out, ",{g}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// Whether `dir` holds a sweep (complete or not) of exactly this scenario, unsharded.
 pub fn is_sweep_of(dir: &Path, sc: &Scenario) -> Result<bool, SweepError> {
     let mpath = dir.join("manifest.json");
@@ -285,10 +332,25 @@ pub struct RunsFile {
     cov: Option<CovFile>,
     features: Vec<Feature>,
     manifest: Manifest,
+    /// The leading columns the rows are written in ([`layout_of`]).
+    layout: runs_csv::Layout,
     completed: u64,
     rows: u64,
     notes: Vec<String>,
     _lock: DirLock,
+}
+
+/// The runs.csv layout of a sweep: [`runs_csv::Layout::Directed`] (the direction and all eight
+/// primary dampers) for the 25-DOF model or a sweep that runs in reverse, else the fleet
+/// layout of earlier sweeps (byte for byte).
+pub fn layout_of(sc: &Scenario) -> runs_csv::Layout {
+    if sc.sweep.model == crate::model::ModelKind::Dof25
+        || sc.sweep.direction != crate::scenario::SweepDirection::Forward
+    {
+        runs_csv::Layout::Directed
+    } else {
+        runs_csv::Layout::Fleet
+    }
 }
 
 /// Opens `path` for writing at its end after cutting it to `keep` bytes.
@@ -322,7 +384,8 @@ impl RunsFile {
         let path = dir.join("runs.csv");
         let cpath = dir.join(COVARIANCE_FILE);
         let columns = manifest.columns();
-        let head = runs_csv::header(&columns);
+        let layout = layout_of(sc);
+        let head = runs_csv::header_in(layout, &columns);
         let chead = runs_csv::covariance_header(&manifest.points);
         let ours = mpath.exists();
         for input in opts.inputs {
@@ -384,13 +447,13 @@ impl RunsFile {
         let n_cols = columns.len();
         let n_points = manifest.points.len();
         let runs_key = |fields: &[&str]| -> Result<Key, runs_csv::FieldError> {
-            let r = runs_csv::parse_fields(fields, n_cols)?;
+            let r = runs_csv::parse_fields_in(layout, fields, n_cols)?;
             Ok(Key {
                 config: r.config,
                 realization: r.realization,
                 window: r.window,
                 vehicle: r.vehicle,
-                damping: Some(r.damping),
+                damping: Some(r.factors()),
                 drawn: Some(super::Drawn {
                     vehicle: r.vehicle,
                     sigma_mm: r.sigma_mm,
@@ -414,10 +477,7 @@ impl RunsFile {
                     .collect(),
             })
         };
-        let mut names: Vec<String> = runs_csv::LEADING_COLUMNS
-            .iter()
-            .map(|c| c.to_string())
-            .collect();
+        let mut names: Vec<String> = layout.columns().iter().map(|c| c.to_string()).collect();
         names.extend(columns.iter().cloned());
         let mut cnames: Vec<String> = runs_csv::COVARIANCE_KEY_COLUMNS
             .iter()
@@ -429,6 +489,7 @@ impl RunsFile {
             write_atomic(&mpath, &manifest.to_json())?;
             write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
             write_atomic(&dir.join(VEHICLES_FILE), vehicles_csv(sc).as_bytes())?;
+            write_atomic(&dir.join(SECTIONS_FILE), sections_csv(sc).as_bytes())?;
             Ok(())
         };
         let resuming = path.exists();
@@ -517,6 +578,7 @@ impl RunsFile {
             cov,
             features,
             manifest,
+            layout,
             completed,
             rows,
             notes,
@@ -622,10 +684,10 @@ impl RunsFile {
     ) -> Result<RunText, SweepError> {
         let mut text = RunText::default();
         let p = self.manifest.points.len();
-        let damping = factory.configs()[p_run.config]
-            .damping_of(p_run.realization)
-            .as_array();
-        let vehicle = &factory.vehicles()[p_run.draw.vehicle_index as usize];
+        let factors = factory.configs()[p_run.config].damping_of(p_run.realization);
+        let damping = factors.as_array();
+        let vehicle = factory.vehicles()[p_run.draw.vehicle_index as usize]
+            .drifted(&p_run.draw.section.gain_drift);
         let cov = match (&self.cov, &out.covariance) {
             (None, _) => None,
             (Some(_), Some(c)) => Some(c),
@@ -675,12 +737,14 @@ impl RunsFile {
                 vehicle: p_run.draw.vehicle_index,
                 window: w as u32,
                 damping,
+                rear: factors.rear(),
+                direction: p_run.draw.direction,
                 sigma_mm: p_run.draw.sigma_mm,
                 speed_kmh: p_run.draw.speed_kmh,
                 payload_kg: p_run.draw.payload_kg,
                 rms,
             }
-            .write_to(&mut text.runs);
+            .write_in(self.layout, &mut text.runs);
             text.rows += 1;
         }
         Ok(text)
@@ -716,7 +780,7 @@ struct Key {
     window: u32,
     vehicle: u32,
     /// runs.csv rows carry their damping and draws; covariance.csv rows do not.
-    damping: Option<[f64; 4]>,
+    damping: Option<[f64; 8]>,
     drawn: Option<super::Drawn>,
     /// The RMS at each point (covariance.csv: the square root of its diagonal).
     points_rms: Vec<f64>,
@@ -821,7 +885,7 @@ fn scan_existing(
             }
         };
         let (config, realization) = ((i / nr) as u32, i % nr);
-        let want_damping = configs[config as usize].damping_of(realization).as_array();
+        let want_damping = configs[config as usize].damping_of(realization).all();
         if (row.config, row.realization, row.window) != (config, realization, in_run as u32) {
             problem = Some((
                 line_no,

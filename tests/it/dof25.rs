@@ -25,9 +25,12 @@ fn point(v: &[(String, f64)], name: &str) -> f64 {
         .1
 }
 
-/// The study's realistic coach (secondary springs and dampers at ±1 m) plus `extra`.
+/// A realistic coach (secondary springs at ±1 m, dampers at ±1.2 m) plus `extra`.
 fn with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
-    let mut s = vec!["vehicle.secondary_lateral_base=2.0"];
+    let mut s = vec![
+        "vehicle.secondary_lateral_base=2.0",
+        "vehicle.secondary_damper_lateral_base=2.4",
+    ];
     s.extend_from_slice(extra);
     s
 }
@@ -39,6 +42,7 @@ fn identical_rails_nominal_dampers_match_the_20_dof_model() {
     for base in [
         "vehicle.secondary_lateral_base=0.0",
         "vehicle.secondary_lateral_base=2.0",
+        "vehicle.secondary_damper_lateral_base=2.4",
     ] {
         let a = rms(&[base, "run.model=\"20\""]);
         let b = rms(&[base, "run.model=\"25\""]);
@@ -125,6 +129,7 @@ fn the_turned_coach_in_reverse_sees_a_c42_fault_where_the_coach_saw_c11() {
 fn the_25_dof_matrices_are_symmetric_and_the_points_read_the_right_dofs() {
     let p = model::VehicleParams {
         secondary_lateral_base: 2.0,
+        secondary_damper_lateral_base: 2.4,
         ..Default::default()
     };
     let d = DampingFactors::from_all([0.0, 0.5, 1.0, 0.25, 0.7, 1.0, 0.0, 0.9]);
@@ -164,6 +169,7 @@ fn the_25_dof_modes_are_the_20_dof_modes_and_a_second_set_of_its_roll_modes() {
     // eig(25) + eig(15) = 2 eig(20).
     let p = model::VehicleParams {
         secondary_lateral_base: 2.0,
+        secondary_damper_lateral_base: 2.4,
         ..Default::default()
     };
     let h = DampingFactors::HEALTHY;
