@@ -51,7 +51,9 @@ pub fn baseline_history(runs: &Path) -> anyhow::Result<History> {
 pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
     let sc = sweep_scenario(runs)?;
     let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
-        if table.points.iter().any(|p| p == "B11") {
+        if table.points.iter().any(|p| p == "B42") {
+            ModelKind::Dof25
+        } else if table.points.iter().any(|p| p == "B11") {
             ModelKind::Dof20
         } else {
             ModelKind::Dof15

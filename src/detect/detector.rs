@@ -385,7 +385,7 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         .collect();
     let all: Vec<usize> = (0..table.rows.len()).collect();
     let bases = (mode == Mode::Baseline).then(|| {
-        let vehicle: Vec<u32> = table.rows.iter().map(|r| r.vehicle).collect();
+        let vehicle = super::runs::baseline_keys(&table.rows);
         let section: Vec<u64> = table.rows.iter().map(|r| r.realization).collect();
         let baseline_row = |r: usize| table.rows[r].config == 0;
         section_baselines(
@@ -443,10 +443,10 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
     // two-stage cluster-bootstrap interval (vehicles, then their track sections).
     // Runs of a loss drawn per run (their configuration's rows differ in their factors) are
     // grouped in 10 %-wide bins of loss.
-    let mut first: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    let mut first: BTreeMap<u32, [f64; 8]> = BTreeMap::new();
     let mut drawn = std::collections::BTreeSet::new();
     for row in &table.rows {
-        if *first.entry(row.config).or_insert(row.damping) != row.damping {
+        if *first.entry(row.config).or_insert(row.factors()) != row.factors() {
             drawn.insert(row.config);
         }
     }
@@ -455,13 +455,13 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         if rows[r].is_none() {
             continue;
         }
-        let label = match ConfigKind::classify(&row.damping) {
+        let label = match ConfigKind::classify(&row.factors()) {
             ConfigKind::Healthy => "healthy".to_string(),
             ConfigKind::Single { damper, reduction } if drawn.contains(&row.config) => {
                 let bin = ((reduction * 10.0).floor() / 10.0).min(0.9);
                 format!("{damper} drawn {bin:.1}-{:.1}", bin + 0.1)
             }
-            _ => super::config_label(&row.damping),
+            _ => super::config_label(&row.factors()),
         };
         groups.entry(label).or_default().push(r);
     }

@@ -331,6 +331,8 @@ mod tests {
                         vehicle: (real % 24) as u32,
                         window,
                         damping: [1.0 - r, 1.0, 1.0, 1.0],
+                        rear: [1.0; 4],
+                        direction: crate::model::Direction::Forward,
                         sigma_mm: 1.5,
                         speed_kmh: 137.0,
                         payload_kg: 0.0,

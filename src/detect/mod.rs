@@ -127,7 +127,10 @@ fn check_table(table: &RunTable) -> Result<(), DetectError> {
             field: field.to_string(),
             value,
         };
-        for (name, &d) in crate::model::DampingFactors::NAMES.iter().zip(&row.damping) {
+        for (name, d) in crate::model::DampingFactors::ALL_NAMES
+            .iter()
+            .zip(row.factors())
+        {
             if !(0.0..=1.0).contains(&d) {
                 return Err(bad(name, d));
             }
@@ -154,19 +157,19 @@ struct Groups {
 }
 
 fn group(table: &RunTable) -> Result<Groups, DetectError> {
-    let mut damping_of: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+    let mut damping_of: BTreeMap<u32, [f64; 8]> = BTreeMap::new();
     let mut rows_of: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
     let mut drawn: Vec<u32> = Vec::new();
     for (i, row) in table.rows.iter().enumerate() {
-        let d = damping_of.entry(row.config).or_insert(row.damping);
-        if *d != row.damping {
+        let d = damping_of.entry(row.config).or_insert(row.factors());
+        if *d != row.factors() {
             // A reduction drawn per run (one damper, its own amount each run) is not a level:
             // the held-out analysis reads it row by row, the per-configuration tables skip it.
-            let one_damper = |x: &[f64; 4]| match ConfigKind::classify(x) {
+            let one_damper = |x: &[f64; 8]| match ConfigKind::classify(x) {
                 ConfigKind::Single { damper, .. } => Some(damper),
                 _ => None,
             };
-            if one_damper(d).is_none() || one_damper(d) != one_damper(&row.damping) {
+            if one_damper(d).is_none() || one_damper(d) != one_damper(&row.factors()) {
                 return Err(DetectError::ConfigMismatch { config: row.config });
             }
             if !drawn.contains(&row.config) {
@@ -188,7 +191,7 @@ fn group(table: &RunTable) -> Result<Groups, DetectError> {
         }
         configs.push(ConfigSummary {
             config,
-            damping: *damping,
+            damping: [damping[0], damping[1], damping[2], damping[3]],
             kind,
             label: config_label(damping),
             n_rows: rows.len(),

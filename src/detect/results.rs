@@ -108,7 +108,8 @@ impl DetectOptions {
 pub struct ConfigSummary {
     /// Configuration id from the table.
     pub config: u32,
-    /// Damping factors c11, c12, c21, c22 (1 = healthy).
+    /// Damping factors c11, c12, c21, c22 (1 = healthy; a rear-bogie fault of the 25-DOF model
+    /// is in `kind` and `label`).
     pub damping: [f64; 4],
     /// Healthy, single-damper fault or multi.
     pub kind: ConfigKind,

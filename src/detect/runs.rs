@@ -38,10 +38,12 @@ pub enum ConfigKind {
 }
 
 impl ConfigKind {
-    /// Classify four damping factors (c11, c12, c21, c22).
-    pub fn classify(damping: &[f64; 4]) -> ConfigKind {
-        let reduced: Vec<Damper> = Damper::ALL
+    /// Classify damping factors: c11, c12, c21, c22 and, where given, c31, c32, c41, c42
+    /// ([`crate::runs_csv::RunRow::factors`]).
+    pub fn classify(damping: &[f64]) -> ConfigKind {
+        let reduced: Vec<Damper> = Damper::EVERY
             .into_iter()
+            .take(damping.len())
             .filter(|d| damping[d.index()] < 1.0)
             .collect();
         match reduced.as_slice() {
@@ -92,9 +94,10 @@ fn fmt_factor(f: f64) -> String {
 }
 
 /// Label of a configuration: `healthy`, `c11=0.50`, or `multi:c11=0.50,c22=0.75`.
-pub fn config_label(damping: &[f64; 4]) -> String {
-    let parts: Vec<String> = Damper::ALL
+pub fn config_label(damping: &[f64]) -> String {
+    let parts: Vec<String> = Damper::EVERY
         .into_iter()
+        .take(damping.len())
         .filter(|d| damping[d.index()] < 1.0)
         .map(|d| format!("{}={}", d.name(), fmt_factor(damping[d.index()])))
         .collect();
@@ -103,6 +106,28 @@ pub fn config_label(damping: &[f64; 4]) -> String {
         1 => parts[0].clone(),
         _ => format!("multi:{}", parts.join(",")),
     }
+}
+
+/// Whom each row's per-vehicle baseline is drawn from: its vehicle, and where the table runs
+/// both ways its vehicle in its own direction of travel (2·vehicle + 1 in reverse), so a
+/// reversed section is never compared with the forward baseline (reversing the coach moves
+/// ln(B11/B21) by several times a fault's signature).
+pub fn baseline_keys(rows: &[RunRow]) -> Vec<u32> {
+    let both = rows
+        .iter()
+        .any(|r| r.direction == crate::model::Direction::Reverse)
+        && rows
+            .iter()
+            .any(|r| r.direction == crate::model::Direction::Forward);
+    rows.iter()
+        .map(|r| {
+            if both {
+                2 * r.vehicle + u32::from(r.direction == crate::model::Direction::Reverse)
+            } else {
+                r.vehicle
+            }
+        })
+        .collect()
 }
 
 /// Read and validate a `runs.csv` file (see the module docs for the format).
@@ -196,7 +221,7 @@ impl RunTable {
         let healthy = self
             .rows
             .iter()
-            .filter(|r| ConfigKind::classify(&r.damping) == ConfigKind::Healthy)
+            .filter(|r| ConfigKind::classify(&r.factors()) == ConfigKind::Healthy)
             .count();
         let (what, fix) = match (healthy, self.rows.len() - healthy) {
             (0, _) => ("no healthy rows (config 0)", "the sweep always has them"),
@@ -308,8 +333,8 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
     let ncols = names.len();
     let mut rows = Vec::new();
     let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
-    let mut config_damping: HashMap<u32, ([f64; 4], u64)> = HashMap::new();
-    let mut run_damping: HashMap<(u32, u64), ([f64; 4], u64)> = HashMap::new();
+    let mut config_damping: HashMap<u32, ([f64; 8], u64)> = HashMap::new();
+    let mut run_damping: HashMap<(u32, u64), ([f64; 8], u64)> = HashMap::new();
     while let Some(line) = next(&mut record)? {
         if record.len() != ncols {
             return Err(DetectError::FieldCount {
@@ -374,7 +399,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
             },
         )?;
         let (config, realization, window, damping) =
-            (row.config, row.realization, row.window, row.damping);
+            (row.config, row.realization, row.window, row.factors());
         if let Some(&first_line) = seen.get(&(config, realization, window)) {
             return Err(DetectError::DuplicateRow {
                 path: p(),

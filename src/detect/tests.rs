@@ -11,6 +11,8 @@ fn row(config: u32, realization: u64, damping: [f64; 4], rms: Vec<f64>) -> RunRo
         vehicle: 0,
         window: 0,
         damping,
+        rear: [1.0; 4],
+        direction: crate::model::Direction::Forward,
         sigma_mm: 1.4,
         speed_kmh: 137.0,
         payload_kg: 0.0,

@@ -283,18 +283,21 @@ impl DampingFactors {
     pub fn is_healthy(&self) -> bool {
         self.all().iter().all(|&c| c == 1.0)
     }
-    /// Index (0..4) of a damper name such as `c21`.
+    /// Index (0..4) of a front-bogie damper name such as `c21`.
     pub fn index_of(name: &str) -> Option<usize> {
-        Damper::from_name(name).map(Damper::index)
+        Damper::from_name(name)
+            .map(Damper::index)
+            .filter(|&i| i < 4)
     }
     /// The factor of damper `d`.
     pub fn get(&self, d: Damper) -> f64 {
-        self.as_array()[d.index()]
+        self.all()[d.index()]
     }
 }
 
-/// One of the four primary dampers of the front bogie, `cjk`: wheel k of wheelset j. The one
-/// vocabulary of dampers: scenario keys, `--damping`, runs.csv columns and reports use its names.
+/// One of the primary dampers, `cjk`: wheel k of wheelset j (the front bogie's four, then the
+/// rear bogie's, which only the 25-DOF model can fail). The one vocabulary of dampers: scenario
+/// keys, `--damping`, runs.csv columns and reports use its names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
 pub enum Damper {
     /// Wheel 1 (left) of wheelset 1.
@@ -305,25 +308,45 @@ pub enum Damper {
     C21,
     /// Wheel 2 (right) of wheelset 2.
     C22,
+    /// Wheel 1 (left) of wheelset 3 (the rear bogie's leading wheelset).
+    C31,
+    /// Wheel 2 (right) of wheelset 3.
+    C32,
+    /// Wheel 1 (left) of wheelset 4.
+    C41,
+    /// Wheel 2 (right) of wheelset 4.
+    C42,
 }
 
 impl Damper {
-    /// All dampers in [`DampingFactors::as_array`] order.
+    /// The front bogie's dampers in [`DampingFactors::as_array`] order (the paper's four).
     pub const ALL: [Damper; 4] = [Damper::C11, Damper::C12, Damper::C21, Damper::C22];
+    /// Every primary damper in [`DampingFactors::all`] order.
+    pub const EVERY: [Damper; 8] = [
+        Damper::C11,
+        Damper::C12,
+        Damper::C21,
+        Damper::C22,
+        Damper::C31,
+        Damper::C32,
+        Damper::C41,
+        Damper::C42,
+    ];
 
-    /// Position in [`DampingFactors::as_array`].
+    /// Position in [`DampingFactors::all`] (and, for the front four, in
+    /// [`DampingFactors::as_array`]).
     pub fn index(self) -> usize {
         self as usize
     }
 
-    /// Name: `c11`, `c12`, `c21`, `c22`.
+    /// Name: `c11` … `c42`.
     pub fn name(self) -> &'static str {
-        DampingFactors::NAMES[self.index()]
+        DampingFactors::ALL_NAMES[self.index()]
     }
 
     /// The damper called `name`, if any.
     pub fn from_name(name: &str) -> Option<Damper> {
-        Damper::ALL.into_iter().find(|d| d.name() == name)
+        Damper::EVERY.into_iter().find(|d| d.name() == name)
     }
 }
 

@@ -24,6 +24,21 @@ fn iv(x: &Interval) -> [String; 3] {
     [num(x.value), num(x.lo), num(x.hi)]
 }
 
+/// The dampers of the tables: the front bogie's four, then any rear-bogie damper (25-DOF) that
+/// some set has a detector for.
+fn dampers(e: &Exploration) -> Vec<crate::model::Damper> {
+    let rear = crate::model::Damper::EVERY[4..]
+        .iter()
+        .copied()
+        .filter(|d| {
+            e.sets
+                .iter()
+                .flat_map(|s| &s.modes)
+                .any(|m| m.min_loss.iter().any(|x| x.0 == *d))
+        });
+    crate::model::Damper::ALL.into_iter().chain(rear).collect()
+}
+
 fn names(e: &Exploration, s: &SetResult) -> String {
     let v: Vec<&str> = s.sensors.iter().map(|&i| e.sensors[i].as_str()).collect();
     v.join(" ")
@@ -44,7 +59,8 @@ pub fn sensor_sets_csv(e: &Exploration) -> String {
         "reference".into(),
         "mode".into(),
     ];
-    for d in crate::model::Damper::ALL {
+    let dampers = dampers(e);
+    for &d in &dampers {
         head.push(format!("{d}_feature"));
         for s in ["", "_lo", "_hi"] {
             head.push(format!("{d}_min_loss{s}"));
@@ -74,7 +90,7 @@ pub fn sensor_sets_csv(e: &Exploration) -> String {
                 (e.reference == Some(i)).to_string(),
                 m.mode.key().to_string(),
             ];
-            for d in crate::model::Damper::ALL {
+            for &d in &dampers {
                 match m.min_loss.iter().find(|x| x.0 == d) {
                     Some((_, f, l)) => {
                         row.push(f.clone());
@@ -189,9 +205,12 @@ pub fn section(md: &mut String, e: &Exploration) {
         e.selection_mode.label(),
         100.0 * e.options.pd_target
     );
+    let dampers = dampers(e);
+    let cols: String = dampers.iter().map(|d| format!(" {d} |")).collect();
+    let seps = "---|".repeat(dampers.len());
     let _ = writeln!(
         md,
-        "| set | sensors | c11 | c12 | c21 | c22 | dampers reached | mean over those | monitor Pfa | isolation |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| set | sensors |{cols} dampers reached | mean over those | monitor Pfa | isolation |\n|---|---|{seps}---|---|---|---|"
     );
     let mut rows: Vec<(String, usize)> = e
         .best
@@ -208,7 +227,7 @@ pub fn section(md: &mut String, e: &Exploration) {
             continue;
         };
         let mut line = format!("| {label} | {} |", names(e, s));
-        for d in crate::model::Damper::ALL {
+        for &d in &dampers {
             match m.min_loss.iter().find(|x| x.0 == d) {
                 Some((_, f, l)) => {
                     let _ = write!(line, " {} ({f}) |", loss(l));

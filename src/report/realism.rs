@@ -63,7 +63,7 @@ pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenari
     let healthy: Vec<&detect::RunRow> = table
         .rows
         .iter()
-        .filter(|r| r.damping == [1.0; 4])
+        .filter(|r| r.factors() == [1.0; 8])
         .collect();
     let names = ["B11", "B21", "Bw11", "Bw21"];
     let col = |n: &str| table.points.iter().position(|p| p == n);

@@ -142,7 +142,7 @@ pub(super) fn levels(res: &DetectResults, d: Damper) -> Vec<(f64, u32)> {
 }
 
 pub(super) fn dampers(res: &DetectResults) -> Vec<Damper> {
-    Damper::ALL
+    Damper::EVERY
         .into_iter()
         .filter(|d| !levels(res, *d).is_empty())
         .collect()

@@ -154,15 +154,13 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     }
     let columns = first.manifest.columns();
     let points = &first.manifest.points;
-    let head = runs_csv::header(&columns);
-    let mut names: Vec<String> = runs_csv::LEADING_COLUMNS
-        .iter()
-        .map(|c| c.to_string())
-        .collect();
+    let layout = super::store::layout_of(&sc);
+    let head = runs_csv::header_in(layout, &columns);
+    let mut names: Vec<String> = layout.columns().iter().map(|c| c.to_string()).collect();
     names.extend(columns.iter().cloned());
     let n_points = points.len();
     let runs_key = |f: &[&str]| {
-        runs_csv::parse_fields(f, columns.len()).map(|r| RowKey {
+        runs_csv::parse_fields_in(layout, f, columns.len()).map(|r| RowKey {
             config: r.config,
             realization: r.realization,
             window: r.window,

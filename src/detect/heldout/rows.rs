@@ -42,6 +42,9 @@ pub(super) struct Prep {
     pub x: Vec<f64>,
     pub role: Vec<Role>,
     pub vehicle: Vec<u32>,
+    /// Whose healthy rows a row's baseline averages (`detect::runs::baseline_keys`:
+    /// its vehicle, in its own direction where the table runs both ways).
+    pub baseline_key: Vec<u32>,
     pub realization: Vec<u64>,
     pub window: Vec<u32>,
     /// The dampers with a single-damper fault in the table, in damper order.
@@ -61,17 +64,17 @@ impl Prep {
         let kinds: Vec<ConfigKind> = table
             .rows
             .iter()
-            .map(|r| ConfigKind::classify(&r.damping))
+            .map(|r| ConfigKind::classify(&r.factors()))
             .collect();
         // A configuration whose rows differ in their factors drew its reduction per run.
-        let mut first: BTreeMap<u32, [f64; 4]> = BTreeMap::new();
+        let mut first: BTreeMap<u32, [f64; 8]> = BTreeMap::new();
         let mut drawn = BTreeSet::new();
         for r in &table.rows {
-            if *first.entry(r.config).or_insert(r.damping) != r.damping {
+            if *first.entry(r.config).or_insert(r.factors()) != r.factors() {
                 drawn.insert(r.config);
             }
         }
-        let dampers: Vec<Damper> = Damper::ALL
+        let dampers: Vec<Damper> = Damper::EVERY
             .into_iter()
             .filter(|d| kinds.iter().any(|k| k.damper() == Some(*d)))
             .collect();
@@ -145,6 +148,7 @@ impl Prep {
             x,
             role,
             vehicle: table.rows.iter().map(|r| r.vehicle).collect(),
+            baseline_key: crate::detect::runs::baseline_keys(&table.rows),
             realization: table.rows.iter().map(|r| r.realization).collect(),
             window: table.rows.iter().map(|r| r.window).collect(),
             dampers,
@@ -268,7 +272,7 @@ impl View {
                 &prep.x,
                 p,
                 &ids,
-                &prep.vehicle,
+                &prep.baseline_key,
                 &prep.realization,
                 &healthy,
                 history,

@@ -22,6 +22,8 @@ fn row(
         vehicle,
         window,
         damping,
+        rear: [1.0; 4],
+        direction: crate::model::Direction::Forward,
         sigma_mm: 1.5,
         speed_kmh: 137.0,
         payload_kg: 0.0,
