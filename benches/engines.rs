@@ -36,13 +36,8 @@ fn jobs(inputs: Inputs, own_systems: bool) -> Vec<RunJob> {
     };
     let shared = system(0);
     let spec = TrackSpec {
-        sigma_mm: 1.7,
-        sigma_band_m: [3.0, 25.0],
-        wavelength_m: [3.0, 120.0],
-        components: 300,
-        ramp_m: 50.0,
-        jitter: false,
         cross_level_ratio: if inputs == Inputs::PerWheel { 0.3 } else { 0.0 },
+        ..TrackSpec::paper(1.7)
     };
     let grid = TimeGrid::new(&GridSpec {
         length_m: 2000.0,

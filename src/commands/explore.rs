@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::detect::explore::{explore, Column, Exploration, ExploreOptions};
-use crate::detect::RunTable;
+use crate::detect::{History, RunTable};
 use crate::files::{write_atomic, OutputSet};
 use crate::model::ModelKind;
 use crate::report::explore::{pareto_svg, section, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
@@ -15,27 +15,41 @@ pub const FILES: [&str; 3] = [SENSOR_SETS_CSV, PARETO_SVG, "explore.md"];
 /// The paper's four sensors (one side of the front bogie).
 pub const PAPER_SENSORS: [&str; 4] = ["B11", "B21", "Bw11", "Bw21"];
 
+/// The scenario of the sweep whose `runs` these are (its scenario.toml beside them), if any
+/// (measured rows have none).
+pub fn sweep_scenario(runs: &Path) -> anyhow::Result<Option<Scenario>> {
+    let sc_path = runs.with_file_name("scenario.toml");
+    if !sc_path.is_file() {
+        return Ok(None);
+    }
+    let bytes = crate::files::read_capped(
+        &sc_path,
+        crate::files::MAX_SCENARIO_BYTES,
+        "the scenario.toml beside runs.csv",
+    )?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", sc_path.display()))?;
+    Ok(Some(Scenario::from_toml(
+        &text,
+        &sc_path.display().to_string(),
+        &[],
+    )?))
+}
+
+/// The per-vehicle baseline's history for `runs`: earlier sections only where the sweep's
+/// sensors or dampers drift between sections, else every other section (measured rows too).
+pub fn baseline_history(runs: &Path) -> anyhow::Result<History> {
+    Ok(match sweep_scenario(runs)? {
+        Some(sc) if sc.drifts() => History::EarlierSections,
+        _ => History::OtherSections,
+    })
+}
+
 /// The table's sensors (its columns that are model points) and named features (the columns the
 /// sweep's scenario, next to `runs`, or the model's built-in features define), with the sensors
 /// each needs. A column that is neither is a sensor of its own (measured data).
 pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
-    let sc_path = runs.with_file_name("scenario.toml");
-    let sc = if sc_path.is_file() {
-        let bytes = crate::files::read_capped(
-            &sc_path,
-            crate::files::MAX_SCENARIO_BYTES,
-            "the scenario.toml beside runs.csv",
-        )?;
-        let text = String::from_utf8(bytes)
-            .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", sc_path.display()))?;
-        Some(Scenario::from_toml(
-            &text,
-            &sc_path.display().to_string(),
-            &[],
-        )?)
-    } else {
-        None
-    };
+    let sc = sweep_scenario(runs)?;
     let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
         if table.points.iter().any(|p| p == "B11") {
             ModelKind::Dof20
@@ -137,6 +151,7 @@ pub fn run(
     let opts = ExploreOptions {
         max_sensors,
         replicates,
+        history: baseline_history(runs)?,
         ..ExploreOptions::default()
     };
     let n_sets = {

@@ -34,7 +34,8 @@ pub fn analyse(
     }
     let full = detect::read_runs(runs)?;
     full.require_healthy_and_faulty(runs)?;
-    let (table, res) = detect::analyze_paper_points(&full, targets)?;
+    let history = super::explore::baseline_history(runs)?;
+    let (table, res) = detect::analyze_paper_points(&full, targets, history)?;
     let mut inputs = vec![runs];
     inputs.extend_from_slice(other_inputs);
     let set = OutputSet::begin(out, kind, &inputs, keep)?;

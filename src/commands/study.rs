@@ -73,7 +73,7 @@ pub fn run(
         }
         let s = study_sweep(&isc, &out.join(IDEAL_SWEEP), b, resume, quiet, inputs, own)?;
         let table = crate::detect::read_runs(&s.runs_csv)?;
-        let (_, res) = crate::detect::analyze_paper_points(&table, targets)?;
+        let (_, res) = crate::detect::analyze_paper_points(&table, targets, isc.drifts().into())?;
         Some(IdealRun {
             results: res,
             runs: s.runs,
@@ -87,6 +87,7 @@ pub fn run(
         max_sensors: STUDY_MAX_SENSORS,
         replicates: STUDY_EXPLORE_REPLICATES,
         pfa: targets.pfa,
+        history: sc.drifts().into(),
         ..Default::default()
     };
     let exploration = match super::explore::exploration(&table, &summary.runs_csv, &opts) {

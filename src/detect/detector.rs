@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use super::calibrate::{calibrated_threshold, t_quantile, Components};
 use super::features::ln_rms;
 use super::heldout::{resample, section_baselines};
-use super::{ConfigKind, DetectError, HeldOut, Interval, Mode, RunTable, ScoreDef};
+use super::{ConfigKind, DetectError, HeldOut, History, Interval, Mode, RunTable, ScoreDef};
 
 /// The `format` tag of detector.json.
 pub const FORMAT: &str = "railfault-detector";
@@ -134,6 +134,10 @@ pub struct DetectorFile {
     pub confidence: f64,
     /// How it was trained: unit, units, healthy samples.
     pub trained_on: String,
+    /// Which of a vehicle's sections the per-vehicle baseline averages (absent in older files:
+    /// every other section).
+    #[serde(default)]
+    pub history: History,
     pub modes: Vec<ModeDetector>,
 }
 
@@ -151,6 +155,7 @@ impl DetectorFile {
                 "{} training {}s ({} healthy samples); held-out figures on {} others",
                 h.units_train, h.unit, h.healthy_train, h.units_test
             ),
+            history: h.options.history,
             modes: h
                 .modes
                 .iter()
@@ -158,10 +163,18 @@ impl DetectorFile {
                     mode: m.mode,
                     baseline_rule: match m.mode {
                         Mode::Fleet => "none".into(),
-                        Mode::Baseline => "subtract the mean ln RMS of the same vehicle's \
-                                           config-0 (healthy baseline) rows on other track \
-                                           sections"
-                            .into(),
+                        Mode::Baseline => match h.options.history {
+                            History::OtherSections => {
+                                "subtract the mean ln RMS of the same vehicle's config-0 \
+                                 (healthy baseline) rows on other track sections"
+                            }
+                            History::EarlierSections => {
+                                "subtract the mean ln RMS of the same vehicle's config-0 \
+                                 (healthy baseline) rows on earlier track sections (lower \
+                                 realization index)"
+                            }
+                        }
+                        .into(),
                     },
                     calibration_rule: m.mode.rule().into(),
                     detectors: m
@@ -375,7 +388,15 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         let vehicle: Vec<u32> = table.rows.iter().map(|r| r.vehicle).collect();
         let section: Vec<u64> = table.rows.iter().map(|r| r.realization).collect();
         let baseline_row = |r: usize| table.rows[r].config == 0;
-        section_baselines(&x, np, &all, &vehicle, &section, &baseline_row)
+        section_baselines(
+            &x,
+            np,
+            &all,
+            &vehicle,
+            &section,
+            &baseline_row,
+            file.history,
+        )
     });
     let bound = mode.bound();
     let mut memo: BTreeMap<(usize, usize, bool), f64> = BTreeMap::new();

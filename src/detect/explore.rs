@@ -18,7 +18,7 @@
 use serde::Serialize;
 
 use super::heldout::training_table;
-use super::{held_out, Damper, HeldOutOptions, Interval, Mode, RunTable};
+use super::{held_out, Damper, HeldOutOptions, History, Interval, Mode, RunTable};
 
 /// How sets are ranked, in words (the report quotes it).
 pub const RANKING: &str = "dampers reached (more first), then the mean smallest detectable loss \
@@ -42,6 +42,8 @@ pub struct ExploreOptions {
     pub replicates: usize,
     pub pfa: f64,
     pub pd_target: f64,
+    /// Which sections a per-vehicle baseline may use.
+    pub history: History,
 }
 
 impl Default for ExploreOptions {
@@ -51,6 +53,7 @@ impl Default for ExploreOptions {
             replicates: 100,
             pfa: 0.05,
             pd_target: 0.9,
+            history: History::OtherSections,
         }
     }
 }
@@ -173,6 +176,7 @@ pub fn explore(
                 set_discriminant: true,
                 feature_table: false,
                 decisions: false,
+                history: opts.history,
             },
         )
     };

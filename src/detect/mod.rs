@@ -86,9 +86,10 @@ pub use error::DetectError;
 use features::{best2, evaluate, ln_rms, plain_features};
 pub use heldout::{
     held_out, AggregateDamper, AggregationResult, DetectorResult, FeatureScore, HeldOut,
-    HeldOutOptions, HistoryResult, Interval, IsolationLevel, LevelResult, Mode, ModeResult,
-    AGGREGATE_WINDOWS, HISTORY_SECTIONS,
+    HeldOutOptions, History, HistoryResult, Interval, IsolationLevel, LevelResult, Mode,
+    ModeResult, AGGREGATE_WINDOWS, HISTORY_SECTIONS,
 };
+pub use heldout::{section_baselines, Baseline};
 pub use isolation::{IsoClass, IsolationResult, ReductionIsolation};
 pub use output::{write_outputs, OUTPUT_FILES};
 use paper_rule::paper_rule;
@@ -286,6 +287,7 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
             set_discriminant: false,
             feature_table: true,
             decisions: true,
+            history: opts.history,
         },
     );
     if heldout.is_none() {
@@ -334,6 +336,7 @@ pub fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
 pub fn analyze_paper_points(
     full: &RunTable,
     targets: &Targets,
+    history: History,
 ) -> Result<(RunTable, DetectResults), DetectError> {
     let names: Vec<&str> = crate::paper::POINTS
         .iter()
@@ -348,6 +351,7 @@ pub fn analyze_paper_points(
             .collect(),
         sensitivity_pfa: targets.pfa,
         windows_per_day: targets.windows_per_day,
+        history,
         ..DetectOptions::default()
     };
     let res = analyze(&table, &opts)?;

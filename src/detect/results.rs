@@ -21,6 +21,8 @@ pub struct DetectOptions {
     pub bootstrap_replicates: usize,
     /// Usable windows a vehicle records per day (the duty of the per-year rates).
     pub windows_per_day: f64,
+    /// Which sections a per-vehicle baseline may use.
+    pub history: super::History,
 }
 
 /// What a user targets: the false-alarm rate (a fraction) and the duty of the per-year rates.
@@ -68,6 +70,7 @@ impl Default for DetectOptions {
             paper_limits: Vec::new(),
             bootstrap_replicates: 200,
             windows_per_day: 24.0,
+            history: super::History::OtherSections,
         }
     }
 }

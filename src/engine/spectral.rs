@@ -120,6 +120,29 @@ pub fn stationary_mean_square(
     ms
 }
 
+/// Exact stationary mean square ((m/s²)²) of an extra process e on rail `rail` alone (0 = under
+/// wheel 1, s = −1; 1 = under wheel 2, s = +1), with lines (wavenumbers, amplitudes): e enters as
+/// η + e/2 and h + s e/2, so its phasor per line is (G_η + s G_h)/2 (G_h = 0 for a system
+/// without cross-level inputs, which sees e/2 on the centreline as the time-domain engines do).
+pub fn rough_rail_mean_square(
+    ss: &StateSpace,
+    rail: usize,
+    lines: (&[f64], &[f64]),
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+) -> Vec<f64> {
+    let mut ms = vec![0.0; ss.n_outputs()];
+    let s = if rail == 0 { -1.0 } else { 1.0 };
+    let centre = line_gains(ss, lines.0, speed_mps, delays_m);
+    let cross = cross_level_gains(ss, lines.0, speed_mps, delays_m);
+    for ((g, h), u) in centre.iter().zip(&cross).zip(lines.1) {
+        for (p, v) in ms.iter_mut().enumerate() {
+            *v += 0.5 * u * u * (0.5 * (g[p] + h[p] * s)).norm_sqr();
+        }
+    }
+    ms
+}
+
 /// Exact stationary covariance E[y_i y_j] of every pair of points i ≤ j ((m/s²)², packed as
 /// [`super::pair_index`]): Σ_k U_k² Re(g_ik conj(g_jk)) / 2 over the centreline lines plus, if
 /// given, the cross-level lines — what the Monte Carlo mean of the window covariance converges

@@ -66,6 +66,29 @@ pub fn vehicle(sc: &Scenario, v: u32, n_points: usize) -> Vehicle {
     }
 }
 
+/// The factor on each of vehicle `v`'s sensor gains at its section `section` (0 = its first):
+/// exp of a random walk of `sensors.gain_drift`-SD normal steps, one per section after the
+/// first, each point its own, from (seed, vehicle, [`Stream::Drift`], point, step).
+pub fn gain_drift(sc: &Scenario, v: u32, section: u64, n_points: usize) -> Vec<f64> {
+    let sd = sc.sensors.gain_drift;
+    let seed = sc.sweep.seed;
+    (0..n_points as u64)
+        .map(|p| {
+            let walk: f64 = (1..=section)
+                .map(|i| {
+                    let k = (p << 40) | (2 * i);
+                    let (u1, u2) = (
+                        track::uniform(seed, u64::from(v), Stream::Drift, k),
+                        track::uniform(seed, u64::from(v), Stream::Drift, k + 1),
+                    );
+                    (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+                })
+                .sum();
+            (sd * walk).exp()
+        })
+        .collect()
+}
+
 /// The payload (kg) of realization `r`.
 pub fn payload_kg(sc: &Scenario, r: u64) -> f64 {
     sample(&sc.fleet.payload_kg, sc.sweep.seed, r, Stream::Payload, 0).max(0.0)
@@ -98,6 +121,18 @@ impl Vehicle {
     pub fn damping(&self, fault: &DampingFactors) -> DampingFactors {
         let f = fault.as_array();
         DampingFactors::from_array(std::array::from_fn(|k| f[k] * self.front_damping[k]))
+    }
+
+    /// This vehicle with its gains scaled by a section's drift factors (none: unchanged).
+    pub fn drifted(&self, drift: &[f64]) -> std::borrow::Cow<'_, Vehicle> {
+        if drift.is_empty() {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut v = self.clone();
+        for (g, d) in v.gain.iter_mut().zip(drift) {
+            *g *= d;
+        }
+        std::borrow::Cow::Owned(v)
     }
 
     /// A window's measured mean square at point `p` from the true one: g²·ms + n².

@@ -18,7 +18,9 @@ use crate::model::{self, modes::spectral_radius, ModelKind, StateSpace};
 use crate::scenario::Scenario;
 use crate::track;
 
-pub use plan::{configurations, draw, Config, Draw, PlannedRun, SweepJobs};
+pub use plan::{
+    configurations, draw, section_draw, Config, Draw, PlannedRun, SectionDraw, SweepJobs,
+};
 
 /// The time grid of one run of `sc` at `speed_mps` for a vehicle with wheelset `delays_m`,
 /// cut into windows of `window_s` (0: one window over the whole evaluation interval).
@@ -133,16 +135,46 @@ pub fn run_jobs(
 /// Exact stationary RMS of the `[run]` configuration (m/s²), in point order.
 pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
     let spec = sc.track_spec(sc.sigma_mm());
-    let l = track::lines(&spec);
-    let h = track::cross_lines(&spec);
-    engine::spectral::stationary_mean_square(
+    spectral_mean_square(
         ss,
-        (&l.omega_rad_m, &l.amp_m),
-        h.as_ref().map(|h| (&h.omega_rad_m[..], &h.amp_m[..])),
+        &spec,
         sc.run.speed_kmh / 3.6,
         &sc.vehicle.wheelset_delays_m(),
     )
     .into_iter()
     .map(f64::sqrt)
     .collect()
+}
+
+/// Exact stationary mean square of every point ((m/s²)²) on the track of `spec`: the
+/// centreline, the cross-level and a rough rail's extra process, each at its nominal lines —
+/// the expectation of a window's mean square over phases (and Rayleigh amplitudes).
+pub fn spectral_mean_square(
+    ss: &StateSpace,
+    spec: &track::TrackSpec,
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+) -> Vec<f64> {
+    let l = track::lines(spec);
+    let h = track::cross_lines(spec);
+    let mut ms = engine::spectral::stationary_mean_square(
+        ss,
+        (&l.omega_rad_m, &l.amp_m),
+        h.as_ref().map(|h| (&h.omega_rad_m[..], &h.amp_m[..])),
+        speed_mps,
+        delays_m,
+    );
+    if let Some((rail, e)) = track::rough_rail_lines(spec) {
+        let extra = engine::spectral::rough_rail_mean_square(
+            ss,
+            rail,
+            (&e.omega_rad_m, &e.amp_m),
+            speed_mps,
+            delays_m,
+        );
+        for (m, x) in ms.iter_mut().zip(extra) {
+            *m += x;
+        }
+    }
+    ms
 }

@@ -120,8 +120,71 @@ pub struct Draw {
     pub vehicle_index: u32,
     /// Its payload (kg).
     pub payload_kg: f64,
-    /// The vehicle's parameters (tolerances, payload and `sweep.spread` applied).
+    /// The vehicle's parameters (tolerances, payload, `sweep.spread` and the section's common
+    /// damping factor applied).
     pub vehicle: VehicleParams,
+    /// The track section's own draws.
+    pub section: SectionDraw,
+}
+
+/// The draws of one track section (realization r: section r div V of vehicle r mod V).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SectionDraw {
+    /// Which of its vehicle's sections this is, in time order.
+    pub index: u64,
+    pub cross_level_ratio: f64,
+    pub omega_c_factor: f64,
+    pub rough_rail: Option<track::RoughRail>,
+    /// Factor on every damper of the vehicle.
+    pub common_damping: f64,
+    /// Factor on each point's sensor gain from its drift since the vehicle's first section
+    /// (empty without drift).
+    pub gain_drift: Vec<f64>,
+}
+
+impl SectionDraw {
+    /// The columns of sections.csv after realization, vehicle, section.
+    pub const COLUMNS: [&'static str; 5] = [
+        "cross_level_ratio",
+        "omega_c_factor",
+        "rough_rail",
+        "rough_rail_fraction",
+        "common_damping",
+    ];
+}
+
+/// The section draws of realization `r`, from (seed, r, [`Stream::Section`]).
+pub fn section_draw(sc: &Scenario, r: u64) -> SectionDraw {
+    let s = &sc.sweep;
+    let u = |i| track::uniform(s.seed, r, Stream::Section, i);
+    let cross_level_ratio = s
+        .cross_level_ratio
+        .as_ref()
+        .map_or(sc.track.cross_level_ratio, |d| {
+            d.sample(u(0), u(1)).clamp(0.0, 2.0)
+        });
+    let (lo, hi) = crate::scenario::OMEGA_C_FACTOR;
+    let omega_c_factor = s.omega_c_factor.sample(u(2), u(3)).clamp(lo, hi);
+    let fraction = s.rough_rail.sample(u(4), u(5)).clamp(0.0, 1.0);
+    let rough_rail = (fraction > 0.0).then(|| track::RoughRail {
+        rail: usize::from(u(6) >= 0.5),
+        fraction,
+    });
+    let index = r / sc.fleet.vehicles as u64;
+    let gain_drift = if sc.sensors.gain_drift > 0.0 {
+        let points = sc.sweep.model.point_names().len();
+        fleet::gain_drift(sc, fleet::vehicle_of(sc, r), index, points)
+    } else {
+        Vec::new()
+    };
+    SectionDraw {
+        index,
+        cross_level_ratio,
+        omega_c_factor,
+        rough_rail,
+        common_damping: s.common_damping.sample(u(7), u(8)).clamp(1e-3, 3.0),
+        gain_drift,
+    }
 }
 
 /// The draws of realization `r` (identical for every configuration: common random numbers).
@@ -150,17 +213,34 @@ pub fn draw(sc: &Scenario, r: u64) -> Draw {
     }
     let vehicle_index = fleet::vehicle_of(sc, r);
     let payload_kg = fleet::payload_kg(sc, r);
-    let vehicle = if sc.fleet.is_nominal() {
+    let mut vehicle = if sc.fleet.is_nominal() {
         base
     } else {
         fleet::vehicle(sc, vehicle_index, 0).params(&base, payload_kg)
     };
+    let section = section_draw(sc, r);
+    if section.common_damping != 1.0 {
+        vehicle.secondary_damping *= section.common_damping;
+    }
     Draw {
         sigma_mm,
         speed_kmh,
         vehicle_index,
         payload_kg,
         vehicle,
+        section,
+    }
+}
+
+impl Draw {
+    /// The track of this section.
+    pub fn track_spec(&self, sc: &Scenario) -> track::TrackSpec {
+        sc.section_track_spec(
+            self.sigma_mm,
+            self.section.cross_level_ratio,
+            self.section.omega_c_factor,
+            self.section.rough_rail,
+        )
     }
 }
 
@@ -229,6 +309,7 @@ impl<'a> SweepJobs<'a> {
         // drawn reduction its own damping.
         let per_run = !self.sc.sweep.spread.is_empty()
             || !matches!(self.sc.fleet.payload_kg, Dist::Fixed(_))
+            || !matches!(self.sc.sweep.common_damping, Dist::Fixed(_))
             || self.configs[config].drawn.is_some();
         if per_run {
             SystemKey::Run {
@@ -245,12 +326,16 @@ impl<'a> SweepJobs<'a> {
 
     fn system(&self, config: usize, realization: u64, draw: &Draw) -> DiscreteSystem {
         let v = &self.vehicles[draw.vehicle_index as usize];
-        let damping = v.damping(&self.configs[config].damping_of(realization));
+        let common = draw.section.common_damping;
+        let mut damping = v.damping(&self.configs[config].damping_of(realization));
+        if common != 1.0 {
+            damping = DampingFactors::from_array(damping.as_array().map(|c| c * common));
+        }
         let ss = assemble_vehicle(
             self.model,
             &draw.vehicle,
             &damping,
-            v.rear_primary_damping,
+            v.rear_primary_damping * common,
             self.inputs,
         )
         .state_space();
@@ -289,7 +374,7 @@ impl<'a> SweepJobs<'a> {
         let mut out = Vec::with_capacity(ids.len());
         for (&(config, realization), draw) in ids.iter().zip(draws) {
             let system = self.cache[&self.key(config, realization)].clone();
-            let spec = self.sc.track_spec(draw.sigma_mm);
+            let spec = draw.track_spec(self.sc);
             let realization_track = track::realization(&spec, self.sc.sweep.seed, realization);
             let speed_mps = draw.speed_kmh / 3.6;
             let delays = draw.vehicle.wheelset_delays_m();

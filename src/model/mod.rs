@@ -289,16 +289,23 @@ fn carbody(a: &mut Assembler, p: &VehicleParams, zb: [usize; 2], roll: Option<us
     for (i, &zbi) in zb.iter().enumerate() {
         let x = if i == 0 { ac } else { -ac };
         let g = [(zbi, 1.0), (0, -1.0), (1, -x), (2, -eps)];
-        match roll {
-            // One spring per side at ±b_s (k_c, c_c each) against a carbody that does not roll.
-            Some(ph) if i == 0 && p.secondary_lateral_base > 0.0 => {
-                for k in 0..2 {
-                    let mut gs = g.to_vec();
-                    gs.push((ph, side(k, p.bs_m())));
-                    a.kelvin(&gs, 0.5 * p.secondary_stiffness, 0.5 * p.secondary_damping);
+        // Springs (k_c each) at ±b_s and dampers (c_c each) at ±b_d against a carbody that
+        // does not roll; a zero base is one element of 2k_c or 2c_c on the centre line.
+        let rolls = roll.filter(|_| i == 0);
+        for (half_base, k, c) in [
+            (p.bs_m(), p.secondary_stiffness, 0.0),
+            (p.bd_m(), 0.0, p.secondary_damping),
+        ] {
+            match rolls {
+                Some(ph) if half_base > 0.0 => {
+                    for s in 0..2 {
+                        let mut gs = g.to_vec();
+                        gs.push((ph, side(s, half_base)));
+                        a.kelvin(&gs, 0.5 * k, 0.5 * c);
+                    }
                 }
+                _ => a.kelvin(&g, k, c),
             }
-            _ => a.kelvin(&g, p.secondary_stiffness, p.secondary_damping),
         }
     }
 }

@@ -58,10 +58,13 @@ pub struct VehicleParams {
     pub suspension_lateral_base: f64,
     /// 2e, lateral distance of the wheel–rail contact points (m).
     pub contact_lateral_base: f64,
-    /// 2b_s, lateral base of the front bogie's secondary springs and dampers (m); 0 = the
-    /// paper's single secondary element on the centre line (no roll restraint of the bogie
-    /// frame). 20-DOF model only: the rear bogie and the 15-DOF model have no roll.
+    /// 2b_s, lateral base of the front bogie's secondary springs (m); 0 = the paper's single
+    /// secondary spring on the centre line (no roll stiffness on the bogie frame). 20-DOF model
+    /// only: the rear bogie and the 15-DOF model have no roll.
     pub secondary_lateral_base: f64,
+    /// 2b_d, lateral base of the front bogie's vertical secondary dampers (m), apart from the
+    /// springs': 0 = one damper on the centre line (no roll damping on the bogie frame).
+    pub secondary_damper_lateral_base: f64,
 }
 
 impl Default for VehicleParams {
@@ -91,6 +94,7 @@ impl Default for VehicleParams {
             suspension_lateral_base: 2.0,
             contact_lateral_base: 1.5,
             secondary_lateral_base: 0.0,
+            secondary_damper_lateral_base: 0.0,
         }
     }
 }
@@ -108,9 +112,13 @@ impl VehicleParams {
     pub fn b_m(&self) -> f64 {
         0.5 * self.suspension_lateral_base
     }
-    /// b_s, half the lateral base of the secondary suspension (m).
+    /// b_s, half the lateral base of the secondary springs (m).
     pub fn bs_m(&self) -> f64 {
         0.5 * self.secondary_lateral_base
+    }
+    /// b_d, half the lateral base of the secondary dampers (m).
+    pub fn bd_m(&self) -> f64 {
+        0.5 * self.secondary_damper_lateral_base
     }
     /// e, half the lateral distance of the contact points (m).
     pub fn e_m(&self) -> f64 {

@@ -103,6 +103,7 @@ fn realism_signatures(sc: &Scenario, out: &Path, md: &mut String) -> anyhow::Res
     for (name, b, r) in variants {
         let mut v = sc.clone();
         v.vehicle.secondary_lateral_base = b;
+        v.vehicle.secondary_damper_lateral_base = b;
         v.track.cross_level_ratio = r;
         let healthy = failure_rms(&v, 0, 0.0, None)?;
         let mut line = format!("| {name} |");

@@ -9,6 +9,7 @@ pub mod features;
 mod set;
 use set::{apply_set, blame_type_error};
 mod validate;
+pub use validate::OMEGA_C_FACTOR;
 
 use std::collections::BTreeMap;
 
@@ -17,7 +18,7 @@ use serde::{Deserialize, Serialize};
 pub use dist::Dist;
 
 use crate::model::{DampingFactors, ModelKind, VehicleParams};
-use crate::track::{Quality, TrackSpec};
+use crate::track::{Amplitudes, Quality, RoughRail, TrackSpec};
 
 /// The embedded default study scenario (the README's main job).
 pub const STUDY_TOML: &str = include_str!("study.toml");
@@ -115,6 +116,9 @@ pub struct TrackSection {
     /// σ of the cross-level h (half the height difference of the rails) over σ of the centreline
     /// level, both over sigma_band_m; 0 = identical rails (the paper). σ is then per rail.
     pub cross_level_ratio: f64,
+    /// Line amplitudes: "fixed" (the paper's synthesis, every realization has the spectrum
+    /// exactly) or "rayleigh" (a Gaussian track).
+    pub amplitudes: Amplitudes,
 }
 
 impl Default for TrackSection {
@@ -129,6 +133,7 @@ impl Default for TrackSection {
             ramp_m: 50.0,
             jitter: false,
             cross_level_ratio: 0.0,
+            amplitudes: Amplitudes::Fixed,
         }
     }
 }
@@ -228,6 +233,19 @@ pub struct SweepSection {
     pub sigma_mm: Dist,
     /// Speed per realization (km/h): a number or a distribution.
     pub speed_kmh: Dist,
+    /// Cross-level ratio per track section (a number or a distribution); absent: every section
+    /// has `track.cross_level_ratio`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cross_level_ratio: Option<Dist>,
+    /// Ω_c of each section's spectrum over ORE B176's (σ over sigma_band_m held); 1 = the
+    /// spectrum's shape fixed.
+    pub omega_c_factor: Dist,
+    /// σ of an extra irregularity process on one rail of each section (the rail drawn per
+    /// section, either equally likely) over the rail's σ; 0 = rails equally rough.
+    pub rough_rail: Dist,
+    /// Factor on every damper of the vehicle per section (temperature, ageing: all together);
+    /// 1 = none.
+    pub common_damping: Dist,
     /// Parameter spread: `[vehicle]` key → ±fraction (uniform), drawn per realization.
     pub spread: BTreeMap<String, f64>,
     /// RMS window (s); 0 = the whole run.
@@ -252,6 +270,10 @@ impl Default for SweepSection {
             random: None,
             sigma_mm: Dist::Fixed(1.7),
             speed_kmh: Dist::Fixed(137.0),
+            cross_level_ratio: None,
+            omega_c_factor: Dist::Fixed(1.0),
+            rough_rail: Dist::Fixed(0.0),
+            common_damping: Dist::Fixed(1.0),
             spread: BTreeMap::new(),
             window_s: 20.0,
             batch: 64,
@@ -330,6 +352,9 @@ pub struct SensorSection {
     pub gain: Dist,
     /// RMS of the noise floor n per vehicle and point (m/s²).
     pub noise_m_s2: Dist,
+    /// SD of a step of ln g from one section of a vehicle to the next (a random walk over its
+    /// sections in time order, each point its own); 0 = gains fixed for life.
+    pub gain_drift: f64,
 }
 
 impl Default for SensorSection {
@@ -337,6 +362,7 @@ impl Default for SensorSection {
         Self {
             gain: Dist::Fixed(1.0),
             noise_m_s2: Dist::Fixed(0.0),
+            gain_drift: 0.0,
         }
     }
 }
@@ -344,7 +370,9 @@ impl Default for SensorSection {
 impl SensorSection {
     /// Whether the sensors are perfect.
     pub fn is_perfect(&self) -> bool {
-        self.gain == Dist::Fixed(1.0) && self.noise_m_s2 == Dist::Fixed(0.0)
+        self.gain == Dist::Fixed(1.0)
+            && self.noise_m_s2 == Dist::Fixed(0.0)
+            && self.gain_drift == 0.0
     }
 }
 
@@ -371,8 +399,15 @@ const SECTIONS: &[&str] = &[
 
 /// Whether `full` (section.key) takes a distribution: a number or a `{dist = …}` table.
 fn is_dist_key(full: &str) -> bool {
-    matches!(full, "sweep.sigma_mm" | "sweep.speed_kmh")
-        || (full.starts_with("fleet.") && full != "fleet.vehicles")
+    matches!(
+        full,
+        "sweep.sigma_mm"
+            | "sweep.speed_kmh"
+            | "sweep.cross_level_ratio"
+            | "sweep.omega_c_factor"
+            | "sweep.rough_rail"
+            | "sweep.common_damping"
+    ) || (full.starts_with("fleet.") && full != "fleet.vehicles")
         || full.starts_with("sensors.")
 }
 
@@ -389,7 +424,12 @@ pub fn known_keys() -> Vec<String> {
             }
         }
     }
-    for extra in ["track.sigma_mm", "sweep.random", "sweep.reduction_range"] {
+    for extra in [
+        "track.sigma_mm",
+        "sweep.random",
+        "sweep.reduction_range",
+        "sweep.cross_level_ratio",
+    ] {
         if !out.iter().any(|k| k == extra) {
             out.push(extra.to_string());
         }
@@ -696,7 +736,8 @@ impl Scenario {
         })
     }
 
-    /// The track synthesis spec at σ = `sigma_mm`.
+    /// The track synthesis spec of a single run at σ = `sigma_mm` (the `[track]` section: the
+    /// spectrum's own shape, rails equally rough).
     pub fn track_spec(&self, sigma_mm: f64) -> TrackSpec {
         TrackSpec {
             sigma_mm,
@@ -706,18 +747,60 @@ impl Scenario {
             ramp_m: self.track.ramp_m,
             jitter: self.track.jitter,
             cross_level_ratio: self.track.cross_level_ratio,
+            amplitudes: self.track.amplitudes,
+            omega_c_factor: 1.0,
+            rough_rail: None,
         }
     }
 
+    /// The track synthesis spec of a sweep's section: σ, cross-level ratio, Ω_c factor and
+    /// rough rail as drawn for it.
+    pub fn section_track_spec(
+        &self,
+        sigma_mm: f64,
+        cross_level_ratio: f64,
+        omega_c_factor: f64,
+        rough_rail: Option<RoughRail>,
+    ) -> TrackSpec {
+        TrackSpec {
+            cross_level_ratio,
+            omega_c_factor,
+            rough_rail,
+            ..self.track_spec(sigma_mm)
+        }
+    }
+
+    /// Whether some section of the sweep may carry a cross-level or a rough rail.
+    fn sweep_rails_differ(&self) -> bool {
+        let s = &self.sweep;
+        s.cross_level_ratio
+            .as_ref()
+            .is_some_and(|d| *d != Dist::Fixed(0.0))
+            || s.rough_rail != Dist::Fixed(0.0)
+    }
+
+    /// Whether a vehicle's sensors or dampers change between its sections (the per-vehicle
+    /// baseline then references a section to earlier ones only, as a real history would).
+    pub fn drifts(&self) -> bool {
+        self.sensors.gain_drift > 0.0 || self.sweep.common_damping != Dist::Fixed(1.0)
+    }
+
     /// The idealized population of this scenario: the paper's vehicle (nominal dampers, every
-    /// vehicle alike, no payload, the secondary on the centre line), identical rails and
-    /// perfect sensors; track quality, speed, configurations and seed unchanged.
+    /// vehicle alike, no payload, the secondary on the centre line, no drift), identical rails
+    /// of the paper's synthesis (fixed amplitudes, ORE B176's shape) and perfect sensors; track
+    /// quality, speed, configurations and seed unchanged.
     pub fn idealized(&self) -> Scenario {
         let mut s = self.clone();
         s.fleet = FleetSection::default();
         s.sensors = SensorSection::default();
         s.track.cross_level_ratio = 0.0;
+        s.track.amplitudes = Amplitudes::Fixed;
+        s.sweep.cross_level_ratio = None;
+        s.sweep.omega_c_factor = Dist::Fixed(1.0);
+        s.sweep.rough_rail = Dist::Fixed(0.0);
+        s.sweep.common_damping = Dist::Fixed(1.0);
         s.vehicle.secondary_lateral_base = 0.0;
+        s.vehicle.secondary_damper_lateral_base = 0.0;
         s
     }
 
@@ -726,9 +809,10 @@ impl Scenario {
         *self == self.idealized()
     }
 
-    /// The inputs of the models of this scenario: per wheel where the rails differ.
+    /// The inputs of the models of this scenario: per wheel where the rails differ (on the
+    /// `[track]` or in some section of the sweep).
     pub fn inputs(&self) -> crate::model::Inputs {
-        if self.track.cross_level_ratio > 0.0 {
+        if self.track.cross_level_ratio > 0.0 || self.sweep_rails_differ() {
             crate::model::Inputs::PerWheel
         } else {
             crate::model::Inputs::Centreline
@@ -761,13 +845,15 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), ScenarioError> {
         self.features()?;
         let v = &self.vehicle;
-        range(
-            "vehicle.secondary_lateral_base",
-            v.secondary_lateral_base,
-            0.0,
-            true,
-            5.0,
-        )?;
+        for (key, base) in [
+            ("vehicle.secondary_lateral_base", v.secondary_lateral_base),
+            (
+                "vehicle.secondary_damper_lateral_base",
+                v.secondary_damper_lateral_base,
+            ),
+        ] {
+            range(key, base, 0.0, true, 5.0)?;
+        }
         let positive: [(&str, f64, f64); 23] = [
             ("carbody_mass", v.carbody_mass, 1e6),
             ("bogie_mass", v.bogie_mass, 1e5),

@@ -4,6 +4,10 @@
 use super::{hint, known_keys, range, Scenario, ScenarioError};
 use crate::model::DampingFactors;
 
+/// The range of `sweep.omega_c_factor` (exclusive, inclusive); the plan clamps the rare
+/// lognormal draw below it to the lower end.
+pub const OMEGA_C_FACTOR: (f64, f64) = (0.56, 2.5);
+
 impl Scenario {
     pub(super) fn validate_sweep(&self) -> Result<(), ScenarioError> {
         let s = &self.sweep;
@@ -79,6 +83,15 @@ impl Scenario {
         }
         s.sigma_mm.validate("sweep.sigma_mm", 0.0, 50.0)?;
         s.speed_kmh.validate("sweep.speed_kmh", 0.0, 600.0)?;
+        if let Some(d) = &s.cross_level_ratio {
+            d.validate_from_zero("sweep.cross_level_ratio", 2.0)?;
+        }
+        // Ω_c stays clear of Ω_s = 0.438 rad/m (the cross-level spectrum's partial fractions).
+        s.omega_c_factor
+            .validate("sweep.omega_c_factor", OMEGA_C_FACTOR.0, OMEGA_C_FACTOR.1)?;
+        s.rough_rail.validate_from_zero("sweep.rough_rail", 1.0)?;
+        s.common_damping
+            .validate("sweep.common_damping", 0.0, 3.0)?;
         let vehicle_keys: Vec<String> = known_keys()
             .into_iter()
             .filter_map(|k| k.strip_prefix("vehicle.").map(str::to_string))
@@ -117,6 +130,13 @@ impl Scenario {
         self.sensors
             .noise_m_s2
             .validate_from_zero("sensors.noise_m_s2", 100.0)?;
+        range(
+            "sensors.gain_drift",
+            self.sensors.gain_drift,
+            0.0,
+            true,
+            0.2,
+        )?;
         Ok(())
     }
 }

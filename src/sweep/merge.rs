@@ -262,6 +262,10 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         super::store::VEHICLES_FILE,
         super::store::vehicles_csv(&sc).as_bytes(),
     )?;
+    set.write(
+        super::store::SECTIONS_FILE,
+        super::store::sections_csv(&sc).as_bytes(),
+    )?;
     set.write("runs.csv", out.as_bytes())?;
     if let Some((chead, crows)) = &cov {
         set.write(

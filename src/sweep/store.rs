@@ -161,6 +161,53 @@ pub fn vehicles_csv(sc: &Scenario) -> String {
     out
 }
 
+/// The track-section table of a sweep folder.
+pub const SECTIONS_FILE: &str = "sections.csv";
+
+/// sections.csv of `sc`: one row per realization (a track section of one vehicle) with every
+/// value drawn for it — σ, speed, payload, cross-level ratio, Ω_c factor, rough rail (0 none,
+/// 1 or 2 the rail under that wheel) and its σ fraction, the common damping factor and each
+/// point's gain drift factor — so what the engines used can be audited row by row.
+pub fn sections_csv(sc: &Scenario) -> String {
+    use crate::jobs::SectionDraw;
+    use std::fmt::Write as _;
+    let points = sc.sweep.model.point_names();
+    let mut out = String::from("realization,vehicle,section,sigma_mm,speed_kmh,payload_kg");
+    for c in SectionDraw::COLUMNS {
+        let _ = write!(out, ",{c}");
+    }
+    if sc.sensors.gain_drift > 0.0 {
+        for p in points {
+            let _ = write!(out, ",gain_drift_{p}");
+        }
+    }
+    out.push('\n');
+    for r in 0..sc.sweep.realizations as u64 {
+        let d = crate::jobs::draw(sc, r);
+        let s = &d.section;
+        let (rail, fraction) = s
+            .rough_rail
+            .map_or((0, 0.0), |rr| (rr.rail + 1, rr.fraction));
+        let _ = write!(
+            out,
+            "{r},{},{},{},{},{},{},{},{rail},{fraction},{}",
+            d.vehicle_index,
+            s.index,
+            d.sigma_mm,
+            d.speed_kmh,
+            d.payload_kg,
+            s.cross_level_ratio,
+            s.omega_c_factor,
+            s.common_damping
+        );
+        for g in &s.gain_drift {
+            let _ = write!(out, ",{g}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// Whether `dir` holds a sweep (complete or not) of exactly this scenario, unsharded.
 pub fn is_sweep_of(dir: &Path, sc: &Scenario) -> Result<bool, SweepError> {
     let mpath = dir.join("manifest.json");
@@ -429,6 +476,7 @@ impl RunsFile {
             write_atomic(&mpath, &manifest.to_json())?;
             write_atomic(&dir.join("scenario.toml"), sc.to_toml().as_bytes())?;
             write_atomic(&dir.join(VEHICLES_FILE), vehicles_csv(sc).as_bytes())?;
+            write_atomic(&dir.join(SECTIONS_FILE), sections_csv(sc).as_bytes())?;
             Ok(())
         };
         let resuming = path.exists();
@@ -625,7 +673,8 @@ impl RunsFile {
         let damping = factory.configs()[p_run.config]
             .damping_of(p_run.realization)
             .as_array();
-        let vehicle = &factory.vehicles()[p_run.draw.vehicle_index as usize];
+        let vehicle = factory.vehicles()[p_run.draw.vehicle_index as usize]
+            .drifted(&p_run.draw.section.gain_drift);
         let cov = match (&self.cov, &out.covariance) {
             (None, _) => None,
             (Some(_), Some(c)) => Some(c),

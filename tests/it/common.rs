@@ -8,15 +8,7 @@ use railfault::track::{self, TrackSpec};
 
 /// The default track at σ (mm).
 pub fn track_spec(sigma_mm: f64) -> TrackSpec {
-    TrackSpec {
-        sigma_mm,
-        sigma_band_m: [3.0, 25.0],
-        wavelength_m: [3.0, 120.0],
-        components: 300,
-        ramp_m: 50.0,
-        jitter: false,
-        cross_level_ratio: 0.0,
-    }
+    TrackSpec::paper(sigma_mm)
 }
 
 /// The default step of the tests (s).

@@ -127,6 +127,8 @@ fn sweep_features_are_the_rms_of_the_simulated_run_through_its_sensors() {
         "--set",
         "vehicle.secondary_lateral_base=2.0",
         "--set",
+        "vehicle.secondary_damper_lateral_base=2.0",
+        "--set",
         "sweep.realizations=3",
         "--set",
         "track.length_m=600",
@@ -252,6 +254,7 @@ fn spectral_covariance_is_the_monte_carlo_mean_of_combinations() {
     let (ss, sys) = per_wheel(
         &VehicleParams {
             secondary_lateral_base: 2.0,
+            secondary_damper_lateral_base: 2.0,
             ..VehicleParams::default()
         },
         [1.0, 1.0, 0.5, 1.0],

@@ -108,10 +108,11 @@ fn cross_level_periodogram_follows_its_spectrum_and_sigma() {
     );
 }
 
-/// The 20-DOF system with per-wheel inputs and the secondary at ±`base`/2.
+/// The 20-DOF system with per-wheel inputs and the secondary springs and dampers at ±`base`/2.
 fn per_wheel(damping: [f64; 4], base: f64) -> (model::StateSpace, Arc<engine::DiscreteSystem>) {
     let p = VehicleParams {
         secondary_lateral_base: base,
+        secondary_damper_lateral_base: base,
         ..VehicleParams::default()
     };
     common::per_wheel(&p, damping)
@@ -179,6 +180,7 @@ fn monte_carlo_mean_square_with_cross_level_is_the_spectral_sum() {
     // The centreline part of the per-wheel model is the identical-rail model.
     let p = VehicleParams {
         secondary_lateral_base: 2.0,
+        secondary_damper_lateral_base: 2.0,
         ..VehicleParams::default()
     };
     let ss4 = model::assemble(
@@ -234,27 +236,43 @@ fn ratio_zero_and_base_zero_are_the_papers_model() {
     for (x, y) in ra.mean_square[0].iter().zip(&rb.mean_square[0]) {
         assert_rel(*y, *x, 1e-12, "per-wheel model on identical rails");
     }
-    // The secondary's lateral base only adds roll stiffness and damping 2·k_c·b_s² on φ_b1.
+    // The springs' lateral base adds only roll stiffness 2·k_c·b_s² on φ_b1, the dampers' only
+    // roll damping 2·c_c·b_d².
     let p2 = VehicleParams {
         secondary_lateral_base: 2.0,
+        secondary_damper_lateral_base: 1.6,
         ..p.clone()
     };
     let c = model::assemble(ModelKind::Dof20, &p2, &d);
     let dk = &c.k - &a.k;
     let dc = &c.c - &a.c;
     let roll = 5;
-    // Two springs of k_c = 2k_c/2 at ±b_s = ±1 m: 2·k_c·b_s² = 2k_c · 1 m².
+    // Two springs of k_c = 2k_c/2 at ±b_s = ±1 m: 2·k_c·b_s² = 2k_c · 1 m²; two dampers of c_c
+    // at ±0.8 m: 2·c_c·b_d² = 2c_c · 0.64 m².
     assert_rel(
         dk[(roll, roll)],
         p.secondary_stiffness,
         1e-14,
         "roll stiffness",
     );
-    assert_rel(dc[(roll, roll)], p.secondary_damping, 1e-14, "roll damping");
-    assert!(dk
-        .iter()
-        .enumerate()
-        .all(|(i, v)| i == roll * 20 + roll || v.abs() < 1e-6));
+    assert_rel(
+        dc[(roll, roll)],
+        0.64 * p.secondary_damping,
+        1e-14,
+        "roll damping",
+    );
+    for (m, what) in [(&dk, "stiffness"), (&dc, "damping")] {
+        let off = m
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| i != roll * 20 + roll)
+            .map(|(_, v)| v.abs())
+            .fold(0.0, f64::max);
+        assert!(
+            off < 1e-6,
+            "the secondary's {what} changed off φ_b1 by {off}"
+        );
+    }
 }
 
 #[test]
@@ -315,6 +333,8 @@ const FLEET: &[&str] = &[
     "track.cross_level_ratio=0.3",
     "--set",
     "vehicle.secondary_lateral_base=2.0",
+    "--set",
+    "vehicle.secondary_damper_lateral_base=2.0",
 ];
 
 fn csv_rows(path: &std::path::Path) -> Vec<Vec<String>> {

@@ -9,6 +9,7 @@ mod gpu;
 mod gpu_shaders;
 mod layers;
 mod monitor;
+mod nuisance;
 mod peers;
 mod physics;
 mod props;

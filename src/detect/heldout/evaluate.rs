@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use super::fit::{auc_sorted, choose, cross_fit, orient, Calibrated};
 use super::rows::{Prep, Role, View};
-use super::{HeldOutOptions, Mode};
+use super::{HeldOutOptions, History, Mode};
 use crate::detect::calibrate::{correlation, joint_content, Components};
 use crate::detect::curve::{crossing, curve_at, isotonic_curve, probit_fit, CURVE_LOSSES};
 use crate::detect::lda::Lda;
@@ -351,6 +351,7 @@ pub(super) fn evaluate(
             alone,
             content,
             target: opts.pd_target,
+            history: opts.history,
         };
         eval.aggregation = AGGREGATE_WINDOWS
             .iter()
@@ -419,6 +420,7 @@ struct Decisions<'a> {
     alone: f64,
     content: f64,
     target: f64,
+    history: History,
 }
 
 /// A row's group of decisions: healthy or a tested level of a damper.
@@ -545,7 +547,8 @@ impl Decisions<'_> {
     }
 
     /// The per-vehicle baseline from the `h` sections before a row's own (cyclically in section
-    /// order; 0 = every other section).
+    /// order, or with [`History::EarlierSections`] only those before it; 0 = every other
+    /// section, or every earlier one).
     fn history(&self, thr: &mut [Thresholds], h: usize) -> HistoryEval {
         let t = self.test;
         let sums = self.healthy_sums();
@@ -559,11 +562,16 @@ impl Decisions<'_> {
             };
             let order: Vec<u64> = unit_sums.keys().copied().collect();
             let own = t.realization[i];
-            let others: Vec<u64> = match order.iter().position(|&s| s == own) {
-                Some(k) => (1..order.len())
-                    .map(|o| order[(k + order.len() - o) % order.len()])
-                    .collect(),
-                None => order.clone(),
+            let others: Vec<u64> = match self.history {
+                History::OtherSections => match order.iter().position(|&s| s == own) {
+                    Some(k) => (1..order.len())
+                        .map(|o| order[(k + order.len() - o) % order.len()])
+                        .collect(),
+                    None => order.clone(),
+                },
+                History::EarlierSections => {
+                    order.iter().rev().copied().filter(|&s| s < own).collect()
+                }
             };
             if others.is_empty() || (h > 0 && others.len() < h) {
                 continue;

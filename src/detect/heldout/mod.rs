@@ -62,8 +62,9 @@ pub use fit::FOLDS;
 
 /// The confidence of the fleet rule's bound.
 pub const CONFIDENCE: f64 = 0.90;
-pub(crate) use rows::{resample, section_baselines};
+pub(crate) use rows::resample;
 use rows::{resample_draws, whole, Prep, View};
+pub use rows::{section_baselines, Baseline};
 
 use super::bootstrap::{interval_of, probability_interval_of};
 use super::calibrate::Components;
@@ -88,6 +89,43 @@ pub struct HeldOutOptions {
     pub feature_table: bool,
     /// The decision tables: N-window aggregation and baseline history.
     pub decisions: bool,
+    /// Which of a vehicle's healthy sections its per-vehicle baseline may use.
+    pub history: History,
+}
+
+/// The sections a per-vehicle baseline averages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum History {
+    /// Every other section of the vehicle (sensors and dampers the same in all of them).
+    #[default]
+    OtherSections,
+    /// The sections before the row's own only, as a real history is (where sensors or dampers
+    /// drift between sections, a later one would carry the future's drift).
+    EarlierSections,
+}
+
+impl From<bool> for History {
+    /// `drifts`: whether sensors or dampers change between a vehicle's sections.
+    fn from(drifts: bool) -> History {
+        if drifts {
+            History::EarlierSections
+        } else {
+            History::OtherSections
+        }
+    }
+}
+
+impl History {
+    /// The rule in words (detector.json, the report).
+    pub fn describe(self) -> &'static str {
+        match self {
+            History::OtherSections => "the same vehicle's healthy rows on its other track sections",
+            History::EarlierSections => {
+                "the same vehicle's healthy rows on its earlier track sections (a real history)"
+            }
+        }
+    }
 }
 
 impl Default for HeldOutOptions {
@@ -100,6 +138,7 @@ impl Default for HeldOutOptions {
             set_discriminant: false,
             feature_table: true,
             decisions: true,
+            history: History::OtherSections,
         }
     }
 }
@@ -383,8 +422,8 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
     let mut fitted = Vec::new();
     let mut test_views = Vec::new();
     for &m in &modes {
-        let tr = View::build(&prep, &train_all, m);
-        let te = View::build(&prep, &test_all, m);
+        let tr = View::build(&prep, &train_all, m, opts.history);
+        let te = View::build(&prep, &test_all, m, opts.history);
         let (e, f) = evaluate(&prep, &tr, &te, m, opts);
         points.push(e);
         fitted.push(f);
@@ -401,8 +440,8 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
             modes
                 .iter()
                 .map(|&m| {
-                    let tr = View::build(&prep, &tr_c, m);
-                    let te = View::build(&prep, &te_c, m);
+                    let tr = View::build(&prep, &tr_c, m, opts.history);
+                    let te = View::build(&prep, &te_c, m, opts.history);
                     evaluate(&prep, &tr, &te, m, opts).0
                 })
                 .collect()

@@ -5,7 +5,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use rand::Rng;
 
-use super::Mode;
+use super::{History, Mode};
 use crate::detect::features::ln_rms;
 use crate::detect::{ConfigKind, Damper, RunTable};
 
@@ -251,7 +251,7 @@ pub(super) struct View {
 }
 
 impl View {
-    pub fn build(prep: &Prep, draws: &[Draw], mode: Mode) -> View {
+    pub fn build(prep: &Prep, draws: &[Draw], mode: Mode, history: History) -> View {
         let p = prep.p;
         let mut rows: Vec<(usize, u64, u64, usize)> = Vec::new();
         for d in draws {
@@ -264,7 +264,15 @@ impl View {
         let ids: Vec<usize> = rows.iter().map(|t| t.0).collect();
         let bases: Option<Vec<Baseline>> = (mode == Mode::Baseline).then(|| {
             let healthy = |r: usize| prep.role[r] == Role::Healthy;
-            section_baselines(&prep.x, p, &ids, &prep.vehicle, &prep.realization, &healthy)
+            section_baselines(
+                &prep.x,
+                p,
+                &ids,
+                &prep.vehicle,
+                &prep.realization,
+                &healthy,
+                history,
+            )
         });
         let mut v = View {
             p,
@@ -353,21 +361,26 @@ impl View {
 }
 
 /// A row's baseline: the mean ln RMS of its vehicle's other sections, and how many sections.
-pub(crate) type Baseline = Option<(Vec<f64>, usize)>;
+pub type Baseline = Option<(Vec<f64>, usize)>;
 
 /// For each of `rows` (row ids into the flat `x`, `p` values per row; repeats count as often as
 /// they appear), the mean of `x` over the baseline rows (`is_base`) among `rows` of the same
-/// vehicle on other track sections, with the number of those sections; `None` where that vehicle
-/// has none there. The per-vehicle reference of the baseline mode, shared by the analysis and by
-/// `detect`.
-pub(crate) fn section_baselines(
+/// vehicle on other track sections — with [`History::EarlierSections`] those before the row's own
+/// only (sections are realizations, in time order within a vehicle) — with the number of those
+/// sections; `None` where that vehicle has none there. The per-vehicle reference of the baseline
+/// mode, shared by the analysis and by `detect`.
+pub fn section_baselines(
     x: &[f64],
     p: usize,
     rows: &[usize],
     vehicle: &[u32],
     section: &[u64],
     is_base: &dyn Fn(usize) -> bool,
+    history: History,
 ) -> Vec<Baseline> {
+    if history == History::EarlierSections {
+        return earlier_baselines(x, p, rows, vehicle, section, is_base);
+    }
     let mut by_vehicle: BTreeMap<u32, (Vec<f64>, usize)> = BTreeMap::new();
     let mut by_section: BTreeMap<(u32, u64), (Vec<f64>, usize)> = BTreeMap::new();
     let mut sections: BTreeMap<u32, BTreeSet<u64>> = BTreeMap::new();
@@ -403,6 +416,58 @@ pub(crate) fn section_baselines(
                     n_sections,
                 )
             })
+        })
+        .collect()
+}
+
+/// [`section_baselines`] from the sections before each row's own only.
+fn earlier_baselines(
+    x: &[f64],
+    p: usize,
+    rows: &[usize],
+    vehicle: &[u32],
+    section: &[u64],
+    is_base: &dyn Fn(usize) -> bool,
+) -> Vec<Baseline> {
+    // Per vehicle, per section in order: the sum of x over its baseline rows and their count.
+    let mut by_section: BTreeMap<u32, BTreeMap<u64, (Vec<f64>, usize)>> = BTreeMap::new();
+    for &r in rows.iter().filter(|&&r| is_base(r)) {
+        let e = by_section
+            .entry(vehicle[r])
+            .or_default()
+            .entry(section[r])
+            .or_insert_with(|| (vec![0.0; p], 0));
+        for (s, v) in e.0.iter_mut().zip(&x[r * p..(r + 1) * p]) {
+            *s += v;
+        }
+        e.1 += 1;
+    }
+    // Per vehicle and section: the running sums over the sections before it (sum, rows,
+    // sections), and the vehicle's total.
+    type Prefix = (Vec<f64>, usize, usize);
+    let mut prefix: BTreeMap<u32, (BTreeMap<u64, Prefix>, Prefix)> = BTreeMap::new();
+    for (&v, secs) in &by_section {
+        let mut run: Prefix = (vec![0.0; p], 0, 0);
+        let mut before = BTreeMap::new();
+        for (&s, (sum, n)) in secs {
+            before.insert(s, run.clone());
+            for (a, b) in run.0.iter_mut().zip(sum) {
+                *a += b;
+            }
+            run.1 += n;
+            run.2 += 1;
+        }
+        prefix.insert(v, (before, run));
+    }
+    rows.iter()
+        .map(|&r| {
+            let (before, total) = prefix.get(&vehicle[r])?;
+            // The sums before the first baseline section at or after the row's own.
+            let (sum, n, n_sections) = before
+                .range(section[r]..)
+                .next()
+                .map_or(total, |(_, pre)| pre);
+            (*n > 0).then(|| (sum.iter().map(|s| s / *n as f64).collect(), *n_sections))
         })
         .collect()
 }

@@ -150,11 +150,21 @@ fn the_cross_fitted_score_never_sees_its_calibration_rows() {
     // the scores that do see fold 0 change.
     let t = fleet(16, 4, 0.05, 3);
     let prep = Prep::new(&t);
-    let view = View::build(&prep, &whole(&prep.sides[0]), Mode::Fleet);
+    let view = View::build(
+        &prep,
+        &whole(&prep.sides[0]),
+        Mode::Fleet,
+        History::OtherSections,
+    );
     let fit = |v: &View| fold_fits(v, &|keep| choose(v, 0, keep, false));
     let clean = fit(&view);
     let (_, fold_of) = folds_of(&view);
-    let mut poisoned = View::build(&prep, &whole(&prep.sides[0]), Mode::Fleet);
+    let mut poisoned = View::build(
+        &prep,
+        &whole(&prep.sides[0]),
+        Mode::Fleet,
+        History::OtherSections,
+    );
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     for i in 0..poisoned.len() {
         if fold_of[i] == 0 {
