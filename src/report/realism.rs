@@ -36,8 +36,8 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
              each). Per vehicle, factors on the nominal values: {} (each front-bogie damper its \
              own). Payload per run: {} kg (carbody mass, pitch inertia and bending modal mass \
              scaled with it). Sensors per vehicle and point: gain {}, noise floor {} m/s². Rails: \
-             cross-level ratio {} (σ {} mm is per rail); the front bogie's secondary at ±{} m. \
-             Every drawn value is in sweep/vehicles.csv.\n",
+             cross-level ratio {} (σ {} mm is per rail); the front bogie's secondary springs at \
+             ±{} m, its dampers at ±{} m. Every drawn value is in sweep/vehicles.csv.\n",
             f.vehicles,
             f.vehicles,
             s.sweep.realizations.div_ceil(f.vehicles),
@@ -45,9 +45,37 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
             f.payload_kg.describe(),
             s.sensors.gain.describe(),
             s.sensors.noise_m_s2.describe(),
-            s.track.cross_level_ratio,
+            s.sweep
+                .cross_level_ratio
+                .as_ref()
+                .map_or_else(|| s.track.cross_level_ratio.to_string(), |d| d.describe()),
             s.sweep.sigma_mm.describe(),
-            s.vehicle.secondary_lateral_base / 2.0
+            s.vehicle.secondary_lateral_base / 2.0,
+            s.vehicle.secondary_damper_lateral_base / 2.0
+        );
+        let amplitudes = match s.track.amplitudes {
+            crate::track::Amplitudes::Fixed => "fixed line amplitudes (the paper's synthesis)",
+            crate::track::Amplitudes::Rayleigh => "a Gaussian track (Rayleigh line amplitudes)",
+        };
+        let _ = writeln!(
+            md,
+            "Per track section: {amplitudes}; the spectrum's Ω_c factor {}; one rail rougher by \
+             an extra process of {} of the rail's σ; every damper of the vehicle scaled together \
+             by {}. Sensor gains drift by a random walk of {} a section over a vehicle's sections. \
+             {} Every section's draws are in sweep/sections.csv. How the headline moves under the \
+             model's uncertain choices (cross-level ratio, J_bφ, the secondary dampers' roll \
+             damping, fixed against Gaussian amplitudes, drift): `benches/robustness.sh`, \
+             results/bench/robustness.md.\n",
+            s.sweep.omega_c_factor.describe(),
+            s.sweep.rough_rail.describe(),
+            s.sweep.common_damping.describe(),
+            s.sensors.gain_drift,
+            if s.drifts() {
+                "With drift, a section's per-vehicle baseline is its vehicle's earlier sections \
+                 only, as a real history."
+            } else {
+                "Nothing drifts: a section's per-vehicle baseline is its vehicle's other sections."
+            }
         );
     }
     healthy_vs_measured(md, table, s);
