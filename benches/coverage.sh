@@ -31,8 +31,8 @@ mkdir -p "$WORK" "$OUT_DIR"
 [ -n "${COVERAGE_WORK:-}" ] || trap 'rm -rf "$WORK"' EXIT
 SC=src/scenario/study.toml
 t0=$(date +%s)
-[ -f "$WORK/truth/manifest.json" ] || "$BIN" sweep --quiet --backend cpu --scenario "$SC" \
-  --out "$WORK/truth" --set sweep.seed=900001 --set fleet.vehicles="$TRUTH_VEHICLES" \
+grep -q '"complete": true' "$WORK/truth/manifest.json" 2>/dev/null || "$BIN" sweep --quiet --backend cpu --scenario "$SC" \
+  --out "$WORK/truth" --resume --set sweep.seed=900001 --set fleet.vehicles="$TRUTH_VEHICLES" \
   --set sweep.realizations=$((TRUTH_VEHICLES * 8))
 for i in $(seq 1 "$N_STUDIES"); do
   [ -f "$WORK/d$i-baseline/transfer.csv" ] && continue
