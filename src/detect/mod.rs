@@ -89,6 +89,7 @@ pub use heldout::{
     HeldOutOptions, History, HistoryResult, Interval, IsolationLevel, LevelResult, Mode,
     ModeResult, AGGREGATE_WINDOWS, HISTORY_SECTIONS,
 };
+pub use heldout::{section_baselines, Baseline};
 pub use isolation::{IsoClass, IsolationResult, ReductionIsolation};
 pub use output::{write_outputs, OUTPUT_FILES};
 use paper_rule::paper_rule;

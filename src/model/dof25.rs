@@ -1,6 +1,6 @@
 //! The 25-DOF model: the 20-DOF model with the rear bogie's roll φ_b2, the roll of wheelsets 3
 //! and 4 and the rear track split per rail like the front, so every primary damper c11…c42 can
-//! differ and the nominal coach is symmetric front to rear (docs/model.md §8).
+//! differ and the nominal coach is symmetric front to rear (docs/model.md §9).
 //!
 //! DOFs: 0 z_c, 1 θ_c, 2 T_c, 3 z_b1, 4 θ_b1, 5 φ_b1, 6 z_b2, 7 θ_b2, 8 φ_b2, 9 z_w1, 10 φ_w1,
 //! 11 z_w2, 12 φ_w2, 13 z_w3, 14 φ_w3, 15 z_w4, 16 φ_w4, 17 z_r11, 18 z_r12, 19 z_r21,

@@ -25,7 +25,7 @@ pub enum ModelKind {
     #[serde(rename = "20")]
     Dof20,
     /// 25 DOF: as 20, with the roll of bogie 2 and its wheelsets and one track mass per rail
-    /// under them too (docs/model.md §8).
+    /// under them too (docs/model.md §9).
     #[serde(rename = "25")]
     Dof25,
 }

@@ -180,6 +180,7 @@ fn monte_carlo_mean_square_with_cross_level_is_the_spectral_sum() {
     // The centreline part of the per-wheel model is the identical-rail model.
     let p = VehicleParams {
         secondary_lateral_base: 2.0,
+        secondary_damper_lateral_base: 2.0,
         ..VehicleParams::default()
     };
     let ss4 = model::assemble(

@@ -10,6 +10,7 @@ mod gpu;
 mod gpu_shaders;
 mod layers;
 mod monitor;
+mod nuisance;
 mod peers;
 mod physics;
 mod props;

@@ -62,8 +62,9 @@ pub use fit::FOLDS;
 
 /// The confidence of the fleet rule's bound.
 pub const CONFIDENCE: f64 = 0.90;
-pub(crate) use rows::{resample, section_baselines};
+pub(crate) use rows::resample;
 use rows::{resample_draws, whole, Prep, View};
+pub use rows::{section_baselines, Baseline};
 
 use super::bootstrap::{interval_of, probability_interval_of};
 use super::calibrate::Components;

@@ -365,7 +365,7 @@ impl View {
 }
 
 /// A row's baseline: the mean ln RMS of its vehicle's other sections, and how many sections.
-pub(crate) type Baseline = Option<(Vec<f64>, usize)>;
+pub type Baseline = Option<(Vec<f64>, usize)>;
 
 /// For each of `rows` (row ids into the flat `x`, `p` values per row; repeats count as often as
 /// they appear), the mean of `x` over the baseline rows (`is_base`) among `rows` of the same
@@ -373,7 +373,7 @@ pub(crate) type Baseline = Option<(Vec<f64>, usize)>;
 /// only (sections are realizations, in time order within a vehicle) — with the number of those
 /// sections; `None` where that vehicle has none there. The per-vehicle reference of the baseline
 /// mode, shared by the analysis and by `detect`.
-pub(crate) fn section_baselines(
+pub fn section_baselines(
     x: &[f64],
     p: usize,
     rows: &[usize],
