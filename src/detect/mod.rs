@@ -98,7 +98,9 @@ pub use results::{
     RuleDetection, Targets,
 };
 pub use roc::{auc, operating_point, roc_curve, OperatingPoint, RocCurve};
-pub use runs::{config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS};
+pub use runs::{
+    baseline_keys, config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS,
+};
 pub use score::ScoreDef;
 
 fn check_table(table: &RunTable) -> Result<(), DetectError> {

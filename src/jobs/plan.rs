@@ -136,7 +136,9 @@ pub fn direction_of(sc: &Scenario, r: u64) -> Direction {
     match sc.sweep.direction {
         SweepDirection::Forward => Direction::Forward,
         SweepDirection::Reverse => Direction::Reverse,
-        SweepDirection::Both if (r / sc.fleet.vehicles as u64) % 2 == 0 => Direction::Forward,
+        SweepDirection::Both if (r / sc.fleet.vehicles as u64).is_multiple_of(2) => {
+            Direction::Forward
+        }
         SweepDirection::Both => Direction::Reverse,
     }
 }

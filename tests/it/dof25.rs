@@ -305,3 +305,94 @@ fn the_gpu_refuses_the_25_dof_model_and_auto_takes_the_cpu() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn a_sweep_both_ways_alternates_by_section_and_writes_the_direction_and_all_eight_dampers() {
+    // 3 vehicles × 4 sections: realization r runs on vehicle r mod 3 over section r div 3,
+    // forward on even sections. A rear fault reads back as a c42 fault, and each row's
+    // baseline key separates its vehicle's two directions.
+    use railfault::detect::{baseline_keys, read_runs, ConfigKind, Damper};
+    let dir = crate::cli::scratch("dof25_both_ways");
+    let out = dir.join("sweep");
+    let o = crate::cli::run(&[
+        "sweep",
+        "--model",
+        "25",
+        "--direction",
+        "both",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "sweep.realizations=12",
+        "--set",
+        "fleet.vehicles=3",
+        "--set",
+        "sweep.dampers=[\"c11\", \"c42\"]",
+        "--set",
+        "sweep.reductions=[1.0]",
+        "--set",
+        "track.length_m=300.0",
+        "--set",
+        "sweep.window_s=0.0",
+        "--set",
+        "track.cross_level_ratio=0.3",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::cli::text(&o));
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert!(csv.starts_with(
+        "config,realization,vehicle,window,direction,c11,c12,c21,c22,c31,c32,c41,c42,sigma_mm,"
+    ));
+    let table = read_runs(&out.join("runs.csv")).unwrap();
+    assert_eq!(table.rows.len(), 3 * 12);
+    for r in &table.rows {
+        let section = r.realization / 3;
+        let want = if section % 2 == 0 {
+            Direction::Forward
+        } else {
+            Direction::Reverse
+        };
+        assert_eq!((r.vehicle as u64, r.direction), (r.realization % 3, want));
+    }
+    let kinds: Vec<ConfigKind> = table
+        .rows
+        .iter()
+        .map(|r| ConfigKind::classify(&r.factors()))
+        .collect();
+    assert!(kinds.contains(&ConfigKind::Single {
+        damper: Damper::C42,
+        reduction: 1.0
+    }));
+    let keys = baseline_keys(&table.rows);
+    for (r, k) in table.rows.iter().zip(&keys) {
+        assert_eq!(
+            *k,
+            2 * r.vehicle + u32::from(r.direction == Direction::Reverse)
+        );
+    }
+    // The same realization forward and reverse differs (the track meets wheelset 4 first).
+    let b11 = table.points.iter().position(|p| p == "B11").unwrap();
+    assert_ne!(table.rows[0].rms[b11], table.rows[3].rms[b11]);
+    // A rear-bogie damper is refused on the 20-DOF model, naming the key and the fix.
+    let o = crate::cli::run(&[
+        "sweep",
+        "--model",
+        "20",
+        "--out",
+        dir.join("x").to_str().unwrap(),
+        "--set",
+        "sweep.dampers=[\"c42\"]",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let t = crate::cli::text(&o);
+    assert!(
+        t.contains("sweep.dampers") && t.contains("sweep.model = \"25\""),
+        "{t}"
+    );
+    let o = crate::cli::run(&["rms", "--direction", "sideways"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = crate::cli::run(&["rms", "--set", "run.direction=\"both\""]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(crate::cli::text(&o).contains("run.direction"));
+}
