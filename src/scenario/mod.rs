@@ -4,6 +4,7 @@
 //!
 //! Owns parsing and validation only; it builds no model and runs nothing.
 
+mod direction;
 pub mod dist;
 pub mod features;
 mod set;
@@ -15,6 +16,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+pub use direction::SweepDirection;
 pub use dist::Dist;
 
 use crate::model::{DampingFactors, Direction, ModelKind, VehicleParams};
@@ -211,24 +213,6 @@ pub struct RandomDegradation {
 pub struct ReductionRange {
     pub min: f64,
     pub max: f64,
-}
-
-/// `sweep.direction`: every run forward, every run reverse, or both.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SweepDirection {
-    #[default]
-    Forward,
-    Reverse,
-    /// Alternating by track section: realization r runs on vehicle r mod V over section r div V,
-    /// forward on even sections and reverse on odd ones, so every vehicle runs both ways.
-    Both,
-}
-
-impl SweepDirection {
-    fn is_forward(&self) -> bool {
-        *self == SweepDirection::Forward
-    }
 }
 
 /// `[sweep]`.
@@ -455,34 +439,16 @@ pub fn known_keys() -> Vec<String> {
         "sweep.random",
         "sweep.reduction_range",
         "sweep.cross_level_ratio",
-        "run.direction",
-        "sweep.direction",
-        "damping.c31",
-        "damping.c32",
-        "damping.c41",
-        "damping.c42",
-    ] {
+    ]
+    .into_iter()
+    .chain(direction::EXTRA_KEYS)
+    {
         if !out.iter().any(|k| k == extra) {
             out.push(extra.to_string());
         }
     }
     out.sort();
     out
-}
-
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 /// The known key closest to `key` (full `section.key` or bare key), if reasonably close.
@@ -492,9 +458,9 @@ pub fn closest_key(key: &str) -> Option<String> {
     // with the key part only.
     let score = |k: &String| {
         if key.contains('.') {
-            levenshtein(key, k)
+            validate::levenshtein(key, k)
         } else {
-            levenshtein(key, k.split('.').nth(1).unwrap_or(k))
+            validate::levenshtein(key, k.split('.').nth(1).unwrap_or(k))
         }
     };
     // The same key in another section (`track.realizations` → `sweep.realizations`) is what
@@ -605,8 +571,7 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
             let expected: &[&str] = match full.as_str() {
                 f if is_dist_key(f) => &["a number", "a table"],
                 "track.sigma_mm" => &["a number"],
-                "run.direction" | "sweep.direction" => &["a string"],
-                "damping.c31" | "damping.c32" | "damping.c41" | "damping.c42" => &["a number"],
+                f if direction::expected_type(f).is_some() => direction::expected_type(f).unwrap(),
                 "sweep.random" | "sweep.spread" | "sweep.reduction_range" => &["a table"],
                 _ => match defaults.get(sec).and_then(|t| t.get(k)) {
                     Some(V::Integer(_)) if matches!(val, V::Integer(i) if *i < 0) => {
@@ -651,18 +616,7 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                     ),
                 });
             }
-            let directions: &[&str] = match full.as_str() {
-                "run.direction" => &["forward", "reverse"],
-                "sweep.direction" => &["forward", "reverse", "both"],
-                _ => &[],
-            };
-            if !directions.is_empty() && !directions.contains(&val.as_str().unwrap_or_default()) {
-                return Err(ScenarioError::Range {
-                    key: full,
-                    value: val.to_string(),
-                    allowed: format!("allowed: \"{}\"", directions.join("\", \"")),
-                });
-            }
+            direction::check_value(&full, val)?;
         }
     }
     Ok(())

@@ -161,3 +161,19 @@ fn first_repeat<T: PartialEq>(v: &[T]) -> Option<&T> {
         .find(|(i, x)| v[..*i].contains(x))
         .map(|(_, x)| x)
 }
+
+/// The edit distance between `a` and `b` (the hints of [`super::closest_key`]).
+pub(super) fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
