@@ -192,6 +192,16 @@ pub fn parse_fields(fields: &[&str], n_points: usize) -> Result<RunRow, FieldErr
     parse_fields_in(Layout::Fleet, fields, n_points)
 }
 
+/// [`parse_fields`] where the value columns marked in `signed` (one flag per value column, or
+/// none) may be negative: a correlation feature lies in [−1, 1].
+pub fn parse_fields_signed(
+    fields: &[&str],
+    n_points: usize,
+    signed: &[bool],
+) -> Result<RunRow, FieldError> {
+    parse_fields_in_signed(Layout::Fleet, fields, n_points, signed)
+}
+
 /// Field `c` as a whole number.
 fn field_integer(fields: &[&str], c: usize) -> Result<u64, FieldError> {
     fields[c]
@@ -217,6 +227,16 @@ pub fn parse_fields_in(
     layout: Layout,
     fields: &[&str],
     n_points: usize,
+) -> Result<RunRow, FieldError> {
+    parse_fields_in_signed(layout, fields, n_points, &[])
+}
+
+/// [`parse_fields_in`] where the value columns marked in `signed` may be negative.
+pub fn parse_fields_in_signed(
+    layout: Layout,
+    fields: &[&str],
+    n_points: usize,
+    signed: &[bool],
 ) -> Result<RunRow, FieldError> {
     let lead = layout.columns().len();
     let expected = lead + n_points;
@@ -254,7 +274,13 @@ pub fn parse_fields_in(
     let speed_kmh = non_negative(8 + o)?;
     let payload_kg = if o == 1 { non_negative(10)? } else { 0.0 };
     let rms = (lead..expected)
-        .map(non_negative)
+        .map(|c| {
+            if signed.get(c - lead).copied().unwrap_or(false) {
+                real(c)
+            } else {
+                non_negative(c)
+            }
+        })
         .collect::<Result<Vec<f64>, _>>()?;
     Ok(RunRow {
         config,

@@ -82,6 +82,7 @@ impl Instant {
         RunOutput {
             mean_square: vec![ms; job.grid.n_windows],
             covariance: self.covariance.then(|| vec![cov; job.grid.n_windows]),
+            band_covariance: Vec::new(),
         }
     }
 }

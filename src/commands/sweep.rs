@@ -18,6 +18,7 @@ pub fn run(
     inputs: &[&Path],
 ) -> anyhow::Result<SweepSummary> {
     crate::jobs::check_sweep(sc)?;
+    let b = band_backend(sc, b, quiet)?;
     let backend = super::backend(b, quiet)?;
     let progress = super::progress_fn(quiet);
     let t0 = std::time::Instant::now();
@@ -51,4 +52,35 @@ pub fn run(
         );
     }
     Ok(summary)
+}
+
+/// The engine for a scenario whose own `[features]` hold band-limited ones: only the CPU engines
+/// have the band-pass filters, so `--backend gpu` is refused (exit 2, naming the feature) and
+/// `auto` takes the CPU engine, saying why. The built-in band-limited features are left out by
+/// an engine without filters (`sweep::run_sweep`).
+fn band_backend(sc: &Scenario, b: BackendChoice, quiet: bool) -> anyhow::Result<BackendChoice> {
+    if !sc.has_own_features() {
+        return Ok(b);
+    }
+    let Some(f) = sc.features()?.into_iter().find(|f| f.band_hz.is_some()) else {
+        return Ok(b);
+    };
+    match b {
+        BackendChoice::Gpu => anyhow::bail!(
+            "features.{}: the GPU engine has no band-pass filters for a band-limited feature; use \
+             --backend cpu (or auto)",
+            f.name
+        ),
+        BackendChoice::Auto => {
+            if !quiet {
+                eprintln!(
+                    "backend: auto takes the CPU engine: features.{} is band-limited and the GPU \
+                     engine has no band-pass filters",
+                    f.name
+                );
+            }
+            Ok(BackendChoice::Cpu)
+        }
+        BackendChoice::Cpu => Ok(b),
+    }
 }

@@ -8,6 +8,7 @@
 //! [`RunJob`]s; what every backend promises is in docs/design.md §3. Knows nothing of CSV, ROC or
 //! the CLI.
 
+pub mod band;
 pub mod batched;
 pub mod cancel;
 pub mod discretize;
@@ -142,6 +143,11 @@ pub struct RunOutput {
     /// bit. `None` from an engine that does not accumulate it (the GPU engine with
     /// `GpuOptions::skip_covariance`).
     pub covariance: Option<Vec<Vec<f64>>>,
+    /// `band_covariance[set][window][pair]`: for each [`band::BandSet`] the run was given
+    /// ([`Backend::run_bands`]), the mean of z_i·z_j over the window of the band-passed points
+    /// z (filtered from the run's first sample), packed over the set's points; empty without
+    /// band sets.
+    pub band_covariance: Vec<Vec<Vec<f64>>>,
 }
 
 /// Entries of the packed upper triangle (diagonal included) of `p` points: p(p + 1)/2.
@@ -201,6 +207,29 @@ pub trait Backend: Send + Sync {
     fn covariance(&self) -> bool {
         true
     }
+    /// Whether [`Self::run_bands`] takes band sets (the CPU engines).
+    fn bands(&self) -> bool {
+        false
+    }
+    /// [`Self::run`], also filtering the points of every band set and filling
+    /// [`RunOutput::band_covariance`]. An engine without band filters ([`Self::bands`] false)
+    /// refuses a non-empty `bands`.
+    fn run_bands(
+        &self,
+        jobs: &[RunJob],
+        bands: &[band::BandSet],
+    ) -> Result<Vec<RunOutput>, EngineError> {
+        if bands.is_empty() {
+            return self.run(jobs);
+        }
+        Err(EngineError::Unsupported {
+            run: 0,
+            why: format!(
+                "{} has no band-pass filters (band-limited features need --backend cpu)",
+                self.describe()
+            ),
+        })
+    }
 }
 
 /// Refuses a step that cannot resolve the model or the excitation.
@@ -236,4 +265,22 @@ pub fn check_step(
         });
     }
     Ok(())
+}
+
+/// The covariance aᵀ C b of two combinations Σ a_k y_{point_k} and Σ b_k y_{point_k} from a
+/// packed covariance of `p` points ([`combination_mean_square`] is a = b).
+pub fn combination_covariance(
+    cov: &[f64],
+    p: usize,
+    a: &[(usize, f64)],
+    b: &[(usize, f64)],
+) -> f64 {
+    let mut s = 0.0;
+    for &(i, wa) in a {
+        for &(j, wb) in b {
+            let (i, j) = if i <= j { (i, j) } else { (j, i) };
+            s += wa * wb * cov[pair_index(p, i, j)];
+        }
+    }
+    s
 }

@@ -3,6 +3,7 @@
 
 use rayon::prelude::*;
 
+use super::band::{BandSet, Sos};
 use super::input::InputGen;
 use super::{Backend, EngineError, RunJob, RunOutput};
 use crate::model::Inputs;
@@ -80,15 +81,25 @@ pub fn simulate(
             hist.eta.push([eta[0], eta[1], eta[2], eta[3]]);
         })?
     } else {
-        run_steps(job, run, None, true)?
+        run_steps(job, run, None, true, &[])?
     };
     Ok((out, hist))
+}
+
+/// [`simulate`] without a history, also filtering the points of every band set
+/// ([`RunOutput::band_covariance`]).
+pub fn simulate_bands(
+    job: &RunJob,
+    run: usize,
+    bands: &[BandSet],
+) -> Result<RunOutput, EngineError> {
+    run_steps(job, run, None, true, bands)
 }
 
 /// [`simulate`] without the window covariance (`covariance` is `None`; the mean squares are
 /// bit-identical): what the accumulation costs is measured against it (`railfault bench`).
 pub fn simulate_mean_squares(job: &RunJob, run: usize) -> Result<RunOutput, EngineError> {
-    run_steps(job, run, None, false)
+    run_steps(job, run, None, false, &[])
 }
 
 /// A sample handed to an observer: time (s), the inputs u (m: the centreline level under each
@@ -103,7 +114,7 @@ pub fn simulate_observed(
     run: usize,
     observe: &mut Observer,
 ) -> Result<RunOutput, EngineError> {
-    run_steps(job, run, Some(observe), true)
+    run_steps(job, run, Some(observe), true, &[])
 }
 
 fn run_steps(
@@ -111,6 +122,7 @@ fn run_steps(
     run: usize,
     mut observe: Option<&mut Observer>,
     covariance: bool,
+    bands: &[BandSet],
 ) -> Result<RunOutput, EngineError> {
     let f = Flat::new(&job.system);
     let grid = job.grid;
@@ -132,6 +144,18 @@ fn run_steps(
         0
     };
     let mut cov = vec![vec![0.0; pairs]; grid.n_windows];
+    // Per band set: its filter, each point's four filter states, the filtered samples, and
+    // the window sums of their pairwise products.
+    let filters: Vec<Sos> = bands.iter().map(|b| b.sos(dt)).collect();
+    let mut band_state: Vec<Vec<[f64; 4]>> = bands
+        .iter()
+        .map(|b| vec![[0.0; 4]; b.points.len()])
+        .collect();
+    let mut band_z: Vec<Vec<f64>> = bands.iter().map(|b| vec![0.0; b.points.len()]).collect();
+    let mut band_sums: Vec<Vec<Vec<f64>>> = bands
+        .iter()
+        .map(|b| vec![vec![0.0; super::pair_count(b.points.len())]; grid.n_windows])
+        .collect();
     let eval_end = grid.eval_start + grid.n_windows * grid.window_steps;
     let last = if observe.is_some() {
         grid.n_steps
@@ -143,8 +167,26 @@ fn run_steps(
         for (i, yi) in y.iter_mut().enumerate() {
             *yi = dot(&f.c[i * f.n..(i + 1) * f.n], &x) + dot(&f.d[i * f.m2..(i + 1) * f.m2], &w);
         }
+        for (((set, sos), st), z) in bands
+            .iter()
+            .zip(&filters)
+            .zip(&mut band_state)
+            .zip(&mut band_z)
+        {
+            for ((&q, s), zq) in set.points.iter().zip(st.iter_mut()).zip(z.iter_mut()) {
+                *zq = sos.step(s, y[q]);
+            }
+        }
         if step >= grid.eval_start && step < eval_end {
             let win = (step - grid.eval_start) / grid.window_steps;
+            for (z, sums) in band_z.iter().zip(&mut band_sums) {
+                let mut c = sums[win].iter_mut();
+                for (i, zi) in z.iter().enumerate() {
+                    for (zj, s) in z[i..].iter().zip(c.by_ref()) {
+                        *s += zi * zj;
+                    }
+                }
+            }
             for (s, yi) in sums[win].iter_mut().zip(&y) {
                 *s += yi * yi;
             }
@@ -191,6 +233,7 @@ fn run_steps(
     Ok(RunOutput {
         mean_square: mean(sums),
         covariance: covariance.then(|| mean(cov)),
+        band_covariance: band_sums.into_iter().map(mean).collect(),
     })
 }
 
@@ -210,6 +253,17 @@ impl Backend for ReferenceBackend {
         jobs.par_iter()
             .enumerate()
             .map(|(i, job)| simulate(job, i, false).map(|(o, _)| o))
+            .collect()
+    }
+
+    fn bands(&self) -> bool {
+        true
+    }
+
+    fn run_bands(&self, jobs: &[RunJob], bands: &[BandSet]) -> Result<Vec<RunOutput>, EngineError> {
+        jobs.par_iter()
+            .enumerate()
+            .map(|(i, job)| simulate_bands(job, i, bands))
             .collect()
     }
 }

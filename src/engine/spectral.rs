@@ -155,6 +155,44 @@ pub fn stationary_covariance(
     cov
 }
 
+/// The stationary covariance of the band-passed points `points` (packed over them, as
+/// [`super::band::BandSet`]): each line's share of [`stationary_covariance`] weighted by the
+/// filter's |H(e^{iωΔt})|² at the line's frequency ω = Ω_k V (a sampled sinusoid through the
+/// filter keeps its frequency and is scaled by |H|), what the Monte Carlo mean of an engine's
+/// band covariance converges to (past the filter's transient).
+#[allow(clippy::too_many_arguments)]
+pub fn stationary_band_covariance(
+    ss: &StateSpace,
+    centreline: (&[f64], &[f64]),
+    cross_level: Option<(&[f64], &[f64])>,
+    speed_mps: f64,
+    delays_m: &[f64; 4],
+    sos: &super::band::Sos,
+    dt_s: f64,
+    points: &[usize],
+) -> Vec<f64> {
+    let n = points.len();
+    let mut cov = vec![0.0; super::pair_count(n)];
+    let mut add = |omega: &[f64], gains: Vec<DVector<Complex<f64>>>, amp: &[f64]| {
+        for ((g, u), w) in gains.iter().zip(amp).zip(omega) {
+            let weight = sos.response(w * speed_mps * dt_s).norm_sqr();
+            for ((i, j), v) in super::pairs(n).zip(cov.iter_mut()) {
+                let (a, b) = (points[i], points[j]);
+                *v += 0.5 * u * u * weight * (g[a] * g[b].conj()).re;
+            }
+        }
+    };
+    add(
+        centreline.0,
+        line_gains(ss, centreline.0, speed_mps, delays_m),
+        centreline.1,
+    );
+    if let Some((w, u)) = cross_level {
+        add(w, cross_level_gains(ss, w, speed_mps, delays_m), u);
+    }
+    cov
+}
+
 /// The closed-form steady state of one realization (ramp ignored), sampled at t = n·dt for n in
 /// `range`; returns `y[sample][point]`.
 pub fn steady_state(

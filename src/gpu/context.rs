@@ -701,5 +701,6 @@ fn window_outputs(
     Ok(RunOutput {
         mean_square,
         covariance: covariance.then_some(cov_rows),
+        band_covariance: Vec::new(),
     })
 }

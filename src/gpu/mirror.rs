@@ -235,5 +235,6 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     Ok(RunOutput {
         mean_square,
         covariance: None,
+        band_covariance: Vec::new(),
     })
 }

@@ -1,14 +1,25 @@
 //! Named features: linear combinations of measurement points (`[features]`, e.g.
 //! `roll1 = "B11 - B12"`, `pitch = "0.5*B11 + 0.5*B12 - 0.5*B21 - 0.5*B22"`), whose RMS per
-//! window the sweep writes beside the point columns from the window covariance.
+//! window the sweep writes beside the point columns from the window covariance; and, as
+//! tables, band-limited RMS (`{ expr = "B11 - B12", band_hz = [4.0, 9.0] }`), correlations
+//! (`{ corr = ["B21", "B22"] }`, optionally with `band_hz`) and ratios of two RMS values
+//! (`{ ratio = ["B11", "Bw11"], band_hz = [4.0, 9.0] }`).
 //!
-//! Owns the expression syntax, its parser and the built-in defaults of each model. Must not
-//! compute anything from data (the combination's mean square is `engine::combination_mean_square`).
+//! Owns the expression syntax, the table forms, their parser, the checks of a band against the
+//! step and the window, and the built-in defaults of each model. Must not compute anything from
+//! data (a combination's mean square is `engine::combination_mean_square`; the band filter is
+//! `engine::band`).
 //!
 //! Syntax: `[sign] term { (+|-) term }`, a term being `POINT`, `NUMBER*POINT` or `NUMBER POINT`,
 //! with NUMBER a decimal such as `0.5`, `2` or `1e-3` and POINT a point name of the sweep's model;
 //! spaces are free between tokens. A point named twice adds its coefficients; a combination whose coefficients
-//! are all zero is refused.
+//! are all zero is refused. A table holds exactly one of `expr` (an expression), `corr` or
+//! `ratio` (two expressions each) and optionally `band_hz = [f1, f2]` (Hz, 0 < f1 < f2 below the
+//! Nyquist frequency, lower edge and width at least 1/window).
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
 
 use crate::model::ModelKind;
 
@@ -20,14 +31,132 @@ pub const MAX_COEFFICIENT: f64 = 1e6;
 pub const SYNTAX: &str = "a linear combination of points such as \"B11 - B12\", \
                           \"0.5*B11 + 0.5*B12 - B3\" or \"-2 Bw11 + Bw21\"";
 
+/// What a feature column holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// The window RMS of a combination (m/s²).
+    Rms,
+    /// Σxy / √(Σx² Σy²) of two combinations over the window, in [−1, 1].
+    Correlation,
+    /// The RMS of one combination over that of another (dimensionless, ≥ 0).
+    Ratio,
+}
+
 /// One named feature, resolved against a model's points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Feature {
     pub name: String,
-    /// The expression as written.
+    /// The expression as written (a table's TOML text).
     pub expr: String,
-    /// (point index, coefficient), each point once, in point order.
+    pub kind: Kind,
+    /// (point index, coefficient), each point once, in point order: the combination (the first
+    /// of the two of a correlation or ratio).
     pub terms: Vec<(usize, f64)>,
+    /// The second combination of a correlation or ratio (empty for an RMS).
+    pub other: Vec<(usize, f64)>,
+    /// The band-pass (Hz) the combinations go through, if any.
+    pub band_hz: Option<[f64; 2]>,
+}
+
+impl Feature {
+    /// Every point the feature reads, ascending, each once.
+    pub fn points(&self) -> Vec<usize> {
+        let mut p: Vec<usize> = self.terms.iter().chain(&self.other).map(|t| t.0).collect();
+        p.sort_unstable();
+        p.dedup();
+        p
+    }
+}
+
+/// A feature as the scenario writes it: an expression string or a table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Spec {
+    Expr(String),
+    Table(SpecTable),
+}
+
+/// The table form of a feature (checked by [`check_value`] before it is read).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct SpecTable {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expr: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub corr: Option<Vec<String>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ratio: Option<Vec<String>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub band_hz: Option<Vec<f64>>,
+}
+
+/// The table keys, for messages.
+pub const TABLE_SYNTAX: &str = "{ expr = \"B11 - B12\", band_hz = [4.0, 9.0] }, \
+                                { corr = [\"B21\", \"B22\"] } or { ratio = [\"B11\", \"Bw11\"], \
+                                band_hz = [4.0, 9.0] } (band_hz optional)";
+
+/// Checks a `[features]` value's shape (a string, or a table of [`SpecTable`]'s keys with
+/// exactly one of expr, corr, ratio), making whole band edges floats; the error says what is
+/// wrong (the caller names the key).
+pub fn check_value(v: &mut toml::Value) -> Result<(), String> {
+    use toml::Value as V;
+    let t = match v {
+        V::String(_) => return Ok(()),
+        V::Table(t) => t,
+        _ => {
+            return Err(format!(
+                "expected a string ({SYNTAX}) or a table ({TABLE_SYNTAX})"
+            ))
+        }
+    };
+    for (k, val) in t.iter_mut() {
+        match k.as_str() {
+            "expr" if val.is_str() => {}
+            "corr" | "ratio" => match val {
+                V::Array(a) if a.len() == 2 && a.iter().all(V::is_str) => {}
+                _ => {
+                    return Err(format!(
+                        "{k} takes two expressions, e.g. [\"B21\", \"B22\"]"
+                    ))
+                }
+            },
+            "band_hz" => match val {
+                V::Array(a) if a.len() == 2 => {
+                    for e in a.iter_mut() {
+                        match e {
+                            V::Integer(i) => *e = V::Float(*i as f64),
+                            V::Float(_) => {}
+                            _ => return Err("band_hz takes two numbers [f1, f2] in Hz".into()),
+                        }
+                    }
+                }
+                _ => return Err("band_hz takes two numbers [f1, f2] in Hz".into()),
+            },
+            "expr" => return Err(format!("expr takes a string: {SYNTAX}")),
+            other => {
+                return Err(format!(
+                    "unknown key {other:?} of a feature table; allowed: expr, corr, ratio, band_hz"
+                ))
+            }
+        }
+    }
+    let forms = ["expr", "corr", "ratio"]
+        .iter()
+        .filter(|k| t.contains_key(**k))
+        .count();
+    if forms != 1 {
+        return Err(format!(
+            "a feature table holds exactly one of expr, corr, ratio; e.g. {TABLE_SYNTAX}"
+        ));
+    }
+    Ok(())
+}
+
+/// What a band is checked against: the step and the shortest window of the sweep (s).
+#[derive(Debug, Clone, Copy)]
+pub struct BandLimits {
+    pub dt_s: f64,
+    pub window_s: f64,
 }
 
 /// The built-in features of each model (used where the scenario has no `[features]` section).
@@ -170,11 +299,32 @@ pub fn resolve<'a>(
     pairs: impl IntoIterator<Item = (&'a str, &'a str)>,
     model: ModelKind,
 ) -> Result<Vec<Feature>, (String, String, String)> {
+    let specs: Vec<(&str, Spec)> = pairs
+        .into_iter()
+        .map(|(n, e)| (n, Spec::Expr(e.to_string())))
+        .collect();
+    resolve_specs(specs.iter().map(|(n, s)| (*n, s)), model, None)
+}
+
+/// Resolves (name, spec) pairs against `model`'s points, each band checked against `limits`
+/// (where given); the error is (`features.NAME`, the value as written, what is wrong and what
+/// is allowed).
+pub fn resolve_specs<'a>(
+    pairs: impl IntoIterator<Item = (&'a str, &'a Spec)>,
+    model: ModelKind,
+    limits: Option<BandLimits>,
+) -> Result<Vec<Feature>, (String, String, String)> {
     let points = model.point_names();
     let mut out: Vec<Feature> = Vec::new();
-    for (name, expr) in pairs {
+    for (name, spec) in pairs {
         let key = format!("features.{name}");
-        let bad = |why: String| (key.clone(), format!("{expr:?}"), why);
+        let written = match spec {
+            Spec::Expr(e) => format!("{e:?}"),
+            Spec::Table(t) => toml::Value::try_from(t)
+                .map(|v| v.to_string())
+                .unwrap_or_default(),
+        };
+        let bad = |why: String| (key.clone(), written.clone(), why);
         if !valid_name(name) {
             return Err(bad(
                 "a feature name is a letter or _ then letters, digits or _".into(),
@@ -196,19 +346,75 @@ pub fn resolve<'a>(
                 m.label()
             )));
         }
-        let terms = parse(expr, points).map_err(|why| {
-            bad(format!(
-                "{why}; allowed: {SYNTAX} ({}-DOF model)",
-                model.label()
-            ))
-        })?;
+        let combination = |expr: &str| {
+            parse(expr, points).map_err(|why| {
+                bad(format!(
+                    "{expr:?}: {why}; allowed: {SYNTAX} ({}-DOF model)",
+                    model.label()
+                ))
+            })
+        };
+        let (kind, exprs, band) = match spec {
+            Spec::Expr(e) => (Kind::Rms, vec![e.as_str()], None),
+            Spec::Table(t) => {
+                let (kind, exprs) = match (&t.expr, &t.corr, &t.ratio) {
+                    (Some(e), None, None) => (Kind::Rms, vec![e.as_str()]),
+                    (None, Some(c), None) if c.len() == 2 => {
+                        (Kind::Correlation, c.iter().map(String::as_str).collect())
+                    }
+                    (None, None, Some(r)) if r.len() == 2 => {
+                        (Kind::Ratio, r.iter().map(String::as_str).collect())
+                    }
+                    _ => {
+                        return Err(bad(format!(
+                            "a feature table holds exactly one of expr, corr (two expressions), \
+                             ratio (two expressions); e.g. {TABLE_SYNTAX}"
+                        )))
+                    }
+                };
+                let band = match &t.band_hz {
+                    None => None,
+                    Some(b) if b.len() == 2 => Some([b[0], b[1]]),
+                    Some(_) => return Err(bad("band_hz takes two numbers [f1, f2] in Hz".into())),
+                };
+                (kind, exprs, band)
+            }
+        };
+        let terms = combination(exprs[0])?;
+        let other = match exprs.get(1) {
+            Some(e) => combination(e)?,
+            None => Vec::new(),
+        };
+        if let (Some(b), Some(l)) = (band, limits) {
+            if let Some(why) = crate::engine::band::band_problem(b, l.dt_s, l.window_s) {
+                return Err(bad(format!(
+                    "band_hz: {why}; allowed: 0 < f1 < f2 < {} Hz (Nyquist at run.dt_s = {} s), \
+                     f1 and f2 − f1 at least 1/window ({:.4} Hz for a {} s window)",
+                    0.5 / l.dt_s,
+                    l.dt_s,
+                    1.0 / l.window_s,
+                    l.window_s
+                )));
+            }
+        }
         out.push(Feature {
             name: name.to_string(),
-            expr: expr.to_string(),
+            expr: match spec {
+                Spec::Expr(e) => e.clone(),
+                Spec::Table(_) => written.clone(),
+            },
+            kind,
             terms,
+            other,
+            band_hz: band,
         });
     }
     Ok(out)
+}
+
+/// The scenario's `[features]` map as (name, spec) pairs.
+pub fn pairs(map: &BTreeMap<String, Spec>) -> impl Iterator<Item = (&str, &Spec)> {
+    map.iter().map(|(k, v)| (k.as_str(), v))
 }
 
 #[cfg(test)]

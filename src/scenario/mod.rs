@@ -359,10 +359,11 @@ pub struct Scenario {
     pub sweep: SweepSection,
     pub fleet: FleetSection,
     pub sensors: SensorSection,
-    /// `[features]`: name → linear combination of points (see [`features`]); absent: the
-    /// model's built-in features ([`features::defaults`]); an empty section: none.
+    /// `[features]`: name → linear combination of points, or a table (band-limited RMS,
+    /// correlation, ratio; see [`features`]); absent: the model's built-in features
+    /// ([`features::defaults`]); an empty section: none.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub features: Option<BTreeMap<String, String>>,
+    pub features: Option<BTreeMap<String, features::Spec>>,
 }
 
 const SECTIONS: &[&str] = &[
@@ -512,14 +513,11 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
         for (k, val) in inner.iter_mut() {
             let full = format!("{sec}.{k}");
             if sec == "features" {
-                if !matches!(val, V::String(_)) {
+                let shown = val.to_string();
+                if let Err(why) = features::check_value(val) {
                     return Err(ScenarioError::Type {
                         origin: origin.into(),
-                        message: format!(
-                            "{full} = {val}: expected a string, {}, found {}",
-                            features::SYNTAX,
-                            type_name(val)
-                        ),
+                        message: format!("{full} = {shown}: {why} (found {})", type_name(val)),
                     });
                 }
                 continue;
@@ -740,8 +738,9 @@ impl Scenario {
     /// parse or names a point the model does not have.
     pub fn features(&self) -> Result<Vec<features::Feature>, ScenarioError> {
         let model = self.sweep.model;
+        let limits = Some(self.band_limits());
         let resolved = match &self.features {
-            Some(f) => features::resolve(f.iter().map(|(k, v)| (k.as_str(), v.as_str())), model),
+            Some(f) => features::resolve_specs(features::pairs(f), model, limits),
             None => features::resolve(features::defaults(model).iter().copied(), model),
         };
         resolved.map_err(|(key, value, allowed)| ScenarioError::Range {
@@ -749,6 +748,21 @@ impl Scenario {
             value,
             allowed,
         })
+    }
+
+    /// What a band is checked against: the step, and the sweep's window (`sweep.window_s`, or
+    /// where that is 0, the shortest run: the track after its ramp at the highest speed drawn).
+    pub fn band_limits(&self) -> features::BandLimits {
+        let window_s = if self.sweep.window_s > 0.0 {
+            self.sweep.window_s
+        } else {
+            (self.track.length_m - self.track.ramp_m).max(0.0)
+                / (self.sweep.speed_kmh.upper_bound() / 3.6)
+        };
+        features::BandLimits {
+            dt_s: self.run.dt_s,
+            window_s,
+        }
     }
 
     /// Whether the scenario asks for named features in a `[features]` section of its own (an

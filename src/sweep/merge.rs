@@ -161,8 +161,9 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
         .collect();
     names.extend(columns.iter().cloned());
     let n_points = points.len();
+    let signed = first.manifest.signed_columns();
     let runs_key = |f: &[&str]| {
-        runs_csv::parse_fields(f, columns.len()).map(|r| RowKey {
+        runs_csv::parse_fields_signed(f, columns.len(), &signed).map(|r| RowKey {
             config: r.config,
             realization: r.realization,
             window: r.window,

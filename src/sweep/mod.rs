@@ -7,6 +7,7 @@
 //! ([`crate::files::DirLock`]). Rows are a pure function of the scenario: the same whatever the
 //! thread count, batch size, backend or shard split. Knows nothing of ROC statistics.
 
+pub mod features;
 mod merge;
 pub mod store;
 
@@ -152,8 +153,26 @@ pub fn run_sweep(
     // and refuses the scenario's own.
     let covariance = backend.covariance();
     let features = if covariance {
-        sc.features()
-            .map_err(|e| SweepError::Conflict(e.to_string()))?
+        let all = sc
+            .features()
+            .map_err(|e| SweepError::Conflict(e.to_string()))?;
+        if backend.bands() {
+            all
+        } else if let Some(f) = all
+            .iter()
+            .find(|f| f.band_hz.is_some() && sc.has_own_features())
+        {
+            return Err(SweepError::Conflict(format!(
+                "features.{}: {} has no band-pass filters for a band-limited feature; use \
+                 --backend cpu",
+                f.name,
+                backend.describe()
+            )));
+        } else {
+            // The built-in band-limited features are left out, as the built-in features are by
+            // an engine without the covariance.
+            all.into_iter().filter(|f| f.band_hz.is_none()).collect()
+        }
     } else if sc.has_own_features() {
         return Err(SweepError::Conflict(format!(
             "{}: the engine does not accumulate the window covariance that the scenario's \
@@ -183,7 +202,7 @@ pub fn run_sweep(
         let indices: Vec<u64> = (done..end).map(|j| mine.get(j)).collect();
         let planned: Vec<PlannedRun> = factory.runs(&indices)?;
         let jobs: Vec<_> = planned.iter().map(|p| p.job.clone()).collect();
-        let outputs = match backend.run(&jobs) {
+        let outputs = match backend.run_bands(&jobs, file.bands()) {
             Ok(o) => o,
             Err(EngineError::Cancelled { signal }) => return Err(interrupted(done, signal, &file)),
             Err(EngineError::Diverged { run, t_s }) => {

@@ -9,18 +9,20 @@
 //! numbers, plan order) and both are cut back to the last valid complete run they share, which
 //! the summary reports.
 
+use std::collections::BTreeMap;
 use std::fs::{self, File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::features::FeaturePlan;
 use super::{Shard, ShardRuns, SweepError, SweepOptions, Windows};
 use crate::engine::RunOutput;
 use crate::files::{is_within, write_atomic, DirLock, LOCK_FILE};
 use crate::jobs::{configurations, PlannedRun, SweepJobs};
 use crate::runs_csv::{self, CovarianceRow, RunRow, COVARIANCE_FILE};
-use crate::scenario::features::Feature;
+use crate::scenario::features::{Feature, Kind};
 use crate::scenario::Scenario;
 
 /// `manifest.json`.
@@ -39,6 +41,16 @@ pub struct Manifest {
     /// told not to; false in folders of earlier GPU sweeps).
     #[serde(default)]
     pub covariance: bool,
+    /// The features that are correlations (in [−1, 1]; absent: none): every other column after
+    /// the leading ones is a non-negative RMS (m/s²) or, for those in `ratios`, a ratio of two.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlations: Vec<String>,
+    /// The features that are ratios of two RMS values (dimensionless; absent: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ratios: Vec<String>,
+    /// The features that are band-limited (absent: none), with their band in Hz.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub bands_hz: BTreeMap<String, [f64; 2]>,
     pub configs: u64,
     pub realizations: u64,
     /// "K/N".
@@ -73,6 +85,13 @@ impl Manifest {
         features: &[Feature],
         covariance: bool,
     ) -> Self {
+        let named = |k: Kind| -> Vec<String> {
+            features
+                .iter()
+                .filter(|f| f.kind == k)
+                .map(|f| f.name.clone())
+                .collect()
+        };
         Self {
             railfault_version: env!("CARGO_PKG_VERSION").to_string(),
             scenario_hash: scenario_hash(sc),
@@ -87,6 +106,12 @@ impl Manifest {
                 .collect(),
             features: features.iter().map(|f| f.name.clone()).collect(),
             covariance,
+            correlations: named(Kind::Correlation),
+            ratios: named(Kind::Ratio),
+            bands_hz: features
+                .iter()
+                .filter_map(|f| Some((f.name.clone(), f.band_hz?)))
+                .collect(),
             configs: configurations(sc).len() as u64,
             realizations: sc.sweep.realizations as u64,
             shard: format!("{}/{}", shard.k, shard.n),
@@ -99,6 +124,14 @@ impl Manifest {
     /// The runs.csv columns after the leading ones: the points, then the features.
     pub fn columns(&self) -> Vec<String> {
         self.points.iter().chain(&self.features).cloned().collect()
+    }
+
+    /// Per column of [`Self::columns`]: whether it may be negative (a correlation).
+    pub fn signed_columns(&self) -> Vec<bool> {
+        self.columns()
+            .iter()
+            .map(|c| self.correlations.contains(c))
+            .collect()
     }
 
     /// The shard count N of "K/N".
@@ -283,7 +316,7 @@ pub struct RunsFile {
     path: PathBuf,
     file: File,
     cov: Option<CovFile>,
-    features: Vec<Feature>,
+    plan: FeaturePlan,
     manifest: Manifest,
     completed: u64,
     rows: u64,
@@ -383,8 +416,9 @@ impl RunsFile {
         let mut notes = Vec::new();
         let n_cols = columns.len();
         let n_points = manifest.points.len();
+        let signed = manifest.signed_columns();
         let runs_key = |fields: &[&str]| -> Result<Key, runs_csv::FieldError> {
-            let r = runs_csv::parse_fields(fields, n_cols)?;
+            let r = runs_csv::parse_fields_signed(fields, n_cols, &signed)?;
             Ok(Key {
                 config: r.config,
                 realization: r.realization,
@@ -515,7 +549,7 @@ impl RunsFile {
             path,
             file,
             cov,
-            features,
+            plan: FeaturePlan::new(features, sc.run.dt_s),
             manifest,
             completed,
             rows,
@@ -645,13 +679,23 @@ impl RunsFile {
                 .collect();
             if let Some(cov) = cov {
                 let measured = vehicle.measured_covariance(&cov[w]);
-                // Clamped: where a combination cancels (left minus right of identical points)
-                // rounding may leave wᵀCw a hair below zero.
-                rms.extend(self.features.iter().map(|f| {
-                    crate::engine::combination_mean_square(&measured, p, &f.terms)
-                        .max(0.0)
-                        .sqrt()
-                }));
+                let band: Vec<Vec<f64>> = out
+                    .band_covariance
+                    .iter()
+                    .enumerate()
+                    .map(|(s, b)| {
+                        self.plan
+                            .measured_band(s, &b[w], &vehicle.gain, &vehicle.noise_m_s2)
+                    })
+                    .collect();
+                if band.len() != self.plan.bands().len() {
+                    return Err(SweepError::Conflict(
+                        "the engine returned no band covariance for a sweep with band-limited \
+                         features"
+                            .into(),
+                    ));
+                }
+                rms.extend(self.plan.values(&measured, p, &band));
                 CovarianceRow {
                     config: p_run.config as u32,
                     realization: p_run.realization,
@@ -684,6 +728,11 @@ impl RunsFile {
             text.rows += 1;
         }
         Ok(text)
+    }
+
+    /// The band sets the engine must filter for this sweep's features.
+    pub fn bands(&self) -> &[crate::engine::band::BandSet] {
+        self.plan.bands()
     }
 
     /// Marks the sweep complete in its manifest (after the last row is on disk).

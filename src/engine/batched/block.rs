@@ -6,11 +6,13 @@
 //! set, lanes, output group, input width) combination. It must not group runs or choose
 //! kernels: the backend hands it the kernels and the runs.
 
+use super::band::BandBank;
 use super::input::{fill_chunk, NodeInput, CHUNK_STEPS};
 use super::kernels::{Dense, Kern, Modal};
 #[cfg(target_arch = "x86_64")]
 use super::simd::Avx2;
 use super::simd::{Isa, Portable, Simd};
+use crate::engine::band::BandSet;
 use crate::engine::reference::{diverged, CHECK_EVERY_STEPS};
 use crate::engine::{EngineError, RunJob, RunOutput};
 use crate::model::Inputs;
@@ -22,6 +24,14 @@ const CANCEL_CHECK_STEPS: usize = 64 * CHUNK_STEPS;
 /// (job index, its result) of one real lane.
 pub(super) type LaneResult = (usize, Result<RunOutput, EngineError>);
 
+/// What a block accumulates besides the mean squares: the window covariance, and the window
+/// covariance of each band set's band-passed points.
+#[derive(Clone, Copy)]
+pub(super) struct Accumulate<'a> {
+    pub covariance: bool,
+    pub bands: &'a [BandSet],
+}
+
 /// Integrates up to L runs (`idx` into `jobs`) with kernel `k` (lane l steps run `idx[l]`);
 /// one lane each, the rest padded with copies of the last. Returns (job index, result) for the
 /// real runs.
@@ -30,8 +40,9 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     k: &K,
     jobs: &[RunJob],
     idx: &[usize],
-    covariance: bool,
+    what: Accumulate,
 ) -> Vec<LaneResult> {
+    let covariance = what.covariance;
     let lane_job: [&RunJob; L] = std::array::from_fn(|l| &jobs[idx[l.min(idx.len() - 1)]]);
     let dt = lane_job[0].system.dt_s;
     let inputs_of = Inputs::from_count(W / 2).expect("4 or 6 inputs");
@@ -64,6 +75,18 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
         .iter()
         .map(|j| vec![vec![0.0; n_cross]; j.grid.n_windows])
         .collect();
+    // The band filters see every sample from the first: the outputs are formed at every step
+    // and kept for them.
+    let mut bank = BandBank::<L>::new(what.bands, dt);
+    let mut y_all = if bank.is_empty() {
+        Vec::new()
+    } else {
+        vec![[0.0f64; L]; p_out]
+    };
+    let mut band_sums: Vec<Vec<Vec<Vec<f64>>>> = lane_job
+        .iter()
+        .map(|j| vec![Vec::new(); j.grid.n_windows])
+        .collect();
     let mut mask = [0.0f64; L];
     let mut err: [Option<f64>; L] = [None; L];
     let mut wbuf = [[[0.0f64; L]; W]; CHUNK_STEPS];
@@ -72,6 +95,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     let mut events = |s: usize,
                       z: &[[f64; L]],
                       acc: &mut [[f64; L]],
+                      bank: &mut BandBank<L>,
                       mask: &mut [f64; L],
                       err: &mut [Option<f64>; L]| {
         for l in 0..L {
@@ -92,6 +116,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
                     cross[l][win][k] = acc[p_pad + k][l];
                     acc[p_pad + k][l] = 0.0;
                 }
+                band_sums[l][win] = bank.take(l);
             }
             if s == end[l] {
                 mask[l] = 0.0;
@@ -124,7 +149,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
         e
     };
 
-    events(0, &z, &mut acc, &mut mask, &mut err);
+    events(0, &z, &mut acc, &mut bank, &mut mask, &mut err);
     let mut n0 = 0;
     while n0 < n_max {
         if n0 % CANCEL_CHECK_STEPS == 0 {
@@ -144,17 +169,23 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
         while s < n1 {
             let e = next_event(s, &err).min(n1);
             let seg = &wbuf[s - n0..e - n0];
-            if mask.iter().any(|&m| m != 0.0) {
+            if !bank.is_empty() {
+                // Outputs at every step (masked sums add exact zeros outside the windows).
                 for w in seg {
-                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc);
+                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc, &mut y_all);
+                    bank.step::<A>(&y_all, &mask);
+                }
+            } else if mask.iter().any(|&m| m != 0.0) {
+                for w in seg {
+                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc, &mut []);
                 }
             } else {
                 for w in seg {
-                    k.step::<A, L, P, false>(&mut z, &mut scratch, w, &mask, &mut acc);
+                    k.step::<A, L, P, false>(&mut z, &mut scratch, w, &mask, &mut acc, &mut []);
                 }
             }
             s = e;
-            events(s, &z, &mut acc, &mut mask, &mut err);
+            events(s, &z, &mut acc, &mut bank, &mut mask, &mut err);
         }
         n0 = n1;
     }
@@ -189,9 +220,19 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
                             })
                             .collect()
                     });
+                    // Per set and window, from per window and set.
+                    let band_covariance = (0..what.bands.len())
+                        .map(|b| {
+                            band_sums[l]
+                                .iter()
+                                .map(|w| w[b].iter().map(|v| v * inv).collect())
+                                .collect()
+                        })
+                        .collect();
                     Ok(RunOutput {
                         mean_square,
                         covariance,
+                        band_covariance,
                     })
                 }
             };
@@ -209,11 +250,11 @@ macro_rules! block_variants {
         mod $kind {
             #[cfg(target_arch = "x86_64")]
             use super::Avx2;
-            use super::{run_block, Isa, Kern, LaneResult, Portable, RunJob};
+            use super::{run_block, Accumulate, Isa, Kern, LaneResult, Portable, RunJob};
 
             #[cfg(target_arch = "x86_64")]
             mod avx2 {
-                use super::{run_block, Avx2, Kern, LaneResult, RunJob};
+                use super::{run_block, Accumulate, Avx2, Kern, LaneResult, RunJob};
 
                 #[target_feature(enable = "avx2,fma")]
                 pub(super) unsafe fn run<
@@ -225,21 +266,21 @@ macro_rules! block_variants {
                     k: &K,
                     jobs: &[RunJob],
                     idx: &[usize],
-                    cov: bool,
+                    cov: Accumulate,
                 ) -> Vec<LaneResult> {
                     run_block::<K, Avx2, L, P, W>(k, jobs, idx, cov)
                 }
             }
 
             mod portable {
-                use super::{run_block, Kern, LaneResult, Portable, RunJob};
+                use super::{run_block, Accumulate, Kern, LaneResult, Portable, RunJob};
 
                 #[inline(never)]
                 pub(super) fn run<K: Kern<W>, const L: usize, const P: usize, const W: usize>(
                     k: &K,
                     jobs: &[RunJob],
                     idx: &[usize],
-                    cov: bool,
+                    cov: Accumulate,
                 ) -> Vec<LaneResult> {
                     run_block::<K, Portable, L, P, W>(k, jobs, idx, cov)
                 }
@@ -251,7 +292,7 @@ macro_rules! block_variants {
                 k: &K,
                 jobs: &[RunJob],
                 idx: &[usize],
-                cov: bool,
+                cov: Accumulate,
             ) -> Vec<LaneResult> {
                 let small = k.outputs() <= 4;
                 match isa {
@@ -312,7 +353,7 @@ pub(super) fn dispatch<K: Lanewise<W>, const W: usize>(
     ks: &[&K],
     jobs: &[RunJob],
     idx: &[usize],
-    covariance: bool,
+    covariance: Accumulate,
 ) -> Vec<LaneResult> {
     assert_eq!(ks.len(), idx.len(), "one kernel per run");
     let shared = ks.iter().all(|k| std::ptr::eq(*k, ks[0]));

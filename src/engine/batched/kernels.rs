@@ -374,8 +374,8 @@ impl<const W: usize> Dense<W> {
 
 /// A stepping kernel over L lanes (L/4 vectors) with W input entries: `step` advances one
 /// sample and, if `Y`, adds the masked squares of y_n to `acc` (and the products y_i·y_j to its
-/// tail where it has one, see `outputs_into`); `physical` recovers a lane's x̃
-/// for the divergence guard.
+/// tail where it has one, see `outputs_into`), and writes y_n to `y` where it is not empty
+/// (the band filters' input); `physical` recovers a lane's x̃ for the divergence guard.
 pub(super) trait Kern<const W: usize>: Sync {
     fn state_len(&self) -> usize;
     fn outputs(&self) -> usize;
@@ -386,6 +386,7 @@ pub(super) trait Kern<const W: usize>: Sync {
         w: &[[f64; L]; W],
         mask: &[f64; L],
         acc: &mut [[f64; L]],
+        y: &mut [[f64; L]],
     );
     fn physical<const L: usize>(&self, z: &[[f64; L]], lane: usize) -> Vec<f64>;
 }
@@ -410,7 +411,7 @@ pub const MAX_COVARIANCE_OUTPUTS: usize = 32;
 /// Adds the masked squares of the outputs y = C z + D̃ w (C transposed per group) to
 /// `acc[..groups·P]`, and, when `acc` is longer, the masked products y_i·y_j (i < j < p, packed
 /// row by row) to the rest: the same multiply-add as a square, so each lane's diagonal is what
-/// it is without the products.
+/// it is without the products. Where `yout` is not empty, y is also stored there (p rows).
 #[inline(always)]
 fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize>(
     ct: &[E],
@@ -420,8 +421,10 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
     w: &[[f64; L]; W],
     mask: &[f64; L],
     acc: &mut [[f64; L]],
+    yout: &mut [[f64; L]],
 ) {
     let ns = z.len();
+    let keep = !yout.is_empty();
     let p_pad = d.len() / P * P;
     let (diag, cross) = acc.split_at_mut(p_pad);
     let products = !cross.is_empty();
@@ -457,6 +460,13 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
                     }
                 }
             }
+            if keep {
+                for (r, yr) in y.iter().enumerate() {
+                    if gi * P + r < p {
+                        A::store(*yr, &mut yout[gi * P + r][v..]);
+                    }
+                }
+            }
         }
         if products {
             let mut k = 0;
@@ -489,9 +499,10 @@ impl<const W: usize, E: Coef> Kern<W> for Modal<W, E> {
         w: &[[f64; L]; W],
         mask: &[f64; L],
         acc: &mut [[f64; L]],
+        y: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc);
+            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc, y);
         }
         for v in (0..L).step_by(4) {
             let wv = input_vectors::<A, L, W>(w, v);
@@ -541,9 +552,10 @@ impl<const W: usize, E: Coef> Kern<W> for Dense<W, E> {
         w: &[[f64; L]; W],
         mask: &[f64; L],
         acc: &mut [[f64; L]],
+        y: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc);
+            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc, y);
         }
         let n4 = self.n4;
         for v in (0..L).step_by(4) {

@@ -22,9 +22,10 @@
 //!
 //! Layout: `simd` (arithmetic per instruction set), `input` (the track input), `kernels`
 //! (modal transform, conditioning, the Modal and Dense kernels over broadcast or per-lane
-//! coefficients), `block` (one block's step loop, the dispatch to compiled combinations) and,
-//! here, the backend that groups runs by system, packs blocks and hands them to rayon.
+//! coefficients), `block` (one block's step loop, the dispatch to compiled combinations),
+//! `band` (the band filters of a block's lanes) and, here, the backend that groups runs by system, packs blocks and hands them to rayon.
 
+mod band;
 mod block;
 mod input;
 mod kernels;
@@ -35,8 +36,9 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::band::BandSet;
 use super::{Backend, DiscreteSystem, EngineError, RunJob, RunOutput};
-use block::{dispatch, LaneResult};
+use block::{dispatch, Accumulate, LaneResult};
 pub use input::{NodeInput, NODE_PHASE_RAD, REANCHOR_NODES};
 pub use kernels::{
     kernel_report, KernelKind, KernelReport, MODAL_KAPPA_MAX, MODAL_RESIDUAL_MAX,
@@ -178,7 +180,7 @@ impl BatchedBackend {
         }
     }
 
-    fn run_all(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
+    fn run_all(&self, jobs: &[RunJob], bands: &[BandSet]) -> Result<Vec<RunOutput>, EngineError> {
         if let Some((run, j)) = jobs
             .iter()
             .enumerate()
@@ -208,6 +210,26 @@ impl BatchedBackend {
                 });
             }
         }
+        for (run, j) in jobs.iter().enumerate() {
+            let p = j.system.n_outputs();
+            if let Some(b) = bands.iter().find(|b| {
+                b.points.len() > band::MAX_BAND_POINTS || b.points.iter().any(|&q| q >= p)
+            }) {
+                return Err(EngineError::Unsupported {
+                    run,
+                    why: format!(
+                        "a band set of points {:?} (the system has {p} outputs; at most {} points \
+                         a set)",
+                        b.points,
+                        band::MAX_BAND_POINTS
+                    ),
+                });
+            }
+        }
+        let what = Accumulate {
+            covariance: self.covariance,
+            bands,
+        };
         let groups = group_by_system(jobs);
         let kernels: Vec<GroupKernel> = groups
             .par_iter()
@@ -216,7 +238,7 @@ impl BatchedBackend {
         let blocks = plan_blocks(&groups, &kernels, jobs, self.lanes);
         let results: Vec<Vec<LaneResult>> = blocks
             .par_iter()
-            .map(|b| self.run_block(&kernels, jobs, b))
+            .map(|b| self.run_block(&kernels, jobs, b, what))
             .collect();
         let mut out: Vec<Option<RunOutput>> = vec![None; jobs.len()];
         let mut first_err: Option<(usize, EngineError)> = None;
@@ -237,7 +259,13 @@ impl BatchedBackend {
     }
 
     /// Steps one block with its lanes' kernels.
-    fn run_block(&self, kernels: &[GroupKernel], jobs: &[RunJob], b: &Block) -> Vec<LaneResult> {
+    fn run_block(
+        &self,
+        kernels: &[GroupKernel],
+        jobs: &[RunJob],
+        b: &Block,
+        what: Accumulate,
+    ) -> Vec<LaneResult> {
         fn pick<'a, K>(
             kernels: &'a [GroupKernel],
             groups: &[usize],
@@ -255,28 +283,28 @@ impl BatchedBackend {
                     GroupKernel::Modal8(m) => Some(m),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, what)
             }
             GroupKernel::Modal12(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Modal12(m) => Some(m),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, what)
             }
             GroupKernel::Dense8(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Dense8(d) => Some(d),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, what)
             }
             GroupKernel::Dense12(_) => {
                 let ks = pick(kernels, g, |k| match k {
                     GroupKernel::Dense12(d) => Some(d),
                     _ => None,
                 });
-                dispatch(isa, lanes, &ks, jobs, &b.runs, self.covariance)
+                dispatch(isa, lanes, &ks, jobs, &b.runs, what)
             }
         }
     }
@@ -386,9 +414,17 @@ impl Backend for BatchedBackend {
     }
 
     fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
+        self.run_bands(jobs, &[])
+    }
+
+    fn bands(&self) -> bool {
+        true
+    }
+
+    fn run_bands(&self, jobs: &[RunJob], bands: &[BandSet]) -> Result<Vec<RunOutput>, EngineError> {
         match &self.pool {
-            Some(p) => p.install(|| self.run_all(jobs)),
-            None => self.run_all(jobs),
+            Some(p) => p.install(|| self.run_all(jobs, bands)),
+            None => self.run_all(jobs, bands),
         }
     }
 
