@@ -46,11 +46,8 @@ pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec
     let points = model.point_names();
     let features = match &sc {
         Some(s) => s.features()?,
-        None => {
-            let defaults = crate::scenario::features::defaults(model).iter().copied();
-            crate::scenario::features::resolve(defaults, model)
-                .map_err(|(k, v, why)| anyhow::anyhow!("{k} = {v}: {why}"))?
-        }
+        None => crate::scenario::features::builtin(model, None)
+            .map_err(|(k, v, why)| anyhow::anyhow!("{k} = {v}: {why}"))?,
     };
     let mut sensors = Vec::new();
     let mut named = Vec::new();
@@ -60,11 +57,11 @@ pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec
             sensors.push(c);
         }
     }
-    for f in &features {
+    for f in features.iter().filter(|f| table.points.contains(&f.name)) {
         let needs: Option<Vec<usize>> = f
-            .terms
-            .iter()
-            .map(|&(p, _)| {
+            .points()
+            .into_iter()
+            .map(|p| {
                 let point = points.get(p)?;
                 let col = table.points.iter().position(|x| x == point)?;
                 sensors.iter().position(|&s| s == col)

@@ -129,7 +129,33 @@ pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
         },
     })?;
-    parse_runs(TextGuard::new(reader), path)
+    parse_runs_with(TextGuard::new(reader), path, &correlations_beside(path))
+}
+
+/// The correlation columns a sweep's manifest.json beside `runs` names (none where there is
+/// no manifest or it names none: measured data, earlier sweeps).
+fn correlations_beside(runs: &Path) -> Vec<String> {
+    let m = runs.with_file_name("manifest.json");
+    let Ok(bytes) = crate::files::read_capped(&m, 1 << 20, "a manifest.json") else {
+        return Vec::new();
+    };
+    serde_json::from_slice::<serde_json::Value>(&bytes)
+        .ok()
+        .and_then(|v| {
+            v.get("correlations")?
+                .as_array()?
+                .iter()
+                .map(|c| c.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// A correlation ρ on the scale the scores take: every score is linear in the ln of a column,
+/// so a correlation column is held as e^{atanh ρ} (its ln is Fisher's z, unbounded and near
+/// normal where an RMS's ln is), with |ρ| kept below 1 − 1e-12.
+pub fn correlation_as_column(rho: f64) -> f64 {
+    rho.clamp(-1.0 + 1e-12, 1.0 - 1e-12).atanh().exp()
 }
 
 /// `e`'s message without the leading path (the caller's error names it).
@@ -214,7 +240,18 @@ impl RunTable {
 }
 
 /// [`read_runs`] on any reader; `path` is used in messages only.
+#[cfg(test)]
 pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, DetectError> {
+    parse_runs_with(reader, path, &[])
+}
+
+/// [`parse_runs`] with the columns named in `correlations` read as correlations (signed, held
+/// as [`correlation_as_column`]).
+pub(crate) fn parse_runs_with<R: Read>(
+    reader: R,
+    path: &Path,
+    correlations: &[String],
+) -> Result<RunTable, DetectError> {
     let p = || path.to_path_buf();
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -306,6 +343,7 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
     }
 
     let ncols = names.len();
+    let signed: Vec<bool> = points.iter().map(|n| correlations.contains(n)).collect();
     let mut rows = Vec::new();
     let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
     let mut config_damping: HashMap<u32, ([f64; 4], u64)> = HashMap::new();
@@ -329,44 +367,44 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
                 })?,
             );
         }
-        let row = crate::runs_csv::parse_fields_in(layout, &text, ncols - leading.len()).map_err(
-            |e| {
-                let c = e.column().unwrap_or(0);
-                let (column, text) = (names[c].clone(), text[c].to_string());
-                match e {
-                    FieldError::Count { expected, found } => DetectError::FieldCount {
-                        path: p(),
-                        line,
-                        expected,
-                        found,
-                    },
-                    FieldError::Integer { .. } => DetectError::BadInteger {
-                        path: p(),
-                        line,
-                        column,
-                        text,
-                    },
-                    FieldError::Number { .. } => DetectError::BadNumber {
-                        path: p(),
-                        line,
-                        column,
-                        text,
-                    },
-                    FieldError::Negative { .. } => DetectError::Negative {
-                        path: p(),
-                        line,
-                        column,
-                        text,
-                    },
-                    FieldError::Damping { .. } => DetectError::DampingOutOfRange {
-                        path: p(),
-                        line,
-                        column,
-                        text,
-                    },
-                }
-            },
-        )?;
+        let parsed =
+            crate::runs_csv::parse_fields_in_signed(layout, &text, ncols - leading.len(), &signed);
+        let row = parsed.map_err(|e| {
+            let c = e.column().unwrap_or(0);
+            let (column, text) = (names[c].clone(), text[c].to_string());
+            match e {
+                FieldError::Count { expected, found } => DetectError::FieldCount {
+                    path: p(),
+                    line,
+                    expected,
+                    found,
+                },
+                FieldError::Integer { .. } => DetectError::BadInteger {
+                    path: p(),
+                    line,
+                    column,
+                    text,
+                },
+                FieldError::Number { .. } => DetectError::BadNumber {
+                    path: p(),
+                    line,
+                    column,
+                    text,
+                },
+                FieldError::Negative { .. } => DetectError::Negative {
+                    path: p(),
+                    line,
+                    column,
+                    text,
+                },
+                FieldError::Damping { .. } => DetectError::DampingOutOfRange {
+                    path: p(),
+                    line,
+                    column,
+                    text,
+                },
+            }
+        })?;
         let (config, realization, window, damping) =
             (row.config, row.realization, row.window, row.damping);
         if let Some(&first_line) = seen.get(&(config, realization, window)) {
@@ -409,6 +447,12 @@ pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, De
         run_damping
             .entry((config, realization))
             .or_insert((damping, line));
+        let mut row = row;
+        for (v, &s) in row.rms.iter_mut().zip(&signed) {
+            if s {
+                *v = correlation_as_column(*v);
+            }
+        }
         rows.push(row);
     }
     if rows.is_empty() {

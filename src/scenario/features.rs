@@ -189,6 +189,74 @@ pub fn defaults(model: ModelKind) -> &'static [(&'static str, &'static str)] {
     }
 }
 
+/// The bogie-mode band of the built-in band-limited features (Hz): the front bogie's bounce
+/// (≈ 5.8 Hz), roll (≈ 7.3 Hz) and pitch (≈ 7.5 Hz) in this model, with room either side.
+pub const BOGIE_BAND_HZ: [f64; 2] = [4.0, 9.0];
+
+/// The built-in band-limited family of each model (20-DOF only), in [`BOGIE_BAND_HZ`]: the
+/// front frame points (`band_B11` …) and the left/right differences (`band_roll1`,
+/// `band_roll2`), the frame-to-frame correlation along each side (`corr_left` = B11 with B21,
+/// `corr_right` = B12 with B22), and the frame-over-axle-box transmissibility above each wheel
+/// (`trans11` = B11/Bw11 … `trans22`).
+pub fn band_defaults(model: ModelKind) -> Vec<(&'static str, Spec)> {
+    let band = Some(BOGIE_BAND_HZ.to_vec());
+    let rms = |e: &str| {
+        Spec::Table(SpecTable {
+            expr: Some(e.into()),
+            band_hz: band.clone(),
+            ..SpecTable::default()
+        })
+    };
+    let two = |a: &str, b: &str| Some(vec![a.to_string(), b.to_string()]);
+    let corr = |a: &str, b: &str| {
+        Spec::Table(SpecTable {
+            corr: two(a, b),
+            band_hz: band.clone(),
+            ..SpecTable::default()
+        })
+    };
+    let ratio = |a: &str, b: &str| {
+        Spec::Table(SpecTable {
+            ratio: two(a, b),
+            band_hz: band.clone(),
+            ..SpecTable::default()
+        })
+    };
+    match model {
+        ModelKind::Dof20 => vec![
+            ("band_B11", rms("B11")),
+            ("band_B12", rms("B12")),
+            ("band_B21", rms("B21")),
+            ("band_B22", rms("B22")),
+            ("band_roll1", rms("B11 - B12")),
+            ("band_roll2", rms("B21 - B22")),
+            ("corr_left", corr("B11", "B21")),
+            ("corr_right", corr("B12", "B22")),
+            ("trans11", ratio("B11", "Bw11")),
+            ("trans12", ratio("B12", "Bw12")),
+            ("trans21", ratio("B21", "Bw21")),
+            ("trans22", ratio("B22", "Bw22")),
+        ],
+        ModelKind::Dof15 => Vec::new(),
+    }
+}
+
+/// Every built-in feature of `model`: [`defaults`] then [`band_defaults`], the bands checked
+/// against `limits` where given.
+pub fn builtin(
+    model: ModelKind,
+    limits: Option<BandLimits>,
+) -> Result<Vec<Feature>, (String, String, String)> {
+    let mut out = resolve(defaults(model).iter().copied(), model)?;
+    let band = band_defaults(model);
+    out.extend(resolve_specs(
+        band.iter().map(|(n, s)| (*n, s)),
+        model,
+        limits,
+    )?);
+    Ok(out)
+}
+
 /// Whether `name` can name a feature: a letter or `_` first, then letters, digits and `_`.
 pub fn valid_name(name: &str) -> bool {
     let mut c = name.chars();
@@ -450,6 +518,23 @@ mod tests {
             let err = parse(e, P).expect_err(e);
             assert!(err.contains(why), "{e:?}: {err}");
         }
+    }
+
+    #[test]
+    fn the_band_family_resolves_with_its_kinds() {
+        let f = builtin(ModelKind::Dof20, None).expect("built-ins resolve");
+        let kind = |n: &str| f.iter().find(|x| x.name == n).map(|x| x.kind);
+        assert_eq!(kind("band_roll1"), Some(Kind::Rms));
+        assert_eq!(kind("corr_left"), Some(Kind::Correlation));
+        assert_eq!(kind("trans21"), Some(Kind::Ratio));
+        assert!(f
+            .iter()
+            .filter(|x| x.band_hz.is_some())
+            .all(|x| x.band_hz == Some(BOGIE_BAND_HZ)));
+        assert_eq!(
+            builtin(ModelKind::Dof15, None).unwrap().len(),
+            defaults(ModelKind::Dof15).len()
+        );
     }
 
     #[test]

@@ -741,7 +741,7 @@ impl Scenario {
         let limits = Some(self.band_limits());
         let resolved = match &self.features {
             Some(f) => features::resolve_specs(features::pairs(f), model, limits),
-            None => features::resolve(features::defaults(model).iter().copied(), model),
+            None => features::builtin(model, limits),
         };
         resolved.map_err(|(key, value, allowed)| ScenarioError::Range {
             key,

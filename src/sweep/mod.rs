@@ -152,6 +152,7 @@ pub fn run_sweep(
     // `GpuOptions::skip_covariance`) writes neither covariance.csv nor the built-in features,
     // and refuses the scenario's own.
     let covariance = backend.covariance();
+    let mut band_note = None;
     let features = if covariance {
         let all = sc
             .features()
@@ -171,7 +172,19 @@ pub fn run_sweep(
         } else {
             // The built-in band-limited features are left out, as the built-in features are by
             // an engine without the covariance.
-            all.into_iter().filter(|f| f.band_hz.is_none()).collect()
+            let (kept, left): (Vec<_>, Vec<_>) = all.into_iter().partition(|f| f.band_hz.is_none());
+            if !left.is_empty() {
+                band_note = Some(format!(
+                    "{} has no band-pass filters: the built-in band-limited features ({}) are \
+                     left out; --backend cpu writes them",
+                    backend.describe(),
+                    left.iter()
+                        .map(|f| f.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
+            kept
         }
     } else if sc.has_own_features() {
         return Err(SweepError::Conflict(format!(
@@ -232,7 +245,7 @@ pub fn run_sweep(
         resumed_from: done_runs,
         runs_csv: file.path().to_path_buf(),
         backend: backend.describe(),
-        notes: file.notes().to_vec(),
+        notes: file.notes().iter().cloned().chain(band_note).collect(),
     })
 }
 

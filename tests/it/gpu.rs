@@ -738,10 +738,31 @@ fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
     );
     let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
     let (g, c) = (read("gpu"), read("cpu"));
+    // The GPU engine has no band-pass filters: it leaves out the built-in band-limited
+    // features (the CPU manifest's `bands_hz`); every other column is compared.
+    let manifest: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("cpu").join("manifest.json")).unwrap(),
+    )
+    .unwrap();
+    let banded: Vec<String> = manifest["bands_hz"]
+        .as_object()
+        .map(|m| m.keys().cloned().collect())
+        .unwrap_or_default();
+    let c_names: Vec<&str> = c.lines().next().unwrap().split(',').collect();
+    let keep: Vec<usize> = (0..c_names.len())
+        .filter(|&k| !banded.iter().any(|b| b == c_names[k]))
+        .collect();
+    let c: String = c
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&k| f[k]).collect::<Vec<_>>().join(",") + "\n"
+        })
+        .collect();
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
     assert_eq!(
         g[0], c[0],
-        "runs.csv headers (the GPU writes the feature columns too)"
+        "runs.csv headers (the GPU writes the feature columns too, but the band-limited ones)"
     );
     assert_eq!(g.len(), c.len(), "row counts differ");
     let n_keys = railfault::runs_csv::LEADING_COLUMNS.len();
@@ -863,6 +884,27 @@ impl Backend for FailingDevice {
             }));
         }
         ReferenceBackend.run(jobs)
+    }
+    fn bands(&self) -> bool {
+        true
+    }
+    fn run_bands(
+        &self,
+        jobs: &[RunJob],
+        bands: &[railfault::engine::band::BandSet],
+    ) -> Result<Vec<RunOutput>, EngineError> {
+        if bands.is_empty() {
+            return self.run(jobs);
+        }
+        let n = self.calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        if n == self.fail_at {
+            return Err(EngineError::from(GpuError::DeviceLost {
+                what: "stepping".into(),
+                reason: "simulated".into(),
+                message: "the device went away".into(),
+            }));
+        }
+        ReferenceBackend.run_bands(jobs, bands)
     }
 }
 

@@ -1,4 +1,5 @@
 //! The integration-test binary: one module per area.
+mod band;
 mod batched;
 mod cli;
 mod common;

@@ -149,7 +149,7 @@ fn export_files_are_the_engines_matrices_lines_and_reference() {
 }
 
 /// Whether `python3` can import `modules`; prints why not.
-fn python_with(modules: &str) -> bool {
+pub(crate) fn python_with(modules: &str) -> bool {
     let ok = Command::new("python3")
         .args(["-c", &format!("import {modules}")])
         .stdin(Stdio::null())
