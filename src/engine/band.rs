@@ -194,9 +194,10 @@ mod tests {
 
     /// Guards the design against the analog prototype it is the bilinear image of: at the
     /// edges the power gain is 1/2 (−3 dB) within 1 %, and at every frequency of a grid from
-    /// 0.1 Hz to near Nyquist it equals the prototype at the prewarped frequency (to 1e-9:
-    /// the bilinear transform with prewarping maps the prototype exactly; only the rounding of
-    /// the poles, near |z| ≈ 0.99, is left).
+    /// 0.1 Hz to near Nyquist it equals the prototype at the prewarped frequency (to 1e-7:
+    /// the bilinear transform with prewarping maps the prototype exactly; what is left is
+    /// rounding, largest far below a low band, where evaluating 1 − 2z⁻¹ + z⁻² at ωΔt ≈ 3e-4
+    /// cancels to ε/(ωΔt)² ≈ 1e-9).
     #[test]
     fn response_is_the_prewarped_analog_prototype() {
         let dt = 1.0 / 2048.0;
@@ -221,7 +222,7 @@ mod tests {
                 let want = prototype_power(f1, f2, dt, f);
                 let got = power(f);
                 assert!(
-                    (got - want).abs() <= 1e-9 * want.max(1e-6),
+                    (got - want).abs() <= 1e-7 * want.max(1e-6),
                     "[{f1}, {f2}] at {f} Hz: {got} vs {want}"
                 );
             }

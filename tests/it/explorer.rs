@@ -560,7 +560,8 @@ fn an_engine_without_the_covariance_writes_no_features_and_is_not_mixed_in() {
         s.lines().next().unwrap().to_string()
     };
     assert!(head("plain").ends_with(",C1,C2"), "{}", head("plain"));
-    assert!(head("full").ends_with(",carbody_pitch"), "{}", head("full"));
+    assert!(head("full").contains(",carbody_pitch,"), "{}", head("full"));
+    assert!(head("full").ends_with(",trans22"), "{}", head("full"));
     assert!(!d
         .join("plain")
         .join(railfault::runs_csv::COVARIANCE_FILE)
