@@ -86,14 +86,14 @@ fn main() {
     let cases: Vec<Case> = vec![
         (
             "batched, covariance",
-            5,
+            15,
             Box::new(|| {
                 batched.run(&j).unwrap();
             }),
         ),
         (
             "batched, covariance + built-in band sets",
-            5,
+            15,
             Box::new(|| {
                 batched.run_bands(&j, &bands).unwrap();
             }),
@@ -118,7 +118,7 @@ fn main() {
         ),
     ];
     let mut best = vec![f64::INFINITY; cases.len()];
-    for trial in 0..5 {
+    for trial in 0..15 {
         for (k, (_, trials, f)) in cases.iter().enumerate() {
             if trial < *trials {
                 let t0 = Instant::now();

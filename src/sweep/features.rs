@@ -11,13 +11,21 @@ use crate::engine::band::BandSet;
 use crate::engine::{combination_covariance, combination_mean_square, pair_count, pairs};
 use crate::scenario::features::{Feature, Kind};
 
+/// A band-limited feature's set and its two combinations re-indexed over the set's points.
+#[derive(Debug, Clone)]
+struct Banded {
+    set: usize,
+    terms: Vec<(usize, f64)>,
+    other: Vec<(usize, f64)>,
+}
+
 /// The scenario's features with the band sets they need.
 #[derive(Debug, Clone)]
 pub struct FeaturePlan {
     pub features: Vec<Feature>,
     bands: Vec<BandSet>,
-    /// Per feature: its band set, and its terms re-indexed over the set's points.
-    banded: Vec<Option<(usize, Vec<(usize, f64)>, Vec<(usize, f64)>)>>,
+    /// Per feature: its band set and terms over the set's points, if band-limited.
+    banded: Vec<Option<Banded>>,
     /// Per band set: the filter's noise gain Σh² at the sweep's step.
     noise_gain: Vec<f64>,
 }
@@ -53,7 +61,11 @@ impl FeaturePlan {
                         .map(|&(q, w)| (pts.iter().position(|&x| x == q).expect("in set"), w))
                         .collect()
                 };
-                Some((set, local(&f.terms), local(&f.other)))
+                Some(Banded {
+                    set,
+                    terms: local(&f.terms),
+                    other: local(&f.other),
+                })
             })
             .collect();
         let noise_gain = bands.iter().map(|b| b.sos(dt_s).noise_gain()).collect();
@@ -104,7 +116,12 @@ impl FeaturePlan {
             .zip(&self.banded)
             .map(|(f, b)| {
                 let (c, n, a, o) = match b {
-                    Some((set, a, o)) => (&band[*set][..], self.bands[*set].points.len(), a, o),
+                    Some(b) => (
+                        &band[b.set][..],
+                        self.bands[b.set].points.len(),
+                        &b.terms,
+                        &b.other,
+                    ),
                     None => (cov, p, &f.terms, &f.other),
                 };
                 debug_assert_eq!(c.len(), pair_count(n));

@@ -383,3 +383,53 @@ fn bad_bands_are_exit_2_naming_the_feature() {
         text(&o)
     );
 }
+
+/// Guards the explorer's offer: a 20-DOF table with the built-in columns offers each
+/// band-limited feature to exactly the sets that hold every point it reads (the correlation
+/// along the left side needs B11 and B21, a wheel's transmissibility its frame point and axle
+/// box), and a column the table lacks (a GPU sweep's, without the band family) is not offered.
+#[test]
+fn the_explorer_offers_band_features_to_the_sets_with_their_points() {
+    use railfault::model::ModelKind;
+    use railfault::scenario::features;
+    let all = features::builtin(ModelKind::Dof20, None).unwrap();
+    let mut points: Vec<String> = ModelKind::Dof20
+        .point_names()
+        .iter()
+        .map(|p| p.to_string())
+        .collect();
+    let n = points.len();
+    points.extend(
+        all.iter()
+            .filter(|f| f.name != "trans22")
+            .map(|f| f.name.clone()),
+    );
+    let table = railfault::detect::RunTable {
+        points: points.clone(),
+        rows: Vec::new(),
+    };
+    let dir = scratch("band-explorer");
+    let (sensors, named) =
+        railfault::commands::explore::columns(&table, &dir.join("runs.csv")).unwrap();
+    assert_eq!(
+        sensors,
+        (0..n).collect::<Vec<_>>(),
+        "the model's points are the sensors"
+    );
+    let needs = |name: &str| -> Option<Vec<&str>> {
+        let c = named.iter().find(|c| c.name == name)?;
+        let mut v: Vec<&str> = c
+            .needs
+            .iter()
+            .map(|&s| points[sensors[s]].as_str())
+            .collect();
+        v.sort_unstable();
+        Some(v)
+    };
+    assert_eq!(needs("corr_left"), Some(vec!["B11", "B21"]));
+    assert_eq!(needs("corr_right"), Some(vec!["B12", "B22"]));
+    assert_eq!(needs("trans21"), Some(vec!["B21", "Bw21"]));
+    assert_eq!(needs("band_roll2"), Some(vec!["B21", "B22"]));
+    assert_eq!(needs("band_B12"), Some(vec!["B12"]));
+    assert_eq!(needs("trans22"), None, "not a column of this table");
+}

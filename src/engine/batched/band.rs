@@ -27,7 +27,7 @@ pub(super) struct BandBank<const L: usize> {
 }
 
 /// Most points a band set may hold (the block keeps one register array of them).
-pub const MAX_BAND_POINTS: usize = 32;
+pub const MAX_BAND_POINTS: usize = 16;
 
 impl<const L: usize> BandBank<L> {
     /// Filters for `bands` at step `dt_s`, states zero.

@@ -412,6 +412,8 @@ pub const MAX_COVARIANCE_OUTPUTS: usize = 32;
 /// `acc[..groups·P]`, and, when `acc` is longer, the masked products y_i·y_j (i < j < p, packed
 /// row by row) to the rest: the same multiply-add as a square, so each lane's diagonal is what
 /// it is without the products. Where `yout` is not empty, y is also stored there (p rows).
+// The step's slices, passed apart as the kernels' hot loop uses them.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize>(
     ct: &[E],
