@@ -433,3 +433,25 @@ fn the_explorer_offers_band_features_to_the_sets_with_their_points() {
     assert_eq!(needs("band_B12"), Some(vec!["B12"]));
     assert_eq!(needs("trans22"), None, "not a column of this table");
 }
+
+/// Guards how an analysis reads a correlation column: with the sweep's manifest beside it, a
+/// negative correlation is read, held as e^{atanh ρ} (so the ln every score takes is Fisher's
+/// z); without the manifest (measured data) the column is an RMS and a negative value is
+/// refused as before.
+#[test]
+fn analyses_read_a_correlation_column_on_fishers_scale() {
+    let d = scratch("band-read");
+    let head = railfault::runs_csv::LEADING_COLUMNS.join(",") + ",B11,c";
+    let rows = format!("{head}\n0,0,0,0,1,1,1,1,1.5,137,0,1.2,-0.5\n");
+    std::fs::write(d.join("runs.csv"), &rows).unwrap();
+    let e = railfault::detect::read_runs(&d.join("runs.csv")).unwrap_err();
+    assert!(e.to_string().contains("negative"), "{e}");
+    std::fs::write(d.join("manifest.json"), r#"{"correlations": ["c"]}"#).unwrap();
+    let t = railfault::detect::read_runs(&d.join("runs.csv")).unwrap();
+    let z = t.rows[0].rms[1].ln();
+    assert!(
+        (z - (-0.5f64).atanh()).abs() < 1e-15,
+        "ln {z} vs atanh(-0.5)"
+    );
+    assert_eq!(t.rows[0].rms[0], 1.2);
+}
