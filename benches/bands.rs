@@ -28,13 +28,9 @@ fn jobs(system: &Arc<DiscreteSystem>) -> Vec<RunJob> {
     let p = VehicleParams::default();
     let speed_mps = 137.0 / 3.6;
     let spec = TrackSpec {
-        sigma_mm: 1.6,
-        sigma_band_m: [3.0, 25.0],
-        wavelength_m: [3.0, 120.0],
-        components: 300,
-        ramp_m: 50.0,
         jitter: true,
         cross_level_ratio: 0.275,
+        ..TrackSpec::paper(1.6)
     };
     let grid = TimeGrid::new(&GridSpec {
         length_m: 2000.0,
