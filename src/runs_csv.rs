@@ -284,6 +284,16 @@ pub fn parse_fields(fields: &[&str], n_points: usize) -> Result<RunRow, FieldErr
     parse_fields_in(Layout::Fleet, fields, n_points)
 }
 
+/// [`parse_fields`] where the value columns marked in `signed` (one flag per value column, or
+/// none) may be negative: a correlation feature lies in [−1, 1].
+pub fn parse_fields_signed(
+    fields: &[&str],
+    n_points: usize,
+    signed: &[bool],
+) -> Result<RunRow, FieldError> {
+    parse_fields_in_signed(Layout::Fleet, fields, n_points, signed)
+}
+
 /// Field `c` as a whole number.
 fn field_integer(fields: &[&str], c: usize) -> Result<u64, FieldError> {
     fields[c]
@@ -309,6 +319,16 @@ pub fn parse_fields_in(
     layout: Layout,
     fields: &[&str],
     n_points: usize,
+) -> Result<RunRow, FieldError> {
+    parse_fields_in_signed(layout, fields, n_points, &[])
+}
+
+/// [`parse_fields_in`] where the value columns marked in `signed` may be negative.
+pub fn parse_fields_in_signed(
+    layout: Layout,
+    fields: &[&str],
+    n_points: usize,
+    signed: &[bool],
 ) -> Result<RunRow, FieldError> {
     let lead = layout.columns().len();
     let expected = lead + n_points;
@@ -363,7 +383,13 @@ pub fn parse_fields_in(
     let damping = [factors[0], factors[1], factors[2], factors[3]];
     let rear = [factors[4], factors[5], factors[6], factors[7]];
     let rms = (lead..expected)
-        .map(non_negative)
+        .map(|c| {
+            if signed.get(c - lead).copied().unwrap_or(false) {
+                real(c)
+            } else {
+                non_negative(c)
+            }
+        })
         .collect::<Result<Vec<f64>, _>>()?;
     Ok(RunRow {
         config,
