@@ -9,6 +9,7 @@ pub mod dist;
 pub mod features;
 mod set;
 use set::{apply_set, blame_type_error};
+mod nuisance;
 mod validate;
 pub use validate::OMEGA_C_FACTOR;
 
@@ -20,7 +21,7 @@ pub use direction::SweepDirection;
 pub use dist::Dist;
 
 use crate::model::{DampingFactors, Direction, ModelKind, VehicleParams};
-use crate::track::{Amplitudes, Quality, RoughRail, TrackSpec};
+use crate::track::{Amplitudes, Quality, TrackSpec};
 
 /// The embedded default study scenario (the README's main job).
 pub const STUDY_TOML: &str = include_str!("study.toml");
@@ -749,38 +750,6 @@ impl Scenario {
             omega_c_factor: 1.0,
             rough_rail: None,
         }
-    }
-
-    /// The track synthesis spec of a sweep's section: σ, cross-level ratio, Ω_c factor and
-    /// rough rail as drawn for it.
-    pub fn section_track_spec(
-        &self,
-        sigma_mm: f64,
-        cross_level_ratio: f64,
-        omega_c_factor: f64,
-        rough_rail: Option<RoughRail>,
-    ) -> TrackSpec {
-        TrackSpec {
-            cross_level_ratio,
-            omega_c_factor,
-            rough_rail,
-            ..self.track_spec(sigma_mm)
-        }
-    }
-
-    /// Whether some section of the sweep may carry a cross-level or a rough rail.
-    fn sweep_rails_differ(&self) -> bool {
-        let s = &self.sweep;
-        s.cross_level_ratio
-            .as_ref()
-            .is_some_and(|d| *d != Dist::Fixed(0.0))
-            || s.rough_rail != Dist::Fixed(0.0)
-    }
-
-    /// Whether a vehicle's sensors or dampers change between its sections (the per-vehicle
-    /// baseline then references a section to earlier ones only, as a real history would).
-    pub fn drifts(&self) -> bool {
-        self.sensors.gain_drift > 0.0 || self.sweep.common_damping != Dist::Fixed(1.0)
     }
 
     /// The idealized population of this scenario: the paper's vehicle (nominal dampers, every

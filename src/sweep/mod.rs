@@ -10,6 +10,7 @@
 pub mod features;
 mod merge;
 pub mod store;
+pub mod tables;
 
 use std::path::{Path, PathBuf};
 

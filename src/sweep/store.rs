@@ -25,6 +25,8 @@ use crate::runs_csv::{self, CovarianceRow, RunRow, COVARIANCE_FILE};
 use crate::scenario::features::{Feature, Kind};
 use crate::scenario::Scenario;
 
+pub use super::tables::{sections_csv, vehicles_csv, SECTIONS_FILE, VEHICLES_FILE};
+
 /// `manifest.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -166,79 +168,6 @@ pub(crate) fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
         line: e.line() as u64,
         message: format!("not a railfault manifest: {e}"),
     })
-}
-
-/// The fleet table of a sweep folder.
-pub const VEHICLES_FILE: &str = "vehicles.csv";
-
-/// vehicles.csv of `sc`: one row per vehicle with every drawn value (parameter factors on the
-/// `[vehicle]` values, sensor gains and noise floors), so any row of runs.csv can be rebuilt
-/// (with its realization's payload_kg) and every nuisance audited.
-pub fn vehicles_csv(sc: &Scenario) -> String {
-    use std::fmt::Write as _;
-    let points = sc.sweep.model.point_names();
-    let mut out = String::from("vehicle");
-    for c in crate::jobs::fleet::Vehicle::columns(points) {
-        out.push(',');
-        out.push_str(&c);
-    }
-    out.push('\n');
-    for v in 0..sc.fleet.vehicles as u32 {
-        let veh = crate::jobs::fleet::vehicle(sc, v, points.len());
-        let _ = write!(out, "{v}");
-        for x in veh.values() {
-            let _ = write!(out, ",{x}");
-        }
-        out.push('\n');
-    }
-    out
-}
-
-/// The track-section table of a sweep folder.
-pub const SECTIONS_FILE: &str = "sections.csv";
-
-/// sections.csv of `sc`: one row per realization (a track section of one vehicle) with every
-/// value drawn for it — σ, speed, payload, cross-level ratio, Ω_c factor, rough rail (0 none,
-/// 1 or 2 the rail under that wheel) and its σ fraction, the common damping factor and each
-/// point's gain drift factor — so what the engines used can be audited row by row.
-pub fn sections_csv(sc: &Scenario) -> String {
-    use crate::jobs::SectionDraw;
-    use std::fmt::Write as _;
-    let points = sc.sweep.model.point_names();
-    let mut out = String::from("realization,vehicle,section,sigma_mm,speed_kmh,payload_kg");
-    for c in SectionDraw::COLUMNS {
-        let _ = write!(out, ",{c}");
-    }
-    if sc.sensors.gain_drift > 0.0 {
-        for p in points {
-            let _ = write!(out, ",gain_drift_{p}");
-        }
-    }
-    out.push('\n');
-    for r in 0..sc.sweep.realizations as u64 {
-        let d = crate::jobs::draw(sc, r);
-        let s = &d.section;
-        let (rail, fraction) = s
-            .rough_rail
-            .map_or((0, 0.0), |rr| (rr.rail + 1, rr.fraction));
-        let _ = write!(
-            out,
-            "{r},{},{},{},{},{},{},{},{rail},{fraction},{}",
-            d.vehicle_index,
-            s.index,
-            d.sigma_mm,
-            d.speed_kmh,
-            d.payload_kg,
-            s.cross_level_ratio,
-            s.omega_c_factor,
-            s.common_damping
-        );
-        for g in &s.gain_drift {
-            let _ = write!(out, ",{g}");
-        }
-        out.push('\n');
-    }
-    out
 }
 
 /// Whether `dir` holds a sweep (complete or not) of exactly this scenario, unsharded.
