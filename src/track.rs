@@ -242,8 +242,8 @@ pub fn lines(spec: &TrackSpec) -> Lines {
     nominal_lines(spec, |w| psd_shaped(w, a, oc))
 }
 
-/// Nominal lines of a process with PSD `psd` on the grid of `spec`.
-fn nominal_lines(spec: &TrackSpec, psd: impl Fn(f64) -> f64) -> Lines {
+/// The nominal wavenumbers Ω_k of `spec` and their spacing ΔΩ.
+fn line_grid(spec: &TrackSpec) -> (Vec<f64>, f64) {
     let w0 = wavenumber(spec.wavelength_m[1]);
     let wn = wavenumber(spec.wavelength_m[0]);
     let n = spec.components;
@@ -252,7 +252,12 @@ fn nominal_lines(spec: &TrackSpec, psd: impl Fn(f64) -> f64) -> Lines {
     } else {
         wn - w0
     };
-    let omega: Vec<f64> = (0..n).map(|k| w0 + k as f64 * d_omega).collect();
+    ((0..n).map(|k| w0 + k as f64 * d_omega).collect(), d_omega)
+}
+
+/// Nominal lines of a process with PSD `psd` on the grid of `spec`.
+fn nominal_lines(spec: &TrackSpec, psd: impl Fn(f64) -> f64) -> Lines {
+    let (omega, d_omega) = line_grid(spec);
     let amp = omega
         .iter()
         .map(|&w| (psd(w) * d_omega / PI).sqrt())
@@ -433,19 +438,19 @@ fn synthesize(
     streams: Streams,
     psd: impl Fn(f64) -> f64,
 ) -> LineSet {
-    let base = nominal_lines(spec, |_| 0.0);
-    let mut omega = base.omega_rad_m.clone();
+    let (nominal, d_omega) = line_grid(spec);
+    let mut omega = nominal.clone();
     if spec.jitter {
         for (k, w) in omega.iter_mut().enumerate() {
             let u = uniform(seed, index, streams.jitter, k as u64) - 0.5;
-            *w += u * base.d_omega;
+            *w += u * d_omega;
         }
         // Keep the band edges inside the band: clamp the end lines to their nominal side.
         let n = omega.len();
-        omega[0] = omega[0].max(base.omega_rad_m[0]);
-        omega[n - 1] = omega[n - 1].min(base.omega_rad_m[n - 1]);
+        omega[0] = omega[0].max(nominal[0]);
+        omega[n - 1] = omega[n - 1].min(nominal[n - 1]);
     }
-    phased(spec, seed, index, streams, omega, base.d_omega, psd)
+    phased(spec, seed, index, streams, omega, d_omega, psd)
 }
 
 /// Builds realization `index` of the track for `seed`.
@@ -478,7 +483,7 @@ pub fn realization(spec: &TrackSpec, seed: u64, index: u64) -> Realization {
             jitter: Stream::Jitter,
             amplitude: Stream::RailAmplitude,
         };
-        let d_omega = nominal_lines(spec, |_| 0.0).d_omega;
+        let d_omega = line_grid(spec).1;
         let e = phased(
             spec,
             seed,

@@ -77,11 +77,10 @@ pub fn gain_drift(sc: &Scenario, v: u32, section: u64, n_points: usize) -> Vec<f
             let walk: f64 = (1..=section)
                 .map(|i| {
                     let k = (p << 40) | (2 * i);
-                    let (u1, u2) = (
+                    crate::scenario::dist::standard_normal(
                         track::uniform(seed, u64::from(v), Stream::Drift, k),
                         track::uniform(seed, u64::from(v), Stream::Drift, k + 1),
-                    );
-                    (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+                    )
                 })
                 .sum();
             (sd * walk).exp()

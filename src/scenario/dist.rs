@@ -8,6 +8,11 @@ use serde::{Deserialize, Serialize};
 
 use super::{range, ScenarioError};
 
+/// A standard normal number from two independent uniforms in [0, 1) (Box–Muller).
+pub fn standard_normal(u: f64, u2: f64) -> f64 {
+    (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
 /// `x = 1.7`, `x = {dist = "uniform", min = 1.2, max = 2.2}` or
 /// `x = {dist = "lognormal", median = 1.6, cv = 0.15}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -32,8 +37,8 @@ impl Dist {
             Dist::Fixed(x) => *x,
             Dist::Tagged(Tagged::Uniform { min, max }) => min + (max - min) * u,
             Dist::Tagged(Tagged::Lognormal { median, cv }) => {
-                // Box–Muller; s² = ln(1 + cv²) makes cv the coefficient of variation.
-                let z = (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos();
+                // s² = ln(1 + cv²) makes cv the coefficient of variation.
+                let z = standard_normal(u, u2);
                 let s = (1.0 + cv * cv).ln().sqrt();
                 median * (s * z).exp()
             }
