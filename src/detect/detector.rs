@@ -6,7 +6,9 @@
 //! `vehicle`, `window`, the damping columns (the label where it is known: 1 = healthy or
 //! unknown), `sigma_mm`, `speed_kmh`, `payload_kg` (0 if unknown) and the detector's points. Rows
 //! with `config` 0 are the vehicle's known-healthy baseline: the per-vehicle mode references each
-//! row to the mean ln RMS of the same vehicle's config-0 rows on other track sections.
+//! row to the mean ln RMS of the same vehicle's config-0 rows on other track sections. Where the
+//! study conditioned on speed, every row's ln RMS is first referred to its reference speed with
+//! the stored slope (`speed`: ln RMS − β (speed − reference), [`crate::detect::speed`]).
 //!
 //! Must not: print or write files.
 
@@ -18,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use super::calibrate::{calibrated_threshold, t_quantile, Components};
 use super::features::ln_rms;
 use super::heldout::{resample, section_baselines};
-use super::{ConfigKind, DetectError, HeldOut, History, Interval, Mode, RunTable, ScoreDef};
+use super::{
+    ConfigKind, DetectError, HeldOut, History, Interval, Mode, RunTable, ScoreDef, SpeedSlope,
+};
 
 /// The `format` tag of detector.json.
 pub const FORMAT: &str = "railfault-detector";
@@ -138,6 +142,10 @@ pub struct DetectorFile {
     /// every other section).
     #[serde(default)]
     pub history: History,
+    /// The speed slope every row is referred to before scoring, per point of [`Self::points`]
+    /// (absent in older files and where the study's speeds did not vary: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<SpeedSlope>,
     pub modes: Vec<ModeDetector>,
 }
 
@@ -156,6 +164,7 @@ impl DetectorFile {
                 h.units_train, h.unit, h.healthy_train, h.units_test
             ),
             history: h.options.history,
+            speed: (!h.speed_slope.is_zero()).then(|| h.speed_slope.clone()),
             modes: h
                 .modes
                 .iter()
@@ -226,6 +235,17 @@ impl DetectorFile {
             ));
         }
         let np = f.points.len();
+        if let Some(s) = &f.speed {
+            if s.per_kmh.len() != np
+                || !s.reference_kmh.is_finite()
+                || !s.per_kmh.iter().all(|b| b.is_finite())
+            {
+                return Err(format!(
+                    "{origin}: speed: reference_kmh must be finite and per_kmh hold one finite \
+                     slope per point ({np})"
+                ));
+            }
+        }
         for m in &f.modes {
             if !(m.monitor_content > 0.0 && m.monitor_content < 1.0) {
                 return Err(format!(
@@ -378,11 +398,15 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         })
         .collect::<Result<_, _>>()?;
     let np = idx.len();
-    let x: Vec<f64> = table
+    let mut x: Vec<f64> = table
         .rows
         .iter()
         .flat_map(|r| idx.iter().map(|&i| ln_rms(r.rms[i])))
         .collect();
+    if let Some(s) = &file.speed {
+        let speed: Vec<f64> = table.rows.iter().map(|r| r.speed_kmh).collect();
+        x = s.apply(&x, &speed);
+    }
     let all: Vec<usize> = (0..table.rows.len()).collect();
     let bases = (mode == Mode::Baseline).then(|| {
         let vehicle = super::runs::baseline_keys(&table.rows);

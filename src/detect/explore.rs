@@ -18,6 +18,7 @@
 use serde::Serialize;
 
 use super::heldout::training_table;
+use super::speed::SpeedConditioning;
 use super::{held_out, Damper, HeldOutOptions, History, Interval, Mode, RunTable};
 
 /// How sets are ranked, in words (the report quotes it).
@@ -44,6 +45,8 @@ pub struct ExploreOptions {
     pub pd_target: f64,
     /// Which sections a per-vehicle baseline may use.
     pub history: History,
+    /// Whether features are referred to one speed.
+    pub speed: SpeedConditioning,
 }
 
 impl Default for ExploreOptions {
@@ -54,6 +57,7 @@ impl Default for ExploreOptions {
             pfa: 0.05,
             pd_target: 0.9,
             history: History::OtherSections,
+            speed: SpeedConditioning::Linear,
         }
     }
 }
@@ -177,6 +181,7 @@ pub fn explore(
                 feature_table: false,
                 decisions: false,
                 history: opts.history,
+                speed: opts.speed,
             },
         )
     };

@@ -73,6 +73,7 @@ mod results;
 mod roc;
 mod runs;
 pub mod score;
+pub mod speed;
 
 use std::collections::BTreeMap;
 
@@ -102,6 +103,7 @@ pub use runs::{
     baseline_keys, config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS,
 };
 pub use score::ScoreDef;
+pub use speed::{SpeedConditioning, SpeedSlope};
 
 fn check_table(table: &RunTable) -> Result<(), DetectError> {
     if table.points.is_empty() {
@@ -293,6 +295,7 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
             feature_table: true,
             decisions: true,
             history: opts.history,
+            speed: opts.speed,
         },
     );
     if heldout.is_none() {

@@ -23,6 +23,8 @@ pub struct DetectOptions {
     pub windows_per_day: f64,
     /// Which sections a per-vehicle baseline may use.
     pub history: super::History,
+    /// Whether the held-out detectors refer features to one speed.
+    pub speed: super::SpeedConditioning,
 }
 
 /// What a user targets: the false-alarm rate (a fraction) and the duty of the per-year rates.
@@ -71,6 +73,7 @@ impl Default for DetectOptions {
             bootstrap_replicates: 200,
             windows_per_day: 24.0,
             history: super::History::OtherSections,
+            speed: super::SpeedConditioning::Linear,
         }
     }
 }

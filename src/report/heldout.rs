@@ -266,6 +266,46 @@ fn duty_table(md: &mut String, m: &ModeResult, windows_per_day: f64, reduction: 
     }
 }
 
+/// What the speed conditioning did.
+fn speed_paragraph(md: &mut String, h: &HeldOut) {
+    let s = &h.speed_slope;
+    if h.options.speed == crate::detect::SpeedConditioning::None {
+        let _ = writeln!(
+            md,
+            "Features are scored as measured (no speed conditioning).\n"
+        );
+        return;
+    }
+    if s.is_zero() {
+        let _ = writeln!(
+            md,
+            "Speed conditioning: the speeds do not vary within {}s, so no slope was fitted.\n",
+            h.unit
+        );
+        return;
+    }
+    let (lo, hi) = s
+        .per_kmh
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let _ = writeln!(
+        md,
+        "Speed conditioning: every ln RMS is referred to {:.0} km/h by one slope per column, the \
+         pooled within-{unit} least-squares slope on the training {unit}s' healthy rows (refitted \
+         in every replicate); a row's baseline is then the within-{unit} regression on speed. The \
+         slopes are {:+.4} to {:+.4} per km/h ({:+.1} % to {:+.1} % RMS per 10 km/h; \
+         detector.json stores them).\n",
+        s.reference_kmh,
+        lo,
+        hi,
+        100.0 * ((10.0 * lo).exp() - 1.0),
+        100.0 * ((10.0 * hi).exp() - 1.0),
+        unit = h.unit,
+    );
+}
+
 /// Writes the held-out section; `windows_per_day` is the duty the yearly rates assume.
 pub fn section(md: &mut String, h: &HeldOut, windows_per_day: f64) {
     let pfa = h.options.pfa;
@@ -293,6 +333,7 @@ pub fn section(md: &mut String, h: &HeldOut, windows_per_day: f64) {
         folds = h.folds,
         method = h.method
     );
+    speed_paragraph(md, h);
     for m in &h.modes {
         let _ = writeln!(md, "### {}\n", capitalise(m.mode.label()));
         let _ = writeln!(

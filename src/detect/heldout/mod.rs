@@ -70,6 +70,7 @@ use super::bootstrap::{interval_of, probability_interval_of};
 use super::calibrate::Components;
 use super::curve::CURVE_LOSSES;
 use super::score::ScoreDef;
+use super::speed::{SpeedConditioning, SpeedSlope};
 use super::{Damper, RunTable};
 
 /// Options of the held-out analysis.
@@ -91,6 +92,9 @@ pub struct HeldOutOptions {
     pub decisions: bool,
     /// Which of a vehicle's healthy sections its per-vehicle baseline may use.
     pub history: History,
+    /// Whether features are referred to one speed by a within-vehicle slope fitted on the
+    /// training rows ([`crate::detect::speed`]).
+    pub speed: SpeedConditioning,
 }
 
 /// The sections a per-vehicle baseline averages.
@@ -139,6 +143,7 @@ impl Default for HeldOutOptions {
             feature_table: true,
             decisions: true,
             history: History::OtherSections,
+            speed: SpeedConditioning::Linear,
         }
     }
 }
@@ -353,6 +358,9 @@ pub struct HeldOut {
     /// Cross-fitting folds and the fleet bound's confidence.
     pub folds: usize,
     pub confidence: f64,
+    /// The speed slope the point estimate's detectors score with (fitted on every training
+    /// unit; zero without speed conditioning or where speeds do not vary).
+    pub speed_slope: SpeedSlope,
     pub modes: Vec<ModeResult>,
 }
 
@@ -418,12 +426,13 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
         vec![Mode::Fleet]
     };
     let (train_all, test_all) = (whole(&prep.sides[0]), whole(&prep.sides[1]));
+    let (speed_slope, x_all) = conditioned(&prep, &train_all, opts.speed);
     let mut points = Vec::new();
     let mut fitted = Vec::new();
     let mut test_views = Vec::new();
     for &m in &modes {
-        let tr = View::build(&prep, &train_all, m, opts.history);
-        let te = View::build(&prep, &test_all, m, opts.history);
+        let tr = View::build(&prep, &x_all, &train_all, m, opts.history);
+        let te = View::build(&prep, &x_all, &test_all, m, opts.history);
         let (e, f) = evaluate(&prep, &tr, &te, m, opts);
         points.push(e);
         fitted.push(f);
@@ -437,11 +446,12 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
             );
             let tr_c = resample_draws(&prep.sides[0], &mut rng);
             let te_c = resample_draws(&prep.sides[1], &mut rng);
+            let (_, x) = conditioned(&prep, &tr_c, opts.speed);
             modes
                 .iter()
                 .map(|&m| {
-                    let tr = View::build(&prep, &tr_c, m, opts.history);
-                    let te = View::build(&prep, &te_c, m, opts.history);
+                    let tr = View::build(&prep, &x, &tr_c, m, opts.history);
+                    let te = View::build(&prep, &x, &te_c, m, opts.history);
                     evaluate(&prep, &tr, &te, m, opts).0
                 })
                 .collect()
@@ -478,8 +488,29 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
         method,
         folds: FOLDS,
         confidence: CONFIDENCE,
+        speed_slope,
         modes: results,
     })
+}
+
+/// The table's ln RMS referred to one speed by the slope fitted on the healthy rows of the
+/// training draws `train` (as drawn: repeats count), and that slope.
+fn conditioned(
+    prep: &Prep,
+    train: &[rows::Draw],
+    speed: SpeedConditioning,
+) -> (SpeedSlope, Vec<f64>) {
+    if speed == SpeedConditioning::None {
+        return (SpeedSlope::zero(prep.p), prep.x.clone());
+    }
+    let healthy: Vec<usize> = train
+        .iter()
+        .flat_map(|d| prep.clusters[d.cluster].iter().copied())
+        .filter(|&r| prep.role[r] == rows::Role::Healthy)
+        .collect();
+    let slope = SpeedSlope::fit(&prep.x, prep.p, &prep.speed, &prep.baseline_key, &healthy);
+    let x = slope.apply(&prep.x, &prep.speed);
+    (slope, x)
 }
 
 /// The typical baseline sections of a view's healthy rows (their median).

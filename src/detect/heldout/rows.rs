@@ -47,6 +47,8 @@ pub(super) struct Prep {
     pub baseline_key: Vec<u32>,
     pub realization: Vec<u64>,
     pub window: Vec<u32>,
+    /// Speed of each row (km/h).
+    pub speed: Vec<f64>,
     /// The dampers with a single-damper fault in the table, in damper order.
     pub dampers: Vec<Damper>,
     /// Tested reductions of each damper, increasing.
@@ -151,6 +153,7 @@ impl Prep {
             baseline_key: crate::detect::runs::baseline_keys(&table.rows),
             realization: table.rows.iter().map(|r| r.realization).collect(),
             window: table.rows.iter().map(|r| r.window).collect(),
+            speed: table.rows.iter().map(|r| r.speed_kmh).collect(),
             dampers,
             levels,
             clusters,
@@ -232,7 +235,7 @@ pub(super) struct View {
     pub p: usize,
     /// ln RMS as scored: raw (fleet) or minus the vehicle's baseline (baseline mode).
     pub x: Vec<f64>,
-    /// ln RMS as measured.
+    /// ln RMS before the baseline (as measured, referred to one speed where conditioned).
     pub raw: Vec<f64>,
     pub role: Vec<Role>,
     /// A copy-aware vehicle id (two copies of a unit are two vehicles of the sample).
@@ -255,7 +258,8 @@ pub(super) struct View {
 }
 
 impl View {
-    pub fn build(prep: &Prep, draws: &[Draw], mode: Mode, history: History) -> View {
+    /// The rows of `draws` with their ln RMS `x` (the table's, `p` per row, as conditioned).
+    pub fn build(prep: &Prep, x: &[f64], draws: &[Draw], mode: Mode, history: History) -> View {
         let p = prep.p;
         let mut rows: Vec<(usize, u64, u64, usize)> = Vec::new();
         for d in draws {
@@ -269,7 +273,7 @@ impl View {
         let bases: Option<Vec<Baseline>> = (mode == Mode::Baseline).then(|| {
             let healthy = |r: usize| prep.role[r] == Role::Healthy;
             section_baselines(
-                &prep.x,
+                x,
                 p,
                 &ids,
                 &prep.baseline_key,
@@ -299,7 +303,7 @@ impl View {
             drawn: vec![Vec::new(); prep.dampers.len()],
         };
         for (k, &(r, unit, section, rank)) in rows.iter().enumerate() {
-            let xr = &prep.x[r * p..(r + 1) * p];
+            let xr = &x[r * p..(r + 1) * p];
             let n_base = match &bases {
                 None => {
                     v.x.extend_from_slice(xr);

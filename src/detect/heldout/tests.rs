@@ -154,6 +154,7 @@ fn the_cross_fitted_score_never_sees_its_calibration_rows() {
     let prep = Prep::new(&t);
     let view = View::build(
         &prep,
+        &prep.x,
         &whole(&prep.sides[0]),
         Mode::Fleet,
         History::OtherSections,
@@ -163,6 +164,7 @@ fn the_cross_fitted_score_never_sees_its_calibration_rows() {
     let (_, fold_of) = folds_of(&view);
     let mut poisoned = View::build(
         &prep,
+        &prep.x,
         &whole(&prep.sides[0]),
         Mode::Fleet,
         History::OtherSections,
@@ -322,4 +324,95 @@ fn more_history_and_longer_decisions_do_not_hurt_the_calibrated_rate() {
             pd(0)
         );
     }
+}
+
+/// A fleet whose sections run at speeds uniform in 80–160 km/h and whose ln RMS rise with speed
+/// by `beta` per km/h (B11, B21, Bw11; about what the model's features do): common track factor
+/// (sd 0.05), noise (sd 0.02), vehicle offsets on B11 (sd 0.1); a c11 loss r raises ln B11 by
+/// 0.3·r.
+fn speed_fleet(v: u32, k: u64, beta: [f64; 3], seed: u64) -> RunTable {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let offsets: Vec<f64> = (0..v).map(|_| 0.1 * normal(&mut rng)).collect();
+    let mut rows = Vec::new();
+    for real in 0..u64::from(v) * k {
+        let veh = (real % u64::from(v)) as u32;
+        let speed = rng.gen_range(80.0..160.0);
+        let track: Vec<f64> = (0..2).map(|_| 0.05 * normal(&mut rng)).collect();
+        for (config, r) in [(0u32, 0.0), (1, 0.5), (2, 1.0)] {
+            for w in 0..2u32 {
+                let t = track[w as usize];
+                let s = |q: usize| beta[q] * (speed - 120.0);
+                let b11 = offsets[veh as usize] + t + s(0) + 0.3 * r + 0.02 * normal(&mut rng);
+                let b21 = t + s(1) + 0.02 * normal(&mut rng);
+                let bw = t + s(2) + 0.02 * normal(&mut rng);
+                let mut x = row(config, real, veh, w, c11(r), [b11, b21, bw]);
+                x.speed_kmh = speed;
+                rows.push(x);
+            }
+        }
+    }
+    RunTable {
+        points: vec!["B11".into(), "B21".into(), "Bw11".into()],
+        rows,
+    }
+}
+
+#[test]
+fn speed_conditioning_recovers_the_slope_and_restores_the_baseline() {
+    // Slopes that differ between the points: a ratio that cancels the track keeps a speed drift
+    // of 0.007 per km/h, ±0.28 over 80–160 km/h, beyond a 50 % signature (0.15). No pair
+    // can cancel both the track and the speed, so without conditioning the baseline cannot see a
+    // 50 % loss at 5 % false alarms; with it, the ratio's residual is the noise.
+    let beta = [0.009, 0.002, 0.004];
+    let table = speed_fleet(24, 8, beta, 7);
+    let on = held_out(&table, &opts(0)).unwrap();
+    let off = held_out(
+        &table,
+        &HeldOutOptions {
+            speed: SpeedConditioning::None,
+            ..opts(0)
+        },
+    )
+    .unwrap();
+    // The slope, fitted on the 12 training vehicles' healthy rows, is the generating one: its
+    // standard error is about sd(track + noise) / (sd(speed) √n) = 0.054 / (23 · √192) ≈ 1.7e-4.
+    for (q, b) in beta.iter().enumerate() {
+        let got = on.speed_slope.per_kmh[q];
+        assert!((got - b).abs() < 7e-4, "point {q}: slope {got} against {b}");
+    }
+    assert!((on.speed_slope.reference_kmh - 120.0).abs() < 8.0);
+    assert!(off.speed_slope.is_zero());
+    let base = |h: &HeldOut| {
+        let m = h.modes.iter().find(|x| x.mode == Mode::Baseline).unwrap();
+        (m.detectors[0].levels[0].pd.value, m.detectors[0].pfa.value)
+    };
+    let (pd_on, pfa_on) = base(&on);
+    let (pd_off, _) = base(&off);
+    assert!(pd_on > 0.9, "conditioned Pd at 50 %: {pd_on}");
+    assert!(pfa_on < 0.12, "conditioned held-out Pfa {pfa_on}");
+    assert!(pd_off < 0.7, "unconditioned Pd at 50 %: {pd_off}");
+    // detector.json carries the slope, and `detect` applies it: on a fresh fleet the conditioned
+    // detector keeps its false-alarm rate and finds the 50 % loss.
+    let file = crate::detect::DetectorFile::from_heldout(&on, &table.points);
+    let text = serde_json::to_string(&file).unwrap();
+    let back = crate::detect::DetectorFile::parse(&text, "detector.json").unwrap();
+    assert_eq!(back.speed.as_ref(), Some(&on.speed_slope));
+    let fresh = speed_fleet(200, 8, beta, 8);
+    let applied = crate::detect::apply(&back, Mode::Baseline, &fresh).unwrap();
+    let rate = |label: &str| {
+        applied
+            .achieved
+            .iter()
+            .find(|a| a.label == label)
+            .unwrap()
+            .rate
+            .value
+    };
+    assert!(rate("healthy") < 0.08, "fresh healthy {}", rate("healthy"));
+    let fault = applied
+        .achieved
+        .iter()
+        .find(|a| a.label.starts_with("c11=0.5"))
+        .unwrap();
+    assert!(fault.rate.value > 0.85, "fresh Pd {}", fault.rate.value);
 }
