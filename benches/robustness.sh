@@ -1,17 +1,21 @@
 #!/usr/bin/env bash
-# The headline under the uncertain model choices: the default study's sweep and held-out
-# analysis (`sweep` + `roc`, the explorer left out) recomputed with one choice changed at a time —
+# The headline under the uncertain model choices: the default study's sweep, held-out analysis
+# and sensor explorer (`sweep` + `roc` + `explore`, sets of up to two at 50 replicates as `study`
+# runs it) recomputed with one choice changed at a time —
 # the cross-level ratio fixed at 0.15 / 0.275 / 0.45 / 0.69 (the measured means identify
 # 0.20–0.35; the literature's ORE B176 amplitude is 0.69), J_bφ fixed low (1,200 kg m²) or high
 # (2,600 kg m²), the secondary dampers' roll damping halved (2b_d = 2/√2 m), fixed line
-# amplitudes instead of a Gaussian track, and no drift between sections — each at the
-# committed size, the smallest detectable loss per damper in both modes with its interval.
+# amplitudes instead of a Gaussian track, no drift between sections, and the paper's speed band
+# (130–144 km/h) instead of the duty cycle — each at the committed size: the smallest detectable
+# loss per damper in both modes with its interval, and the explorer's best sets of one and two
+# sensors (chosen on training vehicles) with the dampers they reach.
 #
-#   benches/robustness.sh [OUT_DIR]        (default: results/bench; about 1–2 min per variant
+#   benches/robustness.sh [OUT_DIR]        (default: results/bench; about 5 min per variant
 #                                           on an idle 2-core machine)
 #   RENDER_ONLY=1 benches/robustness.sh    (rewrites robustness.md from robustness.csv)
 #
-# A bench, not a test. Writes OUT_DIR/robustness.md and OUT_DIR/robustness.csv.
+# A bench, not a test. Writes OUT_DIR/robustness.md, OUT_DIR/robustness.csv (detectors) and
+# OUT_DIR/robustness_sets.csv (the explorer's best sets).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT_DIR="${1:-results/bench}"
@@ -31,9 +35,12 @@ variants=(
   "secondary roll damping halved|--set vehicle.secondary_damper_lateral_base=1.4142"
   "fixed amplitudes|--set track.amplitudes=\"fixed\""
   "no drift|--set sensors.gain_drift=0 --set sweep.common_damping=1"
+  "paper's speed band 130–144 km/h|--set 'sweep.speed_kmh={dist=\"uniform\",min=130.0,max=144.0}'"
 )
 if [ -z "${RENDER_ONLY:-}" ]; then
-csv="variant,mode,damper,feature,pfa,pfa_lo,pfa_hi,min_loss,min_loss_lo,min_loss_hi,seconds"$'\n'
+commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+csv="variant,mode,damper,feature,pfa,pfa_lo,pfa_hi,min_loss,min_loss_lo,min_loss_hi,seconds,commit"$'\n'
+sets="variant,mode,size,sensors,reached,reached_lo,reached_hi,mean_reached_loss,mean_reached_loss_lo,mean_reached_loss_hi"$'\n'
 t0=$(date +%s)
 for i in "${!variants[@]}"; do
   name="${variants[$i]%%|*}"
@@ -42,10 +49,23 @@ for i in "${!variants[@]}"; do
   # shellcheck disable=SC2086
   eval "\"$BIN\" sweep --quiet --backend cpu --scenario src/scenario/study.toml --out \"$WORK/s$i\" $sets"
   "$BIN" roc --runs "$WORK/s$i/runs.csv" --out "$WORK/r$i" 2> "$WORK/r$i.log"
+  "$BIN" explore --runs "$WORK/s$i/runs.csv" --out "$WORK/e$i" --max-sensors 2 --replicates 50 \
+    2> "$WORK/e$i.log"
   s1=$(date +%s)
-  csv+=$(python3 - "$WORK/r$i/heldout.csv" "$name" $((s1 - s0)) <<'PY'
+  sets+=$(python3 - "$WORK/e$i/sensor_sets.csv" "$name" <<'PY'
 import csv, sys
-path, name, secs = sys.argv[1], sys.argv[2], sys.argv[3]
+path, name = sys.argv[1], sys.argv[2]
+out = csv.writer(sys.stdout, lineterminator="\n")
+for r in csv.DictReader(open(path)):
+    if r["chosen"] == "true":
+        out.writerow([name, r["mode"], r["size"], r["sensors"], r["reached"], r["reached_lo"],
+                      r["reached_hi"], r["mean_reached_loss"], r["mean_reached_loss_lo"],
+                      r["mean_reached_loss_hi"]])
+PY
+)$'\n'
+  csv+=$(python3 - "$WORK/r$i/heldout.csv" "$name" $((s1 - s0)) "$commit" <<'PY'
+import csv, sys
+path, name, secs, commit = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 seen = set()
 out = csv.writer(sys.stdout, lineterminator="\n")
 for r in csv.DictReader(open(path)):
@@ -54,16 +74,18 @@ for r in csv.DictReader(open(path)):
         continue
     seen.add(key)
     out.writerow([name, r["mode"], r["damper"], r["feature"], r["pfa"], r["pfa_lo"], r["pfa_hi"],
-                  r["min_loss"], r["min_loss_lo"], r["min_loss_hi"], secs])
+                  r["min_loss"], r["min_loss_lo"], r["min_loss_hi"], secs, commit])
 PY
 )$'\n'
 done
 t1=$(date +%s)
 printf "%s" "$csv" > "$OUT_DIR/robustness.csv"
+printf "%s" "$sets" > "$OUT_DIR/robustness_sets.csv"
 fi
-python3 - "$OUT_DIR/robustness.csv" > "$OUT_DIR/robustness.md" <<'PY'
-import csv, math, sys
+python3 - "$OUT_DIR/robustness.csv" "$OUT_DIR/robustness_sets.csv" > "$OUT_DIR/robustness.md" <<'PY'
+import csv, math, os, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
+sets = list(csv.DictReader(open(sys.argv[2]))) if os.path.exists(sys.argv[2]) else []
 seconds = {}
 for r in rows:
     seconds[r["variant"]] = int(r["seconds"])
@@ -75,11 +97,13 @@ def loss(r):
 variants = list(dict.fromkeys(r["variant"] for r in rows))
 dampers = list(dict.fromkeys(r["damper"] for r in rows))
 print("# The headline under the uncertain model choices\n")
-print("`benches/robustness.sh` (sweep + roc of the default study with one choice changed; the")
-print("explorer left out). Smallest detectable loss at Pd 90 % and the stated 5 % false-alarm")
+print("`benches/robustness.sh` (sweep + roc + explore of the default study with one choice")
+print("changed). Smallest detectable loss at Pd 90 % and the stated 5 % false-alarm")
 print("rate, held out, with its 95 % cluster-bootstrap interval; the held-out false-alarm rate of")
-print("the four detectors (mean) beside. Each row is one sweep + roc at the committed size (5,376")
-print(f"runs); two cores, {sum(seconds.values())} s in all (under load from other builds).\n")
+print("the four detectors (mean) beside. Each row is one sweep + roc + explore at the committed")
+commits = sorted({r.get("commit", "unknown") for r in rows})
+print(f"size (5,376 runs); two cores, {sum(seconds.values())} s in all; railfault at commit")
+print(f"{', '.join(commits)}.\n")
 for mode in ("baseline", "fleet"):
     print(f"## {mode} mode\n")
     print("| variant | " + " | ".join(dampers) + " | Pfa (mean of dampers) |")
@@ -89,6 +113,40 @@ for mode in ("baseline", "fleet"):
         pfa = [float(sel[d]["pfa"]) for d in dampers if d in sel]
         cells = [loss(sel[d]) if d in sel else "–" for d in dampers]
         print(f"| {v} | " + " | ".join(cells) + f" | {100 * sum(pfa) / max(len(pfa), 1):.1f} % |")
+    print()
+def mean_loss(r):
+    f = lambda k: float(r[k])
+    if f("reached") == 0:
+        return "–"
+    return f"{pct(f('mean_reached_loss'))} [{pct(f('mean_reached_loss_lo'))}, {pct(f('mean_reached_loss_hi'))}]"
+if sets:
+    print("## Which sensors to buy\n")
+    print("The explorer's best set of each size (chosen on the training vehicles, scored held out),")
+    print("the dampers it reaches (of 4, with the 95 % interval) and its mean smallest loss over")
+    print("those. A recommendation survives a model choice where its set stays the same.\n")
+    for mode in ("baseline", "fleet"):
+        print(f"### {mode} mode\n")
+        print("| variant | best single sensor | reached | mean loss | best pair | reached | mean loss |")
+        print("|---|---|---|---|---|---|---|")
+        for v in variants:
+            by = {r["size"]: r for r in sets if r["variant"] == v and r["mode"] == mode}
+            cells = []
+            for size in ("1", "2"):
+                r = by.get(size)
+                if r is None:
+                    cells += ["–", "–", "–"]
+                    continue
+                reach = f"{float(r['reached']):.0f} [{float(r['reached_lo']):.0f}, {float(r['reached_hi']):.0f}]"
+                cells += [r["sensors"], reach, mean_loss(r)]
+            print(f"| {v} | " + " | ".join(cells) + " |")
+        print()
+    for mode in ("baseline", "fleet"):
+        pairs = [r["sensors"] for r in sets if r["mode"] == mode and r["size"] == "2"]
+        common = max(set(pairs), key=pairs.count) if pairs else None
+        if common:
+            moved = [r["variant"] for r in sets if r["mode"] == mode and r["size"] == "2" and r["sensors"] != common]
+            tail = "; under " + ", ".join(moved) + " another pair wins" if moved else " under every variant"
+            print(f"- {mode}: the best pair is {common} in {pairs.count(common)} of {len(pairs)} variants{tail}.")
     print()
 PY
 echo "wrote $OUT_DIR/robustness.md"
