@@ -45,6 +45,7 @@ fn jobs(system: &Arc<DiscreteSystem>) -> Vec<RunJob> {
             speed_mps,
             delays_m: p.wheelset_delays_m(),
             grid,
+            eccentricity: None,
         })
         .collect()
 }

@@ -60,6 +60,7 @@ fn jobs(inputs: Inputs, own_systems: bool) -> Vec<RunJob> {
             speed_mps,
             delays_m,
             grid,
+            eccentricity: None,
         })
         .collect()
 }

@@ -117,6 +117,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
                 speed_mps,
                 delays_m: delays,
                 grid,
+                eccentricity: None,
             })
             .collect::<Vec<_>>()
     };

@@ -169,6 +169,7 @@ pub fn host_share(sc: &Scenario, runs: usize) -> anyhow::Result<HostShare> {
             speed_mps,
             delays_m: delays,
             grid,
+            eccentricity: None,
         })
         .collect();
     let t = one.install(|| {

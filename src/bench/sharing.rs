@@ -168,6 +168,7 @@ pub fn sharing(sc: &Scenario, runs: usize) -> anyhow::Result<Sharing> {
                 speed_mps,
                 delays_m: delays,
                 grid,
+                eccentricity: None,
             })
             .collect();
         jobs

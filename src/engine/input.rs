@@ -4,8 +4,10 @@
 //!
 //! Each line is a unit phasor advanced by a fixed rotation per step and re-anchored from an exact
 //! sin/cos every [`REANCHOR_STEPS`] steps, which keeps the input within ~1e-13 of direct
-//! evaluation at a fraction of its cost.
+//! evaluation at a fraction of its cost. A run's wheel eccentricity is added to it sample by
+//! sample ([`super::eccentricity::EccentricInput`]).
 
+use super::eccentricity::{EccentricInput, Eccentricity};
 use crate::model::Inputs;
 use crate::track::{ramp, Realization};
 
@@ -31,6 +33,9 @@ pub struct InputGen<'a> {
     speed_mps: f64,
     dt_s: f64,
     channels: Vec<Channel<'a>>,
+    delays_m: [f64; 4],
+    inputs: Inputs,
+    eccentricity: Option<EccentricInput>,
     next: usize,
 }
 
@@ -87,10 +92,29 @@ impl<'a> InputGen<'a> {
             speed_mps,
             dt_s,
             channels,
+            delays_m,
+            inputs,
+            eccentricity: None,
             next: 0,
         };
         g.anchor(0);
         g
+    }
+
+    /// This generator with the wheels' eccentricity `ecc` added to its inputs (`None`: round
+    /// wheels, the input unchanged bit for bit).
+    pub fn with_eccentricity(mut self, ecc: Option<&Eccentricity>) -> Self {
+        self.eccentricity = ecc.map(|e| {
+            EccentricInput::new(
+                e,
+                self.inputs,
+                self.speed_mps,
+                self.dt_s,
+                self.delays_m,
+                self.ramp_m,
+            )
+        });
+        self
     }
 
     /// Number of inputs m (`next_into` writes 2m values).
@@ -138,6 +162,9 @@ impl<'a> InputGen<'a> {
                 *re = a * cr - b * ci;
                 *im = a * ci + b * cr;
             }
+        }
+        if let Some(e) = &mut self.eccentricity {
+            e.add_into(n, w);
         }
         self.next += 1;
     }

@@ -1,17 +1,18 @@
 //! Engines that turn a model and a track realization into accelerations and their RMS.
 //!
 //! Owns: the discretisation ([`discretize()`]), the time grid (steps, evaluation start, windows),
-//! the track input ([`input`]), the two CPU f64 engines (the time-stepping reference
-//! [`reference`](mod@reference) and the batched SIMD engine [`batched`]), the closed-form steady
-//! state and the exact stationary spectral RMS ([`spectral`]), and the stop request
-//! ([`cancel`]). Backends (CPU here, GPU in `crate::gpu`) implement [`Backend`] over batches of
-//! [`RunJob`]s; what every backend promises is in docs/design.md §3. Knows nothing of CSV, ROC or
-//! the CLI.
+//! the track input ([`input`]) and the wheels' eccentricity added to it ([`eccentricity`]), the
+//! two CPU f64 engines (the time-stepping reference [`reference`](mod@reference) and the batched
+//! SIMD engine [`batched`]), the closed-form steady state and the exact stationary spectral RMS
+//! ([`spectral`]), and the stop request ([`cancel`]). Backends (CPU here, GPU in `crate::gpu`)
+//! implement [`Backend`] over batches of [`RunJob`]s; what every backend promises is in
+//! docs/design.md §3. Knows nothing of CSV, ROC or the CLI.
 
 pub mod band;
 pub mod batched;
 pub mod cancel;
 pub mod discretize;
+pub mod eccentricity;
 pub mod input;
 pub(crate) mod modal;
 pub mod reference;
@@ -20,6 +21,7 @@ pub mod spectral;
 use std::sync::Arc;
 
 pub use discretize::{discretize, DiscreteSystem};
+pub use eccentricity::Eccentricity;
 
 use crate::track::Realization;
 
@@ -130,6 +132,8 @@ pub struct RunJob {
     /// Distance behind the leading wheelset for each wheelset (m).
     pub delays_m: [f64; 4],
     pub grid: TimeGrid,
+    /// The wheelsets' eccentricity ([`eccentricity`]); `None`: round wheels.
+    pub eccentricity: Option<Eccentricity>,
 }
 
 /// The reduced result of a run: mean square of every output point per window, in (m/s²)², and

@@ -135,7 +135,8 @@ fn run_steps(
                 job.system.n_inputs()
             ),
         })?;
-    let mut gen = InputGen::with_inputs(&job.track, job.speed_mps, dt, job.delays_m, inputs);
+    let mut gen = InputGen::with_inputs(&job.track, job.speed_mps, dt, job.delays_m, inputs)
+        .with_eccentricity(job.eccentricity.as_ref());
     let mut x = vec![0.0; f.n];
     let mut xn = vec![0.0; f.n];
     let mut w = vec![0.0; f.m2];

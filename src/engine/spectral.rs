@@ -8,10 +8,14 @@
 //! inputs 4 and 5 (under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]; 4–7 under all
 //! four with [`crate::model::Inputs::BothBogies`]); being
 //! independent of η, its lines add their own mean square. The same sums over products of two
-//! points' phasors give the stationary covariance ([`stationary_covariance`]).
+//! points' phasors give the stationary covariance ([`stationary_covariance`]). A wheel
+//! eccentricity is one more harmonic per wheelset, at ω = V/R with a uniform phase of its own,
+//! independent of the track and of the other wheelsets: its mean square adds
+//! ([`eccentricity_mean_square`]).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
+use super::Eccentricity;
 use crate::model::{StateSpace, N_INPUTS};
 use crate::track::Realization;
 
@@ -270,4 +274,83 @@ pub fn steady_state(
         out.push(y);
     }
     out
+}
+
+/// Output phasor of the eccentricity on each wheelset j: H_{:,j}(iω) c + H_{:,4+j}(iω) x at
+/// ω = V/R, with c and x its centreline and cross-level amplitudes (the cross-level part only
+/// where the system has wheelset j's cross-level input), without the phase e^{iφ_j}: p
+/// entries each.
+pub fn eccentricity_gains(
+    ss: &StateSpace,
+    ecc: &Eccentricity,
+    speed_mps: f64,
+) -> [DVector<Complex<f64>>; 4] {
+    let h = frequency_response(ss, ecc.frequency_rad_s(speed_mps));
+    let m = ss.b.ncols();
+    std::array::from_fn(|j| {
+        DVector::from_fn(ss.n_outputs(), |p, _| {
+            let mut g = h[(p, j)] * ecc.centre_m;
+            if N_INPUTS + j < m {
+                g += h[(p, N_INPUTS + j)] * ecc.cross_m;
+            }
+            g
+        })
+    })
+}
+
+/// Stationary mean square ((m/s²)²) of the eccentricity's response: its expectation over the
+/// wheelsets' independent uniform phases, Σ_j |H_{η_j} c + H_{h_j} x|² / 2 (one phase per
+/// wheelset, the same for its centreline and cross-level inputs), at ω = V/R.
+pub fn eccentricity_mean_square(ss: &StateSpace, ecc: &Eccentricity, speed_mps: f64) -> Vec<f64> {
+    let g = eccentricity_gains(ss, ecc, speed_mps);
+    (0..ss.n_outputs())
+        .map(|p| g.iter().map(|gj| 0.5 * gj[p].norm_sqr()).sum())
+        .collect()
+}
+
+/// Stationary covariance of the eccentricity's response (packed as [`super::pair_index`]):
+/// Σ_j Re(g_ja conj(g_jb)) / 2; its diagonal is [`eccentricity_mean_square`].
+pub fn eccentricity_covariance(ss: &StateSpace, ecc: &Eccentricity, speed_mps: f64) -> Vec<f64> {
+    let g = eccentricity_gains(ss, ecc, speed_mps);
+    super::pairs(ss.n_outputs())
+        .map(|(a, b)| {
+            g.iter()
+                .map(|gj| {
+                    if a == b {
+                        0.5 * gj[a].norm_sqr()
+                    } else {
+                        0.5 * (gj[a] * gj[b].conj()).re
+                    }
+                })
+                .sum()
+        })
+        .collect()
+}
+
+/// The closed-form steady state of the eccentricity alone for its phases (ramp ignored),
+/// y(t_n) = Re Σ_j g_j e^{iφ_j} e^{iΩ x_n} with x_n = n V dt, sampled for n in `range`;
+/// `y[sample][point]`.
+pub fn eccentricity_steady_state(
+    ss: &StateSpace,
+    ecc: &Eccentricity,
+    speed_mps: f64,
+    dt_s: f64,
+    range: std::ops::Range<usize>,
+) -> Vec<Vec<f64>> {
+    let g = eccentricity_gains(ss, ecc, speed_mps);
+    let p = ss.n_outputs();
+    let y0: Vec<Complex<f64>> = (0..p)
+        .map(|q| {
+            (0..4)
+                .map(|j| g[j][q] * Complex::from_polar(1.0, ecc.phase_rad[j]))
+                .sum()
+        })
+        .collect();
+    let step_m = speed_mps * dt_s;
+    range
+        .map(|n| {
+            let e = Complex::from_polar(1.0, ecc.wavenumber_rad_m * (step_m * n as f64));
+            y0.iter().map(|y| (y * e).re).collect()
+        })
+        .collect()
 }

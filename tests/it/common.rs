@@ -75,6 +75,7 @@ pub fn job(
         speed_mps,
         delays_m: delays,
         grid,
+        eccentricity: None,
     }
 }
 

@@ -48,7 +48,10 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     let inputs_of = Inputs::from_count(W / 2).expect("4, 6 or 8 inputs");
     let mut inputs: Vec<NodeInput> = lane_job
         .iter()
-        .map(|j| NodeInput::with_inputs(&j.track, j.speed_mps, dt, j.delays_m, inputs_of))
+        .map(|j| {
+            NodeInput::with_inputs(&j.track, j.speed_mps, dt, j.delays_m, inputs_of)
+                .with_eccentricity(j.eccentricity.as_ref())
+        })
         .collect();
     let end: [usize; L] = std::array::from_fn(|l| {
         let p = lane_job[l].grid;

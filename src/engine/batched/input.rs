@@ -8,6 +8,7 @@
 #[cfg(target_arch = "x86_64")]
 use super::simd::Avx2;
 use super::simd::{Isa, Portable, Simd};
+use crate::engine::eccentricity::{EccentricInput, Eccentricity};
 use crate::model::Inputs;
 use crate::track::{ramp, Realization};
 
@@ -36,7 +37,9 @@ const INTERVAL_COEFS: usize = 15;
 /// sin/cos every [`REANCHOR_NODES`] nodes; each wheelset's S and S' are the septic Hermite
 /// between the two nodes around it, and the ramp is applied as in [`crate::track::Realization`].
 /// One node sequence per process serves all its wheelsets (a ring of intervals spans the
-/// delays). A track with identical rails has cross-level inputs 0.
+/// delays). A track with identical rails has cross-level inputs 0. A wheel eccentricity is added
+/// after the interpolation, sample by sample, in the reference engine's arithmetic
+/// ([`EccentricInput`]).
 pub struct NodeInput {
     /// Number of inputs m (w has 2m entries).
     m: usize,
@@ -44,6 +47,12 @@ pub struct NodeInput {
     /// The cross-level's nodes at wheelsets 1 and 2, or 1–4 (`None`: centreline inputs only, or a track
     /// with identical rails).
     cross: Option<Nodes>,
+    /// The eccentricity's harmonic, with the run's speed, step, delays and ramp.
+    eccentricity: Option<EccentricInput>,
+    speed_mps: f64,
+    dt_s: f64,
+    delays_m: [f64; 4],
+    ramp_m: f64,
 }
 
 impl NodeInput {
@@ -82,7 +91,29 @@ impl NodeInput {
             m: inputs.count(),
             centre,
             cross,
+            eccentricity: None,
+            speed_mps,
+            dt_s,
+            delays_m,
+            ramp_m: track.ramp_m,
         }
+    }
+
+    /// This input with the wheels' eccentricity `ecc` added (`None`: round wheels, the input
+    /// unchanged bit for bit).
+    pub fn with_eccentricity(mut self, ecc: Option<&Eccentricity>) -> Self {
+        let inputs = Inputs::from_count(self.m).expect("4, 6 or 8 inputs");
+        self.eccentricity = ecc.map(|e| {
+            EccentricInput::new(
+                e,
+                inputs,
+                self.speed_mps,
+                self.dt_s,
+                self.delays_m,
+                self.ramp_m,
+            )
+        });
+        self
     }
 
     /// Number of inputs m (w has 2m entries).
@@ -119,6 +150,11 @@ impl NodeInput {
                         }
                     }
                 }
+            }
+        }
+        if let Some(e) = &mut self.eccentricity {
+            for (k, w) in out.iter_mut().enumerate() {
+                e.add_with(n0 + k, |c, v| w[c][lane] += v);
             }
         }
     }
@@ -165,6 +201,9 @@ impl NodeInput {
             };
             w[j] = e;
             w[m + j] = de;
+        }
+        if let Some(e) = &mut self.eccentricity {
+            e.add_into(n, w);
         }
     }
 }
