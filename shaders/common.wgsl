@@ -1,6 +1,7 @@
-// The structs the host shares with the kernels, declared once: the engine prepends this file to
-// each shader's own file when it loads it (src/gpu/shaders.rs, `shader_source`), so a kernel
-// uses them without declaring them.
+// The structs the host shares with the kernels, declared once, and the fixed-point angle helpers
+// of the node kernel and the step kernels: the engine prepends this file to each shader's own
+// file when it loads it (src/gpu/shaders.rs, `shader_source`), so a kernel uses them without
+// declaring them.
 //
 // Keep in sync with their `#[repr(C)]` twins in src/gpu/layout.rs (field order, types, padding);
 // tests/it/gpu_shaders.rs compares every member offset and struct size through naga.
@@ -23,7 +24,7 @@ struct Dispatch {
 }
 
 // The track input of a group of runs: one realization at one speed, step and set of wheelset
-// delays (`layout::TrackInput`).
+// delays, and the wheels' eccentricity (`layout::TrackInput`).
 struct TrackInput {
     delay_steps: vec4<i32>,
     delay_frac: vec4<f32>,
@@ -39,6 +40,18 @@ struct TrackInput {
     inv_node_m: f32,
     ramp_m: f32,
     cross_offset: u32,
+    // The eccentricity's phase φ_j of each wheelset and its advance Ω V dt per step, in u32
+    // turns (the advance as 64-bit fixed point, hi and lo); whether the runs have one; Ω = 1/R;
+    // its amplitudes on the centreline and the cross-level inputs.
+    ecc_phase: vec4<u32>,
+    ecc_step_hi: u32,
+    ecc_step_lo: u32,
+    ecc_on: u32,
+    ecc_wavenumber: f32,
+    ecc_centre_m: f32,
+    ecc_cross_m: f32,
+    ecc_pad0: u32,
+    ecc_pad1: u32,
 }
 
 // One run slot of the step kernel (`layout::Run`).
@@ -51,4 +64,37 @@ struct Run {
     sums_offset: u32,
     mat_offset: u32,
     live: u32,
+}
+
+// Fixed-point angles: u32 turns (2^32 = one turn), so sums and products wrap exactly; CPU mirrors
+// in src/gpu/mirror.rs.
+
+// High 32 bits of the 64-bit product a·b.
+fn mul_hi(a: u32, b: u32) -> u32 {
+    let a0 = a & 0xffffu;
+    let a1 = a >> 16u;
+    let b0 = b & 0xffffu;
+    let b1 = b >> 16u;
+    let p01 = a0 * b1;
+    let p10 = a1 * b0;
+    let mid = ((a0 * b0) >> 16u) + (p01 & 0xffffu) + (p10 & 0xffffu);
+    return a1 * b1 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
+}
+
+// (sin, cos) of an angle in u32 turns.
+fn sincos_turns(theta: u32) -> vec2<f32> {
+    let q = (theta + 0x20000000u) >> 30u;
+    let r = bitcast<i32>(theta - (q << 30u));
+    let a = f32(r) * 1.4629180792671596e-9; // 2π / 2^32
+    let a2 = a * a;
+    let s = a * (1.0 + a2 * (-1.6666666666666666e-1 + a2 * (8.333333333333333e-3
+        + a2 * (-1.984126984126984e-4 + a2 * 2.7557319223985893e-6))));
+    let c = 1.0 + a2 * (-0.5 + a2 * (4.1666666666666664e-2 + a2 * (-1.388888888888889e-3
+        + a2 * (2.48015873015873e-5 - a2 * 2.755731922398589e-7))));
+    switch q {
+        case 0u: { return vec2<f32>(s, c); }
+        case 1u: { return vec2<f32>(c, -s); }
+        case 2u: { return vec2<f32>(-s, -c); }
+        default: { return vec2<f32>(-c, s); }
+    }
 }

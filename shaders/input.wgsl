@@ -6,7 +6,19 @@
 // node i of track input t at 2·(t·node_ring + i mod node_ring) + process. Between the two nodes
 // around the wheelset a quintic Hermite gives (u, du/dt); the smoothing ramp multiplies it.
 // Its cost per channel and step: ~25 FMAs and two 16-byte loads (docs/engines.md, input cost).
-// CPU mirror: src/gpu/mirror.rs `wheel_input`.
+// Where the runs' wheels are eccentric (`ecc_on`), the wheelset's harmonic a cos(Ω x + φ_j) is
+// added before the ramp: x = n V dt itself, not x − d_j (it turns with the wheel), its angle in
+// u32 turns exactly (φ_j + n·δ, δ = Ω V dt in 64-bit fixed point), f32 only in sincos_turns.
+// CPU mirror: src/gpu/mirror.rs `wheel_input_of`.
+
+// The eccentricity's unramped (value, d/dx) on process `ch` (0: centreline, 1: cross-level) of
+// wheelset j at step n.
+fn eccentricity(ti: TrackInput, n: u32, j: u32, ch: u32) -> vec2<f32> {
+    let theta = ti.ecc_phase[j] + n * ti.ecc_step_hi + mul_hi(n, ti.ecc_step_lo);
+    let sc = sincos_turns(theta);
+    let a = select(ti.ecc_centre_m, ti.ecc_cross_m, ch == 1u);
+    return vec2<f32>(a * sc.y, -(a * ti.ecc_wavenumber) * sc.x);
+}
 
 // (u, u̇) of process `ch` (0: centreline, 1: cross-level) under wheelset j at step n.
 fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32, ch: u32) -> vec2<f32> {
@@ -41,5 +53,10 @@ fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32, ch: u32) -> vec2<
         f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
         df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
     }
-    return vec2<f32>(f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
+    if (ti.ecc_on == 0u) {
+        return vec2<f32>(f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
+    }
+    let e = eccentricity(ti, n, j, ch);
+    let ve = v + e.x;
+    return vec2<f32>(f * ve, ti.speed_mps * (df * ve + f * (dv * ti.inv_node_m + e.y)));
 }

@@ -16,8 +16,8 @@
 // a fixed-point product and a polynomial sin/cos), so a node costs ~11 operations per line
 // instead of ~35; a node's value depends only on its index, not on the chunking. CPU mirror: src/gpu/mirror.rs (`input_node`).
 //
-// `Dispatch` and `TrackInput` come from shaders/common.wgsl (prepended at load, see
-// src/gpu/shaders.rs). Keep the bindings in sync with `Shader::TrackNodes` there.
+// `Dispatch`, `TrackInput`, `mul_hi` and `sincos_turns` come from shaders/common.wgsl (prepended
+// at load, see src/gpu/shaders.rs). Keep the bindings in sync with `Shader::TrackNodes` there.
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
@@ -40,36 +40,6 @@ fn node_hi(ti: TrackInput, step_end: u32) -> i32 {
         return -1;
     }
     return floor_div(m, i32(ti.node_g)) + 1;
-}
-
-// High 32 bits of the 64-bit product a·b.
-fn mul_hi(a: u32, b: u32) -> u32 {
-    let a0 = a & 0xffffu;
-    let a1 = a >> 16u;
-    let b0 = b & 0xffffu;
-    let b1 = b >> 16u;
-    let p01 = a0 * b1;
-    let p10 = a1 * b0;
-    let mid = ((a0 * b0) >> 16u) + (p01 & 0xffffu) + (p10 & 0xffffu);
-    return a1 * b1 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
-}
-
-// (sin, cos) of an angle in u32 turns.
-fn sincos_turns(theta: u32) -> vec2<f32> {
-    let q = (theta + 0x20000000u) >> 30u;
-    let r = bitcast<i32>(theta - (q << 30u));
-    let a = f32(r) * 1.4629180792671596e-9; // 2π / 2^32
-    let a2 = a * a;
-    let s = a * (1.0 + a2 * (-1.6666666666666666e-1 + a2 * (8.333333333333333e-3
-        + a2 * (-1.984126984126984e-4 + a2 * 2.7557319223985893e-6))));
-    let c = 1.0 + a2 * (-0.5 + a2 * (4.1666666666666664e-2 + a2 * (-1.388888888888889e-3
-        + a2 * (2.48015873015873e-5 - a2 * 2.755731922398589e-7))));
-    switch q {
-        case 0u: { return vec2<f32>(s, c); }
-        case 1u: { return vec2<f32>(c, -s); }
-        case 2u: { return vec2<f32>(-s, -c); }
-        default: { return vec2<f32>(-c, s); }
-    }
 }
 
 // Nodes per invocation: an invocation evaluates the nodes of one aligned block

@@ -74,8 +74,8 @@ pub struct Dispatch {
 }
 
 /// The track input of a group of runs: one track realization at one speed, step and set of
-/// wheelset delays (runs that share all four share one). Keep in sync with `TrackInput` in
-/// shaders/common.wgsl.
+/// wheelset delays, with one wheel eccentricity (runs that share all five share one). Keep in
+/// sync with `TrackInput` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
 pub struct TrackInput {
@@ -105,6 +105,45 @@ pub struct TrackInput {
     pub ramp_m: f32,
     /// First cross-level line in the line arrays.
     pub cross_offset: u32,
+    /// The eccentricity's φ_j per wheelset in u32 turns ([`set_eccentricity`]).
+    pub ecc_phase: [u32; 4],
+    /// Its advance per step Ω V dt in turns, 64-bit fixed point (hi, lo).
+    pub ecc_step_hi: u32,
+    pub ecc_step_lo: u32,
+    /// 1 where the runs' wheels are eccentric, 0 for round wheels (the input as before).
+    pub ecc_on: u32,
+    /// Ω = 1/R \[rad/m\].
+    pub ecc_wavenumber: f32,
+    /// Its amplitudes on the centreline and the cross-level inputs \[m\].
+    pub ecc_centre_m: f32,
+    pub ecc_cross_m: f32,
+    /// Two fields of padding, as in WGSL (the struct is a whole number of vec4).
+    pub ecc_pad0: u32,
+    pub ecc_pad1: u32,
+}
+
+/// Sets the wheels' eccentricity of a track input's runs (`None`: round wheels, `ecc_on` 0): the
+/// phases φ_j in u32 turns (rounded) and the advance Ω V dt per step in 64-bit fixed-point turns
+/// (truncated), formed in f64, so the angle at step n, φ_j + n·δ wrapped exactly, is within a
+/// few units of 2^-32 turn of Ω n V dt + φ_j over any run the kernels take (< 2^24 steps).
+pub fn set_eccentricity(
+    ti: &mut TrackInput,
+    ecc: Option<&crate::engine::Eccentricity>,
+    speed_mps: f64,
+    dt_s: f64,
+) {
+    let Some(e) = ecc else {
+        ti.ecc_on = 0;
+        return;
+    };
+    let (hi, lo) = turns_fixed64(e.wavenumber_rad_m * (speed_mps * dt_s) / TAU);
+    ti.ecc_phase = e.phase_rad.map(|p| turns_fixed32(p / TAU));
+    ti.ecc_step_hi = hi;
+    ti.ecc_step_lo = lo;
+    ti.ecc_on = 1;
+    ti.ecc_wavenumber = e.wavenumber_rad_m as f32;
+    ti.ecc_centre_m = e.centre_m as f32;
+    ti.ecc_cross_m = e.cross_m as f32;
 }
 
 /// One run slot. Keep in sync with `Run` in shaders/common.wgsl.
@@ -446,6 +485,7 @@ pub fn track_input_params(
         inv_node_m: (1.0 / node_m) as f32,
         ramp_m: track.ramp_m as f32,
         cross_offset: line_count,
+        ..TrackInput::default()
     }
 }
 

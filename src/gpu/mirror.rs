@@ -1,5 +1,6 @@
 //! CPU mirrors of the shaders, in f32, loop for loop: `input_node` mirrors
-//! shaders/track_nodes.wgsl, `wheel_input` and `simulate` mirror shaders/step.wgsl.
+//! shaders/track_nodes.wgsl, `wheel_input_of` (with `eccentricity`) shaders/input.wgsl, and
+//! `simulate` shaders/step.wgsl.
 //!
 //! They let tests check the GPU algorithm (fixed-point phases, polynomial sin/cos, node
 //! interpolation, f32 state recursion, Kahan sums) against the f64 engine without a GPU, and
@@ -9,7 +10,7 @@
 use super::layout::{self, PackedSystem, PackedTrackInput, TrackInput};
 use crate::engine::{RunJob, RunOutput};
 
-/// Mirrors `mul_hi` in shaders/track_nodes.wgsl.
+/// Mirrors `mul_hi` in shaders/common.wgsl.
 pub fn mul_hi(a: u32, b: u32) -> u32 {
     ((a as u64 * b as u64) >> 32) as u32
 }
@@ -72,12 +73,40 @@ pub fn input_node_of(ti: &PackedTrackInput, i: u32, ch: usize) -> [f32; 3] {
     acc
 }
 
-/// Mirrors `wheel_input`: (η, η̇) under wheelset `j` at step `n`; `node(i)` gives node i.
+/// Mirrors `wheel_input` for the centreline (process 0): (η, η̇) under wheelset `j` at step
+/// `n`; `node(i)` gives node i.
 pub fn wheel_input(
     ti: &TrackInput,
     node: &dyn Fn(u32) -> [f32; 3],
     n: u32,
     j: usize,
+) -> (f32, f32) {
+    wheel_input_of(ti, node, n, j, 0)
+}
+
+/// Mirrors `eccentricity` in shaders/input.wgsl: the harmonic's unramped (value, d/dx) on
+/// process `ch` of wheelset `j` at step `n`.
+pub fn eccentricity(ti: &TrackInput, n: u32, j: usize, ch: usize) -> (f32, f32) {
+    let theta = ti.ecc_phase[j]
+        .wrapping_add(n.wrapping_mul(ti.ecc_step_hi))
+        .wrapping_add(mul_hi(n, ti.ecc_step_lo));
+    let (s, c) = sincos_turns(theta);
+    let a = if ch == 1 {
+        ti.ecc_cross_m
+    } else {
+        ti.ecc_centre_m
+    };
+    (a * c, -(a * ti.ecc_wavenumber) * s)
+}
+
+/// Mirrors `wheel_input`: (u, u̇) of process `ch` (0: centreline, 1: cross-level) under
+/// wheelset `j` at step `n`; `node(i)` gives node i of that process.
+pub fn wheel_input_of(
+    ti: &TrackInput,
+    node: &dyn Fn(u32) -> [f32; 3],
+    n: u32,
+    j: usize,
+    ch: usize,
 ) -> (f32, f32) {
     let m = n as i32 - ti.delay_steps[j];
     if m < 0 {
@@ -107,7 +136,15 @@ pub fn wheel_input(
         f = u2 * u * (10.0 - 15.0 * u + 6.0 * u2);
         df = 30.0 * u2 * (1.0 - 2.0 * u + u2) / ti.ramp_m;
     }
-    (f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m))
+    if ti.ecc_on == 0 {
+        return (f * v, ti.speed_mps * (df * v + f * dv * ti.inv_node_m));
+    }
+    let (e, de) = eccentricity(ti, n, j, ch);
+    let ve = v + e;
+    (
+        f * ve,
+        ti.speed_mps * (df * ve + f * (dv * ti.inv_node_m + de)),
+    )
 }
 
 type V4 = [f32; 4];
@@ -142,12 +179,18 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 /// to the f64 engines instead.
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let sys: PackedSystem = layout::pack_system(&job.system, &[])?;
-    let input = layout::pack_track_input_with(
+    let mut input = layout::pack_track_input_with(
         &job.track,
         job.speed_mps,
         job.system.dt_s,
         job.delays_m,
         super::schedule::wants_cross(job),
+    );
+    layout::set_eccentricity(
+        &mut input.params,
+        job.eccentricity.as_ref(),
+        job.speed_mps,
+        job.system.dt_s,
     );
     let ti = input.params;
     let (nb, pb, nw) = (sys.nb as usize, sys.pb as usize, sys.nw as usize);
@@ -177,7 +220,7 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
         }
         if nw > 2 {
             for j in 0..2 {
-                let (e, de) = wheel_input(&ti, &cross_node, n, j);
+                let (e, de) = wheel_input_of(&ti, &cross_node, n, j, 1);
                 w2[j] = e;
                 w2[j + 2] = de;
             }

@@ -188,6 +188,15 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<SystemClass, GpuError> {
     if job.delays_m.iter().any(|d| !d.is_finite()) {
         return Err(unsupported(format!("delays {:?} m", job.delays_m)));
     }
+    if let Some(e) = &job.eccentricity {
+        let finite = [e.wavenumber_rad_m, e.centre_m, e.cross_m]
+            .iter()
+            .chain(&e.phase_rad)
+            .all(|v| v.is_finite());
+        if !finite || e.wavenumber_rad_m <= 0.0 {
+            return Err(unsupported(format!("wheel eccentricity {e:?}")));
+        }
+    }
     let k = job.track.omega_rad_m.len();
     if job.track.amp_m.len() != k || job.track.phase_rad.len() != k {
         return Err(unsupported("track line arrays of unequal length".into()));
@@ -201,6 +210,26 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<SystemClass, GpuError> {
         }
     }
     Ok(class)
+}
+
+/// What makes two runs' track inputs one: the track (by `Arc`), speed, step, delays, whether
+/// it has cross-level lines, and the eccentricity's bits.
+type InputKey = (usize, u64, u64, [u64; 4], bool, Option<[u64; 7]>);
+
+/// The bits of a job's wheel eccentricity (`None`: round wheels).
+fn eccentricity_key(job: &RunJob) -> Option<[u64; 7]> {
+    job.eccentricity.map(|e| {
+        let p = e.phase_rad.map(f64::to_bits);
+        [
+            e.wavenumber_rad_m.to_bits(),
+            e.centre_m.to_bits(),
+            e.cross_m.to_bits(),
+            p[0],
+            p[1],
+            p[2],
+            p[3],
+        ]
+    })
 }
 
 /// Whether the run's input has cross-level lines: a system with m = 6 on a track whose rails
@@ -388,12 +417,13 @@ impl Schedule {
                 })
             })
             .collect::<Result<_, GpuError>>()?;
-        // Distinct track inputs: same track (by Arc), speed, step, delays and cross-level use;
-        // found in one pass, then packed once each, in parallel (~50 µs of trigonometry per
-        // input, on one core the host's largest share at GPU rates), and placed in order.
+        // Distinct track inputs: same track (by Arc), speed, step, delays, cross-level use and
+        // wheel eccentricity; found in one pass, then packed once each, in parallel (~50 µs of
+        // trigonometry per input, on one core the host's largest share at GPU rates), and
+        // placed in order.
         let mut input_of_job = Vec::with_capacity(jobs.len());
         let mut first_job = Vec::new();
-        let mut seen: HashMap<(usize, u64, u64, [u64; 4], bool), u32> = HashMap::new();
+        let mut seen: HashMap<InputKey, u32> = HashMap::new();
         for (i, job) in jobs.iter().enumerate() {
             let key = (
                 Arc::as_ptr(&job.track) as usize,
@@ -401,6 +431,7 @@ impl Schedule {
                 job.system.dt_s.to_bits(),
                 job.delays_m.map(f64::to_bits),
                 wants_cross(job),
+                eccentricity_key(job),
             );
             let idx = *seen.entry(key).or_insert_with(|| {
                 first_job.push(i);
@@ -412,13 +443,20 @@ impl Schedule {
             .par_iter()
             .map(|&i| {
                 let job = &jobs[i];
-                layout::track_input_params(
+                let mut t = layout::track_input_params(
                     &job.track,
                     job.speed_mps,
                     job.system.dt_s,
                     job.delays_m,
                     wants_cross(job),
-                )
+                );
+                layout::set_eccentricity(
+                    &mut t,
+                    job.eccentricity.as_ref(),
+                    job.speed_mps,
+                    job.system.dt_s,
+                );
+                t
             })
             .collect();
         let mut n_lines = 0;
