@@ -95,6 +95,13 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<crate::e
             sc.track.cross_level_ratio
         );
     }
+    if sc.run.wheel_eccentricity_mm > 0.0 {
+        anyhow::bail!(
+            "run.wheel_eccentricity_mm = {}: the export layout (and its peers) take the track \
+             lines alone; export with run.wheel_eccentricity_mm = 0",
+            sc.run.wheel_eccentricity_mm
+        );
+    }
     let set = OutputSet::begin(out, "export", &[], &[])?;
     let written = (|| -> anyhow::Result<crate::engine::TimeGrid> {
         let ss = jobs::run_state_space(sc)?;

@@ -351,6 +351,8 @@ pub enum Stream {
     Section = 16,
     /// Per-vehicle, per-section sensor gain drift steps.
     Drift = 17,
+    /// Per-run phases of the wheelsets' eccentricity (keyed by realization and wheelset).
+    WheelPhase = 18,
 }
 
 /// A uniform number in [0, 1) keyed by (seed, realization, stream, index): the same on every
@@ -358,6 +360,15 @@ pub enum Stream {
 pub fn uniform(seed: u64, realization: u64, stream: Stream, index: u64) -> f64 {
     let h = mix64(seed ^ mix64(realization ^ mix64((stream as u64) << 48 ^ index)));
     (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// The eccentricity phases φ_j of realization `realization` of `seed`, one per wheelset
+/// (wheelset 1 first), uniform in [−π, π) from [`Stream::WheelPhase`]: the same in every
+/// configuration of a sweep (common random numbers), and no other draw is touched.
+pub fn wheel_phases(seed: u64, realization: u64) -> [f64; 4] {
+    std::array::from_fn(|j| {
+        PI * (2.0 * uniform(seed, realization, Stream::WheelPhase, j as u64) - 1.0)
+    })
 }
 
 /// Spectral lines with their phases: one random process along the track.

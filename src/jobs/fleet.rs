@@ -4,8 +4,9 @@
 //!
 //! Must not: assemble or integrate anything (that is [`super::plan`]).
 
+use crate::engine::Eccentricity;
 use crate::model::{DampingFactors, VehicleParams};
-use crate::scenario::{Dist, Scenario};
+use crate::scenario::{Dist, Scenario, MAX_ECCENTRICITY_MM};
 use crate::track::{self, Stream};
 
 /// One vehicle of the fleet: its own parameter factors (1 = nominal) and sensors.
@@ -22,6 +23,10 @@ pub struct Vehicle {
     pub primary_stiffness: f64,
     pub secondary_stiffness: f64,
     pub bogie_roll_inertia: f64,
+    /// Wheel eccentricity e of all its wheels (mm; 0 = round) and its left–right offset δ
+    /// (left e(1 − δ), right e(1 + δ)).
+    pub wheel_eccentricity_mm: f64,
+    pub wheel_eccentricity_offset: f64,
     /// Sensor gain g per measurement point, in the model's point order.
     pub gain: Vec<f64>,
     /// Sensor noise floor n per point (RMS, m/s²).
@@ -57,6 +62,8 @@ pub fn vehicle(sc: &Scenario, v: u32, n_points: usize) -> Vehicle {
         primary_stiffness: tol(6, &f.primary_stiffness),
         secondary_stiffness: tol(7, &f.secondary_stiffness),
         bogie_roll_inertia: tol(8, &f.bogie_roll_inertia),
+        wheel_eccentricity_mm: tol(9, &f.wheel_eccentricity_mm).clamp(0.0, MAX_ECCENTRICITY_MM),
+        wheel_eccentricity_offset: tol(10, &f.wheel_eccentricity_offset).clamp(-1.0, 1.0),
         gain: (0..n_points as u64)
             .map(|p| sample(&s.gain, seed, key, Stream::Sensor, p))
             .collect(),
@@ -86,6 +93,28 @@ pub fn gain_drift(sc: &Scenario, v: u32, section: u64, n_points: usize) -> Vec<f
             (sd * walk).exp()
         })
         .collect()
+}
+
+/// The wheels' eccentricity of realization `r` of `seed` on a vehicle whose wheels have
+/// eccentricity `amplitude_mm`, offset `offset` and diameter `diameter_m`: the phases of
+/// [`track::wheel_phases`] (`None` for round wheels).
+pub fn eccentricity(
+    amplitude_mm: f64,
+    offset: f64,
+    diameter_m: f64,
+    seed: u64,
+    r: u64,
+) -> Option<Eccentricity> {
+    (amplitude_mm > 0.0)
+        .then(|| {
+            Eccentricity::from_wheels(
+                amplitude_mm * 1e-3,
+                offset,
+                diameter_m,
+                track::wheel_phases(seed, r),
+            )
+        })
+        .flatten()
 }
 
 /// The payload (kg) of realization `r`.
@@ -158,8 +187,9 @@ impl Vehicle {
             .collect()
     }
 
-    /// The columns of vehicles.csv for `points`, after `vehicle`.
-    pub fn columns(points: &[&str]) -> Vec<String> {
+    /// The columns of vehicles.csv for `points`, after `vehicle`; with `eccentric` (a fleet
+    /// with eccentric wheels) also `wheel_eccentricity_mm` and `wheel_eccentricity_offset`.
+    pub fn columns(points: &[&str], eccentric: bool) -> Vec<String> {
         let mut c: Vec<String> = DampingFactors::NAMES
             .iter()
             .map(|d| format!("{d}_factor"))
@@ -175,11 +205,14 @@ impl Vehicle {
         }
         c.extend(points.iter().map(|p| format!("gain_{p}")));
         c.extend(points.iter().map(|p| format!("noise_{p}_m_s2")));
+        if eccentric {
+            c.extend(["wheel_eccentricity_mm", "wheel_eccentricity_offset"].map(String::from));
+        }
         c
     }
 
     /// This vehicle's values in [`Self::columns`] order.
-    pub fn values(&self) -> Vec<f64> {
+    pub fn values(&self, eccentric: bool) -> Vec<f64> {
         let mut v = self.front_damping.to_vec();
         v.extend([
             self.rear_primary_damping,
@@ -190,6 +223,9 @@ impl Vehicle {
         ]);
         v.extend(&self.gain);
         v.extend(&self.noise_m_s2);
+        if eccentric {
+            v.extend([self.wheel_eccentricity_mm, self.wheel_eccentricity_offset]);
+        }
         v
     }
 }

@@ -84,9 +84,23 @@ pub fn run_model(sc: &Scenario) -> anyhow::Result<model::Model> {
 /// The state space of the scenario's `[run]` model and damping, with the step checked.
 pub fn run_state_space(sc: &Scenario) -> anyhow::Result<StateSpace> {
     let ss = run_model(sc)?.state_space();
-    let max_exc = track::wavenumber(sc.track.wavelength_m[0]) * sc.run.speed_kmh / 3.6;
+    let eccentric = sc.run.wheel_eccentricity_mm > 0.0;
+    let max_exc = max_excitation_rad_s(sc, sc.run.speed_kmh / 3.6, eccentric);
     engine::check_step(sc.run.dt_s, spectral_radius(&ss), max_exc)?;
     Ok(ss)
+}
+
+/// The fastest excitation at `speed_mps` (rad/s): the track's shortest wavelength and, with
+/// `eccentric` wheels, their rotation V/R (a 920 mm wheel turns 4 % faster than a 3 m
+/// wavelength passes).
+fn max_excitation_rad_s(sc: &Scenario, speed_mps: f64, eccentric: bool) -> f64 {
+    let track = track::wavenumber(sc.track.wavelength_m[0]);
+    let wheel = if eccentric {
+        2.0 / sc.vehicle.wheel_diameter_m
+    } else {
+        0.0
+    };
+    track.max(wheel) * speed_mps
 }
 
 /// Checks that the sweep's model can represent every configuration and that the step resolves
@@ -110,7 +124,7 @@ pub fn check_sweep(sc: &Scenario) -> anyhow::Result<()> {
     let ss =
         model::assemble_with(sc.sweep.model, &sc.vehicle, &sc.damping, sc.inputs()).state_space();
     let vmax_mps = sc.sweep.speed_kmh.upper_bound().min(600.0) / 3.6;
-    let max_exc = track::wavenumber(sc.track.wavelength_m[0]) * vmax_mps;
+    let max_exc = max_excitation_rad_s(sc, vmax_mps, sc.fleet_eccentric());
     engine::check_step(sc.run.dt_s, spectral_radius(&ss), max_exc)?;
     Ok(())
 }
@@ -123,7 +137,8 @@ pub fn single_job(sc: &Scenario, ss: &StateSpace) -> anyhow::Result<RunJob> {
 }
 
 /// Runs of the scenario's `[run]` section for `realizations` of `run.seed`: one discrete system
-/// shared by all, the same speed, σ and grid; only the track (phases, jittered lines) differs.
+/// shared by all, the same speed, σ and grid; only the track (phases, jittered lines) and the
+/// wheels' eccentricity phases differ.
 pub fn run_jobs(
     sc: &Scenario,
     ss: &StateSpace,
@@ -141,8 +156,21 @@ pub fn run_jobs(
             speed_mps,
             delays_m: delays,
             grid,
+            eccentricity: run_eccentricity(sc, r),
         })
         .collect())
+}
+
+/// The wheels' eccentricity of realization `r` of the `[run]` section (`run.wheel_eccentricity_mm`
+/// and `_offset`, phases from (run.seed, r)); `None` for round wheels.
+pub fn run_eccentricity(sc: &Scenario, r: u64) -> Option<engine::Eccentricity> {
+    fleet::eccentricity(
+        sc.run.wheel_eccentricity_mm,
+        sc.run.wheel_eccentricity_offset,
+        sc.vehicle.wheel_diameter_m,
+        sc.run.seed,
+        r,
+    )
 }
 
 /// Exact stationary RMS of the `[run]` configuration (m/s²), in point order.
@@ -151,6 +179,7 @@ pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
     spectral_mean_square(
         ss,
         &spec,
+        run_eccentricity(sc, sc.run.realization).as_ref(),
         sc.run.speed_kmh / 3.6,
         &sc.vehicle.delays_m(sc.run.direction),
     )
@@ -159,12 +188,15 @@ pub fn spectral_rms(sc: &Scenario, ss: &StateSpace) -> Vec<f64> {
     .collect()
 }
 
-/// Exact stationary mean square of every point ((m/s²)²) on the track of `spec`: the
-/// centreline, the cross-level and a rough rail's extra process, each at its nominal lines —
-/// the expectation of a window's mean square over phases (and Rayleigh amplitudes).
+/// Exact stationary mean square of every point ((m/s²)²) on the track of `spec` with the
+/// wheels' eccentricity `ecc`: the centreline, the cross-level and a rough rail's extra
+/// process, each at its nominal lines, and the eccentricity's harmonics — the expectation of a
+/// window's mean square over phases (and Rayleigh amplitudes); the eccentricity's phases do
+/// not enter it.
 pub fn spectral_mean_square(
     ss: &StateSpace,
     spec: &track::TrackSpec,
+    ecc: Option<&engine::Eccentricity>,
     speed_mps: f64,
     delays_m: &[f64; 4],
 ) -> Vec<f64> {
@@ -185,6 +217,12 @@ pub fn spectral_mean_square(
             speed_mps,
             delays_m,
         );
+        for (m, x) in ms.iter_mut().zip(extra) {
+            *m += x;
+        }
+    }
+    if let Some(e) = ecc {
+        let extra = engine::spectral::eccentricity_mean_square(ss, e, speed_mps);
         for (m, x) in ms.iter_mut().zip(extra) {
             *m += x;
         }

@@ -403,6 +403,14 @@ impl<'a> SweepJobs<'a> {
             let speed_mps = draw.speed_kmh / 3.6;
             let delays = draw.delays_m();
             let grid = super::grid(self.sc, speed_mps, &delays, self.sc.sweep.window_s)?;
+            let v = &self.vehicles[draw.vehicle_index as usize];
+            let eccentricity = fleet::eccentricity(
+                v.wheel_eccentricity_mm,
+                v.wheel_eccentricity_offset,
+                draw.vehicle.wheel_diameter_m,
+                self.sc.sweep.seed,
+                realization,
+            );
             out.push(PlannedRun {
                 config,
                 realization,
@@ -413,6 +421,7 @@ impl<'a> SweepJobs<'a> {
                     speed_mps,
                     delays_m: delays,
                     grid,
+                    eccentricity,
                 },
             });
         }

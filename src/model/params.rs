@@ -65,6 +65,19 @@ pub struct VehicleParams {
     /// 2b_d, lateral base of the front bogie's vertical secondary dampers (m), apart from the
     /// springs': 0 = one damper on the centre line (no roll damping on the bogie frame).
     pub secondary_damper_lateral_base: f64,
+    /// D, wheel diameter on the tread (m; 2R, R the rolling radius): sets the frequency V/R of a
+    /// wheel eccentricity (docs/model.md §10). Not in the paper: a new 920 mm wheel, the
+    /// standard diameter of coach wheelsets. Left out of a written scenario at its default, so
+    /// a scenario without it writes its scenario.toml as before.
+    #[serde(skip_serializing_if = "is_standard_wheel")]
+    pub wheel_diameter_m: f64,
+}
+
+/// The default wheel diameter (m).
+pub const WHEEL_DIAMETER_M: f64 = 0.92;
+
+fn is_standard_wheel(d: &f64) -> bool {
+    *d == WHEEL_DIAMETER_M
 }
 
 impl Default for VehicleParams {
@@ -95,6 +108,7 @@ impl Default for VehicleParams {
             contact_lateral_base: 1.5,
             secondary_lateral_base: 0.0,
             secondary_damper_lateral_base: 0.0,
+            wheel_diameter_m: WHEEL_DIAMETER_M,
         }
     }
 }

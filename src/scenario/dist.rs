@@ -55,6 +55,12 @@ impl Dist {
         self.validate_in(key, 0.0, true, hi)
     }
 
+    /// Checks the parameters of a quantity in the closed range [lo, hi] (a lognormal's median
+    /// still above lo).
+    pub fn validate_closed(&self, key: &str, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        self.validate_in(key, lo, true, hi)
+    }
+
     fn validate_in(
         &self,
         key: &str,
@@ -133,4 +139,66 @@ impl Dist {
             }
         }
     }
+}
+
+/// Checks a distribution table (`{dist = "uniform", min, max}` or `{dist = "lognormal",
+/// median, cv}`) so that a wrong shape names its key instead of failing in serde; whole
+/// numbers are taken as floats.
+pub(super) fn check_dist_table(full: &str, t: &mut toml::Table) -> Result<(), ScenarioError> {
+    let fields: &[&str] = match t.get("dist").and_then(|d| d.as_str()) {
+        Some("uniform") => &["min", "max"],
+        Some("lognormal") => &["median", "cv"],
+        Some(other) => {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.dist"),
+                value: format!("{other:?}"),
+                allowed: "allowed: \"uniform\" (min, max) or \"lognormal\" (median, cv)".into(),
+            })
+        }
+        None => {
+            return Err(ScenarioError::Range {
+                key: full.into(),
+                value: toml::Value::Table(t.clone()).to_string(),
+                allowed: "allowed: a number, {dist = \"uniform\", min = …, max = …} or \
+                          {dist = \"lognormal\", median = …, cv = …}"
+                    .into(),
+            })
+        }
+    };
+    for (k, v) in t.iter_mut() {
+        if k == "dist" {
+            continue;
+        }
+        if !fields.contains(&k.as_str()) {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.{k}"),
+                value: v.to_string(),
+                allowed: format!(
+                    "allowed keys of this distribution: dist, {}",
+                    fields.join(", ")
+                ),
+            });
+        }
+        match v {
+            toml::Value::Integer(i) => *v = toml::Value::Float(*i as f64),
+            toml::Value::Float(_) => {}
+            other => {
+                return Err(ScenarioError::Range {
+                    key: format!("{full}.{k}"),
+                    value: other.to_string(),
+                    allowed: "allowed: a number".into(),
+                })
+            }
+        }
+    }
+    for f in fields {
+        if !t.contains_key(*f) {
+            return Err(ScenarioError::Range {
+                key: format!("{full}.{f}"),
+                value: "missing".into(),
+                allowed: format!("this distribution needs {}", fields.join(" and ")),
+            });
+        }
+    }
+    Ok(())
 }

@@ -6,6 +6,7 @@
 
 mod direction;
 pub mod dist;
+mod eccentricity;
 pub mod features;
 mod set;
 use set::{apply_set, blame_type_error};
@@ -18,7 +19,9 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 pub use direction::SweepDirection;
+use dist::check_dist_table;
 pub use dist::Dist;
+pub use eccentricity::{MAX_ECCENTRICITY_MM, WHEEL_DIAMETER_M};
 
 use crate::model::{DampingFactors, Direction, ModelKind, VehicleParams};
 use crate::track::{Amplitudes, Quality, TrackSpec};
@@ -162,6 +165,14 @@ pub struct RunSection {
     pub seed: u64,
     /// Realization index used by single-run commands (rms --method time, simulate).
     pub realization: u64,
+    /// Eccentricity e of every wheel of the run's coach (mm; 0 = round wheels, left out of a
+    /// written scenario), its phases drawn from (seed, realization) per wheelset.
+    #[serde(skip_serializing_if = "eccentricity::is_zero")]
+    pub wheel_eccentricity_mm: f64,
+    /// Left–right offset δ of the eccentricity: e(1 − δ) on the left wheels, e(1 + δ) on the
+    /// right (0: equal; left out of a written scenario).
+    #[serde(skip_serializing_if = "eccentricity::is_zero")]
+    pub wheel_eccentricity_offset: f64,
 }
 
 impl Default for RunSection {
@@ -175,6 +186,8 @@ impl Default for RunSection {
             window_s: 0.0,
             seed: 1,
             realization: 0,
+            wheel_eccentricity_mm: 0.0,
+            wheel_eccentricity_offset: 0.0,
         }
     }
 }
@@ -315,6 +328,13 @@ pub struct FleetSection {
     /// Payload per realization (kg), spread along the carbody like its own mass: carbody mass,
     /// pitch inertia and bending modal mass scale by (m_c + payload) / m_c.
     pub payload_kg: Dist,
+    /// Wheel eccentricity e per vehicle (mm), on all its wheels; 0 = round wheels (left out of
+    /// a written scenario).
+    #[serde(skip_serializing_if = "eccentricity::is_none")]
+    pub wheel_eccentricity_mm: Dist,
+    /// Left–right offset δ of a vehicle's eccentricity: e(1 − δ) left, e(1 + δ) right.
+    #[serde(skip_serializing_if = "eccentricity::is_none")]
+    pub wheel_eccentricity_offset: Dist,
 }
 
 impl Default for FleetSection {
@@ -328,6 +348,8 @@ impl Default for FleetSection {
             secondary_stiffness: Dist::Fixed(1.0),
             bogie_roll_inertia: Dist::Fixed(1.0),
             payload_kg: Dist::Fixed(0.0),
+            wheel_eccentricity_mm: Dist::Fixed(0.0),
+            wheel_eccentricity_offset: Dist::Fixed(0.0),
         }
     }
 }
@@ -344,7 +366,8 @@ impl FleetSection {
             ("bogie_roll_inertia", &self.bogie_roll_inertia),
         ]
     }
-    /// Whether every vehicle is nominal and every payload zero (the idealized population).
+    /// Whether every vehicle's parameters are nominal and every payload zero (as in the
+    /// idealized population; a wheel eccentricity changes no parameter and does not count).
     pub fn is_nominal(&self) -> bool {
         self.tolerances()
             .iter()
@@ -444,6 +467,7 @@ pub fn known_keys() -> Vec<String> {
     ]
     .into_iter()
     .chain(direction::EXTRA_KEYS)
+    .chain(eccentricity::EXTRA_KEYS)
     {
         if !out.iter().any(|k| k == extra) {
             out.push(extra.to_string());
@@ -571,6 +595,7 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                 f if is_dist_key(f) => &["a number", "a table"],
                 "track.sigma_mm" => &["a number"],
                 f if direction::expected_type(f).is_some() => direction::expected_type(f).unwrap(),
+                f if eccentricity::NUMBER_KEYS.contains(&f) => &["a number"],
                 "sweep.random" | "sweep.spread" | "sweep.reduction_range" => &["a table"],
                 _ => match defaults.get(sec).and_then(|t| t.get(k)) {
                     Some(V::Integer(_)) if matches!(val, V::Integer(i) if *i < 0) => {
@@ -616,68 +641,6 @@ fn check_types(doc: &mut toml::Table, origin: &str) -> Result<(), ScenarioError>
                 });
             }
             direction::check_value(&full, val)?;
-        }
-    }
-    Ok(())
-}
-
-/// Checks a distribution table (`{dist = "uniform", min, max}` or `{dist = "lognormal",
-/// median, cv}`) so that a wrong shape names its key instead of failing in serde; whole
-/// numbers are taken as floats.
-fn check_dist_table(full: &str, t: &mut toml::Table) -> Result<(), ScenarioError> {
-    let fields: &[&str] = match t.get("dist").and_then(|d| d.as_str()) {
-        Some("uniform") => &["min", "max"],
-        Some("lognormal") => &["median", "cv"],
-        Some(other) => {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.dist"),
-                value: format!("{other:?}"),
-                allowed: "allowed: \"uniform\" (min, max) or \"lognormal\" (median, cv)".into(),
-            })
-        }
-        None => {
-            return Err(ScenarioError::Range {
-                key: full.into(),
-                value: toml::Value::Table(t.clone()).to_string(),
-                allowed: "allowed: a number, {dist = \"uniform\", min = …, max = …} or \
-                          {dist = \"lognormal\", median = …, cv = …}"
-                    .into(),
-            })
-        }
-    };
-    for (k, v) in t.iter_mut() {
-        if k == "dist" {
-            continue;
-        }
-        if !fields.contains(&k.as_str()) {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.{k}"),
-                value: v.to_string(),
-                allowed: format!(
-                    "allowed keys of this distribution: dist, {}",
-                    fields.join(", ")
-                ),
-            });
-        }
-        match v {
-            toml::Value::Integer(i) => *v = toml::Value::Float(*i as f64),
-            toml::Value::Float(_) => {}
-            other => {
-                return Err(ScenarioError::Range {
-                    key: format!("{full}.{k}"),
-                    value: other.to_string(),
-                    allowed: "allowed: a number".into(),
-                })
-            }
-        }
-    }
-    for f in fields {
-        if !t.contains_key(*f) {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.{f}"),
-                value: "missing".into(),
-                allowed: format!("this distribution needs {}", fields.join(" and ")),
-            });
         }
     }
     Ok(())
@@ -753,9 +716,9 @@ impl Scenario {
     }
 
     /// The idealized population of this scenario: the paper's vehicle (nominal dampers, every
-    /// vehicle alike, no payload, the secondary on the centre line, no drift), identical rails
-    /// of the paper's synthesis (fixed amplitudes, ORE B176's shape) and perfect sensors; track
-    /// quality, speed, configurations and seed unchanged.
+    /// vehicle alike, no payload, round wheels, the secondary on the centre line, no drift),
+    /// identical rails of the paper's synthesis (fixed amplitudes, ORE B176's shape) and perfect
+    /// sensors; track quality, speed, configurations and seed unchanged.
     pub fn idealized(&self) -> Scenario {
         let mut s = self.clone();
         s.fleet = FleetSection::default();
@@ -768,6 +731,8 @@ impl Scenario {
         s.sweep.common_damping = Dist::Fixed(1.0);
         s.vehicle.secondary_lateral_base = 0.0;
         s.vehicle.secondary_damper_lateral_base = 0.0;
+        s.run.wheel_eccentricity_mm = 0.0;
+        s.run.wheel_eccentricity_offset = 0.0;
         s
     }
 
@@ -777,9 +742,13 @@ impl Scenario {
     }
 
     /// The inputs of the models of this scenario: per wheel where the rails differ (on the
-    /// `[track]` or in some section of the sweep).
+    /// `[track]` or in some section of the sweep) or a wheel's eccentricity differs from the
+    /// other's on its axle (a left–right offset, in the fleet or the `[run]`).
     pub fn inputs(&self) -> crate::model::Inputs {
-        if self.track.cross_level_ratio > 0.0 || self.sweep_rails_differ() {
+        if self.track.cross_level_ratio > 0.0
+            || self.sweep_rails_differ()
+            || self.eccentricity_differs()
+        {
             crate::model::Inputs::PerWheel
         } else {
             crate::model::Inputs::Centreline
@@ -912,6 +881,7 @@ impl Scenario {
         for (name, c) in DampingFactors::ALL_NAMES.iter().zip(self.damping.all()) {
             range(&format!("damping.{name}"), c, 0.0, true, 1.0)?;
         }
+        self.validate_eccentricity()?;
         self.validate_sweep()
     }
 }

@@ -118,6 +118,15 @@ impl Scenario {
                     hint: hint(&full),
                 });
             }
+            if k == "wheel_diameter_m" {
+                return Err(ScenarioError::Range {
+                    key: "sweep.spread.wheel_diameter_m".into(),
+                    value: x.to_string(),
+                    allowed: "the wheel diameter is not spread per run (it sets the wheel \
+                              eccentricity's frequency); set vehicle.wheel_diameter_m"
+                        .into(),
+                });
+            }
             range(&format!("sweep.spread.{k}"), x, 0.0, true, 0.5)?;
         }
         range("sweep.window_s", s.window_s, 0.0, true, 1e5)?;

@@ -7,13 +7,16 @@ use crate::scenario::Scenario;
 pub const VEHICLES_FILE: &str = "vehicles.csv";
 
 /// vehicles.csv of `sc`: one row per vehicle with every drawn value (parameter factors on the
-/// `[vehicle]` values, sensor gains and noise floors), so any row of runs.csv can be rebuilt
-/// (with its realization's payload_kg) and every nuisance audited.
+/// `[vehicle]` values, sensor gains and noise floors, and in a fleet with eccentric wheels their
+/// eccentricity and its left–right offset), so any row of runs.csv can be rebuilt (with its
+/// realization's payload_kg; the eccentricity's phases follow from (seed, realization)) and
+/// every nuisance audited.
 pub fn vehicles_csv(sc: &Scenario) -> String {
     use std::fmt::Write as _;
     let points = sc.sweep.model.point_names();
+    let eccentric = sc.fleet_eccentric();
     let mut out = String::from("vehicle");
-    for c in crate::jobs::fleet::Vehicle::columns(points) {
+    for c in crate::jobs::fleet::Vehicle::columns(points, eccentric) {
         out.push(',');
         out.push_str(&c);
     }
@@ -21,7 +24,7 @@ pub fn vehicles_csv(sc: &Scenario) -> String {
     for v in 0..sc.fleet.vehicles as u32 {
         let veh = crate::jobs::fleet::vehicle(sc, v, points.len());
         let _ = write!(out, "{v}");
-        for x in veh.values() {
+        for x in veh.values(eccentric) {
             let _ = write!(out, ",{x}");
         }
         out.push('\n');

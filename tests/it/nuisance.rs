@@ -297,13 +297,14 @@ fn rough_rail_monte_carlo_is_the_spectral_sum() {
         .collect();
     let outs = BatchedBackend::new().run(&jobs).unwrap();
     let delays = VehicleParams::default().wheelset_delays_m();
-    let want = jobs::spectral_mean_square(&ss, &spec, 137.0 / 3.6, &delays);
+    let want = jobs::spectral_mean_square(&ss, &spec, None, 137.0 / 3.6, &delays);
     let smooth = jobs::spectral_mean_square(
         &ss,
         &TrackSpec {
             rough_rail: None,
             ..spec.clone()
         },
+        None,
         137.0 / 3.6,
         &delays,
     );
