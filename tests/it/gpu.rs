@@ -30,7 +30,7 @@ use railfault::track::{self, TrackSpec};
 use crate::common::{job, per_wheel, system, track_spec, DT_S};
 
 /// Relative RMS tolerance of the f32 GPU engine against the f64 CPU engine (module docs).
-const RMS_RTOL: f64 = 1e-3;
+pub(crate) const RMS_RTOL: f64 = 1e-3;
 const SPEED_KMH: f64 = 137.0;
 
 // ---------------------------------------------------------------------------------------------
@@ -49,7 +49,7 @@ fn track(sigma_mm: f64, jitter: bool, seed: u64, index: u64) -> Arc<track::Reali
 
 /// Every window and point of `got` within `rtol` of `want` (RMS); returns the worst difference.
 #[track_caller]
-fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) -> f64 {
+pub(crate) fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) -> f64 {
     let (g, w) = (got.rms(), want.rms());
     assert_eq!(g.len(), w.len(), "{what}: window count");
     let mut worst = 0.0f64;
@@ -71,7 +71,7 @@ fn assert_rms_close(got: &RunOutput, want: &RunOutput, rtol: f64, what: &str) ->
 /// Every window's covariance entry of `got` within 2·RMS_RTOL·√(C_ii C_jj) of `want`'s (what a
 /// 1e-3 relative error in each point's RMS allows); returns the worst, in units of √(C_ii C_jj).
 #[track_caller]
-fn assert_cov_close(got: &RunOutput, want: &RunOutput, what: &str) -> f64 {
+pub(crate) fn assert_cov_close(got: &RunOutput, want: &RunOutput, what: &str) -> f64 {
     let (g, w) = (
         got.covariance.as_ref().expect("GPU covariance"),
         want.covariance.as_ref().expect("CPU covariance"),
@@ -115,7 +115,7 @@ fn assert_packed_cov_close(got: &[f64], want: &[f64], p: usize, what: &str) -> f
     worst
 }
 
-fn cpu(jobs: &[RunJob]) -> Vec<RunOutput> {
+pub(crate) fn cpu(jobs: &[RunJob]) -> Vec<RunOutput> {
     ReferenceBackend.run(jobs).expect("CPU engine")
 }
 
@@ -359,7 +359,7 @@ fn node_ring_holds_every_node_a_chunk_reads() {
 
 /// The shared context (result and buffer poisoning on). Without a Vulkan device the test that
 /// asks is skipped (see [`skip`]); any other failure to open one fails it.
-fn shared_context() -> Option<&'static GpuContext> {
+pub(crate) fn shared_context() -> Option<&'static GpuContext> {
     // (no adapter?, message): GpuError itself need not be Sync to live in a static.
     static CTX: OnceLock<Result<GpuContext, (bool, String)>> = OnceLock::new();
     let ctx = CTX.get_or_init(|| {
@@ -377,7 +377,7 @@ fn shared_context() -> Option<&'static GpuContext> {
 }
 
 /// A context of its own, with `options`; skipped or failed as [`shared_context`].
-fn own_context(options: GpuOptions) -> Option<GpuContext> {
+pub(crate) fn own_context(options: GpuOptions) -> Option<GpuContext> {
     match GpuContext::new(options) {
         Ok(c) => Some(c),
         Err(e @ GpuError::NoAdapter { .. }) => skip(&e.to_string()),
@@ -722,7 +722,7 @@ fn gpu_sweep_rows_equal_cpu_sweep_rows() {
 /// the CPU engine's f64 floor for it is ~1e-7 of the points' RMS, docs/engines.md), every entry of the window
 /// covariance (covariance.csv) within 2e-3 of √(C_ii C_jj), what a 1e-3 relative error in each
 /// point's RMS allows. Returns the number of rows, or `None` when skipped.
-fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
+pub(crate) fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Option<usize> {
     let gpu_out = sweep_cli("gpu", &dir.join("gpu"), args);
     if !gpu_out.status.success() {
         let msg = String::from_utf8_lossy(&gpu_out.stderr).into_owned();
@@ -978,8 +978,8 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
 
 /// Relative mean-square tolerances of the GPU against `gpu::mirror` (see the test below):
 /// frame points per window, axle boxes over the whole run.
-const MIRROR_FRAME_RTOL: f64 = 2e-4;
-const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
+pub(crate) const MIRROR_FRAME_RTOL: f64 = 2e-4;
+pub(crate) const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
 
 /// Guards the GPU against its CPU mirror at f32 rounding. The mirror does the kernels'
 /// arithmetic in the same order (the same f32 blocks, fixed-point phases, polynomial sin/cos —

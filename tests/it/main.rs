@@ -4,6 +4,7 @@ mod batched;
 mod cli;
 mod common;
 mod dof25;
+mod eccentricity;
 mod explorer;
 mod faults;
 mod fleet;
