@@ -13,8 +13,6 @@
 //! (a phasor e^{iΩx_n} re-anchored every [`super::input::REANCHOR_STEPS`] samples), so the
 //! two engines add the same bits.
 
-use nalgebra::Complex;
-
 use super::input::REANCHOR_STEPS;
 use crate::model::Inputs;
 use crate::track::ramp;
@@ -55,13 +53,6 @@ impl Eccentricity {
         self.wavenumber_rad_m * speed_mps
     }
 
-    /// The complex amplitude a e^{iφ_j} of the harmonic on wheelset `j`'s centreline input
-    /// (`cross` false) or cross-level input (`cross` true).
-    pub fn amplitude(&self, cross: bool, j: usize) -> Complex<f64> {
-        let a = if cross { self.cross_m } else { self.centre_m };
-        Complex::from_polar(a, self.phase_rad[j])
-    }
-
     /// The unramped harmonic a cos(Ω x + φ_j) of an input at distance `x_m` and its
     /// x-derivative, evaluated directly.
     pub fn raw(&self, cross: bool, j: usize, x_m: f64) -> (f64, f64) {
@@ -73,8 +64,8 @@ impl Eccentricity {
 
 /// The harmonic of a run sample by sample, for the inputs of a system: e^{iΩ x_n} (x_n = n V dt)
 /// by a fixed rotation per sample, re-anchored from an exact sin/cos at every multiple of
-/// [`REANCHOR_STEPS`] (~1e-14 of direct evaluation), times each input's complex amplitude, then
-/// ramped as the track input is.
+/// [`REANCHOR_STEPS`] (~1e-14 of direct evaluation), turned by each wheelset's e^{iφ_j}, ramped
+/// as the track input is and scaled by each input's amplitude.
 #[derive(Debug, Clone)]
 pub struct EccentricInput {
     omega: f64,
@@ -82,10 +73,14 @@ pub struct EccentricInput {
     speed_mps: f64,
     ramp_m: f64,
     delays_m: [f64; 4],
+    /// The distance past which every wheelset is past its ramp.
+    past_ramps_m: f64,
     /// m: w has 2m entries.
     m: usize,
-    /// Per input: (its entry in w, its wheelset, Re and Im of its complex amplitude).
-    channels: Vec<(usize, usize, f64, f64)>,
+    /// e^{iφ_j} per wheelset.
+    turn: [(f64, f64); 4],
+    /// Per input: (its entry in w, its wheelset, its amplitude).
+    channels: Vec<(usize, usize, f64)>,
     rot: (f64, f64),
     /// e^{iΩ x_next}.
     p: (f64, f64),
@@ -107,11 +102,12 @@ impl EccentricInput {
             .channels()
             .iter()
             .enumerate()
-            .map(|(k, &(cross, j))| {
-                let a = ecc.amplitude(cross, j);
-                (k, j, a.re, a.im)
-            })
+            .map(|(k, &(cross, j))| (k, j, if cross { ecc.cross_m } else { ecc.centre_m }))
             .collect();
+        let turn = ecc.phase_rad.map(|p| {
+            let (s, c) = p.sin_cos();
+            (c, s)
+        });
         let step_m = speed_mps * dt_s;
         let omega = ecc.wavenumber_rad_m;
         let (s, c) = (omega * step_m).sin_cos();
@@ -121,7 +117,9 @@ impl EccentricInput {
             speed_mps,
             ramp_m,
             delays_m,
+            past_ramps_m: ramp_m.max(0.0) + delays_m.iter().fold(0.0f64, |a, &d| a.max(d)),
             m: inputs.count(),
+            turn,
             channels,
             rot: (c, s),
             p: (1.0, 0.0),
@@ -165,20 +163,35 @@ impl EccentricInput {
     /// Hands `add(entry, value)` the harmonic's share of every entry of w_n (2m entries: the
     /// inputs, then their rates) at sample `n`: f a cos(Ω x_n + φ_j) on input k of wheelset j
     /// and V (f′ a cos(…) + f ∂ₓ a cos(…)) on its rate, with f the ramp at x_n − d_j.
+    /// Each wheelset's ramped unit harmonic is formed once (f cos(Ω x_n + φ_j) and its rate)
+    /// and scaled by each of its inputs' amplitudes.
     #[inline]
     pub fn add_with(&mut self, n: usize, mut add: impl FnMut(usize, f64)) {
         let (pr, pi) = self.phasor(n);
         let x = self.step_m * n as f64;
-        for &(k, j, ar, ai) in &self.channels {
-            let (f, df) = ramp(x - self.delays_m[j], self.ramp_m);
-            if f == 0.0 && df == 0.0 {
+        let mut unit = [(0.0, 0.0); 4];
+        // Past every wheelset's ramp f = 1, f′ = 0: the same bits without evaluating it.
+        let ramped = x <= self.past_ramps_m;
+        for (j, u) in unit.iter_mut().enumerate() {
+            // Re and Im of e^{iφ_j} e^{iΩx}.
+            let (tr, ti) = self.turn[j];
+            let c = tr * pr - ti * pi;
+            let s = tr * pi + ti * pr;
+            if !ramped {
+                *u = (c, self.speed_mps * -(self.omega * s));
                 continue;
             }
-            // Re and Im of (a e^{iφ}) e^{iΩx}.
-            let c = ar * pr - ai * pi;
-            let s = ar * pi + ai * pr;
-            add(k, f * c);
-            add(self.m + k, self.speed_mps * (df * c - f * (self.omega * s)));
+            let (f, df) = ramp(x - self.delays_m[j], self.ramp_m);
+            if f != 0.0 || df != 0.0 {
+                *u = (f * c, self.speed_mps * (df * c - f * (self.omega * s)));
+            }
+        }
+        for &(k, j, a) in &self.channels {
+            let (v, r) = unit[j];
+            if v != 0.0 || r != 0.0 {
+                add(k, a * v);
+                add(self.m + k, a * r);
+            }
         }
     }
 
