@@ -5,10 +5,11 @@
 # the cross-level ratio fixed at 0.15 / 0.275 / 0.45 / 0.69 (the measured means identify
 # 0.20–0.35; the literature's ORE B176 amplitude is 0.69), J_bφ fixed low (1,200 kg m²) or high
 # (2,600 kg m²), the secondary dampers' roll damping halved (2b_d = 2/√2 m), fixed line
-# amplitudes instead of a Gaussian track, no drift between sections, and the paper's speed band
-# (130–144 km/h) instead of the duty cycle — each at the committed size: the smallest detectable
-# loss per damper in both modes with its interval, and the explorer's best sets of one and two
-# sensors (chosen on training vehicles) with the dampers they reach.
+# amplitudes instead of a Gaussian track, no drift between sections, round wheels (no
+# eccentricity), and the paper's speed band (130–144 km/h) instead of the duty cycle — each at
+# the committed size: the smallest detectable loss per damper in both modes with its interval,
+# and the explorer's best sets of one and two sensors (chosen on training vehicles) with the
+# dampers they reach.
 #
 #   benches/robustness.sh [OUT_DIR]        (default: results/bench; about 5 min per variant
 #                                           on an idle 2-core machine)
@@ -35,6 +36,7 @@ variants=(
   "secondary roll damping halved|--set vehicle.secondary_damper_lateral_base=1.4142"
   "fixed amplitudes|--set track.amplitudes=\"fixed\""
   "no drift|--set sensors.gain_drift=0 --set sweep.common_damping=1"
+  "round wheels (no eccentricity)|--set fleet.wheel_eccentricity_mm=0"
   "paper's speed band 130–144 km/h|--set 'sweep.speed_kmh={dist=\"uniform\",min=130.0,max=144.0}'"
 )
 if [ -z "${RENDER_ONLY:-}" ]; then
