@@ -61,20 +61,35 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
             md,
             "Per track section: {amplitudes}; the spectrum's Ω_c factor {}; one rail rougher by \
              an extra process of {} of the rail's σ; every damper of the vehicle scaled together \
-             by {}. Sensor gains drift by a random walk of {} a section over a vehicle's sections. \
-             {} Every section's draws are in sweep/sections.csv. How the headline moves under the \
-             model's uncertain choices (cross-level ratio, J_bφ, the secondary dampers' roll \
-             damping, fixed against Gaussian amplitudes, drift): `benches/robustness.sh`, \
+             by {}; the speed {} km/h. Sensor gains drift by a random walk of {} a section over a \
+             vehicle's sections. {} {}Every section's draws are in sweep/sections.csv. How the \
+             headline moves under the model's uncertain choices (cross-level ratio, J_bφ, the \
+             secondary dampers' roll damping, fixed against Gaussian amplitudes, drift, wheel \
+             eccentricity, the speed band): `benches/robustness.sh`, \
              results/bench/robustness.md.\n",
             s.sweep.omega_c_factor.describe(),
             s.sweep.rough_rail.describe(),
             s.sweep.common_damping.describe(),
+            s.sweep.speed_kmh.describe(),
             s.sensors.gain_drift,
             if s.drifts() {
                 "With drift, a section's per-vehicle baseline is its vehicle's earlier sections \
                  only, as a real history."
             } else {
                 "Nothing drifts: a section's per-vehicle baseline is its vehicle's other sections."
+            },
+            if !s.fleet_eccentric() {
+                String::new()
+            } else {
+                format!(
+                    "Wheels: every wheel of a vehicle eccentric by {} mm, the left and right \
+                     wheels by a factor 1 ∓ δ with δ {} per vehicle, a phase per wheelset and \
+                     run (a harmonic at the {} m wheels' rotation, docs/model.md §10); each \
+                     vehicle's draw is in sweep/vehicles.csv. ",
+                    s.fleet.wheel_eccentricity_mm.describe(),
+                    s.fleet.wheel_eccentricity_offset.describe(),
+                    s.vehicle.wheel_diameter_m
+                )
             }
         );
     }
