@@ -14,6 +14,8 @@
 #   benches/robustness.sh [OUT_DIR]        (default: results/bench; about 5 min per variant
 #                                           on an idle 2-core machine)
 #   RENDER_ONLY=1 benches/robustness.sh    (rewrites robustness.md from robustness.csv)
+#   ROBUSTNESS_WORK=DIR                    (keeps each variant's outputs there and resumes)
+#   ROBUSTNESS_VARIANTS="0 3 6"            (runs only these variants, by index)
 #
 # A bench, not a test. Writes OUT_DIR/robustness.md, OUT_DIR/robustness.csv (detectors) and
 # OUT_DIR/robustness_sets.csv (the explorer's best sets).
@@ -22,8 +24,9 @@ cd "$(dirname "$0")/.."
 OUT_DIR="${1:-results/bench}"
 BIN="${RAILFAULT_BIN:-target/release/railfault}"
 [ -x "$BIN" ] || cargo build --release
-WORK="$(mktemp -d)"
-trap 'rm -rf "$WORK"' EXIT
+WORK="${ROBUSTNESS_WORK:-$(mktemp -d)}"
+mkdir -p "$WORK"
+[ -n "${ROBUSTNESS_WORK:-}" ] || trap 'rm -rf "$WORK"' EXIT
 mkdir -p "$OUT_DIR"
 variants=(
   "as committed|"
@@ -41,52 +44,56 @@ variants=(
 )
 if [ -z "${RENDER_ONLY:-}" ]; then
 commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
-csv="variant,mode,damper,feature,pfa,pfa_lo,pfa_hi,min_loss,min_loss_lo,min_loss_hi,seconds,commit"$'\n'
-sets="variant,mode,size,sensors,reached,reached_lo,reached_hi,mean_reached_loss,mean_reached_loss_lo,mean_reached_loss_hi"$'\n'
-t0=$(date +%s)
-for i in "${!variants[@]}"; do
-  name="${variants[$i]%%|*}"
-  sets="${variants[$i]#*|}"
+# Each variant's sweep is deleted once analysed; its roc and explore outputs and its time stay in
+# WORK, so a run with ROBUSTNESS_WORK set resumes where it stopped.
+for i in ${ROBUSTNESS_VARIANTS:-${!variants[@]}}; do
+  [ -f "$WORK/e$i/sensor_sets.csv" ] && [ -f "$WORK/t$i" ] && continue
+  args="${variants[$i]#*|}"
   s0=$(date +%s)
+  rm -rf "$WORK/s$i" "$WORK/r$i" "$WORK/e$i"
   # shellcheck disable=SC2086
-  eval "\"$BIN\" sweep --quiet --backend cpu --scenario src/scenario/study.toml --out \"$WORK/s$i\" $sets"
+  eval "\"$BIN\" sweep --quiet --backend cpu --scenario src/scenario/study.toml --out \"$WORK/s$i\" $args"
   "$BIN" roc --runs "$WORK/s$i/runs.csv" --out "$WORK/r$i" 2> "$WORK/r$i.log"
   "$BIN" explore --runs "$WORK/s$i/runs.csv" --out "$WORK/e$i" --max-sensors 2 --replicates 50 \
     2> "$WORK/e$i.log"
-  s1=$(date +%s)
-  sets+=$(python3 - "$WORK/e$i/sensor_sets.csv" "$name" <<'PY'
-import csv, sys
-path, name = sys.argv[1], sys.argv[2]
-out = csv.writer(sys.stdout, lineterminator="\n")
-for r in csv.DictReader(open(path)):
-    if r["chosen"] == "true":
-        out.writerow([name, r["mode"], r["size"], r["sensors"], r["reached"], r["reached_lo"],
-                      r["reached_hi"], r["mean_reached_loss"], r["mean_reached_loss_lo"],
-                      r["mean_reached_loss_hi"]])
-PY
-)$'\n'
-  csv+=$(python3 - "$WORK/r$i/heldout.csv" "$name" $((s1 - s0)) "$commit" <<'PY'
-import csv, sys
-path, name, secs, commit = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
-seen = set()
-out = csv.writer(sys.stdout, lineterminator="\n")
-for r in csv.DictReader(open(path)):
-    key = (r["mode"], r["damper"])
-    if key in seen:
-        continue
-    seen.add(key)
-    out.writerow([name, r["mode"], r["damper"], r["feature"], r["pfa"], r["pfa_lo"], r["pfa_hi"],
-                  r["min_loss"], r["min_loss_lo"], r["min_loss_hi"], secs, commit])
-PY
-)$'\n'
+  rm -rf "$WORK/s$i"
+  echo "$(( $(date +%s) - s0 )) $commit" > "$WORK/t$i"
 done
-t1=$(date +%s)
-printf "%s" "$csv" > "$OUT_DIR/robustness.csv"
-printf "%s" "$sets" > "$OUT_DIR/robustness_sets.csv"
+python3 - "$WORK" "$OUT_DIR" "${variants[@]}" <<'PY'
+import csv, os, sys
+work, out_dir, variants = sys.argv[1], sys.argv[2], sys.argv[3:]
+det = csv.writer(open(os.path.join(out_dir, "robustness.csv"), "w"), lineterminator="\n")
+det.writerow(["variant", "mode", "damper", "feature", "pfa", "pfa_lo", "pfa_hi", "min_loss",
+              "min_loss_lo", "min_loss_hi", "seconds", "commit"])
+best = csv.writer(open(os.path.join(out_dir, "robustness_sets.csv"), "w"), lineterminator="\n")
+best.writerow(["variant", "mode", "size", "sensors", "reached", "reached_lo", "reached_hi",
+               "mean_reached_loss", "mean_reached_loss_lo", "mean_reached_loss_hi"])
+for i, v in enumerate(variants):
+    name = v.split("|", 1)[0]
+    t = os.path.join(work, f"t{i}")
+    if not os.path.exists(t):
+        continue
+    secs, commit = open(t).read().split()
+    seen = set()
+    for r in csv.DictReader(open(os.path.join(work, f"r{i}", "heldout.csv"))):
+        key = (r["mode"], r["damper"])
+        if key in seen:
+            continue
+        seen.add(key)
+        det.writerow([name, r["mode"], r["damper"], r["feature"], r["pfa"], r["pfa_lo"],
+                      r["pfa_hi"], r["min_loss"], r["min_loss_lo"], r["min_loss_hi"], secs, commit])
+    for r in csv.DictReader(open(os.path.join(work, f"e{i}", "sensor_sets.csv"))):
+        if r["chosen"] == "true":
+            best.writerow([name, r["mode"], r["size"], r["sensors"], r["reached"],
+                           r["reached_lo"], r["reached_hi"], r["mean_reached_loss"],
+                           r["mean_reached_loss_lo"], r["mean_reached_loss_hi"]])
+PY
 fi
-python3 - "$OUT_DIR/robustness.csv" "$OUT_DIR/robustness_sets.csv" > "$OUT_DIR/robustness.md" <<'PY'
+python3 - "$OUT_DIR/robustness.csv" "$OUT_DIR/robustness_sets.csv" "${variants[@]}" \
+  > "$OUT_DIR/robustness.md" <<'PY'
 import csv, math, os, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
+planned = [v.split("|", 1)[0] for v in sys.argv[3:]]
 sets = list(csv.DictReader(open(sys.argv[2]))) if os.path.exists(sys.argv[2]) else []
 seconds = {}
 for r in rows:
@@ -106,6 +113,10 @@ print("the four detectors (mean) beside. Each row is one sweep + roc + explore a
 commits = sorted({r.get("commit", "unknown") for r in rows})
 print(f"size (5,376 runs); two cores, {sum(seconds.values())} s in all; railfault at commit")
 print(f"{', '.join(commits)}.\n")
+missing = [v for v in planned if v not in {r["variant"] for r in rows}]
+if missing:
+    print("Not run in this pass (`ROBUSTNESS_VARIANTS` chose the others; the earlier model's")
+    print("figures for them are in git history): " + "; ".join(missing) + ".\n")
 for mode in ("baseline", "fleet"):
     print(f"## {mode} mode\n")
     print("| variant | " + " | ".join(dampers) + " | Pfa (mean of dampers) |")
