@@ -4,6 +4,8 @@
 //!
 //! Must not: compute anything from the model.
 
+/// The constant speed of the 17 measured sequences (§3: "at the constant velocity of 137 km/h").
+pub const MEASURED_SPEED_KMH: f64 = 137.0;
 /// Measured means of §4, band-passed as in Fig. 13 (m/s²): B1, B2, Bw1, Bw2.
 pub const MEASURED_MEAN: [f64; 4] = [1.56, 1.69, 1.44, 1.48];
 /// Measured dispersion intervals (normal operating area) of Fig. 13 (m/s²).

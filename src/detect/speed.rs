@@ -3,7 +3,7 @@
 //! is compared at one reference speed.
 //!
 //! A feature's ln RMS rises with speed (the track's wavelengths move up the vehicle's response):
-//! over a duty cycle of 80–160 km/h that drift is many times a fault's signature. The slope of
+//! over a duty cycle of 80–140 km/h that drift is many times a fault's signature. The slope of
 //! column q is the pooled within-vehicle least-squares slope over the healthy rows given,
 //!
 //!   β_q = Σ_g Σ_{r∈g} (x_rq − x̄_gq)(v_r − v̄_g) / Σ_g Σ_{r∈g} (v_r − v̄_g)²,

@@ -4,8 +4,8 @@
 //!
 //! For a fixed ratio every RMS is proportional to σ, so the best σ for a ratio follows in closed
 //! form (the geometric mean of measured / predicted-per-mm) and only the ratio is searched.
-//! Exact stationary spectral RMS of the scenario's vehicle at the sweep's mean speed and mean
-//! payload. Must not: write files or print (the report does).
+//! Exact stationary spectral RMS of the scenario's vehicle at the measurement's speed (137 km/h,
+//! whatever the sweep's duty cycle) and mean payload. Must not: write files or print (the report does).
 
 use crate::jobs;
 use crate::model::{DampingFactors, ModelKind};
@@ -28,7 +28,7 @@ pub struct CalibrationRow {
 pub fn calibrate(sc: &Scenario, ratios: &[f64]) -> Vec<CalibrationRow> {
     let mut base = sc.clone();
     base.run.model = ModelKind::Dof20;
-    base.run.speed_kmh = sc.sweep.speed_kmh.mean();
+    base.run.speed_kmh = crate::paper::MEASURED_SPEED_KMH;
     base.damping = DampingFactors::HEALTHY;
     base.track.sigma_mm = Some(1.0);
     base.vehicle = jobs::fleet::with_payload(sc.vehicle.clone(), sc.fleet.payload_kg.mean());

@@ -102,11 +102,19 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
 /// Mean, SD and range of the healthy RMS at the paper's points against Table 2, and the
 /// calibration of the cross-level ratio and mean σ.
 pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenario) {
-    use crate::paper::{MEASURED_MEAN, MEASURED_RANGE};
+    use crate::paper::{MEASURED_MEAN, MEASURED_RANGE, MEASURED_SPEED_KMH};
+    // The measurement ran at a constant 137 km/h: where the sweep's speeds spread wider than
+    // ±SPEED_NEAR_KMH about it, only the healthy rows near it are compared.
+    const SPEED_NEAR_KMH: f64 = 7.0;
+    let wide = s.sweep.speed_kmh.lower_bound() < MEASURED_SPEED_KMH - SPEED_NEAR_KMH
+        || s.sweep.speed_kmh.upper_bound() > MEASURED_SPEED_KMH + SPEED_NEAR_KMH;
+    let near =
+        |r: &&detect::RunRow| !wide || (r.speed_kmh - MEASURED_SPEED_KMH).abs() <= SPEED_NEAR_KMH;
     let healthy: Vec<&detect::RunRow> = table
         .rows
         .iter()
         .filter(|r| r.factors() == [1.0; 8])
+        .filter(near)
         .collect();
     let names = ["B11", "B21", "Bw11", "Bw21"];
     let col = |n: &str| table.points.iter().position(|p| p == n);
@@ -115,9 +123,19 @@ pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenari
     }
     let _ = writeln!(
         md,
-        "Healthy RMS (m/s²) of this population against the paper's 17 measured sequences \
-         (Table 2; one coach, so they calibrate track and speed, not fleet spread):\n\n\
-         | point | mean | SD | min – max | measured mean | measured min – max |\n|---|---|---|---|---|---|"
+        "Healthy RMS (m/s²) of this population{} against the paper's 17 measured sequences \
+         (Table 2, at a constant {MEASURED_SPEED_KMH} km/h; one coach, so they calibrate track \
+         and speed, not fleet spread):\n\n\
+         | point | mean | SD | min – max | measured mean | measured min – max |\n|---|---|---|---|---|---|",
+        if wide {
+            format!(
+                " (its {} healthy windows within ±{SPEED_NEAR_KMH} km/h of the measurement's \
+                 speed)",
+                healthy.len()
+            )
+        } else {
+            String::new()
+        }
     );
     for (i, n) in names.iter().enumerate() {
         let c = col(n).expect("checked");
@@ -151,8 +169,8 @@ pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenari
     let rows = super::calibration::calibrate(s, &ratios);
     let _ = writeln!(
         md,
-        "\nCalibration (exact stationary RMS of the nominal vehicle at the mean speed and \
-         payload): for each cross-level ratio, the mean σ per rail that fits the four measured \
+        "\nCalibration (exact stationary RMS of the nominal vehicle at the measurement's \
+         {MEASURED_SPEED_KMH} km/h and the mean payload): for each cross-level ratio, the mean σ per rail that fits the four measured \
          means best, the RMS it predicts and the misfit (RMS of the relative differences). This \
          scenario: ratio {}, mean σ {:.3} mm.\n\n\
          | cross-level ratio | fitted mean σ (mm) | B11 | B21 | Bw11 | Bw21 | misfit |\n|---|---|---|---|---|---|---|",

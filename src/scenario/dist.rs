@@ -129,6 +129,17 @@ impl Dist {
         }
     }
 
+    /// A value the draws practically never fall below (the lognormal's −4σ point).
+    pub fn lower_bound(&self) -> f64 {
+        match self {
+            Dist::Fixed(x) => *x,
+            Dist::Tagged(Tagged::Uniform { min, .. }) => *min,
+            Dist::Tagged(Tagged::Lognormal { median, cv }) => {
+                median * (-4.0 * (1.0 + cv * cv).ln().sqrt()).exp()
+            }
+        }
+    }
+
     /// A short description, e.g. "uniform 1.2–2.2".
     pub fn describe(&self) -> String {
         match self {

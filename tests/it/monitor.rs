@@ -90,12 +90,25 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
         .map(|p| rh.iter().position(|h| h == p.as_str().unwrap()).unwrap())
         .collect();
     let col = |name: &str| ah.iter().position(|h| h == name).unwrap();
+    // The speed slope every row is referred to one speed with (the sweep's speeds vary).
+    let speed = &json["speed"];
+    let reference = speed["reference_kmh"].as_f64().expect("a speed slope");
+    let slope: Vec<f64> = speed["per_kmh"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_f64().unwrap())
+        .collect();
+    assert_eq!(slope.len(), points.len());
+    let speed_col = rh.iter().position(|h| h == "speed_kmh").unwrap();
     let mut alarms_seen = 0;
     for (r, a) in runs.iter().zip(&alarms) {
         assert_eq!(r[..4], a[..4], "keys in input order");
+        let v: f64 = r[speed_col].parse().unwrap();
         let x: Vec<f64> = points
             .iter()
-            .map(|&i| r[i].parse::<f64>().unwrap().ln())
+            .zip(&slope)
+            .map(|(&i, b)| r[i].parse::<f64>().unwrap().ln() - b * (v - reference))
             .collect();
         let mut any = false;
         for det in fleet["detectors"].as_array().unwrap() {
