@@ -208,8 +208,10 @@ fn study_compares_the_realistic_fleet_with_the_idealized_one() {
         checked += 1;
     }
     assert_eq!(checked, 4, "{section}");
-    // The healthy means printed are those of the realistic sweep's healthy rows.
+    // The healthy means printed are those of the realistic sweep's healthy rows at the
+    // measurement's speed (137 km/h ± 7: the study's speeds spread over 80–140 km/h).
     let rows = std::fs::read_to_string(out.join("sweep/runs.csv")).unwrap();
+    let speed = column(&rows, "speed_kmh");
     let b11 = column(&rows, "B11");
     let c11 = column(&rows, "c11");
     let c12 = column(&rows, "c12");
@@ -220,6 +222,7 @@ fn study_compares_the_realistic_fleet_with_the_idealized_one() {
             [&c11[i], &c12[i], &c21[i], &c22[i]]
                 .iter()
                 .all(|c| num(c) == 1.0)
+                && (num(&speed[i]) - 137.0).abs() <= 7.0
         })
         .map(|i| num(&b11[i]))
         .collect();
