@@ -45,7 +45,10 @@ pub fn analyse(
         let json = serde_json::to_string_pretty(&file).expect("a detector serialises");
         crate::files::write_atomic(&set.dir().join("detector.json"), json.as_bytes())?;
     }
-    let headline = write_report(&table, &res, set.dir(), ctx)?;
+    let bogies = ctx
+        .and_then(|c| c.exploration.as_ref())
+        .and_then(|e| detect::bogies::bogie_sight(&res, e));
+    let headline = write_report(&table, &res, bogies.as_ref(), set.dir(), ctx)?;
     set.commit()?;
     Ok(headline)
 }

@@ -77,6 +77,7 @@ pub fn run(
         Some(IdealRun {
             results: res,
             runs: s.runs,
+            resumed_runs: s.resumed_from,
             seconds: t1.elapsed().as_secs_f64(),
         })
     };
@@ -101,6 +102,7 @@ pub fn run(
         scenario: sc.clone(),
         sweep_seconds,
         runs: summary.runs,
+        resumed_runs: summary.resumed_from,
         backend: summary.backend.clone(),
         ideal,
         exploration,

@@ -56,6 +56,7 @@
 //! Its accuracies carry a bootstrap interval over the test realizations (the classifier fixed);
 //! the held-out section's balanced accuracy, with equal priors stated, is the one to act on.
 
+pub mod bogies;
 pub(crate) mod bootstrap;
 pub mod calibrate;
 pub mod curve;

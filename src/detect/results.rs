@@ -260,4 +260,28 @@ impl DetectResults {
             .iter()
             .find(|f| f.config == config && f.kind.name() == name)
     }
+
+    /// For damper `d`: (reduction, config id) of its single faults, increasing.
+    pub fn levels(&self, d: super::Damper) -> Vec<(f64, u32)> {
+        let mut v: Vec<(f64, u32)> = self
+            .configs
+            .iter()
+            .filter_map(|c| match c.kind {
+                super::ConfigKind::Single { damper, reduction } if damper == d => {
+                    Some((reduction, c.config))
+                }
+                _ => None,
+            })
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    }
+
+    /// The dampers that fail alone in some configuration, in `c11` … `c42` order.
+    pub fn dampers(&self) -> Vec<super::Damper> {
+        super::Damper::EVERY
+            .into_iter()
+            .filter(|d| !self.levels(*d).is_empty())
+            .collect()
+    }
 }

@@ -11,7 +11,14 @@ use crate::detect::{DetectorResult, HeldOut, Interval, Mode, ModeResult};
 /// "38 % [10, 68]" for a rate with its interval.
 pub fn rate(x: &Interval) -> String {
     let p = |v: f64| format!("{:.0}", 100.0 * v);
-    if x.lo.is_nan() {
+    if x.value.is_nan() {
+        // A rate of nothing (isolation given a detection, where none was detected).
+        if x.lo.is_nan() {
+            "n/a".into()
+        } else {
+            format!("n/a [{} %, {} %]", p(x.lo), p(x.hi))
+        }
+    } else if x.lo.is_nan() {
         format!("{} %", p(x.value))
     } else {
         format!("{} % [{}, {}]", p(x.value), p(x.lo), p(x.hi))

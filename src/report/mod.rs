@@ -1,6 +1,7 @@
 //! Reports: figures (on plotters, [`chart`]), the study report and the paper reproduction,
 //! drawn and written from what detection and the model hand them. Writes files only through
 //! temporary files and renames.
+mod bogies;
 pub mod calibration;
 pub mod chart;
 pub mod explore;

@@ -7,7 +7,7 @@
 
 use std::fmt::Write as _;
 
-use super::study::{auc_ci, best_for, dampers, levels, pairs_of, pct, IdealRun, StudyContext};
+use super::study::{auc_ci, best_for, pairs_of, pct, IdealRun, StudyContext};
 use crate::detect::{self, Damper, DetectResults, RunTable};
 use crate::scenario::Scenario;
 
@@ -221,12 +221,11 @@ pub(super) fn realism_cost(md: &mut String, ideal: &IdealRun, real: &DetectResul
     };
     let _ = writeln!(
         md,
-        "The same configurations, tracks, σ and speeds on the idealized population ({} runs, \
-         {:.1} s) and on this one, each analysed held out (see the next section for the method). \
+        "The same configurations, tracks, σ and speeds on the idealized population ({}) and on \
+         this one, each analysed held out (see the next section for the method). \
          Pd at the smallest tested loss and the smallest loss detected with Pd ≥ {:.0} % at Pfa \
          {:.0} %, with 95 % intervals:\n",
-        ideal.runs,
-        ideal.seconds,
+        super::study::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
         100.0 * hr.options.pd_target,
         100.0 * hr.options.pfa
     );
@@ -282,10 +281,10 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
     let _ = writeln!(
         md,
         "The same configurations, tracks, σ and speeds on the idealized population \
-         ({} runs, {:.1} s) and on this one. Without a held-out analysis (too few units) only the \
+         ({}) and on this one. Without a held-out analysis (too few units) only the \
          AUC of each population's best feature per damper at the smallest tested loss is \
          compared, with its 95 % interval; no threshold is set:\n",
-        ideal.runs, ideal.seconds,
+        super::study::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
     );
     let _ = writeln!(
         md,
@@ -294,7 +293,7 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
     let cell = |res: &DetectResults, d: Damper| -> String {
         match best_for(res, d) {
             Some((f, _)) => {
-                let lv = levels(res, d);
+                let lv = res.levels(d);
                 let auc = lv
                     .first()
                     .and_then(|(_, cfg)| res.feature(&f, *cfg))
@@ -305,7 +304,7 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
             None => "– | –".into(),
         }
     };
-    for d in dampers(real) {
+    for d in real.dampers() {
         let _ = writeln!(
             md,
             "| {d} | {} | {} |",

@@ -7,6 +7,7 @@ use std::path::Path;
 use super::chart::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
+use crate::detect::bogies::BogieSight;
 use crate::detect::{self, ConfigKind, Damper, DetectResults, RunTable};
 use crate::files::write_atomic;
 use crate::paper::normal_area;
@@ -17,6 +18,9 @@ pub struct StudyContext {
     pub scenario: Scenario,
     pub sweep_seconds: f64,
     pub runs: u64,
+    /// Of `runs`, those already in the sweep the study resumed (`sweep_seconds` did not run
+    /// them).
+    pub resumed_runs: u64,
     /// The engine that ran the sweep.
     pub backend: String,
     /// The idealized population of the same scenario, analysed alike (none when the scenario
@@ -30,18 +34,42 @@ pub struct StudyContext {
 pub struct IdealRun {
     pub results: DetectResults,
     pub runs: u64,
+    /// Of `runs`, those already in the resumed sweep.
+    pub resumed_runs: u64,
     pub seconds: f64,
+}
+
+/// `n` in words up to twelve, else in digits.
+fn count(n: usize) -> String {
+    const WORDS: [&str; 13] = [
+        "no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
+        "eleven", "twelve",
+    ];
+    WORDS
+        .get(n)
+        .map_or_else(|| n.to_string(), |w| w.to_string())
+}
+
+/// "1088 runs, 16.0 s" of a sweep, saying which of its runs a resume found already there.
+pub(super) fn runs_and_time(runs: u64, resumed: u64, seconds: f64) -> String {
+    match resumed {
+        0 => format!("{runs} runs, {seconds:.1} s"),
+        r if r >= runs => format!("{runs} runs, all from the resumed sweep"),
+        r => format!("{runs} runs, {r} of them from the resumed sweep, {seconds:.1} s"),
+    }
 }
 
 pub(super) fn pct(x: f64) -> String {
     format!("{:.0} %", 100.0 * x)
 }
 
-/// Writes the figures and report.md of an analysis (`table` as analysed, `res` its results)
-/// into `out`; returns a headline summary.
+/// Writes the figures and report.md of an analysis (`table` as analysed, `res` its results,
+/// `bogies` what the sensors see of each bogie's faults where a rear damper fails) into `out`;
+/// returns a headline summary.
 pub fn write_report(
     table: &RunTable,
     res: &DetectResults,
+    bogies: Option<&BogieSight>,
     out: &Path,
     ctx: Option<&StudyContext>,
 ) -> anyhow::Result<String> {
@@ -55,7 +83,7 @@ pub fn write_report(
             "Sensors against the mean smallest detectable loss".to_string(),
         ));
     }
-    let md = report(table, res, &figs, ctx);
+    let md = report(table, res, bogies, &figs, ctx);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     Ok(headline(res, ctx))
 }
@@ -94,7 +122,7 @@ pub(super) fn ranked_features(res: &DetectResults, points_only: bool) -> Vec<(St
 /// levels (" (B21+Bw21 at 25 %, B21+Bw11 at 50–100 %)"), else nothing.
 pub(super) fn pairs_of(res: &DetectResults, d: Damper, feature: &str) -> String {
     let mut runs: Vec<(String, Vec<f64>)> = Vec::new();
-    for (r, c) in levels(res, d) {
+    for (r, c) in res.levels(d) {
         let Some(x) = res.feature(feature, c) else {
             continue;
         };
@@ -125,27 +153,6 @@ pub(super) fn pairs_of(res: &DetectResults, d: Damper, feature: &str) -> String 
         })
         .collect();
     format!(" ({})", parts.join(", "))
-}
-
-/// For damper `d`: (reduction, config id) of its single faults, increasing.
-pub(super) fn levels(res: &DetectResults, d: Damper) -> Vec<(f64, u32)> {
-    let mut v: Vec<(f64, u32)> = res
-        .configs
-        .iter()
-        .filter_map(|c| match c.kind {
-            ConfigKind::Single { damper, reduction } if damper == d => Some((reduction, c.config)),
-            _ => None,
-        })
-        .collect();
-    v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    v
-}
-
-pub(super) fn dampers(res: &DetectResults) -> Vec<Damper> {
-    Damper::EVERY
-        .into_iter()
-        .filter(|d| !levels(res, *d).is_empty())
-        .collect()
 }
 
 /// The best plain feature for damper `d`, chosen by its mean AUC on the held-out analysis's
@@ -224,8 +231,8 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
         files.push((name.to_string(), caption));
         Ok(())
     };
-    for d in dampers(res) {
-        let lv = levels(res, d);
+    for d in res.dampers() {
+        let lv = res.levels(d);
         // ROC of the best single point and of best2, per reduction level.
         let best_point = ranked_features(res, true)
             .into_iter()
@@ -454,7 +461,7 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
             }
         }
         None => {
-            for d in dampers(res) {
+            for d in res.dampers() {
                 if let Some((f, auc)) = best_for(res, d) {
                     let _ = writeln!(
                         s,
@@ -501,6 +508,7 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
 fn report(
     table: &RunTable,
     res: &DetectResults,
+    bogies: Option<&BogieSight>,
     figs: &Figures,
     ctx: Option<&StudyContext>,
 ) -> String {
@@ -513,7 +521,7 @@ fn report(
             "Generated by `railfault study` (railfault {}). {}-DOF model; {} realizations per \
              configuration (common random tracks), each {} km of ORE B176 track with σ drawn as \
              {} mm and the speed as {} km/h; RMS over {} s windows after the ramp (as the \
-             measurement's 20 s sequences). {} runs took {:.1} s on the {}.\n",
+             measurement's 20 s sequences). {} on the {}.\n",
             env!("CARGO_PKG_VERSION"),
             s.sweep.model.label(),
             s.sweep.realizations,
@@ -521,8 +529,16 @@ fn report(
             s.sweep.sigma_mm.describe(),
             s.sweep.speed_kmh.describe(),
             s.sweep.window_s,
-            c.runs,
-            c.sweep_seconds,
+            match (c.resumed_runs, c.runs) {
+                (0, n) => format!("{n} runs took {:.1} s", c.sweep_seconds),
+                (r, n) if r >= n => {
+                    format!("{n} runs, all from the resumed sweep (none run by this study),")
+                }
+                (r, n) => format!(
+                    "{n} runs ({r} of them from the resumed sweep) took {:.1} s",
+                    c.sweep_seconds
+                ),
+            },
             c.backend
         );
     } else {
@@ -552,6 +568,9 @@ fn report(
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
         super::explore::section(&mut md, e);
     }
+    if let (Some(b), Some(c)) = (bogies, ctx) {
+        super::bogies::section(&mut md, b, c.scenario.sweep.direction);
+    }
     let _ = writeln!(
         md,
         "## Every feature (descriptive AUC, held-out smallest loss)\n"
@@ -571,9 +590,9 @@ fn report(
         pct(res.options.pd_target),
         pct(res.options.sensitivity_pfa)
     );
-    for d in dampers(res) {
+    for d in res.dampers() {
         if let Some((f, _)) = best_for(res, d) {
-            let lv = levels(res, d);
+            let lv = res.levels(d);
             let aucs: Vec<String> = lv
                 .iter()
                 .map(|(r, c)| {
@@ -597,7 +616,7 @@ fn report(
     );
     let mut header = String::from("| feature |");
     let mut sep = String::from("|---|");
-    let ds = dampers(res);
+    let ds = res.dampers();
     for d in &ds {
         let _ = write!(header, " {d} |");
         sep += "---|";
@@ -606,7 +625,8 @@ fn report(
     for (n, _) in ranked_features(res, false).iter().take(12) {
         let mut line = format!("| {n} |");
         for d in &ds {
-            let v = levels(res, *d)
+            let v = res
+                .levels(*d)
                 .iter()
                 .find(|(r, _)| (*r - 0.5).abs() < 1e-9)
                 .and_then(|(_, c)| res.feature(n, *c))
@@ -621,12 +641,17 @@ fn report(
         md,
         "## The paper's rule: RMS above the upper limit of the normal operating area\n"
     );
-    let _ = writeln!(md, "| rule | false-alarm rate on healthy samples | Pd at 50 % loss (c11 / c12 / c21 / c22) | Pd at 100 % loss |\n|---|---|---|---|");
+    let names: Vec<&str> = ds.iter().map(|d| d.name()).collect();
+    let _ = writeln!(
+        md,
+        "| rule | false-alarm rate on healthy samples | Pd at 50 % loss ({}) | Pd at 100 % loss |\n|---|---|---|---|",
+        names.join(" / ")
+    );
     for r in &res.paper_rule {
         let at = |level: f64| -> String {
             ds.iter()
                 .map(|d| {
-                    levels(res, *d)
+                    res.levels(*d)
                         .iter()
                         .find(|(x, _)| (*x - level).abs() < 1e-9)
                         .and_then(|(_, c)| r.per_config.iter().find(|p| p.config == *c))
@@ -710,12 +735,14 @@ fn report(
                     .collect();
                 let _ = writeln!(
                     md,
-                    "- With the paper's four sensors and a {} (held out, at the pessimistic end \
-                     of each interval): Pd ≥ {} for {}; the four detectors together alarm on {} \
+                    "- With the paper's {} sensors and a {} (held out, at the pessimistic end \
+                     of each interval): Pd ≥ {} for {}; the {} detectors together alarm on {} \
                      of healthy samples.",
+                    count(table.points.len()),
                     m.mode.label(),
                     pct(h.options.pd_target),
                     parts.join(", "),
+                    count(m.detectors.len()),
                     super::heldout::rate(&m.monitor_pfa)
                 );
             }

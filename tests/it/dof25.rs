@@ -396,3 +396,102 @@ fn a_sweep_both_ways_alternates_by_section_and_writes_the_direction_and_all_eigh
     assert_eq!(o.status.code(), Some(2));
     assert!(crate::cli::text(&o).contains("run.direction"));
 }
+
+#[test]
+fn the_rear_bogie_findings_score_each_dampers_own_rows_and_the_front_sensors_miss_a_rear_fault() {
+    // A small 25-DOF fleet both ways with a front (c11) and a rear (c31) fault. The findings
+    // must take each damper's own rows: every paper sensor's AUC equals the Mann–Whitney
+    // statistic recomputed here from the table, ties counting half. Physics: the front frame
+    // sees the front fault (B11: AUC near 1) and barely the rear one (it reaches the front
+    // bogie only through the carbody's bounce and pitch).
+    use railfault::detect::{self, bogies, explore, read_runs, ConfigKind, Damper, History};
+    let dir = crate::cli::scratch("dof25_rear_findings");
+    let out = dir.join("sweep");
+    let o = crate::cli::run(&[
+        "sweep",
+        "--model",
+        "25",
+        "--direction",
+        "both",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "sweep.realizations=32",
+        "--set",
+        "fleet.vehicles=4",
+        "--set",
+        "sweep.dampers=[\"c11\", \"c31\"]",
+        "--set",
+        "sweep.reductions=[1.0]",
+        "--set",
+        "sweep.speed_kmh=137.0",
+        "--set",
+        "track.length_m=400.0",
+        "--set",
+        "sweep.window_s=0.0",
+        "--set",
+        "track.cross_level_ratio=0.3",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::cli::text(&o));
+    let runs = out.join("runs.csv");
+    let table = read_runs(&runs).unwrap();
+    let (_, res) =
+        detect::analyze_paper_points(&table, &detect::Targets::default(), History::default())
+            .unwrap();
+    let opts = explore::ExploreOptions {
+        max_sensors: 1,
+        replicates: 20,
+        ..Default::default()
+    };
+    let e = railfault::commands::explore::exploration(&table, &runs, &opts).unwrap();
+    let b = bogies::bogie_sight(&res, &e).expect("a rear damper fails");
+    let got: Vec<(Damper, bool)> = b.dampers.iter().map(|d| (d.damper, d.rear)).collect();
+    assert_eq!(got, [(Damper::C11, false), (Damper::C31, true)]);
+    assert_eq!(b.paper_sensors, ["B11", "B21", "Bw11", "Bw21"]);
+    let column = |name: &str, kind: ConfigKind| -> Vec<f64> {
+        let k = table.points.iter().position(|p| p == name).unwrap();
+        table
+            .rows
+            .iter()
+            .filter(|r| ConfigKind::classify(&r.factors()) == kind)
+            .map(|r| r.rms[k])
+            .collect()
+    };
+    for d in &b.dampers {
+        assert_eq!(d.loss, 1.0);
+        assert_eq!(d.sets[0].label, "the paper's");
+        assert_eq!(d.point_auc.len(), 4);
+        for (p, auc) in &d.point_auc {
+            let healthy = column(p, ConfigKind::Healthy);
+            let fault = column(
+                p,
+                ConfigKind::Single {
+                    damper: d.damper,
+                    reduction: 1.0,
+                },
+            );
+            let wins: f64 = fault
+                .iter()
+                .flat_map(|f| healthy.iter().map(move |h| f.total_cmp(h)))
+                .map(|o| match o {
+                    std::cmp::Ordering::Greater => 1.0,
+                    std::cmp::Ordering::Equal => 0.5,
+                    std::cmp::Ordering::Less => 0.0,
+                })
+                .sum();
+            let want = wins / (fault.len() * healthy.len()) as f64;
+            assert!(
+                (auc.value - want).abs() < 1e-12,
+                "{} at {p}: {} against {want}",
+                d.damper,
+                auc.value
+            );
+            if d.rear {
+                assert!((auc.value - 0.5).abs() < 0.15, "c31 at {p}: {}", auc.value);
+            }
+        }
+    }
+    assert!(b.dampers[0].point_auc[0].1.value > 0.9, "c11 at B11");
+}
