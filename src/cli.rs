@@ -114,6 +114,10 @@ pub enum Command {
         /// Bootstrap replicates per set (0: point estimates only).
         #[arg(long, default_value_t = 100)]
         replicates: usize,
+        /// Which named features the sets may use: all, or broadband RMS features only (no
+        /// band-pass, correlation or transmissibility), to see what those buy.
+        #[arg(long, value_enum, default_value_t = FeaturesArg::All)]
+        features: FeaturesArg,
         /// Explore a sweep that is not complete (unfinished, still locked, or one shard); says
         /// what is missing.
         #[arg(long)]
@@ -271,6 +275,13 @@ pub enum BackendArg {
     Auto,
     Cpu,
     Gpu,
+}
+
+/// `--features` of `explore`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FeaturesArg {
+    All,
+    Broadband,
 }
 
 /// `--mode` of `detect`.
@@ -481,8 +492,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             max_sensors,
             replicates,
+            features,
             allow_partial,
-        } => commands::explore::run(&runs, &out, max_sensors, replicates, allow_partial),
+        } => commands::explore::run(
+            &runs,
+            &out,
+            &commands::explore::Request {
+                max_sensors,
+                replicates,
+                family: match features {
+                    FeaturesArg::All => crate::detect::explore::FeatureFamily::All,
+                    FeaturesArg::Broadband => crate::detect::explore::FeatureFamily::Broadband,
+                },
+                allow_partial,
+            },
+        ),
         Command::Detect {
             detector,
             runs,

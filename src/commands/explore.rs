@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::detect::explore::{explore, Column, Exploration, ExploreOptions};
+use crate::detect::explore::{explore, Column, Exploration, ExploreOptions, FeatureFamily};
 use crate::detect::{History, RunTable};
 use crate::files::{write_atomic, OutputSet};
 use crate::model::ModelKind;
@@ -45,10 +45,14 @@ pub fn baseline_history(runs: &Path) -> anyhow::Result<History> {
     })
 }
 
-/// The table's sensors (its columns that are model points) and named features (the columns the
-/// sweep's scenario, next to `runs`, or the model's built-in features define), with the sensors
-/// each needs. A column that is neither is a sensor of its own (measured data).
-pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
+/// The table's sensors (its columns that are model points) and named features of `family` (the
+/// columns the sweep's scenario, next to `runs`, or the model's built-in features define), with
+/// the sensors each needs. A column that is neither is a sensor of its own (measured data).
+pub fn columns(
+    table: &RunTable,
+    runs: &Path,
+    family: FeatureFamily,
+) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
     let sc = sweep_scenario(runs)?;
     let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
         if table.points.iter().any(|p| p == "B42") {
@@ -73,7 +77,17 @@ pub fn columns(table: &RunTable, runs: &Path) -> anyhow::Result<(Vec<usize>, Vec
             sensors.push(c);
         }
     }
-    for f in features.iter().filter(|f| table.points.contains(&f.name)) {
+    let offered = |f: &&crate::scenario::features::Feature| match family {
+        FeatureFamily::All => true,
+        FeatureFamily::Broadband => {
+            f.kind == crate::scenario::features::Kind::Rms && f.band_hz.is_none()
+        }
+    };
+    for f in features
+        .iter()
+        .filter(|f| table.points.contains(&f.name))
+        .filter(offered)
+    {
         let needs: Option<Vec<usize>> = f
             .points()
             .into_iter()
@@ -99,7 +113,7 @@ pub fn exploration(
     runs: &Path,
     opts: &ExploreOptions,
 ) -> anyhow::Result<Exploration> {
-    let (sensors, features) = columns(table, runs)?;
+    let (sensors, features) = columns(table, runs, opts.family)?;
     if sensors.is_empty() {
         anyhow::bail!("{}: no sensor columns to explore", runs.display());
     }
@@ -126,15 +140,27 @@ pub fn write(e: &Exploration, dir: &Path) -> anyhow::Result<String> {
     Ok(md)
 }
 
+/// What `explore` is asked for.
+pub struct Request {
+    /// Largest set size.
+    pub max_sensors: usize,
+    /// Bootstrap replicates per set.
+    pub replicates: usize,
+    /// Which named features the sets may use.
+    pub family: FeatureFamily,
+    /// Whether an incomplete sweep may be explored (saying what is missing).
+    pub allow_partial: bool,
+}
+
 /// `railfault explore --runs FILE --out DIR [--max-sensors K] [--replicates N]
-/// [--allow-partial]`.
-pub fn run(
-    runs: &Path,
-    out: &Path,
-    max_sensors: usize,
-    replicates: usize,
-    allow_partial: bool,
-) -> anyhow::Result<()> {
+/// [--features all|broadband] [--allow-partial]`.
+pub fn run(runs: &Path, out: &Path, req: &Request) -> anyhow::Result<()> {
+    let &Request {
+        max_sensors,
+        replicates,
+        family,
+        allow_partial,
+    } = req;
     if !(1..=6).contains(&max_sensors) {
         anyhow::bail!("--max-sensors {max_sensors}: allowed 1 ..= 6");
     }
@@ -151,10 +177,11 @@ pub fn run(
         max_sensors,
         replicates,
         history: baseline_history(runs)?,
+        family,
         ..ExploreOptions::default()
     };
     let n_sets = {
-        let (s, _) = columns(&table, runs)?;
+        let (s, _) = columns(&table, runs, opts.family)?;
         crate::detect::explore::subsets(s.len(), max_sensors).len()
     };
     eprintln!("explore: {n_sets} sensor sets of up to {max_sensors}, {replicates} bootstrap replicates each");

@@ -84,7 +84,8 @@ pub fn run(
     // Which sensors to buy, on this population's every sensor (sets of up to two; larger sets
     // are for `railfault explore`).
     let table = crate::detect::read_runs(&summary.runs_csv)?;
-    let opts = crate::detect::explore::ExploreOptions {
+    use crate::detect::explore::{ExploreOptions, FeatureFamily};
+    let opts = ExploreOptions {
         max_sensors: STUDY_MAX_SENSORS,
         replicates: STUDY_EXPLORE_REPLICATES,
         pfa: targets.pfa,
@@ -98,6 +99,28 @@ pub fn run(
             None
         }
     };
+    // What the band-limited, correlation and transmissibility features buy: the same sets
+    // chosen and scored alike with broadband features only, on the same runs.
+    let broadband = FeatureFamily::Broadband;
+    let narrower = super::explore::columns(&table, &summary.runs_csv, broadband)?
+        .1
+        .len()
+        < super::explore::columns(&table, &summary.runs_csv, FeatureFamily::All)?
+            .1
+            .len();
+    let broadband = match (&exploration, narrower) {
+        (Some(_), true) => {
+            if !quiet {
+                eprintln!("study: the sensor sets again with broadband features only");
+            }
+            let opts = ExploreOptions {
+                family: broadband,
+                ..opts.clone()
+            };
+            super::explore::exploration(&table, &summary.runs_csv, &opts).ok()
+        }
+        _ => None,
+    };
     let ctx = StudyContext {
         scenario: sc.clone(),
         sweep_seconds,
@@ -106,6 +129,7 @@ pub fn run(
         backend: summary.backend.clone(),
         ideal,
         exploration,
+        broadband,
     };
     let analysis = super::roc::Analysis {
         kind: "study",

@@ -47,6 +47,30 @@ pub struct ExploreOptions {
     pub history: History,
     /// Whether features are referred to one speed.
     pub speed: SpeedConditioning,
+    /// Which of the named features the sets may use.
+    pub family: FeatureFamily,
+}
+
+/// Which named features (columns beyond the points) the explorer offers the sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureFamily {
+    /// Every named feature of the sweep.
+    #[default]
+    All,
+    /// Only broadband RMS features (no band-pass, correlation or ratio): what the sets reach
+    /// without the band-limited, correlation and transmissibility features.
+    Broadband,
+}
+
+impl FeatureFamily {
+    /// A human label.
+    pub fn label(self) -> &'static str {
+        match self {
+            FeatureFamily::All => "all features",
+            FeatureFamily::Broadband => "broadband features only",
+        }
+    }
 }
 
 impl Default for ExploreOptions {
@@ -58,6 +82,7 @@ impl Default for ExploreOptions {
             pd_target: 0.9,
             history: History::OtherSections,
             speed: SpeedConditioning::Linear,
+            family: FeatureFamily::All,
         }
     }
 }

@@ -254,3 +254,127 @@ pub fn section(md: &mut String, e: &Exploration) {
         e.sets.len()
     );
 }
+
+/// The name of the broadband-only explorer's table.
+pub const SENSOR_SETS_BROADBAND_CSV: &str = "sensor_sets_broadband.csv";
+
+/// The best set of each size and the paper's, as (label, set index).
+fn chosen(e: &Exploration) -> Vec<(String, usize)> {
+    let mut rows: Vec<(String, usize)> = e
+        .best
+        .iter()
+        .enumerate()
+        .filter_map(|(k, b)| b.map(|i| (format!("best of {}", k + 1), i)))
+        .collect();
+    if let Some(r) = e.reference {
+        rows.push(("the paper's".to_string(), r));
+    }
+    rows
+}
+
+/// The report's comparison of the explorer with every feature (`all`) against the same
+/// explorer with broadband features only (`broadband`), on the same runs and units: per size,
+/// each one's chosen set and its held-out dampers reached and mean loss over those, both modes.
+pub fn broadband_section(md: &mut String, all: &Exploration, broadband: &Exploration) {
+    let _ = writeln!(
+        md,
+        "### What the band-limited, correlation and transmissibility features buy\n\n\
+         The same explorer on the same runs and units, once with every feature and once with \
+         broadband RMS features only (the points, their named sums and differences, and the \
+         explorer's own ratios and discriminants of them): each set chosen on the training units \
+         as above, then scored on the held-out ones. Dampers reached (of {}) and the mean \
+         smallest detectable loss over those, with 95 % intervals:\n",
+        all.sets
+            .first()
+            .and_then(|s| s.modes.first())
+            .map_or(0, |m| m.min_loss.len())
+    );
+    let modes = [Mode::Baseline, Mode::Fleet];
+    let mut head = String::from("| set | features | sensors |");
+    let mut seps = String::from("|---|---|---|");
+    for m in modes {
+        let _ = write!(
+            head,
+            " {}: reached | {}: mean over those |",
+            m.label(),
+            m.label()
+        );
+        seps += "---|---|";
+    }
+    let _ = writeln!(md, "{head}\n{seps}");
+    let (a, b) = (chosen(all), chosen(broadband));
+    for (label, i) in &a {
+        for (e, i, family) in [
+            (all, Some(*i), all.options.family),
+            (
+                broadband,
+                b.iter().find(|x| x.0 == *label).map(|x| x.1),
+                broadband.options.family,
+            ),
+        ] {
+            let Some(i) = i else { continue };
+            let s = &e.sets[i];
+            let mut line = format!("| {label} | {} | {} |", family.label(), names(e, s));
+            for m in modes {
+                match mode_of(s, m) {
+                    Some(sm) => {
+                        let _ = write!(
+                            line,
+                            " {} | {} |",
+                            count_ci(&sm.reached),
+                            loss(&sm.mean_reached_loss)
+                        );
+                    }
+                    None => line += " – | – |",
+                }
+            }
+            let _ = writeln!(md, "{line}");
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nWhere the two rows of a size have overlapping intervals, these runs do not show that \
+         the new features help at that size. Broadband-only sets, both modes: \
+         [{SENSOR_SETS_BROADBAND_CSV}]({SENSOR_SETS_BROADBAND_CSV}).\n"
+    );
+}
+
+/// A count with its interval: whole numbers as such, others to one decimal ("4 [3, 4]").
+fn count_ci(x: &Interval) -> String {
+    let one = |v: f64| {
+        if (v - v.round()).abs() < 1e-9 {
+            format!("{v:.0}")
+        } else {
+            format!("{v:.1}")
+        }
+    };
+    if x.lo.is_nan() {
+        one(x.value)
+    } else {
+        format!("{} [{}, {}]", one(x.value), one(x.lo), one(x.hi))
+    }
+}
+
+/// One sentence on what the non-broadband features buy for the largest set size, in the mode
+/// the sets are chosen in; `None` where either explorer chose no set of that size.
+pub(super) fn buy_sentence(all: &Exploration, broadband: &Exploration) -> Option<String> {
+    let mode = all.selection_mode;
+    let k = all.best.len().min(broadband.best.len());
+    let of = |e: &Exploration| -> Option<String> {
+        let s = &e.sets[(*e.best.get(k.checked_sub(1)?)?)?];
+        let m = mode_of(s, mode)?;
+        Some(format!(
+            "{} ({} dampers reached, mean smallest loss over those {})",
+            names(e, s).replace(' ', " + "),
+            count_ci(&m.reached),
+            loss(&m.mean_reached_loss)
+        ))
+    };
+    Some(format!(
+        "the best {k} sensors with every feature: {}; with broadband features only: {} ({}, held \
+         out)",
+        of(all)?,
+        of(broadband)?,
+        mode.label()
+    ))
+}

@@ -28,6 +28,8 @@ pub struct StudyContext {
     pub ideal: Option<IdealRun>,
     /// Which sensors to buy: the explorer on this population's every sensor.
     pub exploration: Option<crate::detect::explore::Exploration>,
+    /// The same with broadband features only (none where the sweep has no other features).
+    pub broadband: Option<crate::detect::explore::Exploration>,
 }
 
 /// The study's idealized population: its results, runs and time.
@@ -74,6 +76,13 @@ pub fn write_report(
     ctx: Option<&StudyContext>,
 ) -> anyhow::Result<String> {
     let mut figs = figures(table, res, out)?;
+    if let Some(b) = ctx.and_then(|c| c.broadband.as_ref()) {
+        use super::explore::{sensor_sets_csv, SENSOR_SETS_BROADBAND_CSV};
+        write_atomic(
+            &out.join(SENSOR_SETS_BROADBAND_CSV),
+            sensor_sets_csv(b).as_bytes(),
+        )?;
+    }
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
         use super::explore::{pareto_svg, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
         write_atomic(&out.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
@@ -499,6 +508,11 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
             );
         }
     }
+    if let Some(b) = ctx.and_then(|c| Some((c.exploration.as_ref()?, c.broadband.as_ref()?))) {
+        if let Some(t) = super::explore::buy_sentence(b.0, b.1) {
+            let _ = writeln!(s, "  sensors: {t}");
+        }
+    }
     if let Some(c) = ctx {
         let _ = write!(s, "  sweep: {} runs in {:.1} s", c.runs, c.sweep_seconds);
     }
@@ -567,6 +581,9 @@ fn report(
     }
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
         super::explore::section(&mut md, e);
+        if let Some(b) = ctx.and_then(|c| c.broadband.as_ref()) {
+            super::explore::broadband_section(&mut md, e, b);
+        }
     }
     if let (Some(b), Some(c)) = (bogies, ctx) {
         super::bogies::section(&mut md, b, c.scenario.sweep.direction);
@@ -804,6 +821,14 @@ fn report(
                     summary(m)
                 );
             }
+        }
+    }
+    if let Some(b) = ctx.and_then(|c| Some((c.exploration.as_ref()?, c.broadband.as_ref()?))) {
+        if let Some(t) = super::explore::buy_sentence(b.0, b.1) {
+            let _ = writeln!(
+                md,
+                "- What the band-limited, correlation and transmissibility features buy: {t}."
+            );
         }
     }
     let frame_vs_box = ["B11", "B21", "B1", "B2"];

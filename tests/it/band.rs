@@ -409,8 +409,12 @@ fn the_explorer_offers_band_features_to_the_sets_with_their_points() {
         rows: Vec::new(),
     };
     let dir = scratch("band-explorer");
-    let (sensors, named) =
-        railfault::commands::explore::columns(&table, &dir.join("runs.csv")).unwrap();
+    let (sensors, named) = railfault::commands::explore::columns(
+        &table,
+        &dir.join("runs.csv"),
+        railfault::detect::explore::FeatureFamily::All,
+    )
+    .unwrap();
     assert_eq!(
         sensors,
         (0..n).collect::<Vec<_>>(),

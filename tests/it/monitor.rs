@@ -308,6 +308,44 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
     assert!(std::fs::read_to_string(out.join("explore.md"))
         .unwrap()
         .contains("## Which sensors to buy"));
+    // `--features broadband` offers the sets no band-passed, correlation or ratio feature of
+    // the model's built-in ones (their kinds as the scenario resolves them), and every point.
+    let narrow = d.join("ex_broadband");
+    let o = run(&[
+        "explore",
+        "--runs",
+        runs.to_str().unwrap(),
+        "--out",
+        narrow.to_str().unwrap(),
+        "--max-sensors",
+        "1",
+        "--replicates",
+        "0",
+        "--features",
+        "broadband",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let kind = railfault::model::ModelKind::Dof20;
+    let new_kind: Vec<String> = railfault::scenario::features::builtin(kind, None)
+        .unwrap()
+        .into_iter()
+        .filter(|f| f.band_hz.is_some() || f.kind != railfault::scenario::features::Kind::Rms)
+        .map(|f| f.name)
+        .collect();
+    assert!(!new_kind.is_empty());
+    let used = |dir: &std::path::Path| -> Vec<String> {
+        let (h, rows) = csv_rows(&dir.join("sensor_sets.csv"));
+        let c = h.iter().position(|c| c == "columns").unwrap();
+        rows.iter()
+            .flat_map(|r| r[c].split(' ').map(str::to_string).collect::<Vec<_>>())
+            .collect()
+    };
+    let (wide, broad) = (used(&out), used(&narrow));
+    assert!(wide.iter().any(|c| new_kind.contains(c)), "{wide:?}");
+    assert!(!broad.iter().any(|c| new_kind.contains(c)), "{broad:?}");
+    for p in kind.point_names() {
+        assert!(broad.iter().any(|c| c == p), "{p}");
+    }
     for bad in ["0", "7"] {
         let o = run(&[
             "explore",
