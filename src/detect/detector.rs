@@ -289,6 +289,12 @@ impl DetectorFile {
 /// vehicles with `sections` sections of `windows` windows each: the training study's held-out
 /// rate ± t(V − 1) × √(its variance + the new fleet's sampling variance), both from the held-out
 /// alarms' variance components (vehicle, section, window); clamped to [0, 1].
+///
+/// Where the held-out monitor never alarmed (or always did), the components are zero and would
+/// give [0, 0]: a rate that is merely small. Then the exact two-sided 95 % binomial
+/// (Clopper–Pearson) limit for 0 of its N held-out windows, 1 − 0.025^{1/N}, bounds the rate,
+/// and the new fleet's windows add their binomial spread at that rate (1.96 standard errors,
+/// windows taken as independent).
 pub fn transfer_interval(
     m: &ModeDetector,
     vehicles: usize,
@@ -298,6 +304,17 @@ pub fn transfer_interval(
     let c = m.monitor_alarm.as_ref()?;
     if c.vehicles < 2 || vehicles == 0 || !m.monitor_pfa.value.is_finite() {
         return None;
+    }
+    let p = m.monitor_pfa.value;
+    if c.ms_vehicle <= 0.0 && c.ms_section <= 0.0 && c.ms_window <= 0.0 && (p <= 0.0 || p >= 1.0) {
+        let edge = 1.0 - 0.025f64.powf(1.0 / (m.monitor_pfa_n.max(1) as f64));
+        let n_new = vehicles as f64 * sections.max(1.0) * windows.max(1.0);
+        let spread = 1.96 * (edge * (1.0 - edge) / n_new).sqrt();
+        return Some(if p <= 0.0 {
+            (0.0, (edge + spread).min(1.0))
+        } else {
+            ((1.0 - edge - spread).max(0.0), 1.0)
+        });
     }
     let own = c.ms_vehicle / c.vehicles as f64;
     let new = c
@@ -602,5 +619,57 @@ fn cluster_rate(table: &RunTable, members: &[usize], alarm: &dyn Fn(usize) -> bo
         value,
         lo: v[10],
         hi: v[389],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A monitor that never alarmed on `n` held-out windows of 8 vehicles.
+    fn silent(n: usize) -> ModeDetector {
+        ModeDetector {
+            mode: Mode::Fleet,
+            baseline_rule: String::new(),
+            calibration_rule: String::new(),
+            detectors: Vec::new(),
+            monitor_content: 0.95,
+            monitor_pfa: Interval {
+                value: 0.0,
+                lo: 0.0,
+                hi: 0.0,
+            },
+            monitor_pfa_n: n,
+            monitor_alarm: Some(Components {
+                mean: 0.0,
+                vehicles: 8,
+                sections_per_vehicle: 4.0,
+                windows_per_section: n as f64 / 32.0,
+                ms_vehicle: 0.0,
+                df_vehicle: 7.0,
+                ms_section: 0.0,
+                df_section: 24.0,
+                ms_window: 0.0,
+                df_window: n as f64 - 32.0,
+                within: Vec::new(),
+            }),
+        }
+    }
+
+    #[test]
+    fn a_monitor_that_never_alarmed_predicts_a_small_rate_not_zero() {
+        // 0 alarms in 400 windows: the exact 97.5 % binomial limit solves (1 − p)^400 = 0.025,
+        // p = 0.00918; a new fleet of 8 × 4 × 10 windows spreads it by 1.96 √(p(1 − p)/320).
+        let (lo, hi) = transfer_interval(&silent(400), 8, 4.0, 10.0).unwrap();
+        let p = 1.0 - (0.025f64.ln() / 400.0).exp();
+        assert!((p - 0.009180).abs() < 1e-5, "{p}");
+        let want = p + 1.96 * (p * (1.0 - p) / 320.0).sqrt();
+        assert_eq!(lo, 0.0);
+        assert!((hi - want).abs() < 1e-12, "{hi} against {want}");
+        // One alarm in the new fleet's 320 windows (0.3 %) is then inside, not a failed transfer.
+        assert!(1.0 / 320.0 < hi);
+        // More held-out windows narrow it.
+        let (_, hi_more) = transfer_interval(&silent(4000), 8, 4.0, 10.0).unwrap();
+        assert!(hi_more < hi);
     }
 }
