@@ -195,3 +195,43 @@ fn features_may_not_take_a_point_name_of_either_model_nor_overflow() {
     let e = err("features.big=1e200*B11");
     assert!(e.contains("features.big") && e.contains("1e6"), "{e}");
 }
+
+/// Guards the sweep folders: `scenario.toml` is `to_toml()`, and `--resume` and the scenario hash
+/// compare it byte for byte, so the committed sweeps' files (the default study, both bogies,
+/// each with its idealized population) and the paper's defaults and ideal.toml as written today
+/// must come out unchanged.
+#[test]
+fn written_scenarios_stay_byte_identical() {
+    let parse = |text: &str| Scenario::from_toml(text, "pinned", &[]).unwrap();
+    let study = parse(STUDY_TOML);
+    let both = parse(include_str!("../../scenarios/both-bogies.toml"));
+    let ideal = parse(include_str!("../../scenarios/ideal.toml"));
+    for (written, pinned) in [
+        (
+            study.to_toml(),
+            include_str!("../../results/study/sweep/scenario.toml"),
+        ),
+        (
+            study.idealized().to_toml(),
+            include_str!("../../results/study/ideal-sweep/scenario.toml"),
+        ),
+        (
+            both.to_toml(),
+            include_str!("../../results/both-bogies/sweep/scenario.toml"),
+        ),
+        (
+            both.idealized().to_toml(),
+            include_str!("../../results/both-bogies/ideal-sweep/scenario.toml"),
+        ),
+        (
+            Scenario::defaults_with(&[]).unwrap().to_toml(),
+            include_str!("../../tests/data/scenario_defaults.toml"),
+        ),
+        (
+            ideal.to_toml(),
+            include_str!("../../tests/data/scenario_ideal.toml"),
+        ),
+    ] {
+        assert!(written == pinned, "written:\n{written}\npinned:\n{pinned}");
+    }
+}
