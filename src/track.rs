@@ -21,8 +21,8 @@ pub const OMEGA_R: f64 = 0.0206;
 /// Ω_s of the ORE B176 cross-level spectrum (rad/m).
 pub const OMEGA_S: f64 = 0.4380;
 
-/// UIC 518 track quality levels at 120–160 km/h.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// UIC 518 track quality levels at 120–160 km/h (read as "QN1" or "QN2" in any case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Quality {
     QN1,
     QN2,
@@ -43,6 +43,13 @@ impl Quality {
             "QN2" => Some(Quality::QN2),
             _ => None,
         }
+    }
+}
+
+impl<'de> Deserialize<'de> for Quality {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Quality::parse(&s).ok_or_else(|| serde::de::Error::unknown_variant(&s, &["QN1", "QN2"]))
     }
 }
 

@@ -15,8 +15,9 @@ use serde::{Deserialize, Serialize};
 
 pub use params::{Damper, DampingFactors, Direction, VehicleParams};
 
-/// Which of the paper's two models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// Which of the paper's two models. Written "15", "20" or "25"; read from those strings or the
+/// numbers 15, 20, 25.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 pub enum ModelKind {
     /// 15 DOF: carbody bounce/pitch/bending, two bogies bounce/pitch, 4 wheelsets, 4 track masses.
     #[serde(rename = "15")]
@@ -28,6 +29,30 @@ pub enum ModelKind {
     /// under them too (docs/model.md §9).
     #[serde(rename = "25")]
     Dof25,
+}
+
+impl<'de> Deserialize<'de> for ModelKind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Label;
+        impl serde::de::Visitor<'_> for Label {
+            type Value = ModelKind;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("15, 20 or 25")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<ModelKind, E> {
+                ModelKind::parse(s).ok_or_else(|| E::unknown_variant(s, &["15", "20", "25"]))
+            }
+            fn visit_i64<E: serde::de::Error>(self, n: i64) -> Result<ModelKind, E> {
+                ModelKind::parse(&n.to_string())
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Signed(n), &self))
+            }
+            fn visit_u64<E: serde::de::Error>(self, n: u64) -> Result<ModelKind, E> {
+                ModelKind::parse(&n.to_string())
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Unsigned(n), &self))
+            }
+        }
+        d.deserialize_any(Label)
+    }
 }
 
 impl ModelKind {

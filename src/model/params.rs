@@ -364,6 +364,15 @@ impl Damper {
     }
 }
 
+/// Read from its name (`c11` … `c42`), as the scenario writes it.
+impl<'de> Deserialize<'de> for Damper {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Damper::from_name(&s)
+            .ok_or_else(|| serde::de::Error::unknown_variant(&s, &DampingFactors::ALL_NAMES))
+    }
+}
+
 impl std::fmt::Display for Damper {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
