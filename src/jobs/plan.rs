@@ -66,11 +66,7 @@ impl Config {
 pub fn configurations(sc: &Scenario) -> Vec<Config> {
     let s = &sc.sweep;
     let mut out = vec![Config::fixed(DampingFactors::HEALTHY)];
-    let dampers: Vec<usize> = s
-        .dampers
-        .iter()
-        .filter_map(|d| DampingFactors::index_of_any(d))
-        .collect();
+    let dampers: Vec<usize> = s.dampers.iter().map(|d| d.index()).collect();
     for &i in &dampers {
         for &r in &s.reductions {
             let mut a = [1.0; 8];

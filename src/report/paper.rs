@@ -14,6 +14,7 @@ use crate::files::write_atomic;
 use crate::jobs;
 use crate::model::{DampingFactors, ModelKind};
 use crate::scenario::Scenario;
+use crate::track::Quality;
 const POINTS: [&str; 4] = ["B1", "B2", "Bw1", "Bw2"];
 const REDUCTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
@@ -25,12 +26,12 @@ use crate::paper::{
 /// Our Table 2: (spectral RMS, one time-domain realization RMS) per point for QN1 or QN2.
 pub fn table2_ours(
     base: &Scenario,
-    quality: &str,
+    quality: Quality,
     with_time: bool,
 ) -> anyhow::Result<(Vec<f64>, Option<Vec<f64>>)> {
     let mut sc = base.clone();
     sc.run.model = ModelKind::Dof15;
-    sc.track.quality = quality.into();
+    sc.track.quality = quality;
     sc.track.sigma_mm = None;
     sc.damping = DampingFactors::HEALTHY;
     sc.run.window_s = 0.0;
@@ -169,8 +170,8 @@ pub fn reproduce(base: &Scenario, out: &Path) -> anyhow::Result<()> {
     );
 
     // Table 2 and Fig. 13.
-    let (q1, q1t) = table2_ours(&sc, "QN1", true)?;
-    let (q2, q2t) = table2_ours(&sc, "QN2", true)?;
+    let (q1, q1t) = table2_ours(&sc, Quality::QN1, true)?;
+    let (q2, q2t) = table2_ours(&sc, Quality::QN2, true)?;
     let (q1t, q2t) = (q1t.unwrap_or_default(), q2t.unwrap_or_default());
     let mut csv = String::from(
         "point,measured_mean_m_s2,quality,paper_pct,ours_spectral_m_s2,ours_spectral_pct,ours_1real_m_s2,ours_1real_pct,delta_pp\n",

@@ -3,9 +3,16 @@
 //! Validation checks what is drawn, not only the parameters: a uniform's bounds lie in the
 //! allowed range, and so does a lognormal's +4σ point ([`Dist::upper_bound`]); a draw beyond it
 //! (probability 3·10⁻⁵) is clamped to the range by the plan, the one truncation rule.
+//!
+//! Read by hand ([`Dist`]'s `Deserialize`): a number or a table keyed by `dist`, each refusal
+//! naming the sub-key and what is allowed.
 
+use std::fmt;
+
+use serde::de::{self, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::de::{Checked, Raw};
 use super::{range, ScenarioError};
 
 /// A standard normal number from two independent uniforms in [0, 1) (Box–Muller).
@@ -15,7 +22,7 @@ pub fn standard_normal(u: f64, u2: f64) -> f64 {
 
 /// `x = 1.7`, `x = {dist = "uniform", min = 1.2, max = 2.2}` or
 /// `x = {dist = "lognormal", median = 1.6, cv = 0.15}`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Dist {
     Fixed(f64),
@@ -23,8 +30,8 @@ pub enum Dist {
 }
 
 /// The table forms of [`Dist`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "dist", rename_all = "lowercase", deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "dist", rename_all = "lowercase")]
 pub enum Tagged {
     Uniform { min: f64, max: f64 },
     Lognormal { median: f64, cv: f64 },
@@ -45,34 +52,20 @@ impl Dist {
         }
     }
 
-    /// Checks the parameters (values must stay inside (lo, hi]).
-    pub fn validate(&self, key: &str, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-        self.validate_in(key, lo, false, hi)
-    }
-
-    /// Checks the parameters of a quantity that may be zero (values inside [0, hi]).
-    pub fn validate_from_zero(&self, key: &str, hi: f64) -> Result<(), ScenarioError> {
-        self.validate_in(key, 0.0, true, hi)
-    }
-
-    /// Checks the parameters of a quantity in the closed range [lo, hi] (a lognormal's median
-    /// still above lo).
-    pub fn validate_closed(&self, key: &str, lo: f64, hi: f64) -> Result<(), ScenarioError> {
-        self.validate_in(key, lo, true, hi)
-    }
-
-    fn validate_in(
+    /// Checks the parameters: every draw inside (lo, hi], or [lo, hi] where `lo_closed` (a
+    /// lognormal's median still above lo).
+    pub(super) fn validate_in(
         &self,
         key: &str,
         lo: f64,
-        inclusive: bool,
+        lo_closed: bool,
         hi: f64,
     ) -> Result<(), ScenarioError> {
         match self {
-            Dist::Fixed(x) => range(key, *x, lo, inclusive, hi),
+            Dist::Fixed(x) => range(key, *x, lo, lo_closed, hi),
             Dist::Tagged(Tagged::Uniform { min, max }) => {
-                range(&format!("{key}.min"), *min, lo, inclusive, hi)?;
-                range(&format!("{key}.max"), *max, lo, inclusive, hi)?;
+                range(&format!("{key}.min"), *min, lo, lo_closed, hi)?;
+                range(&format!("{key}.max"), *max, lo, lo_closed, hi)?;
                 if min > max {
                     return Err(ScenarioError::Range {
                         key: key.into(),
@@ -152,64 +145,102 @@ impl Dist {
     }
 }
 
-/// Checks a distribution table (`{dist = "uniform", min, max}` or `{dist = "lognormal",
-/// median, cv}`) so that a wrong shape names its key instead of failing in serde; whole
-/// numbers are taken as floats.
-pub(super) fn check_dist_table(full: &str, t: &mut toml::Table) -> Result<(), ScenarioError> {
-    let fields: &[&str] = match t.get("dist").and_then(|d| d.as_str()) {
-        Some("uniform") => &["min", "max"],
-        Some("lognormal") => &["median", "cv"],
-        Some(other) => {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.dist"),
-                value: format!("{other:?}"),
-                allowed: "allowed: \"uniform\" (min, max) or \"lognormal\" (median, cv)".into(),
-            })
-        }
-        None => {
-            return Err(ScenarioError::Range {
-                key: full.into(),
-                value: toml::Value::Table(t.clone()).to_string(),
-                allowed: "allowed: a number, {dist = \"uniform\", min = …, max = …} or \
-                          {dist = \"lognormal\", median = …, cv = …}"
-                    .into(),
-            })
-        }
-    };
-    for (k, v) in t.iter_mut() {
-        if k == "dist" {
-            continue;
-        }
-        if !fields.contains(&k.as_str()) {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.{k}"),
-                value: v.to_string(),
-                allowed: format!(
-                    "allowed keys of this distribution: dist, {}",
-                    fields.join(", ")
-                ),
-            });
-        }
-        match v {
-            toml::Value::Integer(i) => *v = toml::Value::Float(*i as f64),
-            toml::Value::Float(_) => {}
-            other => {
-                return Err(ScenarioError::Range {
-                    key: format!("{full}.{k}"),
-                    value: other.to_string(),
-                    allowed: "allowed: a number".into(),
-                })
+/// Each table form's `dist` and its two parameters, in the order they are written.
+const FORMS: [(&str, [&str; 2]); 2] =
+    [("uniform", ["min", "max"]), ("lognormal", ["median", "cv"])];
+
+/// What a distribution may be, for messages.
+pub(super) const SYNTAX: &str = "a number, {dist = \"uniform\", min = …, max = …} or \
+                                 {dist = \"lognormal\", median = …, cv = …}";
+
+impl<'de> Deserialize<'de> for Dist {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(DistVisitor)
+    }
+}
+
+struct DistVisitor;
+
+impl<'de> Visitor<'de> for DistVisitor {
+    type Value = Dist;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "{SYNTAX}")
+    }
+    fn visit_i64<E>(self, x: i64) -> Result<Dist, E> {
+        Ok(Dist::Fixed(x as f64))
+    }
+    fn visit_u64<E>(self, x: u64) -> Result<Dist, E> {
+        Ok(Dist::Fixed(x as f64))
+    }
+    fn visit_f64<E>(self, x: f64) -> Result<Dist, E> {
+        Ok(Dist::Fixed(x))
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Dist, A::Error> {
+        let mut form = None;
+        let mut params: Vec<(String, f64)> = Vec::new();
+        // `dist` may come after the parameters, so a parameter is checked here against every
+        // form and against its own form once the table is read.
+        while let Some(key) = map.next_key::<String>()? {
+            if key == "dist" {
+                form = Some(map.next_value_seed(Checked(|raw: Raw| {
+                    raw.as_str()
+                        .and_then(|s| FORMS.iter().find(|f| f.0 == s))
+                        .copied()
+                        .ok_or_else(|| {
+                            "allowed: \"uniform\" (min, max) or \"lognormal\" (median, cv)"
+                                .to_string()
+                        })
+                }))?);
+                continue;
             }
+            let known = FORMS.iter().any(|(_, p)| p.contains(&key.as_str()));
+            let x = map.next_value_seed(Checked(|raw: Raw| {
+                if !known {
+                    return Err(
+                        "allowed keys of a distribution: dist, min, max (uniform) or \
+                                dist, median, cv (lognormal)"
+                            .to_string(),
+                    );
+                }
+                raw.as_number()
+                    .ok_or_else(|| "allowed: a number".to_string())
+            }))?;
+            params.push((key, x));
         }
-    }
-    for f in fields {
-        if !t.contains_key(*f) {
-            return Err(ScenarioError::Range {
-                key: format!("{full}.{f}"),
-                value: "missing".into(),
-                allowed: format!("this distribution needs {}", fields.join(" and ")),
-            });
+        let Some((name, fields)) = form else {
+            return Err(de::Error::custom(format!(
+                "a distribution table names its dist; allowed: {SYNTAX}"
+            )));
+        };
+        // A missing parameter first: the refusal then names it (`sweep.speed_kmh.max`, through
+        // [`missing_parameter`]).
+        let get = |f: &str| params.iter().find(|(k, _)| k == f).map(|p| p.1);
+        let (Some(a), Some(b)) = (get(fields[0]), get(fields[1])) else {
+            return Err(de::Error::custom(format!(
+                "this distribution needs {} and {}",
+                fields[0], fields[1]
+            )));
+        };
+        if let Some((k, _)) = params.iter().find(|(k, _)| !fields.contains(&k.as_str())) {
+            return Err(de::Error::custom(format!(
+                "{k} is not a parameter of a {name} distribution; allowed keys: dist, {}",
+                fields.join(", ")
+            )));
         }
+        Ok(Dist::Tagged(if name == "uniform" {
+            Tagged::Uniform { min: a, max: b }
+        } else {
+            Tagged::Lognormal { median: a, cv: b }
+        }))
     }
-    Ok(())
+}
+
+/// The first parameter a distribution table lacks (`max` of `{dist = "uniform", min = 1}`), so
+/// that the refusal of it names the missing key's path.
+pub(super) fn missing_parameter(t: &dyn toml_edit::TableLike) -> Option<&'static str> {
+    let name = t.get("dist")?.as_str()?;
+    let (_, fields) = FORMS.iter().find(|f| f.0 == name)?;
+    fields.iter().copied().find(|f| t.get(f).is_none())
 }

@@ -18,9 +18,12 @@
 //! Nyquist frequency, lower edge and width at least 1/window).
 
 use std::collections::BTreeMap;
+use std::fmt;
 
+use serde::de::{MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::de::{Checked, Raw};
 use crate::model::ModelKind;
 
 /// Smallest and largest non-zero coefficient of a term.
@@ -69,16 +72,15 @@ impl Feature {
 }
 
 /// A feature as the scenario writes it: an expression string or a table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Spec {
     Expr(String),
     Table(SpecTable),
 }
 
-/// The table form of a feature (checked by [`check_value`] before it is read).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields)]
+/// The table form of a feature (its shape checked as it is read).
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct SpecTable {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub expr: Option<String>,
@@ -95,61 +97,66 @@ pub const TABLE_SYNTAX: &str = "{ expr = \"B11 - B12\", band_hz = [4.0, 9.0] }, 
                                 { corr = [\"B21\", \"B22\"] } or { ratio = [\"B11\", \"Bw11\"], \
                                 band_hz = [4.0, 9.0] } (band_hz optional)";
 
-/// Checks a `[features]` value's shape (a string, or a table of [`SpecTable`]'s keys with
-/// exactly one of expr, corr, ratio), making whole band edges floats; the error says what is
-/// wrong (the caller names the key).
-pub fn check_value(v: &mut toml::Value) -> Result<(), String> {
-    use toml::Value as V;
-    let t = match v {
-        V::String(_) => return Ok(()),
-        V::Table(t) => t,
-        _ => {
-            return Err(format!(
-                "expected a string ({SYNTAX}) or a table ({TABLE_SYNTAX})"
-            ))
-        }
-    };
-    for (k, val) in t.iter_mut() {
-        match k.as_str() {
-            "expr" if val.is_str() => {}
-            "corr" | "ratio" => match val {
-                V::Array(a) if a.len() == 2 && a.iter().all(V::is_str) => {}
-                _ => {
-                    return Err(format!(
-                        "{k} takes two expressions, e.g. [\"B21\", \"B22\"]"
-                    ))
+impl<'de> Deserialize<'de> for Spec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(SpecVisitor)
+    }
+}
+
+/// Reads a `[features]` value: a string, or a table of [`SpecTable`]'s keys with exactly one of
+/// expr, corr, ratio (each sub-key's refusal raised while it is read, so its path names it).
+struct SpecVisitor;
+
+impl<'de> Visitor<'de> for SpecVisitor {
+    type Value = Spec;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "a string ({SYNTAX}) or a table ({TABLE_SYNTAX})")
+    }
+    fn visit_str<E>(self, s: &str) -> Result<Spec, E> {
+        Ok(Spec::Expr(s.to_string()))
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Spec, A::Error> {
+        let mut t = SpecTable::default();
+        let two = |k: &str, raw: Raw| {
+            raw.list_of(2, |e| e.as_str().map(str::to_string))
+                .ok_or_else(|| format!("{k} takes two expressions, e.g. [\"B21\", \"B22\"]"))
+        };
+        while let Some(key) = map.next_key::<String>()? {
+            match key.as_str() {
+                "expr" => {
+                    t.expr = Some(map.next_value_seed(Checked(|raw: Raw| {
+                        raw.as_str()
+                            .map(str::to_string)
+                            .ok_or_else(|| format!("expr takes a string: {SYNTAX}"))
+                    }))?)
                 }
-            },
-            "band_hz" => match val {
-                V::Array(a) if a.len() == 2 => {
-                    for e in a.iter_mut() {
-                        match e {
-                            V::Integer(i) => *e = V::Float(*i as f64),
-                            V::Float(_) => {}
-                            _ => return Err("band_hz takes two numbers [f1, f2] in Hz".into()),
-                        }
-                    }
+                "corr" => t.corr = Some(map.next_value_seed(Checked(|raw| two("corr", raw)))?),
+                "ratio" => t.ratio = Some(map.next_value_seed(Checked(|raw| two("ratio", raw)))?),
+                "band_hz" => {
+                    t.band_hz = Some(map.next_value_seed(Checked(|raw: Raw| {
+                        raw.list_of(2, Raw::as_number)
+                            .ok_or_else(|| "band_hz takes two numbers [f1, f2] in Hz".to_string())
+                    }))?)
                 }
-                _ => return Err("band_hz takes two numbers [f1, f2] in Hz".into()),
-            },
-            "expr" => return Err(format!("expr takes a string: {SYNTAX}")),
-            other => {
-                return Err(format!(
-                    "unknown key {other:?} of a feature table; allowed: expr, corr, ratio, band_hz"
-                ))
+                other => {
+                    let why = format!(
+                        "unknown key {other:?} of a feature table; allowed: expr, corr, ratio, \
+                         band_hz"
+                    );
+                    map.next_value_seed(Checked(|_| Err::<(), _>(why)))?;
+                }
             }
         }
+        let forms = [t.expr.is_some(), t.corr.is_some(), t.ratio.is_some()];
+        if forms.iter().filter(|f| **f).count() != 1 {
+            return Err(serde::de::Error::custom(format!(
+                "a feature table holds exactly one of expr, corr, ratio; e.g. {TABLE_SYNTAX}"
+            )));
+        }
+        Ok(Spec::Table(t))
     }
-    let forms = ["expr", "corr", "ratio"]
-        .iter()
-        .filter(|k| t.contains_key(**k))
-        .count();
-    if forms != 1 {
-        return Err(format!(
-            "a feature table holds exactly one of expr, corr, ratio; e.g. {TABLE_SYNTAX}"
-        ));
-    }
-    Ok(())
 }
 
 /// What a band is checked against: the step and the shortest window of the sweep (s).

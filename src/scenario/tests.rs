@@ -160,7 +160,7 @@ fn set_messages_name_the_argument_and_key() {
     };
     let e = err("track.sigma_band_m=[3.0]");
     assert!(
-        e.starts_with("--set track.sigma_band_m=[3.0]: track.sigma_band_m:"),
+        e.starts_with("--set track.sigma_band_m=[3.0]: track.sigma_band_m = [3.0]: allowed"),
         "{e}"
     );
     let e = err("sweep.reduction_range={min=0.1}");
@@ -233,5 +233,269 @@ fn written_scenarios_stay_byte_identical() {
         ),
     ] {
         assert!(written == pinned, "written:\n{written}\npinned:\n{pinned}");
+    }
+}
+
+/// Guards the refusals' wording: each names the key path, its value, what is allowed and where
+/// the value came from — the line of the file that holds it (still right after a `--set` added
+/// a key above it) or the `--set` that gave it.
+#[test]
+fn refusals_name_key_value_allowed_and_origin() {
+    let long_seed = "sweep.seed=9223372036854775808";
+    for (text, sets, want) in [
+        (
+            "[run]\n\nspeed_kmh = 0\n",
+            &[][..],
+            "f.toml line 3: run.speed_kmh = 0: allowed: 0 < value <= 600",
+        ),
+        (
+            "[run]\nseed = 3\n[track]\n# many\ncomponents = \"many\"\n",
+            &["run.dt_s=0.001"][..],
+            "f.toml line 5: track.components = \"many\": expected a whole number 1 ..= 100000, \
+             found a string",
+        ),
+        (
+            "[sweep]\nseed = 1\n\n[sweep.speed_kmh]\ndist = \"uniform\"\nmin = \"x\"\nmax = 5\n",
+            &[][..],
+            "f.toml line 6: sweep.speed_kmh.min = \"x\": allowed: a number",
+        ),
+        (
+            "[[sweep.configs]]\nc11 = 0.5\n[[sweep.configs]]\nc21 = 2\n",
+            &[][..],
+            "f.toml line 4: sweep.configs[1].c21 = 2: allowed: 0 <= value <= 1",
+        ),
+        (
+            "[sweep]\nreduction_range = { min = 0.1 }\n",
+            &[][..],
+            "f.toml line 2: sweep.reduction_range = { min = 0.1 }: missing field `max`",
+        ),
+        (
+            "[track]\nsigma_band_m = [3.0]\n",
+            &[][..],
+            "f.toml line 2: track.sigma_band_m = [3.0]: allowed: [min, max] with min < max, \
+             each 0 < value <= 10000",
+        ),
+        (
+            "[track]\nlength_m = 0\n",
+            &["track.length_m=500", "run.speed_kmh=0"][..],
+            "--set run.speed_kmh=0: run.speed_kmh = 0: allowed: 0 < value <= 600",
+        ),
+        (
+            "",
+            &["track.sigma_band_m=[3.0]"][..],
+            "--set track.sigma_band_m=[3.0]: track.sigma_band_m = [3.0]: allowed: [min, max] \
+             with min < max, each 0 < value <= 10000",
+        ),
+        (
+            "",
+            &["sweep.reduction_range={min=0.1}"][..],
+            "--set sweep.reduction_range={min=0.1}: sweep.reduction_range = {min=0.1}: missing \
+             field `max`",
+        ),
+        (
+            "",
+            &["sweep.speed_kmh={dist=\"uniform\", min=150}"][..],
+            "--set sweep.speed_kmh={dist=\"uniform\", min=150}: sweep.speed_kmh.max = missing: \
+             this distribution needs min and max",
+        ),
+        (
+            "",
+            &[long_seed][..],
+            "--set sweep.seed=9223372036854775808: sweep.seed = 9223372036854775808: out of range \
+             for a whole number; allowed: a whole number 0 ..= 9223372036854775807",
+        ),
+        (
+            "[sweep]\nmodel = \"20\"\n",
+            &["sweep.dampers=[\"c11\", \"c42\"]"][..],
+            "--set sweep.dampers=[\"c11\", \"c42\"]: sweep.dampers = \"c42\": allowed damper names \
+             with sweep.model = \"20\": c11, c12, c21, c22 (the rear bogie's c31, c32, c41, c42 \
+             need sweep.model = \"25\")",
+        ),
+        (
+            "[sweep]\nspeed_kmh = 100\n",
+            &["sweep.speed_kmh.max=150"][..],
+            "--set sweep.speed_kmh.max=150: sweep.speed_kmh is a number in the scenario, not a \
+             table: set it whole",
+        ),
+    ] {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let e = Scenario::from_toml(text, "f.toml", &sets).unwrap_err();
+        assert_eq!(e.to_string(), want, "{text:?} {sets:?}");
+    }
+}
+
+/// Guards the hints: a near miss is looked for in the typed key's own table only (the unit
+/// first), and the same name in another section is named with that section, never a near
+/// miss of another section (`track.realizations` is not `run.realization`).
+#[test]
+fn unknown_keys_are_hinted_within_their_table() {
+    let msg = |text: &str, set: &[&str]| {
+        let sets: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml(text, "f.toml", &sets)
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(
+        msg("", &["track.realizations=3"]),
+        "--set track.realizations=3: unknown key `track.realizations` (`realizations` is a key \
+         of [sweep]: did you mean `sweep.realizations`?)"
+    );
+    assert_eq!(
+        msg("", &["sweep.realization=3"]),
+        "--set sweep.realization=3: unknown key `sweep.realization` (did you mean \
+         `sweep.realizations`?)"
+    );
+    assert_eq!(
+        msg("[run]\nseed = 1\nspeed = 100\n", &[]),
+        "f.toml line 3: unknown key `run.speed` (did you mean `run.speed_kmh`?)"
+    );
+    assert_eq!(
+        msg("[trak]\n", &[]),
+        "f.toml line 1: unknown key `trak` (did you mean `track`?)"
+    );
+    assert_eq!(
+        msg("[[sweep.configs]]\nc13 = 0.5\n", &[]),
+        "f.toml line 2: unknown key `sweep.configs[0].c13` (did you mean `sweep.configs[0].c11`?)"
+    );
+    assert_eq!(
+        msg("[sweep.spread]\nbogie_mas = 0.1\n", &[]),
+        "f.toml line 2: unknown key `sweep.spread.bogie_mas`: sweep.spread takes [vehicle] keys \
+         (did you mean `sweep.spread.bogie_mass`?)"
+    );
+    assert_eq!(
+        msg("", &["damping.bogus=1"]),
+        "--set damping.bogus=1: unknown key `damping.bogus`"
+    );
+}
+
+/// Guards the serde enums: a model is 15 or "15", a quality any case of QN1/QN2 (and never a
+/// NaN σ), dampers are read by name, a distribution by its `dist`.
+#[test]
+fn models_qualities_dampers_and_distributions_are_typed() {
+    for text in ["[run]\nmodel = 15\n", "[run]\nmodel = \"15\"\n"] {
+        let sc = Scenario::from_toml(text, "f.toml", &[]).unwrap();
+        assert_eq!(sc.run.model, ModelKind::Dof15, "{text}");
+    }
+    let sc = Scenario::defaults_with(&["track.quality=qn1".into()]).unwrap();
+    assert_eq!(sc.track.quality, Quality::QN1);
+    assert_eq!(sc.sigma_mm(), 1.4);
+    let sc = Scenario::defaults_with(&[
+        "sweep.model=25".into(),
+        "sweep.dampers=[\"c42\", \"c11\"]".into(),
+        "sweep.speed_kmh={max=150, dist=\"uniform\", min=130}".into(),
+    ])
+    .unwrap();
+    assert_eq!(sc.sweep.dampers, vec![Damper::C42, Damper::C11]);
+    assert_eq!(
+        sc.sweep.speed_kmh,
+        Dist::Tagged(dist::Tagged::Uniform {
+            min: 130.0,
+            max: 150.0
+        })
+    );
+    assert!(sc
+        .to_toml()
+        .contains("dampers = [\n    \"c42\",\n    \"c11\",\n]"));
+}
+
+/// Every key the structs write, in a scenario with every optional key given, and nothing else,
+/// is in the key table (so the table is the schema), and every rule with a range is enforced:
+/// a value above its upper end is refused naming the key.
+#[test]
+fn the_key_table_is_the_schema() {
+    let mut full = Scenario::from_toml(STUDY_TOML, "study", &[]).unwrap();
+    full.track.sigma_mm = Some(1.5);
+    full.run.direction = Direction::Reverse;
+    full.run.wheel_eccentricity_mm = 0.1;
+    full.run.wheel_eccentricity_offset = 0.1;
+    full.vehicle.wheel_diameter_m = 0.9;
+    full.damping = DampingFactors::from_all([0.5; 8]);
+    full.sweep.direction = SweepDirection::Both;
+    full.sweep.configs = vec![ConfigSpec {
+        c11: 0.5,
+        c12: 1.0,
+        c21: 1.0,
+        c22: 1.0,
+    }];
+    full.sweep.random = Some(RandomDegradation {
+        count: 2,
+        min_factor: 0.5,
+    });
+    full.sweep.spread.insert("bogie_mass".into(), 0.1);
+    full.features = Some(BTreeMap::from([(
+        "zz".to_string(),
+        features::Spec::Expr("B11 - B12".into()),
+    )]));
+    let written = toml::Value::try_from(&full).unwrap();
+    let mut seen = Vec::new();
+    fn walk(v: &toml::Value, at: Vec<schema::Seg>, seen: &mut Vec<&'static str>) {
+        let (key, n) = schema::lookup(&at).unwrap_or_else(|| panic!("{at:?} not in the table"));
+        assert_eq!(n, at.len(), "{} not in the table", schema::show_path(&at));
+        seen.push(key.path);
+        let descend = matches!(
+            key.rule,
+            schema::Rule::Section | schema::Rule::Table | schema::Rule::Spread
+        );
+        match v {
+            toml::Value::Table(t) if descend => {
+                for (k, x) in t {
+                    let mut next = at.clone();
+                    next.push(schema::Seg::Key(k.clone()));
+                    walk(x, next, seen);
+                }
+            }
+            toml::Value::Array(a) if matches!(key.rule, schema::Rule::Tables) => {
+                for (i, x) in a.iter().enumerate() {
+                    let mut next = at.clone();
+                    next.push(schema::Seg::Index(i));
+                    let toml::Value::Table(t) = x else { panic!() };
+                    for (k, y) in t {
+                        let mut deeper = next.clone();
+                        deeper.push(schema::Seg::Key(k.clone()));
+                        walk(y, deeper, seen);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let toml::Value::Table(root) = &written else {
+        panic!()
+    };
+    for (sec, v) in root {
+        walk(v, vec![schema::Seg::Key(sec.clone())], &mut seen);
+    }
+    for k in schema::KEYS {
+        assert!(
+            seen.contains(&k.path),
+            "{} is not a key the structs write",
+            k.path
+        );
+    }
+    // Every upper end is enforced, naming the key.
+    for k in schema::KEYS.iter().filter(|k| !k.path.contains(['[', '*'])) {
+        let over = match k.rule {
+            schema::Rule::Number(s, _) | schema::Rule::Dist(s, _) => match s.hi {
+                schema::Limit::Value(hi) => format!("{}", hi * 2.0 + 1.0),
+                schema::Limit::Key(_) => "1e30".into(),
+            },
+            schema::Rule::Whole(_, hi, _) if hi < i64::MAX as u64 => format!("{}", hi + 1),
+            _ => continue,
+        };
+        // The members of an optional table are set with their table.
+        let set = match k.path {
+            "sweep.reduction_range.min" => format!("sweep.reduction_range={{min={over}, max=1}}"),
+            "sweep.reduction_range.max" => format!("sweep.reduction_range={{min=0.5, max={over}}}"),
+            "sweep.random.count" => format!("sweep.random={{count={over}, min_factor=0.5}}"),
+            "sweep.random.min_factor" => format!("sweep.random={{count=2, min_factor={over}}}"),
+            p => format!("{p}={over}"),
+        };
+        let e = Scenario::defaults_with(std::slice::from_ref(&set))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("{} ", k.path)) && e.contains("allowed"),
+            "{set}: {e}"
+        );
     }
 }

@@ -1,73 +1,61 @@
-//! The checks of `[sweep]`, `[fleet]` and `[sensors]`: every count, factor and distribution in
-//! its range, no configuration given twice.
+//! [`Scenario::validate`]: every value against its range, driven by the key table
+//! ([`super::schema::KEYS`]), then the rules between keys, which are code here (a wheelbase
+//! shorter than the carbody, dampers the model has and none twice, a reduction range in order,
+//! spread keys that are `[vehicle]` keys), then the features against the model.
 
-use super::{hint, known_keys, range, Scenario, ScenarioError};
-use crate::model::DampingFactors;
+use super::schema::{self, Key, Rule, Vals};
+use super::{Scenario, ScenarioError};
+use crate::model::ModelKind;
 
 /// The range of `sweep.omega_c_factor` (exclusive, inclusive); the plan clamps the rare
 /// lognormal draw below it to the lower end.
 pub const OMEGA_C_FACTOR: (f64, f64) = (0.56, 2.5);
 
 impl Scenario {
-    pub(super) fn validate_sweep(&self) -> Result<(), ScenarioError> {
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        for k in schema::KEYS {
+            k.check(self)?;
+        }
+        self.validate_between()?;
+        self.features().map(drop)
+    }
+
+    /// The rules between keys and those of lists.
+    fn validate_between(&self) -> Result<(), ScenarioError> {
+        let v = &self.vehicle;
+        if v.carbody_wheelbase + v.bogie_wheelbase >= v.carbody_length {
+            return Err(ScenarioError::Range {
+                key: "vehicle.carbody_wheelbase".into(),
+                value: v.carbody_wheelbase.to_string(),
+                allowed: format!(
+                    "carbody_wheelbase + bogie_wheelbase must be shorter than carbody_length = {} m",
+                    v.carbody_length
+                ),
+            });
+        }
         let s = &self.sweep;
-        if s.realizations < 1 || s.realizations > 10_000_000 {
+        let all = s.model == ModelKind::Dof25;
+        if let Some(d) = s.dampers.iter().find(|d| d.index() >= 4 && !all) {
             return Err(ScenarioError::Range {
-                key: "sweep.realizations".into(),
-                value: s.realizations.to_string(),
-                allowed: "allowed: 1 ..= 10000000".into(),
+                key: "sweep.dampers".into(),
+                value: format!("\"{d}\""),
+                allowed: format!(
+                    "allowed damper names with sweep.model = \"{}\": c11, c12, c21, c22 (the \
+                     rear bogie's c31, c32, c41, c42 need sweep.model = \"25\")",
+                    s.model.label()
+                ),
             });
         }
-        if s.batch < 1 || s.batch > 1_000_000 {
-            return Err(ScenarioError::Range {
-                key: "sweep.batch".into(),
-                value: s.batch.to_string(),
-                allowed: "allowed: 1 ..= 1000000".into(),
-            });
-        }
-        let all = s.model == crate::model::ModelKind::Dof25;
-        for d in &s.dampers {
-            let ok = match DampingFactors::index_of_any(d) {
-                Some(i) => i < 4 || all,
-                None => false,
-            };
-            if !ok {
-                return Err(ScenarioError::Range {
-                    key: "sweep.dampers".into(),
-                    value: format!("{d:?}"),
-                    allowed: if all {
-                        "allowed damper names: c11, c12, c21, c22, c31, c32, c41, c42".into()
-                    } else {
-                        format!(
-                            "allowed damper names with sweep.model = \"{}\": c11, c12, c21, \
-                             c22 (the rear bogie's c31, c32, c41, c42 need sweep.model = \"25\")",
-                            s.model.label()
-                        )
-                    },
-                });
-            }
-        }
-        for &x in &s.reductions {
-            range("sweep.reductions", x, 0.0, false, 1.0)?;
-        }
-        // A damper or reduction given twice would give two identical configurations.
+        // A damper given twice would give two identical configurations.
         if let Some(d) = first_repeat(&s.dampers) {
             return Err(ScenarioError::Range {
                 key: "sweep.dampers".into(),
-                value: format!("{d:?}"),
+                value: format!("\"{d}\""),
                 allowed: "each damper at most once".into(),
             });
         }
-        if let Some(x) = first_repeat(&s.reductions) {
-            return Err(ScenarioError::Range {
-                key: "sweep.reductions".into(),
-                value: x.to_string(),
-                allowed: "each reduction at most once".into(),
-            });
-        }
         if let Some(r) = &s.reduction_range {
-            range("sweep.reduction_range.min", r.min, 0.0, false, 1.0)?;
-            range("sweep.reduction_range.max", r.max, 0.0, false, 1.0)?;
             if r.max <= r.min {
                 return Err(ScenarioError::Range {
                     key: "sweep.reduction_range".into(),
@@ -76,46 +64,16 @@ impl Scenario {
                 });
             }
         }
-        for c in &s.configs {
-            for (name, x) in DampingFactors::NAMES
-                .iter()
-                .zip([c.c11, c.c12, c.c21, c.c22])
-            {
-                range(&format!("sweep.configs.{name}"), x, 0.0, true, 1.0)?;
-            }
-        }
-        if let Some(r) = &s.random {
-            range("sweep.random.min_factor", r.min_factor, 0.0, true, 1.0)?;
-            if r.count > 100_000 {
-                return Err(ScenarioError::Range {
-                    key: "sweep.random.count".into(),
-                    value: r.count.to_string(),
-                    allowed: "allowed: 0 ..= 100000".into(),
-                });
-            }
-        }
-        s.sigma_mm.validate("sweep.sigma_mm", 0.0, 50.0)?;
-        s.speed_kmh.validate("sweep.speed_kmh", 0.0, 600.0)?;
-        if let Some(d) = &s.cross_level_ratio {
-            d.validate_from_zero("sweep.cross_level_ratio", 2.0)?;
-        }
-        // Ω_c stays clear of Ω_s = 0.438 rad/m (the cross-level spectrum's partial fractions).
-        s.omega_c_factor
-            .validate("sweep.omega_c_factor", OMEGA_C_FACTOR.0, OMEGA_C_FACTOR.1)?;
-        s.rough_rail.validate_from_zero("sweep.rough_rail", 1.0)?;
-        s.common_damping
-            .validate("sweep.common_damping", 0.0, 3.0)?;
-        let vehicle_keys: Vec<String> = known_keys()
-            .into_iter()
-            .filter_map(|k| k.strip_prefix("vehicle.").map(str::to_string))
-            .collect();
+        let vehicle_keys = schema::children("vehicle");
         for (k, &x) in &s.spread {
-            if !vehicle_keys.contains(k) {
-                let full = format!("vehicle.{k}");
+            if !vehicle_keys.contains(&k.as_str()) {
                 return Err(ScenarioError::UnknownKey {
                     origin: "sweep.spread".into(),
-                    key: k.clone(),
-                    hint: hint(&full),
+                    key: format!("sweep.spread.{k}"),
+                    hint: format!(
+                        ": sweep.spread takes [vehicle] keys{}",
+                        schema::hint("vehicle", "sweep.spread", k)
+                    ),
                 });
             }
             if k == "wheel_diameter_m" {
@@ -127,39 +85,106 @@ impl Scenario {
                         .into(),
                 });
             }
-            range(&format!("sweep.spread.{k}"), x, 0.0, true, 0.5)?;
         }
-        range("sweep.window_s", s.window_s, 0.0, true, 1e5)?;
-        self.validate_fleet()
-    }
-
-    fn validate_fleet(&self) -> Result<(), ScenarioError> {
-        let f = &self.fleet;
-        if f.vehicles < 1 || f.vehicles > 1_000_000 {
-            return Err(ScenarioError::Range {
-                key: "fleet.vehicles".into(),
-                value: f.vehicles.to_string(),
-                allowed: "allowed: 1 ..= 1000000".into(),
-            });
-        }
-        for (k, d) in f.tolerances() {
-            // A factor: positive, at most 3 (a lognormal's median and cv are checked).
-            d.validate(&format!("fleet.{k}"), 0.0, 3.0)?;
-        }
-        f.payload_kg
-            .validate_from_zero("fleet.payload_kg", self.vehicle.carbody_mass)?;
-        self.sensors.gain.validate("sensors.gain", 0.0, 3.0)?;
-        self.sensors
-            .noise_m_s2
-            .validate_from_zero("sensors.noise_m_s2", 100.0)?;
-        range(
-            "sensors.gain_drift",
-            self.sensors.gain_drift,
-            0.0,
-            true,
-            0.2,
-        )?;
         Ok(())
+    }
+}
+
+impl Key {
+    /// Checks this key's values in `sc` against its rule (rules without a range check nothing).
+    fn check(&self, sc: &Scenario) -> Result<(), ScenarioError> {
+        match &self.rule {
+            Rule::Number(span, get) => {
+                let (lo, closed, hi) = span.resolve(sc);
+                match get(sc) {
+                    Vals::One(x) => x.map_or(Ok(()), |x| range(self.path, x, lo, closed, hi)),
+                    Vals::Each(xs) => xs.iter().enumerate().try_for_each(|(i, &x)| {
+                        let key = self.path.replace("[]", &format!("[{i}]"));
+                        range(&key, x, lo, closed, hi)
+                    }),
+                    Vals::Named(xs) => xs.iter().try_for_each(|(name, x)| {
+                        range(&self.path.replace('*', name), *x, lo, closed, hi)
+                    }),
+                }
+            }
+            Rule::Whole(lo, hi, get) => match get(sc) {
+                Some(n) if n < *lo || n > *hi => Err(ScenarioError::Range {
+                    key: self.path.into(),
+                    value: n.to_string(),
+                    allowed: format!("allowed: {}", self.rule.allowed()),
+                }),
+                _ => Ok(()),
+            },
+            Rule::Band(span, get) => {
+                let (lo, closed, hi) = span.resolve(sc);
+                let b = get(sc);
+                range(self.path, b[0], lo, closed, hi)?;
+                range(self.path, b[1], lo, closed, hi)?;
+                if b[0] >= b[1] {
+                    return Err(ScenarioError::Range {
+                        key: self.path.into(),
+                        value: format!("[{}, {}]", b[0], b[1]),
+                        allowed: "the band must be [min, max] with min < max".into(),
+                    });
+                }
+                Ok(())
+            }
+            Rule::Numbers(span, get) => {
+                let (lo, closed, hi) = span.resolve(sc);
+                let xs = get(sc);
+                for &x in xs {
+                    range(self.path, x, lo, closed, hi)?;
+                }
+                // A value given twice would give two identical configurations.
+                match first_repeat(xs) {
+                    Some(x) => Err(ScenarioError::Range {
+                        key: self.path.into(),
+                        value: x.to_string(),
+                        allowed: "each value at most once".into(),
+                    }),
+                    None => Ok(()),
+                }
+            }
+            Rule::Dist(span, get) => {
+                let (lo, closed, hi) = span.resolve(sc);
+                get(sc).map_or(Ok(()), |d| d.validate_in(self.path, lo, closed, hi))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Checks `lo < x <= hi` (or `lo <= x` when `inclusive_lo`) and finiteness.
+pub(crate) fn range(
+    key: &str,
+    x: f64,
+    lo: f64,
+    inclusive_lo: bool,
+    hi: f64,
+) -> Result<(), ScenarioError> {
+    let ok = x.is_finite() && (if inclusive_lo { x >= lo } else { x > lo }) && x <= hi;
+    if ok {
+        Ok(())
+    } else {
+        Err(ScenarioError::Range {
+            key: key.into(),
+            value: short_number(x),
+            allowed: format!(
+                "allowed: {lo} {} value <= {hi}",
+                if inclusive_lo { "<=" } else { "<" }
+            ),
+        })
+    }
+}
+
+/// `x` as written in a message: in full where that is short, else in scientific notation (a
+/// value such as 1e300 is not printed with 301 digits).
+pub(crate) fn short_number(x: f64) -> String {
+    let full = x.to_string();
+    if full.len() <= 24 {
+        full
+    } else {
+        format!("{x:e}")
     }
 }
 
@@ -169,20 +194,4 @@ fn first_repeat<T: PartialEq>(v: &[T]) -> Option<&T> {
         .enumerate()
         .find(|(i, x)| v[..*i].contains(x))
         .map(|(_, x)| x)
-}
-
-/// The edit distance between `a` and `b` (the hints of [`super::closest_key`]).
-pub(super) fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
