@@ -499,3 +499,21 @@ fn the_key_table_is_the_schema() {
         );
     }
 }
+
+/// Guards docs/scenario.md: its key table is the one the key table generates.
+#[test]
+fn docs_scenario_md_shows_the_key_table() {
+    let doc = include_str!("../../docs/scenario.md");
+    let (_, rest) = doc
+        .split_once("<!-- keys:begin -->\n")
+        .expect("docs/scenario.md has the keys:begin marker");
+    let (committed, _) = rest
+        .split_once("<!-- keys:end -->")
+        .expect("docs/scenario.md has the keys:end marker");
+    let generated = schema::docs_table();
+    assert!(
+        committed == generated,
+        "docs/scenario.md's key table differs from src/scenario/table.rs; put this between the \
+         markers:\n{generated}"
+    );
+}
