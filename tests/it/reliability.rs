@@ -304,6 +304,57 @@ fn an_overflowing_feature_and_an_empty_shard_are_refused_before_any_row() {
     assert!(!out.join("runs.csv").exists());
 }
 
+/// Guards the scenario refusals the fault campaign found vague: a value of the wrong shape, a
+/// table missing a key, a seed beyond what TOML holds and a key of another section are exit 2
+/// naming the `--set`, the key and what is allowed; a scenario file's refusal names its line.
+#[test]
+fn scenario_refusals_name_the_set_the_key_and_the_line() {
+    for (set, want) in [
+        (
+            "track.sigma_band_m=[3.0]",
+            "--set track.sigma_band_m=[3.0]: track.sigma_band_m = [3.0]: allowed: [min, max]",
+        ),
+        (
+            "sweep.reduction_range={min=0.1}",
+            "--set sweep.reduction_range={min=0.1}: sweep.reduction_range = {min=0.1}: missing \
+             field `max`",
+        ),
+        (
+            "sweep.seed=9223372036854775808",
+            "--set sweep.seed=9223372036854775808: sweep.seed = 9223372036854775808: out of range \
+             for a whole number; allowed: a whole number 0 ..= 9223372036854775807",
+        ),
+        (
+            "track.realizations=3",
+            "unknown key `track.realizations` (`realizations` is a key of [sweep]: did you mean \
+             `sweep.realizations`?)",
+        ),
+    ] {
+        let o = run(&["rms", "--set", set]);
+        assert_eq!(o.status.code(), Some(2), "{set}: {}", text(&o));
+        assert!(text(&o).contains(want), "{set}: {}", text(&o));
+        assert!(
+            !text(&o).contains("run.realization`"),
+            "{set}: {}",
+            text(&o)
+        );
+    }
+    let d = scratch("scenario_lines");
+    let file = d.join("s.toml");
+    std::fs::write(
+        &file,
+        "[sweep]\nseed = 1\n\n[sweep.speed_kmh]\ndist = \"uniform\"\nmin = \"x\"\n",
+    )
+    .unwrap();
+    let o = run(&["rms", "--scenario", s(&file)]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    let want = format!(
+        "{} line 6: sweep.speed_kmh.min = \"x\": allowed: a number",
+        s(&file)
+    );
+    assert!(text(&o).contains(&want), "{}", text(&o));
+}
+
 #[test]
 fn study_refuses_an_unusable_out_before_sweeping() {
     let d = scratch("study_out");
