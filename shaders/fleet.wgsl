@@ -37,8 +37,20 @@
 // llvmpipe's loop budget where that applies (`layout::fleet_steps_per_dispatch`) and a sentinel
 // catches a cut-short loop, as in shaders/step.wgsl.
 //
-// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl and `wheel_input` from
-// shaders/input.wgsl. Keep the bindings in sync with `Shader::Fleet` in src/gpu/shaders.rs.
+// Band filters (NZ > 0; shaders/step.wgsl says what they keep): the band channels are shared out
+// like the outputs (channel c to lane c mod L, its unit's coefficients and its four states in
+// that lane's registers, the states in `band_state` between dispatches); every lane holds all of
+// y after the butterfly, so an owner filters its channels from it at every step while the run is
+// active, the cluster broadcasts the NZ filtered samples with subgroupShuffle, and the band pairs
+// are shared out like the pairs (pair k to lane k mod L), each lane keeping the Kahan sums of its
+// channels' z² and its pairs' (z_i − z_j)². The band units follow the D̃ rows at the next
+// multiple of 4 vec4 (src/gpu/schedule.rs appends them to the packed units): per channel 4 vec4,
+// then the pair table. The band arithmetic per channel is the dense kernel's (`band_step`), so
+// the f32 mirror of the dense kernel (src/gpu/mirror.rs) is its reference too.
+//
+// `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl, `wheel_input` from
+// shaders/input.wgsl and `band_step` from shaders/band.wgsl. Keep the bindings in sync with
+// `Shader::Fleet` in src/gpu/shaders.rs.
 
 // Modal blocks (states padded to 2·NBLK), output blocks (outputs padded to 4·PB), input blocks.
 override NBLK: u32 = 20u;
@@ -57,6 +69,14 @@ override KC: u32 = 1u;
 override NP: u32 = 8u;
 override QB: u32 = 0u;
 override KP: u32 = 0u;
+// Band channels (0: no band sets), their sum blocks ⌈NZ / 4⌉, the band pairs and their blocks
+// ⌈ZQ / 4⌉, and the channels and band pairs each lane owns (⌈NZ / L⌉, ⌈ZQ / L⌉).
+override NZ: u32 = 0u;
+override ZB: u32 = 0u;
+override ZQ: u32 = 0u;
+override ZQB: u32 = 0u;
+override KZ: u32 = 0u;
+override KZP: u32 = 0u;
 
 // Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 16, m ≤ 6.
 const KB_MAX: u32 = 5u;
@@ -66,6 +86,11 @@ const KP_MAX: u32 = 30u;
 const P_MAX: u32 = 16u;
 // State vec4 per slot, as in shaders/step.wgsl (layout::NB_MAX).
 const NB_MAX: u32 = 10u;
+// Band channels (band::NZ_MAX: band_state vec4 per slot) and the owned channels and band pairs
+// at L = 4 (NZ_MAX / 4, band::ZQ_MAX / 4).
+const NZ_MAX: u32 = 16u;
+const KZ_MAX: u32 = 4u;
+const KZP_MAX: u32 = 30u;
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
@@ -75,6 +100,7 @@ const NB_MAX: u32 = 10u;
 @group(0) @binding(5) var<storage, read_write> state: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> sums: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
+@group(0) @binding(8) var<storage, read_write> band_state: array<vec4<f32>>;
 
 @compute @workgroup_size(WG)
 fn main(
@@ -134,6 +160,33 @@ fn main(
         }
     }
 
+    // The band channels this lane owns, c = lane + kz·L: their units' three columns, kernel
+    // outputs and states; and its band pairs k = lane + kp·L, as table entries i + 16·j.
+    let zb0 = mb + ((NBLK * bs + n_out * NW + 3u) / 4u) * 4u;
+    let bst = slot * NZ_MAX;
+    var zcf: array<vec4<f32>, 12>; // [kz][column] at kz·3 + column
+    var zo: array<u32, KZ_MAX>;
+    var zf: array<vec4<f32>, KZ_MAX>;
+    for (var kz = 0u; kz < KZ; kz++) {
+        let c = lane + kz * L;
+        if (c < NZ) {
+            for (var i = 0u; i < 3u; i++) {
+                zcf[kz * 3u + i] = coefs[zb0 + 4u * c + i];
+            }
+            zo[kz] = u32(zcf[kz * 3u + 2u].z);
+            if (n0 > 0u && live) {
+                zf[kz] = band_state[bst + c];
+            }
+        }
+    }
+    var zpij: array<u32, KZP_MAX>;
+    for (var kp = 0u; kp < KZP; kp++) {
+        let k = lane + kp * L;
+        if (k < ZQ) {
+            zpij[kp] = u32(coefs[zb0 + 4u * NZ + k / 4u][k % 4u]);
+        }
+    }
+
     // The pairs this lane owns, k = lane + kp·L of the NP(NP − 1)/2 in packed order, as
     // (i, j) in the low and high half-words (slots past the last pair are never stored).
     let n_pairs = select(0u, NP * (NP - 1u) / 2u, QB > 0u);
@@ -155,14 +208,21 @@ fn main(
 
     // Window bookkeeping (the same in every lane of the cluster), the owned outputs' sums and
     // the owned pairs' sums. Output q's sums sit at vec4 `ws·win + 2·(q / 4)` of the run's, pair
-    // k's at `ws·win + 2·(PB + k / 4)`, component q % 4 or k % 4.
-    let ws = 2u * (PB + QB);
+    // k's at `ws·win + 2·(PB + k / 4)`, component q % 4 or k % 4; band channel c's at
+    // `ws·win + 2·(PB + QB + c / 4)`, band pair k's at `ws·win + 2·(PB + QB + ZB + k / 4)`.
+    let ws = 2u * (PB + QB + ZB + ZQB);
+    let zs0 = 2u * (PB + QB);
+    let zq0 = zs0 + 2u * ZB;
     var win = 0u;
     var pos = 0u;
     var ks: array<f32, KO_MAX>;
     var kc: array<f32, KO_MAX>;
     var kps: array<f32, KP_MAX>;
     var kpc: array<f32, KP_MAX>;
+    var zks: array<f32, KZ_MAX>;
+    var zkc: array<f32, KZ_MAX>;
+    var zkps: array<f32, KZP_MAX>;
+    var zkpc: array<f32, KZP_MAX>;
     if (live && n0 > run.eval_start) {
         let off = n0 - run.eval_start;
         win = off / run.window_steps;
@@ -183,6 +243,22 @@ fn main(
                     let b = b0 + (PB + k / 4u) * 2u;
                     kps[kp] = sums[b][k % 4u];
                     kpc[kp] = sums[b + 1u][k % 4u];
+                }
+            }
+            for (var kz = 0u; kz < KZ; kz++) {
+                let c = lane + kz * L;
+                if (c < NZ) {
+                    let b = b0 + zs0 + (c / 4u) * 2u;
+                    zks[kz] = sums[b][c % 4u];
+                    zkc[kz] = sums[b + 1u][c % 4u];
+                }
+            }
+            for (var kp = 0u; kp < KZP; kp++) {
+                let k = lane + kp * L;
+                if (k < ZQ) {
+                    let b = b0 + zq0 + (k / 4u) * 2u;
+                    zkps[kp] = sums[b][k % 4u];
+                    zkpc[kp] = sums[b + 1u][k % 4u];
                 }
             }
         }
@@ -246,7 +322,37 @@ fn main(
                 ymine[ko] += select(0.0, part.x, q == q0) + select(0.0, part.y, q == q0 + 1u);
             }
         }
+        // The owned band channels through their filters (from the run's first step), then the
+        // filtered samples broadcast to the cluster (every lane, for the subgroup operation).
+        var zmine: array<f32, KZ_MAX>;
+        for (var kz = 0u; kz < KZ; kz++) {
+            let c = lane + kz * L;
+            if (act && c < NZ) {
+                let cf = mat4x4<f32>(zcf[kz * 3u], zcf[kz * 3u + 1u], zcf[kz * 3u + 2u], vec4<f32>(0.0));
+                let r = band_step(cf, zf[kz], yall[zo[kz]]);
+                zf[kz] = r[0];
+                zmine[kz] = r[1].x;
+            }
+        }
+        var zall: array<f32, NZ_MAX>;
+        for (var c = 0u; c < NZ; c++) {
+            zall[c] = subgroupShuffle(zmine[c / L], base + c % L);
+        }
         if (act && n >= run.eval_start) {
+            for (var kz = 0u; kz < KZ; kz++) {
+                let v = zmine[kz] * zmine[kz] - zkc[kz];
+                let t = zks[kz] + v;
+                zkc[kz] = (t - zks[kz]) - v;
+                zks[kz] = t;
+            }
+            for (var kp = 0u; kp < KZP; kp++) {
+                let ij = zpij[kp];
+                let d = zall[ij % 16u] - zall[ij / 16u];
+                let v = d * d - zkpc[kp];
+                let t = zkps[kp] + v;
+                zkpc[kp] = (t - zkps[kp]) - v;
+                zkps[kp] = t;
+            }
             for (var ko = 0u; ko < KO; ko++) {
                 let y = ymine[ko];
                 let v = y * y - kc[ko];
@@ -284,6 +390,26 @@ fn main(
                     }
                     kps[kp] = 0.0;
                     kpc[kp] = 0.0;
+                }
+                for (var kz = 0u; kz < KZ; kz++) {
+                    let c = lane + kz * L;
+                    if (c < NZ) {
+                        let b = b0 + zs0 + (c / 4u) * 2u;
+                        sums[b][c % 4u] = zks[kz];
+                        sums[b + 1u][c % 4u] = zkc[kz];
+                    }
+                    zks[kz] = 0.0;
+                    zkc[kz] = 0.0;
+                }
+                for (var kp = 0u; kp < KZP; kp++) {
+                    let k = lane + kp * L;
+                    if (k < ZQ) {
+                        let b = b0 + zq0 + (k / 4u) * 2u;
+                        sums[b][k % 4u] = zkps[kp];
+                        sums[b + 1u][k % 4u] = zkpc[kp];
+                    }
+                    zkps[kp] = 0.0;
+                    zkpc[kp] = 0.0;
                 }
                 win += 1u;
                 pos = 0u;
@@ -324,6 +450,12 @@ fn main(
             state[i][h + 1u] = z[k].y;
         }
     }
+    for (var kz = 0u; kz < KZ; kz++) {
+        let c = lane + kz * L;
+        if (c < NZ) {
+            band_state[bst + c] = zf[kz];
+        }
+    }
     // A run that ended before this dispatch has win = n_windows and pos ≠ 0 here; its (zero)
     // sums must not land on the next run's first window.
     if (pos != 0u && win < run.n_windows) {
@@ -342,6 +474,22 @@ fn main(
                 let b = b0 + (PB + k / 4u) * 2u;
                 sums[b][k % 4u] = kps[kp];
                 sums[b + 1u][k % 4u] = kpc[kp];
+            }
+        }
+        for (var kz = 0u; kz < KZ; kz++) {
+            let c = lane + kz * L;
+            if (c < NZ) {
+                let b = b0 + zs0 + (c / 4u) * 2u;
+                sums[b][c % 4u] = zks[kz];
+                sums[b + 1u][c % 4u] = zkc[kz];
+            }
+        }
+        for (var kp = 0u; kp < KZP; kp++) {
+            let k = lane + kp * L;
+            if (k < ZQ) {
+                let b = b0 + zq0 + (k / 4u) * 2u;
+                sums[b][k % 4u] = zkps[kp];
+                sums[b + 1u][k % 4u] = zkpc[kp];
             }
         }
     }

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use super::{layout, GpuContext, GpuError, GpuOptions, PartialRun};
+use crate::engine::band::BandSet;
 use crate::engine::{Backend, EngineError, RunJob, RunOutput};
 
 /// The GPU engine as a [`Backend`]. Cheap to clone (shares one context).
@@ -63,6 +64,20 @@ impl Backend for GpuBackend {
     /// Unless the context was opened with `GpuOptions::skip_covariance`.
     fn covariance(&self) -> bool {
         !self.ctx.options().skip_covariance
+    }
+
+    /// The step kernels filter bands in f32 ([`super::band`]).
+    fn bands(&self) -> bool {
+        true
+    }
+
+    /// All or nothing, as [`Backend::run`]; a band plan the kernels cannot take (more than
+    /// [`super::band::NZ_MAX`] channels or [`super::band::ZQ_MAX`] pairs) is
+    /// [`EngineError::Unsupported`], naming it.
+    fn run_bands(&self, jobs: &[RunJob], bands: &[BandSet]) -> Result<Vec<RunOutput>, EngineError> {
+        self.ctx
+            .run_with_bands(jobs, bands)
+            .map_err(EngineError::from)
     }
 }
 

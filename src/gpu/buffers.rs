@@ -4,6 +4,7 @@
 
 use std::num::NonZeroU64;
 
+use super::band::NZ_MAX;
 use super::context::POISON_BITS;
 use super::layout::{Dispatch, NB_MAX};
 use super::schedule::Schedule;
@@ -64,6 +65,8 @@ pub(super) struct BatchSizes {
     pub matrices: u64,
     pub nodes: u64,
     pub state: u64,
+    /// The band filters' states: [`NZ_MAX`] vec4 per slot when the batch filters bands.
+    pub band_state: u64,
     pub sums: u64,
     pub status: u64,
 }
@@ -80,6 +83,11 @@ impl BatchSizes {
             matrices: std::mem::size_of_val(plan.matrices.as_slice()) as u64,
             nodes: plan.track_inputs.len() as u64 * plan.node_ring as u64 * 2 * v4,
             state: plan.slots() as u64 * NB_MAX as u64 * v4,
+            band_state: if plan.has_bands() {
+                plan.slots() as u64 * NZ_MAX as u64 * v4
+            } else {
+                v4
+            },
             sums: plan.sums_len.max(1) as u64 * v4,
             status: plan.slots() as u64 * 8,
         }
@@ -94,6 +102,7 @@ impl BatchSizes {
             + self.matrices
             + self.nodes
             + self.state
+            + self.band_state
             + self.sums
             + self.status
     }
@@ -115,6 +124,7 @@ pub(super) struct Buffers {
     matrices: Grow,
     nodes: Grow,
     state: Grow,
+    band_state: Grow,
     sums: Grow,
     status: Grow,
     staging: Grow,
@@ -130,6 +140,7 @@ pub(super) struct BatchBuffers {
     pub matrices: wgpu::Buffer,
     pub nodes: wgpu::Buffer,
     pub state: wgpu::Buffer,
+    pub band_state: wgpu::Buffer,
     pub sums: wgpu::Buffer,
     pub status: wgpu::Buffer,
     pub staging: wgpu::Buffer,
@@ -149,6 +160,7 @@ impl Buffers {
             matrices: Grow::new("railfault system blocks", ro),
             nodes: Grow::new("railfault input nodes", rw),
             state: Grow::new("railfault states", rw),
+            band_state: Grow::new("railfault band filter states", rw),
             sums: Grow::new("railfault window sums", rw),
             status: Grow::new("railfault step counters", rw),
             staging: Grow::new("railfault readback", U::MAP_READ | U::COPY_DST),
@@ -166,6 +178,7 @@ impl Buffers {
             matrices: self.matrices.get(dev, sizes.matrices),
             nodes: self.nodes.get(dev, sizes.nodes),
             state: self.state.get(dev, sizes.state),
+            band_state: self.band_state.get(dev, sizes.band_state),
             sums: self.sums.get(dev, sizes.sums),
             status: self.status.get(dev, sizes.status),
             staging: self.staging.get(dev, sizes.staging()),
@@ -200,6 +213,7 @@ impl BatchBuffers {
             for (b, n) in [
                 (&self.nodes, sizes.nodes),
                 (&self.state, sizes.state),
+                (&self.band_state, sizes.band_state),
                 (&self.sums, sizes.sums),
             ] {
                 let fill = vec![POISON_BITS; (n / 4) as usize];
@@ -259,6 +273,7 @@ impl BatchBuffers {
                     ("state", bind(&self.state, sizes.state)),
                     ("sums", bind(&self.sums, sizes.sums)),
                     ("status", bind(&self.status, sizes.status)),
+                    ("band_state", bind(&self.band_state, sizes.band_state)),
                 ],
             ),
         })

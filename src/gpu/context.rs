@@ -14,6 +14,7 @@ use super::layout::SystemClass;
 use super::schedule::{self, Kernel, KernelLayout, Op, Schedule};
 use super::shaders::{shader_source, Shader};
 use super::{GpuError, PartialRun};
+use crate::engine::band::BandSet;
 use crate::engine::{RunJob, RunOutput};
 
 /// Bit pattern of the NaN written into result buffers when poisoning (a payload no arithmetic
@@ -240,8 +241,9 @@ impl GpuContext {
                 let (lanes, wg) = self.fleet_layout().expect("a fleet layout with the module");
                 (
                     format!(
-                        "railfault fleet pipeline NBLK={} PB={} NW={} NP={} QB={} L={lanes} WG={wg}",
-                        c.nb, c.pb, c.nw, c.np, c.qb
+                        "railfault fleet pipeline NBLK={} PB={} NW={} NP={} QB={} NZ={} ZQ={} \
+                         L={lanes} WG={wg}",
+                        c.nb, c.pb, c.nw, c.np, c.qb, c.nz, c.zq
                     ),
                     &self.fleet_pipeline_layout,
                     module,
@@ -250,24 +252,19 @@ impl GpuContext {
             }
             _ => (
                 format!(
-                    "railfault step pipeline NB={} PB={} NW={} NP={} QB={} WG={}",
+                    "railfault step pipeline NB={} PB={} NW={} NP={} QB={} NZ={} ZQ={} WG={}",
                     c.nb,
                     c.pb,
                     c.nw,
                     c.np,
                     c.qb,
+                    c.nz,
+                    c.zq,
                     self.step_workgroup()
                 ),
                 &self.step_pipeline_layout,
                 &self.step_module,
-                vec![
-                    ("NB", c.nb as f64),
-                    ("PB", c.pb as f64),
-                    ("NW", c.nw as f64),
-                    ("NP", c.np as f64),
-                    ("QB", c.qb as f64),
-                    ("WG", self.step_workgroup() as f64),
-                ],
+                super::layout::dense_constants(c, self.step_workgroup()).to_vec(),
             ),
         };
         let p = self
@@ -372,6 +369,19 @@ impl GpuContext {
     pub fn run_batches(
         &self,
         jobs: &[RunJob],
+        on_batch: impl FnMut(usize, Vec<RunOutput>),
+    ) -> Result<(), GpuError> {
+        self.run_batches_with_bands(jobs, &[], on_batch)
+    }
+
+    /// [`Self::run_batches`], also filtering the points of every band set (their window
+    /// covariance in [`RunOutput::band_covariance`], as the CPU engines lay it out). A band plan
+    /// the kernels cannot take is refused before any batch runs ([`GpuError::Unsupported`],
+    /// naming it; [`super::band::BandChannels::new`]).
+    pub fn run_batches_with_bands(
+        &self,
+        jobs: &[RunJob],
+        bands: &[BandSet],
         mut on_batch: impl FnMut(usize, Vec<RunOutput>),
     ) -> Result<(), GpuError> {
         let kl = self.kernel_layout();
@@ -380,11 +390,12 @@ impl GpuContext {
             self.max_runs_per_batch(),
             kl.planning_chunk(),
             kl.covariance,
+            bands,
             &self.dev.limits,
         )?;
         for range in batches {
             let first = range.start;
-            let out = self.run_batch(&jobs[range], first)?;
+            let out = self.run_batch(&jobs[range], first, bands)?;
             on_batch(first, out);
         }
         Ok(())
@@ -393,8 +404,17 @@ impl GpuContext {
     /// Integrates `jobs`; results in job order. On an error, returns the results of the batches
     /// that finished (jobs `0..finished.len()`) with the error.
     pub fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, PartialRun> {
+        self.run_with_bands(jobs, &[])
+    }
+
+    /// [`Self::run`] with band sets ([`Self::run_batches_with_bands`]).
+    pub fn run_with_bands(
+        &self,
+        jobs: &[RunJob],
+        bands: &[BandSet],
+    ) -> Result<Vec<RunOutput>, PartialRun> {
         let mut finished = Vec::with_capacity(jobs.len());
-        match self.run_batches(jobs, |_, out| finished.extend(out)) {
+        match self.run_batches_with_bands(jobs, bands, |_, out| finished.extend(out)) {
             Ok(()) => Ok(finished),
             Err(error) => Err(PartialRun {
                 finished,
@@ -405,11 +425,17 @@ impl GpuContext {
     }
 
     /// One batch: upload, every chunk in one submission, one readback.
-    fn run_batch(&self, jobs: &[RunJob], first_run: usize) -> Result<Vec<RunOutput>, GpuError> {
-        let plan = Schedule::with_layout(
+    fn run_batch(
+        &self,
+        jobs: &[RunJob],
+        first_run: usize,
+        bands: &[BandSet],
+    ) -> Result<Vec<RunOutput>, GpuError> {
+        let plan = Schedule::with_bands(
             jobs,
             first_run,
             &self.kernel_layout(),
+            bands,
             self.dev.limits.max_compute_workgroups_per_dimension,
         )?;
         self.check_health("starting a batch")?;
@@ -622,7 +648,7 @@ pub fn collect_outputs(
                     },
                 });
             }
-            window_outputs(job, run, plan.covariance, r, sums)
+            window_outputs(job, run, plan.covariance, r, sums, &plan.bands)
         })
         .collect();
     results.into_iter().collect()
@@ -631,25 +657,37 @@ pub fn collect_outputs(
 /// One run's mean squares and, where the kernel accumulated them, its window covariance from
 /// the read-back Kahan pairs: `E[y_q²]` = (sum − compensation) / samples, and from the pair sums
 /// D_ij = `E[(y_i − y_j)²]`, in f64, `E[y_i y_j]` = (`E[y_i²]` + `E[y_j²]` − D_ij) / 2 (its diagonal is
-/// the mean squares bit for bit).
-fn window_outputs(
+/// the mean squares bit for bit); likewise each band set's covariance from its channels' and
+/// their pairs' sums ([`super::band::BandChannels::covariance`]). `sums` is the sums buffer (as
+/// u32) with this run's windows from `r.sums_offset`: the kernels' or the f32 mirror's image
+/// of it ([`super::mirror::simulate_bands`]).
+pub(super) fn window_outputs(
     job: &RunJob,
     run: usize,
     covariance: bool,
     r: super::layout::Run,
     sums: &[u32],
+    bands: &[BandSet],
 ) -> Result<RunOutput, GpuError> {
     let p = job.system.n_outputs();
+    let unsupported = |why| GpuError::Unsupported { run, why };
+    let pairs = super::layout::output_pairs(&job.system, covariance);
+    let channels = super::band::BandChannels::new(bands, p, pairs).map_err(unsupported)?;
     let class = super::layout::system_class(&job.system)
-        .map_err(|why| GpuError::Unsupported { run, why })?
-        .with_pairs(covariance);
-    let (pb, ws) = (class.pb as usize, class.window_vec4s() as usize);
+        .map_err(unsupported)?
+        .with_pairs(covariance)
+        .with_bands(channels.nz(), channels.zq());
+    let (pb, qb, zb) = (class.pb as usize, class.qb as usize, class.zb() as usize);
+    let ws = class.window_vec4s() as usize;
     let inv = 1.0 / r.window_steps as f64;
     let n_pairs = super::layout::pair_count(class.np) as usize;
-    let pairs = super::layout::output_pairs(&job.system, covariance);
     let basis = (!pairs.is_empty()).then(|| super::layout::PointsBasis::new(p, pairs));
     let mut mean_square = Vec::with_capacity(r.n_windows as usize);
     let mut cov_rows = Vec::with_capacity(if covariance { r.n_windows as usize } else { 0 });
+    let mut band_covariance: Vec<Vec<Vec<f64>>> = bands
+        .iter()
+        .map(|_| Vec::with_capacity(r.n_windows as usize))
+        .collect();
     for w in 0..r.n_windows as usize {
         let base = r.sums_offset as usize + w * ws;
         let value = |block: usize, k: usize| -> Result<f64, GpuError> {
@@ -696,11 +734,26 @@ fn window_outputs(
             }
             cov_rows.push(cov);
         }
+        if !bands.is_empty() {
+            let ms = (0..class.nz as usize)
+                .map(|c| value(pb + qb + c / 4, c % 4))
+                .collect::<Result<Vec<f64>, _>>()?;
+            let d = (0..class.zq as usize)
+                .map(|k| value(pb + qb + zb + k / 4, k % 4))
+                .collect::<Result<Vec<f64>, _>>()?;
+            for (set, cov) in channels
+                .covariance(bands, basis.as_ref(), &ms, &d)
+                .into_iter()
+                .enumerate()
+            {
+                band_covariance[set].push(cov);
+            }
+        }
         mean_square.push(row);
     }
     Ok(RunOutput {
         mean_square,
         covariance: covariance.then_some(cov_rows),
-        band_covariance: Vec::new(),
+        band_covariance,
     })
 }

@@ -18,9 +18,12 @@ pub const LOOP_BUDGET: u32 = 65_535;
 /// Invocations per workgroup of the node kernel (`@workgroup_size` in shaders/track_nodes.wgsl);
 /// the step kernel's is an override constant chosen per adapter.
 pub const WORKGROUP: u32 = 64;
-/// 4×4 blocks of the largest system (`MAT_MAX` in shaders/step.wgsl): Φ − I (10 × 10), Γ
-/// (10 × 3), C̃ (4 × 10), D̃ (4 × 3).
-pub const MAT_MAX: u32 = 182;
+/// 4×4 blocks of the largest system: Φ − I (10 × 10), Γ (10 × 3), C̃ (4 × 10), D̃ (4 × 3).
+pub const SYSTEM_MAT_MAX: u32 = 182;
+/// 4×4 units the dense kernel copies into workgroup memory at most (`MAT_MAX` in
+/// shaders/step.wgsl): the largest system's blocks and the most band units
+/// ([`super::band::BAND_UNITS_MAX`]).
+pub const MAT_MAX: u32 = SYSTEM_MAT_MAX + super::band::BAND_UNITS_MAX;
 /// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
 pub const NB_MAX: usize = 10;
 /// Largest number of 4-output blocks (16 outputs: the 20-DOF model's 14 points in one run).
@@ -188,8 +191,9 @@ impl PackedSystem {
 }
 
 /// A system's kernel class: state blocks NB, output blocks PB, input blocks NW (2 for m = 4, 3
-/// for m = 6), the outputs NP themselves, and QB, the vec4 blocks of pair sums per window (0
-/// without the window covariance; [`pair_blocks`]).
+/// for m = 6), the outputs NP themselves, QB, the vec4 blocks of pair sums per window (0
+/// without the window covariance; [`pair_blocks`]), and the band filters' channels NZ and
+/// pairs of channels ZQ (0 without band sets; [`super::band::BandChannels`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SystemClass {
     pub nb: u32,
@@ -197,6 +201,8 @@ pub struct SystemClass {
     pub nw: u32,
     pub np: u32,
     pub qb: u32,
+    pub nz: u32,
+    pub zq: u32,
 }
 
 impl SystemClass {
@@ -208,10 +214,31 @@ impl SystemClass {
         }
     }
 
+    /// The class with `nz` band channels and `zq` pairs of them.
+    pub fn with_bands(self, nz: u32, zq: u32) -> Self {
+        Self { nz, zq, ..self }
+    }
+
+    /// vec4 blocks of the band channels' sums per window (`ZB`).
+    pub fn zb(self) -> u32 {
+        self.nz.div_ceil(4)
+    }
+
+    /// vec4 blocks of the band pairs' sums per window (`ZQB`).
+    pub fn zqb(self) -> u32 {
+        self.zq.div_ceil(4)
+    }
+
+    /// 4×4 units of band coefficients after the system's own (one per channel, then the pair
+    /// table, 16 pairs a unit).
+    pub fn band_units(self) -> u32 {
+        self.nz + self.zqb().div_ceil(4)
+    }
+
     /// vec4 of the sums buffer per window: a (sum, compensation) pair of vec4 per output block
-    /// and per pair block.
+    /// and per pair block, then per band channel block and per band pair block.
     pub fn window_vec4s(self) -> u32 {
-        2 * (self.pb + self.qb)
+        2 * (self.pb + self.qb + self.zb() + self.zqb())
     }
 }
 
@@ -247,6 +274,8 @@ pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
         nw: if m == 6 { 3 } else { 2 },
         np: p as u32,
         qb: 0,
+        nz: 0,
+        zq: 0,
     })
 }
 
@@ -320,6 +349,11 @@ impl PointsBasis {
             terms[r] = [(l, 1.0), (r, -1.0)];
         }
         Self { p, terms }
+    }
+
+    /// Point `i` as kernel outputs: (output, coefficient), one or two terms.
+    pub fn terms(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.terms[i].iter().copied().filter(|&(_, c)| c != 0.0)
     }
 
     /// The points' packed covariance from the outputs'.
@@ -574,10 +608,13 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
 /// counting every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop
 /// itself, the 4 wheelsets and the 2 cross-level ones, PB output rows of NB blocks, QB pair
 /// blocks of 4, the window's stores (counted every step), the Γ loop over NB state rows, and
-/// NB state columns of NB blocks.
+/// NB state columns of NB blocks; with band filters the NZ channels, the ZB and ZQB blocks of
+/// their sums (the pairs 4 a block) and their stores ([`band_step_iterations`]).
 pub fn step_iterations(c: SystemClass) -> u32 {
     let SystemClass { nb, pb, qb, .. } = c;
-    1 + (4 + 2)
+    band_step_iterations(c)
+        + 1
+        + (4 + 2)
         + (2 + 2)
         + (pb + 2)
         + pb * (nb + 2)
@@ -590,11 +627,28 @@ pub fn step_iterations(c: SystemClass) -> u32 {
         + nb * (nb + 2)
 }
 
+/// The band filters' share of [`step_iterations`] (0 without band sets: the pipeline's NZ = 0
+/// removes their loops): the channels, the channel and pair blocks of 4, their stores.
+pub fn band_step_iterations(c: SystemClass) -> u32 {
+    if c.nz == 0 {
+        return 0;
+    }
+    let (zb, zqb) = (c.zb(), c.zqb());
+    (c.nz + 2) + (zb + 2) + (zqb + 2) + zqb * (4 + 2) + (zb + 2) + (zqb + 2)
+}
+
 /// Loop iterations of one dispatch outside the step loop, counted as rolled: the matrix copy
-/// (`MAT_MAX / wg`), the state load and store, the sums' load and store, the sentinel, plus
-/// slack.
+/// (the largest system's blocks and this class's band units over `wg`), the state load and
+/// store, the sums' load and store, the band states' and band sums' loads and stores, the
+/// sentinel, plus slack.
 pub fn setup_iterations(c: SystemClass, wg: u32) -> u32 {
-    MAT_MAX.div_ceil(wg.max(1))
+    let band = if c.nz == 0 {
+        0
+    } else {
+        2 * (c.nz + 2) + 2 * (c.zb() + 2) + 2 * (c.zqb() + 2)
+    };
+    (SYSTEM_MAT_MAX + c.band_units()).div_ceil(wg.max(1))
+        + band
         + 2
         + 2 * (c.nb + 2)
         + 2 * (c.pb + 2)
@@ -710,8 +764,24 @@ pub fn pack_modal(
 /// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
 /// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair (⌈NP / 2⌉) the blocks, the
 /// butterfly (log₂ L) and the owned outputs (2), the Kahan loops over the owned outputs and
-/// pairs, the window's stores (counted every step) and the block update.
+/// pairs, the window's stores (counted every step) and the block update; with band filters
+/// their loops ([`fleet_band_step_iterations`]).
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
+    fleet_band_step_iterations(c, lanes) + fleet_step_iterations_without_bands(c, lanes)
+}
+
+/// The band filters' share of [`fleet_step_iterations`] (0 without band sets): the owned
+/// channels' filters, the broadcast of the NZ filtered samples, the Kahan loops over the owned
+/// channels and pairs and their stores.
+pub fn fleet_band_step_iterations(c: SystemClass, lanes: u32) -> u32 {
+    if c.nz == 0 {
+        return 0;
+    }
+    let (kz, kzp) = (c.nz.div_ceil(lanes) + 2, c.zq.div_ceil(lanes) + 2);
+    kz + (c.nz + 2) + 2 * kz + 2 * kzp
+}
+
+fn fleet_step_iterations_without_bands(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let log = lanes.trailing_zeros();
     let pairs = c.np.div_ceil(2);
@@ -731,7 +801,7 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
 /// The override constants of shaders/fleet.wgsl for systems of class `c` (`nb` modal blocks)
 /// at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is built with
 /// (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
-pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 11] {
+pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 17] {
     [
         ("NBLK", c.nb as f64),
         ("PB", c.pb as f64),
@@ -743,6 +813,28 @@ pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f
         ("NP", c.np as f64),
         ("QB", c.qb as f64),
         ("KP", fleet_pairs_per_lane(c, lanes) as f64),
+        ("WG", wg as f64),
+        ("NZ", c.nz as f64),
+        ("ZB", c.zb() as f64),
+        ("ZQ", c.zq as f64),
+        ("ZQB", c.zqb() as f64),
+        ("KZ", c.nz.div_ceil(lanes) as f64),
+        ("KZP", c.zq.div_ceil(lanes) as f64),
+    ]
+}
+
+/// The override constants of shaders/step.wgsl for systems of class `c` in workgroups of `wg`
+/// runs: what the dense pipeline is built with (and what tests/it/gpu_shaders.rs compiles).
+pub fn dense_constants(c: SystemClass, wg: u32) -> [(&'static str, f64); 9] {
+    [
+        ("NB", c.nb as f64),
+        ("PB", c.pb as f64),
+        ("NW", c.nw as f64),
+        ("NP", c.np as f64),
+        ("QB", c.qb as f64),
+        ("NZ", c.nz as f64),
+        ("ZB", c.zb() as f64),
+        ("ZQB", c.zqb() as f64),
         ("WG", wg as f64),
     ]
 }
@@ -764,7 +856,15 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.nb.div_ceil(lanes);
     let ko = (4 * c.pb).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes);
-    (kb + 2)
+    // The owned channels' coefficients (3 vec4) and states, the owned pairs' table entries,
+    // their sums' loads and stores, the states' store.
+    let (kz, kzp) = (c.nz.div_ceil(lanes), c.zq.div_ceil(lanes));
+    let band = if c.nz == 0 {
+        0
+    } else {
+        (kz + 2) * (3 + 2) + (kzp + 2) + 2 * (kz + kzp + 4) + (kz + 2)
+    };
+    band + (kb + 2)
         + kb * ((c.nw + 2) + (2 * c.pb + 2))
         + ko * (c.nw + 2)
         + (kp + 2) * (4 * PB_MAX as u32 + 2)

@@ -1,13 +1,18 @@
 //! CPU mirrors of the shaders, in f32, loop for loop: `input_node` mirrors
-//! shaders/track_nodes.wgsl, `wheel_input_of` (with `eccentricity`) shaders/input.wgsl, and
-//! `simulate` shaders/step.wgsl.
+//! shaders/track_nodes.wgsl, `wheel_input_of` (with `eccentricity`) shaders/input.wgsl,
+//! `band_step` shaders/band.wgsl, and `simulate` / `simulate_bands` shaders/step.wgsl.
 //!
 //! They let tests check the GPU algorithm (fixed-point phases, polynomial sin/cos, node
-//! interpolation, f32 state recursion, Kahan sums) against the f64 engine without a GPU, and
-//! compare a GPU result with the same algorithm element by element. Summation order inside a
-//! 4×4 block may differ from a GPU's, so the two agree to f32 rounding, not bit for bit.
+//! interpolation, f32 state recursion, band filters, Kahan sums) against the f64 engine without
+//! a GPU, and compare a GPU result with the same algorithm element by element. Summation order
+//! inside a 4×4 block may differ from a GPU's, so the two agree to f32 rounding, not bit for
+//! bit. `simulate_bands` writes its Kahan sums into the image of the kernel's sums buffer and
+//! forms the results with the host's own code (`context::window_outputs`), so only the kernel's
+//! arithmetic is mirrored, never the host's.
 
+use super::band::BandChannels;
 use super::layout::{self, PackedSystem, PackedTrackInput, TrackInput};
+use crate::engine::band::BandSet;
 use crate::engine::{RunJob, RunOutput};
 
 /// Mirrors `mul_hi` in shaders/common.wgsl.
@@ -164,6 +169,20 @@ fn add(a: V4, b: V4) -> V4 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
 }
 
+/// Mirrors `band_step` in shaders/band.wgsl: sample `u` through a band channel's unit `cf`
+/// (column-major, as [`BandChannels::units`] packs it) with states `s`; returns the new states
+/// and the filtered sample.
+pub fn band_step(cf: &[f32; 16], s: [f32; 4], u: f32) -> ([f32; 4], f32) {
+    let (a, b) = (&cf[0..4], &cf[4..8]);
+    let v0 = cf[8] * u + 2.0 * (a[2] * s[0] - a[3] * s[1]);
+    let r0 = s[0] + ((a[0] * s[0] - a[1] * s[1]) + a[2] * u);
+    let m0 = s[1] + ((a[1] * s[0] + a[0] * s[1]) + a[3] * u);
+    let v1 = cf[9] * v0 + 2.0 * (b[2] * s[2] - b[3] * s[3]);
+    let r1 = s[2] + ((b[0] * s[2] - b[1] * s[3]) + b[2] * v0);
+    let m1 = s[3] + ((b[1] * s[2] + b[0] * s[3]) + b[3] * v0);
+    ([r0, m0, r1, m1], v1)
+}
+
 fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
     for k in 0..4 {
         let y = v[k] - comp[k];
@@ -174,11 +193,29 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 }
 
 /// Mirrors the whole GPU pipeline for one job in f32 (nodes on demand instead of a ring, one
-/// chunk for the whole run). Mean squares are formed as the host does: (sum − comp) / samples.
-/// The dense kernel's pair sums (the window covariance) are not mirrored: the tests hold them
-/// to the f64 engines instead.
+/// chunk for the whole run), mean squares only: [`simulate_bands`] without band sets or the
+/// window covariance.
 pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
-    let sys: PackedSystem = layout::pack_system(&job.system, &[])?;
+    simulate_bands(job, &[], false)
+}
+
+/// Mirrors the whole GPU pipeline for one job in f32 as a batch with `bands` and, with
+/// `covariance`, the window covariance runs it: the kernel's outputs (the mirror pairs'
+/// half-sums and half-differences with `covariance`, [`layout::output_pairs`]), their pair sums,
+/// the band channels through [`band_step`] from the run's first step and their sums, written
+/// into the sums buffer's image and formed by the host's code.
+pub fn simulate_bands(
+    job: &RunJob,
+    bands: &[BandSet],
+    covariance: bool,
+) -> Result<RunOutput, String> {
+    let pairs = layout::output_pairs(&job.system, covariance);
+    let sys: PackedSystem = layout::pack_system(&job.system, pairs)?;
+    let channels = BandChannels::new(bands, job.system.n_outputs(), pairs)?;
+    let class = layout::system_class(&job.system)?
+        .with_pairs(covariance)
+        .with_bands(channels.nz(), channels.zq());
+    let bu = channels.units(bands, job.system.dt_s)?;
     let mut input = layout::pack_track_input_with(
         &job.track,
         job.speed_mps,
@@ -194,6 +231,8 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     );
     let ti = input.params;
     let (nb, pb, nw) = (sys.nb as usize, sys.pb as usize, sys.nw as usize);
+    let (np, qb) = (class.np as usize, class.qb as usize);
+    let (nz, zb, zqb) = (class.nz as usize, class.zb() as usize, class.zqb() as usize);
     let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
     let plan = job.grid;
     let eval_end = layout::job_steps(job) as u32;
@@ -207,10 +246,15 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
     let m = &sys.blocks;
     let mut x = vec![[0f32; 4]; nb];
     let mut xn = vec![[0f32; 4]; nb];
-    // [window][output block] (Kahan sum, compensation).
-    let mut sums = vec![vec![([0f32; 4], [0f32; 4]); pb]; plan.n_windows];
+    let mut zf = vec![[0f32; 4]; nz];
+    // The sums buffer's image for this run: per window `class.window_vec4s()` vec4, as the
+    // kernel lays them out; and the window's Kahan pairs: outputs, pairs, band channels, band
+    // pairs, in that order (the order of the buffer).
+    let ws = class.window_vec4s() as usize;
+    let mut image = vec![[0f32; 4]; plan.n_windows * ws];
+    let blocks = pb + qb + zb + zqb;
+    let mut acc = vec![([0f32; 4], [0f32; 4]); blocks];
     let (mut win, mut pos) = (0usize, 0usize);
-    let mut acc = vec![([0f32; 4], [0f32; 4]); pb];
     for n in 0..eval_end {
         let (mut w0, mut w1, mut w2) = ([0f32; 4], [0f32; 4], [0f32; 4]);
         for j in 0..4 {
@@ -225,25 +269,77 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
                 w2[j + 2] = de;
             }
         }
-        if n as usize >= plan.eval_start {
-            for (ob, (s, c)) in acc.iter_mut().enumerate() {
-                let mut y = add(
+        let in_eval = n as usize >= plan.eval_start;
+        if in_eval || nz > 0 {
+            let mut y = vec![[0f32; 4]; pb];
+            for (ob, yo) in y.iter_mut().enumerate() {
+                let mut v = add(
                     mat_vec(&m[dm + nw * ob], w0),
                     mat_vec(&m[dm + nw * ob + 1], w1),
                 );
                 if nw > 2 {
-                    y = add(y, mat_vec(&m[dm + nw * ob + 2], w2));
+                    v = add(v, mat_vec(&m[dm + nw * ob + 2], w2));
                 }
                 for (jb, xj) in x.iter().enumerate() {
-                    y = add(y, mat_vec(&m[cm + ob * nb + jb], *xj));
+                    v = add(v, mat_vec(&m[cm + ob * nb + jb], *xj));
                 }
-                kahan(s, c, y.map(|v| v * v));
+                *yo = v;
+                if in_eval {
+                    let (s, c) = &mut acc[ob];
+                    kahan(s, c, v.map(|e| e * e));
+                }
             }
-            pos += 1;
-            if pos == plan.window_steps {
-                sums[win] = std::mem::replace(&mut acc, vec![([0f32; 4], [0f32; 4]); pb]);
-                win += 1;
-                pos = 0;
+            let mut z = vec![[0f32; 4]; zb];
+            for (k, st) in zf.iter_mut().enumerate() {
+                let cf = &bu[k];
+                let o = cf[10] as usize;
+                let (next, v) = band_step(cf, *st, y[o / 4][o % 4]);
+                *st = next;
+                z[k / 4][k % 4] = v;
+            }
+            if in_eval {
+                let (mut pi, mut pj) = (0usize, 1usize);
+                for q in 0..qb {
+                    let mut dv = [0f32; 4];
+                    for d2 in &mut dv {
+                        if pj < np {
+                            let d = y[pi / 4][pi % 4] - y[pj / 4][pj % 4];
+                            *d2 = d * d;
+                            pj += 1;
+                            if pj == np {
+                                pi += 1;
+                                pj = pi + 1;
+                            }
+                        }
+                    }
+                    let (s, c) = &mut acc[pb + q];
+                    kahan(s, c, dv);
+                }
+                for (k, zk) in z.iter().enumerate() {
+                    let (s, c) = &mut acc[pb + qb + k];
+                    kahan(s, c, zk.map(|e| e * e));
+                }
+                for q in 0..zqb {
+                    let t = &bu[nz + q / 4][4 * (q % 4)..4 * (q % 4) + 4];
+                    let mut dv = [0f32; 4];
+                    for (d2, &e) in dv.iter_mut().zip(t) {
+                        let ij = e as usize;
+                        let (i, j) = (ij % 16, ij / 16);
+                        let d = z[i / 4][i % 4] - z[j / 4][j % 4];
+                        *d2 = d * d;
+                    }
+                    let (s, c) = &mut acc[pb + qb + zb + q];
+                    kahan(s, c, dv);
+                }
+                pos += 1;
+                if pos == plan.window_steps {
+                    for (k, (s, c)) in acc.iter_mut().enumerate() {
+                        image[win * ws + 2 * k] = std::mem::take(s);
+                        image[win * ws + 2 * k + 1] = std::mem::take(c);
+                    }
+                    win += 1;
+                    pos = 0;
+                }
             }
         }
         for (ib, xi) in xn.iter_mut().enumerate() {
@@ -262,22 +358,14 @@ pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
         }
         std::mem::swap(&mut x, &mut xn);
     }
-    let p = job.system.n_outputs();
-    let inv = 1.0 / plan.window_steps as f64;
-    let mean_square = sums
-        .iter()
-        .map(|w| {
-            (0..p)
-                .map(|q| {
-                    let (s, c) = w[q / 4];
-                    (s[q % 4] as f64 - c[q % 4] as f64) * inv
-                })
-                .collect()
-        })
-        .collect();
-    Ok(RunOutput {
-        mean_square,
-        covariance: None,
-        band_covariance: Vec::new(),
-    })
+    let run = layout::Run {
+        eval_start: plan.eval_start as u32,
+        eval_end,
+        window_steps: plan.window_steps as u32,
+        n_windows: plan.n_windows as u32,
+        live: 1,
+        ..layout::Run::default()
+    };
+    let bits: &[u32] = bytemuck::cast_slice(&image);
+    super::context::window_outputs(job, 0, covariance, run, bits, bands).map_err(|e| e.to_string())
 }

@@ -15,8 +15,10 @@
 //! * [`schedule`]: the batch planner (pure data); [`layout`]: the host twins of the shaders'
 //!   structs and the packing into them; [`modal`]: the modal form and its f32 gate;
 //!   [`shaders`]: the WGSL sources (shaders/common.wgsl's shared structs prepended to each
-//!   kernel, shaders/input.wgsl to the step kernels) and each kernel's bindings; [`mirror`]:
-//!   the node and dense kernels' mean squares in f32 on the CPU, for the tests.
+//!   kernel, shaders/input.wgsl and shaders/band.wgsl to the step kernels) and each kernel's
+//!   bindings; [`band`]: the band filters' channels, their coefficients in the kernels' form
+//!   and the band covariance from the read-back sums; [`mirror`]: the node and dense kernels
+//!   (band filters included) in f32 on the CPU, for the tests.
 //!
 //! # How a batch runs
 //! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices,
@@ -48,6 +50,15 @@
 //!   [`crate::engine::DiscreteSystem::mirror`]) are their half-sums and half-differences, their
 //!   rows formed in f64, and the host turns the covariance back to the points
 //!   ([`layout::PointsBasis`]): a left-minus-right feature never cancels in f32.
+//! * Band sets ([`GpuContext::run_with_bands`], `Backend::run_bands`): each band set's points
+//!   and their mirror partners (the *channels*) go through scipy's band-pass from the run's
+//!   first step in f32, each section a complex first-order recursion with A − I in place of A
+//!   ([`band`] derives it in f64; the direct form would lose ~3 digits of f32's 7), the states
+//!   carried across dispatches in `band_state`; per window the Kahan sums of z² and of
+//!   (z_i − z_j)² per pair of a set's channels, formed in f64 on the host and turned back to the
+//!   points as the broadband covariance is ([`RunOutput::band_covariance`](crate::engine::RunOutput)).
+//!   Up to [`band::NZ_MAX`] channels and [`band::ZQ_MAX`] pairs; a larger plan is
+//!   [`GpuError::Unsupported`], before any batch runs.
 //! * The adapter: [`AdapterChoice::RequireHardware`] refuses a software one
 //!   ([`GpuError::SoftwareAdapter`]); the command line allows it only with
 //!   `RAILFAULT_ALLOW_SOFTWARE_GPU=1` (read in `crate::backend`, never here). Each batch's
@@ -68,6 +79,7 @@
 //! at the axle boxes (docs/engines.md); the tests hold 2e-4 and 1e-3.
 
 pub mod backend;
+pub mod band;
 mod buffers;
 pub mod context;
 mod device;

@@ -8,11 +8,13 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::band::{BandChannels, NZ_MAX};
 use super::layout::{
     self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH, NB_MAX,
     WORKGROUP,
 };
 use super::GpuError;
+use crate::engine::band::BandSet;
 use crate::engine::{DiscreteSystem, RunJob};
 
 /// Which step kernel runs a class.
@@ -103,6 +105,8 @@ impl KernelLayout {
                         nw: layout::NW_MAX,
                         np,
                         qb: 0,
+                        nz: 0,
+                        zq: 0,
                     }
                     .with_pairs(self.covariance),
                     self.step_wg,
@@ -148,6 +152,8 @@ pub struct Schedule {
     pub sums_len: u32,
     /// Whether the sums hold the pair sums of the window covariance.
     pub covariance: bool,
+    /// The band sets every run filters (their sums follow the covariance's in each window).
+    pub bands: Vec<BandSet>,
     pub chunk_steps: u32,
     pub total_steps: u32,
     pub node_ring: u32,
@@ -159,6 +165,11 @@ pub struct Schedule {
 impl Schedule {
     pub fn slots(&self) -> usize {
         self.runs.len()
+    }
+
+    /// Whether any class filters bands (the batch then needs [`NZ_MAX`] band states a slot).
+    pub fn has_bands(&self) -> bool {
+        self.classes.iter().any(|c| c.class.nz > 0)
     }
 }
 
@@ -212,6 +223,20 @@ pub fn check_job(job: &RunJob, run: usize) -> Result<SystemClass, GpuError> {
     Ok(class)
 }
 
+/// The band channels of one job for `bands` (the kernels' outputs with or without the mirror
+/// pairs' half-sums and half-differences, as `covariance` says), or why the kernels cannot take
+/// the band plan ([`BandChannels::new`]: too many channels or pairs, a point past the outputs).
+pub fn check_bands(
+    job: &RunJob,
+    run: usize,
+    bands: &[BandSet],
+    covariance: bool,
+) -> Result<BandChannels, GpuError> {
+    let pairs = layout::output_pairs(&job.system, covariance);
+    BandChannels::new(bands, job.system.n_outputs(), pairs)
+        .map_err(|why| GpuError::Unsupported { run, why })
+}
+
 /// What makes two runs' track inputs one: the track (by `Arc`), speed, step, delays, whether
 /// it has cross-level lines, and the eccentricity's bits.
 type InputKey = (usize, u64, u64, [u64; 4], bool, Option<[u64; 7]>);
@@ -251,7 +276,8 @@ pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4]
     let lines = 16 * (params.line_count + params.cross_count) as u64;
     let nodes = 32 * layout::node_ring(&params, chunk_steps) as u64;
     let sums = 16 * (job.grid.n_windows as u64) * class.window_vec4s() as u64;
-    let state = 16 * NB_MAX as u64;
+    let band_state = if class.nz > 0 { NZ_MAX as u64 } else { 0 };
+    let state = 16 * (NB_MAX as u64 + band_state);
     [lines, nodes, sums, state]
 }
 
@@ -264,6 +290,7 @@ pub fn split_batches(
     max_runs: usize,
     chunk_steps: u32,
     covariance: bool,
+    bands: &[BandSet],
     limits: &wgpu::Limits,
 ) -> Result<Vec<Range<usize>>, GpuError> {
     let cap = limits
@@ -272,7 +299,10 @@ pub fn split_batches(
         .min(u32::MAX as u64);
     let mut bytes = Vec::with_capacity(jobs.len());
     for (i, job) in jobs.iter().enumerate() {
-        let class = check_job(job, i)?.with_pairs(covariance);
+        let z = check_bands(job, i, bands, covariance)?;
+        let class = check_job(job, i)?
+            .with_pairs(covariance)
+            .with_bands(z.nz(), z.zq());
         let b = job_bytes(job, class, chunk_steps);
         if b.iter().any(|&v| v > cap) {
             return Err(GpuError::Unsupported {
@@ -362,6 +392,19 @@ impl Schedule {
         kl: &KernelLayout,
         max_workgroups: u32,
     ) -> Result<Self, GpuError> {
+        Self::with_bands(jobs, first_run, kl, &[], max_workgroups)
+    }
+
+    /// [`Self::with_layout`] for runs that also filter `bands`: each system's band units (its
+    /// channels' filter coefficients at its step and the pair table, [`BandChannels::units`])
+    /// follow its own units, and its class counts the channels and pairs.
+    pub fn with_bands(
+        jobs: &[RunJob],
+        first_run: usize,
+        kl: &KernelLayout,
+        bands: &[BandSet],
+        max_workgroups: u32,
+    ) -> Result<Self, GpuError> {
         // Distinct systems, in order of first use, with their runs; then each one's kernel and
         // packing, in parallel (a fleet has as many systems as runs, ~1 ms each to transform).
         let mut systems: Vec<(Arc<DiscreteSystem>, usize, Vec<usize>)> = Vec::new();
@@ -369,6 +412,7 @@ impl Schedule {
         let mut by_key: HashMap<u64, Vec<usize>> = HashMap::new();
         for (i, job) in jobs.iter().enumerate() {
             check_job(job, first_run + i)?;
+            check_bands(job, first_run + i, bands, kl.covariance)?;
             let ptr = Arc::as_ptr(&job.system) as usize;
             let found = by_ptr.get(&ptr).copied().or_else(|| {
                 let key = system_key(&job.system);
@@ -399,19 +443,21 @@ impl Schedule {
                     .then(|| super::modal::modal_form(&system).ok())
                     .flatten()
                     .and_then(|f| layout::pack_modal(&f, &system, pairs).ok());
-                let (kernel, class, units) = match modal {
+                let unsupported = |why| GpuError::Unsupported { run, why };
+                let (kernel, class, mut units) = match modal {
                     Some((class, units)) => (Kernel::Modal, class, units),
                     None => {
-                        let unsupported = |why| GpuError::Unsupported { run, why };
                         let packed: PackedSystem =
                             layout::pack_system(&system, pairs).map_err(unsupported)?;
                         let class = layout::system_class(&system).map_err(unsupported)?;
                         (Kernel::Dense, class, packed.blocks)
                     }
                 };
+                let z = BandChannels::new(bands, system.n_outputs(), pairs).map_err(unsupported)?;
+                units.extend(z.units(bands, system.dt_s).map_err(unsupported)?);
                 Ok(Group {
                     kernel,
-                    class: class.with_pairs(kl.covariance),
+                    class: class.with_pairs(kl.covariance).with_bands(z.nz(), z.zq()),
                     units,
                     members,
                 })
@@ -637,6 +683,7 @@ impl Schedule {
             kernel_of_job,
             sums_len,
             covariance: kl.covariance,
+            bands: bands.to_vec(),
             chunk_steps: chunk,
             total_steps,
             node_ring,

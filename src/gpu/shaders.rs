@@ -2,12 +2,16 @@
 //!
 //! A kernel is compiled from shaders/common.wgsl (the structs the host shares with the kernels,
 //! twins of those in [`super::layout`]) followed by its own file, so each shared struct is
-//! declared once; [`shader_source`] joins them, for the pipelines and for the tests alike.
+//! declared once (the step kernels also get shaders/input.wgsl and shaders/band.wgsl, the
+//! functions they share); [`shader_source`] joins them, for the pipelines and for the tests
+//! alike.
 
 /// shaders/common.wgsl: the shared structs.
 pub const COMMON_SOURCE: &str = include_str!("../../shaders/common.wgsl");
 /// shaders/input.wgsl: the track input under a wheelset, for both step kernels.
 pub const INPUT_SOURCE: &str = include_str!("../../shaders/input.wgsl");
+/// shaders/band.wgsl: one band filter step, for both step kernels.
+pub const BAND_SOURCE: &str = include_str!("../../shaders/band.wgsl");
 
 /// A kernel of the engine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -56,7 +60,7 @@ const NODE_BINDINGS: [Binding; 5] = [
 ];
 
 /// Keep in sync with the `@binding`s of shaders/step.wgsl.
-const STEP_BINDINGS: [Binding; 8] = [
+const STEP_BINDINGS: [Binding; 9] = [
     b("disp", Access::Uniform),
     b("inputs", Access::Read),
     b("runs", Access::Read),
@@ -65,11 +69,12 @@ const STEP_BINDINGS: [Binding; 8] = [
     b("state", Access::ReadWrite),
     b("sums", Access::ReadWrite),
     b("status", Access::ReadWrite),
+    b("band_state", Access::ReadWrite),
 ];
 
 /// Keep in sync with the `@binding`s of shaders/fleet.wgsl (the step kernel's, with the system
 /// buffer read as vec4).
-const FLEET_BINDINGS: [Binding; 8] = [
+const FLEET_BINDINGS: [Binding; 9] = [
     b("disp", Access::Uniform),
     b("inputs", Access::Read),
     b("runs", Access::Read),
@@ -78,6 +83,7 @@ const FLEET_BINDINGS: [Binding; 8] = [
     b("state", Access::ReadWrite),
     b("sums", Access::ReadWrite),
     b("status", Access::ReadWrite),
+    b("band_state", Access::ReadWrite),
 ];
 
 /// shaders/peak_fma.wgsl (its pipeline derives the layout from the shader).
@@ -127,18 +133,22 @@ impl Shader {
         self == Shader::Fleet
     }
 
-    /// Whether shaders/input.wgsl is prepended (the kernels that read the track input).
+    /// Whether shaders/input.wgsl and shaders/band.wgsl are prepended (the kernels that read
+    /// the track input and filter bands).
     fn reads_input(self) -> bool {
         matches!(self, Shader::Step | Shader::Fleet)
     }
 }
 
-/// The WGSL the engine compiles for `shader`: shaders/common.wgsl, shaders/input.wgsl for the
-/// step kernels, then the shader's own file (each after a marker line naming it, so a compiler
-/// message's context shows which file it is in).
+/// The WGSL the engine compiles for `shader`: shaders/common.wgsl, shaders/input.wgsl and
+/// shaders/band.wgsl for the step kernels, then the shader's own file (each after a marker line
+/// naming it, so a compiler message's context shows which file it is in).
 pub fn shader_source(shader: Shader) -> String {
     let input = if shader.reads_input() {
-        format!("\n// ---- shaders/input.wgsl ----\n{INPUT_SOURCE}")
+        format!(
+            "\n// ---- shaders/input.wgsl ----\n{INPUT_SOURCE}\n// ---- shaders/band.wgsl ----\n\
+             {BAND_SOURCE}"
+        )
     } else {
         String::new()
     };

@@ -738,8 +738,7 @@ pub(crate) fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Optio
     );
     let read = |d: &str| std::fs::read_to_string(dir.join(d).join("runs.csv")).unwrap();
     let (g, c) = (read("gpu"), read("cpu"));
-    // The GPU engine has no band-pass filters: it leaves out the built-in band-limited
-    // features (the CPU manifest's `bands_hz`); every other column is compared.
+    // The band-limited features (the manifest's `bands_hz`), whose worst is reported apart.
     let manifest: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("cpu").join("manifest.json")).unwrap(),
     )
@@ -748,27 +747,17 @@ pub(crate) fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Optio
         .as_object()
         .map(|m| m.keys().cloned().collect())
         .unwrap_or_default();
-    let c_names: Vec<&str> = c.lines().next().unwrap().split(',').collect();
-    let keep: Vec<usize> = (0..c_names.len())
-        .filter(|&k| !banded.iter().any(|b| b == c_names[k]))
-        .collect();
-    let c: String = c
-        .lines()
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            keep.iter().map(|&k| f[k]).collect::<Vec<_>>().join(",") + "\n"
-        })
-        .collect();
     let (g, c): (Vec<&str>, Vec<&str>) = (g.lines().collect(), c.lines().collect());
     assert_eq!(
         g[0], c[0],
-        "runs.csv headers (the GPU writes the feature columns too, but the band-limited ones)"
+        "runs.csv headers (the GPU writes every feature column, the band-limited ones too)"
     );
     assert_eq!(g.len(), c.len(), "row counts differ");
     let n_keys = railfault::runs_csv::LEADING_COLUMNS.len();
     let names: Vec<&str> = g[0].split(',').collect();
     let is_point = |k: usize| ModelKind::Dof20.point_names().contains(&names[n_keys + k]);
-    let mut worst = 0.0f64;
+    let is_band = |k: usize| banded.iter().any(|b| b == names[n_keys + k]);
+    let (mut worst, mut worst_band) = (0.0f64, 0.0f64);
     for (row, (gl, cl)) in g.iter().zip(&c).enumerate().skip(1) {
         let gf: Vec<&str> = gl.split(',').collect();
         let cf: Vec<&str> = cl.split(',').collect();
@@ -792,9 +781,16 @@ pub(crate) fn compare_sweep_rows(dir: &Path, args: &[&str], what: &str) -> Optio
                 g[0].split(',').nth(n_keys + k).unwrap()
             );
             worst = worst.max(rel);
+            if is_band(k) {
+                worst_band = worst_band.max(rel);
+            }
         }
     }
-    eprintln!("{what} GPU vs CPU: worst relative RMS difference {worst:.2e} (points and features)");
+    eprintln!(
+        "{what} GPU vs CPU: worst relative RMS difference {worst:.2e} (points and features); \
+         band-limited features ({}): {worst_band:.2e}",
+        banded.len()
+    );
     let cov = |d: &str| {
         std::fs::read_to_string(dir.join(d).join(railfault::runs_csv::COVARIANCE_FILE))
             .unwrap_or_else(|e| panic!("{d} sweep: covariance.csv: {e}"))
@@ -1225,10 +1221,12 @@ fn batches_are_even_without_a_tiny_tail() {
         max_buffer_size: 1 << 31,
         ..wgpu::Limits::default()
     };
-    let b = railfault::gpu::schedule::split_batches(&jobs, 65_536, 400, true, &limits).unwrap();
+    let split = |jobs: &[RunJob]| {
+        railfault::gpu::schedule::split_batches(jobs, 65_536, 400, true, &[], &limits).unwrap()
+    };
+    let b = split(&jobs);
     assert_eq!(b, vec![0..32_769, 32_769..65_537]);
-    let b =
-        railfault::gpu::schedule::split_batches(&jobs[..1000], 65_536, 400, true, &limits).unwrap();
+    let b = split(&jobs[..1000]);
     assert_eq!(b, vec![0..1000]);
 }
 

@@ -9,6 +9,7 @@ use std::mem::{offset_of, size_of, size_of_val};
 use std::path::Path;
 
 use naga::{AddressSpace, ArraySize, Module, ScalarKind, StorageAccess, TypeInner, VectorSize};
+use railfault::gpu::band;
 use railfault::gpu::layout::{self, Dispatch, Run, TrackInput};
 use railfault::gpu::shaders::{Access, COMMON_SOURCE};
 use railfault::gpu::{shader_source, Shader};
@@ -49,6 +50,7 @@ fn every_shader_validates_with_naga() {
         .collect();
     known.insert("common.wgsl".into());
     known.insert("input.wgsl".into());
+    known.insert("band.wgsl".into());
     assert_eq!(on_disk, known, "shaders/ against gpu::Shader::ALL");
 
     let common = validate_wgsl(COMMON_SOURCE)
@@ -247,7 +249,7 @@ fn host_element_bytes(name: &str) -> Option<usize> {
         "matrices" => size_of::<[f32; 16]>(),
         "coefs" => size_of::<[f32; 4]>(),
         "line_phase" => size_of::<[u32; 4]>(),
-        "line_amp" | "nodes" | "state" | "sums" | "out" => size_of::<[f32; 4]>(),
+        "line_amp" | "nodes" | "state" | "band_state" | "sums" | "out" => size_of::<[f32; 4]>(),
         "status" => size_of::<[u32; 2]>(),
         _ => return None,
     })
@@ -321,10 +323,12 @@ fn const_u32(module: &Module, name: &str) -> u32 {
 }
 
 /// Guards the sizes the host allocates by: the step kernel's NB_MAX (state vec4 per slot),
-/// PB_MAX and QB_MAX (output and pair blocks) and MAT_MAX (workgroup copy of the blocks: Φ − I,
-/// Γ, C̃ and D̃ of the largest system), the fleet kernel's register arrays at the narrowest
-/// layout (L = 4: 5 blocks, 4 outputs, 30 pairs a lane for 16 outputs), and the node kernel's
-/// workgroup size, against `gpu::layout`.
+/// PB_MAX and QB_MAX (output and pair blocks), NZ_MAX, ZB_MAX and ZQB_MAX (band channels: band
+/// state vec4 per slot, their sum blocks, band pair blocks) and MAT_MAX (workgroup copy of the
+/// blocks: Φ − I, Γ, C̃ and D̃ of the largest system, and the most band units), the fleet
+/// kernel's register arrays at the narrowest layout (L = 4: 5 blocks, 4 outputs, 30 pairs a
+/// lane for 16 outputs, 4 band channels and 30 band pairs a lane), and the node kernel's
+/// workgroup size, against `gpu::layout` and `gpu::band`.
 #[test]
 fn wgsl_size_constants_match_the_host() {
     let step = module_of(Shader::Step);
@@ -334,13 +338,25 @@ fn wgsl_size_constants_match_the_host() {
     assert_eq!(const_u32(&step, "QB_MAX"), layout::QB_MAX);
     assert_eq!(layout::QB_MAX, layout::pair_blocks(4 * pb));
     assert_eq!(const_u32(&step, "MAT_MAX"), layout::MAT_MAX);
-    assert_eq!(layout::MAT_MAX, nb * nb + nw * nb + pb * nb + nw * pb);
+    assert_eq!(
+        layout::MAT_MAX,
+        nb * nb + nw * nb + pb * nb + nw * pb + band::BAND_UNITS_MAX
+    );
+    assert_eq!(const_u32(&step, "NZ_MAX"), band::NZ_MAX);
+    assert_eq!(const_u32(&step, "ZB_MAX"), band::NZ_MAX.div_ceil(4));
+    assert_eq!(const_u32(&step, "ZQB_MAX"), band::ZQB_MAX);
+    assert_eq!(const_u32(&step, "BAND_MATS_MAX"), band::BAND_UNITS_MAX);
+    assert_eq!(band::ZQB_MAX, band::ZQ_MAX.div_ceil(4));
+    assert_eq!(band::ZQ_MAX, layout::pair_count(band::NZ_MAX));
     let fleet = module_of(Shader::Fleet);
     assert_eq!(const_u32(&fleet, "NB_MAX") as usize, layout::NB_MAX);
     assert_eq!(const_u32(&fleet, "P_MAX"), 4 * pb);
     assert!(const_u32(&fleet, "KO_MAX") >= (4 * pb).div_ceil(4));
     assert!(const_u32(&fleet, "KB_MAX") >= layout::NBLK_MAX.div_ceil(4));
     assert!(const_u32(&fleet, "KP_MAX") >= layout::pair_count(4 * pb).div_ceil(4));
+    assert_eq!(const_u32(&fleet, "NZ_MAX"), band::NZ_MAX);
+    assert!(const_u32(&fleet, "KZ_MAX") >= band::NZ_MAX.div_ceil(4));
+    assert!(const_u32(&fleet, "KZP_MAX") >= band::ZQ_MAX.div_ceil(4));
     let nodes = module_of(Shader::TrackNodes);
     assert_eq!(const_u32(&nodes, "K"), layout::NODE_BLOCK);
     let main = nodes
@@ -382,9 +398,29 @@ struct SpirvCounts {
 /// compiled by naga to SPIR-V with wgpu's Vulkan options: with the runtime checks (`checked`:
 /// index clamps, loop bounding, guarded division) or without (`GpuOptions::trusted_shaders`).
 fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
+    let class = layout::SystemClass {
+        nb: 20,
+        pb: 4,
+        nw: 3,
+        np: 14,
+        qb: 0,
+        nz: 0,
+        zq: 0,
+    }
+    .with_pairs(true);
+    spirv(
+        Shader::Fleet,
+        &layout::fleet_constants(class, lanes, 64),
+        checked,
+    )
+}
+
+/// `shader` with the override `constants`, compiled by naga to SPIR-V with wgpu's Vulkan
+/// options, with the runtime checks (`checked`) or without.
+fn spirv(shader: Shader, constants: &[(&str, f64)], checked: bool) -> Vec<u32> {
     use naga::back::spv;
     use naga::proc::{BoundsCheckPolicies, BoundsCheckPolicy};
-    let src = shader_source(Shader::Fleet);
+    let src = shader_source(shader);
     let module = parse(&src).unwrap();
     let info = naga::valid::Validator::new(
         naga::valid::ValidationFlags::all(),
@@ -392,25 +428,17 @@ fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
     )
     .validate(&module)
     .unwrap();
-    let class = layout::SystemClass {
-        nb: 20,
-        pb: 4,
-        nw: 3,
-        np: 14,
-        qb: 0,
-    }
-    .with_pairs(true);
-    let mut constants = naga::back::PipelineConstants::default();
-    for (k, v) in layout::fleet_constants(class, lanes, 64) {
-        constants.insert(k.to_string(), v);
+    let mut overrides = naga::back::PipelineConstants::default();
+    for (k, v) in constants {
+        overrides.insert(k.to_string(), *v);
     }
     let (module, info) = naga::back::pipeline_constants::process_overrides(
         &module,
         &info,
         Some((naga::ShaderStage::Compute, "main")),
-        &constants,
+        &overrides,
     )
-    .unwrap();
+    .unwrap_or_else(|e| panic!("{shader:?} with {constants:?}: {e:?}"));
     let policy = if checked {
         BoundsCheckPolicy::Restrict
     } else {
@@ -432,7 +460,38 @@ fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
         shader_stage: naga::ShaderStage::Compute,
         entry_point: "main".into(),
     };
-    spv::write_vec(&module, &info, &options, Some(&pipeline)).unwrap()
+    spv::write_vec(&module, &info, &options, Some(&pipeline))
+        .unwrap_or_else(|e| panic!("{shader:?} with {constants:?}: {e:?}"))
+}
+
+/// Guards the band filters as the pipelines compile them: both step kernels with the built-in
+/// band set's constants (8 channels and 28 pairs over the 20-DOF model's 14 outputs with the
+/// covariance; NZ > 0, so the band loops survive constant folding) and with the largest band
+/// plan (16 channels, 120 pairs) process their overrides and compile to SPIR-V, with naga's
+/// runtime checks and without, the fleet kernel at 4 and 8 lanes per run.
+#[test]
+fn step_kernels_compile_with_band_filters() {
+    let base = layout::SystemClass {
+        nb: 10,
+        pb: 4,
+        nw: 3,
+        np: 14,
+        qb: 0,
+        nz: 0,
+        zq: 0,
+    }
+    .with_pairs(true);
+    for (nz, zq) in [(8, 28), (band::NZ_MAX, band::ZQ_MAX)] {
+        let class = base.with_bands(nz, zq);
+        let modal = layout::SystemClass { nb: 20, ..class };
+        for checked in [true, false] {
+            assert!(!spirv(Shader::Step, &layout::dense_constants(class, 16), checked).is_empty());
+            for lanes in [4, 8] {
+                let fleet = layout::fleet_constants(modal, lanes, 64);
+                assert!(!spirv(Shader::Fleet, &fleet, checked).is_empty());
+            }
+        }
+    }
 }
 
 /// Counts [`SpirvCounts`] in a SPIR-V binary (its instructions are (word count << 16 | opcode)
