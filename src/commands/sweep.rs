@@ -54,30 +54,26 @@ pub fn run(
     Ok(summary)
 }
 
-/// The engine for a scenario whose own `[features]` hold band-limited ones: only the CPU engines
-/// have the band-pass filters, so `--backend gpu` is refused (exit 2, naming the feature) and
-/// `auto` takes the CPU engine, saying why. The built-in band-limited features are left out by
-/// an engine without filters (`sweep::run_sweep`).
+/// The engine for a scenario whose band-limited features the GPU kernels cannot filter (more
+/// band channels or pairs than `gpu::band` takes, a point counted with its mirror partner):
+/// `--backend gpu` is refused (exit 2, naming the band plan) and `auto` takes the CPU engine,
+/// saying why. Every other band plan runs on either engine.
 fn band_backend(sc: &Scenario, b: BackendChoice, quiet: bool) -> anyhow::Result<BackendChoice> {
-    if !sc.has_own_features() {
+    if b == BackendChoice::Cpu {
         return Ok(b);
     }
-    let Some(f) = sc.features()?.into_iter().find(|f| f.band_hz.is_some()) else {
+    let plan = crate::sweep::features::FeaturePlan::new(sc.features()?, sc.run.dt_s);
+    let model = sc.sweep.model;
+    let p = model.point_names().len();
+    let Err(why) = crate::gpu::band::BandChannels::new(plan.bands(), p, model.mirror_pairs())
+    else {
         return Ok(b);
     };
     match b {
-        BackendChoice::Gpu => anyhow::bail!(
-            "features.{}: the GPU engine has no band-pass filters for a band-limited feature; use \
-             --backend cpu (or auto)",
-            f.name
-        ),
+        BackendChoice::Gpu => anyhow::bail!("features: {why}"),
         BackendChoice::Auto => {
             if !quiet {
-                eprintln!(
-                    "backend: auto takes the CPU engine: features.{} is band-limited and the GPU \
-                     engine has no band-pass filters",
-                    f.name
-                );
+                eprintln!("backend: auto takes the CPU engine: {why}");
             }
             Ok(BackendChoice::Cpu)
         }

@@ -158,6 +158,8 @@ pub fn run_sweep(
         let all = sc
             .features()
             .map_err(|e| SweepError::Conflict(e.to_string()))?;
+        // Every engine of this crate filters bands; one without filters (the trait's default)
+        // leaves the built-in band-limited features out and refuses a scenario's own.
         if backend.bands() {
             all
         } else if let Some(f) = all

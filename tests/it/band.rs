@@ -329,8 +329,8 @@ fn batched_band_sums_do_not_depend_on_the_block() {
 }
 
 /// Guards the refusals: a band at or below 0 Hz, inverted, at or above Nyquist, or too narrow
-/// (or too low) for the window, a malformed table and a band feature on the GPU engine are each
-/// exit 2 with a message naming `features.NAME`.
+/// (or too low) for the window and a malformed table are each exit 2 with a message naming
+/// `features.NAME` (a band plan past the GPU kernels' limits: tests/it/gpu_band.rs).
 #[test]
 fn bad_bands_are_exit_2_naming_the_feature() {
     let d = scratch("band-bad");
@@ -367,27 +367,12 @@ fn bad_bands_are_exit_2_naming_the_feature() {
         assert!(msg.contains(why), "{value}: {msg}");
         assert!(!msg.contains("panicked"), "{value}: {msg}");
     }
-    let mut args = vec!["sweep", "--backend", "gpu", "--quiet", "--out"];
-    let out = d.join("gpu");
-    args.push(out.to_str().unwrap());
-    args.extend_from_slice(SMALL);
-    args.extend([
-        "--set",
-        "features.b={ expr = \"B11\", band_hz = [4.0, 9.0] }",
-    ]);
-    let o = run(&args);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        text(&o).contains("features.b") && text(&o).contains("band-pass"),
-        "{}",
-        text(&o)
-    );
 }
 
 /// Guards the explorer's offer: a 20-DOF table with the built-in columns offers each
 /// band-limited feature to exactly the sets that hold every point it reads (the correlation
 /// along the left side needs B11 and B21, a wheel's transmissibility its frame point and axle
-/// box), and a column the table lacks (a GPU sweep's, without the band family) is not offered.
+/// box), and a column the table lacks (a table without the band family) is not offered.
 #[test]
 fn the_explorer_offers_band_features_to_the_sets_with_their_points() {
     use railfault::model::ModelKind;
