@@ -9,6 +9,7 @@ mod explorer;
 mod faults;
 mod fleet;
 mod gpu;
+mod gpu_band;
 mod gpu_shaders;
 mod layers;
 mod monitor;
