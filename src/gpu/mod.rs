@@ -76,7 +76,10 @@
 //! Against its CPU mirror ([`mirror`]: the dense kernel's arithmetic in the same order) a GPU differs
 //! only by its compiler's contraction into FMAs, which the response amplifies: on llvmpipe 1.6e-5
 //! relative in the mean squares of 0.25 s windows at the frame points, 9.7e-5 over a 300 m run
-//! at the axle boxes (docs/engines.md); the tests hold 2e-4 and 1e-3.
+//! at the axle boxes (docs/engines.md); the tests hold 2e-4 and 1e-3. The band filters add
+//! ≤ 2e-7 to a band's RMS ([`band`]: the direct form in f32 would add 9e-5 to 4e-4); the band
+//! RMS agrees with the CPU's to 1.3e-4 (the axle boxes' f32 error again), with the mirror to
+//! 6.7e-5 on llvmpipe (tests/it/gpu_band.rs: 1e-3 and 2e-4).
 
 pub mod backend;
 pub mod band;
