@@ -193,7 +193,8 @@ fn assert_bands_close(
 /// their A − I form, the Kahan sums of z² and (z_i − z_j)², the host's forming) against the f64
 /// reference engine's scipy-form filters, within [`BAND_RTOL`] (module docs) on every point
 /// and left-minus-right difference of both sets, every window of three 600 m runs; the
-/// broadband outputs on the way within the same.
+/// broadband outputs on the way within the same; and again on the points themselves (no mirror
+/// pairs: what the kernels filter without the window covariance, `GpuOptions::skip_covariance`).
 #[test]
 fn mirror_band_covariance_matches_the_f64_engine() {
     let jobs = rails_jobs(600.0);
@@ -201,16 +202,25 @@ fn mirror_band_covariance_matches_the_f64_engine() {
     let want = ReferenceBackend
         .run_bands(&jobs, &sets)
         .expect("CPU engine");
-    let got: Vec<RunOutput> = jobs
-        .iter()
-        .map(|j| mirror::simulate_bands(j, &sets, true).expect("mirror"))
-        .collect();
-    assert!(got[0].mean_square.len() >= 5, "windows");
-    let worst = assert_bands_close(&got, &want, &sets, BAND_RTOL, "mirror vs CPU f64");
-    for (g, w) in got.iter().zip(&want) {
-        crate::gpu::assert_rms_close(g, w, BAND_RTOL, "mirror broadband");
+    let mut worst = [0.0f64; 2];
+    for (k, covariance) in [true, false].into_iter().enumerate() {
+        let got: Vec<RunOutput> = jobs
+            .iter()
+            .map(|j| mirror::simulate_bands(j, &sets, covariance).expect("mirror"))
+            .collect();
+        assert!(got[0].mean_square.len() >= 5, "windows");
+        assert_eq!(got[0].covariance.is_some(), covariance);
+        let what = format!("mirror vs CPU f64 (covariance {covariance})");
+        worst[k] = assert_bands_close(&got, &want, &sets, BAND_RTOL, &what);
+        for (g, w) in got.iter().zip(&want) {
+            crate::gpu::assert_rms_close(g, w, BAND_RTOL, "mirror broadband");
+        }
     }
-    eprintln!("mirror (f32) vs CPU f64: worst relative band RMS difference {worst:.2e}");
+    eprintln!(
+        "mirror (f32) vs CPU f64: worst relative band RMS difference {:.2e} (half-sums and \
+         differences, as with the covariance), {:.2e} (the points)",
+        worst[0], worst[1]
+    );
 }
 
 /// Guards the band filters on the GPU, both step kernels, on the runs of the mirror test (600 m,
