@@ -16,7 +16,7 @@ pub fn rate(x: &Interval) -> String {
         if x.lo.is_nan() {
             "n/a".into()
         } else {
-            format!("n/a [{} %, {} %]", p(x.lo), p(x.hi))
+            format!("n/a [{}, {}]", p(x.lo), p(x.hi))
         }
     } else if x.lo.is_nan() {
         format!("{} %", p(x.value))
