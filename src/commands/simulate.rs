@@ -149,7 +149,7 @@ pub fn run(
         }
     };
     if let Some(p) = svg {
-        let chart = crate::report::figures::time_history(sc, &hist, names);
+        let chart = crate::report::figures::time_history(sc, &hist.t_s, &hist.y, names);
         if let Err(e) = files::write_atomic(p, chart.as_bytes()) {
             let _ = fs::remove_file(&tmp);
             return Err(e.into());
