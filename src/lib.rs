@@ -16,14 +16,16 @@
 //!
 //! 1. [`cli`] — clap definitions, turned into validated values; no clap type leaves it.
 //! 2. [`commands`] — one module per subcommand; the only layer that prints.
-//! 3. services — [`jobs`] (scenario → systems, time grids, runs, the sweep's Monte Carlo plan),
-//!    [`backend`] (auto/cpu/gpu), [`sweep`] (batches, runs.csv folders, resume, merge),
-//!    [`detect`] (ROC/AUC, Pd at Pfa, sensitivity, isolation), [`report`] (figures, the study
-//!    and paper reports), [`export`] and [`bench`](mod@bench).
+//! 3. services — [`jobs`] (scenario → systems, time grids, runs, the sweep's Monte Carlo plan,
+//!    the calibration fit), [`backend`] (auto/cpu/gpu), [`sweep`] (batches, runs.csv folders,
+//!    resume, merge), [`detect`] (ROC/AUC, Pd at Pfa, sensitivity, isolation), [`reproduce`]
+//!    (the paper's cases, simulated), [`report`] (figures and the study and paper reports,
+//!    rendered from findings; it computes nothing), [`export`] and [`bench`](mod@bench).
 //! 4. core — [`scenario`], [`model`], [`track`], [`engine`] (discretisation, the reference
 //!    and batched CPU engines, the spectral method), [`gpu`] (the WGSL engine), [`runs_csv`]
-//!    (the runs.csv schema), [`paper`] (the paper's printed numbers) and [`files`] (atomic
-//!    writes, folder locks, output sets).
+//!    (the runs.csv schema), [`paper`] (the paper's printed numbers), [`findings`] (what the
+//!    services found, as typed data for the reports) and [`files`] (atomic writes, folder
+//!    locks, output sets).
 //!
 //! Units are SI unless a name says otherwise (`speed_kmh`, `sigma_mm`).
 
@@ -37,11 +39,13 @@ pub mod detect;
 pub mod engine;
 pub mod export;
 pub mod files;
+pub mod findings;
 pub mod gpu;
 pub mod jobs;
 pub mod model;
 pub mod paper;
 pub mod report;
+pub mod reproduce;
 pub mod runs_csv;
 pub mod scenario;
 pub mod sweep;

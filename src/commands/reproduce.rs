@@ -8,7 +8,8 @@ use crate::scenario::Scenario;
 /// Writes the reproduction into `out`, replaced as a set.
 pub fn run(sc: &Scenario, out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
     let set = OutputSet::begin(out, "reproduce", inputs, &[])?;
-    crate::report::paper::reproduce(sc, set.dir())?;
+    let found = crate::reproduce::reproduce(sc)?;
+    crate::report::paper::write(&found, set.dir())?;
     set.commit()?;
     eprintln!("wrote {}", out.join("report.md").display());
     Ok(())

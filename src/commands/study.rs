@@ -130,6 +130,7 @@ pub fn run(
         ideal,
         exploration,
         broadband,
+        calibration: crate::jobs::calibration::study_calibration(sc)?,
     };
     let analysis = super::roc::Analysis {
         kind: "study",

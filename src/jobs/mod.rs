@@ -8,6 +8,7 @@
 //!
 //! Must not: print, touch files, or know which engine runs the jobs.
 
+pub mod calibration;
 pub mod fleet;
 pub mod plan;
 

@@ -2,7 +2,6 @@
 //! drawn and written from what detection and the model hand them. Writes files only through
 //! temporary files and renames.
 mod bogies;
-pub mod calibration;
 pub mod chart;
 pub mod explore;
 pub mod figures;

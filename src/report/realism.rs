@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 
 use super::study::{auc_ci, best_for, pairs_of, pct, IdealRun, StudyContext};
 use crate::detect::{self, Damper, DetectResults, RunTable};
+use crate::findings::Calibration;
 use crate::scenario::Scenario;
 
 /// The fleet's description, its healthy RMS against the measurement with the calibration, and
@@ -93,7 +94,7 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
             }
         );
     }
-    healthy_vs_measured(md, table, s);
+    healthy_vs_measured(md, table, s, c.calibration.as_ref());
     if let Some(ideal) = &c.ideal {
         realism_cost(md, ideal, res);
     }
@@ -101,7 +102,12 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
 
 /// Mean, SD and range of the healthy RMS at the paper's points against Table 2, and the
 /// calibration of the cross-level ratio and mean σ.
-pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenario) {
+pub(super) fn healthy_vs_measured(
+    md: &mut String,
+    table: &RunTable,
+    s: &Scenario,
+    calibration: Option<&Calibration>,
+) {
     use crate::paper::{MEASURED_MEAN, MEASURED_RANGE, MEASURED_SPEED_KMH};
     // The measurement ran at a constant 137 km/h: where the sweep's speeds spread wider than
     // ±SPEED_NEAR_KMH about it, only the healthy rows near it are compared.
@@ -154,19 +160,10 @@ pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenari
             MEASURED_MEAN[i], MEASURED_RANGE[i].0, MEASURED_RANGE[i].1
         );
     }
-    if s.is_idealized() || s.sweep.model != crate::model::ModelKind::Dof20 {
+    let Some(cal) = calibration else {
         let _ = writeln!(md);
         return;
-    }
-    let mut ratios = super::calibration::RATIOS.to_vec();
-    let best = super::calibration::best_fit(s);
-    for r in [best.ratio, s.track.cross_level_ratio] {
-        if !ratios.iter().any(|x| (x - r).abs() < 1e-9) {
-            ratios.push(r);
-        }
-    }
-    ratios.sort_by(f64::total_cmp);
-    let rows = super::calibration::calibrate(s, &ratios);
+    };
     let _ = writeln!(
         md,
         "\nCalibration (exact stationary RMS of the nominal vehicle at the measurement's \
@@ -177,11 +174,8 @@ pub(super) fn healthy_vs_measured(md: &mut String, table: &RunTable, s: &Scenari
         s.track.cross_level_ratio,
         s.sweep.sigma_mm.mean()
     );
-    for r in &rows {
-        let mark = match (
-            (r.ratio - best.ratio).abs() < 1e-9,
-            (r.ratio - s.track.cross_level_ratio).abs() < 1e-9,
-        ) {
+    for r in &cal.rows {
+        let mark = match cal.marks(r) {
             (true, true) => " (best fit; this scenario)",
             (true, false) => " (best fit)",
             (false, true) => " (this scenario)",

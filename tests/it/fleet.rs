@@ -492,7 +492,7 @@ fn the_study_track_is_the_calibrated_one() {
     // The default study's cross-level ratio and mean σ per rail are where the healthy vehicle's
     // RMS at the paper's four points best fits the measured means of Table 2.
     let sc = Scenario::from_toml(railfault::scenario::STUDY_TOML, "study", &[]).unwrap();
-    let best = railfault::report::calibration::best_fit(&sc);
+    let best = railfault::jobs::calibration::best_fit(&sc).unwrap();
     assert!(
         (best.ratio - sc.track.cross_level_ratio).abs() <= 0.0125,
         "best ratio {} vs the study's {}",
@@ -507,7 +507,7 @@ fn the_study_track_is_the_calibrated_one() {
     );
     assert!(best.misfit < 0.02, "misfit {}", best.misfit);
     // The paper's model (ratio 0) and the literature's amplitude (0.69) fit worse.
-    let ends = railfault::report::calibration::calibrate(&sc, &[0.0, 0.69]);
+    let ends = railfault::jobs::calibration::calibrate(&sc, &[0.0, 0.69]).unwrap();
     assert!(ends.iter().all(|r| r.misfit > 2.0 * best.misfit));
 }
 

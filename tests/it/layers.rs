@@ -21,6 +21,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("sweep", 2),
     ("detect", 2),
     ("report", 2),
+    ("reproduce", 2),
     ("export", 2),
     ("bench", 2),
     // Core.
@@ -31,6 +32,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("gpu", 1),
     ("runs_csv", 1),
     ("paper", 1),
+    ("findings", 1),
     ("files", 1),
 ];
 
@@ -98,6 +100,41 @@ fn modules_use_only_their_own_or_lower_layers_and_form_no_cycle() {
         }
     }
     assert!(problems.is_empty(), "{problems}\nmodule graph:\n{shown}");
+}
+
+/// Modules a report may not use: the reports render typed findings and compute nothing, so
+/// they never reach an engine, the GPU, a job builder, a sweep or a service that runs one.
+const REPORT_MAY_NOT_USE: &[&str] = &[
+    "engine",
+    "gpu",
+    "jobs",
+    "sweep",
+    "backend",
+    "bench",
+    "reproduce",
+];
+
+#[test]
+fn reports_render_findings_and_reach_no_engine_job_or_sweep() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("src");
+    let known: BTreeSet<String> = LAYERS.iter().map(|(m, _)| m.to_string()).collect();
+    let graph = graph(root, &src, &known);
+    let mut found = Vec::new();
+    for banned in REPORT_MAY_NOT_USE {
+        assert!(
+            known.contains(*banned),
+            "{banned} is not a top-level module"
+        );
+        for r in graph["report"].get(*banned).into_iter().flatten() {
+            found.push(format!("  report → {banned} at {}", r.at));
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "src/report/ must only render findings; it refers to:\n{}",
+        found.join("\n")
+    );
 }
 
 #[test]

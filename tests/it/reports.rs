@@ -64,6 +64,43 @@ fn reproduce_report_prints_the_numbers_of_its_csvs() {
             quality[i]
         );
     }
+    // Figs 16–19: every failure.csv record has the header's eight points (the csv reader
+    // refuses ragged rows), and with no loss the 20-DOF vehicle is the 15-DOF one of Table 2
+    // (equal dampers, identical rails: docs/model.md), so each case's healthy row gives Table
+    // 2's QN2 spectral RMS and the left points equal the right ones.
+    let failure = std::fs::read_to_string(out.join("failure.csv")).unwrap();
+    let mut rd = csv::Reader::from_reader(failure.as_bytes());
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header.len(), 11, "{header:?}");
+    let qn2 = |p: &str| {
+        let i = (0..points.len())
+            .find(|&i| points[i] == p && quality[i] == "QN2")
+            .unwrap();
+        num(&spec[i])
+    };
+    let mut healthy_rows = 0;
+    for rec in rd.records() {
+        let rec = rec.expect("a failure.csv record with the header's columns");
+        if num(&rec[2]) != 0.0 {
+            continue;
+        }
+        healthy_rows += 1;
+        for (ours, table2) in [(3, "B1"), (4, "B2"), (5, "Bw1"), (6, "Bw2")] {
+            let (a, b) = (num(&rec[ours]), qn2(table2));
+            assert!(
+                (a - b).abs() < 1e-9 * b,
+                "{}: {a} vs Table 2 {b}",
+                header[ours]
+            );
+            let mirror = num(&rec[ours + 4]);
+            assert!(
+                (a - mirror).abs() < 1e-9 * a,
+                "{}: {a} vs {mirror}",
+                header[ours + 4]
+            );
+        }
+    }
+    assert_eq!(healthy_rows, 4, "one healthy row per case");
     // Running it again replaces the set with identical bytes (the reproduction is deterministic).
     let first = std::fs::read(out.join("table2.csv")).unwrap();
     let o = run(&["reproduce", "--out", out.to_str().unwrap()]);
