@@ -48,7 +48,8 @@ pub fn analyse(
     let bogies = ctx
         .and_then(|c| c.exploration.as_ref())
         .and_then(|e| detect::bogies::bogie_sight(&res, e));
-    let headline = write_report(&table, &res, bogies.as_ref(), set.dir(), ctx)?;
+    let found = detect::findings::StudyFindings::of(&table, &res, ctx.map(|c| &c.scenario));
+    let headline = write_report(&table, &res, &found, bogies.as_ref(), set.dir(), ctx)?;
     set.commit()?;
     Ok(headline)
 }

@@ -73,8 +73,10 @@ pub fn run(
         }
         let s = study_sweep(&isc, &out.join(IDEAL_SWEEP), b, resume, quiet, inputs, own)?;
         let table = crate::detect::read_runs(&s.runs_csv)?;
-        let (_, res) = crate::detect::analyze_paper_points(&table, targets, isc.drifts().into())?;
+        let (analysed, res) =
+            crate::detect::analyze_paper_points(&table, targets, isc.drifts().into())?;
         Some(IdealRun {
+            findings: crate::detect::findings::StudyFindings::of(&analysed, &res, Some(&isc)),
             results: res,
             runs: s.runs,
             resumed_runs: s.resumed_from,

@@ -44,6 +44,15 @@ pub struct ReductionIsolation {
     pub fractions: Vec<Vec<Interval>>,
 }
 
+/// The isolation classifier's split, as the report names it: (training units, test units).
+/// [`is_training_realization`] implements it.
+pub const ISOLATION_SPLIT: (&str, &str) = ("the even realizations", "the odd ones");
+
+/// Whether realization `r` trains the isolation classifier ([`ISOLATION_SPLIT`]).
+pub fn is_training_realization(r: u64) -> bool {
+    r.is_multiple_of(2)
+}
+
 /// The isolation classifier's test results.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IsolationResult {
@@ -116,7 +125,7 @@ pub(crate) fn isolate(
         let k = classes.iter().position(|&c| c == class).unwrap_or(0);
         samples.extend(rows_of[&c.config].iter().map(|&r| (r, k, reduction)));
     }
-    let is_train = |r: usize| table.rows[r].realization.is_multiple_of(2);
+    let is_train = |r: usize| is_training_realization(table.rows[r].realization);
     let dim = table.points.len();
     let (mut x, mut labels) = (Vec::new(), Vec::new());
     for &(r, k, _) in samples.iter().filter(|s| is_train(s.0)) {

@@ -65,6 +65,7 @@ pub mod duty;
 mod error;
 pub mod explore;
 mod features;
+pub mod findings;
 mod heldout;
 mod isolation;
 mod lda;
@@ -92,7 +93,9 @@ pub use heldout::{
     ModeResult, AGGREGATE_WINDOWS, HISTORY_SECTIONS,
 };
 pub use heldout::{section_baselines, Baseline};
-pub use isolation::{IsoClass, IsolationResult, ReductionIsolation};
+pub use isolation::{
+    is_training_realization, IsoClass, IsolationResult, ReductionIsolation, ISOLATION_SPLIT,
+};
 pub use output::{write_outputs, OUTPUT_FILES};
 use paper_rule::paper_rule;
 pub use results::{

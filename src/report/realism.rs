@@ -7,14 +7,20 @@
 
 use std::fmt::Write as _;
 
-use super::study::{auc_ci, best_for, pairs_of, pct, IdealRun, StudyContext};
-use crate::detect::{self, Damper, DetectResults, RunTable};
+use super::study::{auc_ci, pairs_of, pct, IdealRun, StudyContext};
+use crate::detect::findings::{HealthyStats, StudyFindings, SPEED_NEAR_KMH};
+use crate::detect::{Damper, DetectResults};
 use crate::findings::Calibration;
 use crate::scenario::Scenario;
 
 /// The fleet's description, its healthy RMS against the measurement with the calibration, and
 /// the comparison with the idealized population.
-pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults, c: &StudyContext) {
+pub(super) fn population(
+    md: &mut String,
+    res: &DetectResults,
+    found: &StudyFindings,
+    c: &StudyContext,
+) {
     let s = &c.scenario;
     let _ = writeln!(md, "## The healthy population\n");
     if s.is_idealized() {
@@ -94,9 +100,9 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
             }
         );
     }
-    healthy_vs_measured(md, table, s, c.calibration.as_ref());
+    healthy_vs_measured(md, found.healthy.as_ref(), s, c.calibration.as_ref());
     if let Some(ideal) = &c.ideal {
-        realism_cost(md, ideal, res);
+        realism_cost(md, ideal, res, found);
     }
 }
 
@@ -104,60 +110,42 @@ pub(super) fn population(md: &mut String, table: &RunTable, res: &DetectResults,
 /// calibration of the cross-level ratio and mean σ.
 pub(super) fn healthy_vs_measured(
     md: &mut String,
-    table: &RunTable,
+    healthy: Option<&HealthyStats>,
     s: &Scenario,
     calibration: Option<&Calibration>,
 ) {
     use crate::paper::{MEASURED_MEAN, MEASURED_RANGE, MEASURED_SPEED_KMH};
-    // The measurement ran at a constant 137 km/h: where the sweep's speeds spread wider than
-    // ±SPEED_NEAR_KMH about it, only the healthy rows near it are compared.
-    const SPEED_NEAR_KMH: f64 = 7.0;
-    let wide = s.sweep.speed_kmh.lower_bound() < MEASURED_SPEED_KMH - SPEED_NEAR_KMH
-        || s.sweep.speed_kmh.upper_bound() > MEASURED_SPEED_KMH + SPEED_NEAR_KMH;
-    let near =
-        |r: &&detect::RunRow| !wide || (r.speed_kmh - MEASURED_SPEED_KMH).abs() <= SPEED_NEAR_KMH;
-    let healthy: Vec<&detect::RunRow> = table
-        .rows
-        .iter()
-        .filter(|r| r.factors() == [1.0; 8])
-        .filter(near)
-        .collect();
-    let names = ["B11", "B21", "Bw11", "Bw21"];
-    let col = |n: &str| table.points.iter().position(|p| p == n);
-    if healthy.is_empty() || names.iter().any(|n| col(n).is_none()) {
+    let Some(h) = healthy else {
         return;
-    }
+    };
     let _ = writeln!(
         md,
         "Healthy RMS (m/s²) of this population{} against the paper's 17 measured sequences \
          (Table 2, at a constant {MEASURED_SPEED_KMH} km/h; one coach, so they calibrate track \
          and speed, not fleet spread):\n\n\
          | point | mean | SD | min – max | measured mean | measured min – max |\n|---|---|---|---|---|---|",
-        if wide {
+        if h.speed_filtered {
             format!(
                 " (its {} healthy windows within ±{SPEED_NEAR_KMH} km/h of the measurement's \
                  speed)",
-                healthy.len()
+                h.rows
             )
         } else {
             String::new()
         }
     );
-    for (i, n) in names.iter().enumerate() {
-        let c = col(n).expect("checked");
-        let v: Vec<f64> = healthy.iter().map(|r| r.rms[c]).collect();
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        let sd =
-            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1).max(1) as f64).sqrt();
-        let (lo, hi) = v
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
+    for (i, p) in h.points.iter().enumerate() {
         let _ = writeln!(
             md,
-            "| {n} | {m:.3} | {sd:.3} | {lo:.2} – {hi:.2} | {:.2} | {:.2} – {:.2} |",
-            MEASURED_MEAN[i], MEASURED_RANGE[i].0, MEASURED_RANGE[i].1
+            "| {} | {:.3} | {:.3} | {:.2} – {:.2} | {:.2} | {:.2} – {:.2} |",
+            p.point,
+            p.mean,
+            p.sd,
+            p.min,
+            p.max,
+            MEASURED_MEAN[i],
+            MEASURED_RANGE[i].0,
+            MEASURED_RANGE[i].1
         );
     }
     let Some(cal) = calibration else {
@@ -204,14 +192,19 @@ pub(super) fn healthy_vs_measured(
 /// Per damper, on the idealized and on this population: held-out Pd at the smallest tested loss
 /// and the smallest detectable loss, with intervals (in-sample when either lacks the held-out
 /// analysis).
-pub(super) fn realism_cost(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
+pub(super) fn realism_cost(
+    md: &mut String,
+    ideal: &IdealRun,
+    real: &DetectResults,
+    found: &StudyFindings,
+) {
     use super::heldout::{loss, rate};
     let _ = writeln!(
         md,
         "## What realism costs: idealized against realistic population\n"
     );
     let (Some(hi), Some(hr)) = (&ideal.results.heldout, &real.heldout) else {
-        return realism_cost_in_sample(md, ideal, real);
+        return realism_cost_in_sample(md, ideal, real, found);
     };
     let _ = writeln!(
         md,
@@ -271,7 +264,12 @@ pub(super) fn realism_cost(md: &mut String, ideal: &IdealRun, real: &DetectResul
 }
 
 /// The comparison on descriptive numbers (tables without a held-out analysis).
-fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResults) {
+fn realism_cost_in_sample(
+    md: &mut String,
+    ideal: &IdealRun,
+    real: &DetectResults,
+    found: &StudyFindings,
+) {
     let _ = writeln!(
         md,
         "The same configurations, tracks, σ and speeds on the idealized population \
@@ -284,16 +282,16 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
         md,
         "| damper | idealized: feature | AUC | realistic: feature | AUC |\n|---|---|---|---|---|"
     );
-    let cell = |res: &DetectResults, d: Damper| -> String {
-        match best_for(res, d) {
-            Some((f, _)) => {
+    let cell = |res: &DetectResults, f: &StudyFindings, d: Damper| -> String {
+        match f.descriptive_best.iter().find(|(x, _, _)| *x == d) {
+            Some((_, f, _)) => {
                 let lv = res.levels(d);
                 let auc = lv
                     .first()
-                    .and_then(|(_, cfg)| res.feature(&f, *cfg))
+                    .and_then(|(_, cfg)| res.feature(f, *cfg))
                     .map(auc_ci)
                     .unwrap_or("–".into());
-                format!("{f}{} | {auc}", pairs_of(res, d, &f))
+                format!("{f}{} | {auc}", pairs_of(res, d, f))
             }
             None => "– | –".into(),
         }
@@ -302,8 +300,8 @@ fn realism_cost_in_sample(md: &mut String, ideal: &IdealRun, real: &DetectResult
         let _ = writeln!(
             md,
             "| {d} | {} | {} |",
-            cell(&ideal.results, d),
-            cell(real, d)
+            cell(&ideal.results, &ideal.findings, d),
+            cell(real, found, d)
         );
     }
     let _ = writeln!(

@@ -8,7 +8,8 @@ use super::chart::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
 use crate::detect::bogies::BogieSight;
-use crate::detect::{self, ConfigKind, Damper, DetectResults, RunTable};
+use crate::detect::findings::StudyFindings;
+use crate::detect::{Damper, DetectResults, RunTable};
 use crate::files::write_atomic;
 use crate::paper::normal_area;
 use crate::scenario::Scenario;
@@ -38,6 +39,8 @@ pub struct StudyContext {
 /// The study's idealized population: its results, runs and time.
 pub struct IdealRun {
     pub results: DetectResults,
+    /// What the report states about `results`.
+    pub findings: StudyFindings,
     pub runs: u64,
     /// Of `runs`, those already in the resumed sweep.
     pub resumed_runs: u64,
@@ -74,11 +77,12 @@ pub(super) fn pct(x: f64) -> String {
 pub fn write_report(
     table: &RunTable,
     res: &DetectResults,
+    found: &StudyFindings,
     bogies: Option<&BogieSight>,
     out: &Path,
     ctx: Option<&StudyContext>,
 ) -> anyhow::Result<String> {
-    let mut figs = figures(table, res, out)?;
+    let mut figs = figures(table, res, found, out)?;
     if let Some(b) = ctx.and_then(|c| c.broadband.as_ref()) {
         use super::explore::{sensor_sets_csv, SENSOR_SETS_BROADBAND_CSV};
         write_atomic(
@@ -95,39 +99,9 @@ pub fn write_report(
             "Sensors against the mean smallest detectable loss".to_string(),
         ));
     }
-    let md = report(table, res, bogies, &figs, ctx);
+    let md = report(table, res, found, bogies, &figs, ctx);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
-    Ok(headline(res, ctx))
-}
-
-/// Feature names ranked by their mean AUC over the single-damper faults (best first).
-pub(super) fn ranked_features(res: &DetectResults, points_only: bool) -> Vec<(String, f64)> {
-    let mut names: Vec<String> = Vec::new();
-    for f in &res.features {
-        let n = f.kind.name();
-        if !names.contains(&n) && (!points_only || matches!(f.kind, detect::Feature::Point(_))) {
-            names.push(n);
-        }
-    }
-    let mut out: Vec<(String, f64)> = names
-        .into_iter()
-        .map(|n| {
-            let v: Vec<f64> = res
-                .features
-                .iter()
-                .filter(|f| f.kind.name() == n && matches!(f.fault, ConfigKind::Single { .. }))
-                .map(|f| f.auc)
-                .collect();
-            let m = if v.is_empty() {
-                0.0
-            } else {
-                v.iter().sum::<f64>() / v.len() as f64
-            };
-            (n, m)
-        })
-        .collect();
-    out.sort_by(|a, b| b.1.total_cmp(&a.1));
-    out
+    Ok(headline(res, found, ctx))
 }
 
 /// What `feature` is for damper `d`'s faults: for `best2`, the pairs it used at this damper's
@@ -167,66 +141,6 @@ pub(super) fn pairs_of(res: &DetectResults, d: Damper, feature: &str) -> String 
     format!(" ({})", parts.join(", "))
 }
 
-/// The best plain feature for damper `d`, chosen by its mean AUC on the held-out analysis's
-/// training units (never on the held-out rows), with that training AUC; `None` without a
-/// held-out analysis.
-pub(super) fn best_for(res: &DetectResults, d: Damper) -> Option<(String, f64)> {
-    let m = res.heldout.as_ref()?.modes.first()?;
-    m.features
-        .iter()
-        .filter(|f| f.damper == d && res.features.iter().any(|x| x.kind.name() == f.feature))
-        .max_by(|a, b| a.train_auc.total_cmp(&b.train_auc))
-        .map(|f| (f.feature.clone(), f.train_auc))
-}
-
-/// Whether a feature comparing points beats every single point, held out: for each damper, the
-/// smallest detectable loss of its chosen detector against the best single point's (fleet
-/// threshold). `None` when no damper shows it or there is no held-out analysis.
-fn ratio_beats_points(res: &DetectResults) -> Option<String> {
-    let m = res.heldout.as_ref()?.modes.first()?;
-    let mut better = Vec::new();
-    for det in &m.detectors {
-        let single = m
-            .features
-            .iter()
-            .filter(|f| f.damper == det.damper && !f.feature.contains('/'))
-            .map(|f| f.min_loss.value)
-            .fold(f64::INFINITY, f64::min);
-        let chosen = det.min_loss.value;
-        if det.min_loss.hi < single || (chosen.is_finite() && !single.is_finite()) {
-            better.push(det.damper.to_string());
-        }
-    }
-    (!better.is_empty()).then(|| {
-        format!(
-            "Held out with a fleet threshold, a score comparing points detects a smaller loss \
-             than the best single point for {} (the track-quality spread moves every point \
-             together).",
-            better.join(", ")
-        )
-    })
-}
-
-/// The held-out smallest detectable loss of plain feature `feature` for damper `d` (fleet
-/// threshold), when the held-out analysis ran.
-fn min_detectable(
-    res: &DetectResults,
-    d: Damper,
-    feature: &str,
-) -> Option<crate::detect::Interval> {
-    let m = res.heldout.as_ref()?.modes.first()?;
-    // The held-out ratios are a/b in table order with a direction chosen on training units, so
-    // b/a is the same detector.
-    let reversed = feature
-        .split_once('/')
-        .map(|(a, b)| format!("{b}/{a}"))
-        .unwrap_or_default();
-    m.features
-        .iter()
-        .find(|f| f.damper == d && (f.feature == feature || f.feature == reversed))
-        .map(|f| f.min_loss)
-}
-
 /// AUC with its interval at 3 decimals.
 pub(super) fn auc_ci(f: &crate::detect::FeatureResult) -> String {
     super::heldout::value(&f.auc_ci)
@@ -236,7 +150,12 @@ struct Figures {
     files: Vec<(String, String)>,
 }
 
-fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<Figures> {
+fn figures(
+    table: &RunTable,
+    res: &DetectResults,
+    found: &StudyFindings,
+    out: &Path,
+) -> anyhow::Result<Figures> {
     let mut files = Vec::new();
     let mut save = |name: &str, caption: String, svg: String| -> anyhow::Result<()> {
         write_atomic(&out.join(name), svg.as_bytes())?;
@@ -246,17 +165,11 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
     for d in res.dampers() {
         let lv = res.levels(d);
         // ROC of the best single point and of best2, per reduction level.
-        let best_point = ranked_features(res, true)
-            .into_iter()
-            .max_by(|a, b| {
-                let score = |n: &str| {
-                    lv.iter()
-                        .filter_map(|(_, c)| res.feature(n, *c).map(|f| f.auc))
-                        .sum::<f64>()
-                };
-                score(&a.0).total_cmp(&score(&b.0))
-            })
-            .map(|x| x.0);
+        let best_point = found
+            .roc_points
+            .iter()
+            .find(|(x, _)| *x == d)
+            .and_then(|(_, p)| p.clone());
         for feature in best_point
             .into_iter()
             .chain(std::iter::once("best2".to_string()))
@@ -433,7 +346,7 @@ fn figures(table: &RunTable, res: &DetectResults, out: &Path) -> anyhow::Result<
     Ok(Figures { files })
 }
 
-fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
+fn headline(res: &DetectResults, found: &StudyFindings, ctx: Option<&StudyContext>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -473,13 +386,11 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
             }
         }
         None => {
-            for d in res.dampers() {
-                if let Some((f, auc)) = best_for(res, d) {
-                    let _ = writeln!(
-                        s,
-                        "  {d}: best feature {f} (mean AUC {auc:.3}, no held-out analysis)"
-                    );
-                }
+            for (d, f, auc) in &found.descriptive_best {
+                let _ = writeln!(
+                    s,
+                    "  {d}: best feature {f} (mean AUC {auc:.3} on all rows, no held-out analysis)"
+                );
             }
         }
     }
@@ -525,6 +436,7 @@ fn headline(res: &DetectResults, ctx: Option<&StudyContext>) -> String {
 fn report(
     table: &RunTable,
     res: &DetectResults,
+    found: &StudyFindings,
     bogies: Option<&BogieSight>,
     figs: &Figures,
     ctx: Option<&StudyContext>,
@@ -577,7 +489,7 @@ fn report(
         res.n_healthy
     );
     if let Some(c) = ctx {
-        super::realism::population(&mut md, table, res, c);
+        super::realism::population(&mut md, res, found, c);
     }
     if let Some(h) = &res.heldout {
         super::heldout::section(&mut md, h, res.options.windows_per_day);
@@ -610,25 +522,25 @@ fn report(
         pct(res.options.pd_target),
         pct(res.options.sensitivity_pfa)
     );
-    for d in res.dampers() {
-        if let Some((f, _)) = best_for(res, d) {
-            let lv = res.levels(d);
-            let aucs: Vec<String> = lv
-                .iter()
-                .map(|(r, c)| {
-                    res.feature(&f, *c)
-                        .map(|x| format!("{}: {}", pct(*r), auc_ci(x)))
-                        .unwrap_or("–".into())
-                })
-                .collect();
-            let ml = min_detectable(res, d, &f)
-                .map(|x| super::heldout::loss(&x))
-                .unwrap_or_else(|| {
-                    "– (a discriminant, fitted per level: see the held-out section)".into()
-                });
-            let pair = pairs_of(res, d, &f);
-            let _ = writeln!(md, "| {d} | {f}{pair} | {} | {ml} |", aucs.join("; "));
-        }
+    for best in &found.best {
+        let (d, f) = (best.damper, &best.feature);
+        let lv = res.levels(d);
+        let aucs: Vec<String> = lv
+            .iter()
+            .map(|(r, c)| {
+                res.feature(f, *c)
+                    .map(|x| format!("{}: {}", pct(*r), auc_ci(x)))
+                    .unwrap_or("–".into())
+            })
+            .collect();
+        let ml = best
+            .min_loss
+            .map(|x| super::heldout::loss(&x))
+            .unwrap_or_else(|| {
+                "– (a discriminant, fitted per level: see the held-out section)".into()
+            });
+        let pair = pairs_of(res, d, f);
+        let _ = writeln!(md, "| {d} | {f}{pair} | {} | {ml} |", aucs.join("; "));
     }
     let _ = writeln!(
         md,
@@ -642,7 +554,7 @@ fn report(
         sep += "---|";
     }
     let _ = writeln!(md, "{header}\n{sep}");
-    for (n, _) in ranked_features(res, false).iter().take(12) {
+    for (n, _) in found.ranked.iter().take(12) {
         let mut line = format!("| {n} |");
         for d in &ds {
             let v = res
@@ -690,24 +602,38 @@ fn report(
             at(1.0)
         );
     }
+    let verdict = match (found.paper_rule_above_target, &res.heldout) {
+        (Some(true), Some(h)) => format!(
+            " On this population they alarm on more healthy samples than the {} the held-out \
+             thresholds are set for (whole interval above it), and they ignore that the same \
+             spread moves every point together.",
+            pct(h.options.pfa)
+        ),
+        (Some(false), Some(h)) => format!(
+            " On this population their false-alarm interval reaches down to the {} the held-out \
+             thresholds are set for.",
+            pct(h.options.pfa)
+        ),
+        _ => String::new(),
+    };
     let _ = writeln!(
         md,
-        "\nThe fixed limits come from 17 measured sequences; on a healthy population with this \
-         track-quality and speed spread they give the false-alarm rate above, and they ignore \
-         that the same spread moves every point together. Thresholds set on a healthy \
-         population for a stated Pfa, and ratios of points (which cancel the common track and \
-         speed factor), do better. Data: [paper_rule.csv](paper_rule.csv).\n"
+        "\nThe fixed limits come from 17 measured sequences; the table gives their false-alarm \
+         rate on a healthy population with this track-quality and speed spread.{verdict} Data: \
+         [paper_rule.csv](paper_rule.csv).\n"
     );
     if let Some(iso) = &res.isolation {
         let _ = writeln!(md, "## Which damper failed?\n");
         let _ = writeln!(
             md,
             "A Gaussian classifier with pooled covariance (LDA) on ln RMS of the four points, \
-             trained on the even realizations ({} samples) and tested on the odd ones ({}). \
+             trained on {} ({} samples) and tested on {} ({}). \
              Overall accuracy **{}** (size-weighted, the classifier fixed, test realizations \
              resampled; the held-out section's balanced accuracy with equal priors is the one to \
              act on).\n\n| loss | test samples | accuracy |\n|---|---|---|",
+            crate::detect::ISOLATION_SPLIT.0,
             iso.n_train,
+            crate::detect::ISOLATION_SPLIT.1,
             iso.n_test,
             super::heldout::rate(&iso.accuracy_ci)
         );
@@ -730,14 +656,11 @@ fn report(
         );
     }
     let _ = writeln!(md, "## What a monitoring engineer should conclude\n");
-    let mut concl = Vec::new();
-    for d in &ds {
-        if let Some((f, auc)) = best_for(res, *d) {
-            concl.push(format!(
-                "damper {d} is best seen by {f} (mean AUC {auc:.3})"
-            ));
-        }
-    }
+    let concl: Vec<String> = found
+        .descriptive_best
+        .iter()
+        .map(|(d, f, auc)| format!("damper {d} is best seen by {f} (mean AUC {auc:.3})"))
+        .collect();
     match &res.heldout {
         Some(h) => {
             for m in &h.modes {
@@ -834,21 +757,34 @@ fn report(
             );
         }
     }
-    let frame_vs_box = ["B11", "B21", "B1", "B2"];
-    let best_single = ranked_features(res, true);
-    if let Some((top, auc)) = best_single.first() {
+    if let (Some((top, auc)), Some(frame)) = (found.ranked_points.first(), found.top_point_is_frame)
+    {
+        let why = match (frame, &found.best_axle_box) {
+            (true, Some((b, b_auc))) => format!(
+                "As the paper argues, the frame points carry the signature; the best axle box, \
+                 {b}, reaches a mean AUC of {b_auc:.3}."
+            ),
+            (true, None) => "As the paper argues, the frame points carry the signature.".into(),
+            (false, _) => "Unlike the paper's argument, an axle-box point ranks first here.".into(),
+        };
         let _ = writeln!(
             md,
-            "- Best single point over all faults: {top} (mean AUC {auc:.3}). {}",
-            if frame_vs_box.contains(&top.as_str()) {
-                "As the paper argues, the frame points carry the signature; the axle boxes barely react."
-            } else {
-                "Unlike the paper's argument, an axle-box point ranks first here."
-            }
+            "- Best single point over all faults: {top} (mean AUC {auc:.3}). {why}"
         );
     }
-    if let Some(c) = ratio_beats_points(res) {
-        let _ = writeln!(md, "- {c}");
+    if !found.ratio_beats_points.is_empty() {
+        let names: Vec<String> = found
+            .ratio_beats_points
+            .iter()
+            .map(|d| d.to_string())
+            .collect();
+        let _ = writeln!(
+            md,
+            "- Held out with a fleet threshold, a score comparing points detects a smaller loss \
+             than the best single point for {} (the track-quality spread moves every point \
+             together).",
+            names.join(", ")
+        );
     }
     let _ = writeln!(
         md,
