@@ -6,7 +6,7 @@ use crate::detect::explore::{explore, Column, Exploration, ExploreOptions, Featu
 use crate::detect::{History, RunTable};
 use crate::files::{write_atomic, OutputSet};
 use crate::model::ModelKind;
-use crate::report::explore::{pareto_svg, section, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
+use crate::report::explore::{section, PARETO_SVG, SENSOR_SETS_CSV};
 use crate::scenario::Scenario;
 
 /// The files `explore` writes.
@@ -132,8 +132,7 @@ pub fn exploration(
 
 /// Writes the explorer's files into `dir`; the report section is returned too.
 pub fn write(e: &Exploration, dir: &Path) -> anyhow::Result<String> {
-    write_atomic(&dir.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
-    write_atomic(&dir.join(PARETO_SVG), pareto_svg(e).as_bytes())?;
+    crate::report::explore::write_files(e, dir)?;
     let mut md = String::new();
     section(&mut md, e);
     write_atomic(&dir.join("explore.md"), md.as_bytes())?;

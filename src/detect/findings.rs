@@ -349,8 +349,8 @@ mod tests {
         let t = table();
         let res = analyze(&t, &DetectOptions::default()).unwrap();
         // The default study's speeds spread over 80–140 km/h: wider than ±7 km/h about 137.
-        let sc = Scenario::from_toml(crate::scenario::STUDY_TOML, "the default study", &[])
-            .unwrap();
+        let sc =
+            Scenario::from_toml(crate::scenario::STUDY_TOML, "the default study", &[]).unwrap();
         let f = StudyFindings::of(&t, &res, Some(&sc));
         let h = f.healthy.expect("healthy rows at the paper's points");
         assert!(h.speed_filtered);
@@ -380,7 +380,11 @@ mod tests {
         let (bw, bw_auc) = f.best_axle_box.clone().unwrap();
         assert!(bw.starts_with("Bw"));
         assert!((bw_auc - 0.5).abs() < 1e-12, "{bw}: {bw_auc}");
-        let roc = f.roc_points.iter().find(|(d, _)| d.name() == "c11").unwrap();
+        let roc = f
+            .roc_points
+            .iter()
+            .find(|(d, _)| d.name() == "c11")
+            .unwrap();
         assert_eq!(roc.1.as_deref(), Some("B11"));
         let (_, best, auc) = &f.descriptive_best[0];
         assert!(*auc >= f.ranked_points[0].1 - 1e-12, "{best}: {auc}");

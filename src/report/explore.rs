@@ -16,6 +16,23 @@ pub const SENSOR_SETS_CSV: &str = "sensor_sets.csv";
 /// The name of the figure.
 pub const PARETO_SVG: &str = "sensor_sets.svg";
 
+/// Writes the explorer's table ([`SENSOR_SETS_CSV`]) and figure ([`PARETO_SVG`]) into `dir`:
+/// the one writer of both, for `explore` and the study alike.
+pub fn write_files(e: &Exploration, dir: &std::path::Path) -> anyhow::Result<()> {
+    crate::files::write_atomic(&dir.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
+    crate::files::write_atomic(&dir.join(PARETO_SVG), pareto_svg(e).as_bytes())?;
+    Ok(())
+}
+
+/// Writes the broadband-only exploration's table ([`SENSOR_SETS_BROADBAND_CSV`]) into `dir`.
+pub fn write_broadband_files(b: &Exploration, dir: &std::path::Path) -> anyhow::Result<()> {
+    crate::files::write_atomic(
+        &dir.join(SENSOR_SETS_BROADBAND_CSV),
+        sensor_sets_csv(b).as_bytes(),
+    )?;
+    Ok(())
+}
+
 fn num(x: f64) -> String {
     format!("{x}")
 }
@@ -47,7 +64,7 @@ fn names(e: &Exploration, s: &SetResult) -> String {
 /// One row per set and mode: the set, whether it was chosen for its size (on training units)
 /// or is the reference, each damper's detector and smallest detectable loss, their mean, and
 /// the conditional isolation accuracy, each with its interval.
-pub fn sensor_sets_csv(e: &Exploration) -> String {
+fn sensor_sets_csv(e: &Exploration) -> String {
     let mut head = vec![
         "sensors".to_string(),
         "size".into(),
@@ -123,7 +140,7 @@ fn mode_of(s: &SetResult, mode: Mode) -> Option<&SetMode> {
 /// Sets per size as points: every set's mean smallest detectable loss over the dampers it
 /// reaches, and the chosen set of each size and the reference with their 95 % intervals as
 /// vertical bars (sets that reach no damper have no mean and are not drawn).
-pub fn pareto_svg(e: &Exploration) -> String {
+fn pareto_svg(e: &Exploration) -> String {
     let mode = e.selection_mode;
     let y = |s: &SetResult, f: fn(&Interval) -> f64| {
         mode_of(s, mode).map_or(f64::NAN, |m| f(&m.mean_reached_loss) * 100.0)

@@ -84,16 +84,11 @@ pub fn write_report(
 ) -> anyhow::Result<String> {
     let mut figs = figures(table, res, found, out)?;
     if let Some(b) = ctx.and_then(|c| c.broadband.as_ref()) {
-        use super::explore::{sensor_sets_csv, SENSOR_SETS_BROADBAND_CSV};
-        write_atomic(
-            &out.join(SENSOR_SETS_BROADBAND_CSV),
-            sensor_sets_csv(b).as_bytes(),
-        )?;
+        super::explore::write_broadband_files(b, out)?;
     }
     if let Some(e) = ctx.and_then(|c| c.exploration.as_ref()) {
-        use super::explore::{pareto_svg, sensor_sets_csv, PARETO_SVG, SENSOR_SETS_CSV};
-        write_atomic(&out.join(SENSOR_SETS_CSV), sensor_sets_csv(e).as_bytes())?;
-        write_atomic(&out.join(PARETO_SVG), pareto_svg(e).as_bytes())?;
+        use super::explore::PARETO_SVG;
+        super::explore::write_files(e, out)?;
         figs.files.push((
             PARETO_SVG.to_string(),
             "Sensors against the mean smallest detectable loss".to_string(),
