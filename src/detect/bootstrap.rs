@@ -211,34 +211,7 @@ pub(crate) fn sorted_scores(scores: impl Iterator<Item = Scored>) -> Vec<Scored>
 /// Weighted AUC (Mann–Whitney, ties half) of ascending-sorted scores; row weight = its
 /// cluster's weight. NaN when a class has no weight.
 pub(crate) fn weighted_auc(neg: &[Scored], pos: &[Scored], w: &[u32]) -> f64 {
-    let (mut i, mut below) = (0usize, 0u64);
-    let (mut num, mut tot_pos) = (0u128, 0u64);
-    let mut k = 0;
-    while k < pos.len() {
-        let x = pos[k].0;
-        let mut wp = 0u64;
-        while k < pos.len() && pos[k].0 == x {
-            wp += u64::from(w[pos[k].1]);
-            k += 1;
-        }
-        while i < neg.len() && neg[i].0 < x {
-            below += u64::from(w[neg[i].1]);
-            i += 1;
-        }
-        let mut equal = 0u64;
-        let mut j = i;
-        while j < neg.len() && neg[j].0 == x {
-            equal += u64::from(w[neg[j].1]);
-            j += 1;
-        }
-        num += u128::from(wp) * u128::from(2 * below + equal);
-        tot_pos += wp;
-    }
-    let tot_neg: u64 = neg.iter().map(|s| u64::from(w[s.1])).sum();
-    if tot_neg == 0 || tot_pos == 0 {
-        return f64::NAN;
-    }
-    num as f64 / (2.0 * tot_neg as f64 * tot_pos as f64)
+    super::roc::auc_merge(neg, pos, |s| s.0, |s| u64::from(w[s.1]))
 }
 
 /// Weighted fraction of `rows` (cluster, hit) that hit; NaN without weight.

@@ -66,15 +66,59 @@ pub fn roc_curve(neg: &[f64], pos: &[f64]) -> RocCurve {
 /// Area under the ROC curve: Mann–Whitney U / (n_pos·n_neg), ties counting half, as
 /// scikit-learn's `roc_auc_score`. NaN if a class is empty.
 pub fn auc(neg: &[f64], pos: &[f64]) -> f64 {
-    let c = counts(neg, pos);
-    // Trapezoids in integer counts: 2U = Σ Δfp·(tp_i + tp_{i-1}), exact.
-    let twice_u: u128 = c
-        .fps
-        .windows(2)
-        .zip(c.tps.windows(2))
-        .map(|(f, t)| u128::from(f[1] - f[0]) * u128::from(t[1] + t[0]))
-        .sum();
-    twice_u as f64 / (2.0 * neg.len() as f64 * pos.len() as f64)
+    // `+ 0.0` turns -0.0 into 0.0 so that ties group as NumPy's `==` does.
+    let sorted = |v: &[f64]| {
+        let mut v: Vec<f64> = v.iter().map(|&s| s + 0.0).collect();
+        v.sort_unstable_by(f64::total_cmp);
+        v
+    };
+    auc_sorted(&sorted(neg), &sorted(pos))
+}
+
+/// [`auc`] of scores already sorted ascending, in one merge pass.
+pub(crate) fn auc_sorted(neg: &[f64], pos: &[f64]) -> f64 {
+    auc_merge(neg, pos, |&x| x, |_| 1)
+}
+
+/// The one AUC kernel: Mann–Whitney U with integer weights, ties counting half, of
+/// ascending-sorted `neg` and `pos` (`score` reads an item's score, `weight` its weight):
+/// 2U = Σ over positive items w_p · (2·W(neg below) + W(neg equal)), exact in integers.
+/// NaN when a class has no weight. [`auc`], [`auc_sorted`] and the cluster-bootstrap's
+/// weighted AUC are this with unit or cluster weights.
+pub(crate) fn auc_merge<T>(
+    neg: &[T],
+    pos: &[T],
+    score: impl Fn(&T) -> f64,
+    weight: impl Fn(&T) -> u64,
+) -> f64 {
+    let (mut i, mut below) = (0usize, 0u64);
+    let (mut twice_u, mut tot_pos) = (0u128, 0u64);
+    let mut k = 0;
+    while k < pos.len() {
+        let x = score(&pos[k]);
+        let mut wp = 0u64;
+        while k < pos.len() && score(&pos[k]) == x {
+            wp += weight(&pos[k]);
+            k += 1;
+        }
+        while i < neg.len() && score(&neg[i]) < x {
+            below += weight(&neg[i]);
+            i += 1;
+        }
+        let mut equal = 0u64;
+        let mut j = i;
+        while j < neg.len() && score(&neg[j]) == x {
+            equal += weight(&neg[j]);
+            j += 1;
+        }
+        twice_u += u128::from(wp) * u128::from(2 * below + equal);
+        tot_pos += wp;
+    }
+    let tot_neg: u64 = neg.iter().map(&weight).sum();
+    if tot_neg == 0 || tot_pos == 0 {
+        return f64::NAN;
+    }
+    twice_u as f64 / (2.0 * tot_neg as f64 * tot_pos as f64)
 }
 
 /// A detector's operating point at a target false-alarm rate.

@@ -11,22 +11,7 @@ use crate::detect::score::{plain_scores, ScoreDef, Scorer};
 /// Which rows of a view a fit may use.
 pub(super) type RowFilter<'a> = &'a dyn Fn(usize) -> bool;
 
-/// AUC (Mann–Whitney U / (n·m), ties half) of ascending-sorted scores, in one merge pass.
-pub(crate) fn auc_sorted(neg: &[f64], pos: &[f64]) -> f64 {
-    let (mut below, mut equal_end) = (0usize, 0usize);
-    let mut twice_u: u128 = 0;
-    for &x in pos {
-        while below < neg.len() && neg[below] < x {
-            below += 1;
-        }
-        equal_end = equal_end.max(below);
-        while equal_end < neg.len() && neg[equal_end] == x {
-            equal_end += 1;
-        }
-        twice_u += 2 * below as u128 + (equal_end - below) as u128;
-    }
-    twice_u as f64 / (2.0 * neg.len() as f64 * pos.len() as f64)
-}
+pub(crate) use crate::detect::roc::auc_sorted;
 
 /// The sorted scores of `rows`.
 fn sorted(view: &View, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
