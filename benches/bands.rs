@@ -226,9 +226,7 @@ fn gpu_rows(j: &[RunJob], bands: &[BandSet]) {
     let ctxs = [(&dense, kind(&dense)), (&modal, kind(&modal))];
     // Warm-up: every pipeline, with and without bands.
     let mut short = j[0].clone();
-    short.grid.n_steps = short.grid.eval_start + 2;
-    short.grid.window_steps = 2;
-    short.grid.n_windows = 1;
+    short.grid = short.grid.truncated(short.grid.eval_start + 2);
     for (c, _) in &ctxs {
         c.run(std::slice::from_ref(&short)).expect("GPU");
         c.run_with_bands(std::slice::from_ref(&short), bands)

@@ -165,8 +165,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
     // Warm-up: pipelines of both contexts.
     let warm = build(runs);
     let mut short = warm[0].clone();
-    short.grid.n_steps = short.grid.eval_start + 2;
-    short.grid.window_steps = 2;
+    short.grid = short.grid.truncated(short.grid.eval_start + 2);
     for c in [&modal_ctx, &dense_ctx, &squares_ctx] {
         c.run(std::slice::from_ref(&short))
             .map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -290,9 +290,7 @@ pub fn run(
             Ok(g) => {
                 let info = g.context().adapter_info().clone();
                 let mut warm = jobs[0].clone();
-                warm.grid.n_steps = warm.grid.n_steps.min(4 * warm.grid.eval_start.max(1));
-                warm.grid.n_steps = warm.grid.n_steps.max(warm.grid.eval_start + 2);
-                warm.grid.window_steps = warm.grid.n_steps - warm.grid.eval_start;
+                warm.grid = warm.grid.truncated(4 * warm.grid.eval_start.max(1));
                 let _ = g.run(std::slice::from_ref(&warm));
                 let (t, out) = time_backend(&g, &jobs)?;
                 let label = if info.is_software {

@@ -121,6 +121,29 @@ impl TimeGrid {
         let a = self.eval_start + w * self.window_steps;
         a..a + self.window_steps
     }
+
+    /// A copy of the grid whose run stops after `n_steps` samples, clamped to
+    /// `[eval_start + 2, self.n_steps]` (a grid of [`TimeGrid::new`] has at least
+    /// `eval_start + 2`): the same `eval_start`, the same window length where one still fits
+    /// (as many whole windows as fit), else the shortened evaluation interval as one window, so
+    /// `eval_start + n_windows · window_steps ≤ n_steps` holds as in [`TimeGrid::new`]. For
+    /// short runs such as a pipeline warm-up.
+    pub fn truncated(&self, n_steps: usize) -> TimeGrid {
+        debug_assert!(self.n_steps >= self.eval_start + 2, "grid {self:?}");
+        let n_steps = n_steps.min(self.n_steps).max(self.eval_start + 2);
+        let avail = n_steps - self.eval_start;
+        let (window_steps, n_windows) = if self.window_steps > 0 && self.window_steps <= avail {
+            (self.window_steps, avail / self.window_steps)
+        } else {
+            (avail, 1)
+        };
+        TimeGrid {
+            n_steps,
+            eval_start: self.eval_start,
+            window_steps,
+            n_windows,
+        }
+    }
 }
 
 /// One run to integrate: a system (shared across runs of the same damping), a track, a speed.
@@ -287,4 +310,59 @@ pub fn combination_covariance(
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(window_s: f64) -> TimeGrid {
+        TimeGrid::new(&GridSpec {
+            length_m: 100.0,
+            speed_mps: 10.0,
+            dt_s: 0.01,
+            ramp_m: 5.0,
+            delay_max_m: 15.0,
+            settle_s: 0.0,
+            window_s,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn truncated_clamps_and_keeps_the_windows_consistent() {
+        for g in [grid(0.0), grid(0.25)] {
+            assert_eq!((g.n_steps, g.eval_start), (1001, 200));
+            let (e, last) = (g.eval_start, g.n_steps);
+            for n in [0, 1, e, e + 1, e + 2, 230, 900, last, last + 1, usize::MAX] {
+                let t = g.truncated(n);
+                assert_eq!(t.eval_start, g.eval_start, "{n}");
+                assert_eq!(
+                    t.n_steps,
+                    n.clamp(g.eval_start + 2, g.n_steps),
+                    "n_steps {n} of {g:?}"
+                );
+                assert!(t.window_steps >= 1 && t.n_windows >= 1, "{t:?}");
+                assert!(
+                    t.eval_start + t.n_windows * t.window_steps <= t.n_steps,
+                    "{t:?}"
+                );
+                if g.window_steps <= t.n_steps - t.eval_start {
+                    assert_eq!(t.window_steps, g.window_steps, "{t:?}");
+                    assert_eq!(t.n_windows, (t.n_steps - t.eval_start) / g.window_steps);
+                } else {
+                    assert_eq!((t.window_steps, t.n_windows), (t.n_steps - t.eval_start, 1));
+                }
+            }
+            assert_eq!(g.truncated(g.n_steps), g);
+        }
+        // One window over the evaluation: the shortened interval is that window.
+        let t = grid(0.0).truncated(300);
+        assert_eq!((t.n_steps, t.window_steps, t.n_windows), (300, 100, 1));
+        // 0.25 s windows (25 samples): as many as fit.
+        let t = grid(0.25).truncated(260);
+        assert_eq!((t.n_steps, t.window_steps, t.n_windows), (260, 25, 2));
+        let t = grid(0.25).truncated(0);
+        assert_eq!((t.n_steps, t.window_steps, t.n_windows), (202, 2, 1));
+    }
 }
