@@ -1,10 +1,8 @@
-//! [`GpuBackend`]: the context behind the engine's [`Backend`] trait, and a timing entry for
-//! `railfault bench`.
+//! [`GpuBackend`]: the context behind the engine's [`Backend`] trait.
 
 use std::sync::Arc;
-use std::time::Instant;
 
-use super::{layout, GpuContext, GpuError, GpuOptions, PartialRun};
+use super::{GpuContext, GpuError, GpuOptions, PartialRun};
 use crate::engine::band::BandSet;
 use crate::engine::{Backend, EngineError, RunJob, RunOutput};
 
@@ -79,51 +77,4 @@ impl Backend for GpuBackend {
             .run_with_bands(jobs, bands)
             .map_err(EngineError::from)
     }
-}
-
-/// What [`bench()`] measured.
-#[derive(Debug, Clone)]
-pub struct BenchReport {
-    /// The adapter, labelled "(software adapter ...)" when it runs on the CPU.
-    pub adapter: String,
-    pub is_software: bool,
-    pub runs: usize,
-    /// Σ over runs of the steps integrated.
-    pub system_steps: u64,
-    pub seconds: f64,
-}
-
-impl BenchReport {
-    pub fn steps_per_second(&self) -> f64 {
-        self.system_steps as f64 / self.seconds
-    }
-}
-
-impl std::fmt::Display for BenchReport {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "GPU f32 engine on {}: {} runs, {:.3e} system-steps in {:.3} s = {:.3e} system-steps/s",
-            self.adapter,
-            self.runs,
-            self.system_steps as f64,
-            self.seconds,
-            self.steps_per_second()
-        )
-    }
-}
-
-/// Times `jobs` on the context, end to end (planning, upload, every dispatch, readback);
-/// run it once beforehand to exclude pipeline compilation.
-pub fn bench(ctx: &GpuContext, jobs: &[RunJob]) -> Result<BenchReport, PartialRun> {
-    let t0 = Instant::now();
-    ctx.run(jobs)?;
-    let seconds = t0.elapsed().as_secs_f64();
-    Ok(BenchReport {
-        adapter: ctx.adapter_info().to_string(),
-        is_software: ctx.adapter_info().is_software,
-        runs: jobs.len(),
-        system_steps: jobs.iter().map(|j| layout::job_steps(j) as u64).sum(),
-        seconds,
-    })
 }

@@ -93,7 +93,7 @@ pub mod modal;
 pub mod schedule;
 pub mod shaders;
 
-pub use backend::{bench, BenchReport, GpuBackend};
+pub use backend::GpuBackend;
 pub use context::{GpuContext, GpuOptions};
 pub use device::{adapters_present, probe, AdapterChoice, AdapterSummary};
 pub use error::{GpuError, PartialRun};
