@@ -75,7 +75,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
         ..gpu.clone()
     })?;
     let info = modal_ctx.adapter_info().clone();
-    let peak = modal_ctx.fma_ceiling_gflops().ok();
+    let peak = crate::gpu::ceiling::fma_ceiling_gflops(&modal_ctx).ok();
     let lanes = modal_ctx.fleet_layout().map(|(l, _)| l as usize);
     let inputs = if sc.run.model == ModelKind::Dof20 {
         Inputs::PerWheel

@@ -307,7 +307,7 @@ pub fn run(
                     runs,
                     seconds: t,
                     system_steps: runs as f64 * steps,
-                    ceiling: match g.context().fma_ceiling_gflops() {
+                    ceiling: match crate::gpu::ceiling::fma_ceiling_gflops(g.context()) {
                         Ok(c) => Some((c, "the adapter's measured FP32 FMA peak")),
                         Err(e) => {
                             notes.push(format!("GPU FP32 ceiling not measured: {e}"));

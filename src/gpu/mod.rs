@@ -18,7 +18,8 @@
 //!   kernel, shaders/input.wgsl and shaders/band.wgsl to the step kernels) and each kernel's
 //!   bindings; [`band`]: the band filters' channels, their coefficients in the kernels' form
 //!   and the band covariance from the read-back sums; [`mirror`]: the node and dense kernels
-//!   (band filters included) in f32 on the CPU, for the tests.
+//!   (band filters included) in f32 on the CPU, for the tests; [`ceiling`]: the device's
+//!   measured FP32 ceiling for `railfault bench` (shaders/peak_fma.wgsl).
 //!
 //! # How a batch runs
 //! * Runs that share a [`crate::engine::DiscreteSystem`] (the same `Arc`, or equal matrices,
@@ -84,6 +85,7 @@
 pub mod backend;
 pub mod band;
 mod buffers;
+pub mod ceiling;
 pub mod context;
 mod device;
 mod error;
