@@ -5,8 +5,7 @@
 use std::num::NonZeroU64;
 
 use super::band::NZ_MAX;
-use super::context::POISON_BITS;
-use super::layout::{Dispatch, NB_MAX};
+use super::layout::{Dispatch, NB_MAX, POISON_BITS};
 use super::schedule::Schedule;
 use super::shaders::{Access, Shader};
 

@@ -10,16 +10,12 @@ use std::time::Instant;
 
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
-use super::layout::SystemClass;
+use super::layout::{SystemClass, POISON_BITS};
 use super::schedule::{self, Kernel, KernelLayout, Op, Schedule};
 use super::shaders::{shader_source, Shader};
 use super::{GpuError, PartialRun};
 use crate::engine::band::BandSet;
 use crate::engine::{RunJob, RunOutput};
-
-/// Bit pattern of the NaN written into result buffers when poisoning (a payload no arithmetic
-/// produces), so a value that was never written is told apart from a diverged one.
-pub const POISON_BITS: u32 = 0x7fc0_dead;
 
 /// Dispatches per queue submission; between submissions the batch checks for a cancellation
 /// request (on llvmpipe a group of 64 dispatches of a 64-run batch takes well under a second).

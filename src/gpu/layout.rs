@@ -47,6 +47,9 @@ pub const NODE_PHASE_RAD: f64 = 1.0;
 pub const NODE_BLOCK: u32 = 8;
 /// Longest node spacing in steps.
 pub const NODE_G_MAX: u32 = 64;
+/// Bit pattern of the NaN written into result buffers when poisoning (a payload no arithmetic
+/// produces), so a value that was never written is told apart from a diverged one.
+pub const POISON_BITS: u32 = 0x7fc0_dead;
 
 /// Per-dispatch constants (a dynamic-offset uniform). Keep in sync with `Dispatch` in
 /// shaders/common.wgsl.
