@@ -884,3 +884,41 @@ pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
     let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
     (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The 20-DOF model with the cross-level, as the dense kernel classes it: 40 states (10
+    /// blocks), 14 outputs, m = 6.
+    const DOF20: SystemClass = SystemClass {
+        nb: 10,
+        pb: 4,
+        nw: 3,
+        np: 14,
+        qb: 0,
+        nz: 0,
+        zq: 0,
+    };
+
+    /// The chunks docs/engines.md (GPU engine, sizing and band filters) and the doc comments of
+    /// [`steps_per_dispatch`] and [`fleet_steps_per_dispatch`] quote; the built-in band set is 8
+    /// channels and their 28 pairs.
+    #[test]
+    fn loop_budget_chunks_are_the_documented_ones() {
+        let cov = DOF20.with_pairs(true);
+        for wg in [16, 64] {
+            assert_eq!(steps_per_dispatch(DOF20, wg), 269);
+            assert_eq!(steps_per_dispatch(cov, wg), 146);
+            assert_eq!(steps_per_dispatch(cov.with_bands(8, 28), wg), 122);
+        }
+        // The fleet kernel's class has the 20 modal blocks of 2 states.
+        let modal = |c: SystemClass| SystemClass { nb: 20, ..c };
+        assert_eq!(fleet_steps_per_dispatch(modal(DOF20), 8), 420);
+        assert_eq!(fleet_steps_per_dispatch(modal(cov), 8), 357);
+        assert_eq!(
+            fleet_steps_per_dispatch(modal(cov.with_bands(8, 28)), 8),
+            300
+        );
+    }
+}
