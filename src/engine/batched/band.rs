@@ -57,20 +57,23 @@ impl<const L: usize> BandBank<L> {
     /// One sample: the outputs `y[point]` of every lane through each set's filters, and the
     /// products of the filtered points, times the lane's mask, added to the sums.
     #[inline(always)]
-    pub fn step<A: Simd>(&mut self, y: &[[f64; L]], mask: &[f64; L]) {
+    pub fn step<A: Simd>(&mut self, simd: A, y: &[[f64; L]], mask: &[f64; L]) {
         for set in &mut self.sets {
-            let c = set.coef.map(|s| s.map(A::splat));
+            let c = set.coef.map(|s| s.map(|x| simd.splat(x)));
             for v in (0..L).step_by(4) {
-                let m = A::load(&mask[v..]);
-                let mut z = [A::splat(0.0); MAX_BAND_POINTS];
+                let m = simd.load(&mask[v..]);
+                let mut z = [simd.splat(0.0); MAX_BAND_POINTS];
                 for ((zq, &q), st) in z.iter_mut().zip(&set.points).zip(&mut set.state) {
-                    let mut x = A::load(&y[q][v..]);
+                    let mut x = simd.load(&y[q][v..]);
                     for (sec, s) in c.iter().zip(st.chunks_exact_mut(2)) {
-                        let s0 = A::load(&s[0][v..]);
-                        let s1 = A::load(&s[1][v..]);
-                        let out = A::vfma(sec[0], x, s0);
-                        A::store(A::vfma(sec[1], x, A::vfma(sec[3], out, s1)), &mut s[0][v..]);
-                        A::store(A::vfma(sec[2], x, A::vmul(sec[4], out)), &mut s[1][v..]);
+                        let s0 = simd.load(&s[0][v..]);
+                        let s1 = simd.load(&s[1][v..]);
+                        let out = simd.vfma(sec[0], x, s0);
+                        simd.store(
+                            simd.vfma(sec[1], x, simd.vfma(sec[3], out, s1)),
+                            &mut s[0][v..],
+                        );
+                        simd.store(simd.vfma(sec[2], x, simd.vmul(sec[4], out)), &mut s[1][v..]);
                         x = out;
                     }
                     *zq = x;
@@ -78,11 +81,11 @@ impl<const L: usize> BandBank<L> {
                 let n = set.points.len();
                 let mut k = 0;
                 for i in 0..n {
-                    let zi = A::vmul(z[i], m);
+                    let zi = simd.vmul(z[i], m);
                     for zj in &z[i..n] {
                         let ar = &mut set.acc[k];
-                        let old = A::load(&ar[v..]);
-                        A::store(A::vfma(zi, *zj, old), &mut ar[v..]);
+                        let old = simd.load(&ar[v..]);
+                        simd.store(simd.vfma(zi, *zj, old), &mut ar[v..]);
                         k += 1;
                     }
                 }

@@ -37,6 +37,7 @@ pub(super) struct Accumulate<'a> {
 /// real runs.
 #[inline(always)]
 fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize>(
+    simd: A,
     k: &K,
     jobs: &[RunJob],
     idx: &[usize],
@@ -166,7 +167,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
         let n1 = (n0 + CHUNK_STEPS).min(n_max);
         let wb = &mut wbuf[..n1 - n0];
         for (l, inp) in inputs.iter_mut().enumerate() {
-            fill_chunk::<A, L, W>(inp, n0, wb, l);
+            fill_chunk::<A, L, W>(simd, inp, n0, wb, l);
         }
         let mut s = n0;
         while s < n1 {
@@ -175,16 +176,40 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
             if !bank.is_empty() {
                 // Outputs at every step (masked sums add exact zeros outside the windows).
                 for w in seg {
-                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc, &mut y_all);
-                    bank.step::<A>(&y_all, &mask);
+                    k.step::<A, L, P, true>(
+                        simd,
+                        &mut z,
+                        &mut scratch,
+                        w,
+                        &mask,
+                        &mut acc,
+                        &mut y_all,
+                    );
+                    bank.step(simd, &y_all, &mask);
                 }
             } else if mask.iter().any(|&m| m != 0.0) {
                 for w in seg {
-                    k.step::<A, L, P, true>(&mut z, &mut scratch, w, &mask, &mut acc, &mut []);
+                    k.step::<A, L, P, true>(
+                        simd,
+                        &mut z,
+                        &mut scratch,
+                        w,
+                        &mask,
+                        &mut acc,
+                        &mut [],
+                    );
                 }
             } else {
                 for w in seg {
-                    k.step::<A, L, P, false>(&mut z, &mut scratch, w, &mask, &mut acc, &mut []);
+                    k.step::<A, L, P, false>(
+                        simd,
+                        &mut z,
+                        &mut scratch,
+                        w,
+                        &mask,
+                        &mut acc,
+                        &mut [],
+                    );
                 }
             }
             s = e;
@@ -259,19 +284,17 @@ macro_rules! block_variants {
             mod avx2 {
                 use super::{run_block, Accumulate, Avx2, Kern, LaneResult, RunJob};
 
+                /// [`run_block`] compiled with AVX2 and FMA enabled (the intrinsics inline into
+                /// it); callers hold the token that proves the CPU has them.
                 #[target_feature(enable = "avx2,fma")]
-                pub(super) unsafe fn run<
-                    K: Kern<W>,
-                    const L: usize,
-                    const P: usize,
-                    const W: usize,
-                >(
+                pub(super) fn run<K: Kern<W>, const L: usize, const P: usize, const W: usize>(
+                    simd: Avx2,
                     k: &K,
                     jobs: &[RunJob],
                     idx: &[usize],
                     cov: Accumulate,
                 ) -> Vec<LaneResult> {
-                    run_block::<K, Avx2, L, P, W>(k, jobs, idx, cov)
+                    run_block::<K, Avx2, L, P, W>(simd, k, jobs, idx, cov)
                 }
             }
 
@@ -285,7 +308,7 @@ macro_rules! block_variants {
                     idx: &[usize],
                     cov: Accumulate,
                 ) -> Vec<LaneResult> {
-                    run_block::<K, Portable, L, P, W>(k, jobs, idx, cov)
+                    run_block::<K, Portable, L, P, W>(Portable, k, jobs, idx, cov)
                 }
             }
 
@@ -301,13 +324,17 @@ macro_rules! block_variants {
                 match isa {
                     #[cfg(target_arch = "x86_64")]
                     Isa::Avx2Fma => {
-                        // SAFETY: `Isa::Avx2Fma` is only chosen when the CPU reports AVX2 and
-                        // FMA (`Isa::detect`, `BatchedBackend::with_isa`).
+                        let simd = Avx2::new().expect(
+                            "Isa::Avx2Fma is only chosen where the CPU has AVX2 and FMA \
+                             (Isa::detect, BatchedBackend::with_isa)",
+                        );
+                        // SAFETY: `avx2::run` needs AVX2 and FMA, which the token `simd`
+                        // proves the CPU has.
                         unsafe {
                             if small {
-                                avx2::run::<K, L, 4, W>(k, jobs, idx, cov)
+                                avx2::run::<K, L, 4, W>(simd, k, jobs, idx, cov)
                             } else {
-                                avx2::run::<K, L, 8, W>(k, jobs, idx, cov)
+                                avx2::run::<K, L, 8, W>(simd, k, jobs, idx, cov)
                             }
                         }
                     }

@@ -131,17 +131,18 @@ impl NodeInput {
     #[inline(always)]
     pub(super) fn fill<A: Simd, const L: usize, const W: usize>(
         &mut self,
+        simd: A,
         n0: usize,
         out: &mut [[[f64; L]; W]],
         lane: usize,
     ) {
         debug_assert_eq!(W, 2 * self.m, "input width");
         let m = W / 2;
-        self.centre.fill::<A, L, W, 0, 4>(n0, out, lane);
+        self.centre.fill::<A, L, W, 0, 4>(simd, n0, out, lane);
         if m > 4 {
             match &mut self.cross {
-                Some(c) if m == 6 => c.fill::<A, L, W, 4, 2>(n0, out, lane),
-                Some(c) => c.fill::<A, L, W, 4, 4>(n0, out, lane),
+                Some(c) if m == 6 => c.fill::<A, L, W, 4, 2>(simd, n0, out, lane),
+                Some(c) => c.fill::<A, L, W, 4, 4>(simd, n0, out, lane),
                 None => {
                     for w in out.iter_mut() {
                         for j in 4..m {
@@ -168,14 +169,7 @@ impl NodeInput {
         for (c, part) in out.chunks_mut(CHUNK_STEPS).enumerate() {
             let b = &mut buf[..part.len()];
             let n = n0 + c * CHUNK_STEPS;
-            match isa {
-                #[cfg(target_arch = "x86_64")]
-                Isa::Avx2Fma if Isa::detect() == Isa::Avx2Fma => {
-                    // SAFETY: the CPU has AVX2 and FMA (checked on this line).
-                    unsafe { fill_avx2(self, n, b, 0) }
-                }
-                _ => self.fill::<Portable, 1, W>(n, b, 0),
-            }
+            self.fill_isa(isa, n, b, 0);
             for (o, w) in part.iter_mut().zip(b.iter()) {
                 for (ok, wk) in o.iter_mut().zip(w) {
                     *ok = wk[0];
@@ -184,19 +178,38 @@ impl NodeInput {
         }
     }
 
+    /// [`fill_chunk`] with instruction set `isa` where this CPU has it, else the portable one.
+    fn fill_isa<const L: usize, const W: usize>(
+        &mut self,
+        isa: Isa,
+        n0: usize,
+        out: &mut [[[f64; L]; W]],
+        lane: usize,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Avx2Fma {
+            if let Some(avx2) = Avx2::new() {
+                return fill_chunk::<Avx2, L, W>(avx2, self, n0, out, lane);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = isa;
+        fill_chunk::<Portable, L, W>(Portable, self, n0, out, lane)
+    }
+
     /// Writes w_n for sample `n` into `w` (length 2m). Samples must not go backwards by more
     /// than the wheelset delays.
     pub fn sample_into(&mut self, n: usize, w: &mut [f64]) {
         let m = self.m;
         assert_eq!(w.len(), 2 * m, "w has 2m entries");
         for j in 0..4 {
-            let (e, de) = self.centre.wheel::<Portable>(n, j);
+            let (e, de) = self.centre.wheel(Portable, n, j);
             w[j] = e;
             w[m + j] = de;
         }
         for j in 4..m {
             let (e, de) = match &mut self.cross {
-                Some(c) => c.wheel::<Portable>(n, j - 4),
+                Some(c) => c.wheel(Portable, n, j - 4),
                 None => (0.0, 0.0),
             };
             w[j] = e;
@@ -305,7 +318,7 @@ impl Nodes {
             ring_mask: cap - 1,
             n_intervals: 0,
         };
-        g.prev = g.node::<Portable>();
+        g.prev = g.node(Portable);
         g
     }
 
@@ -320,13 +333,13 @@ impl Nodes {
 
     /// The next node (S, Δx S', Δx² S'', Δx³ S'''), advancing the phasors.
     #[inline(always)]
-    fn node<A: Simd>(&mut self) -> [f64; 4] {
+    fn node<A: Simd>(&mut self, simd: A) -> [f64; 4] {
         if self.next_node.is_multiple_of(REANCHOR_NODES) {
             self.anchor(self.next_node);
         }
         self.next_node += 1;
         // Two 4-line vectors per group of LINE_GROUP lines, four sums each.
-        let z = A::splat(0.0);
+        let z = simd.splat(0.0);
         let (mut acc0, mut acc1) = ([z; 4], [z; 4]);
         let lines = self
             .re
@@ -340,8 +353,9 @@ impl Nodes {
         for ((((((re, im), cr), ci), h1), h2), h3) in lines {
             let (re0, re1) = re.split_at_mut(4);
             let (im0, im1) = im.split_at_mut(4);
-            lines4::<A>(re0, im0, cr, ci, h1, h2, h3, &mut acc0);
-            lines4::<A>(
+            lines4(simd, re0, im0, cr, ci, h1, h2, h3, &mut acc0);
+            lines4(
+                simd,
                 re1,
                 im1,
                 &cr[4..],
@@ -361,8 +375,8 @@ impl Nodes {
         let mut out = [0.0; 4];
         let mut lanes = [0.0; LINE_GROUP];
         for (o, q) in out.iter_mut().zip(&acc) {
-            A::store(q[0], &mut lanes[..4]);
-            A::store(q[1], &mut lanes[4..]);
+            simd.store(q[0], &mut lanes[..4]);
+            simd.store(q[1], &mut lanes[4..]);
             for v in lanes {
                 *o += v;
             }
@@ -372,10 +386,10 @@ impl Nodes {
 
     /// Produces intervals until interval `i` (nodes i, i+1) is in the ring.
     #[inline(always)]
-    fn ensure<A: Simd>(&mut self, i: usize) {
+    fn ensure<A: Simd>(&mut self, simd: A, i: usize) {
         while self.n_intervals <= i {
             let a = self.prev;
-            let b = self.node::<A>();
+            let b = self.node(simd);
             self.ring[self.n_intervals & self.ring_mask] = interval(a, b, self.inv_dx);
             self.prev = b;
             self.n_intervals += 1;
@@ -384,7 +398,7 @@ impl Nodes {
 
     /// (η, η̇) of wheelset `j` at sample `n`.
     #[inline(always)]
-    fn wheel<A: Simd>(&mut self, n: usize, j: usize) -> (f64, f64) {
+    fn wheel<A: Simd>(&mut self, simd: A, n: usize, j: usize) -> (f64, f64) {
         let x = self.step_m * n as f64 - self.delays_m[j];
         if x <= 0.0 {
             return (0.0, 0.0);
@@ -392,21 +406,21 @@ impl Nodes {
         let u = x * self.inv_dx;
         let i = u as usize;
         let t = u - i as f64;
-        self.ensure::<A>(i);
+        self.ensure(simd, i);
         debug_assert!(i + self.ring.len() >= self.n_intervals, "interval evicted");
         let c = &self.ring[i & self.ring_mask];
         // Estrin's scheme: a shallow dependency chain (the evaluation is latency-bound).
         let t2 = t * t;
         let t4 = t2 * t2;
-        let v01 = A::fma(c[1], t, c[0]);
-        let v23 = A::fma(c[3], t, c[2]);
-        let v45 = A::fma(c[5], t, c[4]);
-        let v67 = A::fma(c[7], t, c[6]);
-        let v = A::fma(A::fma(v67, t2, v45), t4, A::fma(v23, t2, v01));
-        let d01 = A::fma(c[9], t, c[8]);
-        let d23 = A::fma(c[11], t, c[10]);
-        let d45 = A::fma(c[13], t, c[12]);
-        let dv = A::fma(A::fma(c[14], t2, d45), t4, A::fma(d23, t2, d01));
+        let v01 = simd.fma(c[1], t, c[0]);
+        let v23 = simd.fma(c[3], t, c[2]);
+        let v45 = simd.fma(c[5], t, c[4]);
+        let v67 = simd.fma(c[7], t, c[6]);
+        let v = simd.fma(simd.fma(v67, t2, v45), t4, simd.fma(v23, t2, v01));
+        let d01 = simd.fma(c[9], t, c[8]);
+        let d23 = simd.fma(c[11], t, c[10]);
+        let d45 = simd.fma(c[13], t, c[12]);
+        let dv = simd.fma(simd.fma(c[14], t2, d45), t4, simd.fma(d23, t2, d01));
         if x < self.ramp_m {
             let (f, df) = ramp(x, self.ramp_m);
             (f * v, self.speed_mps * (df * v + f * dv))
@@ -419,54 +433,54 @@ impl Nodes {
     /// [`Self::wheel`] (bit for bit); `None` where the samples are not all past the ramp or
     /// span more than two intervals.
     #[inline(always)]
-    fn wheel4<A: Simd>(&mut self, n: usize, j: usize) -> Option<(A::V, A::V)> {
+    fn wheel4<A: Simd>(&mut self, simd: A, n: usize, j: usize) -> Option<(A::V, A::V)> {
         let x0 = self.step_m * n as f64 - self.delays_m[j];
         if x0 <= 0.0 || x0 < self.ramp_m {
             return None;
         }
-        let nv = A::load(&[n as f64, (n + 1) as f64, (n + 2) as f64, (n + 3) as f64]);
-        let x = A::vsub(
-            A::vmul(A::splat(self.step_m), nv),
-            A::splat(self.delays_m[j]),
+        let nv = simd.load(&[n as f64, (n + 1) as f64, (n + 2) as f64, (n + 3) as f64]);
+        let x = simd.vsub(
+            simd.vmul(simd.splat(self.step_m), nv),
+            simd.splat(self.delays_m[j]),
         );
-        let u = A::vmul(x, A::splat(self.inv_dx));
-        let fl = A::vfloor(u);
+        let u = simd.vmul(x, simd.splat(self.inv_dx));
+        let fl = simd.vfloor(u);
         let mut fls = [0.0; 4];
-        A::store(fl, &mut fls);
+        simd.store(fl, &mut fls);
         let (ia, ib) = (fls[0] as usize, fls[3] as usize);
         if ib > ia + 1 {
             return None;
         }
-        self.ensure::<A>(ib);
+        self.ensure(simd, ib);
         assert!(ia + self.ring.len() >= self.n_intervals, "interval evicted");
-        let t = A::vsub(u, fl);
+        let t = simd.vsub(u, fl);
         let ca = &self.ring[ia & self.ring_mask];
         let cb = &self.ring[ib & self.ring_mask];
         // Plain loops, not `std::array::from_fn`: a closure the inliner leaves out of line would
         // lose the instruction set of the caller.
-        let mut c = [A::splat(0.0); INTERVAL_COEFS];
+        let mut c = [simd.splat(0.0); INTERVAL_COEFS];
         if ia == ib {
             for (cm, a) in c.iter_mut().zip(ca) {
-                *cm = A::splat(*a);
+                *cm = simd.splat(*a);
             }
         } else {
-            let f0 = A::splat(fls[0]);
+            let f0 = simd.splat(fls[0]);
             for ((cm, a), b) in c.iter_mut().zip(ca).zip(cb) {
-                *cm = A::select_gt(fl, f0, A::splat(*a), A::splat(*b));
+                *cm = simd.select_gt(fl, f0, simd.splat(*a), simd.splat(*b));
             }
         }
-        let t2 = A::vmul(t, t);
-        let t4 = A::vmul(t2, t2);
-        let v01 = A::vfma(c[1], t, c[0]);
-        let v23 = A::vfma(c[3], t, c[2]);
-        let v45 = A::vfma(c[5], t, c[4]);
-        let v67 = A::vfma(c[7], t, c[6]);
-        let v = A::vfma(A::vfma(v67, t2, v45), t4, A::vfma(v23, t2, v01));
-        let d01 = A::vfma(c[9], t, c[8]);
-        let d23 = A::vfma(c[11], t, c[10]);
-        let d45 = A::vfma(c[13], t, c[12]);
-        let dv = A::vfma(A::vfma(c[14], t2, d45), t4, A::vfma(d23, t2, d01));
-        Some((v, A::vmul(A::splat(self.speed_mps), dv)))
+        let t2 = simd.vmul(t, t);
+        let t4 = simd.vmul(t2, t2);
+        let v01 = simd.vfma(c[1], t, c[0]);
+        let v23 = simd.vfma(c[3], t, c[2]);
+        let v45 = simd.vfma(c[5], t, c[4]);
+        let v67 = simd.vfma(c[7], t, c[6]);
+        let v = simd.vfma(simd.vfma(v67, t2, v45), t4, simd.vfma(v23, t2, v01));
+        let d01 = simd.vfma(c[9], t, c[8]);
+        let d23 = simd.vfma(c[11], t, c[10]);
+        let d45 = simd.vfma(c[13], t, c[12]);
+        let dv = simd.vfma(simd.vfma(c[14], t2, d45), t4, simd.vfma(d23, t2, d01));
+        Some((v, simd.vmul(simd.splat(self.speed_mps), dv)))
     }
 
     /// Writes this process's inputs at its first NW wheelsets into lane `lane` of samples n0..:
@@ -474,6 +488,7 @@ impl Nodes {
     #[inline(always)]
     fn fill<A: Simd, const L: usize, const W: usize, const F: usize, const NW: usize>(
         &mut self,
+        simd: A,
         n0: usize,
         out: &mut [[[f64; L]; W]],
         lane: usize,
@@ -484,17 +499,17 @@ impl Nodes {
         for q in &mut quads {
             for j in 0..nw {
                 let (ju, jd) = (first + j, m + first + j);
-                if let Some((e, de)) = self.wheel4::<A>(s, j) {
+                if let Some((e, de)) = self.wheel4(simd, s, j) {
                     let (mut e4, mut de4) = ([0.0; 4], [0.0; 4]);
-                    A::store(e, &mut e4);
-                    A::store(de, &mut de4);
+                    simd.store(e, &mut e4);
+                    simd.store(de, &mut de4);
                     for (w, (e, de)) in q.iter_mut().zip(e4.into_iter().zip(de4)) {
                         w[ju][lane] = e;
                         w[jd][lane] = de;
                     }
                 } else {
                     for (k, w) in q.iter_mut().enumerate() {
-                        let (e, de) = self.wheel::<A>(s + k, j);
+                        let (e, de) = self.wheel(simd, s + k, j);
                         w[ju][lane] = e;
                         w[jd][lane] = de;
                     }
@@ -504,7 +519,7 @@ impl Nodes {
         }
         for (k, w) in quads.into_remainder().iter_mut().enumerate() {
             for j in 0..nw {
-                let (e, de) = self.wheel::<A>(s + k, j);
+                let (e, de) = self.wheel(simd, s + k, j);
                 w[first + j][lane] = e;
                 w[m + first + j][lane] = de;
             }
@@ -512,37 +527,42 @@ impl Nodes {
     }
 }
 
+/// [`NodeInput::fill`] compiled with AVX2 and FMA enabled (the intrinsics inline into it).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn fill_avx2<const L: usize, const W: usize>(
+fn fill_avx2<const L: usize, const W: usize>(
+    simd: Avx2,
     inp: &mut NodeInput,
     n0: usize,
     out: &mut [[[f64; L]; W]],
     lane: usize,
 ) {
-    inp.fill::<Avx2, L, W>(n0, out, lane)
+    inp.fill::<Avx2, L, W>(simd, n0, out, lane)
 }
 
 /// [`NodeInput::fill`] with the arithmetic of `A`, compiled once per (instruction set, lanes,
 /// width) rather than into every block loop (it runs once per chunk and lane).
 #[inline(never)]
 pub(super) fn fill_chunk<A: Simd, const L: usize, const W: usize>(
+    simd: A,
     inp: &mut NodeInput,
     n0: usize,
     out: &mut [[[f64; L]; W]],
     lane: usize,
 ) {
-    match A::ISA {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: an `Avx2` kernel only runs where the CPU has AVX2 and FMA (`Isa::detect`).
-        Isa::Avx2Fma => unsafe { fill_avx2::<L, W>(inp, n0, out, lane) },
-        _ => inp.fill::<Portable, L, W>(n0, out, lane),
+    #[cfg(target_arch = "x86_64")]
+    if let Some(avx2) = simd.avx2() {
+        // SAFETY: `fill_avx2` needs AVX2 and FMA, which the token `avx2` proves the CPU has.
+        return unsafe { fill_avx2::<L, W>(avx2, inp, n0, out, lane) };
     }
+    inp.fill::<A, L, W>(simd, n0, out, lane)
 }
+
 /// Four lines of a node: adds (Re p, −h Im p, −h² Re p, h³ Im p) to `acc`, rotates p.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn lines4<A: Simd>(
+    simd: A,
     re: &mut [f64],
     im: &mut [f64],
     cr: &[f64],
@@ -552,23 +572,23 @@ fn lines4<A: Simd>(
     h3: &[f64],
     acc: &mut [A::V; 4],
 ) {
-    let a = A::load(re);
-    let b = A::load(im);
-    let (cr, ci) = (A::load(cr), A::load(ci));
-    acc[0] = A::vfma(a, A::splat(1.0), acc[0]);
-    acc[1] = A::vfma(A::load(h1), b, acc[1]);
-    acc[2] = A::vfma(A::load(h2), a, acc[2]);
-    acc[3] = A::vfma(A::load(h3), b, acc[3]);
-    let bci = A::vmul(b, ci);
-    let bcr = A::vmul(b, cr);
-    A::store(A::vfma(a, cr, neg::<A>(bci)), re);
-    A::store(A::vfma(a, ci, bcr), im);
+    let a = simd.load(re);
+    let b = simd.load(im);
+    let (cr, ci) = (simd.load(cr), simd.load(ci));
+    acc[0] = simd.vfma(a, simd.splat(1.0), acc[0]);
+    acc[1] = simd.vfma(simd.load(h1), b, acc[1]);
+    acc[2] = simd.vfma(simd.load(h2), a, acc[2]);
+    acc[3] = simd.vfma(simd.load(h3), b, acc[3]);
+    let bci = simd.vmul(b, ci);
+    let bcr = simd.vmul(b, cr);
+    simd.store(simd.vfma(a, cr, neg(simd, bci)), re);
+    simd.store(simd.vfma(a, ci, bcr), im);
 }
 
 /// −v, exactly (a multiply by −1).
 #[inline(always)]
-fn neg<A: Simd>(v: A::V) -> A::V {
-    A::vmul(v, A::splat(-1.0))
+fn neg<A: Simd>(simd: A, v: A::V) -> A::V {
+    simd.vmul(v, simd.splat(-1.0))
 }
 
 /// The septic Hermite on t ∈ [0, 1] through nodes a, b (each f, Δx f', Δx² f'', Δx³ f'''), as

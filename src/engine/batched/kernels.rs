@@ -76,15 +76,15 @@ pub fn kernel_report(sys: &DiscreteSystem) -> KernelReport {
 /// its block mates share its system.
 pub(super) trait Coef: Copy + Send + Sync {
     /// The coefficient of lanes `off..off + 4` as a vector.
-    fn v<A: Simd>(&self, off: usize) -> A::V;
+    fn v<A: Simd>(&self, simd: A, off: usize) -> A::V;
     /// The coefficient of lane `lane`.
     fn lane(&self, lane: usize) -> f64;
 }
 
 impl Coef for f64 {
     #[inline(always)]
-    fn v<A: Simd>(&self, _off: usize) -> A::V {
-        A::splat(*self)
+    fn v<A: Simd>(&self, simd: A, _off: usize) -> A::V {
+        simd.splat(*self)
     }
     #[inline(always)]
     fn lane(&self, _lane: usize) -> f64 {
@@ -94,8 +94,8 @@ impl Coef for f64 {
 
 impl<const L: usize> Coef for [f64; L] {
     #[inline(always)]
-    fn v<A: Simd>(&self, off: usize) -> A::V {
-        A::load(&self[off..])
+    fn v<A: Simd>(&self, simd: A, off: usize) -> A::V {
+        simd.load(&self[off..])
     }
     #[inline(always)]
     fn lane(&self, lane: usize) -> f64 {
@@ -380,8 +380,12 @@ impl<const W: usize> Dense<W> {
 pub(super) trait Kern<const W: usize>: Sync {
     fn state_len(&self) -> usize;
     fn outputs(&self) -> usize;
+    /// `simd`: the instruction set's token.
+    // The step's slices, passed apart as the kernels' hot loop uses them.
+    #[allow(clippy::too_many_arguments)]
     fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
         &self,
+        simd: A,
         z: &mut [[f64; L]],
         scratch: &mut [[f64; L]],
         w: &[[f64; L]; W],
@@ -395,12 +399,13 @@ pub(super) trait Kern<const W: usize>: Sync {
 /// The input vectors of lanes v..v+4.
 #[inline(always)]
 fn input_vectors<A: Simd, const L: usize, const W: usize>(
+    simd: A,
     w: &[[f64; L]; W],
     v: usize,
 ) -> [A::V; W] {
-    let mut wv = [A::splat(0.0); W];
+    let mut wv = [simd.splat(0.0); W];
     for (wk, src) in wv.iter_mut().zip(w) {
-        *wk = A::load(&src[v..]);
+        *wk = simd.load(&src[v..]);
     }
     wv
 }
@@ -417,6 +422,7 @@ pub const MAX_COVARIANCE_OUTPUTS: usize = 32;
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize>(
+    simd: A,
     ct: &[E],
     d: &[[E; W]],
     p: usize,
@@ -432,29 +438,29 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
     let (diag, cross) = acc.split_at_mut(p_pad);
     let products = !cross.is_empty();
     for v in (0..L).step_by(4) {
-        let wv = input_vectors::<A, L, W>(w, v);
-        let m = A::load(&mask[v..]);
-        let mut all = [A::splat(0.0); MAX_COVARIANCE_OUTPUTS];
+        let wv = input_vectors::<A, L, W>(simd, w, v);
+        let m = simd.load(&mask[v..]);
+        let mut all = [simd.splat(0.0); MAX_COVARIANCE_OUTPUTS];
         for (gi, (dg, accg)) in d.chunks_exact(P).zip(diag.chunks_exact_mut(P)).enumerate() {
             let cg = &ct[gi * ns * P..(gi + 1) * ns * P];
-            let mut y = [A::splat(0.0); P];
+            let mut y = [simd.splat(0.0); P];
             for (yr, dr) in y.iter_mut().zip(dg) {
-                *yr = A::vmul(dr[0].v::<A>(v), wv[0]);
+                *yr = simd.vmul(dr[0].v(simd, v), wv[0]);
             }
             for (k, wk) in wv.iter().enumerate().skip(1) {
                 for (r, yr) in y.iter_mut().enumerate() {
-                    *yr = A::vfma(dg[r][k].v::<A>(v), *wk, *yr);
+                    *yr = simd.vfma(dg[r][k].v(simd, v), *wk, *yr);
                 }
             }
             for (zs, cs) in z.iter().zip(cg.chunks_exact(P)) {
-                let zv = A::load(&zs[v..]);
+                let zv = simd.load(&zs[v..]);
                 for (r, yr) in y.iter_mut().enumerate() {
-                    *yr = A::vfma(cs[r].v::<A>(v), zv, *yr);
+                    *yr = simd.vfma(cs[r].v(simd, v), zv, *yr);
                 }
             }
             for (yr, ar) in y.iter().zip(accg.iter_mut()) {
-                let old = A::load(&ar[v..]);
-                A::store(A::vfma(A::vmul(*yr, m), *yr, old), &mut ar[v..]);
+                let old = simd.load(&ar[v..]);
+                simd.store(simd.vfma(simd.vmul(*yr, m), *yr, old), &mut ar[v..]);
             }
             if products {
                 for (r, yr) in y.iter().enumerate() {
@@ -466,7 +472,7 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
             if keep {
                 for (r, yr) in y.iter().enumerate() {
                     if gi * P + r < p {
-                        A::store(*yr, &mut yout[gi * P + r][v..]);
+                        simd.store(*yr, &mut yout[gi * P + r][v..]);
                     }
                 }
             }
@@ -474,11 +480,11 @@ fn outputs_into<A: Simd, E: Coef, const L: usize, const P: usize, const W: usize
         if products {
             let mut k = 0;
             for i in 0..p {
-                let yi = A::vmul(all[i], m);
+                let yi = simd.vmul(all[i], m);
                 for yj in &all[i + 1..p] {
                     let ar = &mut cross[k];
-                    let old = A::load(&ar[v..]);
-                    A::store(A::vfma(yi, *yj, old), &mut ar[v..]);
+                    let old = simd.load(&ar[v..]);
+                    simd.store(simd.vfma(yi, *yj, old), &mut ar[v..]);
                     k += 1;
                 }
             }
@@ -497,6 +503,7 @@ impl<const W: usize, E: Coef> Kern<W> for Modal<W, E> {
     #[inline(always)]
     fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
         &self,
+        simd: A,
         z: &mut [[f64; L]],
         _scratch: &mut [[f64; L]],
         w: &[[f64; L]; W],
@@ -505,25 +512,25 @@ impl<const W: usize, E: Coef> Kern<W> for Modal<W, E> {
         y: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc, y);
+            outputs_into::<A, E, L, P, W>(simd, &self.ct, &self.d, self.p, z, w, mask, acc, y);
         }
         for v in (0..L).step_by(4) {
-            let wv = input_vectors::<A, L, W>(w, v);
+            let wv = input_vectors::<A, L, W>(simd, w, v);
             for ((zb, b), gb) in z
                 .chunks_exact_mut(2)
                 .zip(&self.blk)
                 .zip(self.g.chunks_exact(2))
             {
-                let z0 = A::load(&zb[0][v..]);
-                let z1 = A::load(&zb[1][v..]);
-                let mut a0 = A::vfma(b[1].v::<A>(v), z1, A::vmul(b[0].v::<A>(v), z0));
-                let mut a1 = A::vfma(b[3].v::<A>(v), z1, A::vmul(b[2].v::<A>(v), z0));
+                let z0 = simd.load(&zb[0][v..]);
+                let z1 = simd.load(&zb[1][v..]);
+                let mut a0 = simd.vfma(b[1].v(simd, v), z1, simd.vmul(b[0].v(simd, v), z0));
+                let mut a1 = simd.vfma(b[3].v(simd, v), z1, simd.vmul(b[2].v(simd, v), z0));
                 for (k, wk) in wv.iter().enumerate() {
-                    a0 = A::vfma(gb[0][k].v::<A>(v), *wk, a0);
-                    a1 = A::vfma(gb[1][k].v::<A>(v), *wk, a1);
+                    a0 = simd.vfma(gb[0][k].v(simd, v), *wk, a0);
+                    a1 = simd.vfma(gb[1][k].v(simd, v), *wk, a1);
                 }
-                A::store(a0, &mut zb[0][v..]);
-                A::store(a1, &mut zb[1][v..]);
+                simd.store(a0, &mut zb[0][v..]);
+                simd.store(a1, &mut zb[1][v..]);
             }
         }
     }
@@ -550,6 +557,7 @@ impl<const W: usize, E: Coef> Kern<W> for Dense<W, E> {
     #[inline(always)]
     fn step<A: Simd, const L: usize, const P: usize, const Y: bool>(
         &self,
+        simd: A,
         z: &mut [[f64; L]],
         scratch: &mut [[f64; L]],
         w: &[[f64; L]; W],
@@ -558,31 +566,31 @@ impl<const W: usize, E: Coef> Kern<W> for Dense<W, E> {
         y: &mut [[f64; L]],
     ) {
         if Y {
-            outputs_into::<A, E, L, P, W>(&self.ct, &self.d, self.p, z, w, mask, acc, y);
+            outputs_into::<A, E, L, P, W>(simd, &self.ct, &self.d, self.p, z, w, mask, acc, y);
         }
         let n4 = self.n4;
         for v in (0..L).step_by(4) {
-            let wv = input_vectors::<A, L, W>(w, v);
+            let wv = input_vectors::<A, L, W>(simd, w, v);
             for (i4, out) in scratch.chunks_exact_mut(4).enumerate() {
                 let gr = &self.gamma[4 * i4..4 * i4 + 4];
-                let mut a = [A::splat(0.0); 4];
+                let mut a = [simd.splat(0.0); 4];
                 for (ar, g) in a.iter_mut().zip(gr) {
-                    *ar = A::vmul(g[0].v::<A>(v), wv[0]);
+                    *ar = simd.vmul(g[0].v(simd, v), wv[0]);
                 }
                 for (k, wk) in wv.iter().enumerate().skip(1) {
                     for (r, ar) in a.iter_mut().enumerate() {
-                        *ar = A::vfma(gr[r][k].v::<A>(v), *wk, *ar);
+                        *ar = simd.vfma(gr[r][k].v(simd, v), *wk, *ar);
                     }
                 }
                 let rows = &self.phi[4 * i4 * n4..(4 * i4 + 4) * n4];
                 for (j, zj) in z.iter().enumerate() {
-                    let zv = A::load(&zj[v..]);
+                    let zv = simd.load(&zj[v..]);
                     for (r, ar) in a.iter_mut().enumerate() {
-                        *ar = A::vfma(rows[r * n4 + j].v::<A>(v), zv, *ar);
+                        *ar = simd.vfma(rows[r * n4 + j].v(simd, v), zv, *ar);
                     }
                 }
                 for (o, ar) in out.iter_mut().zip(a) {
-                    A::store(ar, &mut o[v..]);
+                    simd.store(ar, &mut o[v..]);
                 }
             }
         }
