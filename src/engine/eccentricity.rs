@@ -10,10 +10,10 @@
 //!
 //! Owns: [`Eccentricity`] (what a [`super::RunJob`] carries) and [`EccentricInput`], the
 //! sample-by-sample harmonic both CPU engines add to their track input, in the same arithmetic
-//! (a phasor e^{iΩx_n} re-anchored every [`super::input::REANCHOR_STEPS`] samples), so the
+//! (a phasor e^{iΩx_n} re-anchored every [`REANCHOR_STEPS`] samples), so the
 //! two engines add the same bits.
 
-use super::input::REANCHOR_STEPS;
+use super::REANCHOR_STEPS;
 use crate::model::Inputs;
 use crate::track::ramp;
 

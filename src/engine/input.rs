@@ -11,8 +11,7 @@ use super::eccentricity::{EccentricInput, Eccentricity};
 use crate::model::Inputs;
 use crate::track::{ramp, Realization};
 
-/// Steps between exact re-evaluations of the phasors.
-pub const REANCHOR_STEPS: usize = 256;
+pub use super::REANCHOR_STEPS;
 
 /// One input: a process's lines seen at one wheelset.
 struct Channel<'a> {

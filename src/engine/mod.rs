@@ -23,6 +23,10 @@ use std::sync::Arc;
 pub use discretize::{discretize, DiscreteSystem};
 pub use eccentricity::Eccentricity;
 
+/// Steps between exact re-evaluations of the phasor generators (the track input's lines and the
+/// wheels' eccentricity), which keeps them within ~1e-13 of direct evaluation.
+pub const REANCHOR_STEPS: usize = 256;
+
 use crate::track::Realization;
 
 /// Errors of the engines, carrying the facts.

@@ -40,16 +40,7 @@
 
 use crate::engine::band::{BandSet, Section};
 
-/// Most band channels of a run, over all its band sets (`NZ_MAX` in both step kernels: one
-/// vec4 of filter states per channel and slot in `band_state`).
-pub const NZ_MAX: u32 = 16;
-/// Most pairs of channels of one set, over all sets (the 120 of one set of 16 channels).
-pub const ZQ_MAX: u32 = 120;
-/// vec4 blocks of band pair sums per window at most (`ZQB_MAX` in both step kernels).
-pub const ZQB_MAX: u32 = ZQ_MAX.div_ceil(4);
-/// 4×4 units of band coefficients at most: one per channel, then the pair table at 16 pairs a
-/// unit (`BAND_MATS_MAX` in shaders/step.wgsl).
-pub const BAND_UNITS_MAX: u32 = NZ_MAX + ZQB_MAX.div_ceil(4);
+pub use super::layout::{BAND_UNITS_MAX, NZ_MAX, ZQB_MAX, ZQ_MAX};
 
 /// One section in the kernels' form (module docs): A − I = [[σ − 1, −ω], [ω, σ − 1]],
 /// B = (q_re, q_im), C = 2(q_re, −q_im), D = d.

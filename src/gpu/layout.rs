@@ -20,10 +20,20 @@ pub const LOOP_BUDGET: u32 = 65_535;
 pub const WORKGROUP: u32 = 64;
 /// 4×4 blocks of the largest system: Φ − I (10 × 10), Γ (10 × 3), C̃ (4 × 10), D̃ (4 × 3).
 pub const SYSTEM_MAT_MAX: u32 = 182;
+/// Most band channels (the band filters of `gpu::band`) of a run, over all its band sets (`NZ_MAX` in both step kernels: one
+/// vec4 of filter states per channel and slot in `band_state`).
+pub const NZ_MAX: u32 = 16;
+/// Most pairs of channels of one set, over all sets (the 120 of one set of 16 channels).
+pub const ZQ_MAX: u32 = 120;
+/// vec4 blocks of band pair sums per window at most (`ZQB_MAX` in both step kernels).
+pub const ZQB_MAX: u32 = ZQ_MAX.div_ceil(4);
+/// 4×4 units of band coefficients at most: one per channel, then the pair table at 16 pairs a
+/// unit (`BAND_MATS_MAX` in shaders/step.wgsl).
+pub const BAND_UNITS_MAX: u32 = NZ_MAX + ZQB_MAX.div_ceil(4);
 /// 4×4 units the dense kernel copies into workgroup memory at most (`MAT_MAX` in
 /// shaders/step.wgsl): the largest system's blocks and the most band units
-/// ([`super::band::BAND_UNITS_MAX`]).
-pub const MAT_MAX: u32 = SYSTEM_MAT_MAX + super::band::BAND_UNITS_MAX;
+/// ([`BAND_UNITS_MAX`]).
+pub const MAT_MAX: u32 = SYSTEM_MAT_MAX + BAND_UNITS_MAX;
 /// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
 pub const NB_MAX: usize = 10;
 /// Largest number of 4-output blocks (16 outputs: the 20-DOF model's 14 points in one run).
