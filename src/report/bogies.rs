@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use super::heldout::{loss, value};
-use super::study::pct;
+use super::text::pct;
 use crate::detect::bogies::BogieSight;
 use crate::detect::Mode;
 use crate::scenario::SweepDirection;

@@ -3,9 +3,11 @@
 //! temporary files and renames.
 mod bogies;
 pub mod chart;
+mod context;
 pub mod explore;
 pub mod figures;
 pub mod heldout;
 pub mod paper;
 mod realism;
 pub mod study;
+mod text;

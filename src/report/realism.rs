@@ -7,7 +7,8 @@
 
 use std::fmt::Write as _;
 
-use super::study::{auc_ci, pairs_of, pct, IdealRun, StudyContext};
+use super::context::{IdealRun, StudyContext};
+use super::text::{auc_ci, pairs_of, pct};
 use crate::detect::findings::{HealthyStats, StudyFindings, SPEED_NEAR_KMH};
 use crate::detect::{Damper, DetectResults};
 use crate::findings::Calibration;
@@ -212,7 +213,7 @@ pub(super) fn realism_cost(
          this one, each analysed held out (see the next section for the method). \
          Pd at the smallest tested loss and the smallest loss detected with Pd ≥ {:.0} % at Pfa \
          {:.0} %, with 95 % intervals:\n",
-        super::study::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
+        super::text::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
         100.0 * hr.options.pd_target,
         100.0 * hr.options.pfa
     );
@@ -276,7 +277,7 @@ fn realism_cost_in_sample(
          ({}) and on this one. Without a held-out analysis (too few units) only the \
          AUC of each population's best feature per damper at the smallest tested loss is \
          compared, with its 95 % interval; no threshold is set:\n",
-        super::study::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
+        super::text::runs_and_time(ideal.runs, ideal.resumed_runs, ideal.seconds),
     );
     let _ = writeln!(
         md,

@@ -7,45 +7,13 @@ use std::path::Path;
 use super::chart::{
     Band, BoxChart, Heatmap, LegendPosition, LineChart, RefLine, Series, SeriesStyle,
 };
+pub use super::context::{IdealRun, StudyContext};
+use super::text::{auc_ci, pairs_of, pct};
 use crate::detect::bogies::BogieSight;
 use crate::detect::findings::StudyFindings;
-use crate::detect::{Damper, DetectResults, RunTable};
+use crate::detect::{DetectResults, RunTable};
 use crate::files::write_atomic;
 use crate::paper::normal_area;
-use crate::scenario::Scenario;
-
-/// What the study adds to a plain `roc` run.
-pub struct StudyContext {
-    pub scenario: Scenario,
-    pub sweep_seconds: f64,
-    pub runs: u64,
-    /// Of `runs`, those already in the sweep the study resumed (`sweep_seconds` did not run
-    /// them).
-    pub resumed_runs: u64,
-    /// The engine that ran the sweep.
-    pub backend: String,
-    /// The idealized population of the same scenario, analysed alike (none when the scenario
-    /// is the idealized one).
-    pub ideal: Option<IdealRun>,
-    /// Which sensors to buy: the explorer on this population's every sensor.
-    pub exploration: Option<crate::detect::explore::Exploration>,
-    /// The same with broadband features only (none where the sweep has no other features).
-    pub broadband: Option<crate::detect::explore::Exploration>,
-    /// The track calibration against the paper's measurements (none for the idealized
-    /// scenario or a 15-DOF sweep).
-    pub calibration: Option<crate::findings::Calibration>,
-}
-
-/// The study's idealized population: its results, runs and time.
-pub struct IdealRun {
-    pub results: DetectResults,
-    /// What the report states about `results`.
-    pub findings: StudyFindings,
-    pub runs: u64,
-    /// Of `runs`, those already in the resumed sweep.
-    pub resumed_runs: u64,
-    pub seconds: f64,
-}
 
 /// `n` in words up to twelve, else in digits.
 fn count(n: usize) -> String {
@@ -56,19 +24,6 @@ fn count(n: usize) -> String {
     WORDS
         .get(n)
         .map_or_else(|| n.to_string(), |w| w.to_string())
-}
-
-/// "1088 runs, 16.0 s" of a sweep, saying which of its runs a resume found already there.
-pub(super) fn runs_and_time(runs: u64, resumed: u64, seconds: f64) -> String {
-    match resumed {
-        0 => format!("{runs} runs, {seconds:.1} s"),
-        r if r >= runs => format!("{runs} runs, all from the resumed sweep"),
-        r => format!("{runs} runs, {r} of them from the resumed sweep, {seconds:.1} s"),
-    }
-}
-
-pub(super) fn pct(x: f64) -> String {
-    format!("{:.0} %", 100.0 * x)
 }
 
 /// Writes the figures and report.md of an analysis (`table` as analysed, `res` its results,
@@ -97,48 +52,6 @@ pub fn write_report(
     let md = report(table, res, found, bogies, &figs, ctx);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
     Ok(headline(res, found, ctx))
-}
-
-/// What `feature` is for damper `d`'s faults: for `best2`, the pairs it used at this damper's
-/// levels (" (B21+Bw21 at 25 %, B21+Bw11 at 50–100 %)"), else nothing.
-pub(super) fn pairs_of(res: &DetectResults, d: Damper, feature: &str) -> String {
-    let mut runs: Vec<(String, Vec<f64>)> = Vec::new();
-    for (r, c) in res.levels(d) {
-        let Some(x) = res.feature(feature, c) else {
-            continue;
-        };
-        let p = x.kind.pair();
-        if p.is_empty() {
-            continue;
-        }
-        match runs.last_mut() {
-            Some((q, rs)) if *q == p => rs.push(r),
-            _ => runs.push((p, vec![r])),
-        }
-    }
-    if runs.is_empty() {
-        return String::new();
-    }
-    if runs.len() == 1 {
-        return format!(" ({})", runs[0].0);
-    }
-    let parts: Vec<String> = runs
-        .iter()
-        .map(|(p, rs)| {
-            let (a, b) = (rs[0], rs[rs.len() - 1]);
-            if rs.len() == 1 {
-                format!("{p} at {}", pct(a))
-            } else {
-                format!("{p} at {}–{}", pct(a), pct(b))
-            }
-        })
-        .collect();
-    format!(" ({})", parts.join(", "))
-}
-
-/// AUC with its interval at 3 decimals.
-pub(super) fn auc_ci(f: &crate::detect::FeatureResult) -> String {
-    super::heldout::value(&f.auc_ci)
 }
 
 struct Figures {
