@@ -8,7 +8,8 @@ use std::ops::Range;
 use serde_path_to_error::Segment;
 use toml_edit::{ImDocument, Item, Value};
 
-use super::schema::{self, parse_path, show_path, Rule, Seg};
+use super::keys;
+use super::schema::{kind_of, parse_path, show_path, Rule, Seg};
 use super::set::apply_set;
 use super::{dist, Scenario, ScenarioError};
 
@@ -62,14 +63,14 @@ impl Sources<'_> {
                 _ => None,
             })
             .collect();
-        let Some((key, n)) = schema::lookup(&segs) else {
+        let Some((key, n)) = keys::lookup(&segs) else {
             let typed = match segs.first() {
                 Some(Seg::Key(k)) => k.clone(),
                 _ => String::new(),
             };
             return ScenarioError::UnknownKey {
                 origin: self.origin_of(&segs[..segs.len().min(1)]),
-                hint: schema::hint("", "", &typed),
+                hint: keys::hint("", "", &typed),
                 key: typed,
             };
         };
@@ -85,7 +86,7 @@ impl Sources<'_> {
             return ScenarioError::UnknownKey {
                 origin: self.origin_of(&segs[..m]),
                 key: show_path(&segs[..m]),
-                hint: schema::hint(&parent, &show_path(&segs[..m - 1]), typed),
+                hint: keys::hint(&parent, &show_path(&segs[..m - 1]), typed),
             };
         }
         let tells = key.rule.tells_refusals();
@@ -242,20 +243,6 @@ fn show_value(item: &Item) -> String {
         Item::Value(v) => one_line(v.clone()),
         Item::Table(t) => one_line(Value::InlineTable(t.clone().into_inline_table())),
         Item::ArrayOfTables(a) => one_line(Value::Array(a.clone().into_array())),
-    }
-}
-
-/// A short name of a TOML value's kind.
-pub(super) fn kind_of(item: &Item) -> &'static str {
-    match item {
-        Item::None => "nothing",
-        Item::Value(Value::String(_)) => "a string",
-        Item::Value(Value::Integer(_) | Value::Float(_)) => "a number",
-        Item::Value(Value::Boolean(_)) => "a boolean",
-        Item::Value(Value::Datetime(_)) => "a date",
-        Item::Value(Value::Array(_)) => "an array",
-        Item::Value(Value::InlineTable(_)) | Item::Table(_) => "a table",
-        Item::ArrayOfTables(_) => "an array of tables",
     }
 }
 

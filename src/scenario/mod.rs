@@ -1,7 +1,7 @@
 //! The TOML scenario: defaults are the paper (Table 1, QN2 track, 137 km/h), a file overrides
 //! them, `--set section.key=value` overrides the file, and [`Scenario::validate`] checks every
 //! value against its physical range. The sections are serde structs that deny unknown keys;
-//! [`schema::KEYS`] lists every key with its rule and meaning (docs/scenario.md shows it), and
+//! [`keys::KEYS`] lists every key with its rule and meaning (docs/scenario.md shows it), and
 //! every refusal names the key, its value, what is allowed and where the value came from.
 //!
 //! Owns parsing and validation only; it builds no model and runs nothing.
@@ -11,13 +11,14 @@ mod direction;
 pub mod dist;
 mod eccentricity;
 pub mod features;
+pub mod keys;
 mod load;
 mod nuisance;
 pub mod schema;
 mod set;
 mod table;
 mod validate;
-pub use validate::OMEGA_C_FACTOR;
+pub use table::OMEGA_C_FACTOR;
 use validate::{range, short_number};
 
 use std::collections::BTreeMap;
@@ -27,7 +28,7 @@ use serde::{Deserialize, Serialize};
 pub use direction::SweepDirection;
 pub use dist::Dist;
 pub use eccentricity::{MAX_ECCENTRICITY_MM, WHEEL_DIAMETER_M};
-pub use schema::known_keys;
+pub use keys::known_keys;
 
 use crate::model::{Damper, DampingFactors, Direction, ModelKind, VehicleParams};
 use crate::track::{Amplitudes, Quality, TrackSpec};

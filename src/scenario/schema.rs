@@ -1,16 +1,11 @@
-//! The scenario's one declarative key table ([`KEYS`], listed in `scenario/table.rs`): every key
-//! path with its rule (what it takes, its allowed range) and its meaning. From it derive the
-//! range checks of [`super::Scenario::validate`], the known keys and the "did you mean" hints,
-//! the wording of a refusal serde raised, and the key table of docs/scenario.md
-//! ([`docs_table`]).
-//!
-//! Owns the rules' types, their texts, the path lookup and the hints; the list itself is in
-//! `table.rs`. Rules between keys (a wheelbase shorter than the carbody, a damper the model
-//! has) are code beside it, in `validate.rs`.
+//! The types of the scenario's one declarative key table: a [`Key`] is a path with its [`Rule`]
+//! (what it takes, its allowed range) and its meaning; key paths as steps ([`Seg`]). The list
+//! itself is `table::KEYS`; the queries over it (the path lookup, the known keys, the "did you
+//! mean" hints and docs/scenario.md's key table) are `keys.rs`. Rules between keys (a wheelbase
+//! shorter than the carbody, a damper the model has) are code in `validate.rs`.
 
-use toml_edit::Item;
+use toml_edit::{Item, Value};
 
-pub use super::table::KEYS;
 use super::{Dist, Scenario};
 
 /// One key of the scenario: a path such as `run.speed_kmh`, `sweep.configs[].c11` (every
@@ -102,23 +97,6 @@ pub const fn up_to_key(key: &'static str) -> Span {
         lo: 0.0,
         lo_closed: true,
         hi: Limit::Key(key),
-    }
-}
-
-impl Span {
-    /// (lo, lo_closed, hi) with `hi` read from `sc` where it is another key's value.
-    pub(super) fn resolve(&self, sc: &Scenario) -> (f64, bool, f64) {
-        let hi = match self.hi {
-            Limit::Value(x) => x,
-            Limit::Key(k) => match key(k).map(|k| &k.rule) {
-                Some(Rule::Number(_, get)) => match get(sc) {
-                    Vals::One(Some(x)) => x.max(0.0),
-                    _ => f64::INFINITY,
-                },
-                _ => f64::INFINITY,
-            },
-        };
-        (self.lo, self.lo_closed, hi)
     }
 }
 
@@ -264,123 +242,16 @@ pub fn show_path(segs: &[Seg]) -> String {
     out
 }
 
-/// Whether the steps `segs` begin with the pattern `path` (`[]` any element, `*` any key).
-fn pattern_prefix(path: &str, segs: &[Seg]) -> Option<usize> {
-    let mut n = 0;
-    for part in path.split('.') {
-        let (name, elements) = match part.strip_suffix("[]") {
-            Some(name) => (name, true),
-            None => (part, false),
-        };
-        match segs.get(n) {
-            Some(Seg::Key(k)) if name == "*" || k == name => n += 1,
-            _ => return None,
-        }
-        if elements {
-            match segs.get(n) {
-                Some(Seg::Index(_)) => n += 1,
-                _ => return None,
-            }
-        }
+/// A short name of a TOML value's kind.
+pub(super) fn kind_of(item: &Item) -> &'static str {
+    match item {
+        Item::None => "nothing",
+        Item::Value(Value::String(_)) => "a string",
+        Item::Value(Value::Integer(_) | Value::Float(_)) => "a number",
+        Item::Value(Value::Boolean(_)) => "a boolean",
+        Item::Value(Value::Datetime(_)) => "a date",
+        Item::Value(Value::Array(_)) => "an array",
+        Item::Value(Value::InlineTable(_)) | Item::Table(_) => "a table",
+        Item::ArrayOfTables(_) => "an array of tables",
     }
-    Some(n)
-}
-
-/// The key of the table that `segs` lies in or under, with how many steps it spans: the
-/// longest match (`sweep.reduction_range.min` over `sweep.reduction_range`).
-pub fn lookup(segs: &[Seg]) -> Option<(&'static Key, usize)> {
-    KEYS.iter()
-        .filter_map(|k| pattern_prefix(k.path, segs).map(|n| (k, n)))
-        .max_by_key(|(_, n)| *n)
-}
-
-/// The key whose pattern is exactly `path`.
-pub fn key(path: &str) -> Option<&'static Key> {
-    KEYS.iter().find(|k| k.path == path)
-}
-
-/// The names of the keys directly under the pattern `parent` ("" for the sections).
-pub fn children(parent: &str) -> Vec<&'static str> {
-    KEYS.iter()
-        .filter_map(|k| match parent {
-            "" => (!k.path.contains('.')).then_some(k.path),
-            p => k
-                .path
-                .strip_prefix(p)
-                .and_then(|r| r.strip_prefix('.'))
-                .filter(|r| !r.contains('.') && !r.contains('[')),
-        })
-        .collect()
-}
-
-/// Every known `section.key` (the table's keys without `[]` or `*`).
-pub fn known_keys() -> Vec<String> {
-    KEYS.iter()
-        .filter(|k| k.path.contains('.') && !k.path.contains(['[', '*']))
-        .map(|k| k.path.to_string())
-        .collect()
-}
-
-/// The hint after "unknown key `…`": among the keys of the same table (`parent`, a pattern,
-/// shown as `shown`), the key the typed one begins followed by a unit or qualifier
-/// (`run.speed` → `run.speed_kmh`), else the closest by edit distance; failing both, the
-/// section that does hold a key of that name (`track.realizations` → `[sweep]`).
-pub fn hint(parent: &str, shown: &str, typed: &str) -> String {
-    let names = children(parent);
-    let full = |n: &str| match shown {
-        "" => n.to_string(),
-        s => format!("{s}.{n}"),
-    };
-    let extended = names
-        .iter()
-        .filter(|n| n.len() > typed.len() && n.starts_with(&format!("{typed}_")))
-        .min_by_key(|n| n.len());
-    let close = || {
-        names
-            .iter()
-            .map(|n| (strsim::levenshtein(typed, n), n))
-            .filter(|(d, _)| *d <= 2.max(typed.chars().count() / 3))
-            .min_by_key(|(d, _)| *d)
-            .map(|(_, n)| n)
-    };
-    if let Some(n) = extended.or_else(close) {
-        return format!(" (did you mean `{}`?)", full(n));
-    }
-    // Only a section's own keys are suggested by spelling; the same name in another section is
-    // named with that section, not offered as a near miss (`track.realizations` is not
-    // `run.realization`).
-    if !parent.is_empty() && !parent.contains('.') && shown == parent {
-        if let Some(sec) = children("")
-            .into_iter()
-            .find(|s| *s != parent && children(s).contains(&typed))
-        {
-            return format!(" (`{typed}` is a key of [{sec}]: did you mean `{sec}.{typed}`?)");
-        }
-    }
-    String::new()
-}
-
-/// The key table of docs/scenario.md: every key but the sections, with what it allows, its
-/// default (as the defaults write it; — where they leave it out) and its meaning.
-pub fn docs_table() -> String {
-    let defaults = toml::Value::try_from(Scenario::default()).expect("defaults serialise");
-    let mut out = String::from("| key | allowed | default | meaning |\n|---|---|---|---|\n");
-    for k in KEYS.iter().filter(|k| !matches!(k.rule, Rule::Section)) {
-        let default = k
-            .path
-            .split('.')
-            .try_fold(&defaults, |v, part| v.get(part))
-            .filter(|v| !v.is_table())
-            .map_or("—".to_string(), |v| format!("`{v}`"));
-        // Markdown would read `0.5*B11 + 0.5*B12` as emphasis.
-        let text = |s: &str| s.replace('|', "\\|").replace('*', "\\*");
-        out.push_str(&format!(
-            "| `{}` | {} | {} | {} |\n",
-            k.path,
-            text(&k.rule.allowed()),
-            default,
-            text(k.doc)
-        ));
-    }
-    out
 }

@@ -7,8 +7,8 @@
 
 use toml_edit::{DocumentMut, Item, Value};
 
-use super::load::kind_of;
-use super::schema::{self, Rule, Seg};
+use super::keys;
+use super::schema::{kind_of, Rule, Seg};
 use super::ScenarioError;
 
 /// Writes the override `arg` into `doc`; returns the key path it set.
@@ -36,7 +36,7 @@ pub(super) fn apply_set(doc: &mut DocumentMut, arg: &str) -> Result<Vec<String>,
         // An integer TOML cannot hold: out of range for a whole-number key, else that number.
         None if is_long_integer(raw) => {
             let segs: Vec<Seg> = path.iter().cloned().map(Seg::Key).collect();
-            match schema::lookup(&segs) {
+            match keys::lookup(&segs) {
                 Some((k, n)) if n == segs.len() && matches!(k.rule, Rule::Whole(..)) => {
                     return Err(err(format!(
                         "{full} = {}: out of range for a whole number; allowed: {}",

@@ -6,7 +6,6 @@
 use super::eccentricity::{MAX_ECCENTRICITY_MM, WHEEL_DIAMETER_M};
 use super::schema::Rule::*;
 use super::schema::{above, from, up_to_key, Key, Vals};
-use super::validate::OMEGA_C_FACTOR;
 
 fn one(x: f64) -> Vals {
     Vals::One(Some(x))
@@ -18,6 +17,10 @@ fn each<T>(v: &[T], f: impl Fn(&T) -> f64) -> Vals {
 
 /// A seed or realization index: any whole number TOML holds.
 const MAX_INDEX: u64 = i64::MAX as u64;
+
+/// The range of `sweep.omega_c_factor` (exclusive, inclusive); the plan clamps the rare
+/// lognormal draw below it to the lower end.
+pub const OMEGA_C_FACTOR: (f64, f64) = (0.56, 2.5);
 
 /// Every key, sections first in their order.
 pub static KEYS: &[Key] = &[

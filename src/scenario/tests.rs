@@ -429,7 +429,7 @@ fn the_key_table_is_the_schema() {
     let written = toml::Value::try_from(&full).unwrap();
     let mut seen = Vec::new();
     fn walk(v: &toml::Value, at: Vec<schema::Seg>, seen: &mut Vec<&'static str>) {
-        let (key, n) = schema::lookup(&at).unwrap_or_else(|| panic!("{at:?} not in the table"));
+        let (key, n) = keys::lookup(&at).unwrap_or_else(|| panic!("{at:?} not in the table"));
         assert_eq!(n, at.len(), "{} not in the table", schema::show_path(&at));
         seen.push(key.path);
         let descend = matches!(
@@ -465,7 +465,7 @@ fn the_key_table_is_the_schema() {
     for (sec, v) in root {
         walk(v, vec![schema::Seg::Key(sec.clone())], &mut seen);
     }
-    for k in schema::KEYS {
+    for k in keys::KEYS {
         assert!(
             seen.contains(&k.path),
             "{} is not a key the structs write",
@@ -473,7 +473,7 @@ fn the_key_table_is_the_schema() {
         );
     }
     // Every upper end is enforced, naming the key.
-    for k in schema::KEYS.iter().filter(|k| !k.path.contains(['[', '*'])) {
+    for k in keys::KEYS.iter().filter(|k| !k.path.contains(['[', '*'])) {
         let over = match k.rule {
             schema::Rule::Number(s, _) | schema::Rule::Dist(s, _) => match s.hi {
                 schema::Limit::Value(hi) => format!("{}", hi * 2.0 + 1.0),
@@ -510,7 +510,7 @@ fn docs_scenario_md_shows_the_key_table() {
     let (committed, _) = rest
         .split_once("<!-- keys:end -->")
         .expect("docs/scenario.md has the keys:end marker");
-    let generated = schema::docs_table();
+    let generated = keys::docs_table();
     assert!(
         committed == generated,
         "docs/scenario.md's key table differs from src/scenario/table.rs; put this between the \

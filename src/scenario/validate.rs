@@ -1,20 +1,17 @@
 //! [`Scenario::validate`]: every value against its range, driven by the key table
-//! ([`super::schema::KEYS`]), then the rules between keys, which are code here (a wheelbase
+//! ([`super::keys::KEYS`]), then the rules between keys, which are code here (a wheelbase
 //! shorter than the carbody, dampers the model has and none twice, a reduction range in order,
 //! spread keys that are `[vehicle]` keys), then the features against the model.
 
-use super::schema::{self, Key, Rule, Vals};
+use super::keys;
+use super::schema::{Key, Rule, Vals};
 use super::{Scenario, ScenarioError};
 use crate::model::ModelKind;
-
-/// The range of `sweep.omega_c_factor` (exclusive, inclusive); the plan clamps the rare
-/// lognormal draw below it to the lower end.
-pub const OMEGA_C_FACTOR: (f64, f64) = (0.56, 2.5);
 
 impl Scenario {
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        for k in schema::KEYS {
+        for k in keys::KEYS {
             k.check(self)?;
         }
         self.validate_between()?;
@@ -64,7 +61,7 @@ impl Scenario {
                 });
             }
         }
-        let vehicle_keys = schema::children("vehicle");
+        let vehicle_keys = keys::children("vehicle");
         for (k, &x) in &s.spread {
             if !vehicle_keys.contains(&k.as_str()) {
                 return Err(ScenarioError::UnknownKey {
@@ -72,7 +69,7 @@ impl Scenario {
                     key: format!("sweep.spread.{k}"),
                     hint: format!(
                         ": sweep.spread takes [vehicle] keys{}",
-                        schema::hint("vehicle", "sweep.spread", k)
+                        keys::hint("vehicle", "sweep.spread", k)
                     ),
                 });
             }
