@@ -137,6 +137,143 @@ fn reports_render_findings_and_reach_no_engine_job_or_sweep() {
     );
 }
 
+/// Files of src/ as modules: `a/b.rs` and `a/b/mod.rs` are `a::b` (the crate root files left
+/// out).
+fn file_modules(src: &Path) -> BTreeMap<String, PathBuf> {
+    let mut files = Vec::new();
+    rust_files(src, &mut files);
+    let mut out = BTreeMap::new();
+    for file in files {
+        let rel = file.strip_prefix(src).unwrap();
+        let mut parts: Vec<String> = rel
+            .iter()
+            .map(|p| p.to_string_lossy().trim_end_matches(".rs").to_string())
+            .collect();
+        if parts.last().is_some_and(|p| p == "mod") {
+            parts.pop();
+        }
+        if parts.len() == 1 && ROOT_FILES.contains(&format!("{}.rs", parts[0]).as_str()) {
+            continue;
+        }
+        out.insert(parts.join("::"), file);
+    }
+    out
+}
+
+/// The module paths a file's code names (`crate::`, `super::` and `self::` paths and the heads
+/// of their `{…}` groups), resolved to absolute paths; doc comments and inline modules (the
+/// test modules) left out. `module` is the file's module path. A path through a name a `use`
+/// brought in (`use crate::detect;` then `detect::findings::…`) counts as the named module's.
+fn file_paths(text: &str, module: &[String]) -> Vec<(Vec<String>, usize)> {
+    let (code, _) = split_code_and_docs(text);
+    let inline = inline_depths(&code);
+    let line_of = |pos: usize| 1 + code[..pos].iter().filter(|&&c| c == b'\n').count();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < code.len() {
+        if !is_ident(code[i]) || (i > 0 && (is_ident(code[i - 1]) || code[i - 1] == b':')) {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        let id = ident_at(&code, i);
+        i += id.len();
+        let mut base: Vec<String> = match id {
+            "crate" => Vec::new(),
+            "self" => module.to_vec(),
+            "super" => module[..module.len().saturating_sub(1)].to_vec(),
+            _ => continue,
+        };
+        if inline[start] > 0 || !code[i..].starts_with(b"::") {
+            continue;
+        }
+        let mut j = i;
+        while code[j..].starts_with(b"::") {
+            j = skip_space(&code, j + 2);
+            if code.get(j) == Some(&b'{') {
+                for head in group_heads(&code, j) {
+                    let mut p = base.clone();
+                    p.push(head);
+                    out.push((p, line_of(start)));
+                }
+                break;
+            }
+            if j >= code.len() || !is_ident(code[j]) {
+                break;
+            }
+            let next = ident_at(&code, j);
+            j += next.len();
+            if next == "super" {
+                base.pop();
+            } else {
+                base.push(next.to_string());
+            }
+            if !code[j..].starts_with(b"::") {
+                out.push((base.clone(), line_of(start)));
+            }
+        }
+        i = j.max(i);
+    }
+    out
+}
+
+#[test]
+fn the_files_of_src_import_one_another_without_a_cycle() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("src");
+    let files = file_modules(&src);
+    let mut graph: Graph = files.keys().map(|m| (m.clone(), BTreeMap::new())).collect();
+    for (module, file) in &files {
+        let own: Vec<String> = module.split("::").map(String::from).collect();
+        let text = std::fs::read_to_string(file).expect("a readable source file");
+        for (path, line) in file_paths(&text, &own) {
+            // The longest prefix of the path that is a file.
+            let Some(target) = (1..=path.len())
+                .rev()
+                .map(|k| path[..k].join("::"))
+                .find(|m| files.contains_key(m))
+            else {
+                continue;
+            };
+            // A file may use its own module's ancestors and descendants (a parent declares and
+            // re-exports its children; a child uses its parent's items).
+            let related = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}::"));
+            if related(&target, module) || related(module, &target) {
+                continue;
+            }
+            let shown = file.strip_prefix(root).unwrap().display().to_string();
+            graph
+                .get_mut(module)
+                .unwrap()
+                .entry(target)
+                .or_default()
+                .push(Ref {
+                    at: format!("{shown}:{line}"),
+                    doc: false,
+                });
+        }
+    }
+    if let Some(cycle) = find_cycle(&graph) {
+        let mut msg = format!(
+            "files import one another in a cycle: {}\n",
+            cycle.join(" → ")
+        );
+        for pair in cycle.windows(2) {
+            let r = &graph[&pair[0]][&pair[1]][0];
+            writeln!(msg, "  {} → {} (first at {})", pair[0], pair[1], r.at).unwrap();
+        }
+        panic!("{msg}");
+    }
+    // The scanner sees the edges it must: a known one of each kind.
+    let has = |from: &str, to: &str| graph[from].contains_key(to);
+    assert!(has("report::realism", "report::text"), "a super:: group");
+    assert!(has("report::study", "detect::findings"), "a crate:: path");
+    assert!(
+        has("engine::input", "engine::eccentricity"),
+        "a super:: path"
+    );
+}
+
 #[test]
 fn the_scanner_reads_paths_groups_supers_and_skips_comments_and_strings() {
     let text = r####"
@@ -454,17 +591,9 @@ fn skip_space(b: &[u8], mut i: usize) -> usize {
     i
 }
 
-/// The top-level module names a file refers to: (name, 1-based line, from a doc comment).
-/// `depth` is the file's module depth below the crate root (1 for src/a.rs and src/a/mod.rs).
-fn references(text: &str, depth: usize) -> Vec<(String, usize, bool)> {
-    let (code, docs) = split_code_and_docs(text);
-    let line_of = |pos: usize| {
-        1 + text.as_bytes()[..pos]
-            .iter()
-            .filter(|&&c| c == b'\n')
-            .count()
-    };
-    // Depth of inline modules (`mod name { … }`) at each byte of the code.
+/// Depth of inline modules (`mod name { … }`) at each byte of `code` (comments and literals
+/// blanked).
+fn inline_depths(code: &[u8]) -> Vec<usize> {
     let mut inline = vec![0usize; code.len()];
     let mut open: Vec<usize> = Vec::new(); // brace depth at which each inline module closes
     let mut braces = 0usize;
@@ -473,12 +602,12 @@ fn references(text: &str, depth: usize) -> Vec<(String, usize, bool)> {
     while i < code.len() {
         let c = code[i];
         if is_ident(c) && (i == 0 || !is_ident(code[i - 1])) {
-            let id = ident_at(&code, i);
+            let id = ident_at(code, i);
             if id == "mod" {
                 pending_mod = true;
             } else if pending_mod && !matches!(id, "pub" | "crate" | "super" | "in") {
                 // `mod name` seen; a `{` next opens it, a `;` declares a file module.
-                let j = skip_space(&code, i + id.len());
+                let j = skip_space(code, i + id.len());
                 pending_mod = false;
                 if code.get(j) == Some(&b'{') {
                     braces += 1;
@@ -507,6 +636,20 @@ fn references(text: &str, depth: usize) -> Vec<(String, usize, bool)> {
         inline[i] = open.len();
         i += 1;
     }
+    inline
+}
+
+/// The top-level module names a file refers to: (name, 1-based line, from a doc comment).
+/// `depth` is the file's module depth below the crate root (1 for src/a.rs and src/a/mod.rs).
+fn references(text: &str, depth: usize) -> Vec<(String, usize, bool)> {
+    let (code, docs) = split_code_and_docs(text);
+    let line_of = |pos: usize| {
+        1 + text.as_bytes()[..pos]
+            .iter()
+            .filter(|&&c| c == b'\n')
+            .count()
+    };
+    let inline = inline_depths(&code);
 
     let mut out = Vec::new();
     for (buf, doc) in [(&code, false), (&docs, true)] {
