@@ -46,6 +46,26 @@ pub(crate) fn probability_interval_of(value: f64, mut v: Vec<f64>, g: usize) -> 
     }
 }
 
+/// A rate's 95 % interval where the bootstrap saw no spread on one side: an observed 0 (or 1)
+/// whose every replicate is 0 (or 1) gives [0, 0] (or [1, 1]), which claims certainty that no
+/// finite sample gives. The missing end becomes the exact binomial (Clopper–Pearson) bound with
+/// the `g` resampled units as the trials, 1 − 0.025^(1/g) (or 0.025^(1/g)): conservative, since
+/// a unit's rows may be correlated. Other intervals are returned as they are.
+pub(crate) fn rate_interval(iv: Interval, g: usize) -> Interval {
+    if g == 0 || !iv.value.is_finite() {
+        return iv;
+    }
+    let bound = 0.025f64.powf(1.0 / g as f64);
+    match (iv.value, iv.lo, iv.hi) {
+        (v, _, hi) if v == 0.0 && hi == 0.0 => Interval {
+            hi: 1.0 - bound,
+            ..iv
+        },
+        (v, lo, _) if v == 1.0 && lo == 1.0 => Interval { lo: bound, ..iv },
+        _ => iv,
+    }
+}
+
 /// The 95 % interval of `value` from replicate values `v` (NaNs dropped) with `g` units: the
 /// percentile interval, or estimate ± t(g − 1) × SE with fewer than [`FEW_UNITS`] units.
 pub(crate) fn interval_of(value: f64, mut v: Vec<f64>, g: usize) -> Interval {
@@ -195,7 +215,10 @@ pub(crate) fn clustered_rate(clusters: &[Vec<bool>], replicates: usize, seed: u6
             rate(&w)
         })
         .collect();
-    probability_interval_of(value, v, clusters.len())
+    rate_interval(
+        probability_interval_of(value, v, clusters.len()),
+        clusters.len(),
+    )
 }
 
 /// A score and the cluster of its row.
@@ -275,6 +298,45 @@ pub(crate) fn weighted_tpr_at(neg: &[Scored], pos: &[Scored], w: &[u32], fprs: &
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rate_without_spread_gets_the_clopper_pearson_end_of_its_units() {
+        // 0 alarms among 8 units: the exact 95 % upper bound solves (1 − p)^8 = 0.025.
+        let silent = rate_interval(
+            Interval {
+                value: 0.0,
+                lo: 0.0,
+                hi: 0.0,
+            },
+            8,
+        );
+        let p = silent.hi;
+        assert_eq!(silent.lo, 0.0);
+        assert!(((1.0 - p).powi(8) - 0.025).abs() < 1e-12, "{p}");
+        // All 8 units detected: the lower bound solves p^8 = 0.025.
+        let full = rate_interval(
+            Interval {
+                value: 1.0,
+                lo: 1.0,
+                hi: 1.0,
+            },
+            8,
+        );
+        assert!((full.lo.powi(8) - 0.025).abs() < 1e-12 && full.hi == 1.0);
+        // An interval with spread, or a zero rate whose replicates were not all zero, is kept.
+        let kept = Interval {
+            value: 0.0,
+            lo: 0.0,
+            hi: 0.05,
+        };
+        assert_eq!(rate_interval(kept, 8), kept);
+        let mid = Interval {
+            value: 0.3,
+            lo: 0.3,
+            hi: 0.3,
+        };
+        assert_eq!(rate_interval(mid, 8), mid);
+    }
     use crate::detect::auc;
 
     #[test]

@@ -615,11 +615,12 @@ fn cluster_rate(table: &RunTable, members: &[usize], alarm: &dyn Fn(usize) -> bo
         })
         .collect();
     v.sort_by(f64::total_cmp);
-    Interval {
+    let iv = Interval {
         value,
         lo: v[10],
         hi: v[389],
-    }
+    };
+    super::bootstrap::rate_interval(iv, units.len())
 }
 
 #[cfg(test)]

@@ -101,6 +101,12 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
         .collect();
     assert_eq!(slope.len(), points.len());
     let speed_col = rh.iter().position(|h| h == "speed_kmh").unwrap();
+    // A row is healthy where every damping column of runs.csv is 1.
+    let damping_cols: Vec<usize> = (0..rh.len())
+        .filter(|&i| rh[i].len() == 3 && rh[i].starts_with('c') && rh[i][1..].parse::<u8>().is_ok())
+        .collect();
+    assert!(damping_cols.len() >= 4, "{rh:?}");
+    let (mut healthy_rows, mut healthy_alarms) = (0usize, 0usize);
     let mut alarms_seen = 0;
     for (r, a) in runs.iter().zip(&alarms) {
         assert_eq!(r[..4], a[..4], "keys in input order");
@@ -143,6 +149,13 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
         }
         assert_eq!(a[col("alarm")], u8::from(any).to_string());
         alarms_seen += usize::from(any);
+        if damping_cols
+            .iter()
+            .all(|&i| r[i].parse::<f64>().unwrap() == 1.0)
+        {
+            healthy_rows += 1;
+            healthy_alarms += usize::from(any);
+        }
     }
     assert!(alarms_seen > 0);
     // The healthy rows' achieved rate with its interval, and Pd per fault configuration.
@@ -154,7 +167,15 @@ fn a_detector_applied_to_an_independent_sweep_scores_what_its_json_says() {
         healthy[3].parse().unwrap(),
         healthy[4].parse().unwrap(),
     );
-    assert!(lo <= v && v <= hi, "{healthy:?}");
+    // The achieved rate is the share of healthy rows whose recomputed monitor alarm is set, on
+    // as many rows; its interval holds it and has width (the rows span several vehicles).
+    assert_eq!(healthy[1], healthy_rows.to_string(), "{healthy:?}");
+    let recomputed = healthy_alarms as f64 / healthy_rows as f64;
+    assert!(
+        (v - recomputed).abs() < 1e-12,
+        "{v} vs {recomputed} ({healthy:?})"
+    );
+    assert!(lo <= v && v <= hi && lo < hi, "{healthy:?}");
     assert_eq!(achieved.len(), 5, "healthy and four fault configurations");
 
     // The per-vehicle mode scores too; a truncated detector is refused with exit 2.

@@ -144,7 +144,8 @@ fn study_report_prints_the_aucs_and_intervals_of_auc_csv() {
     // The headline table's row of each damper names a best feature and its AUC with its interval
     // at each tested loss: every AUC printed there is that feature's auc.csv value (and
     // interval) at 3 decimals.
-    let mut checked = 0;
+    let runs = Runs::read(&csv_path);
+    let (mut checked, mut recomputed) = (0, 0);
     let table = md.split("## Every feature").nth(1).unwrap();
     let table = table.split("\n## ").next().unwrap();
     for line in table.lines().filter(|l| l.starts_with("| c")) {
@@ -171,9 +172,97 @@ fn study_report_prints_the_aucs_and_intervals_of_auc_csv() {
         for (p, (_, a)) in printed.iter().zip(&want) {
             assert_eq!(p.split(": ").nth(1).unwrap(), a, "{d} {f}: {line}");
         }
+        // And the AUC itself, recomputed from runs.csv by counting pairs: healthy rows against
+        // the rows of this damper at each loss, on the feature's column (or the log ratio of two
+        // columns).
+        if let Some(score) = runs.score(f) {
+            for (i, _) in (0..feature.len())
+                .filter(|&i| feature[i] == f && damper[i] == d)
+                .map(|i| (i, ()))
+            {
+                let r = num(&reduction[i]);
+                let neg: Vec<f64> = runs.rows_of(None).map(&score).collect();
+                let pos: Vec<f64> = runs.rows_of(Some((d, r))).map(&score).collect();
+                let pairs = |a: f64, b: f64| match b.total_cmp(&a) {
+                    std::cmp::Ordering::Greater => 1.0,
+                    std::cmp::Ordering::Equal => 0.5,
+                    std::cmp::Ordering::Less => 0.0,
+                };
+                let u: f64 = neg
+                    .iter()
+                    .map(|&a| pos.iter().map(|&b| pairs(a, b)).sum::<f64>())
+                    .sum();
+                let brute = u / (neg.len() * pos.len()) as f64;
+                assert!(
+                    (brute - num(&value[i])).abs() < 1e-12,
+                    "{d} {f} at {r}: auc.csv {} vs {brute} by counting pairs",
+                    value[i]
+                );
+                recomputed += 1;
+            }
+        }
         checked += 1;
     }
     assert_eq!(checked, 4, "one headline row per damper:\n{md}");
+    assert!(
+        recomputed > 0,
+        "no headline feature is a column of runs.csv:\n{md}"
+    );
+}
+
+/// runs.csv as text rows, for recomputing statistics independently of the crate.
+struct Runs {
+    header: Vec<String>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Runs {
+    fn read(path: &std::path::Path) -> Runs {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let header = lines.next().unwrap().split(',').map(String::from).collect();
+        let rows = lines
+            .map(|l| l.split(',').map(String::from).collect())
+            .collect();
+        Runs { header, rows }
+    }
+
+    fn col(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// The rows that are healthy (`None`) or have damper `d` alone at loss `r`.
+    fn rows_of<'a>(
+        &'a self,
+        fault: Option<(&'a str, f64)>,
+    ) -> impl Iterator<Item = &'a Vec<String>> {
+        let dampers: Vec<usize> = ["c11", "c12", "c21", "c22"]
+            .iter()
+            .map(|c| self.col(c).unwrap())
+            .collect();
+        self.rows.iter().filter(move |row| {
+            dampers.iter().all(|&i| {
+                let v = num(&row[i]);
+                match fault {
+                    Some((d, r)) if self.header[i] == d => (v - (1.0 - r)).abs() < 1e-9,
+                    _ => v == 1.0,
+                }
+            })
+        })
+    }
+
+    /// The score of a headline feature on a row: a column's RMS, or ln a − ln b for `a/b`
+    /// (the AUC is the same for any increasing transform); none for a fitted discriminant.
+    fn score(&self, feature: &str) -> Option<impl Fn(&Vec<String>) -> f64> {
+        let (a, b) = match feature.split_once('/') {
+            Some((a, b)) => (self.col(a)?, Some(self.col(b)?)),
+            None => (self.col(feature)?, None),
+        };
+        Some(move |row: &Vec<String>| match b {
+            Some(b) => num(&row[a]).ln() - num(&row[b]).ln(),
+            None => num(&row[a]),
+        })
+    }
 }
 
 #[test]

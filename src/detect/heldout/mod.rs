@@ -404,6 +404,7 @@ impl Intervals<'_> {
             self.units,
         )
     }
+    /// A probability (an AUC, a point of a fitted Pd curve) with its interval.
     fn prob(&self, f: impl Fn(&ModeEval) -> Option<f64>) -> Interval {
         let value = f(self.point).unwrap_or(f64::NAN);
         probability_interval_of(
@@ -411,6 +412,12 @@ impl Intervals<'_> {
             self.reps.iter().filter_map(|e| f(e)).collect(),
             self.units,
         )
+    }
+    /// A rate counted on held-out rows (a false-alarm rate, a Pd, an accuracy): [`Self::prob`],
+    /// with the exact-binomial end where every replicate sat at 0 or 1
+    /// ([`rate_interval`](super::bootstrap::rate_interval)).
+    fn rate(&self, f: impl Fn(&ModeEval) -> Option<f64>) -> Interval {
+        super::bootstrap::rate_interval(self.prob(f), self.units)
     }
 }
 
@@ -566,7 +573,7 @@ fn mode_result(
             monitor_threshold: cal.threshold(mode, content, 1, typical),
             baseline_sections: typical,
             train_auc: cal.train_auc,
-            pfa: iv.prob(|e| det(e).map(|x| x.pfa)),
+            pfa: iv.rate(|e| det(e).map(|x| x.pfa)),
             levels: prep.levels[d]
                 .iter()
                 .enumerate()
@@ -574,9 +581,9 @@ fn mode_result(
                     reduction: r,
                     n_test: test.faulty[d][l].len(),
                     auc: iv.prob(|e| det(e).and_then(|x| x.levels.get(l).map(|v| v.auc))),
-                    pd: iv.prob(|e| det(e).and_then(|x| x.levels.get(l).map(|v| v.pd))),
+                    pd: iv.rate(|e| det(e).and_then(|x| x.levels.get(l).map(|v| v.pd))),
                     monitor_pd: iv
-                        .prob(|e| det(e).and_then(|x| x.levels.get(l).map(|v| v.monitor_pd))),
+                        .rate(|e| det(e).and_then(|x| x.levels.get(l).map(|v| v.monitor_pd))),
                 })
                 .collect(),
             n_drawn_test: test.drawn[d].len(),
@@ -601,11 +608,11 @@ fn mode_result(
                 direction: fc.scorer.direction,
                 threshold: fc.threshold(mode, 1.0 - iv_pfa_target(iv), 1, typical),
                 train_auc: fc.train_auc,
-                pfa: iv.prob(|e| fe(e).map(|x| x.pfa)),
+                pfa: iv.rate(|e| fe(e).map(|x| x.pfa)),
                 levels: prep.levels[d]
                     .iter()
                     .enumerate()
-                    .map(|(l, &r)| (r, iv.prob(|e| fe(e).and_then(|x| x.pd.get(l).copied()))))
+                    .map(|(l, &r)| (r, iv.rate(|e| fe(e).and_then(|x| x.pd.get(l).copied()))))
                     .collect(),
                 min_loss: iv.real(|e| fe(e).map(|x| x.min_loss)),
             });
@@ -623,7 +630,7 @@ fn mode_result(
             AggregationResult {
                 windows: n,
                 decisions: iv.point.aggregation.get(a).map_or(0, |x| x.decisions),
-                monitor_pfa: iv.prob(|e| ag(e).map(|x| x.monitor_pfa)),
+                monitor_pfa: iv.rate(|e| ag(e).map(|x| x.monitor_pfa)),
                 dampers: fitted
                     .detectors
                     .iter()
@@ -631,15 +638,15 @@ fn mode_result(
                     .filter(|(_, c)| c.is_some())
                     .map(|(d, _)| AggregateDamper {
                         damper: prep.dampers[d],
-                        pfa: iv.prob(|e| ag(e).map(|x| x.pfa[d])),
+                        pfa: iv.rate(|e| ag(e).map(|x| x.pfa[d])),
                         pd: prep.levels[d]
                             .iter()
                             .enumerate()
                             .map(|(l, &r)| {
                                 (
                                     r,
-                                    iv.prob(|e| ag(e).and_then(|x| x.pd[d].get(l).copied())),
-                                    iv.prob(|e| {
+                                    iv.rate(|e| ag(e).and_then(|x| x.pd[d].get(l).copied())),
+                                    iv.rate(|e| {
                                         ag(e).and_then(|x| x.monitor_pd[d].get(l).copied())
                                     }),
                                 )
@@ -659,7 +666,7 @@ fn mode_result(
                 let hi = |e: &ModeEval| e.history.get(h).cloned();
                 HistoryResult {
                     sections: n,
-                    monitor_pfa: iv.prob(|e| hi(e).map(|x| x.monitor_pfa)),
+                    monitor_pfa: iv.rate(|e| hi(e).map(|x| x.monitor_pfa)),
                     dampers: fitted
                         .detectors
                         .iter()
@@ -668,7 +675,7 @@ fn mode_result(
                         .map(|(d, _)| {
                             (
                                 prep.dampers[d],
-                                iv.prob(|e| hi(e).map(|x| x.pfa[d])),
+                                iv.rate(|e| hi(e).map(|x| x.pfa[d])),
                                 iv.real(|e| hi(e).map(|x| x.min_loss[d])),
                             )
                         })
@@ -686,21 +693,21 @@ fn mode_result(
         reached: iv.real(|e| Some(e.reached)),
         mean_reached_loss: iv.real(|e| Some(e.mean_reached_loss)),
         monitor_content: content,
-        monitor_pfa: iv.prob(|e| Some(e.monitor_pfa)),
+        monitor_pfa: iv.rate(|e| Some(e.monitor_pfa)),
         monitor_alarm: iv.point.monitor_alarm.clone(),
-        uncalibrated_pfa: iv.prob(|e| Some(e.uncalibrated_pfa)),
+        uncalibrated_pfa: iv.rate(|e| Some(e.uncalibrated_pfa)),
         isolation: levels
             .iter()
             .enumerate()
             .map(|(k, &r)| IsolationLevel {
                 reduction: r,
-                detected: iv.prob(|e| iso(e).and_then(|x| x.detected.get(k).copied())),
+                detected: iv.rate(|e| iso(e).and_then(|x| x.detected.get(k).copied())),
                 conditional_accuracy: iv
-                    .prob(|e| iso(e).and_then(|x| x.conditional.get(k).copied())),
+                    .rate(|e| iso(e).and_then(|x| x.conditional.get(k).copied())),
             })
             .collect(),
-        isolation_conditional: iv.prob(|e| iso(e).map(|x| x.conditional_overall)),
-        healthy_recall: iv.prob(|e| iso(e).map(|x| x.healthy_recall)),
+        isolation_conditional: iv.rate(|e| iso(e).map(|x| x.conditional_overall)),
+        healthy_recall: iv.rate(|e| iso(e).map(|x| x.healthy_recall)),
         aggregation,
         history,
     }
