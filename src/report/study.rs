@@ -518,8 +518,8 @@ fn report(
             pct(h.options.pfa)
         ),
         (Some(false), Some(h)) => format!(
-            " On this population their false-alarm interval reaches down to the {} the held-out \
-             thresholds are set for.",
+            " On this population their false-alarm interval is not wholly above the {} the \
+             held-out thresholds are set for; how much they detect is in the table.",
             pct(h.options.pfa)
         ),
         _ => String::new(),

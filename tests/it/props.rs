@@ -1,4 +1,6 @@
-//! Property tests: no input makes the scenario parser or the CSV readers panic.
+//! Property tests: no input makes the scenario parser or the CSV readers panic; what they accept
+//! round-trips (a scenario written back as TOML reads as the same scenario) or holds the table's
+//! invariants, and what they refuse is named (the origin or file in the message).
 
 use proptest::prelude::*;
 use railfault::scenario::{Scenario, STUDY_TOML};
@@ -44,18 +46,30 @@ proptest! {
     #[test]
     fn scenario_parser_never_panics(parts in proptest::collection::vec(0..SNIPPETS.len(), 0..24)) {
         let text: String = parts.iter().map(|&i| SNIPPETS[i]).collect();
-        let _ = Scenario::from_toml(&text, "prop", &[]);
+        check_scenario(&text)?;
     }
 
     #[test]
     fn scenario_parser_survives_byte_noise(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
         let text = String::from_utf8_lossy(&bytes);
-        let _ = Scenario::from_toml(&text, "prop", &[]);
+        check_scenario(&text)?;
     }
 
     #[test]
     fn set_overrides_never_panic(key in "[a-z_.]{0,24}", value in "[-0-9a-zA-Z_.\\[\\]{}=\", ]{0,24}") {
-        let _ = Scenario::defaults_with(&[format!("{key}={value}")]);
+        let arg = format!("{key}={value}");
+        match Scenario::defaults_with(std::slice::from_ref(&arg)) {
+            Ok(sc) => {
+                let written = toml::to_string(&sc).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                let again = Scenario::from_toml(&written, "written back", &[])
+                    .map_err(|e| TestCaseError::fail(format!("{e:#}")))?;
+                prop_assert_eq!(again, sc);
+            }
+            Err(e) => {
+                let msg = format!("{e:#}");
+                prop_assert!(msg.contains("--set") || msg.contains(" = "), "{}: {}", arg, msg);
+            }
+        }
     }
 
     #[test]
@@ -65,7 +79,7 @@ proptest! {
             let p = pos % b.len();
             b[p] = byte;
         }
-        let _ = Scenario::from_toml(&String::from_utf8_lossy(&b), "prop", &[]);
+        check_scenario(&String::from_utf8_lossy(&b))?;
     }
 
     #[test]
@@ -76,6 +90,37 @@ proptest! {
         let mut text = String::from("config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh,B1\n");
         text.push_str(&lines.join("\n"));
         std::fs::write(&path, text).unwrap();
-        let _ = railfault::detect::read_runs(&path);
+        match railfault::detect::read_runs(&path) {
+            Ok(t) => {
+                for r in &t.rows {
+                    prop_assert_eq!(r.rms.len(), t.points.len());
+                    prop_assert!(r.rms.iter().all(|x| x.is_finite() && *x >= 0.0), "{:?}", r.rms);
+                    prop_assert!(r.damping.iter().all(|d| (0.0..=1.0).contains(d)), "{:?}", r.damping);
+                }
+            }
+            Err(e) => {
+                let msg = format!("{e:#}");
+                prop_assert!(msg.contains("runs-") || msg.contains("run table"), "{msg}");
+            }
+        }
     }
+}
+
+/// A parsed scenario written back as TOML reads as the same scenario; a refusal names its origin,
+/// its key or its `--set`.
+fn check_scenario(text: &str) -> Result<(), TestCaseError> {
+    match Scenario::from_toml(text, "prop", &[]) {
+        Ok(sc) => {
+            let written = toml::to_string(&sc).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let again = Scenario::from_toml(&written, "written back", &[])
+                .map_err(|e| TestCaseError::fail(format!("{e:#}\n{written}")))?;
+            prop_assert_eq!(again, sc);
+        }
+        Err(e) => {
+            let msg = format!("{e:#}");
+            prop_assert!(!msg.trim().is_empty());
+            prop_assert!(msg.contains("prop") || msg.contains(" = "), "{}", msg);
+        }
+    }
+    Ok(())
 }
