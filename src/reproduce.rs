@@ -49,8 +49,9 @@ pub fn reproduce(base: &Scenario) -> anyhow::Result<PaperReproduction> {
         .iter()
         .all(|t| t.spectral[0].min(t.spectral[1]) > t.spectral[2].max(t.spectral[3]));
 
+    let healthy = failure_rms(&sc, 0, 0.0)?;
     let failure = (0..4)
-        .map(|d| failure_curve(&sc, d))
+        .map(|d| failure_curve(&sc, d, &healthy))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut axle_change: f64 = 0.0;
     let mut axle_inside = true;
@@ -82,7 +83,7 @@ pub fn reproduce(base: &Scenario) -> anyhow::Result<PaperReproduction> {
             v.vehicle.bogie_roll_inertia = j;
             Ok(RollInertiaRow {
                 inertia: j,
-                increase_pct: signatures(&v, 1.0)?,
+                increase_pct: frame_increases(&v, &[1.0])?[0].map(|(at_signature, _)| at_signature),
             })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
@@ -119,7 +120,7 @@ pub fn reproduce(base: &Scenario) -> anyhow::Result<PaperReproduction> {
 }
 
 /// Our Table 2 for `quality`: the 15-DOF healthy vehicle's spectral RMS and one realization.
-pub fn table2_ours(base: &Scenario, quality: Quality) -> anyhow::Result<Table2Ours> {
+fn table2_ours(base: &Scenario, quality: Quality) -> anyhow::Result<Table2Ours> {
     let mut sc = base.clone();
     sc.run.model = ModelKind::Dof15;
     sc.track.quality = quality;
@@ -155,11 +156,17 @@ fn failure_rms(base: &Scenario, d: usize, loss: f64) -> anyhow::Result<[f64; 8]>
     Ok(std::array::from_fn(|p| rms[p]))
 }
 
-/// Damper `d`'s curve over [`LOSSES`].
-fn failure_curve(sc: &Scenario, d: usize) -> anyhow::Result<FailureCurve> {
+/// Damper `d`'s curve over [`LOSSES`]; `healthy` is `sc`'s RMS with no loss.
+fn failure_curve(sc: &Scenario, d: usize, healthy: &[f64; 8]) -> anyhow::Result<FailureCurve> {
     let rms = LOSSES
         .iter()
-        .map(|&r| failure_rms(sc, d, r))
+        .map(|&r| {
+            if r == 0.0 {
+                Ok(*healthy)
+            } else {
+                failure_rms(sc, d, r)
+            }
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let first_above = LOSSES.iter().zip(&rms).find_map(|(&r, v)| {
         if v[0] > MEASURED_RANGE[0].1 {
@@ -177,21 +184,22 @@ fn failure_curve(sc: &Scenario, d: usize) -> anyhow::Result<FailureCurve> {
     })
 }
 
-/// Per damper, the RMS increase (%) at its signature point at `loss` over the healthy `sc`.
-fn signatures(sc: &Scenario, loss: f64) -> anyhow::Result<[f64; 4]> {
-    Ok(frame_increases(sc, loss)?.map(|(at_signature, _)| at_signature))
-}
-
-/// Per damper, the RMS increase (%) at `loss` over the healthy `sc` at its signature point and
-/// at the other front frame point.
-fn frame_increases(sc: &Scenario, loss: f64) -> anyhow::Result<[(f64, f64); 4]> {
+/// Per loss of `losses` and per damper, the RMS increase (%) over the healthy `sc` at the
+/// damper's signature point and at the other front frame point (the healthy vehicle solved
+/// once).
+fn frame_increases(sc: &Scenario, losses: &[f64]) -> anyhow::Result<Vec<[(f64, f64); 4]>> {
     let healthy = failure_rms(sc, 0, 0.0)?;
-    let mut out = [(0.0, 0.0); 4];
-    for (d, &p) in SIGNATURE_POINTS.iter().enumerate() {
-        let v = failure_rms(sc, d, loss)?;
-        out[d] = (pct(v[p], healthy[p]), pct(v[1 - p], healthy[1 - p]));
-    }
-    Ok(out)
+    losses
+        .iter()
+        .map(|&loss| {
+            let mut out = [(0.0, 0.0); 4];
+            for (d, &p) in SIGNATURE_POINTS.iter().enumerate() {
+                let v = failure_rms(sc, d, loss)?;
+                out[d] = (pct(v[p], healthy[p]), pct(v[1 - p], healthy[1 - p]));
+            }
+            Ok(out)
+        })
+        .collect()
 }
 
 /// The secondary's lateral base and the cross-level ratio of the default study (the realistic
@@ -220,12 +228,13 @@ fn realism_variants(sc: &Scenario) -> anyhow::Result<Vec<RealismVariant>> {
         v.vehicle.secondary_lateral_base = b;
         v.vehicle.secondary_damper_lateral_base = b;
         v.track.cross_level_ratio = r;
-        let (half, full) = (signatures(&v, 0.5)?, frame_increases(&v, 1.0)?);
+        let inc = frame_increases(&v, &[0.5, 1.0])?;
+        let (half, full) = (inc[0], inc[1]);
         Ok(RealismVariant {
             name,
             secondary_lateral_base_m: b,
             cross_level_ratio: r,
-            increase_pct: std::array::from_fn(|d| (half[d], full[d].0)),
+            increase_pct: std::array::from_fn(|d| (half[d].0, full[d].0)),
             shift_pp: [0.0; 4],
             pattern_holds: full.iter().all(|&(at, other)| at > other),
         })
