@@ -104,12 +104,8 @@ impl StudyFindings {
             .dampers()
             .into_iter()
             .filter_map(|d| {
-                let lv = res.levels(d);
                 let mean = |n: &str| {
-                    let v: Vec<f64> = lv
-                        .iter()
-                        .filter_map(|(_, c)| res.feature(n, *c).map(|f| f.auc))
-                        .collect();
+                    let v = level_aucs(res, d, n);
                     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
                 };
                 ranked
@@ -172,14 +168,17 @@ fn ranked_features(res: &DetectResults, points_only: bool) -> Vec<(String, f64)>
     out
 }
 
+/// Feature `n`'s descriptive AUC at each of damper `d`'s tested levels that has it.
+fn level_aucs(res: &DetectResults, d: Damper, n: &str) -> Vec<f64> {
+    res.levels(d)
+        .iter()
+        .filter_map(|(_, c)| res.feature(n, *c).map(|f| f.auc))
+        .collect()
+}
+
 /// The single point with the largest summed AUC over damper `d`'s levels.
 fn roc_point(res: &DetectResults, points: &[(String, f64)], d: Damper) -> Option<String> {
-    let lv = res.levels(d);
-    let score = |n: &str| {
-        lv.iter()
-            .filter_map(|(_, c)| res.feature(n, *c).map(|f| f.auc))
-            .sum::<f64>()
-    };
+    let score = |n: &str| level_aucs(res, d, n).iter().sum::<f64>();
     points
         .iter()
         .max_by(|a, b| score(&a.0).total_cmp(&score(&b.0)))
@@ -188,7 +187,7 @@ fn roc_point(res: &DetectResults, points: &[(String, f64)], d: Damper) -> Option
 
 /// Per damper, the best plain feature, chosen by its mean AUC on the held-out analysis's training
 /// units (never on the held-out rows); empty without a held-out analysis.
-pub fn best_features(res: &DetectResults) -> Vec<BestFeature> {
+fn best_features(res: &DetectResults) -> Vec<BestFeature> {
     let Some(m) = res.heldout.as_ref().and_then(|h| h.modes.first()) else {
         return Vec::new();
     };
