@@ -229,16 +229,7 @@ pub fn section(md: &mut String, e: &Exploration) {
         md,
         "| set | sensors |{cols} dampers reached | mean over those | monitor Pfa | isolation |\n|---|---|{seps}---|---|---|---|"
     );
-    let mut rows: Vec<(String, usize)> = e
-        .best
-        .iter()
-        .enumerate()
-        .filter_map(|(k, b)| b.map(|i| (format!("best of {}", k + 1), i)))
-        .collect();
-    if let Some(r) = e.reference {
-        rows.push(("the paper's".to_string(), r));
-    }
-    for (label, i) in rows {
+    for (label, i) in chosen(e) {
         let s = &e.sets[i];
         let Some(m) = mode_of(s, e.selection_mode) else {
             continue;
