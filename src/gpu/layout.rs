@@ -279,7 +279,12 @@ pub fn input_column(m: usize, k: usize) -> Option<usize> {
 
 /// The class a system needs, or why the GPU kernels cannot take it.
 pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
-    let (n, m, p) = (sys.n_states(), sys.n_inputs(), sys.n_outputs());
+    shape_class(sys.n_states(), sys.n_inputs(), sys.n_outputs())
+}
+
+/// The class of a system of `n` states, `m` track inputs and `p` outputs, or why the GPU
+/// kernels cannot take it.
+pub fn shape_class(n: usize, m: usize, p: usize) -> Result<SystemClass, String> {
     check_shape(n, m, p)?;
     Ok(SystemClass {
         nb: n.div_ceil(4) as u32,
@@ -899,32 +904,26 @@ pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
 mod tests {
     use super::*;
 
-    /// The 20-DOF model with the cross-level, as the dense kernel classes it: 40 states (10
-    /// blocks), 14 outputs, m = 6.
-    const DOF20: SystemClass = SystemClass {
-        nb: 10,
-        pb: 4,
-        nw: 3,
-        np: 14,
-        qb: 0,
-        nz: 0,
-        zq: 0,
-    };
+    /// The 20-DOF model with the cross-level, as the dense kernel classes it: 40 states, 14
+    /// outputs, m = 6.
+    fn dof20() -> SystemClass {
+        shape_class(40, 6, 14).unwrap()
+    }
 
     /// The chunks docs/engines.md (GPU engine, sizing and band filters) and the doc comments of
     /// [`steps_per_dispatch`] and [`fleet_steps_per_dispatch`] quote; the built-in band set is 8
     /// channels and their 28 pairs.
     #[test]
     fn loop_budget_chunks_are_the_documented_ones() {
-        let cov = DOF20.with_pairs(true);
+        let cov = dof20().with_pairs(true);
         for wg in [16, 64] {
-            assert_eq!(steps_per_dispatch(DOF20, wg), 269);
+            assert_eq!(steps_per_dispatch(dof20(), wg), 269);
             assert_eq!(steps_per_dispatch(cov, wg), 146);
             assert_eq!(steps_per_dispatch(cov.with_bands(8, 28), wg), 122);
         }
         // The fleet kernel's class has the 20 modal blocks of 2 states.
         let modal = |c: SystemClass| SystemClass { nb: 20, ..c };
-        assert_eq!(fleet_steps_per_dispatch(modal(DOF20), 8), 420);
+        assert_eq!(fleet_steps_per_dispatch(modal(dof20()), 8), 420);
         assert_eq!(fleet_steps_per_dispatch(modal(cov), 8), 357);
         assert_eq!(
             fleet_steps_per_dispatch(modal(cov.with_bands(8, 28)), 8),

@@ -400,12 +400,7 @@ struct SpirvCounts {
 fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
     let class = layout::SystemClass {
         nb: 20,
-        pb: 4,
-        nw: 3,
-        np: 14,
-        qb: 0,
-        nz: 0,
-        zq: 0,
+        ..layout::shape_class(40, 6, 14).unwrap()
     }
     .with_pairs(true);
     spirv(
@@ -471,16 +466,7 @@ fn spirv(shader: Shader, constants: &[(&str, f64)], checked: bool) -> Vec<u32> {
 /// runtime checks and without, the fleet kernel at 4 and 8 lanes per run.
 #[test]
 fn step_kernels_compile_with_band_filters() {
-    let base = layout::SystemClass {
-        nb: 10,
-        pb: 4,
-        nw: 3,
-        np: 14,
-        qb: 0,
-        nz: 0,
-        zq: 0,
-    }
-    .with_pairs(true);
+    let base = layout::shape_class(40, 6, 14).unwrap().with_pairs(true);
     for (nz, zq) in [(8, 28), (band::NZ_MAX, band::ZQ_MAX)] {
         let class = base.with_bands(nz, zq);
         let modal = layout::SystemClass { nb: 20, ..class };
