@@ -59,12 +59,7 @@ proptest! {
     fn set_overrides_never_panic(key in "[a-z_.]{0,24}", value in "[-0-9a-zA-Z_.\\[\\]{}=\", ]{0,24}") {
         let arg = format!("{key}={value}");
         match Scenario::defaults_with(std::slice::from_ref(&arg)) {
-            Ok(sc) => {
-                let written = toml::to_string(&sc).map_err(|e| TestCaseError::fail(e.to_string()))?;
-                let again = Scenario::from_toml(&written, "written back", &[])
-                    .map_err(|e| TestCaseError::fail(format!("{e:#}")))?;
-                prop_assert_eq!(again, sc);
-            }
+            Ok(sc) => round_trips(&sc)?,
             Err(e) => {
                 let msg = format!("{e:#}");
                 prop_assert!(msg.contains("--set") || msg.contains(" = "), "{}: {}", arg, msg);
@@ -110,17 +105,21 @@ proptest! {
 /// its key or its `--set`.
 fn check_scenario(text: &str) -> Result<(), TestCaseError> {
     match Scenario::from_toml(text, "prop", &[]) {
-        Ok(sc) => {
-            let written = toml::to_string(&sc).map_err(|e| TestCaseError::fail(e.to_string()))?;
-            let again = Scenario::from_toml(&written, "written back", &[])
-                .map_err(|e| TestCaseError::fail(format!("{e:#}\n{written}")))?;
-            prop_assert_eq!(again, sc);
-        }
+        Ok(sc) => round_trips(&sc)?,
         Err(e) => {
             let msg = format!("{e:#}");
             prop_assert!(!msg.trim().is_empty());
             prop_assert!(msg.contains("prop") || msg.contains(" = "), "{}", msg);
         }
     }
+    Ok(())
+}
+
+/// `sc` written back as TOML reads as the same scenario.
+fn round_trips(sc: &Scenario) -> Result<(), TestCaseError> {
+    let written = toml::to_string(sc).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let again = Scenario::from_toml(&written, "written back", &[])
+        .map_err(|e| TestCaseError::fail(format!("{e:#}\n{written}")))?;
+    prop_assert_eq!(&again, sc);
     Ok(())
 }
