@@ -33,9 +33,21 @@ pub fn run(
         .map_err(|_| anyhow::anyhow!("--detector {}: not UTF-8 text", detector.display()))?;
     let file = detect::DetectorFile::parse(&text, &format!("--detector {}", detector.display()))
         .map_err(anyhow::Error::msg)?;
-    let table = detect::read_runs(runs)?;
-    let applied = detect::apply(&file, mode, &table)
+    let scored = detect::read_scored(runs, &file.points, &file.correlations)?;
+    let table = &scored.table;
+    let applied = detect::apply_scored(&file, mode, table, &scored.labelled)
         .map_err(|e| anyhow::anyhow!("--runs {}: {e}", runs.display()))?;
+    let n_scored = applied.rows.iter().filter(|r| r.is_some()).count();
+    if n_scored == 0 {
+        anyhow::bail!(
+            "--runs {}: none of its {} rows can be scored in the {} mode: a row is referred to \
+             its vehicle's known-healthy baseline (config 0) rows on other track sections, and \
+             no vehicle has them on two sections (add baseline rows, or use --mode fleet)",
+            runs.display(),
+            table.rows.len(),
+            mode.label()
+        );
+    }
     let m = file
         .modes
         .iter()
@@ -131,15 +143,25 @@ pub fn run(
     }
     set.write("transfer.csv", t.as_bytes())?;
     set.commit()?;
-    let scored = applied.rows.iter().filter(|r| r.is_some()).count();
     let alarms = applied.rows.iter().flatten().filter(|r| r.alarm).count();
+    let unlabelled = match applied.unlabelled {
+        0 => String::new(),
+        u => format!(" ({u} of them unlabelled, counted in no rate)"),
+    };
     eprintln!(
-        "detect ({}): {alarms} alarms on {scored} scored rows of {} in {}",
+        "detect ({}): {alarms} alarms on {n_scored} scored rows of {}{unlabelled} in {}",
         mode.label(),
         table.rows.len(),
         out.display()
     );
-    if let Some(h) = applied.achieved.iter().find(|x| x.label == "healthy") {
+    let healthy = applied.achieved.iter().find(|x| x.label == "healthy");
+    if healthy.is_none() {
+        eprintln!(
+            "  no scored row is labelled healthy (damping factors all 1): no false-alarm rate \
+             to report"
+        );
+    }
+    if let Some(h) = healthy {
         let fmt = |x: &detect::Interval| {
             format!(
                 "{:.1} % [{:.1}, {:.1}]",

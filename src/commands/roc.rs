@@ -41,7 +41,8 @@ pub fn analyse(
     let set = OutputSet::begin(out, kind, &inputs, keep)?;
     detect::write_outputs(&res, set.dir())?;
     if let Some(h) = &res.heldout {
-        let file = detect::DetectorFile::from_heldout(h, &table.points);
+        let correlations = detect::correlation_columns(runs);
+        let file = detect::DetectorFile::from_heldout(h, &table.points, &correlations);
         let json = serde_json::to_string_pretty(&file).expect("a detector serialises");
         crate::files::write_atomic(&set.dir().join("detector.json"), json.as_bytes())?;
     }

@@ -3,8 +3,8 @@
 //! measured RMS values in the runs.csv format.
 //!
 //! Measured data needs the runs.csv columns: `config`, `realization` (the track section),
-//! `vehicle`, `window`, the damping columns (the label where it is known: 1 = healthy or
-//! unknown), `sigma_mm`, `speed_kmh`, `payload_kg` (0 if unknown) and the detector's points. Rows
+//! `vehicle`, `window`, the damping columns (the label: 1 = healthy; every damping field
+//! empty = unlabelled, scored but counted in no rate), `sigma_mm`, `speed_kmh`, `payload_kg` (0 if unknown) and the detector's points. Rows
 //! with `config` 0 are the vehicle's known-healthy baseline: the per-vehicle mode references each
 //! row to the mean ln RMS of the same vehicle's config-0 rows on other track sections. Where the
 //! study conditioned on speed, every row's ln RMS is first referred to its reference speed with
@@ -146,12 +146,18 @@ pub struct DetectorFile {
     /// (absent in older files and where the study's speeds did not vary: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed: Option<SpeedSlope>,
+    /// The points of [`Self::points`] that are correlations: a table's column of that name
+    /// holds ρ in [−1, 1], scored as e^{atanh ρ} ([`crate::detect::runs::correlation_as_column`])
+    /// whether or not a sweep's manifest.json beside the table says so (absent: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlations: Vec<String>,
     pub modes: Vec<ModeDetector>,
 }
 
 impl DetectorFile {
-    /// The detectors of a held-out analysis on a table with `points`.
-    pub fn from_heldout(h: &HeldOut, points: &[String]) -> DetectorFile {
+    /// The detectors of a held-out analysis on a table with `points`, of which those named in
+    /// `correlations` are correlations.
+    pub fn from_heldout(h: &HeldOut, points: &[String], correlations: &[String]) -> DetectorFile {
         DetectorFile {
             format: FORMAT.into(),
             version: VERSION,
@@ -165,6 +171,11 @@ impl DetectorFile {
             ),
             history: h.options.history,
             speed: (!h.speed_slope.is_zero()).then(|| h.speed_slope.clone()),
+            correlations: points
+                .iter()
+                .filter(|p| correlations.contains(p))
+                .cloned()
+                .collect(),
             modes: h
                 .modes
                 .iter()
@@ -235,6 +246,11 @@ impl DetectorFile {
             ));
         }
         let np = f.points.len();
+        if let Some(c) = f.correlations.iter().find(|c| !f.points.contains(c)) {
+            return Err(format!(
+                "{origin}: correlations: {c:?} is not one of the detector's points"
+            ));
+        }
         if let Some(s) = &f.speed {
             if s.per_kmh.len() != np
                 || !s.reference_kmh.is_finite()
@@ -253,6 +269,29 @@ impl DetectorFile {
                     m.mode.key(),
                     m.monitor_content
                 ));
+            }
+            let rate = &m.monitor_pfa;
+            let fraction = |x: f64| x.is_nan() || (0.0..=1.0).contains(&x);
+            if !(fraction(rate.value) && fraction(rate.lo) && fraction(rate.hi))
+                || rate.lo > rate.hi
+            {
+                return Err(format!(
+                    "{origin}: mode {}: monitor_pfa {} [{}, {}] is not a rate in [0, 1] with \
+                     lo ≤ hi",
+                    m.mode.key(),
+                    rate.value,
+                    rate.lo,
+                    rate.hi
+                ));
+            }
+            for (k, d) in m.detectors.iter().enumerate() {
+                if m.detectors[..k].iter().any(|e| e.damper == d.damper) {
+                    return Err(format!(
+                        "{origin}: mode {}: damper {} has two detectors (one per damper)",
+                        m.mode.key(),
+                        d.damper
+                    ));
+                }
             }
             for d in &m.detectors {
                 let ok = d.score.points().iter().all(|&i| i < np)
@@ -389,11 +428,32 @@ pub struct Applied {
     pub transfer: Option<Transfer>,
     /// Vehicles by their healthy-row alarms, most first.
     pub vehicles: Vec<VehicleAlarms>,
+    /// Rows scored whose condition is unknown (counted in no rate).
+    pub unlabelled: usize,
+}
+
+/// Scores `table`, every row of which is labelled by its damping factors, with `file`'s
+/// detectors in `mode` ([`apply_scored`]).
+pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applied, DetectError> {
+    let labelled = vec![true; table.rows.len()];
+    apply_scored(file, mode, table, &labelled)
 }
 
 /// Scores `table` with `file`'s detectors in `mode`. Thresholds are the detector's calibrated
-/// ones, recomputed per row for its own baseline history in baseline mode.
-pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applied, DetectError> {
+/// ones, recomputed per row for its own baseline history in baseline mode. Rates (false alarms
+/// on healthy rows, Pd per fault) count only the rows `labelled` marks; the others are scored
+/// and alarmed alone.
+pub fn apply_scored(
+    file: &DetectorFile,
+    mode: Mode,
+    table: &RunTable,
+    labelled: &[bool],
+) -> Result<Applied, DetectError> {
+    if labelled.len() != table.rows.len() {
+        return Err(DetectError::BadTable {
+            what: "one label flag per row",
+        });
+    }
     let m = file
         .modes
         .iter()
@@ -409,8 +469,9 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
                 .points
                 .iter()
                 .position(|q| q == p)
-                .ok_or(DetectError::BadTable {
-                    what: "the runs lack a point the detector reads",
+                .ok_or_else(|| DetectError::MissingPoint {
+                    point: p.clone(),
+                    reads: file.points.join(", "),
                 })
         })
         .collect::<Result<_, _>>()?;
@@ -486,14 +547,19 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
     // grouped in 10 %-wide bins of loss.
     let mut first: BTreeMap<u32, [f64; 8]> = BTreeMap::new();
     let mut drawn = std::collections::BTreeSet::new();
-    for row in &table.rows {
+    for (row, _) in table.rows.iter().zip(labelled).filter(|(_, &l)| l) {
         if *first.entry(row.config).or_insert(row.factors()) != row.factors() {
             drawn.insert(row.config);
         }
     }
     let mut groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    let mut unlabelled = 0;
     for (r, row) in table.rows.iter().enumerate() {
         if rows[r].is_none() {
+            continue;
+        }
+        if !labelled[r] {
+            unlabelled += 1;
             continue;
         }
         let label = match ConfigKind::classify(&row.factors()) {
@@ -571,6 +637,7 @@ pub fn apply(file: &DetectorFile, mode: Mode, table: &RunTable) -> Result<Applie
         achieved,
         transfer,
         vehicles,
+        unlabelled,
     })
 }
 

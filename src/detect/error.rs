@@ -168,6 +168,34 @@ pub enum DetectError {
         /// The offending text.
         text: String,
     },
+    /// A row leaves its damping fields empty where that is not allowed.
+    #[error("{} line {line}: {why}", .path.display())]
+    Unlabelled {
+        /// File being read.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// Why it may not be unlabelled here.
+        why: &'static str,
+    },
+    /// The rows lack a column the detector reads.
+    #[error("the runs have no column \"{point}\", which the detector reads (it reads {reads})")]
+    MissingPoint {
+        /// The missing column.
+        point: String,
+        /// Every column the detector reads.
+        reads: String,
+    },
+    /// A row leaves some of its damping fields empty, not all.
+    #[error("{} line {line}: column \"{column}\" is empty: give every damping factor, or leave all of them empty for an unlabelled row", .path.display())]
+    PartlyLabelled {
+        /// File being read.
+        path: PathBuf,
+        /// 1-based line.
+        line: u64,
+        /// The first empty damping column.
+        column: String,
+    },
     /// The same (config, realization, window) appears twice.
     #[error("{} line {line}: config {config}, realization {realization}, window {window} already appeared on line {first_line}", .path.display())]
     DuplicateRow {

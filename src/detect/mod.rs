@@ -83,7 +83,7 @@ use rayon::prelude::*;
 
 pub use curve::CURVE_LOSSES;
 pub use detector::{
-    apply, Achieved, Applied, DamperDetector, DetectorFile, ModeDetector, RowAlarms,
+    apply, apply_scored, Achieved, Applied, DamperDetector, DetectorFile, ModeDetector, RowAlarms,
 };
 pub use error::DetectError;
 use features::{best2, evaluate, ln_rms, plain_features};
@@ -104,7 +104,8 @@ pub use results::{
 };
 pub use roc::{auc, operating_point, roc_curve, OperatingPoint, RocCurve};
 pub use runs::{
-    baseline_keys, config_label, read_runs, ConfigKind, Damper, RunRow, RunTable, LEADING_COLUMNS,
+    baseline_keys, config_label, correlation_columns, read_runs, read_scored, ConfigKind, Damper,
+    Labels, RunRow, RunTable, ScoredTable, LEADING_COLUMNS,
 };
 pub use score::ScoreDef;
 pub use speed::{SpeedConditioning, SpeedSlope};

@@ -154,12 +154,73 @@ pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
         },
     })?;
-    parse_runs_with(TextGuard::new(reader), path, &correlations_beside(path))
+    let roles = Roles {
+        correlations: &correlation_columns(path),
+        labels: Labels::Required,
+        only: None,
+    };
+    let (table, _) = parse_runs_with(TextGuard::new(reader), path, &roles)?;
+    Ok(table)
+}
+
+/// Whether a table's rows must state their damping factors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Labels {
+    /// Every row states its factors: a sweep, which `roc`, `explore` and `study` learn from.
+    Required,
+    /// A row may leave every damping field empty: a measured row whose condition is not known,
+    /// which `detect` scores but counts in no false-alarm rate or Pd.
+    Optional,
+}
+
+/// Rows to score: a table whose rows may be unlabelled ([`Labels::Optional`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ScoredTable {
+    /// The rows; an unlabelled row holds factors 1, which mean nothing.
+    pub table: RunTable,
+    /// Per row, whether its damping fields were given.
+    pub labelled: Vec<bool>,
+}
+
+/// [`read_runs`] for rows a detector scores: a row whose damping fields are all empty is read
+/// as unlabelled (not as healthy), and a config-0 row, the vehicle's known-healthy baseline,
+/// must state its factors. Only the columns in `reads` (the detector's points) are kept and
+/// checked as RMS values, or as correlations for those in `correlations` (the detector's, and
+/// those a manifest.json beside `path` names); any other column need only be a finite number.
+pub fn read_scored(
+    path: &Path,
+    reads: &[String],
+    correlations: &[String],
+) -> Result<ScoredTable, DetectError> {
+    let reader = crate::files::open_capped(
+        path,
+        crate::files::max_table_bytes(),
+        "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
+    )
+    .map_err(|e| match e {
+        crate::files::FileError::Io { source, .. } => DetectError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => DetectError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
+        },
+    })?;
+    let mut signed = correlation_columns(path);
+    signed.extend(correlations.iter().cloned());
+    let roles = Roles {
+        correlations: &signed,
+        labels: Labels::Optional,
+        only: Some(reads),
+    };
+    let (table, labelled) = parse_runs_with(TextGuard::new(reader), path, &roles)?;
+    Ok(ScoredTable { table, labelled })
 }
 
 /// The correlation columns a sweep's manifest.json beside `runs` names (none where there is
 /// no manifest or it names none: measured data, earlier sweeps).
-fn correlations_beside(runs: &Path) -> Vec<String> {
+pub fn correlation_columns(runs: &Path) -> Vec<String> {
     let m = runs.with_file_name("manifest.json");
     let Ok(bytes) = crate::files::read_capped(&m, 1 << 20, "a manifest.json") else {
         return Vec::new();
@@ -267,16 +328,32 @@ impl RunTable {
 /// [`read_runs`] on any reader; `path` is used in messages only.
 #[cfg(test)]
 pub(crate) fn parse_runs<R: Read>(reader: R, path: &Path) -> Result<RunTable, DetectError> {
-    parse_runs_with(reader, path, &[])
+    let roles = Roles {
+        correlations: &[],
+        labels: Labels::Required,
+        only: None,
+    };
+    parse_runs_with(reader, path, &roles).map(|(t, _)| t)
 }
 
-/// [`parse_runs`] with the columns named in `correlations` read as correlations (signed, held
-/// as [`correlation_as_column`]).
+/// How a table's columns and rows are read.
+pub(crate) struct Roles<'a> {
+    /// Value columns read as correlations (signed, held as [`correlation_as_column`]).
+    pub correlations: &'a [String],
+    /// Whether a row may leave its damping fields empty.
+    pub labels: Labels,
+    /// Where given, the value columns kept; the others need only be finite numbers.
+    pub only: Option<&'a [String]>,
+}
+
+/// [`parse_runs`] with the columns and rows read as `roles` says; with, per row, whether it is
+/// labelled.
 pub(crate) fn parse_runs_with<R: Read>(
     reader: R,
     path: &Path,
-    correlations: &[String],
-) -> Result<RunTable, DetectError> {
+    roles: &Roles,
+) -> Result<(RunTable, Vec<bool>), DetectError> {
+    let (correlations, labels) = (roles.correlations, roles.labels);
     let p = || path.to_path_buf();
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -368,8 +445,18 @@ pub(crate) fn parse_runs_with<R: Read>(
     }
 
     let ncols = names.len();
-    let signed: Vec<bool> = points.iter().map(|n| correlations.contains(n)).collect();
+    let kept = |n: &String| roles.only.is_none_or(|only| only.contains(n));
+    let correlation: Vec<bool> = points.iter().map(|n| correlations.contains(n)).collect();
+    let signed: Vec<bool> = points
+        .iter()
+        .zip(&correlation)
+        .map(|(n, &c)| c || !kept(n))
+        .collect();
+    let damping_cols: Vec<usize> = (0..leading.len())
+        .filter(|&i| Damper::from_name(leading[i]).is_some())
+        .collect();
     let mut rows = Vec::new();
+    let mut labelled = Vec::new();
     let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
     let mut config_damping: HashMap<u32, ([f64; 8], u64)> = HashMap::new();
     let mut run_damping: HashMap<(u32, u64), ([f64; 8], u64)> = HashMap::new();
@@ -392,6 +479,34 @@ pub(crate) fn parse_runs_with<R: Read>(
                 })?,
             );
         }
+        // A row with every damping field empty is unlabelled: read where `labels` allows it
+        // (its factors then 1, standing for nothing), refused elsewhere; one with some empty
+        // is refused at its first empty field below.
+        let unlabelled = damping_cols.iter().all(|&c| text[c].is_empty());
+        if unlabelled {
+            let config_zero = text[0] == "0";
+            let why = match labels {
+                Labels::Required => Some(
+                    "no damping factors (an unlabelled row): only `railfault detect` scores \
+                     unlabelled rows; a table to learn from states every row's factors",
+                ),
+                Labels::Optional if config_zero => Some(
+                    "config 0 is the vehicle's known-healthy baseline, yet its damping fields \
+                     are empty: state them (1 = healthy) or give the row another config",
+                ),
+                Labels::Optional => None,
+            };
+            if let Some(why) = why {
+                return Err(DetectError::Unlabelled {
+                    path: p(),
+                    line,
+                    why,
+                });
+            }
+            for &c in &damping_cols {
+                text[c] = "1";
+            }
+        }
         let parsed =
             crate::runs_csv::parse_fields_in_signed(layout, &text, ncols - leading.len(), &signed);
         let row = parsed.map_err(|e| {
@@ -410,6 +525,13 @@ pub(crate) fn parse_runs_with<R: Read>(
                     column,
                     text,
                 },
+                FieldError::Number { .. } if text.is_empty() && damping_cols.contains(&c) => {
+                    DetectError::PartlyLabelled {
+                        path: p(),
+                        line,
+                        column,
+                    }
+                }
                 FieldError::Number { .. } => DetectError::BadNumber {
                     path: p(),
                     line,
@@ -449,6 +571,17 @@ pub(crate) fn parse_runs_with<R: Read>(
             });
         }
         seen.insert((config, realization, window), line);
+        let mut row = row;
+        for (v, &s) in row.rms.iter_mut().zip(&correlation) {
+            if s {
+                *v = correlation_as_column(*v);
+            }
+        }
+        if unlabelled {
+            rows.push(row);
+            labelled.push(false);
+            continue;
+        }
         // A configuration's rows share their factors, except one whose reduction is drawn per
         // run: its runs reduce the same single damper, each by its own amount.
         match config_damping.get(&config) {
@@ -478,18 +611,21 @@ pub(crate) fn parse_runs_with<R: Read>(
         run_damping
             .entry((config, realization))
             .or_insert((damping, line));
-        let mut row = row;
-        for (v, &s) in row.rms.iter_mut().zip(&signed) {
-            if s {
-                *v = correlation_as_column(*v);
-            }
-        }
         rows.push(row);
+        labelled.push(true);
     }
     if rows.is_empty() {
         return Err(DetectError::Empty { path: p() });
     }
-    Ok(RunTable { points, rows })
+    let table = RunTable { points, rows };
+    let table = match roles.only {
+        Some(only) => {
+            let keep: Vec<&str> = only.iter().map(String::as_str).collect();
+            super::select_points(&table, &keep)
+        }
+        None => table,
+    };
+    Ok((table, labelled))
 }
 
 #[cfg(test)]
@@ -672,6 +808,44 @@ mod tests {
             let msg = e.to_string();
             assert!(msg.starts_with(&format!("runs.csv line {line}: ")), "{msg}");
         }
+    }
+
+    /// A table to score: unlabelled rows (every damping field empty) read and flagged, a
+    /// correlation column the roles name read as e^{atanh ρ}, an unread column only checked to
+    /// be a number and dropped; the same rows refused where labels are required.
+    #[test]
+    fn rows_to_score_may_be_unlabelled_and_carry_unread_columns() {
+        let text = "config,realization,window,c11,c12,c21,c22,sigma_mm,speed_kmh,B1,r,x\n\
+                    0,0,0,1,1,1,1,1.7,137,1.5,-0.5,-3\n\
+                    1,0,0,,,,,1.7,137,1.25,0.25,-2\n";
+        let (correlations, only) = (vec!["r".to_string()], vec!["B1".to_string(), "r".into()]);
+        let roles = Roles {
+            correlations: &correlations,
+            labels: Labels::Optional,
+            only: Some(&only),
+        };
+        let (t, labelled) = parse_runs_with(text.as_bytes(), Path::new("m.csv"), &roles).unwrap();
+        assert_eq!(labelled, [true, false]);
+        assert_eq!(t.points, ["B1", "r"]);
+        assert_eq!(t.rows[1].rms[0], 1.25);
+        // e^{atanh 0.25} = √((1 + ρ)/(1 − ρ)).
+        assert!((t.rows[1].rms[1] - (1.25f64 / 0.75).sqrt()).abs() < 1e-15);
+        let required = Roles {
+            labels: Labels::Required,
+            ..roles
+        };
+        let e = parse_runs_with(text.as_bytes(), Path::new("m.csv"), &required).unwrap_err();
+        assert!(matches!(e, DetectError::Unlabelled { line: 3, .. }), "{e}");
+        // A baseline row must be labelled; a row with some factors only is refused.
+        let base = text.replace("\n0,0,0,1,1,1,1,", "\n0,0,0,,,,,");
+        let e = parse_runs_with(base.as_bytes(), Path::new("m.csv"), &roles).unwrap_err();
+        assert!(matches!(e, DetectError::Unlabelled { line: 2, .. }), "{e}");
+        let partly = text.replace("1,0,0,,,,,", "1,0,0,1,,1,1,");
+        let e = parse_runs_with(partly.as_bytes(), Path::new("m.csv"), &roles).unwrap_err();
+        assert!(
+            matches!(&e, DetectError::PartlyLabelled { line: 3, column, .. } if column == "c12"),
+            "{e}"
+        );
     }
 
     #[test]

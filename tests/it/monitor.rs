@@ -381,3 +381,180 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
         assert!(text(&o).contains("--max-sensors"), "{}", text(&o));
     }
 }
+
+/// `detect --runs` `table` into `out` in `mode`.
+fn detect(
+    detector: &std::path::Path,
+    table: &std::path::Path,
+    out: &std::path::Path,
+    mode: &str,
+) -> std::process::Output {
+    run(&[
+        "detect",
+        "--detector",
+        detector.to_str().unwrap(),
+        "--runs",
+        table.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--mode",
+        mode,
+    ])
+}
+
+/// Writes `rows` under `header` as a CSV at `path`, each row edited by `edit` first (None
+/// drops it).
+fn rewrite(
+    path: &std::path::Path,
+    header: &[String],
+    rows: &[Vec<String>],
+    edit: impl Fn(&[String]) -> Option<Vec<String>>,
+) {
+    let mut w = csv::Writer::from_path(path).unwrap();
+    w.write_record(header).unwrap();
+    for r in rows {
+        if let Some(r) = edit(r) {
+            w.write_record(&r).unwrap();
+        }
+    }
+    w.flush().unwrap();
+}
+
+/// Measured rows whose condition is unknown leave their damping fields empty: `detect` scores
+/// them but counts them in no rate (before, every unlabelled row was "healthy" and its alarms
+/// false ones). With no healthy row there is no false-alarm rate; with no row to score in the
+/// per-vehicle mode it refuses, exit 2; a row with some factors empty, an unlabelled row in a
+/// table to learn from, and a detector.json with an impossible held-out rate or two detectors
+/// of one damper are refused naming what is wrong.
+#[test]
+fn unlabelled_rows_are_scored_but_counted_in_no_rate() {
+    let d = scratch("unlabelled");
+    let train = d.join("train");
+    let o = sweep(&train, FLEET);
+    assert!(o.status.success(), "{}", text(&o));
+    let analysis = d.join("analysis");
+    roc(&train, &analysis);
+    let detector = analysis.join("detector.json");
+    let mut other = FLEET.to_vec();
+    other.extend(["--set", "sweep.seed=7"]);
+    let test = d.join("test");
+    let o = sweep(&test, &other);
+    assert!(o.status.success(), "{}", text(&o));
+    let (header, rows) = csv_rows(&test.join("runs.csv"));
+    let damping: Vec<usize> = ["c11", "c12", "c21", "c22"]
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).unwrap())
+        .collect();
+    let blank = |r: &[String]| {
+        let mut r = r.to_vec();
+        for &c in &damping {
+            r[c].clear();
+        }
+        r
+    };
+    // Config 0 (the known-healthy baseline) keeps its label; every other row is unlabelled.
+    let measured = d.join("measured.csv");
+    rewrite(&measured, &header, &rows, |r| {
+        Some(if r[0] == "0" { r.to_vec() } else { blank(r) })
+    });
+    let baseline_rows = rows.iter().filter(|r| r[0] == "0").count();
+    let out = d.join("alarms");
+    let o = detect(&detector, &measured, &out, "baseline");
+    assert!(o.status.success(), "{}", text(&o));
+    let unlabelled = rows.len() - baseline_rows;
+    assert!(
+        text(&o).contains(&format!("{unlabelled} of them unlabelled")),
+        "{}",
+        text(&o)
+    );
+    let (_, alarms) = csv_rows(&out.join("alarms.csv"));
+    assert_eq!(alarms.len(), rows.len(), "every row scored or marked");
+    let (_, achieved) = csv_rows(&out.join("achieved.csv"));
+    let labels: Vec<&str> = achieved.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(labels, ["healthy"], "no fault rate from unlabelled rows");
+    // The healthy rows are config 0's own, those with another baseline section to refer to.
+    let healthy_n: usize = achieved[0][1].parse().unwrap();
+    assert!(healthy_n > 0 && healthy_n <= baseline_rows, "{achieved:?}");
+    let (_, transfer) = csv_rows(&out.join("transfer.csv"));
+    assert_eq!(transfer.len(), 1);
+
+    // Unlabelled rows alone: the fleet mode scores them and states no rate; the per-vehicle
+    // mode has no baseline to refer them to and refuses.
+    let unknown = d.join("unknown.csv");
+    rewrite(&unknown, &header, &rows, |r| {
+        (r[0] != "0").then(|| blank(r))
+    });
+    let out = d.join("fleet");
+    let o = detect(&detector, &unknown, &out, "fleet");
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("no false-alarm rate"), "{}", text(&o));
+    let (_, achieved) = csv_rows(&out.join("achieved.csv"));
+    assert!(achieved.is_empty(), "{achieved:?}");
+    let (_, transfer) = csv_rows(&out.join("transfer.csv"));
+    assert!(transfer.is_empty(), "{transfer:?}");
+    let never = d.join("never");
+    let o = detect(&detector, &unknown, &never, "baseline");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("none of its"), "{}", text(&o));
+    assert!(!never.exists());
+
+    // Refusals: some factors empty, an unlabelled baseline row, an unlabelled row to learn from.
+    let partly = d.join("partly.csv");
+    rewrite(&partly, &header, &rows, |r| {
+        let mut r = r.to_vec();
+        if r[0] == "1" {
+            r[damping[1]].clear();
+        }
+        Some(r)
+    });
+    let o = detect(&detector, &partly, &never, "fleet");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("column \"c12\" is empty"), "{}", text(&o));
+    let base = d.join("base.csv");
+    rewrite(&base, &header, &rows, |r| Some(blank(r)));
+    let o = detect(&detector, &base, &never, "fleet");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("line 2: config 0"), "{}", text(&o));
+    // (Without its manifest a table's correlation columns would be read as RMS values: drop
+    // them, so that the refusal is the unlabelled row's.)
+    let plain: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].starts_with("corr_"))
+        .collect();
+    let pick = |r: &[String]| plain.iter().map(|&i| r[i].clone()).collect::<Vec<_>>();
+    let learn = d.join("learn.csv");
+    rewrite(&learn, &pick(&header), &rows, |r| {
+        Some(pick(&if r[0] == "0" { r.to_vec() } else { blank(r) }))
+    });
+    let o = run(&[
+        "roc",
+        "--runs",
+        learn.to_str().unwrap(),
+        "--out",
+        never.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("an unlabelled row"), "{}", text(&o));
+    assert!(!never.exists());
+
+    // A detector.json whose held-out rate is no rate, or with two detectors of one damper.
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&detector).unwrap()).unwrap();
+    let good = json.clone();
+    json["modes"][0]["monitor_pfa"]["value"] = serde_json::json!(3.0);
+    let bad = d.join("bad.json");
+    std::fs::write(&bad, json.to_string()).unwrap();
+    let o = detect(&bad, &test.join("runs.csv"), &never, "fleet");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("monitor_pfa 3"), "{}", text(&o));
+    let mut json = good;
+    let first = json["modes"][0]["detectors"][0].clone();
+    json["modes"][0]["detectors"]
+        .as_array_mut()
+        .unwrap()
+        .push(first);
+    std::fs::write(&bad, json.to_string()).unwrap();
+    let o = detect(&bad, &test.join("runs.csv"), &never, "fleet");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("has two detectors"), "{}", text(&o));
+    assert!(!never.exists());
+}

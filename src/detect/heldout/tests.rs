@@ -124,7 +124,7 @@ fn calibrated_thresholds_hold_the_target_on_new_vehicles() {
     for seed in 0..12 {
         let h = held_out(&fleet(32, 8, 0.05, 100 + seed), &opts(0)).unwrap();
         let fresh = fleet(400, 8, 0.05, 9_000 + seed);
-        let file = crate::detect::DetectorFile::from_heldout(&h, &fresh.points);
+        let file = crate::detect::DetectorFile::from_heldout(&h, &fresh.points, &[]);
         for (mode, out) in [
             (Mode::Fleet, &mut fleet_rates),
             (Mode::Baseline, &mut base_rates),
@@ -393,7 +393,7 @@ fn speed_conditioning_recovers_the_slope_and_restores_the_baseline() {
     assert!(pd_off < 0.7, "unconditioned Pd at 50 %: {pd_off}");
     // detector.json carries the slope, and `detect` applies it: on a fresh fleet the conditioned
     // detector keeps its false-alarm rate and finds the 50 % loss.
-    let file = crate::detect::DetectorFile::from_heldout(&on, &table.points);
+    let file = crate::detect::DetectorFile::from_heldout(&on, &table.points, &[]);
     let text = serde_json::to_string(&file).unwrap();
     let back = crate::detect::DetectorFile::parse(&text, "detector.json").unwrap();
     assert_eq!(back.speed.as_ref(), Some(&on.speed_slope));
