@@ -252,6 +252,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     };
     let out = canonical(head, &rows);
     let mut m = first.manifest.clone();
+    m.backends = super::store::merged_backends(shards.iter().map(|s| &s.manifest.backends));
     m.shard = "1/1".into();
     m.rows_expected = expected;
     m.runs_expected = total;

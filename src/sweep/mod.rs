@@ -198,7 +198,15 @@ pub fn run_sweep(
     } else {
         Vec::new()
     };
-    let manifest = Manifest::new(sc, opts.shard, mine, &windows, &features, covariance);
+    let manifest = Manifest::new(
+        sc,
+        opts.shard,
+        mine,
+        &windows,
+        &features,
+        covariance,
+        &backend.describe(),
+    );
     let mut file = RunsFile::open(opts.out_dir, sc, &manifest, features, mine, &windows, opts)?;
     let done_runs = file.completed_runs();
     (opts.progress)(done_runs, mine.len());

@@ -59,9 +59,25 @@ pub struct Manifest {
     pub shard: String,
     pub runs_expected: u64,
     pub rows_expected: u64,
+    /// The engines that wrote its rows (their one-line descriptions), in the order they first
+    /// did: one for a sweep run in one go, more where a resume or a merge of shards brought in
+    /// another (absent in folders of earlier versions).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub backends: Vec<String>,
     /// Set when the last row is in (absent in folders of earlier versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub complete: Option<bool>,
+}
+
+/// The engines of several lists, each once, in the order they first appear.
+pub(crate) fn merged_backends<'a>(lists: impl IntoIterator<Item = &'a Vec<String>>) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for b in lists.into_iter().flatten() {
+        if !out.contains(b) {
+            out.push(b.clone());
+        }
+    }
+    out
 }
 
 /// FNV-1a 64 of the resolved scenario (batch size excluded: it does not change any row).
@@ -86,6 +102,7 @@ impl Manifest {
         windows: &Windows,
         features: &[Feature],
         covariance: bool,
+        backend: &str,
     ) -> Self {
         let named = |k: Kind| -> Vec<String> {
             features
@@ -119,6 +136,7 @@ impl Manifest {
             shard: format!("{}/{}", shard.k, shard.n),
             runs_expected: runs.len(),
             rows_expected: (0..runs.len()).map(|j| windows.of_run(runs.get(j))).sum(),
+            backends: vec![backend.to_string()],
             complete: Some(false),
         }
     }
@@ -405,6 +423,11 @@ impl RunsFile {
         }
         let mut manifest = manifest.clone();
         manifest.complete = Some(false);
+        if ours && path.exists() {
+            // A resume: the engines that wrote the rows kept, then this one.
+            let old = read_manifest(&mpath)?;
+            manifest.backends = merged_backends([&old.backends, &manifest.backends]);
+        }
         let mut notes = Vec::new();
         let n_cols = columns.len();
         let n_points = manifest.points.len();

@@ -597,3 +597,41 @@ fn merge_reads_crlf_and_bom_tables_as_roc_does() {
         std::fs::read(reference.join("covariance.csv")).unwrap()
     );
 }
+
+/// The manifest records the engines that wrote a folder's rows: one for a sweep run in one go,
+/// both where a shard ran on another (here, the CPU engine on one thread), in the merge.
+#[test]
+fn the_manifest_names_the_engines_that_wrote_its_rows() {
+    let d = scratch("backends");
+    let backends = |dir: &Path| -> Vec<String> {
+        let m: serde_json::Value = serde_json::from_str(&manifest(dir)).unwrap();
+        m["backends"]
+            .as_array()
+            .expect("a list of engines")
+            .iter()
+            .map(|b| b.as_str().unwrap().to_string())
+            .collect()
+    };
+    let (s1, s2) = (d.join("s1"), d.join("s2"));
+    assert!(sweep(&s1, &["--shard", "1/2"]).status.success());
+    let o = bin()
+        .args(sweep_args(s(&s2), &["--shard", "2/2"]))
+        .env("RAYON_NUM_THREADS", "1")
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let (one, two) = (backends(&s1), backends(&s2));
+    assert_eq!(one.len(), 1, "{one:?}");
+    assert!(one[0].starts_with("CPU f64"), "{one:?}");
+    assert!(two[0].contains("1 thread)"), "{two:?}");
+    let merged = d.join("merged");
+    let o = run(&["merge", s(&s1), s(&s2), "--out", s(&merged)]);
+    assert!(o.status.success(), "{}", text(&o));
+    let all = backends(&merged);
+    if one == two {
+        assert_eq!(all, one, "one engine, named once");
+    } else {
+        assert_eq!(all, [one[0].clone(), two[0].clone()]);
+    }
+}

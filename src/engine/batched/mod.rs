@@ -428,11 +428,14 @@ impl Backend for BatchedBackend {
             KernelChoice::Auto => "modal, dense where ill-conditioned",
             KernelChoice::Dense => "dense",
         };
+        let threads = match self.threads() {
+            1 => "1 thread".to_string(),
+            n => format!("{n} threads"),
+        };
         format!(
-            "CPU f64 batched engine ({kernel}, {}, {} runs per block, {} threads)",
+            "CPU f64 batched engine ({kernel}, {}, {} runs per block, {threads})",
             self.isa.label(),
             self.lanes,
-            self.threads()
         )
     }
 
