@@ -61,6 +61,7 @@ pub enum Command {
     Reproduce {
         #[command(flatten)]
         common: Common,
+        /// Output folder: new, empty, or an earlier `reproduce` output (replaced whole).
         #[arg(long, default_value = "results/paper")]
         out: PathBuf,
     },
@@ -68,7 +69,9 @@ pub enum Command {
     Sweep {
         #[command(flatten)]
         common: Common,
-        #[arg(long)]
+        /// Output folder DIR: new or empty (runs.csv, covariance.csv, manifest.json, the
+        /// scenario and the drawn vehicles and sections), or with --resume this sweep's own.
+        #[arg(long, value_name = "DIR")]
         out: PathBuf,
         #[command(flatten)]
         backend: BackendArgs,
@@ -151,19 +154,25 @@ pub enum Command {
         /// runs.csv files (or their folders).
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
-        #[arg(long)]
+        /// Output folder DIR: new or empty; receives the whole sweep as one would have written
+        /// it.
+        #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
     /// The main job: the embedded default scenario → sweep → detection statistics → report.
     Study {
         #[command(flatten)]
         common: Common,
+        /// Output folder: new, empty, or an earlier `study` output (its sweep/ kept for
+        /// --resume, the analysis replaced whole).
         #[arg(long, default_value = "results/study")]
         out: PathBuf,
         #[command(flatten)]
         backend: BackendArgs,
+        /// Complete an interrupted study's sweeps (OUT/sweep, OUT/ideal-sweep), then analyse.
         #[arg(long)]
         resume: bool,
+        /// No progress bar or messages.
         #[arg(long, short)]
         quiet: bool,
         #[command(flatten)]
@@ -233,7 +242,9 @@ impl TargetArgs {
 /// Options shared by most commands.
 #[derive(Args, Debug, Clone, Default)]
 pub struct Common {
-    /// Scenario TOML file (defaults: the paper).
+    /// Scenario TOML file (default: the paper's vehicle and track; for `study`, the embedded
+    /// realistic study, src/scenario/study.toml, whose resolved form every study writes as
+    /// OUT/sweep/scenario.toml).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// Override a scenario value, e.g. --set track.sigma_mm=1.5 (repeatable).
