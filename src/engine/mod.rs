@@ -102,9 +102,13 @@ impl TimeGrid {
             if w > avail {
                 return Err(EngineError::TooShort {
                     why: format!(
-                        "window_s = {} s is longer than the {:.2} s evaluated after the ramp",
+                        "the RMS window (window_s = {} s, of [run] or [sweep]) is longer than \
+                         the {:.2} s evaluated after the ramp of track.length_m = {} m at {:.1} \
+                         km/h: lengthen the track or shorten the window",
                         s.window_s,
-                        avail as f64 * s.dt_s
+                        avail as f64 * s.dt_s,
+                        s.length_m,
+                        s.speed_mps * 3.6
                     ),
                 });
             }

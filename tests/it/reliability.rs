@@ -635,3 +635,57 @@ fn the_manifest_names_the_engines_that_wrote_its_rows() {
         assert_eq!(all, [one[0].clone(), two[0].clone()]);
     }
 }
+
+/// One track section per vehicle leaves the per-vehicle baseline nothing to learn from: roc
+/// writes its statistics as `null` in detector.json, which `detect` reads back (it once
+/// refused the file) to score in the fleet mode; the baseline mode, with no row to score, is
+/// refused (it once reported "0 alarms on 0 scored rows", exit 0).
+#[test]
+fn a_detector_with_undefined_statistics_is_read_back_and_scores_what_it_can() {
+    let d = scratch("one_section");
+    let out = d.join("sweep");
+    let o = sweep(
+        &out,
+        &[
+            "--set",
+            "sweep.realizations=16",
+            "--set",
+            "fleet.vehicles=16",
+            "--set",
+            "sweep.dampers=[\"c11\"]",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let analysis = d.join("roc");
+    let o = run(&[
+        "roc",
+        "--runs",
+        s(&out.join("runs.csv")),
+        "--out",
+        s(&analysis),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let detector = analysis.join("detector.json");
+    assert!(std::fs::read_to_string(&detector).unwrap().contains("null"));
+    let detect = |mode: &str, into: &Path| {
+        run(&[
+            "detect",
+            "--detector",
+            s(&detector),
+            "--runs",
+            s(&out.join("runs.csv")),
+            "--out",
+            s(into),
+            "--mode",
+            mode,
+        ])
+    };
+    let o = detect("fleet", &d.join("fleet"));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("false-alarm rate on the"), "{}", text(&o));
+    let never = d.join("never");
+    let o = detect("baseline", &never);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("none of its"), "{}", text(&o));
+    assert!(!never.exists());
+}
