@@ -186,20 +186,62 @@ fn hardware_gpu() -> Option<String> {
 /// Whether an engine error is the user's to fix (exit 2: no device, a job the GPU cannot take)
 /// rather than a device failure mid-run (exit 1); `None` when the error is not an engine's.
 pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
+    let users = |g: &GpuError| {
+        matches!(
+            g,
+            GpuError::NoAdapter { .. }
+                | GpuError::SoftwareAdapter { .. }
+                | GpuError::Unsupported { .. }
+        )
+    };
     for cause in e.chain() {
         if let Some(g) = cause.downcast_ref::<GpuError>() {
-            return Some(matches!(
-                g,
-                GpuError::NoAdapter { .. }
-                    | GpuError::SoftwareAdapter { .. }
-                    | GpuError::Unsupported { .. }
-            ));
+            return Some(users(g));
         }
         match cause.downcast_ref::<EngineError>() {
-            Some(EngineError::Gpu(_)) => return Some(false),
+            Some(EngineError::Gpu(g)) => {
+                let gpu = g
+                    .downcast_ref::<GpuError>()
+                    .or_else(|| g.downcast_ref::<gpu::PartialRun>().map(|p| &*p.error));
+                return Some(gpu.is_some_and(users));
+            }
             Some(EngineError::Unsupported { .. }) => return Some(true),
             _ => {}
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A GPU error that reaches the command through the engine keeps its type: a device lost
+    /// or out of memory mid-run is the machine's (exit 1), a missing adapter the user's (exit
+    /// 2), with the GPU's own message in the engine's.
+    #[test]
+    fn a_gpu_error_through_the_engine_keeps_its_kind() {
+        let through = |g: GpuError| anyhow::Error::new(EngineError::from(g));
+        let oom = through(GpuError::OutOfMemory {
+            what: "allocating the batch".into(),
+            bytes: 1 << 30,
+        });
+        assert_eq!(is_user_error(&oom), Some(false));
+        assert!(oom.to_string().contains("out of GPU memory while allocating the batch"));
+        let none = through(GpuError::NoAdapter {
+            wanted: "hardware",
+            found: "none".into(),
+            hint: "",
+        });
+        assert_eq!(is_user_error(&none), Some(true));
+        let partial = anyhow::Error::new(EngineError::from(gpu::PartialRun {
+            finished: Vec::new(),
+            total: 4,
+            error: Box::new(GpuError::SoftwareAdapter {
+                adapters: "llvmpipe".into(),
+            }),
+        }));
+        assert_eq!(is_user_error(&partial), Some(true));
+        assert_eq!(is_user_error(&anyhow::anyhow!("not an engine's")), None);
+    }
 }

@@ -45,9 +45,10 @@ pub enum EngineError {
     #[error("run {run}: the engine cannot take this run: {why}")]
     Unsupported { run: usize, why: String },
     /// A device failure (lost device, out of memory, failed mapping); runs of earlier batches
-    /// are unaffected.
+    /// are unaffected. The GPU engine's own error, kept whole (its type lives in `gpu`, a
+    /// layer beside this one; `backend` reads it back).
     #[error("GPU backend: {0}")]
-    Gpu(String),
+    Gpu(Box<dyn std::error::Error + Send + Sync>),
     /// A signal asked the process to stop (see [`cancel`]); no result of the call is kept.
     #[error("stopped by signal {signal}")]
     Cancelled { signal: i32 },

@@ -110,7 +110,7 @@ impl From<GpuError> for EngineError {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
             GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
             GpuError::Cancelled { signal } => EngineError::Cancelled { signal },
-            other => EngineError::Gpu(other.to_string()),
+            other => EngineError::Gpu(Box::new(other)),
         }
     }
 }
@@ -121,7 +121,7 @@ impl From<PartialRun> for EngineError {
             GpuError::Diverged { run, t_s, .. } => EngineError::Diverged { run, t_s },
             GpuError::Unsupported { run, why } => EngineError::Unsupported { run, why },
             GpuError::Cancelled { signal } => EngineError::Cancelled { signal },
-            _ => EngineError::Gpu(p.to_string()),
+            _ => EngineError::Gpu(Box::new(p)),
         }
     }
 }
