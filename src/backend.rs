@@ -227,7 +227,9 @@ mod tests {
             bytes: 1 << 30,
         });
         assert_eq!(is_user_error(&oom), Some(false));
-        assert!(oom.to_string().contains("out of GPU memory while allocating the batch"));
+        assert!(oom
+            .to_string()
+            .contains("out of GPU memory while allocating the batch"));
         let none = through(GpuError::NoAdapter {
             wanted: "hardware",
             found: "none".into(),

@@ -14,21 +14,21 @@ pub(super) fn peers_dir() -> Option<PathBuf> {
 }
 
 /// Runs a peer script with `--json`; its last stdout line is a JSON object.
-pub(super) fn peer(script: &Path, args: &[&str]) -> Result<serde_json::Value, String> {
+pub(super) fn peer(script: &Path, args: &[&str]) -> anyhow::Result<serde_json::Value> {
     let out = Command::new("python3")
         .arg(script)
         .args(args)
         .arg("--json")
         .output()
-        .map_err(|e| format!("python3 not runnable: {e}"))?;
+        .map_err(|e| anyhow::anyhow!("python3 not runnable: {e}"))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
-        return Err(err.lines().last().unwrap_or("failed").trim().to_string());
+        anyhow::bail!("{}", err.lines().last().unwrap_or("failed").trim());
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().rev().find(|l| l.trim_start().starts_with('{'));
     line.and_then(|l| serde_json::from_str(l).ok())
-        .ok_or_else(|| format!("{} printed no JSON", script.display()))
+        .ok_or_else(|| anyhow::anyhow!("{} printed no JSON", script.display()))
 }
 
 pub(super) fn num(v: &serde_json::Value, k: &str) -> Option<f64> {

@@ -6,16 +6,15 @@ use super::*;
 /// `realizations` per configuration on the CPU engine, in-process: the kernel's high-water mark
 /// is reset first (Linux `clear_refs` 5), so the figure is the sweep's peak over the bench's own
 /// baseline memory, not the bench's earlier peak.
-pub(super) fn study_peak_rss(tmp: &Path, realizations: usize) -> Result<(u64, f64), String> {
+pub(super) fn study_peak_rss(tmp: &Path, realizations: usize) -> anyhow::Result<(u64, f64)> {
     let text = format!("{STUDY_TOML}\n");
     let sc = Scenario::from_toml(
         &text,
         "the default study",
         &[format!("sweep.realizations={realizations}")],
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     std::fs::write("/proc/self/clear_refs", "5")
-        .map_err(|e| format!("cannot reset the peak RSS (/proc/self/clear_refs): {e}"))?;
+        .map_err(|e| anyhow::anyhow!("cannot reset the peak RSS (/proc/self/clear_refs): {e}"))?;
     let out_dir = tmp.join(format!("study_{realizations}"));
     let summary = crate::sweep::run_sweep(
         &sc,
@@ -27,14 +26,13 @@ pub(super) fn study_peak_rss(tmp: &Path, realizations: usize) -> Result<(u64, f6
             progress: &|_, _| {},
             inputs: &[],
         },
-    )
-    .map_err(|e| e.to_string())?;
-    let status = std::fs::read_to_string("/proc/self/status").map_err(|e| e.to_string())?;
+    )?;
+    let status = std::fs::read_to_string("/proc/self/status")?;
     let kib: f64 = status
         .lines()
         .find(|l| l.starts_with("VmHWM:"))
         .and_then(|l| l.split_whitespace().nth(1))
         .and_then(|v| v.parse().ok())
-        .ok_or("no VmHWM in /proc/self/status (Linux only)")?;
+        .ok_or_else(|| anyhow::anyhow!("no VmHWM in /proc/self/status (Linux only)"))?;
     Ok((summary.runs, kib / 1024.0))
 }

@@ -31,8 +31,7 @@ pub fn run(
     let bytes = crate::files::read_capped(detector, 16 << 20, "--detector")?;
     let text = String::from_utf8(bytes)
         .map_err(|_| anyhow::anyhow!("--detector {}: not UTF-8 text", detector.display()))?;
-    let file = detect::DetectorFile::parse(&text, &format!("--detector {}", detector.display()))
-        .map_err(anyhow::Error::msg)?;
+    let file = detect::DetectorFile::parse(&text, &format!("--detector {}", detector.display()))?;
     let scored = detect::read_scored(runs, &file.points, &file.correlations)?;
     let table = &scored.table;
     let applied = detect::apply_scored(&file, mode, table, &scored.labelled)

@@ -222,78 +222,69 @@ impl DetectorFile {
         }
     }
 
-    /// Parses and checks detector.json text.
-    pub fn parse(text: &str, origin: &str) -> Result<DetectorFile, String> {
-        let f: DetectorFile = serde_json::from_str(text)
-            .map_err(|e| format!("{origin}: not a detector.json: {e}"))?;
+    /// Parses and checks detector.json text; `origin` (where it came from) heads the error.
+    pub fn parse(text: &str, origin: &str) -> Result<DetectorFile, BadDetectorFile> {
+        let bad = |problem| BadDetectorFile {
+            origin: origin.to_string(),
+            problem,
+        };
+        let f: DetectorFile =
+            serde_json::from_str(text).map_err(|e| bad(DetectorProblem::NotJson(e)))?;
+        f.check().map_err(bad)?;
+        Ok(f)
+    }
+
+    /// What is wrong with a parsed file, if anything.
+    fn check(&self) -> Result<(), DetectorProblem> {
+        let f = self;
         if f.format != FORMAT || f.version != VERSION {
-            return Err(format!(
-                "{origin}: format {:?} version {} (expected {FORMAT:?} version {VERSION}; \
-                 refit it with `railfault roc`)",
-                f.format, f.version
-            ));
+            return Err(DetectorProblem::Version {
+                format: f.format.clone(),
+                version: f.version,
+            });
         }
-        if !(f.pfa_target > 0.0 && f.pfa_target < 1.0) {
-            return Err(format!(
-                "{origin}: pfa_target {} is not a fraction in (0, 1)",
-                f.pfa_target
-            ));
+        for (key, value) in [("pfa_target", f.pfa_target), ("confidence", f.confidence)] {
+            if !(value > 0.0 && value < 1.0) {
+                return Err(DetectorProblem::NotFraction { key, value });
+            }
         }
-        if !(f.confidence > 0.0 && f.confidence < 1.0) {
-            return Err(format!(
-                "{origin}: confidence {} is not a fraction in (0, 1)",
-                f.confidence
-            ));
+        if let Some(c) = f.correlations.iter().find(|c| !f.points.contains(c)) {
+            return Err(DetectorProblem::Correlation(c.clone()));
         }
         let np = f.points.len();
-        if let Some(c) = f.correlations.iter().find(|c| !f.points.contains(c)) {
-            return Err(format!(
-                "{origin}: correlations: {c:?} is not one of the detector's points"
-            ));
-        }
         if let Some(s) = &f.speed {
             if s.per_kmh.len() != np
                 || !s.reference_kmh.is_finite()
                 || !s.per_kmh.iter().all(|b| b.is_finite())
             {
-                return Err(format!(
-                    "{origin}: speed: reference_kmh must be finite and per_kmh hold one finite \
-                     slope per point ({np})"
-                ));
+                return Err(DetectorProblem::Speed(np));
             }
         }
         for m in &f.modes {
+            let mode = m.mode.key();
             if !(m.monitor_content > 0.0 && m.monitor_content < 1.0) {
-                return Err(format!(
-                    "{origin}: mode {}: monitor_content {} is not a fraction in (0, 1)",
-                    m.mode.key(),
-                    m.monitor_content
-                ));
+                return Err(DetectorProblem::MonitorContent {
+                    mode,
+                    value: m.monitor_content,
+                });
             }
             let rate = &m.monitor_pfa;
             let fraction = |x: f64| x.is_nan() || (0.0..=1.0).contains(&x);
             if !(fraction(rate.value) && fraction(rate.lo) && fraction(rate.hi))
                 || rate.lo > rate.hi
             {
-                return Err(format!(
-                    "{origin}: mode {}: monitor_pfa {} [{}, {}] is not a rate in [0, 1] with \
-                     lo ≤ hi",
-                    m.mode.key(),
-                    rate.value,
-                    rate.lo,
-                    rate.hi
-                ));
+                return Err(DetectorProblem::MonitorPfa {
+                    mode,
+                    rate: *rate,
+                });
             }
             for (k, d) in m.detectors.iter().enumerate() {
                 if m.detectors[..k].iter().any(|e| e.damper == d.damper) {
-                    return Err(format!(
-                        "{origin}: mode {}: damper {} has two detectors (one per damper)",
-                        m.mode.key(),
-                        d.damper
-                    ));
+                    return Err(DetectorProblem::TwoDetectors {
+                        mode,
+                        damper: d.damper.clone(),
+                    });
                 }
-            }
-            for d in &m.detectors {
                 let ok = d.score.points().iter().all(|&i| i < np)
                     && match &d.score {
                         ScoreDef::Linear { idx, w, .. } => idx.len() == w.len(),
@@ -311,17 +302,59 @@ impl DetectorFile {
                     && c.windows_per_section >= 1.0
                     && c.sections_per_vehicle >= 1.0;
                 if !ok || !finite || crate::model::Damper::from_name(&d.damper).is_none() {
-                    return Err(format!(
-                        "{origin}: detector {} of mode {}: point index out of range, direction \
-                         not ±1, non-finite coefficient, scale or component, or unknown damper",
-                        d.damper,
-                        m.mode.key()
-                    ));
+                    return Err(DetectorProblem::Detector {
+                        mode,
+                        damper: d.damper.clone(),
+                    });
                 }
             }
         }
-        Ok(f)
+        Ok(())
     }
+}
+
+/// A detector.json that cannot be used: where it came from and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{origin}: {problem}")]
+pub struct BadDetectorFile {
+    pub origin: String,
+    pub problem: DetectorProblem,
+}
+
+/// What is wrong with a detector.json.
+#[derive(Debug, thiserror::Error)]
+pub enum DetectorProblem {
+    #[error("not a detector.json: {0}")]
+    NotJson(serde_json::Error),
+    #[error(
+        "format {format:?} version {version} (expected {FORMAT:?} version {VERSION}; refit it \
+         with `railfault roc`)"
+    )]
+    Version { format: String, version: u32 },
+    #[error("{key} {value} is not a fraction in (0, 1)")]
+    NotFraction { key: &'static str, value: f64 },
+    #[error("correlations: {0:?} is not one of the detector's points")]
+    Correlation(String),
+    #[error(
+        "speed: reference_kmh must be finite and per_kmh hold one finite slope per point ({0})"
+    )]
+    Speed(usize),
+    #[error("mode {mode}: monitor_content {value} is not a fraction in (0, 1)")]
+    MonitorContent { mode: &'static str, value: f64 },
+    #[error(
+        "mode {mode}: monitor_pfa {} [{}, {}] is not a rate in [0, 1] with lo ≤ hi",
+        rate.value,
+        rate.lo,
+        rate.hi
+    )]
+    MonitorPfa { mode: &'static str, rate: Interval },
+    #[error("mode {mode}: damper {damper} has two detectors (one per damper)")]
+    TwoDetectors { mode: &'static str, damper: String },
+    #[error(
+        "detector {damper} of mode {mode}: point index out of range, direction not ±1, \
+         non-finite coefficient, scale or component, or unknown damper"
+    )]
+    Detector { mode: &'static str, damper: String },
 }
 
 /// The 95 % prediction interval of the monitor's false-alarm rate on a new fleet of `vehicles`

@@ -117,6 +117,21 @@ pub(super) fn evaluate(
     }
 }
 
+/// Why a configuration has no best Fisher pair (reported as a warning).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub(super) enum Best2Skipped {
+    #[error(
+        "config {config} ({label}): best2 skipped: needs healthy and faulty rows in both even \
+         and odd realizations"
+    )]
+    NoSplit { config: u32, label: String },
+    #[error(
+        "config {config} ({label}): best2 skipped: fewer than two points or no discriminant \
+         could be fitted"
+    )]
+    NoDiscriminant { config: u32, label: String },
+}
+
 /// The best Fisher pair for one fault configuration: each pair's discriminant is trained on the
 /// even realizations, the pair with the best AUC on them is chosen, and it is scored on the odd
 /// ones (held out from both the fit and the choice).
@@ -127,7 +142,7 @@ pub(super) fn best2(
     fault: &[usize],
     summary: &ConfigSummary,
     boot: &Bootstrap,
-) -> Result<FeatureResult, String> {
+) -> Result<FeatureResult, Best2Skipped> {
     let split = |rows: &[usize], parity: u64| -> Vec<usize> {
         rows.iter()
             .copied()
@@ -137,10 +152,10 @@ pub(super) fn best2(
     let (h_train, h_test) = (split(healthy, 0), split(healthy, 1));
     let (f_train, f_test) = (split(fault, 0), split(fault, 1));
     if h_train.is_empty() || h_test.is_empty() || f_train.is_empty() || f_test.is_empty() {
-        return Err(format!(
-            "config {} ({}): best2 skipped: needs healthy and faulty rows in both even and odd realizations",
-            summary.config, summary.label
-        ));
+        return Err(Best2Skipped::NoSplit {
+            config: summary.config,
+            label: summary.label.clone(),
+        });
     }
     let n = table.points.len();
     let mut best: Option<(f64, (usize, usize), lda::Lda)> = None;
@@ -173,7 +188,12 @@ pub(super) fn best2(
         Some((_, (i, j), model)) => {
             let score = |rows: &[usize]| -> Vec<Scored> {
                 rows.iter()
-                    .map(|&r| (model.log_ratio(&[ln[r][i], ln[r][j]], 1, 0), boot.cluster_of[r]))
+                    .map(|&r| {
+                        (
+                            model.log_ratio(&[ln[r][i], ln[r][j]], 1, 0),
+                            boot.cluster_of[r],
+                        )
+                    })
                     .collect()
             };
             Ok(evaluate(
@@ -188,9 +208,9 @@ pub(super) fn best2(
                 true,
             ))
         }
-        None => Err(format!(
-            "config {} ({}): best2 skipped: fewer than two points or no discriminant could be fitted",
-            summary.config, summary.label
-        )),
+        None => Err(Best2Skipped::NoDiscriminant {
+            config: summary.config,
+            label: summary.label.clone(),
+        }),
     }
 }

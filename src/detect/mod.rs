@@ -83,7 +83,8 @@ use rayon::prelude::*;
 
 pub use curve::CURVE_LOSSES;
 pub use detector::{
-    apply, apply_scored, Achieved, Applied, DamperDetector, DetectorFile, ModeDetector, RowAlarms,
+    apply, apply_scored, Achieved, Applied, BadDetectorFile, DamperDetector, DetectorFile,
+    DetectorProblem, ModeDetector, RowAlarms,
 };
 pub use error::DetectError;
 use features::{best2, evaluate, ln_rms, plain_features};
@@ -267,7 +268,7 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
                     out.push(b);
                     None
                 }
-                Err(w) => Some(w),
+                Err(w) => Some(w.to_string()),
             };
             (out, warning)
         })

@@ -72,16 +72,33 @@ fn eigenvector(
     Some(v)
 }
 
+/// Why a transition matrix has no modal decomposition (the dense kernels take it instead).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NoModalForm {
+    #[error("the system has no states")]
+    NoStates,
+    #[error("the real Schur form did not converge")]
+    NoSchurForm,
+    #[error("eigenvalues do not split into conjugate pairs and real ones")]
+    Unpaired,
+    #[error("no eigenvector at {0}")]
+    NoEigenvector(Complex<f64>),
+    #[error("a zero eigenvector")]
+    ZeroEigenvector,
+    #[error("the modal matrix is singular")]
+    Singular,
+}
+
 /// The modal decomposition of `phi`, or why there is none.
-pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, String> {
+pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, NoModalForm> {
     let n = phi.nrows();
     if n == 0 {
-        return Err("the system has no states".into());
+        return Err(NoModalForm::NoStates);
     }
     let mut pb = phi.clone();
     let dbal = nalgebra::linalg::balancing::balance_parlett_reinsch(&mut pb);
     let Some(schur) = nalgebra::linalg::Schur::try_new(pb.clone(), f64::EPSILON, 10_000) else {
-        return Err("the real Schur form did not converge".into());
+        return Err(NoModalForm::NoSchurForm);
     };
     let eig = schur.complex_eigenvalues();
     let scale = pb.norm();
@@ -93,7 +110,7 @@ pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, String> {
         .map(|e| e.re)
         .collect();
     if 2 * pairs.len() + reals.len() != n {
-        return Err("eigenvalues do not split into conjugate pairs and real ones".into());
+        return Err(NoModalForm::Unpaired);
     }
     pairs.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
     reals.sort_by(|a, b| a.total_cmp(b));
@@ -114,7 +131,7 @@ pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, String> {
     };
     for &mu in &pairs {
         let Some(v) = solve(mu) else {
-            return Err(format!("no eigenvector at {mu}"));
+            return Err(NoModalForm::NoEigenvector(mu));
         };
         for i in 0..n {
             wb[(i, col)] = v[i].re;
@@ -126,7 +143,7 @@ pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, String> {
     }
     for (k, &mu) in reals.iter().enumerate() {
         let Some(mut v) = solve(Complex::new(mu, 0.0)) else {
-            return Err(format!("no eigenvector at {mu}"));
+            return Err(NoModalForm::NoEigenvector(Complex::new(mu, 0.0)));
         };
         let imax = (0..n)
             .max_by(|&a, &b| v[a].norm().total_cmp(&v[b].norm()))
@@ -148,12 +165,12 @@ pub(crate) fn decompose(phi: &DMatrix<f64>) -> Result<Decomposition, String> {
     for j in 2 * pairs.len()..n {
         let nj = wb.column(j).norm();
         if nj == 0.0 || !nj.is_finite() {
-            return Err("a zero eigenvector".into());
+            return Err(NoModalForm::ZeroEigenvector);
         }
         wb.column_mut(j).unscale_mut(nj);
     }
     let Some(wbinv) = wb.clone().try_inverse() else {
-        return Err("the modal matrix is singular".into());
+        return Err(NoModalForm::Singular);
     };
     let norm1 = |m: &DMatrix<f64>| {
         (0..m.ncols())

@@ -40,6 +40,8 @@
 
 use crate::engine::band::{BandSet, Section};
 
+use super::layout::KernelLimit;
+
 pub use super::layout::{BAND_UNITS_MAX, NZ_MAX, ZQB_MAX, ZQ_MAX};
 
 /// One section in the kernels' form (module docs): A − I = [[σ − 1, −ω], [ω, σ − 1]],
@@ -54,14 +56,12 @@ pub struct ModalSection {
 
 impl ModalSection {
     /// The form of `s`, derived in f64; an error for a section whose poles are real.
-    pub fn of(s: &Section) -> Result<Self, String> {
+    pub fn of(s: &Section) -> Result<Self, KernelLimit> {
         let [b0, b1, b2] = s.b;
         let [a1, a2] = s.a;
         let omega2 = a2 - 0.25 * a1 * a1;
         if omega2.is_nan() || omega2 <= 0.0 {
-            return Err(format!(
-                "a band-pass section with real poles (a₁ = {a1}, a₂ = {a2})"
-            ));
+            return Err(KernelLimit::RealPoles { a1, a2 });
         }
         let (sigma, omega) = (-0.5 * a1, omega2.sqrt());
         let (c1, c2) = (b1 - a1 * b0, b2 - a2 * b0);
@@ -105,14 +105,16 @@ pub struct BandChannels {
 impl BandChannels {
     /// The channels of `bands` for a system of `p` outputs whose kernels output the mirror
     /// `pairs`' half-sums and half-differences; an error names what the kernels cannot take.
-    pub fn new(bands: &[BandSet], p: usize, pairs: &[(usize, usize)]) -> Result<Self, String> {
+    pub fn new(bands: &[BandSet], p: usize, pairs: &[(usize, usize)]) -> Result<Self, KernelLimit> {
         let mut sets = Vec::with_capacity(bands.len());
         for b in bands {
             if let Some(&q) = b.points.iter().find(|&&q| q >= p) {
-                return Err(format!(
-                    "the band set [{}, {}] Hz reads output {q}, the system has {p}",
-                    b.band_hz[0], b.band_hz[1]
-                ));
+                return Err(KernelLimit::BandOutput {
+                    lo_hz: b.band_hz[0],
+                    hi_hz: b.band_hz[1],
+                    output: q,
+                    outputs: p,
+                });
             }
             let mut ch: Vec<usize> = b.points.clone();
             for &(l, r) in pairs {
@@ -141,11 +143,11 @@ impl BandChannels {
                 })
                 .collect::<Vec<_>>()
                 .join(", ");
-            return Err(format!(
-                "the band plan ({list}) filters {nz} channels with {zq} pairs; the GPU kernels \
-                 take at most {NZ_MAX} channels and {ZQ_MAX} pairs over all band sets (a point \
-                 counts with its mirror partner); use --backend cpu"
-            ));
+            return Err(KernelLimit::BandChannels {
+                sets: list,
+                channels: nz,
+                pairs: zq,
+            });
         }
         Ok(plan)
     }
@@ -184,7 +186,7 @@ impl BandChannels {
     /// (d₀, d₁, kernel output, 0), then zeros; then the pair table, 16 entries a unit (4 a
     /// column), each pair as i + 16·j (i < j < [`NZ_MAX`]; a padding entry 0 is the pair (0, 0),
     /// whose difference is 0). Integers are stored as f32 values (exact), not as bits.
-    pub fn units(&self, bands: &[BandSet], dt_s: f64) -> Result<Vec<[f32; 16]>, String> {
+    pub fn units(&self, bands: &[BandSet], dt_s: f64) -> Result<Vec<[f32; 16]>, KernelLimit> {
         let mut units = Vec::new();
         for (b, ch) in bands.iter().zip(&self.sets) {
             let sos = b.sos(dt_s);
@@ -404,10 +406,21 @@ mod tests {
         let two = [big[0].clone(), big[0].clone()];
         let e = BandChannels::new(&two, 14, &pairs).unwrap_err();
         assert!(
-            e.contains("28 channels") && e.contains("[4, 9] Hz on 14 points"),
+            matches!(&e, KernelLimit::BandChannels { channels: 28, .. })
+                && e.to_string().contains("[4, 9] Hz on 14 points"),
             "{e}"
         );
         let e = BandChannels::new(&bands, 6, &[]).unwrap_err();
-        assert!(e.contains("output 8"), "{e}");
+        assert!(
+            matches!(
+                e,
+                KernelLimit::BandOutput {
+                    output: 8,
+                    outputs: 6,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 }

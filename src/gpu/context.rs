@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterChoice, AdapterSummary};
+use super::layout::KernelLimit;
 use super::layout::{SystemClass, POISON_BITS};
 use super::schedule::{self, Kernel, KernelLayout, Op, Schedule};
 use super::shaders::{shader_source, Shader};
@@ -601,7 +602,10 @@ pub(super) fn window_outputs(
     bands: &[BandSet],
 ) -> Result<RunOutput, GpuError> {
     let p = job.system.n_outputs();
-    let unsupported = |why| GpuError::Unsupported { run, why };
+    let unsupported = |why: KernelLimit| GpuError::Unsupported {
+        run,
+        why: why.to_string(),
+    };
     let pairs = super::layout::output_pairs(&job.system, covariance);
     let channels = super::band::BandChannels::new(bands, p, pairs).map_err(unsupported)?;
     let class = super::layout::system_class(&job.system)

@@ -61,6 +61,39 @@ pub const NODE_G_MAX: u32 = 64;
 /// produces), so a value that was never written is told apart from a diverged one.
 pub const POISON_BITS: u32 = 0x7fc0_dead;
 
+/// Why the GPU kernels cannot take a system or a band plan (the CPU engine takes any).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KernelLimit {
+    #[error("the system has {0} track inputs, the GPU kernels take {INPUT_COUNTS:?}")]
+    Inputs(usize),
+    #[error("the system has {0} states, the GPU kernels take 1 to {max}", max = 4 * NB_MAX)]
+    States(usize),
+    #[error("the system has {0} outputs, the GPU kernels take 1 to {max}", max = 4 * PB_MAX)]
+    Outputs(usize),
+    #[error("{0} modal blocks, the fleet kernel takes {NBLK_MAX}")]
+    ModalBlocks(u32),
+    #[error("a band-pass section with real poles (a₁ = {a1}, a₂ = {a2})")]
+    RealPoles { a1: f64, a2: f64 },
+    #[error("the band set [{lo_hz}, {hi_hz}] Hz reads output {output}, the system has {outputs}")]
+    BandOutput {
+        lo_hz: f64,
+        hi_hz: f64,
+        output: usize,
+        outputs: usize,
+    },
+    /// `sets`: each band set as "[lo, hi] Hz on N points (M channels)".
+    #[error(
+        "the band plan ({sets}) filters {channels} channels with {pairs} pairs; the GPU kernels \
+         take at most {NZ_MAX} channels and {ZQ_MAX} pairs over all band sets (a point counts \
+         with its mirror partner); use --backend cpu"
+    )]
+    BandChannels {
+        sets: String,
+        channels: u32,
+        pairs: u32,
+    },
+}
+
 /// Per-dispatch constants (a dynamic-offset uniform). Keep in sync with `Dispatch` in
 /// shaders/common.wgsl.
 #[repr(C)]
@@ -278,13 +311,13 @@ pub fn input_column(m: usize, k: usize) -> Option<usize> {
 }
 
 /// The class a system needs, or why the GPU kernels cannot take it.
-pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, String> {
+pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, KernelLimit> {
     shape_class(sys.n_states(), sys.n_inputs(), sys.n_outputs())
 }
 
 /// The class of a system of `n` states, `m` track inputs and `p` outputs, or why the GPU
 /// kernels cannot take it.
-pub fn shape_class(n: usize, m: usize, p: usize) -> Result<SystemClass, String> {
+pub fn shape_class(n: usize, m: usize, p: usize) -> Result<SystemClass, KernelLimit> {
     check_shape(n, m, p)?;
     Ok(SystemClass {
         nb: n.div_ceil(4) as u32,
@@ -299,23 +332,15 @@ pub fn shape_class(n: usize, m: usize, p: usize) -> Result<SystemClass, String> 
 
 /// Whether the kernels take a system of `n` states, `m` track inputs and `p` outputs; the
 /// error says which limit it passes.
-pub fn check_shape(n: usize, m: usize, p: usize) -> Result<(), String> {
+pub fn check_shape(n: usize, m: usize, p: usize) -> Result<(), KernelLimit> {
     if !INPUT_COUNTS.contains(&m) {
-        return Err(format!(
-            "the system has {m} track inputs, the GPU kernels take {INPUT_COUNTS:?}"
-        ));
+        return Err(KernelLimit::Inputs(m));
     }
     if n == 0 || n > 4 * NB_MAX {
-        return Err(format!(
-            "the system has {n} states, the GPU kernels take 1 to {}",
-            4 * NB_MAX
-        ));
+        return Err(KernelLimit::States(n));
     }
     if p == 0 || p > 4 * PB_MAX {
-        return Err(format!(
-            "the system has {p} outputs, the GPU kernels take 1 to {}",
-            4 * PB_MAX
-        ));
+        return Err(KernelLimit::Outputs(p));
     }
     Ok(())
 }
@@ -396,7 +421,10 @@ impl PointsBasis {
 
 /// Packs a system into f32 blocks (Φ − I is formed in f64 before rounding), its outputs those
 /// of `pairs` ([`output_rows`]).
-pub fn pack_system(sys: &DiscreteSystem, pairs: &[(usize, usize)]) -> Result<PackedSystem, String> {
+pub fn pack_system(
+    sys: &DiscreteSystem,
+    pairs: &[(usize, usize)],
+) -> Result<PackedSystem, KernelLimit> {
     let SystemClass { nb, pb, nw, .. } = system_class(sys)?;
     let n = sys.n_states();
     let m = sys.n_inputs();
@@ -722,14 +750,12 @@ pub fn pack_modal(
     form: &super::modal::ModalForm,
     sys: &DiscreteSystem,
     pairs: &[(usize, usize)],
-) -> Result<(SystemClass, Vec<[f32; 16]>), String> {
+) -> Result<(SystemClass, Vec<[f32; 16]>), KernelLimit> {
     let dense = system_class(sys)?;
     let (pb, nw) = (dense.pb, dense.nw);
     let nblk = form.blocks.len() as u32;
     if nblk > NBLK_MAX {
-        return Err(format!(
-            "{nblk} modal blocks, the fleet kernel takes {NBLK_MAX}"
-        ));
+        return Err(KernelLimit::ModalBlocks(nblk));
     }
     let m = sys.n_inputs();
     let p = sys.n_outputs();

@@ -11,7 +11,8 @@
 //! arithmetic is mirrored, never the host's.
 
 use super::band::BandChannels;
-use super::layout::{self, PackedSystem, PackedTrackInput, TrackInput};
+use super::layout::{self, KernelLimit, PackedSystem, PackedTrackInput, TrackInput};
+use super::GpuError;
 use crate::engine::band::BandSet;
 use crate::engine::{RunJob, RunOutput};
 
@@ -195,7 +196,7 @@ fn kahan(sum: &mut V4, comp: &mut V4, v: V4) {
 /// Mirrors the whole GPU pipeline for one job in f32 (nodes on demand instead of a ring, one
 /// chunk for the whole run), mean squares only: [`simulate_bands`] without band sets or the
 /// window covariance.
-pub fn simulate(job: &RunJob) -> Result<RunOutput, String> {
+pub fn simulate(job: &RunJob) -> Result<RunOutput, GpuError> {
     simulate_bands(job, &[], false)
 }
 
@@ -208,14 +209,21 @@ pub fn simulate_bands(
     job: &RunJob,
     bands: &[BandSet],
     covariance: bool,
-) -> Result<RunOutput, String> {
+) -> Result<RunOutput, GpuError> {
+    let unsupported = |why: KernelLimit| GpuError::Unsupported {
+        run: 0,
+        why: why.to_string(),
+    };
     let pairs = layout::output_pairs(&job.system, covariance);
-    let sys: PackedSystem = layout::pack_system(&job.system, pairs)?;
-    let channels = BandChannels::new(bands, job.system.n_outputs(), pairs)?;
-    let class = layout::system_class(&job.system)?
+    let sys: PackedSystem = layout::pack_system(&job.system, pairs).map_err(unsupported)?;
+    let channels = BandChannels::new(bands, job.system.n_outputs(), pairs).map_err(unsupported)?;
+    let class = layout::system_class(&job.system)
+        .map_err(unsupported)?
         .with_pairs(covariance)
         .with_bands(channels.nz(), channels.zq());
-    let bu = channels.units(bands, job.system.dt_s)?;
+    let bu = channels
+        .units(bands, job.system.dt_s)
+        .map_err(unsupported)?;
     let mut input = layout::pack_track_input_with(
         &job.track,
         job.speed_mps,
@@ -367,5 +375,5 @@ pub fn simulate_bands(
         ..layout::Run::default()
     };
     let bits: &[u32] = bytemuck::cast_slice(&image);
-    super::context::window_outputs(job, 0, covariance, run, bits, bands).map_err(|e| e.to_string())
+    super::context::window_outputs(job, 0, covariance, run, bits, bands)
 }

@@ -60,7 +60,8 @@ fn refuse<T>(why: impl Into<String>) -> Result<T, Refused> {
 /// The modal form of `sys`, or why the f32 modal kernel should not run it.
 pub fn modal_form(sys: &DiscreteSystem) -> Result<ModalForm, Refused> {
     let n = sys.n_states();
-    let dec = crate::engine::modal::decompose(&sys.phi).map_err(|why| Refused { why })?;
+    let dec =
+        crate::engine::modal::decompose(&sys.phi).map_err(|e| Refused { why: e.to_string() })?;
     let (kappa, residual) = (dec.kappa, dec.residual);
     let mut lam = dec.blocks;
     if n % 2 == 1 {

@@ -951,7 +951,7 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
     };
     let err = run_sweep(&sc, &dev, &opts(&broken, false, &no_progress)).unwrap_err();
     assert!(
-        matches!(&err, SweepError::Engine(EngineError::Gpu(m)) if m.contains("lost")),
+        matches!(&err, SweepError::Engine(EngineError::Gpu(m)) if m.to_string().contains("lost")),
         "{err}"
     );
     let kept = std::fs::read_to_string(broken.join("runs.csv")).unwrap();

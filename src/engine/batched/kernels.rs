@@ -241,7 +241,7 @@ pub(super) fn modal_transform<const W: usize>(
     let fail = |why: String| Err((why, f64::INFINITY, f64::INFINITY, f64::INFINITY));
     let dec = match super::super::modal::decompose(&sys.phi) {
         Ok(d) => d,
-        Err(why) => return fail(why),
+        Err(why) => return fail(why.to_string()),
     };
     let (kappa, residual) = (dec.kappa, dec.residual);
     let blk = dec.blocks;
