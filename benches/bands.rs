@@ -125,7 +125,7 @@ fn cpu_rows(j: &[RunJob], bands: &[BandSet]) {
             3,
             Box::new(|| {
                 for (i, x) in j.iter().enumerate() {
-                    reference::simulate(x, i, false).unwrap();
+                    reference::simulate(x, i).unwrap();
                 }
             }),
         ),

@@ -111,7 +111,7 @@ fn main() {
             "reference, 14 points, covariance",
             Box::new(|| {
                 for (i, j) in j14.iter().enumerate() {
-                    reference::simulate(j, i, false).unwrap();
+                    reference::simulate(j, i).unwrap();
                 }
             }),
         ),

@@ -130,7 +130,7 @@ fn table2_ours(base: &Scenario, quality: Quality) -> anyhow::Result<Table2Ours> 
     let ss = jobs::run_state_space(&sc)?;
     let spectral = jobs::spectral_rms(&sc, &ss);
     let job = jobs::single_job(&sc, &ss)?;
-    let (out, _) = crate::engine::reference::simulate(&job, 0, false)?;
+    let out = crate::engine::reference::simulate(&job, 0)?;
     let one = &out.rms()[0];
     Ok(Table2Ours {
         spectral: std::array::from_fn(|p| spectral[p]),

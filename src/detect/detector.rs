@@ -273,10 +273,7 @@ impl DetectorFile {
             if !(fraction(rate.value) && fraction(rate.lo) && fraction(rate.hi))
                 || rate.lo > rate.hi
             {
-                return Err(DetectorProblem::MonitorPfa {
-                    mode,
-                    rate: *rate,
-                });
+                return Err(DetectorProblem::MonitorPfa { mode, rate: *rate });
             }
             for (k, d) in m.detectors.iter().enumerate() {
                 if m.detectors[..k].iter().any(|e| e.damper == d.damper) {

@@ -67,22 +67,19 @@ pub struct History {
     pub eta: Vec<[f64; 4]>,
 }
 
-/// Integrates one run; returns the windowed mean squares and, if `record`, the history.
-pub fn simulate(
-    job: &RunJob,
-    run: usize,
-    record: bool,
-) -> Result<(RunOutput, History), EngineError> {
+/// Integrates one run; returns the windowed mean squares (and their window covariance).
+pub fn simulate(job: &RunJob, run: usize) -> Result<RunOutput, EngineError> {
+    run_steps(job, run, None, true, &[])
+}
+
+/// [`simulate`], also returning the history of every sample (for figures and checks).
+pub fn simulate_history(job: &RunJob, run: usize) -> Result<(RunOutput, History), EngineError> {
     let mut hist = History::default();
-    let out = if record {
-        simulate_observed(job, run, &mut |t_s, eta, y| {
-            hist.t_s.push(t_s);
-            hist.y.push(y.to_vec());
-            hist.eta.push([eta[0], eta[1], eta[2], eta[3]]);
-        })?
-    } else {
-        run_steps(job, run, None, true, &[])?
-    };
+    let out = simulate_observed(job, run, &mut |t_s, eta, y| {
+        hist.t_s.push(t_s);
+        hist.y.push(y.to_vec());
+        hist.eta.push([eta[0], eta[1], eta[2], eta[3]]);
+    })?;
     Ok((out, hist))
 }
 
@@ -256,7 +253,7 @@ impl Backend for ReferenceBackend {
     fn run(&self, jobs: &[RunJob]) -> Result<Vec<RunOutput>, EngineError> {
         jobs.par_iter()
             .enumerate()
-            .map(|(i, job)| simulate(job, i, false).map(|(o, _)| o))
+            .map(|(i, job)| simulate(job, i))
             .collect()
     }
 

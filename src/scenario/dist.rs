@@ -12,6 +12,7 @@ use std::fmt;
 use serde::de::{self, MapAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
+use super::bounds::{Bounds, Lower};
 use super::de::{Checked, Raw};
 use super::{range, ScenarioError};
 
@@ -52,20 +53,15 @@ impl Dist {
         }
     }
 
-    /// Checks the parameters: every draw inside (lo, hi], or [lo, hi] where `lo_closed` (a
-    /// lognormal's median still above lo).
-    pub(super) fn validate_in(
-        &self,
-        key: &str,
-        lo: f64,
-        lo_closed: bool,
-        hi: f64,
-    ) -> Result<(), ScenarioError> {
+    /// Checks the parameters: every draw inside `b` (a lognormal's median above its lower end
+    /// even where the end is included).
+    pub(super) fn validate_in(&self, key: &str, b: Bounds) -> Result<(), ScenarioError> {
+        let hi = b.hi;
         match self {
-            Dist::Fixed(x) => range(key, *x, lo, lo_closed, hi),
+            Dist::Fixed(x) => range(key, *x, b),
             Dist::Tagged(Tagged::Uniform { min, max }) => {
-                range(&format!("{key}.min"), *min, lo, lo_closed, hi)?;
-                range(&format!("{key}.max"), *max, lo, lo_closed, hi)?;
+                range(&format!("{key}.min"), *min, b)?;
+                range(&format!("{key}.max"), *max, b)?;
                 if min > max {
                     return Err(ScenarioError::Range {
                         key: key.into(),
@@ -76,8 +72,16 @@ impl Dist {
                 Ok(())
             }
             Dist::Tagged(Tagged::Lognormal { median, cv }) => {
-                range(&format!("{key}.median"), *median, lo, false, hi)?;
-                range(&format!("{key}.cv"), *cv, 0.0, true, 2.0)?;
+                let median_b = Bounds {
+                    lo: Lower::Above(b.lo.value()),
+                    hi,
+                };
+                range(&format!("{key}.median"), *median, median_b)?;
+                let cv_b = Bounds {
+                    lo: Lower::From(0.0),
+                    hi: 2.0,
+                };
+                range(&format!("{key}.cv"), *cv, cv_b)?;
                 // The draws, not only the median, must stay in range: the +4σ point (exceeded
                 // by 3 draws in 100,000) is the bound; the rarer draws beyond are clamped.
                 let top = self.upper_bound();

@@ -3,6 +3,7 @@
 //! ([`hint`]) and the key table of docs/scenario.md ([`docs_table`]). From the table derive the
 //! range checks of [`super::Scenario::validate`], the known keys and hints, and the docs.
 
+use super::bounds::Bounds;
 use super::schema::{Key, Limit, Rule, Seg, Span, Vals};
 pub use super::table::KEYS;
 use super::Scenario;
@@ -130,8 +131,8 @@ pub fn docs_table() -> String {
 
 /// A span's upper end can be another key's value, read through the table.
 impl Span {
-    /// (lo, lo_closed, hi) with `hi` read from `sc` where it is another key's value.
-    pub(super) fn resolve(&self, sc: &Scenario) -> (f64, bool, f64) {
+    /// The bounds, `hi` read from `sc` where it is another key's value.
+    pub(super) fn resolve(&self, sc: &Scenario) -> Bounds {
         let hi = match self.hi {
             Limit::Value(x) => x,
             Limit::Key(k) => match key(k).map(|k| &k.rule) {
@@ -142,6 +143,6 @@ impl Span {
                 _ => f64::INFINITY,
             },
         };
-        (self.lo, self.lo_closed, hi)
+        Bounds { lo: self.lo, hi }
     }
 }

@@ -6,6 +6,7 @@
 //!
 //! Owns parsing and validation only; it builds no model and runs nothing.
 
+mod bounds;
 mod de;
 mod direction;
 pub mod dist;

@@ -6,6 +6,7 @@
 
 use toml_edit::{Item, Value};
 
+use super::bounds::Lower;
 use super::{Dist, Scenario};
 
 /// One key of the scenario: a path such as `run.speed_kmh`, `sweep.configs[].c11` (every
@@ -58,11 +59,10 @@ pub enum Vals {
     Named(Vec<(String, f64)>),
 }
 
-/// Where a number may lie: above `lo` (from it, where `lo_closed`) up to `hi` inclusive.
+/// Where a number may lie: above or from `lo` up to `hi` inclusive.
 #[derive(Debug, Clone, Copy)]
 pub struct Span {
-    pub lo: f64,
-    pub lo_closed: bool,
+    pub lo: Lower,
     pub hi: Limit,
 }
 
@@ -76,8 +76,7 @@ pub enum Limit {
 /// lo < value <= hi.
 pub const fn above(lo: f64, hi: f64) -> Span {
     Span {
-        lo,
-        lo_closed: false,
+        lo: Lower::Above(lo),
         hi: Limit::Value(hi),
     }
 }
@@ -85,8 +84,7 @@ pub const fn above(lo: f64, hi: f64) -> Span {
 /// lo <= value <= hi.
 pub const fn from(lo: f64, hi: f64) -> Span {
     Span {
-        lo,
-        lo_closed: true,
+        lo: Lower::From(lo),
         hi: Limit::Value(hi),
     }
 }
@@ -94,18 +92,17 @@ pub const fn from(lo: f64, hi: f64) -> Span {
 /// 0 <= value <= the value of `key`.
 pub const fn up_to_key(key: &'static str) -> Span {
     Span {
-        lo: 0.0,
-        lo_closed: true,
+        lo: Lower::From(0.0),
         hi: Limit::Key(key),
     }
 }
 
 impl std::fmt::Display for Span {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let op = if self.lo_closed { "<=" } else { "<" };
+        let (lo, op) = (self.lo.value(), self.lo.op());
         match self.hi {
-            Limit::Value(hi) => write!(f, "{} {op} value <= {hi}", self.lo),
-            Limit::Key(k) => write!(f, "{} {op} value <= {k}", self.lo),
+            Limit::Value(hi) => write!(f, "{lo} {op} value <= {hi}"),
+            Limit::Key(k) => write!(f, "{lo} {op} value <= {k}"),
         }
     }
 }

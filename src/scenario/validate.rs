@@ -3,6 +3,7 @@
 //! shorter than the carbody, dampers the model has and none twice, a reduction range in order,
 //! spread keys that are `[vehicle]` keys), then the features against the model.
 
+use super::bounds::Bounds;
 use super::keys;
 use super::schema::{Key, Rule, Vals};
 use super::{Scenario, ScenarioError};
@@ -92,16 +93,16 @@ impl Key {
     fn check(&self, sc: &Scenario) -> Result<(), ScenarioError> {
         match &self.rule {
             Rule::Number(span, get) => {
-                let (lo, closed, hi) = span.resolve(sc);
+                let b = span.resolve(sc);
                 match get(sc) {
-                    Vals::One(x) => x.map_or(Ok(()), |x| range(self.path, x, lo, closed, hi)),
+                    Vals::One(x) => x.map_or(Ok(()), |x| range(self.path, x, b)),
                     Vals::Each(xs) => xs.iter().enumerate().try_for_each(|(i, &x)| {
                         let key = self.path.replace("[]", &format!("[{i}]"));
-                        range(&key, x, lo, closed, hi)
+                        range(&key, x, b)
                     }),
-                    Vals::Named(xs) => xs.iter().try_for_each(|(name, x)| {
-                        range(&self.path.replace('*', name), *x, lo, closed, hi)
-                    }),
+                    Vals::Named(xs) => xs
+                        .iter()
+                        .try_for_each(|(name, x)| range(&self.path.replace('*', name), *x, b)),
                 }
             }
             Rule::Whole(lo, hi, get) => match get(sc) {
@@ -113,10 +114,10 @@ impl Key {
                 _ => Ok(()),
             },
             Rule::Band(span, get) => {
-                let (lo, closed, hi) = span.resolve(sc);
+                let bounds = span.resolve(sc);
                 let b = get(sc);
-                range(self.path, b[0], lo, closed, hi)?;
-                range(self.path, b[1], lo, closed, hi)?;
+                range(self.path, b[0], bounds)?;
+                range(self.path, b[1], bounds)?;
                 if b[0] >= b[1] {
                     return Err(ScenarioError::Range {
                         key: self.path.into(),
@@ -127,10 +128,10 @@ impl Key {
                 Ok(())
             }
             Rule::Numbers(span, get) => {
-                let (lo, closed, hi) = span.resolve(sc);
+                let b = span.resolve(sc);
                 let xs = get(sc);
                 for &x in xs {
-                    range(self.path, x, lo, closed, hi)?;
+                    range(self.path, x, b)?;
                 }
                 // A value given twice would give two identical configurations.
                 match first_repeat(xs) {
@@ -143,33 +144,23 @@ impl Key {
                 }
             }
             Rule::Dist(span, get) => {
-                let (lo, closed, hi) = span.resolve(sc);
-                get(sc).map_or(Ok(()), |d| d.validate_in(self.path, lo, closed, hi))
+                let b = span.resolve(sc);
+                get(sc).map_or(Ok(()), |d| d.validate_in(self.path, b))
             }
             _ => Ok(()),
         }
     }
 }
 
-/// Checks `lo < x <= hi` (or `lo <= x` when `inclusive_lo`) and finiteness.
-pub(crate) fn range(
-    key: &str,
-    x: f64,
-    lo: f64,
-    inclusive_lo: bool,
-    hi: f64,
-) -> Result<(), ScenarioError> {
-    let ok = x.is_finite() && (if inclusive_lo { x >= lo } else { x > lo }) && x <= hi;
-    if ok {
+/// Checks that `x` is finite and within `b`.
+pub(crate) fn range(key: &str, x: f64, b: Bounds) -> Result<(), ScenarioError> {
+    if b.admits(x) {
         Ok(())
     } else {
         Err(ScenarioError::Range {
             key: key.into(),
             value: short_number(x),
-            allowed: format!(
-                "allowed: {lo} {} value <= {hi}",
-                if inclusive_lo { "<=" } else { "<" }
-            ),
+            allowed: format!("allowed: {} {} value <= {}", b.lo.value(), b.lo.op(), b.hi),
         })
     }
 }

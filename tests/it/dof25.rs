@@ -233,7 +233,7 @@ fn monte_carlo_mean_square_of_the_25_dof_model_in_reverse_is_the_spectral_one() 
         "wheelset 4 leads"
     );
     let out = BatchedBackend::new().run(&runs).unwrap();
-    let (one, _) = reference::simulate(&runs[0], 0, false).unwrap();
+    let one = reference::simulate(&runs[0], 0).unwrap();
     let mut worst_ref = 0.0f64;
     let mut worst_se = 0.0f64;
     for (q, name) in ModelKind::Dof25.point_names().iter().enumerate() {

@@ -48,7 +48,7 @@ fn covariance_gives_the_rms_of_a_combination_of_the_time_series() {
     spec.cross_level_ratio = 0.3;
     let tr = Arc::new(track::realization(&spec, 5, 3));
     let j = job(&sys, &tr, 137.0, 600.0, 3.0);
-    let (refr, hist) = reference::simulate(&j, 0, true).unwrap();
+    let (refr, hist) = reference::simulate_history(&j, 0).unwrap();
     let batched = BatchedBackend::new().run(std::slice::from_ref(&j)).unwrap();
     let p = sys.n_outputs();
     assert_eq!(p, ModelKind::Dof20.point_names().len());
@@ -352,7 +352,7 @@ fn idealized_left_minus_right_features_are_zero_to_rounding() {
         400.0,
         0.0,
     );
-    let (o, _) = reference::simulate(&c.job, 0, false).unwrap();
+    let o = reference::simulate(&c.job, 0).unwrap();
     let cov = &o.covariance.unwrap()[0];
     let p = c.ss.n_outputs();
     for f in default_features(ModelKind::Dof20)

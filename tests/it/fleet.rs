@@ -128,7 +128,7 @@ fn time_engine_with_cross_level_matches_closed_form_at_every_point() {
     spec.cross_level_ratio = 0.35;
     let tr = Arc::new(track::realization(&spec, 11, 3));
     let j = job(&sys, &tr, 137.0, 2000.0, 0.0);
-    let (out, _) = reference::simulate(&j, 0, false).unwrap();
+    let out = reference::simulate(&j, 0).unwrap();
     let y = spectral::steady_state(&ss, &tr, j.speed_mps, &j.delays_m, DT_S, j.grid.window(0));
     let rms = out.rms()[0].clone();
     for (p, name) in ModelKind::Dof20.point_names().iter().enumerate() {
@@ -161,7 +161,7 @@ fn monte_carlo_mean_square_with_cross_level_is_the_spectral_sum() {
         .map(|r| {
             let tr = Arc::new(track::realization(&spec, 7, 40 + r));
             let j = job(&sys, &tr, 137.0, 2000.0, 0.0);
-            reference::simulate(&j, 0, false).unwrap().0.mean_square[0].clone()
+            reference::simulate(&j, 0).unwrap().mean_square[0].clone()
         })
         .collect();
     let delays = VehicleParams::default().wheelset_delays_m();
@@ -227,12 +227,8 @@ fn ratio_zero_and_base_zero_are_the_papers_model() {
     let sys_b = Arc::new(engine::discretize(&ss_b, DT_S));
     let tr = Arc::new(track::realization(&track_spec(1.7), 3, 1));
     assert!(tr.cross_level.is_none());
-    let ra = reference::simulate(&job(&sys_a, &tr, 137.0, 600.0, 0.0), 0, false)
-        .unwrap()
-        .0;
-    let rb = reference::simulate(&job(&sys_b, &tr, 137.0, 600.0, 0.0), 0, false)
-        .unwrap()
-        .0;
+    let ra = reference::simulate(&job(&sys_a, &tr, 137.0, 600.0, 0.0), 0).unwrap();
+    let rb = reference::simulate(&job(&sys_b, &tr, 137.0, 600.0, 0.0), 0).unwrap();
     for (x, y) in ra.mean_square[0].iter().zip(&rb.mean_square[0]) {
         assert_rel(*y, *x, 1e-12, "per-wheel model on identical rails");
     }

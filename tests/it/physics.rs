@@ -154,7 +154,7 @@ fn time_engine_matches_closed_form_at_every_point() {
     ];
     for (kind, d) in cases {
         let c = case(kind, d, 1.7, 2, 2000.0, 0.0);
-        let (out, _) = reference::simulate(&c.job, 0, false).unwrap();
+        let out = reference::simulate(&c.job, 0).unwrap();
         let w = c.job.grid.window(0);
         let y = spectral::steady_state(
             &c.ss,
@@ -190,7 +190,7 @@ fn monte_carlo_mean_converges_to_spectral_rms() {
     let runs: Vec<Vec<f64>> = (0..n)
         .map(|r| {
             let c = case(kind, DampingFactors::HEALTHY, 1.4, 100 + r, 2000.0, 0.0);
-            reference::simulate(&c.job, 0, false).unwrap().0.mean_square[0].clone()
+            reference::simulate(&c.job, 0).unwrap().mean_square[0].clone()
         })
         .collect();
     let c = case(kind, DampingFactors::HEALTHY, 1.4, 0, 2000.0, 0.0);
@@ -269,7 +269,7 @@ fn windows_partition_the_evaluation_interval() {
         20.0,
     );
     assert_eq!(c.job.grid.n_windows, 2);
-    let (out, hist) = reference::simulate(&c.job, 0, true).unwrap();
+    let (out, hist) = reference::simulate_history(&c.job, 0).unwrap();
     for w in 0..2 {
         let r = c.job.grid.window(w);
         let ms: f64 = hist.y[r.clone()].iter().map(|y| y[0] * y[0]).sum::<f64>() / r.len() as f64;
@@ -292,7 +292,7 @@ fn a_diverging_run_is_reported_not_written() {
     let mut sys = (*c.job.system).clone();
     sys.phi *= 1.01;
     c.job.system = std::sync::Arc::new(sys);
-    match reference::simulate(&c.job, 7, false) {
+    match reference::simulate(&c.job, 7) {
         Err(railfault::engine::EngineError::Diverged { run, t_s }) => {
             assert_eq!(run, 7);
             assert!(t_s > 0.0);
