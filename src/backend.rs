@@ -8,7 +8,7 @@
 //! Must not: print (the selection's messages are returned to the command).
 
 use crate::engine::{batched::BatchedBackend, Backend, EngineError};
-use crate::gpu::{self, AdapterChoice, GpuBackend, GpuError, GpuOptions};
+use crate::gpu::{self, AdapterChoice, GpuError, GpuOptions};
 
 /// `1`: `--backend gpu` and `railfault bench` may run on a software adapter (llvmpipe: CPU
 /// speed); without it they refuse one (exit 2). `auto` never picks a software adapter.
@@ -126,14 +126,14 @@ pub fn select_with(choice: BackendChoice, options: GpuOptions) -> anyhow::Result
     let mut notes = Vec::new();
     let backend: Box<dyn Backend> = match choice {
         BackendChoice::Cpu => Box::new(BatchedBackend::new()),
-        BackendChoice::Gpu => Box::new(GpuBackend::new(options)?),
+        BackendChoice::Gpu => gpu_engine(options)?,
         BackendChoice::Auto => match hardware_gpu() {
             Some(name) => {
                 notes.push(format!("backend: auto found a hardware GPU ({name})"));
-                Box::new(GpuBackend::new(GpuOptions {
+                gpu_engine(GpuOptions {
                     adapter: AdapterChoice::RequireHardware,
                     ..options
-                })?)
+                })?
             }
             None => {
                 notes.push("backend: auto found no hardware GPU; using the CPU engine".into());
@@ -177,10 +177,29 @@ pub fn select_for(
 }
 
 /// The name of a hardware (non-software) adapter, if one is present.
+#[cfg(feature = "gpu")]
 fn hardware_gpu() -> Option<String> {
     gpu::probe()
         .filter(|a| !a.is_software)
         .map(|a| a.name.clone())
+}
+
+/// Without the GPU engine there is no GPU to find.
+#[cfg(not(feature = "gpu"))]
+fn hardware_gpu() -> Option<String> {
+    None
+}
+
+/// The GPU engine with `options`.
+#[cfg(feature = "gpu")]
+fn gpu_engine(options: GpuOptions) -> Result<Box<dyn Backend>, GpuError> {
+    Ok(Box::new(gpu::GpuBackend::new(options)?))
+}
+
+/// Refused: this build has no GPU engine.
+#[cfg(not(feature = "gpu"))]
+fn gpu_engine(_: GpuOptions) -> Result<Box<dyn Backend>, GpuError> {
+    Err(GpuError::NotBuilt)
 }
 
 /// Whether an engine error is the user's to fix (exit 2: no device, a job the GPU cannot take)
@@ -192,6 +211,7 @@ pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
             GpuError::NoAdapter { .. }
                 | GpuError::SoftwareAdapter { .. }
                 | GpuError::Unsupported { .. }
+                | GpuError::NotBuilt
         )
     };
     for cause in e.chain() {
@@ -245,5 +265,19 @@ mod tests {
         }));
         assert_eq!(is_user_error(&partial), Some(true));
         assert_eq!(is_user_error(&anyhow::anyhow!("not an engine's")), None);
+    }
+
+    /// Built without the GPU engine: `--backend gpu` is refused as the user's to fix (exit 2)
+    /// naming the feature, and `auto` takes the CPU engine.
+    #[cfg(not(feature = "gpu"))]
+    #[test]
+    fn without_the_gpu_feature_gpu_is_refused_and_auto_is_the_cpu() {
+        let e = select_with(BackendChoice::Gpu, GpuOptions::default())
+            .err()
+            .expect("refused");
+        assert_eq!(is_user_error(&e), Some(true));
+        assert!(e.to_string().contains("cargo feature `gpu`"), "{e}");
+        let auto = select_with(BackendChoice::Auto, GpuOptions::default()).unwrap();
+        assert!(auto.backend.describe().starts_with("CPU f64"));
     }
 }

@@ -1,6 +1,7 @@
 //! The GPU kernel section of the bench: the dense and modal kernels and the fleet layout on
 //! the scenario's runs, end to end and kernel only.
 
+use super::sharing::inputs_label;
 use super::*;
 
 /// One row of the GPU kernel section.
@@ -333,4 +334,57 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
          included); the track input (node kernel, interpolation) is extra work, not counted."
     );
     Ok(s)
+}
+
+/// The bench's row of the GPU engine on `jobs` (any adapter `gpu` allows, labelled a software
+/// one), its accuracy against the `reference` outputs of the first jobs; `None`, with a note,
+/// where `b` is `auto` and no GPU engine opens; an error where `b` is `gpu`.
+pub(super) fn engine_row(
+    b: BackendChoice,
+    gpu: &GpuOptions,
+    jobs: &[RunJob],
+    reference: &[RunOutput],
+    steps: f64,
+    notes: &mut Vec<String>,
+) -> anyhow::Result<Option<Row>> {
+    if b == BackendChoice::Cpu {
+        return Ok(None);
+    }
+    let g = match crate::gpu::GpuBackend::new(gpu.clone()) {
+        Ok(g) => g,
+        Err(e) if b == BackendChoice::Gpu => return Err(e.into()),
+        Err(e) => {
+            notes.push(format!("GPU engine not run: {e}"));
+            return Ok(None);
+        }
+    };
+    let info = g.context().adapter_info().clone();
+    let mut warm = jobs[0].clone();
+    warm.grid = warm.grid.truncated(4 * warm.grid.eval_start.max(1));
+    let _ = g.run(std::slice::from_ref(&warm));
+    let (t, out) = time_backend(&g, jobs)?;
+    let label = if info.is_software {
+        format!(
+            "railfault GPU f32 engine on a SOFTWARE adapter ({}) — CPU speed, not GPU speed",
+            info.name
+        )
+    } else {
+        format!("railfault GPU f32 engine on {}", info.name)
+    };
+    Ok(Some(Row {
+        kind: Kind::Gpu,
+        engine: label,
+        runs: jobs.len(),
+        seconds: t,
+        system_steps: jobs.len() as f64 * steps,
+        ceiling: match crate::gpu::ceiling::fma_ceiling_gflops(g.context()) {
+            Ok(c) => Some((c, "the adapter's measured FP32 FMA peak")),
+            Err(e) => {
+                notes.push(format!("GPU FP32 ceiling not measured: {e}"));
+                None
+            }
+        },
+        accuracy: Some(worst_rel(&out[..reference.len()], reference)),
+        note: info.to_string(),
+    }))
 }

@@ -215,7 +215,7 @@ pub fn host_share(sc: &Scenario, runs: usize) -> anyhow::Result<HostShare> {
     let t = one.install(|| {
         best_of(|| {
             std::hint::black_box(
-                crate::gpu::context::collect_outputs(&jobs, 0, &plan, &sums, &status)
+                crate::gpu::readback::collect_outputs(&jobs, 0, &plan, &sums, &status)
                     .expect("converts"),
             );
         })

@@ -26,6 +26,10 @@
 //! * `gpu.rs`: the GPU kernel section ([`gpu_kernels`]).
 //! * `host.rs`: the host's share of a sweep at GPU rates ([`host_share`]).
 
+#[cfg(feature = "gpu")]
+mod gpu;
+#[cfg(not(feature = "gpu"))]
+#[path = "no_gpu.rs"]
 mod gpu;
 mod host;
 mod peers;
@@ -59,7 +63,7 @@ use crate::track;
 use peers::{num, peer, peers_dir};
 use render::render;
 use rss::study_peak_rss;
-use sharing::{fleet_systems, inputs_label};
+use sharing::fleet_systems;
 
 /// The bench's default scenario text: the paper's `[run]` with the 20-DOF model.
 pub const BENCH_TOML: &str = "[run]\nmodel = \"20\"\n";
@@ -71,6 +75,7 @@ enum Kind {
     Batched,
     /// The batched engine with the window covariance, as a CPU sweep runs it.
     BatchedCovariance,
+    #[cfg_attr(not(feature = "gpu"), allow(dead_code))]
     Gpu,
     NumPy,
     Lsim,
@@ -284,45 +289,9 @@ pub fn run(
     });
 
     // The GPU engine: any adapter for the bench, labelled.
-    let mut gpu_ran = false;
-    if b != BackendChoice::Cpu {
-        match crate::gpu::GpuBackend::new(gpu.clone()) {
-            Ok(g) => {
-                let info = g.context().adapter_info().clone();
-                let mut warm = jobs[0].clone();
-                warm.grid = warm.grid.truncated(4 * warm.grid.eval_start.max(1));
-                let _ = g.run(std::slice::from_ref(&warm));
-                let (t, out) = time_backend(&g, &jobs)?;
-                let label = if info.is_software {
-                    format!(
-                        "railfault GPU f32 engine on a SOFTWARE adapter ({}) — CPU speed, not GPU speed",
-                        info.name
-                    )
-                } else {
-                    format!("railfault GPU f32 engine on {}", info.name)
-                };
-                rows.push(Row {
-                    kind: Kind::Gpu,
-                    engine: label,
-                    runs,
-                    seconds: t,
-                    system_steps: runs as f64 * steps,
-                    ceiling: match crate::gpu::ceiling::fma_ceiling_gflops(g.context()) {
-                        Ok(c) => Some((c, "the adapter's measured FP32 FMA peak")),
-                        Err(e) => {
-                            notes.push(format!("GPU FP32 ceiling not measured: {e}"));
-                            None
-                        }
-                    },
-                    accuracy: Some(worst_rel(&out[..n_ref], &reference)),
-                    note: info.to_string(),
-                });
-                gpu_ran = true;
-            }
-            Err(e) if b == BackendChoice::Gpu => return Err(e.into()),
-            Err(e) => notes.push(format!("GPU engine not run: {e}")),
-        }
-    }
+    let gpu_row = gpu::engine_row(b, gpu, &jobs, &reference, steps, &mut notes)?;
+    let gpu_ran = gpu_row.is_some();
+    rows.extend(gpu_row);
     rows.extend(peer_rows);
 
     // Runs of many systems: a few blocks per thread give the per-run figures.

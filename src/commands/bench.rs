@@ -8,6 +8,7 @@ use crate::scenario::Scenario;
 
 /// Prints the Vulkan adapters present, one a line, best first: `hardware` or `software`, then
 /// the adapter (for benches/gpu_check.sh's preflight).
+#[cfg(feature = "gpu")]
 pub fn adapters() -> anyhow::Result<()> {
     let found = crate::gpu::adapters_present();
     let mut s = String::new();
@@ -23,6 +24,12 @@ pub fn adapters() -> anyhow::Result<()> {
         s.push_str("none\tno Vulkan adapter found\n");
     }
     print_stdout(&s)
+}
+
+/// Without the GPU engine there are no adapters to list: refused (exit 2).
+#[cfg(not(feature = "gpu"))]
+pub fn adapters() -> anyhow::Result<()> {
+    Err(crate::gpu::GpuError::NotBuilt.into())
 }
 
 /// Prints the bench table (and writes it to `out`).

@@ -147,7 +147,7 @@ pub struct DetectorFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed: Option<SpeedSlope>,
     /// The points of [`Self::points`] that are correlations: a table's column of that name
-    /// holds ρ in [−1, 1], scored as e^{atanh ρ} ([`crate::detect::runs::correlation_as_column`])
+    /// holds ρ in [−1, 1], scored as e^{atanh ρ} ([`crate::detect::correlation_as_column`])
     /// whether or not a sweep's manifest.json beside the table says so (absent: none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub correlations: Vec<String>,

@@ -105,8 +105,8 @@ pub use results::{
 };
 pub use roc::{auc, operating_point, roc_curve, OperatingPoint, RocCurve};
 pub use runs::{
-    baseline_keys, config_label, correlation_columns, read_runs, read_scored, ConfigKind, Damper,
-    Labels, RunRow, RunTable, ScoredTable, LEADING_COLUMNS,
+    baseline_keys, config_label, correlation_as_column, correlation_columns, read_runs,
+    read_scored, ConfigKind, Damper, Labels, RunRow, RunTable, ScoredTable, LEADING_COLUMNS,
 };
 pub use score::ScoreDef;
 pub use speed::{SpeedConditioning, SpeedSlope};

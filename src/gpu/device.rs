@@ -6,15 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use super::GpuError;
 
-/// Which adapters [`GpuContext::new`](super::GpuContext::new) may use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum AdapterChoice {
-    /// A hardware GPU only; a CPU/software Vulkan device is refused.
-    RequireHardware,
-    /// The best adapter found: a hardware GPU if there is one, else a software one (llvmpipe).
-    #[default]
-    AllowSoftware,
-}
+use super::options::AdapterChoice;
 
 /// What the chosen (or probed) adapter is.
 #[derive(Debug, Clone, PartialEq)]

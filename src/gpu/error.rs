@@ -30,7 +30,14 @@ pub enum GpuError {
         /// The adapters found, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) [Cpu, ...]`.
         adapters: String,
     },
+    /// This railfault was built without the GPU engine (the cargo feature `gpu`).
+    #[error(
+        "this railfault was built without its GPU engine (cargo feature `gpu`): rebuild with \
+         the default features, or use the CPU engine (--backend cpu)"
+    )]
+    NotBuilt,
     /// The adapter refused to open a device.
+    #[cfg(feature = "gpu")]
     #[error("could not open a device on {adapter}: {source}")]
     RequestDevice {
         adapter: String,

@@ -7,7 +7,7 @@
 //! a GPU, and compare a GPU result with the same algorithm element by element. Summation order
 //! inside a 4×4 block may differ from a GPU's, so the two agree to f32 rounding, not bit for
 //! bit. `simulate_bands` writes its Kahan sums into the image of the kernel's sums buffer and
-//! forms the results with the host's own code (`context::window_outputs`), so only the kernel's
+//! forms the results with the host's own code (`readback::window_outputs`), so only the kernel's
 //! arithmetic is mirrored, never the host's.
 
 use super::band::BandChannels;
@@ -375,5 +375,5 @@ pub fn simulate_bands(
         ..layout::Run::default()
     };
     let bits: &[u32] = bytemuck::cast_slice(&image);
-    super::context::window_outputs(job, 0, covariance, run, bits, bands)
+    super::readback::window_outputs(job, 0, covariance, run, bits, bands)
 }

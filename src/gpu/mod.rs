@@ -82,21 +82,32 @@
 //! RMS agrees with the CPU's to 1.3e-4 (the axle boxes' f32 error again), with the mirror to
 //! 6.7e-5 on llvmpipe (tests/it/gpu_band.rs: 1e-3 and 2e-4).
 
+#[cfg(feature = "gpu")]
 pub mod backend;
 pub mod band;
+#[cfg(feature = "gpu")]
 mod buffers;
+#[cfg(feature = "gpu")]
 pub mod ceiling;
+#[cfg(feature = "gpu")]
 pub mod context;
+#[cfg(feature = "gpu")]
 mod device;
 mod error;
 pub mod layout;
 pub mod mirror;
 pub mod modal;
+pub mod options;
+pub mod readback;
 pub mod schedule;
 pub mod shaders;
 
+#[cfg(feature = "gpu")]
 pub use backend::GpuBackend;
-pub use context::{GpuContext, GpuOptions};
-pub use device::{adapters_present, probe, AdapterChoice, AdapterSummary};
+#[cfg(feature = "gpu")]
+pub use context::GpuContext;
+#[cfg(feature = "gpu")]
+pub use device::{adapters_present, probe, AdapterSummary};
 pub use error::{GpuError, PartialRun};
+pub use options::{AdapterChoice, GpuOptions};
 pub use shaders::{shader_source, Shader};

@@ -283,8 +283,8 @@ pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4]
     [lines, nodes, sums, state]
 }
 
-/// Splits `jobs` into consecutive batches that respect `max_runs` and the buffer limits, as
-/// even as those allow: the runs are first counted into the fewest batches, then spread over
+/// Splits `jobs` into consecutive batches that respect `max_runs` and `buffer_cap` (the
+/// device's largest buffer and storage binding, in bytes), as even as those allow: the runs are first counted into the fewest batches, then spread over
 /// that many, so a 65,537-run sweep with a 65,536 cap runs as two halves, not 65,536 + 1 (a
 /// one-run tail would cost a full batch's time on a GPU).
 pub fn split_batches(
@@ -293,12 +293,9 @@ pub fn split_batches(
     chunk_steps: u32,
     covariance: bool,
     bands: &[BandSet],
-    limits: &wgpu::Limits,
+    buffer_cap: u64,
 ) -> Result<Vec<Range<usize>>, GpuError> {
-    let cap = limits
-        .max_storage_buffer_binding_size
-        .min(limits.max_buffer_size)
-        .min(u32::MAX as u64);
+    let cap = buffer_cap.min(u32::MAX as u64);
     let mut bytes = Vec::with_capacity(jobs.len());
     for (i, job) in jobs.iter().enumerate() {
         let z = check_bands(job, i, bands, covariance)?;

@@ -1216,13 +1216,9 @@ fn batches_are_even_without_a_tiny_tail() {
         0.0,
     );
     let jobs = vec![j; 65_537];
-    let limits = wgpu::Limits {
-        max_storage_buffer_binding_size: 1 << 31,
-        max_buffer_size: 1 << 31,
-        ..wgpu::Limits::default()
-    };
+    // A device whose buffers and bindings may reach 2 GiB.
     let split = |jobs: &[RunJob]| {
-        railfault::gpu::schedule::split_batches(jobs, 65_536, 400, true, &[], &limits).unwrap()
+        railfault::gpu::schedule::split_batches(jobs, 65_536, 400, true, &[], 1 << 31).unwrap()
     };
     let b = split(&jobs);
     assert_eq!(b, vec![0..32_769, 32_769..65_537]);
