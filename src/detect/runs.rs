@@ -139,7 +139,19 @@ pub fn baseline_keys(rows: &[RunRow]) -> Vec<u32> {
 /// (`RAILFAULT_MAX_TABLE_MIB`), a device, a NUL byte or a line over 16 MiB is
 /// refused as soon as it is seen.
 pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
-    let reader = crate::files::open_capped(
+    let reader = open_table(path)?;
+    let roles = Roles {
+        correlations: &correlation_columns(path),
+        labels: Labels::Required,
+        only: None,
+    };
+    let (table, _) = parse_runs_with(reader, path, &roles)?;
+    Ok(table)
+}
+
+/// `path` opened for [`parse_runs_with`], within the table cap, as a text stream.
+fn open_table(path: &Path) -> Result<TextGuard<crate::files::CappedReader>, DetectError> {
+    let file = crate::files::open_capped(
         path,
         crate::files::max_table_bytes(),
         "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
@@ -154,13 +166,7 @@ pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
         },
     })?;
-    let roles = Roles {
-        correlations: &correlation_columns(path),
-        labels: Labels::Required,
-        only: None,
-    };
-    let (table, _) = parse_runs_with(TextGuard::new(reader), path, &roles)?;
-    Ok(table)
+    Ok(TextGuard::new(file))
 }
 
 /// Whether a table's rows must state their damping factors.
@@ -192,21 +198,7 @@ pub fn read_scored(
     reads: &[String],
     correlations: &[String],
 ) -> Result<ScoredTable, DetectError> {
-    let reader = crate::files::open_capped(
-        path,
-        crate::files::max_table_bytes(),
-        "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
-    )
-    .map_err(|e| match e {
-        crate::files::FileError::Io { source, .. } => DetectError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        other => DetectError::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
-        },
-    })?;
+    let reader = open_table(path)?;
     let mut signed = correlation_columns(path);
     signed.extend(correlations.iter().cloned());
     let roles = Roles {
@@ -214,7 +206,7 @@ pub fn read_scored(
         labels: Labels::Optional,
         only: Some(reads),
     };
-    let (table, labelled) = parse_runs_with(TextGuard::new(reader), path, &roles)?;
+    let (table, labelled) = parse_runs_with(reader, path, &roles)?;
     Ok(ScoredTable { table, labelled })
 }
 
