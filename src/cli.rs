@@ -134,7 +134,8 @@ pub enum Command {
         /// detector.json of a `roc` or `study` output.
         #[arg(long)]
         detector: PathBuf,
-        /// runs.csv to score.
+        /// runs.csv to score. A row whose condition is unknown leaves every damping field
+        /// empty: it is scored, but counted in no false-alarm rate or Pd.
         #[arg(long)]
         runs: PathBuf,
         /// Output folder: new, empty, or an earlier `detect` output (replaced whole).
