@@ -486,8 +486,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
                 &out,
                 backend(&b),
                 shard,
-                resume,
-                quiet,
+                commands::RunMode { resume, quiet },
                 &inputs(&common),
             )
             .map(|_| ())
@@ -546,8 +545,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             &scenario(&common, true, STUDY_TOML)?,
             &out,
             backend(&b),
-            resume,
-            quiet,
+            commands::RunMode { resume, quiet },
             &inputs(&common),
             &targets.targets()?,
         ),

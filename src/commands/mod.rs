@@ -31,6 +31,15 @@ pub enum Format {
     Json,
 }
 
+/// How a command that sweeps starts and reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RunMode {
+    /// Complete an interrupted sweep in the folder instead of starting afresh.
+    pub resume: bool,
+    /// No progress bar or messages.
+    pub quiet: bool,
+}
+
 /// Exit code for an error: 128 + the signal for a command stopped by SIGINT (130), SIGTERM
 /// (143) or SIGHUP (129); 1 for a device failure mid-run or a machine's resource running out
 /// (a full disk, the file-size limit, a quota, an I/O error of the disk); 2 for everything the

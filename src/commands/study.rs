@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use super::RunMode;
 use crate::backend::BackendChoice;
 use crate::files::DirLock;
 use crate::report::study::{IdealRun, StudyContext};
@@ -17,35 +18,33 @@ pub const STUDY_EXPLORE_REPLICATES: usize = 50;
 /// The folder of the idealized population's sweep inside a study's output.
 pub const IDEAL_SWEEP: &str = "ideal-sweep";
 
-/// The sweep of `sc` into `dir`, regenerated from the start unless `resume`; `own` says that
-/// `dir` lies in an earlier output of `railfault study`.
+/// The sweep of `sc` into `dir`, regenerated from the start unless `mode` resumes it; `own`
+/// says that `dir` lies in an earlier output of `railfault study`.
 fn study_sweep(
     sc: &Scenario,
     dir: &Path,
     b: BackendChoice,
-    resume: bool,
-    quiet: bool,
+    mode: RunMode,
     inputs: &[&Path],
     own: bool,
 ) -> anyhow::Result<crate::sweep::SweepSummary> {
     let earlier = dir.join("manifest.json").exists();
-    if !resume && earlier && (own || crate::sweep::is_sweep_of(dir, sc)?) {
+    if !mode.resume && earlier && (own || crate::sweep::is_sweep_of(dir, sc)?) {
         // The study regenerates its own earlier output (e.g. the committed example, even of an
         // earlier version of the scenario) instead of refusing it; `--resume` still insists on
         // the same scenario.
         crate::sweep::retire(dir)?;
     }
-    super::sweep::run(sc, dir, b, Shard::ALL, resume, quiet, inputs)
+    super::sweep::run(sc, dir, b, Shard::ALL, mode, inputs)
 }
 
-/// Runs the study of `sc` into `out`. Without `resume`, an earlier study of the same scenario in
-/// `out` is run again from the start and replaced; with it, its sweep is completed.
+/// Runs the study of `sc` into `out`. Unless `mode` resumes, an earlier study of the same
+/// scenario in `out` is run again from the start and replaced; resumed, its sweep is completed.
 pub fn run(
     sc: &Scenario,
     out: &Path,
     b: BackendChoice,
-    resume: bool,
-    quiet: bool,
+    mode: RunMode,
     inputs: &[&Path],
     targets: &crate::detect::Targets,
 ) -> anyhow::Result<()> {
@@ -60,7 +59,7 @@ pub fn run(
     // One study at a time in a folder: the sweep and the analysis both write here.
     let _lock = DirLock::acquire(out)?;
     let own = crate::files::is_output_of(out, "study");
-    let summary = study_sweep(sc, &out.join("sweep"), b, resume, quiet, inputs, own)?;
+    let summary = study_sweep(sc, &out.join("sweep"), b, mode, inputs, own)?;
     let sweep_seconds = t0.elapsed().as_secs_f64();
     // The idealized population of the same scenario, for the side-by-side comparison.
     let ideal = if sc.is_idealized() {
@@ -68,10 +67,10 @@ pub fn run(
     } else {
         let t1 = std::time::Instant::now();
         let isc = sc.idealized();
-        if !quiet {
+        if !mode.quiet {
             eprintln!("study: the idealized population (nominal vehicles, identical rails, perfect sensors)");
         }
-        let s = study_sweep(&isc, &out.join(IDEAL_SWEEP), b, resume, quiet, inputs, own)?;
+        let s = study_sweep(&isc, &out.join(IDEAL_SWEEP), b, mode, inputs, own)?;
         let table = crate::detect::read_runs(&s.runs_csv)?;
         let (analysed, res) =
             crate::detect::analyze_paper_points(&table, targets, isc.drifts().into())?;
@@ -112,7 +111,7 @@ pub fn run(
             .len();
     let broadband = match (&exploration, narrower) {
         (Some(_), true) => {
-            if !quiet {
+            if !mode.quiet {
                 eprintln!("study: the sensor sets again with broadband features only");
             }
             let opts = ExploreOptions {
@@ -142,7 +141,7 @@ pub fn run(
         targets: *targets,
     };
     let headline = super::roc::analyse(&summary.runs_csv, out, false, &analysis)?;
-    if !quiet {
+    if !mode.quiet {
         eprintln!("{headline}");
         eprintln!(
             "study: report in {} ({:.1} s in all)",

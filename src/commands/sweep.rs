@@ -6,17 +6,18 @@ use crate::backend::BackendChoice;
 use crate::scenario::Scenario;
 use crate::sweep::{self, Shard, SweepOptions, SweepSummary};
 
-/// Runs (or resumes) the sweep of `sc` into `out`, printing progress and a summary line unless
-/// `quiet`; `inputs` are the files the command read (the scenario), which it must not replace.
+/// Runs (or, as `mode` says, resumes) the sweep of `sc` into `out`, printing progress and a
+/// summary line unless quiet; `inputs` are the files the command read (the scenario), which it
+/// must not replace.
 pub fn run(
     sc: &Scenario,
     out: &Path,
     b: BackendChoice,
     shard: Shard,
-    resume: bool,
-    quiet: bool,
+    mode: super::RunMode,
     inputs: &[&Path],
 ) -> anyhow::Result<SweepSummary> {
+    let super::RunMode { resume, quiet } = mode;
     crate::jobs::check_sweep(sc)?;
     let b = band_backend(sc, b, quiet)?;
     let backend = super::backend(b, quiet, sc.sweep.model, sc.inputs())?;
