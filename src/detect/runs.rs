@@ -474,7 +474,8 @@ pub(crate) fn parse_runs_with<R: Read>(
         // A row with every damping field empty is unlabelled: read where `labels` allows it
         // (its factors then 1, standing for nothing), refused elsewhere; one with some empty
         // is refused at its first empty field below.
-        let unlabelled = damping_cols.iter().all(|&c| text[c].is_empty());
+        let unlabelled =
+            !damping_cols.is_empty() && damping_cols.iter().all(|&c| text[c].is_empty());
         if unlabelled {
             let config_zero = text[0] == "0";
             let why = match labels {
