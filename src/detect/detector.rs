@@ -4,11 +4,12 @@
 //!
 //! Measured data needs the runs.csv columns: `config`, `realization` (the track section),
 //! `vehicle`, `window`, the damping columns (the label: 1 = healthy; every damping field
-//! empty = unlabelled, scored but counted in no rate), `sigma_mm`, `speed_kmh`, `payload_kg` (0 if unknown) and the detector's points. Rows
-//! with `config` 0 are the vehicle's known-healthy baseline: the per-vehicle mode references each
-//! row to the mean ln RMS of the same vehicle's config-0 rows on other track sections. Where the
-//! study conditioned on speed, every row's ln RMS is first referred to its reference speed with
-//! the stored slope (`speed`: ln RMS − β (speed − reference), [`crate::detect::speed`]).
+//! empty = unlabelled, scored but counted in no rate), `sigma_mm`, `speed_kmh`, `payload_kg`
+//! (0 if unknown) and the detector's points. Rows with `config` 0 are the vehicle's
+//! known-healthy baseline: the per-vehicle mode references each row to the mean ln RMS of the
+//! same vehicle's config-0 rows on other track sections. Where the study conditioned on speed,
+//! every row's ln RMS is first referred to its reference speed with the stored slope
+//! (`speed`: ln RMS − β (speed − reference), [`crate::detect::speed`]).
 //!
 //! Must not: print or write files.
 

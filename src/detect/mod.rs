@@ -326,6 +326,11 @@ pub fn analyze(table: &RunTable, opts: &DetectOptions) -> Result<DetectResults, 
 
 /// Keeps only the columns named in `keep` (in table order); all when none match.
 pub fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
+    keep_points(table.clone(), keep)
+}
+
+/// [`select_points`] in place: the table is narrowed, not copied.
+pub fn keep_points(mut table: RunTable, keep: &[&str]) -> RunTable {
     let idx: Vec<usize> = table
         .points
         .iter()
@@ -334,14 +339,13 @@ pub fn select_points(table: &RunTable, keep: &[&str]) -> RunTable {
         .map(|(i, _)| i)
         .collect();
     if idx.is_empty() {
-        return table.clone();
+        return table;
     }
-    let mut t = table.clone();
-    t.points = idx.iter().map(|&i| table.points[i].clone()).collect();
-    for r in &mut t.rows {
+    table.points = idx.iter().map(|&i| table.points[i].clone()).collect();
+    for r in &mut table.rows {
         r.rms = idx.iter().map(|&i| r.rms[i]).collect();
     }
-    t
+    table
 }
 
 /// The analysis of `roc` and `study`: the paper's four instrumented points (one side of the

@@ -199,10 +199,10 @@ pub fn read_scored(
     correlations: &[String],
 ) -> Result<ScoredTable, DetectError> {
     let reader = open_table(path)?;
-    let mut signed = correlation_columns(path);
-    signed.extend(correlations.iter().cloned());
+    let mut all_correlations = correlation_columns(path);
+    all_correlations.extend(correlations.iter().cloned());
     let roles = Roles {
-        correlations: &signed,
+        correlations: &all_correlations,
         labels: Labels::Optional,
         only: Some(reads),
     };
@@ -477,7 +477,7 @@ pub(crate) fn parse_runs_with<R: Read>(
         let unlabelled =
             !damping_cols.is_empty() && damping_cols.iter().all(|&c| text[c].is_empty());
         if unlabelled {
-            let config_zero = text[0] == "0";
+            let config_zero = text[0].parse::<u32>() == Ok(0);
             let why = match labels {
                 Labels::Required => Some(
                     "no damping factors (an unlabelled row): only `railfault detect` scores \
@@ -614,7 +614,7 @@ pub(crate) fn parse_runs_with<R: Read>(
     let table = match roles.only {
         Some(only) => {
             let keep: Vec<&str> = only.iter().map(String::as_str).collect();
-            super::select_points(&table, &keep)
+            super::keep_points(table, &keep)
         }
         None => table,
     };
