@@ -378,8 +378,12 @@ impl RunsFile {
                 )));
             }
         }
-        if ours {
-            let old = read_manifest(&mpath)?;
+        let old = if ours {
+            Some(read_manifest(&mpath)?)
+        } else {
+            None
+        };
+        if let Some(old) = &old {
             if old.scenario_hash != manifest.scenario_hash || old.shard != manifest.shard {
                 return Err(SweepError::Conflict(format!(
                     "{} holds the results of another scenario or shard (scenario hash {}, shard \
@@ -423,9 +427,8 @@ impl RunsFile {
         }
         let mut manifest = manifest.clone();
         manifest.complete = Some(false);
-        if ours && path.exists() {
+        if let Some(old) = old.filter(|_| path.exists()) {
             // A resume: the engines that wrote the rows kept, then this one.
-            let old = read_manifest(&mpath)?;
             manifest.backends = merged_backends([&old.backends, &manifest.backends]);
         }
         let mut notes = Vec::new();
