@@ -111,6 +111,17 @@ pub struct PartialRun {
     pub error: Box<GpuError>,
 }
 
+impl GpuError {
+    /// Run `run` is not supported by the GPU engine, for the reason `why` (a
+    /// [`super::layout::KernelLimit`] or a message).
+    pub fn unsupported(run: usize, why: impl std::fmt::Display) -> Self {
+        GpuError::Unsupported {
+            run,
+            why: why.to_string(),
+        }
+    }
+}
+
 impl From<GpuError> for EngineError {
     fn from(e: GpuError) -> Self {
         match e {

@@ -10,7 +10,6 @@
 //! forms the results with the host's own code (`readback::window_outputs`), so only the kernel's
 //! arithmetic is mirrored, never the host's.
 
-use super::band::BandChannels;
 use super::layout::{self, KernelLimit, PackedSystem, PackedTrackInput, TrackInput};
 use super::GpuError;
 use crate::engine::band::BandSet;
@@ -171,7 +170,7 @@ fn add(a: V4, b: V4) -> V4 {
 }
 
 /// Mirrors `band_step` in shaders/band.wgsl: sample `u` through a band channel's unit `cf`
-/// (column-major, as [`BandChannels::units`] packs it) with states `s`; returns the new states
+/// (column-major, as [`super::band::BandChannels::units`] packs it) with states `s`; returns the new states
 /// and the filtered sample.
 pub fn band_step(cf: &[f32; 16], s: [f32; 4], u: f32) -> ([f32; 4], f32) {
     let (a, b) = (&cf[0..4], &cf[4..8]);
@@ -210,13 +209,10 @@ pub fn simulate_bands(
     bands: &[BandSet],
     covariance: bool,
 ) -> Result<RunOutput, GpuError> {
-    let unsupported = |why: KernelLimit| GpuError::Unsupported {
-        run: 0,
-        why: why.to_string(),
-    };
+    let unsupported = |why: KernelLimit| GpuError::unsupported(0, why);
     let pairs = layout::output_pairs(&job.system, covariance);
     let sys: PackedSystem = layout::pack_system(&job.system, pairs).map_err(unsupported)?;
-    let channels = BandChannels::new(bands, job.system.n_outputs(), pairs).map_err(unsupported)?;
+    let channels = super::schedule::check_bands(job, 0, bands, covariance)?;
     let class = layout::system_class(&job.system)
         .map_err(unsupported)?
         .with_pairs(covariance)

@@ -2,7 +2,7 @@
 //! and turned into each run's mean squares and covariances. Pure CPU code (no device), shared
 //! by the GPU engine, its f32 mirror and the host-share bench.
 
-use super::layout::{KernelLimit, POISON_BITS};
+use super::layout::POISON_BITS;
 use super::schedule::Schedule;
 use super::GpuError;
 use crate::engine::band::BandSet;
@@ -74,14 +74,10 @@ pub(super) fn window_outputs(
     bands: &[BandSet],
 ) -> Result<RunOutput, GpuError> {
     let p = job.system.n_outputs();
-    let unsupported = |why: KernelLimit| GpuError::Unsupported {
-        run,
-        why: why.to_string(),
-    };
     let pairs = super::layout::output_pairs(&job.system, covariance);
-    let channels = super::band::BandChannels::new(bands, p, pairs).map_err(unsupported)?;
+    let channels = super::schedule::check_bands(job, run, bands, covariance)?;
     let class = super::layout::system_class(&job.system)
-        .map_err(unsupported)?
+        .map_err(|e| GpuError::unsupported(run, e))?
         .with_pairs(covariance)
         .with_bands(channels.nz(), channels.zq());
     let (pb, qb, zb) = (class.pb as usize, class.qb as usize, class.zb() as usize);

@@ -181,8 +181,8 @@ fn same_system(a: &Arc<DiscreteSystem>, b: &Arc<DiscreteSystem>) -> bool {
 
 /// Checks what the kernels need of one job (`run` is its index in the caller's slice).
 pub fn check_job(job: &RunJob, run: usize) -> Result<SystemClass, GpuError> {
-    let unsupported = |why: String| GpuError::Unsupported { run, why };
-    let class = layout::system_class(&job.system).map_err(|e| unsupported(e.to_string()))?;
+    let unsupported = |why: String| GpuError::unsupported(run, why);
+    let class = layout::system_class(&job.system).map_err(|e| GpuError::unsupported(run, e))?;
     let p = job.grid;
     let steps = layout::job_steps(job);
     if p.window_steps == 0 || p.n_windows == 0 || steps > p.n_steps {
@@ -233,10 +233,8 @@ pub fn check_bands(
     covariance: bool,
 ) -> Result<BandChannels, GpuError> {
     let pairs = layout::output_pairs(&job.system, covariance);
-    BandChannels::new(bands, job.system.n_outputs(), pairs).map_err(|why| GpuError::Unsupported {
-        run,
-        why: why.to_string(),
-    })
+    BandChannels::new(bands, job.system.n_outputs(), pairs)
+        .map_err(|why| GpuError::unsupported(run, why))
 }
 
 /// What makes two runs' track inputs one: the track (by `Arc`), speed, step, delays, whether
@@ -442,10 +440,7 @@ impl Schedule {
                     .then(|| super::modal::modal_form(&system).ok())
                     .flatten()
                     .and_then(|f| layout::pack_modal(&f, &system, pairs).ok());
-                let unsupported = |why: layout::KernelLimit| GpuError::Unsupported {
-                    run,
-                    why: why.to_string(),
-                };
+                let unsupported = |why: layout::KernelLimit| GpuError::unsupported(run, why);
                 let (kernel, class, mut units) = match modal {
                     Some((class, units)) => (Kernel::Modal, class, units),
                     None => {
