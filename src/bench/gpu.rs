@@ -337,26 +337,19 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
 }
 
 /// The bench's row of the GPU engine on `jobs` (any adapter `gpu` allows, labelled a software
-/// one), its accuracy against the `reference` outputs of the first jobs; `None`, with a note,
-/// where `b` is `auto` and no GPU engine opens; an error where `b` is `gpu`.
+/// one), its accuracy against the `reference` outputs of the first jobs; the inner error where
+/// the engine does not open (the caller decides whether that is fatal), the outer one where it
+/// fails while timed.
 pub(super) fn engine_row(
-    b: BackendChoice,
     gpu: &GpuOptions,
     jobs: &[RunJob],
     reference: &[RunOutput],
     steps: f64,
     notes: &mut Vec<String>,
-) -> anyhow::Result<Option<Row>> {
-    if b == BackendChoice::Cpu {
-        return Ok(None);
-    }
+) -> anyhow::Result<Result<Row, crate::gpu::GpuError>> {
     let g = match crate::gpu::GpuBackend::new(gpu.clone()) {
         Ok(g) => g,
-        Err(e) if b == BackendChoice::Gpu => return Err(e.into()),
-        Err(e) => {
-            notes.push(format!("GPU engine not run: {e}"));
-            return Ok(None);
-        }
+        Err(e) => return Ok(Err(e)),
     };
     let info = g.context().adapter_info().clone();
     let mut warm = jobs[0].clone();
@@ -371,7 +364,7 @@ pub(super) fn engine_row(
     } else {
         format!("railfault GPU f32 engine on {}", info.name)
     };
-    Ok(Some(Row {
+    Ok(Ok(Row {
         kind: Kind::Gpu,
         engine: label,
         runs: jobs.len(),

@@ -37,7 +37,9 @@ mod render;
 mod rss;
 mod sharing;
 
-pub use gpu::{gpu_kernels, GPU_TRIALS};
+pub use gpu::gpu_kernels;
+#[cfg(feature = "gpu")]
+pub use gpu::GPU_TRIALS;
 pub use host::{host_share, render_host_share, HostShare, HostStage};
 pub use sharing::{
     render_sharing, sharing, SetupRow, Sharing, SharingRow, RUNS_PER_SYSTEM, SHARING_TRIALS,
@@ -289,7 +291,17 @@ pub fn run(
     });
 
     // The GPU engine: any adapter for the bench, labelled.
-    let gpu_row = gpu::engine_row(b, gpu, &jobs, &reference, steps, &mut notes)?;
+    let gpu_row = match b {
+        BackendChoice::Cpu => None,
+        _ => match gpu::engine_row(gpu, &jobs, &reference, steps, &mut notes)? {
+            Ok(row) => Some(row),
+            Err(e) if b == BackendChoice::Gpu => return Err(e.into()),
+            Err(e) => {
+                notes.push(format!("GPU engine not run: {e}"));
+                None
+            }
+        },
+    };
     let gpu_ran = gpu_row.is_some();
     rows.extend(gpu_row);
     rows.extend(peer_rows);
