@@ -150,7 +150,7 @@ pub fn read_runs(path: &Path) -> Result<RunTable, DetectError> {
 }
 
 /// `path` opened for [`parse_runs_with`], within the table cap, as a text stream.
-fn open_table(path: &Path) -> Result<TextGuard<crate::files::CappedReader>, DetectError> {
+fn open_table(path: &Path) -> Result<crate::files::CappedReader, DetectError> {
     let file = crate::files::open_capped(
         path,
         crate::files::max_table_bytes(),
@@ -166,7 +166,7 @@ fn open_table(path: &Path) -> Result<TextGuard<crate::files::CappedReader>, Dete
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, strip(&other, path)),
         },
     })?;
-    Ok(TextGuard::new(file))
+    Ok(file)
 }
 
 /// Whether a table's rows must state their damping factors.
@@ -243,56 +243,6 @@ fn strip(e: &crate::files::FileError, path: &Path) -> String {
     m.strip_prefix(&prefix).map(str::to_string).unwrap_or(m)
 }
 
-/// Longest line of a table (bytes): a header of ~1 million columns, a row of as many numbers.
-pub const MAX_LINE_BYTES: usize = 16 << 20;
-
-/// A reader of text tables that fails on a NUL byte (never in a CSV file: /dev/zero, a binary
-/// file) and on a line longer than [`MAX_LINE_BYTES`], so one endless line cannot fill memory.
-struct TextGuard<R> {
-    inner: R,
-    line: usize,
-    offset: u64,
-}
-
-impl<R: Read> TextGuard<R> {
-    fn new(inner: R) -> Self {
-        Self {
-            inner,
-            line: 0,
-            offset: 0,
-        }
-    }
-}
-
-impl<R: Read> Read for TextGuard<R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        for &b in &buf[..n] {
-            match b {
-                0 => {
-                    return Err(std::io::Error::new(
-                        std::io::ErrorKind::InvalidData,
-                        format!("a NUL byte at byte {}: not a text table", self.offset),
-                    ))
-                }
-                b'\n' => self.line = 0,
-                _ => self.line += 1,
-            }
-            self.offset += 1;
-            if self.line > MAX_LINE_BYTES {
-                return Err(std::io::Error::new(
-                    std::io::ErrorKind::InvalidData,
-                    format!(
-                        "a line longer than the {} MiB a table's line may have",
-                        MAX_LINE_BYTES >> 20
-                    ),
-                ));
-            }
-        }
-        Ok(n)
-    }
-}
-
 impl RunTable {
     /// Refuses a table without healthy rows or without faulty ones (e.g. a healthy-only sweep):
     /// detection statistics compare the two, and would be NaN.
@@ -347,45 +297,22 @@ pub(crate) fn parse_runs_with<R: Read>(
 ) -> Result<(RunTable, Vec<bool>), DetectError> {
     let (correlations, labels) = (roles.correlations, roles.labels);
     let p = || path.to_path_buf();
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(reader);
-    let mut record = csv::ByteRecord::new();
-    let mut last_line = 0u64;
-    let mut next = |record: &mut csv::ByteRecord| -> Result<Option<u64>, DetectError> {
-        match rdr.read_byte_record(record) {
-            Ok(false) => Ok(None),
-            Ok(true) => {
-                last_line = record.position().map_or(last_line + 1, |pos| pos.line());
-                Ok(Some(last_line))
-            }
-            Err(source) => Err(DetectError::Csv {
-                path: p(),
-                line: source.position().map_or(last_line + 1, |pos| pos.line()),
-                source,
-            }),
-        }
+    let mut rdr = crate::runs_csv::Table::new(reader);
+    let table_error = |e: crate::runs_csv::TableError| match e {
+        crate::runs_csv::TableError::Csv { line, source } => DetectError::Csv {
+            path: p(),
+            line,
+            source,
+        },
+        crate::runs_csv::TableError::NotUtf8 { line, index } => DetectError::NotUtf8 {
+            path: p(),
+            line,
+            index,
+        },
     };
-
-    let Some(header_line) = next(&mut record)? else {
+    let Some((header_line, names)) = rdr.header().map_err(table_error)? else {
         return Err(DetectError::NoHeader { path: p() });
     };
-    let mut names = Vec::with_capacity(record.len());
-    for (i, field) in record.iter().enumerate() {
-        let field = if i == 0 {
-            field.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(field)
-        } else {
-            field
-        };
-        let name = std::str::from_utf8(field).map_err(|_| DetectError::NotUtf8 {
-            path: p(),
-            line: header_line,
-            index: i + 1,
-        })?;
-        names.push(name.trim().to_string());
-    }
     // A table of an earlier version has no vehicle and payload columns: read it as one vehicle.
     let layout = crate::runs_csv::Layout::detect(&names).unwrap_or(crate::runs_csv::Layout::Fleet);
     let leading = layout.columns();
@@ -452,24 +379,15 @@ pub(crate) fn parse_runs_with<R: Read>(
     let mut seen: HashMap<(u32, u64, u32), u64> = HashMap::new();
     let mut config_damping: HashMap<u32, ([f64; 8], u64)> = HashMap::new();
     let mut run_damping: HashMap<(u32, u64), ([f64; 8], u64)> = HashMap::new();
-    while let Some(line) = next(&mut record)? {
-        if record.len() != ncols {
+    while let Some(record) = rdr.next_record().map_err(table_error)? {
+        let (line, mut text) = (record.line, record.fields);
+        if text.len() != ncols {
             return Err(DetectError::FieldCount {
                 path: p(),
                 line,
                 expected: ncols,
-                found: record.len(),
+                found: text.len(),
             });
-        }
-        let mut text = Vec::with_capacity(ncols);
-        for (i, field) in record.iter().enumerate() {
-            text.push(
-                std::str::from_utf8(field).map_err(|_| DetectError::NotUtf8 {
-                    path: p(),
-                    line,
-                    index: i + 1,
-                })?,
-            );
         }
         // A row with every damping field empty is unlabelled: read where `labels` allows it
         // (its factors then 1, standing for nothing), refused elsewhere; one with some empty

@@ -324,7 +324,6 @@ fn read_rows(
     key: &KeyOf,
 ) -> Result<Rows, SweepError> {
     let (total, nr, n, windows) = (plan.total, plan.nr, plan.n, plan.windows);
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let mut rows: Rows = HashMap::new();
     for (si, s) in shards.iter().enumerate() {
         let path = s.dir.join(file);
@@ -334,44 +333,41 @@ fn read_rows(
                 path.display()
             )));
         }
-        let text = crate::files::read_capped(
+        let bytes = crate::files::read_capped(
             &path,
             crate::files::max_table_bytes(),
             "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
         )?;
-        let text = String::from_utf8(text).map_err(|e| SweepError::Parse {
+        let bad_at = |line: u64, message: String| SweepError::Parse {
             path: path.clone(),
-            line: 1 + e.as_bytes()[..e.utf8_error().valid_up_to()]
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count() as u64,
-            message: "not UTF-8".into(),
-        })?;
-        // Read as roc reads a table: a leading BOM and CRLF line ends are accepted (the merge
-        // writes LF, byte for byte what a sweep writes).
-        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
-        if text.lines().next() != Some(head.trim_end_matches('\n')) {
-            return Err(SweepError::Parse {
-                path: path.clone(),
-                line: 1,
-                message: format!("header does not match the manifest ({})", head.trim()),
-            });
+            line,
+            message,
+        };
+        // Read as every table is read (runs_csv::Table: a BOM, CRLF, quotes and spaces are
+        // accepted), and written back as a sweep writes it (LF, fields joined by commas).
+        let mut table = runs_csv::Table::new(&bytes[..]);
+        let header = table
+            .header()
+            .map_err(|e| bad_at(e.line(), e.to_string()))?;
+        if header.as_ref().map(|(_, found)| found.as_slice()) != Some(names) {
+            return Err(bad_at(
+                1,
+                format!("header does not match the manifest ({})", head.trim()),
+            ));
         }
-        if !text.ends_with('\n') {
-            return Err(SweepError::Parse {
-                path: path.clone(),
-                line: text.lines().count() as u64,
-                message: "the last row is truncated; finish the shard with --resume first".into(),
-            });
-        }
-        for (i, line) in text.lines().enumerate().skip(1) {
-            let bad = |message: String| SweepError::Parse {
-                path: path.clone(),
-                line: i as u64 + 1,
-                message,
-            };
-            let fields: Vec<&str> = line.split(',').collect();
-            let k = key(&fields).map_err(|e| bad(e.describe(&names, &fields)))?;
+        let short: Vec<&str> = names.iter().map(String::as_str).collect();
+        while let Some(record) = table
+            .next_record()
+            .map_err(|e| bad_at(e.line(), e.to_string()))?
+        {
+            let (line, fields) = (record.line, record.fields);
+            let bad = |message: String| bad_at(line, message);
+            if !record.terminated {
+                return Err(bad(
+                    "the last row is truncated; finish the shard with --resume first".into(),
+                ));
+            }
+            let k = key(&fields).map_err(|e| bad(e.describe(&short, &fields)))?;
             let (config, realization, window) = (k.config, k.realization, k.window);
             let run = config as u64 * nr + realization;
             if realization >= nr || run >= total || window as u64 >= windows.of_run(run) {
@@ -399,7 +395,7 @@ fn read_rows(
             if let Some(why) = why {
                 return Err(bad(why));
             }
-            let value = (line.to_string(), si, k.points_rms);
+            let value = (fields.join(","), si, k.points_rms);
             if let Some((_, other, _)) = rows.insert((run, window as u64), value) {
                 return Err(SweepError::Conflict(format!(
                     "overlapping rows: config {config} realization {realization} window {window} \

@@ -836,34 +836,56 @@ fn scan_existing(
         crate::files::max_table_bytes(),
         "a table (set RAILFAULT_MAX_TABLE_MIB to raise it)",
     )?;
-    if !bytes.starts_with(head.as_bytes()) {
-        return Err(SweepError::Parse {
-            path: path.to_path_buf(),
-            line: 1,
-            message: format!(
+    let mut table = runs_csv::Table::new(&bytes[..]);
+    let parse_error = |line: u64, message: String| SweepError::Parse {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let header = table
+        .header()
+        .map_err(|e| parse_error(e.line(), e.to_string()))?;
+    if header.as_ref().map(|(_, found)| found.as_slice()) != Some(names) {
+        return Err(parse_error(
+            1,
+            format!(
                 "the header does not match this sweep (expected {})",
                 head.trim()
             ),
-        });
+        ));
+    }
+    if !table.terminated() {
+        return Err(parse_error(
+            1,
+            "the header has no line end (rows would be appended to it)".into(),
+        ));
     }
     let (sc, mine, windows) = (plan.sc, plan.mine, plan.windows);
     let configs = configurations(sc);
     let nr = sc.sweep.realizations as u64;
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let mut pos = head.len();
-    let mut line_no = 1u64;
     let mut scan = Scan {
         runs: 0,
         rows: 0,
-        keep: head.len() as u64,
+        keep: table.offset(),
         cut: None,
     };
     let mut in_run = 0u64;
     let mut problem: Option<(u64, String)> = None;
-    while let Some(nl) = bytes[pos..].iter().position(|&b| b == b'\n') {
-        line_no += 1;
-        let raw = &bytes[pos..pos + nl];
-        pos += nl + 1;
+    loop {
+        let record = match table.next_record() {
+            Ok(Some(r)) => r,
+            Ok(None) => break,
+            Err(e) => {
+                problem = Some((e.line(), e.to_string()));
+                break;
+            }
+        };
+        let (line_no, fields, end) = (record.line, record.fields, record.end);
+        // A last line without its line end is torn, however well it parses.
+        if !record.terminated {
+            break;
+        }
         if scan.runs >= mine.len() {
             problem = Some((line_no, "more rows than the sweep plans".into()));
             break;
@@ -876,11 +898,6 @@ fn scan_existing(
             break;
         }
         let i = mine.get(scan.runs);
-        let Ok(line) = std::str::from_utf8(raw) else {
-            problem = Some((line_no, "not UTF-8".into()));
-            break;
-        };
-        let fields: Vec<&str> = line.split(',').collect();
         let row = match parse(&fields) {
             Ok(r) => r,
             Err(e) => {
@@ -948,7 +965,7 @@ fn scan_existing(
         if in_run == windows.of_run(i) {
             scan.runs += 1;
             scan.rows += in_run;
-            scan.keep = pos as u64;
+            scan.keep = end;
             in_run = 0;
         }
     }

@@ -598,6 +598,63 @@ fn merge_reads_crlf_and_bom_tables_as_roc_does() {
     );
 }
 
+/// A resume reads its tables as roc and merge do (one reader): a BOM, CRLF line ends, quoted
+/// fields and spaces around them are the same rows, so only the torn tail is cut and the
+/// resumed table holds the uninterrupted sweep's rows.
+#[test]
+fn resume_reads_a_saved_over_table_as_roc_and_merge_do() {
+    let d = scratch("crlf_resume");
+    let reference = d.join("ref");
+    assert!(sweep(&reference, &[]).status.success());
+    let out = d.join("out");
+    assert!(sweep(&out, &[]).status.success());
+    let keep = 1 + 6; // the header and six rows (whole runs: one window each at these sizes)
+    for f in ["runs.csv", "covariance.csv"] {
+        let t = std::fs::read_to_string(reference.join(f)).unwrap();
+        let lines: Vec<&str> = t.lines().collect();
+        // Every other field quoted, the others between spaces.
+        let quoted = |l: &str| -> String {
+            l.split(',')
+                .enumerate()
+                .map(|(i, x)| {
+                    if i % 2 == 0 {
+                        format!("\"{x}\"")
+                    } else {
+                        format!(" {x} ")
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let mut saved = String::from("\u{feff}");
+        for l in &lines[..keep] {
+            saved.push_str(&quoted(l));
+            saved.push_str("\r\n");
+        }
+        // A torn row without its line end: cut however well its fields parse.
+        saved.push_str(&lines[keep][..lines[keep].len() - 3]);
+        std::fs::write(out.join(f), saved).unwrap();
+    }
+    let o = run_owned(&resume_args(&out, &[]));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("kept 6 complete runs (6 rows)"),
+        "the saved-over runs are kept: {}",
+        text(&o)
+    );
+    // The resumed table, read back as roc reads it, is the reference's.
+    let table = |dir: &Path| railfault::detect::read_runs(&dir.join("runs.csv")).unwrap();
+    let (got, want) = (table(&out), table(&reference));
+    assert_eq!(got.points, want.points);
+    assert_eq!(got.rows, want.rows);
+    // Its rows after the kept ones are appended as a sweep writes them.
+    let resumed = rows(&out);
+    let reference_rows = rows(&reference);
+    let want_lines: Vec<&str> = reference_rows.lines().skip(keep).collect();
+    let tail: Vec<&str> = resumed.lines().skip(keep).collect();
+    assert_eq!(tail, want_lines);
+}
+
 /// The manifest records the engines that wrote a folder's rows: one for a sweep run in one go,
 /// both where a shard ran on another (here, the CPU engine on one thread), in the merge.
 #[test]

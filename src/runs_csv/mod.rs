@@ -15,10 +15,16 @@
 //! RMS of any linear combination of points follows; runs.csv's columns after the points are the
 //! scenario's named features, computed from it.
 //!
+//! Every table is read through [`reader::Table`], so a sweep's resume, a merge and the
+//! detection reader accept the same files.
+//!
 //! Must not: know where the rows come from (sweep, merge, measured data) or what they are used
 //! for.
 
 use std::fmt::Write as _;
+
+pub mod reader;
+pub use reader::{Record, Table, TableError, MAX_LINE_BYTES};
 
 use serde::Serialize;
 
