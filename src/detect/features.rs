@@ -162,15 +162,8 @@ pub(super) fn best2(
     for i in 0..n {
         for j in i + 1..n {
             let pick = |r: usize| [ln[r][i], ln[r][j]];
-            let mut x = Vec::with_capacity(2 * (h_train.len() + f_train.len()));
-            let mut labels = Vec::with_capacity(h_train.len() + f_train.len());
-            for (class, rows) in [(0, &h_train), (1, &f_train)] {
-                for &r in rows.iter() {
-                    x.extend_from_slice(&pick(r));
-                    labels.push(class);
-                }
-            }
-            let Some(model) = lda::Lda::fit(2, &x, &labels, 2) else {
+            let rows = |rs: &[usize]| rs.iter().map(|&r| &ln[r][..]).collect::<Vec<_>>();
+            let Some(model) = lda::fisher(&[i, j], rows(&h_train), rows(&f_train)) else {
                 continue;
             };
             let score = |rows: &[usize]| -> Vec<f64> {

@@ -92,6 +92,41 @@ fn fractions<T: Copy + Into<f64>>(confusion: &[Vec<T>]) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The isolation classifier, the one both the exploratory and the held-out isolation train: a
+/// pooled-covariance Gaussian classifier (LDA, equal priors) over every column, one class for
+/// healthy rows and one per damper.
+pub(crate) struct Isolator(Lda);
+
+impl Isolator {
+    /// Trained on `rows` (a row and its class in 0..n_classes), all `dim` columns of each.
+    pub(crate) fn fit<'a>(
+        dim: usize,
+        rows: impl IntoIterator<Item = (&'a [f64], usize)>,
+        n_classes: usize,
+    ) -> Option<Self> {
+        let cols: Vec<usize> = (0..dim).collect();
+        Lda::fit_rows(&cols, rows, n_classes).map(Self)
+    }
+
+    /// The most likely class of `x` (the first on ties).
+    pub(crate) fn class_of(&self, x: &[f64]) -> usize {
+        self.0.predict(x)
+    }
+
+    /// The most likely of the classes in `among` (the first on ties): the damper named once a
+    /// fault is known.
+    pub(crate) fn most_likely_of(
+        &self,
+        x: &[f64],
+        among: std::ops::RangeInclusive<usize>,
+    ) -> usize {
+        let disc = self.0.discriminants(x);
+        among
+            .max_by(|&a, &b| disc[a].total_cmp(&disc[b]).then(b.cmp(&a)))
+            .unwrap_or(0)
+    }
+}
+
 /// Train and test the isolation classifier; `None` (with a warning) when it cannot run.
 pub(crate) fn isolate(
     table: &RunTable,
@@ -126,14 +161,13 @@ pub(crate) fn isolate(
         samples.extend(rows_of[&c.config].iter().map(|&r| (r, k, reduction)));
     }
     let is_train = |r: usize| is_training_realization(table.rows[r].realization);
-    let dim = table.points.len();
-    let (mut x, mut labels) = (Vec::new(), Vec::new());
-    for &(r, k, _) in samples.iter().filter(|s| is_train(s.0)) {
-        x.extend_from_slice(&ln[r]);
-        labels.push(k);
-    }
+    let train: Vec<(&[f64], usize)> = samples
+        .iter()
+        .filter(|s| is_train(s.0))
+        .map(|&(r, k, _)| (&ln[r][..], k))
+        .collect();
     let mut trained = vec![false; classes.len()];
-    for &k in &labels {
+    for &(_, k) in &train {
         trained[k] = true;
     }
     if let Some(k) = trained.iter().position(|t| !t) {
@@ -148,7 +182,9 @@ pub(crate) fn isolate(
         warnings.push("isolation skipped: no odd-realization (test) rows".to_string());
         return Ok(None);
     }
-    let model = Lda::fit(dim, &x, &labels, classes.len()).ok_or(DetectError::Singular)?;
+    let n_train = train.len();
+    let model =
+        Isolator::fit(table.points.len(), train, classes.len()).ok_or(DetectError::Singular)?;
     let nk = classes.len();
     // (cluster, level, true, predicted) of every test row.
     let mut levels: Vec<f64> = test.iter().map(|s| s.2).collect();
@@ -158,7 +194,7 @@ pub(crate) fn isolate(
         .iter()
         .map(|&&(r, k, reduction)| {
             let level = levels.partition_point(|&l| l < reduction);
-            (boot.cluster_of[r], level, k, model.predict(&ln[r]))
+            (boot.cluster_of[r], level, k, model.class_of(&ln[r]))
         })
         .collect();
     // Weighted confusion matrices: index 0 overall, 1 + level per level.
@@ -198,7 +234,7 @@ pub(crate) fn isolate(
     let acc = |c: &[Vec<f64>]| accuracy(c);
     Ok(Some(IsolationResult {
         classes,
-        n_train: labels.len(),
+        n_train,
         n_test: test.len(),
         accuracy: accuracy(&point[0]),
         accuracy_ci: ci(&acc, 0),

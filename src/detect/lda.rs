@@ -1,5 +1,7 @@
 //! Gaussian classifier with a pooled covariance (linear discriminant analysis), equal priors.
-//! Used two ways: as Fisher's two-class discriminant for `best2`, and for damper isolation.
+//! Used two ways: as Fisher's two-class discriminant ([`fisher`]: `best2`, the held-out pair and
+//! set scores) and as the isolation classifier ([`super::isolation::Isolator`]); both assemble
+//! their samples through [`Lda::fit_rows`].
 
 use nalgebra::{DMatrix, DVector};
 
@@ -61,6 +63,20 @@ impl Lda {
         None
     }
 
+    /// Fit on labelled rows, of which the columns `cols` are taken, in the rows' order.
+    pub(crate) fn fit_rows<'a>(
+        cols: &[usize],
+        rows: impl IntoIterator<Item = (&'a [f64], usize)>,
+        n_classes: usize,
+    ) -> Option<Lda> {
+        let (mut x, mut labels) = (Vec::new(), Vec::new());
+        for (row, class) in rows {
+            x.extend(cols.iter().map(|&c| row[c]));
+            labels.push(class);
+        }
+        Lda::fit(cols.len(), &x, &labels, n_classes)
+    }
+
     /// δ_k(x) for every class.
     pub(crate) fn discriminants(&self, x: &[f64]) -> Vec<f64> {
         self.weights
@@ -96,6 +112,20 @@ impl Lda {
         let d = self.discriminants(x);
         d[a] - d[b]
     }
+}
+
+/// Fisher's two-class discriminant of the columns `cols`: healthy rows class 0, faulty rows
+/// class 1 (so [`Lda::log_ratio`]`(x, 1, 0)` and [`Lda::linear`]`(1, 0)` rise with the fault).
+pub(crate) fn fisher<'a>(
+    cols: &[usize],
+    healthy: impl IntoIterator<Item = &'a [f64]>,
+    faulty: impl IntoIterator<Item = &'a [f64]>,
+) -> Option<Lda> {
+    let rows = healthy
+        .into_iter()
+        .map(|r| (r, 0))
+        .chain(faulty.into_iter().map(|r| (r, 1)));
+    Lda::fit_rows(cols, rows, 2)
 }
 
 #[cfg(test)]

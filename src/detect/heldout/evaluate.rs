@@ -5,11 +5,11 @@
 use std::collections::BTreeMap;
 
 use super::fit::{auc_sorted, choose, cross_fit, orient, Calibrated};
-use super::rows::{Prep, Role, View};
+use super::rows::{AnalysisTable, Role, SideRows};
 use super::{HeldOutOptions, History, Mode};
 use crate::detect::calibrate::{correlation, joint_content, Components};
 use crate::detect::curve::{crossing, curve_at, isotonic_curve, probit_fit, CURVE_LOSSES};
-use crate::detect::lda::Lda;
+use crate::detect::isolation::Isolator;
 use crate::detect::score::plain_scores;
 
 /// Decision lengths (windows averaged per decision) of the aggregation table.
@@ -167,9 +167,9 @@ fn min_losses(obs: &[(f64, f64, f64)], target: f64) -> (f64, f64, Vec<f64>, Vec<
 
 /// Fits the mode's detectors on `train` and scores them on `test`.
 pub(super) fn evaluate(
-    prep: &Prep,
-    train: &View,
-    test: &View,
+    prep: &AnalysisTable,
+    train: &SideRows,
+    test: &SideRows,
     mode: Mode,
     opts: &HeldOutOptions,
 ) -> (ModeEval, Fitted) {
@@ -375,8 +375,8 @@ pub(super) fn evaluate(
 
 /// A plain score's held-out false-alarm rate, Pd per level and smallest loss.
 fn score_plain(
-    prep: &Prep,
-    test: &View,
+    prep: &AnalysisTable,
+    test: &SideRows,
     mode: Mode,
     c: &Calibrated,
     d: usize,
@@ -410,8 +410,8 @@ fn score_plain(
 /// The decision tables' shared inputs: every test row's uncorrected directed score per deployed
 /// detector.
 struct Decisions<'a> {
-    prep: &'a Prep,
-    test: &'a View,
+    prep: &'a AnalysisTable,
+    test: &'a SideRows,
     mode: Mode,
     raw: &'a [Vec<f64>],
     constants: &'a [f64],
@@ -627,7 +627,12 @@ impl Decisions<'_> {
 /// Isolation: a pooled-covariance Gaussian classifier (healthy and each damper) trained on the
 /// training view; on the held-out rows, the accuracy of naming the damper among the dampers,
 /// given that the monitor alarmed, per tested loss; the healthy class's recall apart.
-fn isolation(prep: &Prep, train: &View, test: &View, monitor: &[bool]) -> Option<IsolationEval> {
+fn isolation(
+    prep: &AnalysisTable,
+    train: &SideRows,
+    test: &SideRows,
+    monitor: &[bool],
+) -> Option<IsolationEval> {
     let nd = prep.dampers.len();
     if nd == 0 {
         return None;
@@ -639,14 +644,12 @@ fn isolation(prep: &Prep, train: &View, test: &View, monitor: &[bool]) -> Option
             Role::Skip => None,
         }
     };
-    let (mut xs, mut labels) = (Vec::new(), Vec::new());
-    for (i, &role) in train.role.iter().enumerate() {
-        if let Some(c) = class_of(role) {
-            xs.extend_from_slice(train.row(i));
-            labels.push(c);
-        }
-    }
-    let model = Lda::fit(prep.p, &xs, &labels, nd + 1)?;
+    let rows = train
+        .role
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &role)| Some((train.row(i), class_of(role)?)));
+    let model = Isolator::fit(prep.p, rows, nd + 1)?;
     let mut levels: Vec<f64> = prep.levels.iter().flatten().copied().collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
@@ -657,7 +660,7 @@ fn isolation(prep: &Prep, train: &View, test: &View, monitor: &[bool]) -> Option
         match role {
             Role::Healthy => {
                 healthy.1 += 1;
-                healthy.0 += usize::from(model.predict(test.row(i)) == 0);
+                healthy.0 += usize::from(model.class_of(test.row(i)) == 0);
             }
             Role::Fault { damper, level } => {
                 let r = prep.levels[damper][level];
@@ -665,10 +668,7 @@ fn isolation(prep: &Prep, train: &View, test: &View, monitor: &[bool]) -> Option
                 counts[k].0 += 1;
                 if monitor[i] {
                     counts[k].1 += 1;
-                    let disc = model.discriminants(test.row(i));
-                    let named = (1..=nd)
-                        .max_by(|&a, &b| disc[a].total_cmp(&disc[b]).then(b.cmp(&a)))
-                        .expect("a damper class");
+                    let named = model.most_likely_of(test.row(i), 1..=nd);
                     counts[k].2 += usize::from(named == damper + 1);
                 }
             }

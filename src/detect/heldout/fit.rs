@@ -2,10 +2,10 @@
 //! fitted by vehicle so that its threshold is calibrated on scores it was not fitted on
 //! ([`cross_fit`]), and the calibrated thresholds ([`Calibrated::threshold`]).
 
-use super::rows::View;
+use super::rows::SideRows;
 use super::Mode;
 use crate::detect::calibrate::{calibrated_threshold, Components};
-use crate::detect::lda::Lda;
+use crate::detect::lda;
 use crate::detect::score::{plain_scores, ScoreDef, Scorer};
 
 /// Which rows of a view a fit may use.
@@ -14,7 +14,7 @@ pub(super) type RowFilter<'a> = &'a dyn Fn(usize) -> bool;
 pub(crate) use crate::detect::roc::auc_sorted;
 
 /// The sorted scores of `rows`.
-fn sorted(view: &View, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
+fn sorted(view: &SideRows, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
     let mut v: Vec<f64> = rows
         .iter()
         .map(|&i| score.eval(view.row(i)) + 0.0)
@@ -24,7 +24,7 @@ fn sorted(view: &View, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
 }
 
 /// Mean AUC of `score` (direction +1) over the fault groups.
-fn mean_auc(view: &View, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> f64 {
+fn mean_auc(view: &SideRows, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> f64 {
     let n = sorted(view, score, neg);
     let aucs: Vec<f64> = pos
         .iter()
@@ -35,14 +35,14 @@ fn mean_auc(view: &View, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) ->
 }
 
 /// A candidate with the direction that makes its mean AUC at least ½, and that AUC.
-fn directed(view: &View, score: ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> (Scorer, f64) {
+fn directed(view: &SideRows, score: ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> (Scorer, f64) {
     let m = mean_auc(view, &score, neg, pos);
     let (auc, direction) = if m >= 0.5 { (m, 1.0) } else { (1.0 - m, -1.0) };
     (Scorer { score, direction }, auc)
 }
 
 /// The training rows a fit sees: healthy and each fault group of `damper`, filtered.
-fn classes(view: &View, damper: usize, keep: RowFilter) -> (Vec<usize>, Vec<Vec<usize>>) {
+fn classes(view: &SideRows, damper: usize, keep: RowFilter) -> (Vec<usize>, Vec<Vec<usize>>) {
     let neg: Vec<usize> = view.healthy.iter().copied().filter(|&i| keep(i)).collect();
     let pos: Vec<Vec<usize>> = view
         .fault_groups(damper)
@@ -52,30 +52,23 @@ fn classes(view: &View, damper: usize, keep: RowFilter) -> (Vec<usize>, Vec<Vec<
     (neg, pos)
 }
 
-/// The two-class Fisher discriminant of `cols` (healthy = 0, fault = 1).
+/// The two-class Fisher discriminant of `cols` (healthy = 0, fault = 1) as (w, c).
 fn fisher(
-    view: &View,
+    view: &SideRows,
     cols: &[usize],
     neg: &[usize],
     pos: &[Vec<usize>],
 ) -> Option<(Vec<f64>, f64)> {
-    let mut xs = Vec::new();
-    let mut labels = Vec::new();
-    for (class, rows) in std::iter::once((0usize, neg)).chain(pos.iter().map(|r| (1, &r[..]))) {
-        for &i in rows {
-            let x = view.row(i);
-            xs.extend(cols.iter().map(|&c| x[c]));
-            labels.push(class);
-        }
-    }
-    Lda::fit(cols.len(), &xs, &labels, 2).map(|m| m.linear(1, 0))
+    let rows = |r: &[usize]| r.iter().map(|&i| view.row(i)).collect::<Vec<_>>();
+    let faulty: Vec<&[f64]> = pos.iter().flat_map(|r| rows(r)).collect();
+    lda::fisher(cols, rows(neg), faulty).map(|m| m.linear(1, 0))
 }
 
 /// The best score of `damper` on the kept training rows by mean AUC over its fault groups:
 /// every point and ratio, every pair's Fisher discriminant and, with `set_discriminant`, one over
 /// every column. Returns it with its training AUC.
 pub(super) fn choose(
-    view: &View,
+    view: &SideRows,
     damper: usize,
     keep: RowFilter,
     set_discriminant: bool,
@@ -118,7 +111,7 @@ pub(super) fn choose(
 
 /// A plain score's direction on the kept training rows, with its training AUC.
 pub(super) fn orient(
-    view: &View,
+    view: &SideRows,
     damper: usize,
     score: &ScoreDef,
     keep: RowFilter,
@@ -133,7 +126,7 @@ pub(super) fn orient(
 /// How a fitted score's healthy values are standardised: z = (directed score − center) / scale.
 /// Fleet: the healthy rows' mean and SD. Baseline: the corrected score's healthy mean is its
 /// constant by construction (docs/design.md §8), the SD the corrected rows'.
-fn standardise(view: &View, mode: Mode, s: &Scorer, rows: &[usize]) -> Option<(f64, f64)> {
+fn standardise(view: &SideRows, mode: Mode, s: &Scorer, rows: &[usize]) -> Option<(f64, f64)> {
     if rows.len() < 2 {
         return None;
     }
@@ -190,7 +183,7 @@ pub const FOLDS: usize = 4;
 
 /// The number of folds of a view and each row's fold: its unit's position among the view's units
 /// mod [`FOLDS`] (every copy of a unit in a bootstrap sample shares its fold).
-pub(super) fn folds_of(view: &View) -> (usize, Vec<usize>) {
+pub(super) fn folds_of(view: &SideRows) -> (usize, Vec<usize>) {
     let mut ranks: Vec<usize> = view.rank.clone();
     ranks.sort_unstable();
     ranks.dedup();
@@ -205,7 +198,7 @@ pub(super) fn folds_of(view: &View) -> (usize, Vec<usize>) {
 
 /// The score fitted without each fold (`None` where that fit fails).
 pub(super) fn fold_fits(
-    view: &View,
+    view: &SideRows,
     fit: &dyn Fn(RowFilter) -> Option<(Scorer, f64)>,
 ) -> Vec<Option<Scorer>> {
     let (folds, fold_of) = folds_of(view);
@@ -220,7 +213,7 @@ pub(super) fn fold_fits(
 /// out-of-fold scores. With fewer than two units, or without `cross` (a plain score, whose only
 /// fitted parameter is its direction), out-of-fold is in-sample.
 pub(super) fn cross_fit(
-    view: &View,
+    view: &SideRows,
     mode: Mode,
     fit: &dyn Fn(RowFilter) -> Option<(Scorer, f64)>,
     cross: bool,

@@ -63,7 +63,7 @@ pub use fit::FOLDS;
 /// The confidence of the fleet rule's bound.
 pub const CONFIDENCE: f64 = 0.90;
 pub(crate) use rows::resample;
-use rows::{resample_draws, whole, Prep, View};
+use rows::{resample_draws, whole, AnalysisTable, SideRows};
 pub use rows::{section_baselines, Baseline};
 
 use super::bootstrap::{interval_of, probability_interval_of};
@@ -367,7 +367,7 @@ pub struct HeldOut {
 /// The rows of `table` on the training side of its split (the units a held-out analysis of
 /// `table` makes its choices on).
 pub(crate) fn training_table(table: &RunTable) -> RunTable {
-    let prep = Prep::new(table);
+    let prep = AnalysisTable::new(table);
     let mut keep = vec![false; table.rows.len()];
     for u in &prep.sides[0] {
         for &c in &u.clusters {
@@ -423,7 +423,7 @@ impl Intervals<'_> {
 
 /// The held-out analysis of the table (the points as given).
 pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
-    let prep = Prep::new(table);
+    let prep = AnalysisTable::new(table);
     if prep.sides.iter().any(|s| s.is_empty()) {
         return None;
     }
@@ -438,8 +438,8 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
     let mut fitted = Vec::new();
     let mut test_views = Vec::new();
     for &m in &modes {
-        let tr = View::build(&prep, &x_all, &train_all, m, opts.history);
-        let te = View::build(&prep, &x_all, &test_all, m, opts.history);
+        let tr = SideRows::build(&prep, &x_all, &train_all, m, opts.history);
+        let te = SideRows::build(&prep, &x_all, &test_all, m, opts.history);
         let (e, f) = evaluate(&prep, &tr, &te, m, opts);
         points.push(e);
         fitted.push(f);
@@ -457,8 +457,8 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
             modes
                 .iter()
                 .map(|&m| {
-                    let tr = View::build(&prep, &x, &tr_c, m, opts.history);
-                    let te = View::build(&prep, &x, &te_c, m, opts.history);
+                    let tr = SideRows::build(&prep, &x, &tr_c, m, opts.history);
+                    let te = SideRows::build(&prep, &x, &te_c, m, opts.history);
                     evaluate(&prep, &tr, &te, m, opts).0
                 })
                 .collect()
@@ -503,7 +503,7 @@ pub fn held_out(table: &RunTable, opts: &HeldOutOptions) -> Option<HeldOut> {
 /// The table's ln RMS referred to one speed by the slope fitted on the healthy rows of the
 /// training draws `train` (as drawn: repeats count), and that slope.
 fn conditioned(
-    prep: &Prep,
+    prep: &AnalysisTable,
     train: &[rows::Draw],
     speed: SpeedConditioning,
 ) -> (SpeedSlope, Vec<f64>) {
@@ -521,7 +521,7 @@ fn conditioned(
 }
 
 /// The typical baseline sections of a view's healthy rows (their median).
-fn typical_sections(view: &View) -> usize {
+fn typical_sections(view: &SideRows) -> usize {
     let mut n: Vec<usize> = view
         .healthy
         .iter()
@@ -532,11 +532,11 @@ fn typical_sections(view: &View) -> usize {
 }
 
 fn mode_result(
-    prep: &Prep,
+    prep: &AnalysisTable,
     mode: Mode,
     iv: &Intervals,
     fitted: &evaluate::Fitted,
-    test: &View,
+    test: &SideRows,
 ) -> ModeResult {
     let typical = if mode == Mode::Baseline {
         typical_sections(test)

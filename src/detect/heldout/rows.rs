@@ -13,7 +13,7 @@ use crate::detect::{ConfigKind, Damper, RunTable};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Role {
     Healthy,
-    /// A tested level (a configuration of fixed factors); `damper` indexes [`Prep::dampers`].
+    /// A tested level (a configuration of fixed factors); `damper` indexes [`AnalysisTable::dampers`].
     Fault {
         damper: usize,
         level: usize,
@@ -35,7 +35,7 @@ pub(super) struct Unit {
 }
 
 /// The table in analysis form.
-pub(super) struct Prep {
+pub(super) struct AnalysisTable {
     pub p: usize,
     pub points: Vec<String>,
     /// ln RMS, `p` per row.
@@ -60,8 +60,8 @@ pub(super) struct Prep {
     pub multi_vehicle: bool,
 }
 
-impl Prep {
-    pub fn new(table: &RunTable) -> Prep {
+impl AnalysisTable {
+    pub fn new(table: &RunTable) -> AnalysisTable {
         let p = table.points.len();
         let kinds: Vec<ConfigKind> = table
             .rows
@@ -144,7 +144,7 @@ impl Prep {
         for (rank, clusters) in units.into_values().enumerate() {
             sides[rank % 2].push(Unit { rank, clusters });
         }
-        Prep {
+        AnalysisTable {
             p,
             points: table.points.clone(),
             x,
@@ -231,7 +231,7 @@ pub(crate) fn resample<T: Copy>(units: &[Vec<T>], rng: &mut impl Rng) -> Vec<T> 
 }
 
 /// The rows of one side of one replicate, with their (possibly baseline-corrected) ln RMS.
-pub(super) struct View {
+pub(super) struct SideRows {
     pub p: usize,
     /// ln RMS as scored: raw (fleet) or minus the vehicle's baseline (baseline mode).
     pub x: Vec<f64>,
@@ -257,9 +257,15 @@ pub(super) struct View {
     pub drawn: Vec<Vec<usize>>,
 }
 
-impl View {
+impl SideRows {
     /// The rows of `draws` with their ln RMS `x` (the table's, `p` per row, as conditioned).
-    pub fn build(prep: &Prep, x: &[f64], draws: &[Draw], mode: Mode, history: History) -> View {
+    pub fn build(
+        prep: &AnalysisTable,
+        x: &[f64],
+        draws: &[Draw],
+        mode: Mode,
+        history: History,
+    ) -> SideRows {
         let p = prep.p;
         let mut rows: Vec<(usize, u64, u64, usize)> = Vec::new();
         for d in draws {
@@ -282,7 +288,7 @@ impl View {
                 history,
             )
         });
-        let mut v = View {
+        let mut v = SideRows {
             p,
             x: Vec::with_capacity(rows.len() * p),
             raw: Vec::with_capacity(rows.len() * p),
@@ -359,7 +365,7 @@ impl View {
     }
 
     /// The reduction of row `i` (its level's or its drawn one; 0 when healthy).
-    pub fn reduction(&self, prep: &Prep, i: usize) -> f64 {
+    pub fn reduction(&self, prep: &AnalysisTable, i: usize) -> f64 {
         match self.role[i] {
             Role::Drawn { reduction, .. } => reduction,
             Role::Fault { damper, level } => prep.levels[damper][level],

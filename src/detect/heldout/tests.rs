@@ -1,7 +1,7 @@
 use rand::{Rng, SeedableRng};
 
 use super::fit::{choose, fold_fits, folds_of};
-use super::rows::{whole, Prep, View};
+use super::rows::{whole, AnalysisTable, SideRows};
 use super::*;
 use crate::detect::calibrate::normal_cdf;
 use crate::detect::lda::tests::normal;
@@ -71,7 +71,7 @@ fn opts(replicates: usize) -> HeldOutOptions {
 #[test]
 fn a_realization_never_straddles_the_split_and_units_are_vehicles() {
     let t = fleet(6, 4, 0.1, 1);
-    let prep = Prep::new(&t);
+    let prep = AnalysisTable::new(&t);
     assert!(prep.multi_vehicle);
     assert_eq!((prep.sides[0].len(), prep.sides[1].len()), (3, 3));
     for (side, units) in prep.sides.iter().enumerate() {
@@ -151,18 +151,18 @@ fn the_cross_fitted_score_never_sees_its_calibration_rows() {
     // row of fold 0 (relabelled and moved far away) leaves fold 0's score bit-identical, while
     // the scores that do see fold 0 change.
     let t = fleet(16, 4, 0.05, 3);
-    let prep = Prep::new(&t);
-    let view = View::build(
+    let prep = AnalysisTable::new(&t);
+    let view = SideRows::build(
         &prep,
         &prep.x,
         &whole(&prep.sides[0]),
         Mode::Fleet,
         History::OtherSections,
     );
-    let fit = |v: &View| fold_fits(v, &|keep| choose(v, 0, keep, false));
+    let fit = |v: &SideRows| fold_fits(v, &|keep| choose(v, 0, keep, false));
     let clean = fit(&view);
     let (_, fold_of) = folds_of(&view);
-    let mut poisoned = View::build(
+    let mut poisoned = SideRows::build(
         &prep,
         &prep.x,
         &whole(&prep.sides[0]),
