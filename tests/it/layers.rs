@@ -742,3 +742,25 @@ fn group_heads(b: &[u8], open: usize) -> Vec<String> {
     }
     out
 }
+
+/// Longest a file of src/ may be: a file past it holds more than one job and is split.
+const MAX_FILE_LINES: usize = 1000;
+
+#[test]
+fn no_file_of_src_is_over_a_thousand_lines() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    assert!(files.len() > 50, "src/ holds the crate: {} files", files.len());
+    let long: Vec<String> = files
+        .iter()
+        .filter_map(|f| {
+            let n = std::fs::read_to_string(f).unwrap().lines().count();
+            (n > MAX_FILE_LINES).then(|| format!("{} ({n} lines)", f.display()))
+        })
+        .collect();
+    assert!(
+        long.is_empty(),
+        "files of src/ over {MAX_FILE_LINES} lines: {long:?}"
+    );
+}
