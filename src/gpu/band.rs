@@ -127,7 +127,7 @@ impl BandChannels {
             sets.push(ch);
         }
         let plan = Self { sets };
-        let (nz, zq) = (plan.nz(), plan.zq());
+        let (nz, zq) = (plan.channel_count(), plan.pair_count());
         if nz > NZ_MAX || zq > ZQ_MAX {
             let list = bands
                 .iter()
@@ -152,13 +152,13 @@ impl BandChannels {
         Ok(plan)
     }
 
-    /// Channels over all sets (`NZ`).
-    pub fn nz(&self) -> u32 {
+    /// Channels over all sets (the class's `band_channels`).
+    pub fn channel_count(&self) -> u32 {
         self.sets.iter().map(Vec::len).sum::<usize>() as u32
     }
 
-    /// Pairs of channels of one set, over all sets (`ZQ`).
-    pub fn zq(&self) -> u32 {
+    /// Pairs of channels of one set, over all sets (the class's `band_pairs`).
+    pub fn pair_count(&self) -> u32 {
         self.sets
             .iter()
             .map(|c| c.len() * c.len().saturating_sub(1) / 2)
@@ -168,7 +168,7 @@ impl BandChannels {
     /// The pairs (i, j), i < j, of channels (numbered over all sets) whose (z_i − z_j)² the
     /// kernels sum: set after set, each in packed order.
     pub fn pairs(&self) -> Vec<(usize, usize)> {
-        let mut out = Vec::with_capacity(self.zq() as usize);
+        let mut out = Vec::with_capacity(self.pair_count() as usize);
         let mut first = 0;
         for c in &self.sets {
             for i in 0..c.len() {
@@ -395,7 +395,7 @@ mod tests {
         ];
         let c = BandChannels::new(&bands, 14, &pairs).unwrap();
         assert_eq!(c.sets, vec![vec![0, 4], vec![0, 4, 8]]);
-        assert_eq!((c.nz(), c.zq()), (5, 4));
+        assert_eq!((c.channel_count(), c.pair_count()), (5, 4));
         assert_eq!(c.pairs(), vec![(0, 1), (2, 3), (2, 4), (3, 4)]);
         assert_eq!(c.units(&bands, 1.0 / 2048.0).unwrap().len(), 5 + 1);
         let big = [BandSet {

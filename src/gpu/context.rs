@@ -202,7 +202,13 @@ impl GpuContext {
                     format!(
                         "railfault fleet pipeline NBLK={} PB={} NW={} NP={} QB={} NZ={} ZQ={} \
                          L={lanes} WG={wg}",
-                        c.nb, c.pb, c.nw, c.np, c.qb, c.nz, c.zq
+                        c.state_blocks,
+                        c.output_blocks,
+                        c.input_blocks,
+                        c.outputs,
+                        c.pair_blocks,
+                        c.band_channels,
+                        c.band_pairs
                     ),
                     &self.fleet_pipeline_layout,
                     module,
@@ -212,13 +218,13 @@ impl GpuContext {
             _ => (
                 format!(
                     "railfault step pipeline NB={} PB={} NW={} NP={} QB={} NZ={} ZQ={} WG={}",
-                    c.nb,
-                    c.pb,
-                    c.nw,
-                    c.np,
-                    c.qb,
-                    c.nz,
-                    c.zq,
+                    c.state_blocks,
+                    c.output_blocks,
+                    c.input_blocks,
+                    c.outputs,
+                    c.pair_blocks,
+                    c.band_channels,
+                    c.band_pairs,
                     self.step_workgroup()
                 ),
                 &self.step_pipeline_layout,

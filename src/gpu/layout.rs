@@ -214,77 +214,103 @@ pub struct Run {
 }
 
 /// A system as 4×4 f32 blocks (column-major, like WGSL's `mat4x4<f32>`), in the order the step
-/// kernel expects: Φ − I (NB × NB), Γ (NB × NW), C̃ (PB × NB), D̃ (PB × NW), each row-of-blocks
-/// major. The NW input blocks are [`input_column`]'s.
+/// kernel expects: Φ − I (state blocks × state blocks), Γ (state blocks × input blocks), C̃
+/// (output blocks × state blocks), D̃ (output blocks × input blocks), each row-of-blocks major.
+/// The input blocks are [`input_column`]'s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedSystem {
-    pub nb: u32,
-    pub pb: u32,
-    pub nw: u32,
+    /// Blocks of 4 states (`STATE_BLOCKS` in shaders/step.wgsl).
+    pub state_blocks: u32,
+    /// Blocks of 4 outputs (`OUTPUT_BLOCKS`).
+    pub output_blocks: u32,
+    /// vec4 blocks of the input w (`INPUT_BLOCKS`).
+    pub input_blocks: u32,
     pub blocks: Vec<[f32; 16]>,
 }
 
 impl PackedSystem {
-    pub fn gam(&self) -> usize {
-        (self.nb * self.nb) as usize
+    /// The first block of Γ in `blocks` (after Φ − I).
+    pub fn gamma_offset(&self) -> usize {
+        (self.state_blocks * self.state_blocks) as usize
     }
-    pub fn cm(&self) -> usize {
-        self.gam() + (self.nw * self.nb) as usize
+    /// The first block of C̃ (after Γ).
+    pub fn c_offset(&self) -> usize {
+        self.gamma_offset() + (self.input_blocks * self.state_blocks) as usize
     }
-    pub fn dm(&self) -> usize {
-        self.cm() + (self.pb * self.nb) as usize
+    /// The first block of D̃ (after C̃).
+    pub fn d_offset(&self) -> usize {
+        self.c_offset() + (self.output_blocks * self.state_blocks) as usize
     }
 }
 
-/// A system's kernel class: state blocks NB, output blocks PB, input blocks NW (2 for m = 4, 3
-/// for m = 6), the outputs NP themselves, QB, the vec4 blocks of pair sums per window (0
-/// without the window covariance; [`pair_blocks`]), and the band filters' channels NZ and
-/// pairs of channels ZQ (0 without band sets; [`super::band::BandChannels`]).
+/// A system's kernel class: what the step kernels' pipelines are built for (their override
+/// constants, [`dense_constants`] and [`fleet_constants`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct SystemClass {
-    pub nb: u32,
-    pub pb: u32,
-    pub nw: u32,
-    pub np: u32,
-    pub qb: u32,
-    pub nz: u32,
-    pub zq: u32,
+    /// Blocks of 4 states (the dense kernel's `STATE_BLOCKS`); in a fleet kernel's class the
+    /// modal blocks of 2 states (`MODAL_BLOCKS`, [`pack_modal`]).
+    pub state_blocks: u32,
+    /// Blocks of 4 outputs (`OUTPUT_BLOCKS`).
+    pub output_blocks: u32,
+    /// vec4 blocks of the input w (`INPUT_BLOCKS`): 2 for m = 4, 3 for m = 6.
+    pub input_blocks: u32,
+    /// The outputs themselves (`OUTPUTS`, ≤ 4 · `output_blocks`).
+    pub outputs: u32,
+    /// vec4 blocks of pair sums per window (`PAIR_BLOCKS`): 0 without the window covariance,
+    /// else [`pair_blocks`] of the outputs.
+    pub pair_blocks: u32,
+    /// The band filters' channels (`BAND_CHANNELS`; 0 without band sets,
+    /// [`super::band::BandChannels`]).
+    pub band_channels: u32,
+    /// Pairs of band channels of one set, over all sets (`BAND_PAIRS`).
+    pub band_pairs: u32,
 }
 
 impl SystemClass {
     /// The class with the window covariance's pair sums (`covariance`) or without.
     pub fn with_pairs(self, covariance: bool) -> Self {
         Self {
-            qb: if covariance { pair_blocks(self.np) } else { 0 },
+            pair_blocks: if covariance {
+                pair_blocks(self.outputs)
+            } else {
+                0
+            },
             ..self
         }
     }
 
-    /// The class with `nz` band channels and `zq` pairs of them.
-    pub fn with_bands(self, nz: u32, zq: u32) -> Self {
-        Self { nz, zq, ..self }
+    /// The class with `band_channels` band channels and `band_pairs` pairs of them.
+    pub fn with_bands(self, band_channels: u32, band_pairs: u32) -> Self {
+        Self {
+            band_channels,
+            band_pairs,
+            ..self
+        }
     }
 
-    /// vec4 blocks of the band channels' sums per window (`ZB`).
-    pub fn zb(self) -> u32 {
-        self.nz.div_ceil(4)
+    /// vec4 blocks of the band channels' sums per window (`BAND_CHANNEL_BLOCKS`).
+    pub fn band_channel_blocks(self) -> u32 {
+        self.band_channels.div_ceil(4)
     }
 
-    /// vec4 blocks of the band pairs' sums per window (`ZQB`).
-    pub fn zqb(self) -> u32 {
-        self.zq.div_ceil(4)
+    /// vec4 blocks of the band pairs' sums per window (`BAND_PAIR_BLOCKS`).
+    pub fn band_pair_blocks(self) -> u32 {
+        self.band_pairs.div_ceil(4)
     }
 
     /// 4×4 units of band coefficients after the system's own (one per channel, then the pair
     /// table, 16 pairs a unit).
     pub fn band_units(self) -> u32 {
-        self.nz + self.zqb().div_ceil(4)
+        self.band_channels + self.band_pair_blocks().div_ceil(4)
     }
 
     /// vec4 of the sums buffer per window: a (sum, compensation) pair of vec4 per output block
     /// and per pair block, then per band channel block and per band pair block.
     pub fn window_vec4s(self) -> u32 {
-        2 * (self.pb + self.qb + self.zb() + self.zqb())
+        2 * (self.output_blocks
+            + self.pair_blocks
+            + self.band_channel_blocks()
+            + self.band_pair_blocks())
     }
 }
 
@@ -320,13 +346,13 @@ pub fn system_class(sys: &DiscreteSystem) -> Result<SystemClass, KernelLimit> {
 pub fn shape_class(n: usize, m: usize, p: usize) -> Result<SystemClass, KernelLimit> {
     check_shape(n, m, p)?;
     Ok(SystemClass {
-        nb: n.div_ceil(4) as u32,
-        pb: p.div_ceil(4) as u32,
-        nw: if m == 6 { 3 } else { 2 },
-        np: p as u32,
-        qb: 0,
-        nz: 0,
-        zq: 0,
+        state_blocks: n.div_ceil(4) as u32,
+        output_blocks: p.div_ceil(4) as u32,
+        input_blocks: if m == 6 { 3 } else { 2 },
+        outputs: p as u32,
+        pair_blocks: 0,
+        band_channels: 0,
+        band_pairs: 0,
     })
 }
 
@@ -425,7 +451,12 @@ pub fn pack_system(
     sys: &DiscreteSystem,
     pairs: &[(usize, usize)],
 ) -> Result<PackedSystem, KernelLimit> {
-    let SystemClass { nb, pb, nw, .. } = system_class(sys)?;
+    let SystemClass {
+        state_blocks: nb,
+        output_blocks: pb,
+        input_blocks: nw,
+        ..
+    } = system_class(sys)?;
     let n = sys.n_states();
     let m = sys.n_inputs();
     let block = |get: &dyn Fn(usize, usize) -> f64, rows: usize, cols: usize, bi, bj| {
@@ -475,7 +506,12 @@ pub fn pack_system(
             blocks.push(block(&d, p, m2, bi, bj));
         }
     }
-    Ok(PackedSystem { nb, pb, nw, blocks })
+    Ok(PackedSystem {
+        state_blocks: nb,
+        output_blocks: pb,
+        input_blocks: nw,
+        blocks,
+    })
 }
 
 /// A track input's constants and its lines: (φ_k, δ_k hi, δ_k lo, 0) in u32 turns and
@@ -657,7 +693,12 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
 /// NB state columns of NB blocks; with band filters the NZ channels, the ZB and ZQB blocks of
 /// their sums (the pairs 4 a block) and their stores ([`band_step_iterations`]).
 pub fn step_iterations(c: SystemClass) -> u32 {
-    let SystemClass { nb, pb, qb, .. } = c;
+    let SystemClass {
+        state_blocks: nb,
+        output_blocks: pb,
+        pair_blocks: qb,
+        ..
+    } = c;
     band_step_iterations(c)
         + 1
         + (4 + 2)
@@ -676,11 +717,11 @@ pub fn step_iterations(c: SystemClass) -> u32 {
 /// The band filters' share of [`step_iterations`] (0 without band sets: the pipeline's NZ = 0
 /// removes their loops): the channels, the channel and pair blocks of 4, their stores.
 pub fn band_step_iterations(c: SystemClass) -> u32 {
-    if c.nz == 0 {
+    if c.band_channels == 0 {
         return 0;
     }
-    let (zb, zqb) = (c.zb(), c.zqb());
-    (c.nz + 2) + (zb + 2) + (zqb + 2) + zqb * (4 + 2) + (zb + 2) + (zqb + 2)
+    let (zb, zqb) = (c.band_channel_blocks(), c.band_pair_blocks());
+    (c.band_channels + 2) + (zb + 2) + (zqb + 2) + zqb * (4 + 2) + (zb + 2) + (zqb + 2)
 }
 
 /// Loop iterations of one dispatch outside the step loop, counted as rolled: the matrix copy
@@ -688,17 +729,19 @@ pub fn band_step_iterations(c: SystemClass) -> u32 {
 /// store, the sums' load and store, the band states' and band sums' loads and stores, the
 /// sentinel, plus slack.
 pub fn setup_iterations(c: SystemClass, wg: u32) -> u32 {
-    let band = if c.nz == 0 {
+    let band = if c.band_channels == 0 {
         0
     } else {
-        2 * (c.nz + 2) + 2 * (c.zb() + 2) + 2 * (c.zqb() + 2)
+        2 * (c.band_channels + 2)
+            + 2 * (c.band_channel_blocks() + 2)
+            + 2 * (c.band_pair_blocks() + 2)
     };
     (SYSTEM_MAT_MAX + c.band_units()).div_ceil(wg.max(1))
         + band
         + 2
-        + 2 * (c.nb + 2)
-        + 2 * (c.pb + 2)
-        + 2 * (c.qb + 2)
+        + 2 * (c.state_blocks + 2)
+        + 2 * (c.output_blocks + 2)
+        + 2 * (c.pair_blocks + 2)
         + (2 + 2)
         + 16
 }
@@ -745,14 +788,14 @@ pub fn fleet_lanes_up_to(requested: u32, min_subgroup: u32) -> u32 {
 
 /// Packs a system's modal form ([`super::modal`]) for shaders/fleet.wgsl, as 4×4 f32 units of the
 /// system buffer (vec4 in groups of four; the layout is in the shader's header). Returns the
-/// class (with `nb` the number of modal blocks) and the units.
+/// class (with `state_blocks` the number of modal blocks) and the units.
 pub fn pack_modal(
     form: &super::modal::ModalForm,
     sys: &DiscreteSystem,
     pairs: &[(usize, usize)],
 ) -> Result<(SystemClass, Vec<[f32; 16]>), KernelLimit> {
     let dense = system_class(sys)?;
-    let (pb, nw) = (dense.pb, dense.nw);
+    let (pb, nw) = (dense.output_blocks, dense.input_blocks);
     let nblk = form.blocks.len() as u32;
     if nblk > NBLK_MAX {
         return Err(KernelLimit::ModalBlocks(nblk));
@@ -801,7 +844,13 @@ pub fn pack_modal(
         .chunks(4)
         .map(|u| std::array::from_fn(|i| u[i / 4][i % 4]))
         .collect();
-    Ok((SystemClass { nb: nblk, ..dense }, units))
+    Ok((
+        SystemClass {
+            state_blocks: nblk,
+            ..dense
+        },
+        units,
+    ))
 }
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
@@ -818,22 +867,25 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
 /// channels' filters, the broadcast of the NZ filtered samples, the Kahan loops over the owned
 /// channels and pairs and their stores.
 pub fn fleet_band_step_iterations(c: SystemClass, lanes: u32) -> u32 {
-    if c.nz == 0 {
+    if c.band_channels == 0 {
         return 0;
     }
-    let (kz, kzp) = (c.nz.div_ceil(lanes) + 2, c.zq.div_ceil(lanes) + 2);
-    kz + (c.nz + 2) + 2 * kz + 2 * kzp
+    let (kz, kzp) = (
+        c.band_channels.div_ceil(lanes) + 2,
+        c.band_pairs.div_ceil(lanes) + 2,
+    );
+    kz + (c.band_channels + 2) + 2 * kz + 2 * kzp
 }
 
 fn fleet_step_iterations_without_bands(c: SystemClass, lanes: u32) -> u32 {
-    let kb = c.nb.div_ceil(lanes);
+    let kb = c.state_blocks.div_ceil(lanes);
     let log = lanes.trailing_zeros();
-    let pairs = c.np.div_ceil(2);
-    let ko = (4 * c.pb).div_ceil(lanes) + 2;
-    let kc = (2 * c.nw).div_ceil(lanes) + 2;
+    let pairs = c.outputs.div_ceil(2);
+    let ko = (4 * c.output_blocks).div_ceil(lanes) + 2;
+    let kc = (2 * c.input_blocks).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes) + 2;
     1 + kc
-        + (2 * c.nw + 2)
+        + (2 * c.input_blocks + 2)
         + ko
         + (pairs + 2)
         + pairs * ((kb + 2) + (log + 2) + ko)
@@ -842,28 +894,28 @@ fn fleet_step_iterations_without_bands(c: SystemClass, lanes: u32) -> u32 {
         + (kb + 2)
 }
 
-/// The override constants of shaders/fleet.wgsl for systems of class `c` (`nb` modal blocks)
+/// The override constants of shaders/fleet.wgsl for systems of class `c` (`state_blocks` modal blocks)
 /// at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is built with
 /// (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
 pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 17] {
     [
-        ("NBLK", c.nb as f64),
-        ("PB", c.pb as f64),
-        ("NW", c.nw as f64),
+        ("NBLK", c.state_blocks as f64),
+        ("PB", c.output_blocks as f64),
+        ("NW", c.input_blocks as f64),
         ("L", lanes as f64),
-        ("KB", c.nb.div_ceil(lanes) as f64),
-        ("KO", (4 * c.pb).div_ceil(lanes) as f64),
-        ("KC", (2 * c.nw).div_ceil(lanes) as f64),
-        ("NP", c.np as f64),
-        ("QB", c.qb as f64),
+        ("KB", c.state_blocks.div_ceil(lanes) as f64),
+        ("KO", (4 * c.output_blocks).div_ceil(lanes) as f64),
+        ("KC", (2 * c.input_blocks).div_ceil(lanes) as f64),
+        ("NP", c.outputs as f64),
+        ("QB", c.pair_blocks as f64),
         ("KP", fleet_pairs_per_lane(c, lanes) as f64),
         ("WG", wg as f64),
-        ("NZ", c.nz as f64),
-        ("ZB", c.zb() as f64),
-        ("ZQ", c.zq as f64),
-        ("ZQB", c.zqb() as f64),
-        ("KZ", c.nz.div_ceil(lanes) as f64),
-        ("KZP", c.zq.div_ceil(lanes) as f64),
+        ("NZ", c.band_channels as f64),
+        ("ZB", c.band_channel_blocks() as f64),
+        ("ZQ", c.band_pairs as f64),
+        ("ZQB", c.band_pair_blocks() as f64),
+        ("KZ", c.band_channels.div_ceil(lanes) as f64),
+        ("KZP", c.band_pairs.div_ceil(lanes) as f64),
     ]
 }
 
@@ -871,14 +923,14 @@ pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f
 /// runs: what the dense pipeline is built with (and what tests/it/gpu_shaders.rs compiles).
 pub fn dense_constants(c: SystemClass, wg: u32) -> [(&'static str, f64); 9] {
     [
-        ("NB", c.nb as f64),
-        ("PB", c.pb as f64),
-        ("NW", c.nw as f64),
-        ("NP", c.np as f64),
-        ("QB", c.qb as f64),
-        ("NZ", c.nz as f64),
-        ("ZB", c.zb() as f64),
-        ("ZQB", c.zqb() as f64),
+        ("NB", c.state_blocks as f64),
+        ("PB", c.output_blocks as f64),
+        ("NW", c.input_blocks as f64),
+        ("NP", c.outputs as f64),
+        ("QB", c.pair_blocks as f64),
+        ("NZ", c.band_channels as f64),
+        ("ZB", c.band_channel_blocks() as f64),
+        ("ZQB", c.band_pair_blocks() as f64),
         ("WG", wg as f64),
     ]
 }
@@ -886,10 +938,10 @@ pub fn dense_constants(c: SystemClass, wg: u32) -> [(&'static str, f64); 9] {
 /// Pairs of outputs each lane of the fleet kernel owns (`KP`): ⌈NP(NP − 1)/2 / L⌉, 0 without
 /// the covariance.
 pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
-    if c.qb == 0 {
+    if c.pair_blocks == 0 {
         0
     } else {
-        pair_count(c.np).div_ceil(lanes)
+        pair_count(c.outputs).div_ceil(lanes)
     }
 }
 
@@ -897,20 +949,23 @@ pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
 /// coefficient and state loads, the D̃ rows, the owned pairs' indices, the sums, the sentinel,
 /// the stores, plus slack.
 pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
-    let kb = c.nb.div_ceil(lanes);
-    let ko = (4 * c.pb).div_ceil(lanes) + 2;
+    let kb = c.state_blocks.div_ceil(lanes);
+    let ko = (4 * c.output_blocks).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes);
     // The owned channels' coefficients (3 vec4) and states, the owned pairs' table entries,
     // their sums' loads and stores, the states' store.
-    let (kz, kzp) = (c.nz.div_ceil(lanes), c.zq.div_ceil(lanes));
-    let band = if c.nz == 0 {
+    let (kz, kzp) = (
+        c.band_channels.div_ceil(lanes),
+        c.band_pairs.div_ceil(lanes),
+    );
+    let band = if c.band_channels == 0 {
         0
     } else {
         (kz + 2) * (3 + 2) + (kzp + 2) + 2 * (kz + kzp + 4) + (kz + 2)
     };
     band + (kb + 2)
-        + kb * ((c.nw + 2) + (2 * c.pb + 2))
-        + ko * (c.nw + 2)
+        + kb * ((c.input_blocks + 2) + (2 * c.output_blocks + 2))
+        + ko * (c.input_blocks + 2)
         + (kp + 2) * (4 * PB_MAX as u32 + 2)
         + 2 * (ko + kp + 4)
         + 4
@@ -948,7 +1003,10 @@ mod tests {
             assert_eq!(steps_per_dispatch(cov.with_bands(8, 28), wg), 122);
         }
         // The fleet kernel's class has the 20 modal blocks of 2 states.
-        let modal = |c: SystemClass| SystemClass { nb: 20, ..c };
+        let modal = |c: SystemClass| SystemClass {
+            state_blocks: 20,
+            ..c
+        };
         assert_eq!(fleet_steps_per_dispatch(modal(dof20()), 8), 420);
         assert_eq!(fleet_steps_per_dispatch(modal(cov), 8), 357);
         assert_eq!(

@@ -216,7 +216,7 @@ pub fn simulate_bands(
     let class = layout::system_class(&job.system)
         .map_err(unsupported)?
         .with_pairs(covariance)
-        .with_bands(channels.nz(), channels.zq());
+        .with_bands(channels.channel_count(), channels.pair_count());
     let bu = channels
         .units(bands, job.system.dt_s)
         .map_err(unsupported)?;
@@ -234,10 +234,18 @@ pub fn simulate_bands(
         job.system.dt_s,
     );
     let ti = input.params;
-    let (nb, pb, nw) = (sys.nb as usize, sys.pb as usize, sys.nw as usize);
-    let (np, qb) = (class.np as usize, class.qb as usize);
-    let (nz, zb, zqb) = (class.nz as usize, class.zb() as usize, class.zqb() as usize);
-    let (gam, cm, dm) = (sys.gam(), sys.cm(), sys.dm());
+    let (nb, pb, nw) = (
+        sys.state_blocks as usize,
+        sys.output_blocks as usize,
+        sys.input_blocks as usize,
+    );
+    let (np, qb) = (class.outputs as usize, class.pair_blocks as usize);
+    let (nz, zb, zqb) = (
+        class.band_channels as usize,
+        class.band_channel_blocks() as usize,
+        class.band_pair_blocks() as usize,
+    );
+    let (gam, cm, dm) = (sys.gamma_offset(), sys.c_offset(), sys.d_offset());
     let plan = job.grid;
     let eval_end = layout::job_steps(job) as u32;
     let n_nodes = (layout::node_hi(&ti, eval_end) + 1).max(0) as usize;

@@ -79,11 +79,15 @@ pub(super) fn window_outputs(
     let class = super::layout::system_class(&job.system)
         .map_err(|e| GpuError::unsupported(run, e))?
         .with_pairs(covariance)
-        .with_bands(channels.nz(), channels.zq());
-    let (pb, qb, zb) = (class.pb as usize, class.qb as usize, class.zb() as usize);
+        .with_bands(channels.channel_count(), channels.pair_count());
+    let (pb, qb, zb) = (
+        class.output_blocks as usize,
+        class.pair_blocks as usize,
+        class.band_channel_blocks() as usize,
+    );
     let ws = class.window_vec4s() as usize;
     let inv = 1.0 / r.window_steps as f64;
-    let n_pairs = super::layout::pair_count(class.np) as usize;
+    let n_pairs = super::layout::pair_count(class.outputs) as usize;
     let basis = (!pairs.is_empty()).then(|| super::layout::PointsBasis::new(p, pairs));
     let mut mean_square = Vec::with_capacity(r.n_windows as usize);
     let mut cov_rows = Vec::with_capacity(if covariance { r.n_windows as usize } else { 0 });
@@ -138,10 +142,10 @@ pub(super) fn window_outputs(
             cov_rows.push(cov);
         }
         if !bands.is_empty() {
-            let ms = (0..class.nz as usize)
+            let ms = (0..class.band_channels as usize)
                 .map(|c| value(pb + qb + c / 4, c % 4))
                 .collect::<Result<Vec<f64>, _>>()?;
-            let d = (0..class.zq as usize)
+            let d = (0..class.band_pairs as usize)
                 .map(|k| value(pb + qb + zb + k / 4, k % 4))
                 .collect::<Result<Vec<f64>, _>>()?;
             for (set, cov) in channels

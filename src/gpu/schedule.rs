@@ -30,18 +30,18 @@ pub enum Kernel {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Class {
     pub kernel: Kernel,
-    /// For [`Kernel::Modal`], `class.nb` counts modal blocks of 2 states.
+    /// For [`Kernel::Modal`], `class.state_blocks` counts modal blocks of 2 states.
     pub class: SystemClass,
     pub wg_first: u32,
     pub wg_count: u32,
 }
 
 impl Class {
-    pub fn nb(&self) -> u32 {
-        self.class.nb
+    pub fn state_blocks(&self) -> u32 {
+        self.class.state_blocks
     }
-    pub fn pb(&self) -> u32 {
-        self.class.pb
+    pub fn output_blocks(&self) -> u32 {
+        self.class.output_blocks
     }
 }
 
@@ -97,16 +97,15 @@ impl KernelLayout {
     pub fn planning_chunk(&self) -> u32 {
         self.chunk_steps.unwrap_or_else(|| {
             if self.loop_budget {
-                let np = 4 * layout::PB_MAX as u32;
                 layout::steps_per_dispatch(
                     SystemClass {
-                        nb: layout::NB_MAX as u32,
-                        pb: layout::PB_MAX as u32,
-                        nw: layout::NW_MAX,
-                        np,
-                        qb: 0,
-                        nz: 0,
-                        zq: 0,
+                        state_blocks: layout::NB_MAX as u32,
+                        output_blocks: layout::PB_MAX as u32,
+                        input_blocks: layout::NW_MAX,
+                        outputs: 4 * layout::PB_MAX as u32,
+                        pair_blocks: 0,
+                        band_channels: 0,
+                        band_pairs: 0,
                     }
                     .with_pairs(self.covariance),
                     self.step_wg,
@@ -169,7 +168,7 @@ impl Schedule {
 
     /// Whether any class filters bands (the batch then needs [`NZ_MAX`] band states a slot).
     pub fn has_bands(&self) -> bool {
-        self.classes.iter().any(|c| c.class.nz > 0)
+        self.classes.iter().any(|c| c.class.band_channels > 0)
     }
 }
 
@@ -276,7 +275,11 @@ pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4]
     let lines = 16 * (params.line_count + params.cross_count) as u64;
     let nodes = 32 * layout::node_ring(&params, chunk_steps) as u64;
     let sums = 16 * (job.grid.n_windows as u64) * class.window_vec4s() as u64;
-    let band_state = if class.nz > 0 { NZ_MAX as u64 } else { 0 };
+    let band_state = if class.band_channels > 0 {
+        NZ_MAX as u64
+    } else {
+        0
+    };
     let state = 16 * (NB_MAX as u64 + band_state);
     [lines, nodes, sums, state]
 }
@@ -299,7 +302,7 @@ pub fn split_batches(
         let z = check_bands(job, i, bands, covariance)?;
         let class = check_job(job, i)?
             .with_pairs(covariance)
-            .with_bands(z.nz(), z.zq());
+            .with_bands(z.channel_count(), z.pair_count());
         let b = job_bytes(job, class, chunk_steps);
         if b.iter().any(|&v| v > cap) {
             return Err(GpuError::Unsupported {
@@ -454,7 +457,9 @@ impl Schedule {
                 units.extend(z.units(bands, system.dt_s).map_err(unsupported)?);
                 Ok(Group {
                     kernel,
-                    class: class.with_pairs(kl.covariance).with_bands(z.nz(), z.zq()),
+                    class: class
+                        .with_pairs(kl.covariance)
+                        .with_bands(z.channel_count(), z.pair_count()),
                     units,
                     members,
                 })

@@ -258,16 +258,16 @@ fn batch_groups_runs_by_system_and_track() {
     assert_eq!(plan.classes.len(), 2);
     assert_eq!(
         (
-            plan.classes[0].nb(),
-            plan.classes[0].pb(),
+            plan.classes[0].state_blocks(),
+            plan.classes[0].output_blocks(),
             plan.classes[0].wg_count
         ),
         (8, 1, 1)
     );
     assert_eq!(
         (
-            plan.classes[1].nb(),
-            plan.classes[1].pb(),
+            plan.classes[1].state_blocks(),
+            plan.classes[1].output_blocks(),
             plan.classes[1].wg_count
         ),
         (10, 2, 2)
@@ -1187,8 +1187,8 @@ fn fleet_layout_packs_runs_of_distinct_systems() {
         .iter()
         .find(|c| c.kernel == Kernel::Modal)
         .unwrap();
-    assert_eq!(modal.class.nb, 20, "40 states in 20 modal blocks");
-    assert_eq!(modal.class.nw, 3, "m = 6: three input blocks");
+    assert_eq!(modal.class.state_blocks, 20, "40 states in 20 modal blocks");
+    assert_eq!(modal.class.input_blocks, 3, "m = 6: three input blocks");
     assert_eq!(modal.wg_count, 3, "21 runs in workgroups of 8");
     assert_eq!(
         plan.slots(),

@@ -399,7 +399,7 @@ struct SpirvCounts {
 /// index clamps, loop bounding, guarded division) or without (`GpuOptions::trusted_shaders`).
 fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
     let class = layout::SystemClass {
-        nb: 20,
+        state_blocks: 20,
         ..layout::shape_class(40, 6, 14).unwrap()
     }
     .with_pairs(true);
@@ -469,7 +469,10 @@ fn step_kernels_compile_with_band_filters() {
     let base = layout::shape_class(40, 6, 14).unwrap().with_pairs(true);
     for (nz, zq) in [(8, 28), (band::NZ_MAX, band::ZQ_MAX)] {
         let class = base.with_bands(nz, zq);
-        let modal = layout::SystemClass { nb: 20, ..class };
+        let modal = layout::SystemClass {
+            state_blocks: 20,
+            ..class
+        };
         for checked in [true, false] {
             assert!(!spirv(Shader::Step, &layout::dense_constants(class, 16), checked).is_empty());
             for lanes in [4, 8] {
