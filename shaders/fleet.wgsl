@@ -1,35 +1,37 @@
-// The modal kernel, cluster-cooperative: L consecutive lanes of a subgroup integrate one run in
-// its system's real modal form, each lane holding KB of the run's 2×2 modal blocks with their
-// coefficients in registers for the whole dispatch:
+// The modal kernel, cluster-cooperative: LANES consecutive lanes of a subgroup integrate one run
+// in its system's real modal form, each lane holding BLOCKS_PER_LANE of the run's 2×2 modal
+// blocks with their coefficients in registers for the whole dispatch:
 //   z_{n+1} = z_n + (Λ − I) z_n + Ĝ w_n,   y_n = Ĉ z_n + D̃ w_n.
 // Every run may have its own system (a fleet: each vehicle × configuration its own Φ): a lane
-// loads its run's coefficients once per dispatch, so a workgroup of runs of WG / L different
-// systems costs what one of a shared system costs.
+// loads its run's coefficients once per dispatch, so a workgroup of runs of
+// WORKGROUP_SIZE / LANES different systems costs what one of a shared system costs.
 //
-// Per step: the lanes that own an input channel (c ≡ lane mod L; 4 channels, or 6 with the
+// Per step: the lanes that own an input channel (c ≡ lane mod LANES; 4 channels, or 6 with the
 // cross-level) interpolate it (shaders/input.wgsl) and the cluster broadcasts the 2m entries of
 // w with subgroupShuffle; each lane forms its blocks' share of y = Ĉ z, the cluster sums it with
 // a subgroupShuffleXor butterfly (every lane gets the same bits), and the lane owning output q
-// (q ≡ lane mod L) adds its share D̃_q w to the cluster sum before the butterfly, so every lane
-// ends with all of y, and keeps output q's Kahan sums of y_q². For the window covariance the
-// cluster shares out the pairs (i, j), i < j < NP (pair k to lane k mod L), each lane keeping
-// the Kahan sums of (y_i − y_j)² of its pairs; the host forms E[y_i y_j] from them in f64
-// (shaders/step.wgsl says why). Finally each lane advances its blocks. L is the same on every
-// adapter that has a subgroup of at least 8 (src/gpu/layout.rs `fleet_lanes`), so a run's
-// arithmetic does not depend on the adapter's subgroup size.
+// (q ≡ lane mod LANES) adds its share D̃_q w to the cluster sum before the butterfly, so every
+// lane ends with all of y, and keeps output q's Kahan sums of y_q². For the window covariance
+// the cluster shares out the pairs (i, j), i < j < OUTPUTS (pair k to lane k mod LANES), each
+// lane keeping the Kahan sums of (y_i − y_j)² of its pairs; the host forms E[y_i y_j] from them
+// in f64 (shaders/step.wgsl says why). Finally each lane advances its blocks. LANES is the same
+// on every adapter that has a subgroup of at least 8 (src/gpu/layout.rs `fleet_lanes`), so a
+// run's arithmetic does not depend on the adapter's subgroup size.
 //
-// Layout assumption: a subgroup is a run of consecutive local invocations, aligned to L (true of
-// every Vulkan implementation for a one-dimensional workgroup, but not promised by the spec); the
-// kernel checks it once per dispatch and flags a violation in `status.y` (bit 16), which the host
-// reports instead of returning wrong numbers.
+// Layout assumption: a subgroup is a run of consecutive local invocations, aligned to LANES
+// (true of every Vulkan implementation for a one-dimensional workgroup, but not promised by the
+// spec); the kernel checks it once per dispatch and flags a violation in `status.y` (bit 16),
+// which the host reports instead of returning wrong numbers.
 //
 // Coefficients (src/gpu/layout.rs `pack_modal`), in vec4 from `mat_offset · 4`: per block b,
-// BS = 1 + 2·NW + 2·PB vec4: (Λ_b − I) as (b00, b01, b10, b11); Ĝ row 2b (NW vec4); Ĝ row 2b+1;
-// Ĉ as (C[2j][2b], C[2j+1][2b], C[2j][2b+1], C[2j+1][2b+1]) for j < 2·PB. After NBLK blocks, D̃
-// rows q < 4·PB, NW vec4 each.
+// BS = 1 + 2·INPUT_BLOCKS + 2·OUTPUT_BLOCKS vec4: (Λ_b − I) as (b00, b01, b10, b11); Ĝ row 2b
+// (INPUT_BLOCKS vec4); Ĝ row 2b+1; Ĉ as (C[2j][2b], C[2j+1][2b], C[2j][2b+1], C[2j+1][2b+1])
+// for j < 2·OUTPUT_BLOCKS. After MODAL_BLOCKS blocks, D̃ rows q < 4·OUTPUT_BLOCKS, INPUT_BLOCKS
+// vec4 each.
 //
-// Sums (per run and window, 2·(PB + QB) vec4, as in shaders/step.wgsl): per output block the
-// Kahan sums of y² and their compensations, then per pair block those of (y_i − y_j)².
+// Sums (per run and window, 2·(OUTPUT_BLOCKS + PAIR_BLOCKS) vec4, as in shaders/step.wgsl): per
+// output block the Kahan sums of y² and their compensations, then per pair block those of
+// (y_i − y_j)².
 //
 // The step loop runs over the whole dispatch in every lane (subgroup operations need the whole
 // subgroup); a run that has ended, or a padding slot, computes but does not store. Loops have
@@ -37,60 +39,66 @@
 // llvmpipe's loop budget where that applies (`layout::fleet_steps_per_dispatch`) and a sentinel
 // catches a cut-short loop, as in shaders/step.wgsl.
 //
-// Band filters (NZ > 0; shaders/step.wgsl says what they keep): the band channels are shared out
-// like the outputs (channel c to lane c mod L, its unit's coefficients and its four states in
-// that lane's registers, the states in `band_state` between dispatches); every lane holds all of
-// y after the butterfly, so an owner filters its channels from it at every step while the run is
-// active, the cluster broadcasts the NZ filtered samples with subgroupShuffle, and the band pairs
-// are shared out like the pairs (pair k to lane k mod L), each lane keeping the Kahan sums of its
-// channels' z² and its pairs' (z_i − z_j)². The band units follow the D̃ rows at the next
-// multiple of 4 vec4 (src/gpu/schedule.rs appends them to the packed units): per channel 4 vec4,
-// then the pair table. The band arithmetic per channel is the dense kernel's (`band_step`), so
-// the f32 mirror of the dense kernel (src/gpu/mirror.rs) is its reference too.
+// Band filters (BAND_CHANNELS > 0; shaders/step.wgsl says what they keep): the band channels are
+// shared out like the outputs (channel c to lane c mod LANES, its unit's coefficients and its
+// four states in that lane's registers, the states in `band_state` between dispatches); every
+// lane holds all of y after the butterfly, so an owner filters its channels from it at every
+// step while the run is active, the cluster broadcasts the BAND_CHANNELS filtered samples with
+// subgroupShuffle, and the band pairs are shared out like the pairs (pair k to lane k mod
+// LANES), each lane keeping the Kahan sums of its channels' z² and its pairs' (z_i − z_j)². The
+// band units follow the D̃ rows at the next multiple of 4 vec4 (src/gpu/schedule.rs appends them
+// to the packed units): per channel 4 vec4, then the pair table. The band arithmetic per channel
+// is the dense kernel's (`band_step`), so the f32 mirror of the dense kernel
+// (src/gpu/mirror.rs) is its reference too.
 //
 // `Dispatch`, `TrackInput` and `Run` come from shaders/common.wgsl, `wheel_input` from
 // shaders/input.wgsl and `band_step` from shaders/band.wgsl. Keep the bindings in sync with
 // `Shader::Fleet` in src/gpu/shaders.rs.
 
-// Modal blocks (states padded to 2·NBLK), output blocks (outputs padded to 4·PB), input blocks.
-override NBLK: u32 = 20u;
-override PB: u32 = 2u;
-override NW: u32 = 2u;
-// Lanes per run, blocks per lane (⌈NBLK / L⌉), invocations per workgroup (a multiple of the
-// adapter's largest subgroup).
-override L: u32 = 8u;
-override KB: u32 = 3u;
-override WG: u32 = 64u;
-// Owned outputs per lane (⌈4·PB / L⌉) and owned input channels per lane (⌈2·NW / L⌉).
-override KO: u32 = 1u;
-override KC: u32 = 1u;
-// The outputs themselves (≤ 4·PB), the pair blocks per window (0: no covariance) and the pairs
-// each lane owns (⌈NP(NP − 1)/2 / L⌉, 0 without covariance).
-override NP: u32 = 8u;
-override QB: u32 = 0u;
-override KP: u32 = 0u;
-// Band channels (0: no band sets), their sum blocks ⌈NZ / 4⌉, the band pairs and their blocks
-// ⌈ZQ / 4⌉, and the channels and band pairs each lane owns (⌈NZ / L⌉, ⌈ZQ / L⌉).
-override NZ: u32 = 0u;
-override ZB: u32 = 0u;
-override ZQ: u32 = 0u;
-override ZQB: u32 = 0u;
-override KZ: u32 = 0u;
-override KZP: u32 = 0u;
+// The class's override constants (src/gpu/layout.rs `fleet_constants`), set per pipeline.
+// Modal blocks (states padded to 2·MODAL_BLOCKS), output blocks (outputs padded to
+// 4·OUTPUT_BLOCKS), input blocks.
+override MODAL_BLOCKS: u32 = 20u;
+override OUTPUT_BLOCKS: u32 = 2u;
+override INPUT_BLOCKS: u32 = 2u;
+// Lanes per run, blocks per lane (⌈MODAL_BLOCKS / LANES⌉), invocations per workgroup (a
+// multiple of the adapter's largest subgroup).
+override LANES: u32 = 8u;
+override BLOCKS_PER_LANE: u32 = 3u;
+override WORKGROUP_SIZE: u32 = 64u;
+// Owned outputs per lane (⌈4·OUTPUT_BLOCKS / LANES⌉) and owned input channels per lane
+// (⌈2·INPUT_BLOCKS / LANES⌉).
+override OUTPUTS_PER_LANE: u32 = 1u;
+override INPUT_CHANNELS_PER_LANE: u32 = 1u;
+// The outputs themselves (≤ 4·OUTPUT_BLOCKS), the pair blocks per window (0: no covariance) and
+// the pairs each lane owns (⌈OUTPUTS(OUTPUTS − 1)/2 / LANES⌉, 0 without covariance).
+override OUTPUTS: u32 = 8u;
+override PAIR_BLOCKS: u32 = 0u;
+override PAIRS_PER_LANE: u32 = 0u;
+// Band channels (0: no band sets), their sum blocks ⌈BAND_CHANNELS / 4⌉, the band pairs and
+// their blocks ⌈BAND_PAIRS / 4⌉, and the channels and band pairs each lane owns
+// (⌈BAND_CHANNELS / LANES⌉, ⌈BAND_PAIRS / LANES⌉).
+override BAND_CHANNELS: u32 = 0u;
+override BAND_CHANNEL_BLOCKS: u32 = 0u;
+override BAND_PAIRS: u32 = 0u;
+override BAND_PAIR_BLOCKS: u32 = 0u;
+override BAND_CHANNELS_PER_LANE: u32 = 0u;
+override BAND_PAIRS_PER_LANE: u32 = 0u;
 
-// Register array bounds: L ≥ 4 (WebGPU's smallest subgroup), NBLK ≤ 20, outputs ≤ 16, m ≤ 6.
-const KB_MAX: u32 = 5u;
-const KO_MAX: u32 = 4u;
-const KC_MAX: u32 = 2u;
-const KP_MAX: u32 = 30u;
-const P_MAX: u32 = 16u;
-// State vec4 per slot, as in shaders/step.wgsl (layout::NB_MAX).
-const NB_MAX: u32 = 10u;
-// Band channels (band::NZ_MAX: band_state vec4 per slot) and the owned channels and band pairs
-// at L = 4 (NZ_MAX / 4, band::ZQ_MAX / 4).
-const NZ_MAX: u32 = 16u;
-const KZ_MAX: u32 = 4u;
-const KZP_MAX: u32 = 30u;
+// Register array bounds: LANES ≥ 4 (WebGPU's smallest subgroup), MODAL_BLOCKS ≤ 20,
+// outputs ≤ 16, m ≤ 6.
+const BLOCKS_PER_LANE_MAX: u32 = 5u;
+const OUTPUTS_PER_LANE_MAX: u32 = 4u;
+const INPUT_CHANNELS_PER_LANE_MAX: u32 = 2u;
+const PAIRS_PER_LANE_MAX: u32 = 30u;
+const OUTPUTS_MAX: u32 = 16u;
+// State vec4 per slot, as in shaders/step.wgsl (layout::STATE_BLOCKS_MAX).
+const STATE_BLOCKS_MAX: u32 = 10u;
+// Band channels (band::BAND_CHANNELS_MAX: band_state vec4 per slot) and the owned channels and
+// band pairs at LANES = 4 (BAND_CHANNELS_MAX / 4, band::BAND_PAIRS_MAX / 4).
+const BAND_CHANNELS_MAX: u32 = 16u;
+const BAND_CHANNELS_PER_LANE_MAX: u32 = 4u;
+const BAND_PAIRS_PER_LANE_MAX: u32 = 30u;
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> inputs: array<TrackInput>;
@@ -102,46 +110,46 @@ const KZP_MAX: u32 = 30u;
 @group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
 @group(0) @binding(8) var<storage, read_write> band_state: array<vec4<f32>>;
 
-@compute @workgroup_size(WG)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn main(
     @builtin(local_invocation_index) li: u32,
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(subgroup_invocation_id) sid: u32,
     @builtin(subgroup_size) sg_size: u32,
 ) {
-    let lane = li % L;
-    let slot = (disp.wg_first + wid.x) * (WG / L) + li / L;
-    let base = sid - sid % L;
+    let lane = li % LANES;
+    let slot = (disp.wg_first + wid.x) * (WORKGROUP_SIZE / LANES) + li / LANES;
+    let base = sid - sid % LANES;
     let first = subgroupShuffle(li, base);
-    let layout_ok = subgroupAll(sid % L == lane && sg_size % L == 0u && first == li - lane);
+    let layout_ok = subgroupAll(sid % LANES == lane && sg_size % LANES == 0u && first == li - lane);
 
     let run = runs[slot];
     let live = run.live != 0u;
     let ti = inputs[run.track_input];
     let ring_base = run.track_input * disp.node_ring;
-    let bs = 1u + 2u * NW + 2u * PB;
+    let bs = 1u + 2u * INPUT_BLOCKS + 2u * OUTPUT_BLOCKS;
     let mb = run.mat_offset * 4u;
-    let st = slot * NB_MAX;
+    let st = slot * STATE_BLOCKS_MAX;
     let n0 = disp.step0;
-    let n_ch = 2u * NW;
-    let n_out = 4u * PB;
+    let n_ch = 2u * INPUT_BLOCKS;
+    let n_out = 4u * OUTPUT_BLOCKS;
 
     // This lane's blocks: coefficients and state.
-    var blk: array<vec4<f32>, KB_MAX>;
+    var blk: array<vec4<f32>, BLOCKS_PER_LANE_MAX>;
     var g: array<vec4<f32>, 30>; // [k][row r][input block i] at k·6 + r·3 + i
     var cc: array<vec4<f32>, 40>; // [k][j] at k·8 + j
-    var z: array<vec2<f32>, KB_MAX>;
-    for (var k = 0u; k < KB; k++) {
-        let b = lane + k * L;
-        if (b < NBLK) {
+    var z: array<vec2<f32>, BLOCKS_PER_LANE_MAX>;
+    for (var k = 0u; k < BLOCKS_PER_LANE; k++) {
+        let b = lane + k * LANES;
+        if (b < MODAL_BLOCKS) {
             let at = mb + b * bs;
             blk[k] = coefs[at];
-            for (var i = 0u; i < NW; i++) {
+            for (var i = 0u; i < INPUT_BLOCKS; i++) {
                 g[k * 6u + i] = coefs[at + 1u + i];
-                g[k * 6u + 3u + i] = coefs[at + 1u + NW + i];
+                g[k * 6u + 3u + i] = coefs[at + 1u + INPUT_BLOCKS + i];
             }
-            for (var j = 0u; j < 2u * PB; j++) {
-                cc[k * 8u + j] = coefs[at + 1u + 2u * NW + j];
+            for (var j = 0u; j < 2u * OUTPUT_BLOCKS; j++) {
+                cc[k * 8u + j] = coefs[at + 1u + 2u * INPUT_BLOCKS + j];
             }
             if (n0 > 0u && live) {
                 let v = state[st + b / 2u];
@@ -151,25 +159,25 @@ fn main(
     }
     // The D̃ rows of the outputs this lane owns.
     var dq: array<vec4<f32>, 12>; // [ko][i] at ko·3 + i
-    for (var ko = 0u; ko < KO; ko++) {
-        let q = lane + ko * L;
+    for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
+        let q = lane + ko * LANES;
         if (q < n_out) {
-            for (var i = 0u; i < NW; i++) {
-                dq[ko * 3u + i] = coefs[mb + NBLK * bs + q * NW + i];
+            for (var i = 0u; i < INPUT_BLOCKS; i++) {
+                dq[ko * 3u + i] = coefs[mb + MODAL_BLOCKS * bs + q * INPUT_BLOCKS + i];
             }
         }
     }
 
-    // The band channels this lane owns, c = lane + kz·L: their units' three columns, kernel
-    // outputs and states; and its band pairs k = lane + kp·L, as table entries i + 16·j.
-    let zb0 = mb + ((NBLK * bs + n_out * NW + 3u) / 4u) * 4u;
-    let bst = slot * NZ_MAX;
+    // The band channels this lane owns, c = lane + kz·LANES: their units' three columns, kernel
+    // outputs and states; and its band pairs k = lane + kp·LANES, as table entries i + 16·j.
+    let zb0 = mb + ((MODAL_BLOCKS * bs + n_out * INPUT_BLOCKS + 3u) / 4u) * 4u;
+    let bst = slot * BAND_CHANNELS_MAX;
     var zcf: array<vec4<f32>, 12>; // [kz][column] at kz·3 + column
-    var zo: array<u32, KZ_MAX>;
-    var zf: array<vec4<f32>, KZ_MAX>;
-    for (var kz = 0u; kz < KZ; kz++) {
-        let c = lane + kz * L;
-        if (c < NZ) {
+    var zo: array<u32, BAND_CHANNELS_PER_LANE_MAX>;
+    var zf: array<vec4<f32>, BAND_CHANNELS_PER_LANE_MAX>;
+    for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+        let c = lane + kz * LANES;
+        if (c < BAND_CHANNELS) {
             for (var i = 0u; i < 3u; i++) {
                 zcf[kz * 3u + i] = coefs[zb0 + 4u * c + i];
             }
@@ -179,25 +187,26 @@ fn main(
             }
         }
     }
-    var zpij: array<u32, KZP_MAX>;
-    for (var kp = 0u; kp < KZP; kp++) {
-        let k = lane + kp * L;
-        if (k < ZQ) {
-            zpij[kp] = u32(coefs[zb0 + 4u * NZ + k / 4u][k % 4u]);
+    var zpij: array<u32, BAND_PAIRS_PER_LANE_MAX>;
+    for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
+        let k = lane + kp * LANES;
+        if (k < BAND_PAIRS) {
+            zpij[kp] = u32(coefs[zb0 + 4u * BAND_CHANNELS + k / 4u][k % 4u]);
         }
     }
 
-    // The pairs this lane owns, k = lane + kp·L of the NP(NP − 1)/2 in packed order, as
-    // (i, j) in the low and high half-words (slots past the last pair are never stored).
-    let n_pairs = select(0u, NP * (NP - 1u) / 2u, QB > 0u);
-    var pij: array<u32, KP_MAX>;
-    for (var kp = 0u; kp < KP; kp++) {
-        var k = lane + kp * L;
+    // The pairs this lane owns, k = lane + kp·LANES of the OUTPUTS(OUTPUTS − 1)/2 in packed
+    // order, as (i, j) in the low and high half-words (slots past the last pair are never
+    // stored).
+    let n_pairs = select(0u, OUTPUTS * (OUTPUTS - 1u) / 2u, PAIR_BLOCKS > 0u);
+    var pij: array<u32, PAIRS_PER_LANE_MAX>;
+    for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
+        var k = lane + kp * LANES;
         if (k < n_pairs) {
             var i = 0u;
-            for (var r = 0u; r < P_MAX; r++) {
-                let row = NP - 1u - i;
-                if (i + 1u < NP && k >= row) {
+            for (var r = 0u; r < OUTPUTS_MAX; r++) {
+                let row = OUTPUTS - 1u - i;
+                if (i + 1u < OUTPUTS && k >= row) {
                     k -= row;
                     i += 1u;
                 }
@@ -208,54 +217,55 @@ fn main(
 
     // Window bookkeeping (the same in every lane of the cluster), the owned outputs' sums and
     // the owned pairs' sums. Output q's sums sit at vec4 `ws·win + 2·(q / 4)` of the run's, pair
-    // k's at `ws·win + 2·(PB + k / 4)`, component q % 4 or k % 4; band channel c's at
-    // `ws·win + 2·(PB + QB + c / 4)`, band pair k's at `ws·win + 2·(PB + QB + ZB + k / 4)`.
-    let ws = 2u * (PB + QB + ZB + ZQB);
-    let zs0 = 2u * (PB + QB);
-    let zq0 = zs0 + 2u * ZB;
+    // k's at `ws·win + 2·(OUTPUT_BLOCKS + k / 4)`, component q % 4 or k % 4; band channel c's at
+    // `ws·win + 2·(OUTPUT_BLOCKS + PAIR_BLOCKS + c / 4)`, band pair k's at
+    // `ws·win + 2·(OUTPUT_BLOCKS + PAIR_BLOCKS + BAND_CHANNEL_BLOCKS + k / 4)`.
+    let ws = 2u * (OUTPUT_BLOCKS + PAIR_BLOCKS + BAND_CHANNEL_BLOCKS + BAND_PAIR_BLOCKS);
+    let zs0 = 2u * (OUTPUT_BLOCKS + PAIR_BLOCKS);
+    let zq0 = zs0 + 2u * BAND_CHANNEL_BLOCKS;
     var win = 0u;
     var pos = 0u;
-    var ks: array<f32, KO_MAX>;
-    var kc: array<f32, KO_MAX>;
-    var kps: array<f32, KP_MAX>;
-    var kpc: array<f32, KP_MAX>;
-    var zks: array<f32, KZ_MAX>;
-    var zkc: array<f32, KZ_MAX>;
-    var zkps: array<f32, KZP_MAX>;
-    var zkpc: array<f32, KZP_MAX>;
+    var ks: array<f32, OUTPUTS_PER_LANE_MAX>;
+    var kc: array<f32, OUTPUTS_PER_LANE_MAX>;
+    var kps: array<f32, PAIRS_PER_LANE_MAX>;
+    var kpc: array<f32, PAIRS_PER_LANE_MAX>;
+    var zks: array<f32, BAND_CHANNELS_PER_LANE_MAX>;
+    var zkc: array<f32, BAND_CHANNELS_PER_LANE_MAX>;
+    var zkps: array<f32, BAND_PAIRS_PER_LANE_MAX>;
+    var zkpc: array<f32, BAND_PAIRS_PER_LANE_MAX>;
     if (live && n0 > run.eval_start) {
         let off = n0 - run.eval_start;
         win = off / run.window_steps;
         pos = off - win * run.window_steps;
         if (pos != 0u && win < run.n_windows) {
             let b0 = run.sums_offset + win * ws;
-            for (var ko = 0u; ko < KO; ko++) {
-                let q = lane + ko * L;
+            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
+                let q = lane + ko * LANES;
                 if (q < n_out) {
                     let b = b0 + (q / 4u) * 2u;
                     ks[ko] = sums[b][q % 4u];
                     kc[ko] = sums[b + 1u][q % 4u];
                 }
             }
-            for (var kp = 0u; kp < KP; kp++) {
-                let k = lane + kp * L;
+            for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
+                let k = lane + kp * LANES;
                 if (k < n_pairs) {
-                    let b = b0 + (PB + k / 4u) * 2u;
+                    let b = b0 + (OUTPUT_BLOCKS + k / 4u) * 2u;
                     kps[kp] = sums[b][k % 4u];
                     kpc[kp] = sums[b + 1u][k % 4u];
                 }
             }
-            for (var kz = 0u; kz < KZ; kz++) {
-                let c = lane + kz * L;
-                if (c < NZ) {
+            for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+                let c = lane + kz * LANES;
+                if (c < BAND_CHANNELS) {
                     let b = b0 + zs0 + (c / 4u) * 2u;
                     zks[kz] = sums[b][c % 4u];
                     zkc[kz] = sums[b + 1u][c % 4u];
                 }
             }
-            for (var kp = 0u; kp < KZP; kp++) {
-                let k = lane + kp * L;
-                if (k < ZQ) {
+            for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
+                let k = lane + kp * LANES;
+                if (k < BAND_PAIRS) {
                     let b = b0 + zq0 + (k / 4u) * 2u;
                     zkps[kp] = sums[b][k % 4u];
                     zkpc[kp] = sums[b + 1u][k % 4u];
@@ -268,9 +278,9 @@ fn main(
     for (var n = n0; n < disp.step1; n++) {
         let act = live && n < run.eval_end;
         // The channels this lane owns, then w broadcast to the cluster.
-        var e: array<vec2<f32>, KC_MAX>;
-        for (var kk = 0u; kk < KC; kk++) {
-            let c = lane + kk * L;
+        var e: array<vec2<f32>, INPUT_CHANNELS_PER_LANE_MAX>;
+        for (var kk = 0u; kk < INPUT_CHANNELS_PER_LANE; kk++) {
+            let c = lane + kk * LANES;
             if (act && c < n_ch) {
                 let cross = c >= 4u;
                 e[kk] = wheel_input(ti, ring_base, n, select(c, c - 4u, cross), u32(cross));
@@ -280,7 +290,7 @@ fn main(
         var w1 = vec4<f32>(0.0);
         var w2 = vec4<f32>(0.0);
         for (var c = 0u; c < n_ch; c++) {
-            let v = subgroupShuffle(e[c / L], base + c % L);
+            let v = subgroupShuffle(e[c / LANES], base + c % LANES);
             if (c < 4u) {
                 w0[c] = v.x;
                 w1[c] = v.y;
@@ -291,61 +301,61 @@ fn main(
         }
         // y = Ĉ z + D̃ w summed over the cluster (each owner adds its outputs' D̃ w to its
         // share), so every lane holds all of y; each keeps its owned outputs.
-        var dw: array<f32, KO_MAX>;
-        for (var ko = 0u; ko < KO; ko++) {
+        var dw: array<f32, OUTPUTS_PER_LANE_MAX>;
+        for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
             dw[ko] = dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
-            if (NW > 2u) {
+            if (INPUT_BLOCKS > 2u) {
                 dw[ko] += dot(dq[ko * 3u + 2u], w2);
             }
         }
-        // Over the ⌈NP / 2⌉ output pairs that hold an output, not the 2·PB of the padded
-        // blocks: a padded output's Ĉ and D̃ rows are zero, so its y (0) and its sums are
+        // Over the ⌈OUTPUTS / 2⌉ output pairs that hold an output, not the 2·OUTPUT_BLOCKS of the
+        // padded blocks: a padded output's Ĉ and D̃ rows are zero, so its y (0) and its sums are
         // unchanged by skipping it, and yall's padding entries stay 0.
-        var ymine: array<f32, KO_MAX>;
-        var yall: array<f32, P_MAX>;
-        for (var j = 0u; j < (NP + 1u) / 2u; j++) {
+        var ymine: array<f32, OUTPUTS_PER_LANE_MAX>;
+        var yall: array<f32, OUTPUTS_MAX>;
+        for (var j = 0u; j < (OUTPUTS + 1u) / 2u; j++) {
             var part = vec2<f32>(0.0);
-            for (var k = 0u; k < KB; k++) {
+            for (var k = 0u; k < BLOCKS_PER_LANE; k++) {
                 let cj = cc[k * 8u + j];
                 part += cj.xy * z[k].x + cj.zw * z[k].y;
             }
             let q0 = 2u * j;
-            part.x += select(0.0, dw[q0 / L], q0 % L == lane);
-            part.y += select(0.0, dw[(q0 + 1u) / L], (q0 + 1u) % L == lane);
-            for (var mask = 1u; mask < L; mask = mask << 1u) {
+            part.x += select(0.0, dw[q0 / LANES], q0 % LANES == lane);
+            part.y += select(0.0, dw[(q0 + 1u) / LANES], (q0 + 1u) % LANES == lane);
+            for (var mask = 1u; mask < LANES; mask = mask << 1u) {
                 part += subgroupShuffleXor(part, mask);
             }
             yall[q0] = part.x;
             yall[q0 + 1u] = part.y;
-            for (var ko = 0u; ko < KO; ko++) {
-                let q = lane + ko * L;
+            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
+                let q = lane + ko * LANES;
                 ymine[ko] += select(0.0, part.x, q == q0) + select(0.0, part.y, q == q0 + 1u);
             }
         }
         // The owned band channels through their filters (from the run's first step), then the
         // filtered samples broadcast to the cluster (every lane, for the subgroup operation).
-        var zmine: array<f32, KZ_MAX>;
-        for (var kz = 0u; kz < KZ; kz++) {
-            let c = lane + kz * L;
-            if (act && c < NZ) {
+        var zmine: array<f32, BAND_CHANNELS_PER_LANE_MAX>;
+        for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+            let c = lane + kz * LANES;
+            if (act && c < BAND_CHANNELS) {
                 let cf = mat4x4<f32>(zcf[kz * 3u], zcf[kz * 3u + 1u], zcf[kz * 3u + 2u], vec4<f32>(0.0));
                 let r = band_step(cf, zf[kz], yall[zo[kz]]);
                 zf[kz] = r[0];
                 zmine[kz] = r[1].x;
             }
         }
-        var zall: array<f32, NZ_MAX>;
-        for (var c = 0u; c < NZ; c++) {
-            zall[c] = subgroupShuffle(zmine[c / L], base + c % L);
+        var zall: array<f32, BAND_CHANNELS_MAX>;
+        for (var c = 0u; c < BAND_CHANNELS; c++) {
+            zall[c] = subgroupShuffle(zmine[c / LANES], base + c % LANES);
         }
         if (act && n >= run.eval_start) {
-            for (var kz = 0u; kz < KZ; kz++) {
+            for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
                 let v = zmine[kz] * zmine[kz] - zkc[kz];
                 let t = zks[kz] + v;
                 zkc[kz] = (t - zks[kz]) - v;
                 zks[kz] = t;
             }
-            for (var kp = 0u; kp < KZP; kp++) {
+            for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
                 let ij = zpij[kp];
                 let d = zall[ij % 16u] - zall[ij / 16u];
                 let v = d * d - zkpc[kp];
@@ -353,14 +363,14 @@ fn main(
                 zkpc[kp] = (t - zkps[kp]) - v;
                 zkps[kp] = t;
             }
-            for (var ko = 0u; ko < KO; ko++) {
+            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
                 let y = ymine[ko];
                 let v = y * y - kc[ko];
                 let t = ks[ko] + v;
                 kc[ko] = (t - ks[ko]) - v;
                 ks[ko] = t;
             }
-            for (var kp = 0u; kp < KP; kp++) {
+            for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
                 let ij = pij[kp];
                 let d = yall[ij & 0xffffu] - yall[ij >> 16u];
                 let v = d * d - kpc[kp];
@@ -371,8 +381,8 @@ fn main(
             pos += 1u;
             if (pos == run.window_steps) {
                 let b0 = run.sums_offset + win * ws;
-                for (var ko = 0u; ko < KO; ko++) {
-                    let q = lane + ko * L;
+                for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
+                    let q = lane + ko * LANES;
                     if (q < n_out) {
                         let b = b0 + (q / 4u) * 2u;
                         sums[b][q % 4u] = ks[ko];
@@ -381,19 +391,19 @@ fn main(
                     ks[ko] = 0.0;
                     kc[ko] = 0.0;
                 }
-                for (var kp = 0u; kp < KP; kp++) {
-                    let k = lane + kp * L;
+                for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
+                    let k = lane + kp * LANES;
                     if (k < n_pairs) {
-                        let b = b0 + (PB + k / 4u) * 2u;
+                        let b = b0 + (OUTPUT_BLOCKS + k / 4u) * 2u;
                         sums[b][k % 4u] = kps[kp];
                         sums[b + 1u][k % 4u] = kpc[kp];
                     }
                     kps[kp] = 0.0;
                     kpc[kp] = 0.0;
                 }
-                for (var kz = 0u; kz < KZ; kz++) {
-                    let c = lane + kz * L;
-                    if (c < NZ) {
+                for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+                    let c = lane + kz * LANES;
+                    if (c < BAND_CHANNELS) {
                         let b = b0 + zs0 + (c / 4u) * 2u;
                         sums[b][c % 4u] = zks[kz];
                         sums[b + 1u][c % 4u] = zkc[kz];
@@ -401,9 +411,9 @@ fn main(
                     zks[kz] = 0.0;
                     zkc[kz] = 0.0;
                 }
-                for (var kp = 0u; kp < KZP; kp++) {
-                    let k = lane + kp * L;
-                    if (k < ZQ) {
+                for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
+                    let k = lane + kp * LANES;
+                    if (k < BAND_PAIRS) {
                         let b = b0 + zq0 + (k / 4u) * 2u;
                         sums[b][k % 4u] = zkps[kp];
                         sums[b + 1u][k % 4u] = zkpc[kp];
@@ -416,13 +426,13 @@ fn main(
             }
         }
         if (act) {
-            for (var k = 0u; k < KB; k++) {
+            for (var k = 0u; k < BLOCKS_PER_LANE; k++) {
                 let zk = z[k];
                 let bk = blk[k];
                 var d0 = bk.x * zk.x + bk.y * zk.y + dot(g[k * 6u], w0) + dot(g[k * 6u + 1u], w1);
                 var d1 = bk.z * zk.x + bk.w * zk.y + dot(g[k * 6u + 3u], w0)
                     + dot(g[k * 6u + 4u], w1);
-                if (NW > 2u) {
+                if (INPUT_BLOCKS > 2u) {
                     d0 += dot(g[k * 6u + 2u], w2);
                     d1 += dot(g[k * 6u + 5u], w2);
                 }
@@ -441,18 +451,18 @@ fn main(
     if (!live) {
         return;
     }
-    for (var k = 0u; k < KB; k++) {
-        let b = lane + k * L;
-        if (b < NBLK) {
+    for (var k = 0u; k < BLOCKS_PER_LANE; k++) {
+        let b = lane + k * LANES;
+        if (b < MODAL_BLOCKS) {
             let i = st + b / 2u;
             let h = 2u * (b % 2u);
             state[i][h] = z[k].x;
             state[i][h + 1u] = z[k].y;
         }
     }
-    for (var kz = 0u; kz < KZ; kz++) {
-        let c = lane + kz * L;
-        if (c < NZ) {
+    for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+        let c = lane + kz * LANES;
+        if (c < BAND_CHANNELS) {
             band_state[bst + c] = zf[kz];
         }
     }
@@ -460,33 +470,33 @@ fn main(
     // sums must not land on the next run's first window.
     if (pos != 0u && win < run.n_windows) {
         let b0 = run.sums_offset + win * ws;
-        for (var ko = 0u; ko < KO; ko++) {
-            let q = lane + ko * L;
+        for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
+            let q = lane + ko * LANES;
             if (q < n_out) {
                 let b = b0 + (q / 4u) * 2u;
                 sums[b][q % 4u] = ks[ko];
                 sums[b + 1u][q % 4u] = kc[ko];
             }
         }
-        for (var kp = 0u; kp < KP; kp++) {
-            let k = lane + kp * L;
+        for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
+            let k = lane + kp * LANES;
             if (k < n_pairs) {
-                let b = b0 + (PB + k / 4u) * 2u;
+                let b = b0 + (OUTPUT_BLOCKS + k / 4u) * 2u;
                 sums[b][k % 4u] = kps[kp];
                 sums[b + 1u][k % 4u] = kpc[kp];
             }
         }
-        for (var kz = 0u; kz < KZ; kz++) {
-            let c = lane + kz * L;
-            if (c < NZ) {
+        for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
+            let c = lane + kz * LANES;
+            if (c < BAND_CHANNELS) {
                 let b = b0 + zs0 + (c / 4u) * 2u;
                 sums[b][c % 4u] = zks[kz];
                 sums[b + 1u][c % 4u] = zkc[kz];
             }
         }
-        for (var kp = 0u; kp < KZP; kp++) {
-            let k = lane + kp * L;
-            if (k < ZQ) {
+        for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
+            let k = lane + kp * LANES;
+            if (k < BAND_PAIRS) {
                 let b = b0 + zq0 + (k / 4u) * 2u;
                 sums[b][k % 4u] = zkps[kp];
                 sums[b + 1u][k % 4u] = zkpc[kp];

@@ -70,7 +70,7 @@ impl Backend for GpuBackend {
     }
 
     /// All or nothing, as [`Backend::run`]; a band plan the kernels cannot take (more than
-    /// [`super::band::NZ_MAX`] channels or [`super::band::ZQ_MAX`] pairs) is
+    /// [`super::band::BAND_CHANNELS_MAX`] channels or [`super::band::BAND_PAIRS_MAX`] pairs) is
     /// [`EngineError::Unsupported`], naming it.
     fn run_bands(&self, jobs: &[RunJob], bands: &[BandSet]) -> Result<Vec<RunOutput>, EngineError> {
         self.ctx

@@ -42,7 +42,7 @@ use crate::engine::band::{BandSet, Section};
 
 use super::layout::KernelLimit;
 
-pub use super::layout::{BAND_UNITS_MAX, NZ_MAX, ZQB_MAX, ZQ_MAX};
+pub use super::layout::{BAND_CHANNELS_MAX, BAND_PAIRS_MAX, BAND_PAIR_BLOCKS_MAX, BAND_UNITS_MAX};
 
 /// One section in the kernels' form (module docs): A − I = [[σ − 1, −ω], [ω, σ − 1]],
 /// B = (q_re, q_im), C = 2(q_re, −q_im), D = d.
@@ -128,7 +128,7 @@ impl BandChannels {
         }
         let plan = Self { sets };
         let (nz, zq) = (plan.channel_count(), plan.pair_count());
-        if nz > NZ_MAX || zq > ZQ_MAX {
+        if nz > BAND_CHANNELS_MAX || zq > BAND_PAIRS_MAX {
             let list = bands
                 .iter()
                 .zip(&plan.sets)
@@ -184,8 +184,8 @@ impl BandChannels {
     /// The kernels' band units for `bands` at step `dt_s` (appended to a system's own units):
     /// per channel one 4×4 unit, columns (σ − 1, ω, q_re, q_im) of sections 0 and 1, then
     /// (d₀, d₁, kernel output, 0), then zeros; then the pair table, 16 entries a unit (4 a
-    /// column), each pair as i + 16·j (i < j < [`NZ_MAX`]; a padding entry 0 is the pair (0, 0),
-    /// whose difference is 0). Integers are stored as f32 values (exact), not as bits.
+    /// column), each pair as i + 16·j (i < j < [`BAND_CHANNELS_MAX`]; a padding entry 0 is the
+    /// pair (0, 0), whose difference is 0). Integers are stored as f32 values (exact), not as bits.
     pub fn units(&self, bands: &[BandSet], dt_s: f64) -> Result<Vec<[f32; 16]>, KernelLimit> {
         let mut units = Vec::new();
         for (b, ch) in bands.iter().zip(&self.sets) {

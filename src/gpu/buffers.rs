@@ -4,8 +4,8 @@
 
 use std::num::NonZeroU64;
 
-use super::band::NZ_MAX;
-use super::layout::{Dispatch, NB_MAX, POISON_BITS};
+use super::band::BAND_CHANNELS_MAX;
+use super::layout::{Dispatch, POISON_BITS, STATE_BLOCKS_MAX};
 use super::schedule::Schedule;
 use super::shaders::{Access, Shader};
 
@@ -64,7 +64,7 @@ pub(super) struct BatchSizes {
     pub matrices: u64,
     pub nodes: u64,
     pub state: u64,
-    /// The band filters' states: [`NZ_MAX`] vec4 per slot when the batch filters bands.
+    /// The band filters' states: [`BAND_CHANNELS_MAX`] vec4 per slot when the batch filters bands.
     pub band_state: u64,
     pub sums: u64,
     pub status: u64,
@@ -81,9 +81,9 @@ impl BatchSizes {
             runs: std::mem::size_of_val(plan.runs.as_slice()) as u64,
             matrices: std::mem::size_of_val(plan.matrices.as_slice()) as u64,
             nodes: plan.track_inputs.len() as u64 * plan.node_ring as u64 * 2 * v4,
-            state: plan.slots() as u64 * NB_MAX as u64 * v4,
+            state: plan.slots() as u64 * STATE_BLOCKS_MAX as u64 * v4,
             band_state: if plan.has_bands() {
-                plan.slots() as u64 * NZ_MAX as u64 * v4
+                plan.slots() as u64 * BAND_CHANNELS_MAX as u64 * v4
             } else {
                 v4
             },

@@ -154,7 +154,7 @@ impl GpuContext {
     }
 
     /// The fleet kernel's (lanes per run, invocations per workgroup) on this device, or `None`
-    /// without subgroup operations: L from the adapter's smallest subgroup
+    /// without subgroup operations: the lanes from the adapter's smallest subgroup
     /// ([`fleet_lanes`](super::layout::fleet_lanes)), the workgroup a multiple of its largest.
     pub fn fleet_layout(&self) -> Option<(u32, u32)> {
         self.fleet_module.as_ref()?;
@@ -200,8 +200,9 @@ impl GpuContext {
                 let (lanes, wg) = self.fleet_layout().expect("a fleet layout with the module");
                 (
                     format!(
-                        "railfault fleet pipeline NBLK={} PB={} NW={} NP={} QB={} NZ={} ZQ={} \
-                         L={lanes} WG={wg}",
+                        "railfault fleet pipeline MODAL_BLOCKS={} OUTPUT_BLOCKS={} \
+                         INPUT_BLOCKS={} OUTPUTS={} PAIR_BLOCKS={} BAND_CHANNELS={} \
+                         BAND_PAIRS={} LANES={lanes} WORKGROUP_SIZE={wg}",
                         c.state_blocks,
                         c.output_blocks,
                         c.input_blocks,
@@ -217,7 +218,8 @@ impl GpuContext {
             }
             _ => (
                 format!(
-                    "railfault step pipeline NB={} PB={} NW={} NP={} QB={} NZ={} ZQ={} WG={}",
+                    "railfault step pipeline STATE_BLOCKS={} OUTPUT_BLOCKS={} INPUT_BLOCKS={} \
+                     OUTPUTS={} PAIR_BLOCKS={} BAND_CHANNELS={} BAND_PAIRS={} WORKGROUP_SIZE={}",
                     c.state_blocks,
                     c.output_blocks,
                     c.input_blocks,

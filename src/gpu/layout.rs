@@ -20,33 +20,35 @@ pub const LOOP_BUDGET: u32 = 65_535;
 pub const WORKGROUP: u32 = 64;
 /// 4×4 blocks of the largest system: Φ − I (10 × 10), Γ (10 × 3), C̃ (4 × 10), D̃ (4 × 3).
 pub const SYSTEM_MAT_MAX: u32 = 182;
-/// Most band channels (the band filters of `gpu::band`) of a run, over all its band sets (`NZ_MAX` in both step kernels: one
-/// vec4 of filter states per channel and slot in `band_state`).
-pub const NZ_MAX: u32 = 16;
+/// Most band channels (the band filters of `gpu::band`) of a run, over all its band sets
+/// (`BAND_CHANNELS_MAX` in both step kernels: one vec4 of filter states per channel and slot in
+/// `band_state`).
+pub const BAND_CHANNELS_MAX: u32 = 16;
 /// Most pairs of channels of one set, over all sets (the 120 of one set of 16 channels).
-pub const ZQ_MAX: u32 = 120;
-/// vec4 blocks of band pair sums per window at most (`ZQB_MAX` in both step kernels).
-pub const ZQB_MAX: u32 = ZQ_MAX.div_ceil(4);
+pub const BAND_PAIRS_MAX: u32 = 120;
+/// vec4 blocks of band pair sums per window at most (`BAND_PAIR_BLOCKS_MAX` in both step
+/// kernels).
+pub const BAND_PAIR_BLOCKS_MAX: u32 = BAND_PAIRS_MAX.div_ceil(4);
 /// 4×4 units of band coefficients at most: one per channel, then the pair table at 16 pairs a
 /// unit (`BAND_MATS_MAX` in shaders/step.wgsl).
-pub const BAND_UNITS_MAX: u32 = NZ_MAX + ZQB_MAX.div_ceil(4);
+pub const BAND_UNITS_MAX: u32 = BAND_CHANNELS_MAX + BAND_PAIR_BLOCKS_MAX.div_ceil(4);
 /// 4×4 units the dense kernel copies into workgroup memory at most (`MAT_MAX` in
 /// shaders/step.wgsl): the largest system's blocks and the most band units
 /// ([`BAND_UNITS_MAX`]).
 pub const MAT_MAX: u32 = SYSTEM_MAT_MAX + BAND_UNITS_MAX;
-/// Largest number of 4-state blocks (40 states); `NB_MAX` in shaders/step.wgsl.
-pub const NB_MAX: usize = 10;
+/// Largest number of 4-state blocks (40 states); `STATE_BLOCKS_MAX` in shaders/step.wgsl.
+pub const STATE_BLOCKS_MAX: usize = 10;
 /// Largest number of 4-output blocks (16 outputs: the 20-DOF model's 14 points in one run).
-pub const PB_MAX: usize = 4;
-/// Largest number of vec4 blocks of pair sums per window (`QB_MAX` in both step kernels): the
-/// 120 pairs of 16 outputs.
-pub const QB_MAX: u32 = 30;
+pub const OUTPUT_BLOCKS_MAX: usize = 4;
+/// Largest number of vec4 blocks of pair sums per window (`PAIR_BLOCKS_MAX` in both step
+/// kernels): the 120 pairs of 16 outputs.
+pub const PAIR_BLOCKS_MAX: u32 = 30;
 /// Track inputs m the kernels take: 4 (the centreline level under each wheelset) or 6 (with the
 /// cross-level under wheelsets 1 and 2, [`crate::model::Inputs::PerWheel`]).
 pub const INPUT_COUNTS: [usize; 2] = [4, 6];
 /// Largest number of vec4 blocks of the input w: with m = 6 the kernels hold
 /// w as [η_1..η_4], [η̇_1..η̇_4], [h_1, h_2, ḣ_1, ḣ_2].
-pub const NW_MAX: u32 = 3;
+pub const INPUT_BLOCKS_MAX: u32 = 3;
 /// Lines per node dispatch: keeps the node kernel's line loop inside [`LOOP_BUDGET`].
 pub const LINES_PER_DISPATCH: u32 = 16_384;
 /// Target phase advance of the fastest line between two nodes \[rad\]: the quintic Hermite's
@@ -66,11 +68,17 @@ pub const POISON_BITS: u32 = 0x7fc0_dead;
 pub enum KernelLimit {
     #[error("the system has {0} track inputs, the GPU kernels take {INPUT_COUNTS:?}")]
     Inputs(usize),
-    #[error("the system has {0} states, the GPU kernels take 1 to {max}", max = 4 * NB_MAX)]
+    #[error(
+        "the system has {0} states, the GPU kernels take 1 to {max}",
+        max = 4 * STATE_BLOCKS_MAX
+    )]
     States(usize),
-    #[error("the system has {0} outputs, the GPU kernels take 1 to {max}", max = 4 * PB_MAX)]
+    #[error(
+        "the system has {0} outputs, the GPU kernels take 1 to {max}",
+        max = 4 * OUTPUT_BLOCKS_MAX
+    )]
     Outputs(usize),
-    #[error("{0} modal blocks, the fleet kernel takes {NBLK_MAX}")]
+    #[error("{0} modal blocks, the fleet kernel takes {MODAL_BLOCKS_MAX}")]
     ModalBlocks(u32),
     #[error("a band-pass section with real poles (a₁ = {a1}, a₂ = {a2})")]
     RealPoles { a1: f64, a2: f64 },
@@ -84,8 +92,8 @@ pub enum KernelLimit {
     /// `sets`: each band set as "[lo, hi] Hz on N points (M channels)".
     #[error(
         "the band plan ({sets}) filters {channels} channels with {pairs} pairs; the GPU kernels \
-         take at most {NZ_MAX} channels and {ZQ_MAX} pairs over all band sets (a point counts \
-         with its mirror partner); use --backend cpu"
+         take at most {BAND_CHANNELS_MAX} channels and {BAND_PAIRS_MAX} pairs over all band \
+         sets (a point counts with its mirror partner); use --backend cpu"
     )]
     BandChannels {
         sets: String,
@@ -205,7 +213,7 @@ pub struct Run {
     pub eval_end: u32,
     pub window_steps: u32,
     pub n_windows: u32,
-    /// First vec4 of this run's sums: `n_windows · PB · 2` vec4 (sum, compensation).
+    /// First vec4 of this run's sums: `n_windows · OUTPUT_BLOCKS · 2` vec4 (sum, compensation).
     pub sums_offset: u32,
     /// First 4×4 block of this run's system in the matrix buffer.
     pub mat_offset: u32,
@@ -325,8 +333,9 @@ pub fn pair_blocks(np: u32) -> u32 {
     pair_count(np).div_ceil(4)
 }
 
-/// The column of w = [u; u̇] (2m entries) that entry `k` of the kernels' NW·4 input entries
-/// holds, if any: block 0 is η_1..η_4, block 1 η̇_1..η̇_4, block 2 (m = 6) h_1, h_2, ḣ_1, ḣ_2.
+/// The column of w = [u; u̇] (2m entries) that entry `k` of the kernels' INPUT_BLOCKS·4 input
+/// entries holds, if any: block 0 is η_1..η_4, block 1 η̇_1..η̇_4, block 2 (m = 6) h_1, h_2, ḣ_1,
+/// ḣ_2.
 pub fn input_column(m: usize, k: usize) -> Option<usize> {
     match (k / 4, k % 4) {
         (0, j) => Some(j),
@@ -362,10 +371,10 @@ pub fn check_shape(n: usize, m: usize, p: usize) -> Result<(), KernelLimit> {
     if !INPUT_COUNTS.contains(&m) {
         return Err(KernelLimit::Inputs(m));
     }
-    if n == 0 || n > 4 * NB_MAX {
+    if n == 0 || n > 4 * STATE_BLOCKS_MAX {
         return Err(KernelLimit::States(n));
     }
-    if p == 0 || p > 4 * PB_MAX {
+    if p == 0 || p > 4 * OUTPUT_BLOCKS_MAX {
         return Err(KernelLimit::Outputs(p));
     }
     Ok(())
@@ -688,10 +697,11 @@ pub fn node_new(ti: &TrackInput, chunk_steps: u32) -> u32 {
 
 /// Loop iterations one step of the dense step kernel costs at most under llvmpipe's budget,
 /// counting every loop as rolled (trip count + 2 per entry; docs/engines.md): the step loop
-/// itself, the 4 wheelsets and the 2 cross-level ones, PB output rows of NB blocks, QB pair
-/// blocks of 4, the window's stores (counted every step), the Γ loop over NB state rows, and
-/// NB state columns of NB blocks; with band filters the NZ channels, the ZB and ZQB blocks of
-/// their sums (the pairs 4 a block) and their stores ([`band_step_iterations`]).
+/// itself, the 4 wheelsets and the 2 cross-level ones, the output blocks' rows of state blocks,
+/// the pair blocks of 4, the window's stores (counted every step), the Γ loop over the state
+/// blocks' rows, and the state blocks' columns of state blocks; with band filters the band
+/// channels, the blocks of the channels' and the band pairs' sums (the pairs 4 a block) and their
+/// stores ([`band_step_iterations`]).
 pub fn step_iterations(c: SystemClass) -> u32 {
     let SystemClass {
         state_blocks: nb,
@@ -714,8 +724,9 @@ pub fn step_iterations(c: SystemClass) -> u32 {
         + nb * (nb + 2)
 }
 
-/// The band filters' share of [`step_iterations`] (0 without band sets: the pipeline's NZ = 0
-/// removes their loops): the channels, the channel and pair blocks of 4, their stores.
+/// The band filters' share of [`step_iterations`] (0 without band sets: the pipeline's
+/// `BAND_CHANNELS` = 0 removes their loops): the channels, the channel and pair blocks of 4,
+/// their stores.
 pub fn band_step_iterations(c: SystemClass) -> u32 {
     if c.band_channels == 0 {
         return 0;
@@ -760,8 +771,8 @@ pub fn job_steps(job: &RunJob) -> usize {
     job.grid.eval_start + job.grid.n_windows * job.grid.window_steps
 }
 
-/// Modal blocks (2 states each) of the largest system (`NBLK` ≤ 20 in shaders/fleet.wgsl).
-pub const NBLK_MAX: u32 = 20;
+/// Modal blocks (2 states each) of the largest system (`MODAL_BLOCKS` ≤ 20 in shaders/fleet.wgsl).
+pub const MODAL_BLOCKS_MAX: u32 = 20;
 /// Invocations per workgroup of the fleet kernel at least (a multiple of the largest subgroup).
 pub const FLEET_WORKGROUP: u32 = 64;
 /// Steps per dispatch on an adapter without a loop budget (hardware GPUs): long enough that a
@@ -797,7 +808,7 @@ pub fn pack_modal(
     let dense = system_class(sys)?;
     let (pb, nw) = (dense.output_blocks, dense.input_blocks);
     let nblk = form.blocks.len() as u32;
-    if nblk > NBLK_MAX {
+    if nblk > MODAL_BLOCKS_MAX {
         return Err(KernelLimit::ModalBlocks(nblk));
     }
     let m = sys.n_inputs();
@@ -855,8 +866,9 @@ pub fn pack_modal(
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
 /// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
-/// broadcast of 2·NW·2 entries, the owned outputs' D̃ w, per output pair (⌈NP / 2⌉) the blocks, the
-/// butterfly (log₂ L) and the owned outputs (2), the Kahan loops over the owned outputs and
+/// broadcast of 2·`INPUT_BLOCKS`·2 entries, the owned outputs' D̃ w, per output pair
+/// (⌈`OUTPUTS` / 2⌉) the blocks, the butterfly (log₂ `LANES`) and the owned outputs (2), the
+/// Kahan loops over the owned outputs and
 /// pairs, the window's stores (counted every step) and the block update; with band filters
 /// their loops ([`fleet_band_step_iterations`]).
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
@@ -864,8 +876,8 @@ pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
 }
 
 /// The band filters' share of [`fleet_step_iterations`] (0 without band sets): the owned
-/// channels' filters, the broadcast of the NZ filtered samples, the Kahan loops over the owned
-/// channels and pairs and their stores.
+/// channels' filters, the broadcast of the `BAND_CHANNELS` filtered samples, the Kahan loops
+/// over the owned channels and pairs and their stores.
 pub fn fleet_band_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     if c.band_channels == 0 {
         return 0;
@@ -894,28 +906,37 @@ fn fleet_step_iterations_without_bands(c: SystemClass, lanes: u32) -> u32 {
         + (kb + 2)
 }
 
-/// The override constants of shaders/fleet.wgsl for systems of class `c` (`state_blocks` modal blocks)
-/// at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is built with
-/// (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
+/// The override constants of shaders/fleet.wgsl for systems of class `c` (`state_blocks` modal
+/// blocks) at `lanes` lanes per run and `wg` invocations per workgroup: what the pipeline is
+/// built with (and what the SPIR-V counts in tests/it/gpu_shaders.rs compile).
 pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f64); 17] {
     [
-        ("NBLK", c.state_blocks as f64),
-        ("PB", c.output_blocks as f64),
-        ("NW", c.input_blocks as f64),
-        ("L", lanes as f64),
-        ("KB", c.state_blocks.div_ceil(lanes) as f64),
-        ("KO", (4 * c.output_blocks).div_ceil(lanes) as f64),
-        ("KC", (2 * c.input_blocks).div_ceil(lanes) as f64),
-        ("NP", c.outputs as f64),
-        ("QB", c.pair_blocks as f64),
-        ("KP", fleet_pairs_per_lane(c, lanes) as f64),
-        ("WG", wg as f64),
-        ("NZ", c.band_channels as f64),
-        ("ZB", c.band_channel_blocks() as f64),
-        ("ZQ", c.band_pairs as f64),
-        ("ZQB", c.band_pair_blocks() as f64),
-        ("KZ", c.band_channels.div_ceil(lanes) as f64),
-        ("KZP", c.band_pairs.div_ceil(lanes) as f64),
+        ("MODAL_BLOCKS", c.state_blocks as f64),
+        ("OUTPUT_BLOCKS", c.output_blocks as f64),
+        ("INPUT_BLOCKS", c.input_blocks as f64),
+        ("LANES", lanes as f64),
+        ("BLOCKS_PER_LANE", c.state_blocks.div_ceil(lanes) as f64),
+        (
+            "OUTPUTS_PER_LANE",
+            (4 * c.output_blocks).div_ceil(lanes) as f64,
+        ),
+        (
+            "INPUT_CHANNELS_PER_LANE",
+            (2 * c.input_blocks).div_ceil(lanes) as f64,
+        ),
+        ("OUTPUTS", c.outputs as f64),
+        ("PAIR_BLOCKS", c.pair_blocks as f64),
+        ("PAIRS_PER_LANE", fleet_pairs_per_lane(c, lanes) as f64),
+        ("WORKGROUP_SIZE", wg as f64),
+        ("BAND_CHANNELS", c.band_channels as f64),
+        ("BAND_CHANNEL_BLOCKS", c.band_channel_blocks() as f64),
+        ("BAND_PAIRS", c.band_pairs as f64),
+        ("BAND_PAIR_BLOCKS", c.band_pair_blocks() as f64),
+        (
+            "BAND_CHANNELS_PER_LANE",
+            c.band_channels.div_ceil(lanes) as f64,
+        ),
+        ("BAND_PAIRS_PER_LANE", c.band_pairs.div_ceil(lanes) as f64),
     ]
 }
 
@@ -923,20 +944,20 @@ pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f
 /// runs: what the dense pipeline is built with (and what tests/it/gpu_shaders.rs compiles).
 pub fn dense_constants(c: SystemClass, wg: u32) -> [(&'static str, f64); 9] {
     [
-        ("NB", c.state_blocks as f64),
-        ("PB", c.output_blocks as f64),
-        ("NW", c.input_blocks as f64),
-        ("NP", c.outputs as f64),
-        ("QB", c.pair_blocks as f64),
-        ("NZ", c.band_channels as f64),
-        ("ZB", c.band_channel_blocks() as f64),
-        ("ZQB", c.band_pair_blocks() as f64),
-        ("WG", wg as f64),
+        ("STATE_BLOCKS", c.state_blocks as f64),
+        ("OUTPUT_BLOCKS", c.output_blocks as f64),
+        ("INPUT_BLOCKS", c.input_blocks as f64),
+        ("OUTPUTS", c.outputs as f64),
+        ("PAIR_BLOCKS", c.pair_blocks as f64),
+        ("BAND_CHANNELS", c.band_channels as f64),
+        ("BAND_CHANNEL_BLOCKS", c.band_channel_blocks() as f64),
+        ("BAND_PAIR_BLOCKS", c.band_pair_blocks() as f64),
+        ("WORKGROUP_SIZE", wg as f64),
     ]
 }
 
-/// Pairs of outputs each lane of the fleet kernel owns (`KP`): ⌈NP(NP − 1)/2 / L⌉, 0 without
-/// the covariance.
+/// Pairs of outputs each lane of the fleet kernel owns (`PAIRS_PER_LANE`): ⌈p(p − 1)/2 / L⌉ for
+/// p outputs and L lanes, 0 without the covariance.
 pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
     if c.pair_blocks == 0 {
         0
@@ -966,7 +987,7 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
     band + (kb + 2)
         + kb * ((c.input_blocks + 2) + (2 * c.output_blocks + 2))
         + ko * (c.input_blocks + 2)
-        + (kp + 2) * (4 * PB_MAX as u32 + 2)
+        + (kp + 2) * (4 * OUTPUT_BLOCKS_MAX as u32 + 2)
         + 2 * (ko + kp + 4)
         + 4
         + (kb + 2)

@@ -58,8 +58,8 @@
 //!   carried across dispatches in `band_state`; per window the Kahan sums of z² and of
 //!   (z_i − z_j)² per pair of a set's channels, formed in f64 on the host and turned back to the
 //!   points as the broadband covariance is ([`RunOutput::band_covariance`](crate::engine::RunOutput)).
-//!   Up to [`band::NZ_MAX`] channels and [`band::ZQ_MAX`] pairs; a larger plan is
-//!   [`GpuError::Unsupported`], before any batch runs.
+//!   Up to [`band::BAND_CHANNELS_MAX`] channels and [`band::BAND_PAIRS_MAX`] pairs; a larger
+//!   plan is [`GpuError::Unsupported`], before any batch runs.
 //! * The adapter: [`AdapterChoice::RequireHardware`] refuses a software one
 //!   ([`GpuError::SoftwareAdapter`]); the command line allows it only with
 //!   `RAILFAULT_ALLOW_SOFTWARE_GPU=1` (read in `crate::backend`, never here). Each batch's

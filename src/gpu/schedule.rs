@@ -8,10 +8,10 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::band::{BandChannels, NZ_MAX};
+use super::band::{BandChannels, BAND_CHANNELS_MAX};
 use super::layout::{
-    self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH, NB_MAX,
-    WORKGROUP,
+    self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH,
+    STATE_BLOCKS_MAX, WORKGROUP,
 };
 use super::GpuError;
 use crate::engine::band::BandSet;
@@ -99,10 +99,10 @@ impl KernelLayout {
             if self.loop_budget {
                 layout::steps_per_dispatch(
                     SystemClass {
-                        state_blocks: layout::NB_MAX as u32,
-                        output_blocks: layout::PB_MAX as u32,
-                        input_blocks: layout::NW_MAX,
-                        outputs: 4 * layout::PB_MAX as u32,
+                        state_blocks: layout::STATE_BLOCKS_MAX as u32,
+                        output_blocks: layout::OUTPUT_BLOCKS_MAX as u32,
+                        input_blocks: layout::INPUT_BLOCKS_MAX,
+                        outputs: 4 * layout::OUTPUT_BLOCKS_MAX as u32,
                         pair_blocks: 0,
                         band_channels: 0,
                         band_pairs: 0,
@@ -166,7 +166,8 @@ impl Schedule {
         self.runs.len()
     }
 
-    /// Whether any class filters bands (the batch then needs [`NZ_MAX`] band states a slot).
+    /// Whether any class filters bands (the batch then needs [`BAND_CHANNELS_MAX`] band states a
+    /// slot).
     pub fn has_bands(&self) -> bool {
         self.classes.iter().any(|c| c.class.band_channels > 0)
     }
@@ -276,11 +277,11 @@ pub fn job_bytes(job: &RunJob, class: SystemClass, chunk_steps: u32) -> [u64; 4]
     let nodes = 32 * layout::node_ring(&params, chunk_steps) as u64;
     let sums = 16 * (job.grid.n_windows as u64) * class.window_vec4s() as u64;
     let band_state = if class.band_channels > 0 {
-        NZ_MAX as u64
+        BAND_CHANNELS_MAX as u64
     } else {
         0
     };
-    let state = 16 * (NB_MAX as u64 + band_state);
+    let state = 16 * (STATE_BLOCKS_MAX as u64 + band_state);
     [lines, nodes, sums, state]
 }
 

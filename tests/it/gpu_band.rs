@@ -326,7 +326,7 @@ fn gpu_sweep_band_features_equal_cpu_sweep() {
 }
 
 /// Four band sets whose channels (each point with its mirror partner) come to 17, one past
-/// `gpu::band::NZ_MAX`.
+/// `gpu::band::BAND_CHANNELS_MAX`.
 const TOO_MANY_CHANNELS: &[&str] = &[
     "--set",
     "features.a={ expr = \"B11 - B12 + B21 - B22 + Bw11\", band_hz = [4.0, 9.0] }",

@@ -322,41 +322,67 @@ fn const_u32(module: &Module, name: &str) -> u32 {
     }
 }
 
-/// Guards the sizes the host allocates by: the step kernel's NB_MAX (state vec4 per slot),
-/// PB_MAX and QB_MAX (output and pair blocks), NZ_MAX, ZB_MAX and ZQB_MAX (band channels: band
-/// state vec4 per slot, their sum blocks, band pair blocks) and MAT_MAX (workgroup copy of the
-/// blocks: Φ − I, Γ, C̃ and D̃ of the largest system, and the most band units), the fleet
-/// kernel's register arrays at the narrowest layout (L = 4: 5 blocks, 4 outputs, 30 pairs a
+/// Guards the sizes the host allocates by: the step kernel's STATE_BLOCKS_MAX (state vec4 per
+/// slot), OUTPUT_BLOCKS_MAX and PAIR_BLOCKS_MAX (output and pair blocks), BAND_CHANNELS_MAX,
+/// BAND_CHANNEL_BLOCKS_MAX and BAND_PAIR_BLOCKS_MAX (band channels: band state vec4 per slot,
+/// their sum blocks, band pair blocks) and MAT_MAX (workgroup copy of the blocks: Φ − I, Γ, C̃
+/// and D̃ of the largest system, and the most band units), the fleet kernel's register arrays at
+/// the narrowest layout (L = 4: 5 blocks, 4 outputs, 30 pairs a
 /// lane for 16 outputs, 4 band channels and 30 band pairs a lane), and the node kernel's
 /// workgroup size, against `gpu::layout` and `gpu::band`.
 #[test]
 fn wgsl_size_constants_match_the_host() {
     let step = module_of(Shader::Step);
-    let (nb, pb, nw) = (layout::NB_MAX as u32, layout::PB_MAX as u32, layout::NW_MAX);
-    assert_eq!(const_u32(&step, "NB_MAX") as usize, layout::NB_MAX);
-    assert_eq!(const_u32(&step, "PB_MAX"), pb);
-    assert_eq!(const_u32(&step, "QB_MAX"), layout::QB_MAX);
-    assert_eq!(layout::QB_MAX, layout::pair_blocks(4 * pb));
+    let (nb, pb, nw) = (
+        layout::STATE_BLOCKS_MAX as u32,
+        layout::OUTPUT_BLOCKS_MAX as u32,
+        layout::INPUT_BLOCKS_MAX,
+    );
+    assert_eq!(
+        const_u32(&step, "STATE_BLOCKS_MAX") as usize,
+        layout::STATE_BLOCKS_MAX
+    );
+    assert_eq!(const_u32(&step, "OUTPUT_BLOCKS_MAX"), pb);
+    assert_eq!(const_u32(&step, "PAIR_BLOCKS_MAX"), layout::PAIR_BLOCKS_MAX);
+    assert_eq!(layout::PAIR_BLOCKS_MAX, layout::pair_blocks(4 * pb));
     assert_eq!(const_u32(&step, "MAT_MAX"), layout::MAT_MAX);
     assert_eq!(
         layout::MAT_MAX,
         nb * nb + nw * nb + pb * nb + nw * pb + band::BAND_UNITS_MAX
     );
-    assert_eq!(const_u32(&step, "NZ_MAX"), band::NZ_MAX);
-    assert_eq!(const_u32(&step, "ZB_MAX"), band::NZ_MAX.div_ceil(4));
-    assert_eq!(const_u32(&step, "ZQB_MAX"), band::ZQB_MAX);
+    assert_eq!(
+        const_u32(&step, "BAND_CHANNELS_MAX"),
+        band::BAND_CHANNELS_MAX
+    );
+    assert_eq!(
+        const_u32(&step, "BAND_CHANNEL_BLOCKS_MAX"),
+        band::BAND_CHANNELS_MAX.div_ceil(4)
+    );
+    assert_eq!(
+        const_u32(&step, "BAND_PAIR_BLOCKS_MAX"),
+        band::BAND_PAIR_BLOCKS_MAX
+    );
     assert_eq!(const_u32(&step, "BAND_MATS_MAX"), band::BAND_UNITS_MAX);
-    assert_eq!(band::ZQB_MAX, band::ZQ_MAX.div_ceil(4));
-    assert_eq!(band::ZQ_MAX, layout::pair_count(band::NZ_MAX));
+    assert_eq!(band::BAND_PAIR_BLOCKS_MAX, band::BAND_PAIRS_MAX.div_ceil(4));
+    assert_eq!(
+        band::BAND_PAIRS_MAX,
+        layout::pair_count(band::BAND_CHANNELS_MAX)
+    );
     let fleet = module_of(Shader::Fleet);
-    assert_eq!(const_u32(&fleet, "NB_MAX") as usize, layout::NB_MAX);
-    assert_eq!(const_u32(&fleet, "P_MAX"), 4 * pb);
-    assert!(const_u32(&fleet, "KO_MAX") >= (4 * pb).div_ceil(4));
-    assert!(const_u32(&fleet, "KB_MAX") >= layout::NBLK_MAX.div_ceil(4));
-    assert!(const_u32(&fleet, "KP_MAX") >= layout::pair_count(4 * pb).div_ceil(4));
-    assert_eq!(const_u32(&fleet, "NZ_MAX"), band::NZ_MAX);
-    assert!(const_u32(&fleet, "KZ_MAX") >= band::NZ_MAX.div_ceil(4));
-    assert!(const_u32(&fleet, "KZP_MAX") >= band::ZQ_MAX.div_ceil(4));
+    assert_eq!(
+        const_u32(&fleet, "STATE_BLOCKS_MAX") as usize,
+        layout::STATE_BLOCKS_MAX
+    );
+    assert_eq!(const_u32(&fleet, "OUTPUTS_MAX"), 4 * pb);
+    assert!(const_u32(&fleet, "OUTPUTS_PER_LANE_MAX") >= (4 * pb).div_ceil(4));
+    assert!(const_u32(&fleet, "BLOCKS_PER_LANE_MAX") >= layout::MODAL_BLOCKS_MAX.div_ceil(4));
+    assert!(const_u32(&fleet, "PAIRS_PER_LANE_MAX") >= layout::pair_count(4 * pb).div_ceil(4));
+    assert_eq!(
+        const_u32(&fleet, "BAND_CHANNELS_MAX"),
+        band::BAND_CHANNELS_MAX
+    );
+    assert!(const_u32(&fleet, "BAND_CHANNELS_PER_LANE_MAX") >= band::BAND_CHANNELS_MAX.div_ceil(4));
+    assert!(const_u32(&fleet, "BAND_PAIRS_PER_LANE_MAX") >= band::BAND_PAIRS_MAX.div_ceil(4));
     let nodes = module_of(Shader::TrackNodes);
     assert_eq!(const_u32(&nodes, "K"), layout::NODE_BLOCK);
     let main = nodes
@@ -461,13 +487,13 @@ fn spirv(shader: Shader, constants: &[(&str, f64)], checked: bool) -> Vec<u32> {
 
 /// Guards the band filters as the pipelines compile them: both step kernels with the built-in
 /// band set's constants (8 channels and 28 pairs over the 20-DOF model's 14 outputs with the
-/// covariance; NZ > 0, so the band loops survive constant folding) and with the largest band
-/// plan (16 channels, 120 pairs) process their overrides and compile to SPIR-V, with naga's
-/// runtime checks and without, the fleet kernel at 4 and 8 lanes per run.
+/// covariance; BAND_CHANNELS > 0, so the band loops survive constant folding) and with the
+/// largest band plan (16 channels, 120 pairs) process their overrides and compile to SPIR-V,
+/// with naga's runtime checks and without, the fleet kernel at 4 and 8 lanes per run.
 #[test]
 fn step_kernels_compile_with_band_filters() {
     let base = layout::shape_class(40, 6, 14).unwrap().with_pairs(true);
-    for (nz, zq) in [(8, 28), (band::NZ_MAX, band::ZQ_MAX)] {
+    for (nz, zq) in [(8, 28), (band::BAND_CHANNELS_MAX, band::BAND_PAIRS_MAX)] {
         let class = base.with_bands(nz, zq);
         let modal = layout::SystemClass {
             state_blocks: 20,
