@@ -63,7 +63,7 @@ use crate::scenario::{Scenario, STUDY_TOML};
 use crate::track;
 
 use peers::{num, peer, peers_dir};
-use render::render;
+use render::{render, MainTable};
 use rss::study_peak_rss;
 use sharing::fleet_systems;
 
@@ -323,9 +323,18 @@ pub fn run(
     }
     let _ = std::fs::remove_dir_all(&tmp);
 
-    let mut table = render(
-        &sc, &jobs[0], runs, steps, flops, threads, &rows, gemm, &rss, &notes,
-    );
+    let mut table = render(&MainTable {
+        sc: &sc,
+        job: &jobs[0],
+        runs,
+        steps,
+        flops,
+        threads,
+        rows: &rows,
+        gemm,
+        rss: &rss,
+        notes: &notes,
+    });
     table.push('\n');
     table.push_str(&render_sharing(&sharing, threads));
     if gpu_ran {

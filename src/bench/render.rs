@@ -14,19 +14,44 @@ pub(super) fn cpu_model() -> String {
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }
 
-#[allow(clippy::too_many_arguments)]
-pub(super) fn render(
-    sc: &Scenario,
-    job: &RunJob,
-    runs: usize,
-    steps: f64,
-    flops: f64,
-    threads: usize,
-    rows: &[Row],
-    gemm: (Option<f64>, Option<f64>),
-    rss: &[(usize, (u64, f64))],
-    notes: &[String],
-) -> String {
+/// What the main bench table reports: the runs measured, a row per engine and peer, and what
+/// was measured beside them.
+pub(super) struct MainTable<'a> {
+    /// The bench's scenario (its `[run]` and track).
+    pub sc: &'a Scenario,
+    /// A run's job (its system's states).
+    pub job: &'a RunJob,
+    /// Runs asked for.
+    pub runs: usize,
+    /// Steps per run.
+    pub steps: f64,
+    /// Dense-equivalent flops per system-step.
+    pub flops: f64,
+    /// Threads of the CPU engines.
+    pub threads: usize,
+    pub rows: &'a [Row],
+    /// The GEMM ceiling (f64, f32) in GFLOP/s, where measured.
+    pub gemm: (Option<f64>, Option<f64>),
+    /// The default study's peak RSS: (realizations, (runs, MiB)) per sweep measured.
+    pub rss: &'a [(usize, (u64, f64))],
+    /// Lines added below the table (what was not run, and why).
+    pub notes: &'a [String],
+}
+
+/// The main table's markdown.
+pub(super) fn render(table: &MainTable) -> String {
+    let &MainTable {
+        sc,
+        job,
+        runs,
+        steps,
+        flops,
+        threads,
+        rows,
+        gemm,
+        rss,
+        notes,
+    } = table;
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(s, "# railfault bench\n");
