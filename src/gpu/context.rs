@@ -213,7 +213,7 @@ impl GpuContext {
                     ),
                     &self.fleet_pipeline_layout,
                     module,
-                    super::layout::fleet_constants(c, lanes, wg).to_vec(),
+                    super::loops::fleet_constants(c, lanes, wg).to_vec(),
                 )
             }
             _ => (
@@ -231,7 +231,7 @@ impl GpuContext {
                 ),
                 &self.step_pipeline_layout,
                 &self.step_module,
-                super::layout::dense_constants(c, self.step_workgroup()).to_vec(),
+                super::loops::dense_constants(c, self.step_workgroup()).to_vec(),
             ),
         };
         let p = self

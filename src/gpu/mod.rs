@@ -41,7 +41,7 @@
 //!   (shaders/input.wgsl) and apply the ramp; the input costs 10–13 % of a sweep (llvmpipe).
 //! * Time is cut into dispatches: on a software adapter sized so that even with no loop
 //!   unrolled a kernel stays inside llvmpipe's 65,535-iteration loop budget
-//!   ([`layout::steps_per_dispatch`], [`layout::fleet_steps_per_dispatch`]), on hardware
+//!   ([`loops::steps_per_dispatch`], [`loops::fleet_steps_per_dispatch`]), on hardware
 //!   [`layout::HARDWARE_CHUNK_STEPS`]; each invocation counts the steps it executed and runs a
 //!   sentinel loop, so a truncated loop is reported ([`GpuError::Truncated`]), never silent.
 //! * Per run and window the sums of y² and, for the window covariance, of (y_i − y_j)² for
@@ -95,6 +95,7 @@ pub mod context;
 mod device;
 mod error;
 pub mod layout;
+pub mod loops;
 pub mod mirror;
 pub mod modal;
 pub mod options;

@@ -20,7 +20,7 @@ pub struct GpuOptions {
     /// always further limited by the device's buffer and dispatch limits.
     pub max_runs_per_batch: Option<usize>,
     /// Steps per dispatch; default from llvmpipe's loop budget
-    /// ([`steps_per_dispatch`](super::layout::steps_per_dispatch)).
+    /// ([`steps_per_dispatch`](super::loops::steps_per_dispatch)).
     /// Only for experiments: too many steps make a software device cut its loops short, which
     /// the runner then reports as [`GpuError::Truncated`](super::GpuError::Truncated).
     pub steps_per_dispatch: Option<u32>,

@@ -13,6 +13,7 @@ use super::layout::{
     self, Dispatch, PackedSystem, Run, SystemClass, TrackInput, LINES_PER_DISPATCH,
     STATE_BLOCKS_MAX, WORKGROUP,
 };
+use super::loops;
 use super::GpuError;
 use crate::engine::band::BandSet;
 use crate::engine::{DiscreteSystem, RunJob};
@@ -88,8 +89,8 @@ impl KernelLayout {
             return layout::HARDWARE_CHUNK_STEPS;
         }
         match (kernel, self.fleet) {
-            (Kernel::Modal, Some((l, _))) => layout::fleet_steps_per_dispatch(c, l),
-            _ => layout::steps_per_dispatch(c, self.step_wg),
+            (Kernel::Modal, Some((l, _))) => loops::fleet_steps_per_dispatch(c, l),
+            _ => loops::steps_per_dispatch(c, self.step_wg),
         }
     }
 
@@ -97,7 +98,7 @@ impl KernelLayout {
     pub fn planning_chunk(&self) -> u32 {
         self.chunk_steps.unwrap_or_else(|| {
             if self.loop_budget {
-                layout::steps_per_dispatch(
+                loops::steps_per_dispatch(
                     SystemClass {
                         state_blocks: layout::STATE_BLOCKS_MAX as u32,
                         output_blocks: layout::OUTPUT_BLOCKS_MAX as u32,

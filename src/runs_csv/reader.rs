@@ -218,7 +218,10 @@ impl<R: Read> Read for TextGuard<R> {
 mod tests {
     use super::*;
 
-    fn records(text: &[u8]) -> (Vec<String>, Vec<(u64, Vec<String>, u64)>) {
+    /// A record read back: its line, fields and end offset.
+    type ReadBack = (u64, Vec<String>, u64);
+
+    fn records(text: &[u8]) -> (Vec<String>, Vec<ReadBack>) {
         let mut t = Table::new(text);
         let (_, names) = t.header().unwrap().unwrap();
         let mut rows = Vec::new();
@@ -238,9 +241,8 @@ mod tests {
         let saved = b"\xEF\xBB\xBFa , b\r\n\"1\", 2\r\n\r\n3,4\r\n\r\n";
         let (names2, rows2) = records(saved);
         assert_eq!(names2, names);
-        let fields = |r: &[(u64, Vec<String>, u64)]| -> Vec<Vec<String>> {
-            r.iter().map(|x| x.1.clone()).collect()
-        };
+        let fields =
+            |r: &[ReadBack]| -> Vec<Vec<String>> { r.iter().map(|x| x.1.clone()).collect() };
         assert_eq!(fields(&rows2), fields(&rows));
         assert_eq!((rows2[0].0, rows2[1].0), (2, 4));
         assert_eq!(

@@ -544,7 +544,7 @@ fn gpu_reports_loops_cut_short_by_the_budget() {
             assert!(
                 !ctx.adapter_info().is_software,
                 "llvmpipe ran 20k steps in one invocation: its loop budget is gone; the chunk \
-                 sizing in layout::steps_per_dispatch may be relaxed"
+                 sizing in loops::steps_per_dispatch may be relaxed"
             );
             assert_rms_close(
                 &got[0],

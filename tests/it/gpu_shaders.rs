@@ -11,6 +11,7 @@ use std::path::Path;
 use naga::{AddressSpace, ArraySize, Module, ScalarKind, StorageAccess, TypeInner, VectorSize};
 use railfault::gpu::band;
 use railfault::gpu::layout::{self, Dispatch, Run, TrackInput};
+use railfault::gpu::loops;
 use railfault::gpu::shaders::{Access, COMMON_SOURCE};
 use railfault::gpu::{shader_source, Shader};
 
@@ -431,7 +432,7 @@ fn fleet_spirv(checked: bool, lanes: u32) -> Vec<u32> {
     .with_pairs(true);
     spirv(
         Shader::Fleet,
-        &layout::fleet_constants(class, lanes, 64),
+        &loops::fleet_constants(class, lanes, 64),
         checked,
     )
 }
@@ -500,9 +501,9 @@ fn step_kernels_compile_with_band_filters() {
             ..class
         };
         for checked in [true, false] {
-            assert!(!spirv(Shader::Step, &layout::dense_constants(class, 16), checked).is_empty());
+            assert!(!spirv(Shader::Step, &loops::dense_constants(class, 16), checked).is_empty());
             for lanes in [4, 8] {
-                let fleet = layout::fleet_constants(modal, lanes, 64);
+                let fleet = loops::fleet_constants(modal, lanes, 64);
                 assert!(!spirv(Shader::Fleet, &fleet, checked).is_empty());
             }
         }

@@ -751,7 +751,11 @@ fn no_file_of_src_is_over_a_thousand_lines() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = Vec::new();
     rust_files(&src, &mut files);
-    assert!(files.len() > 50, "src/ holds the crate: {} files", files.len());
+    assert!(
+        files.len() > 50,
+        "src/ holds the crate: {} files",
+        files.len()
+    );
     let long: Vec<String> = files
         .iter()
         .filter_map(|f| {
