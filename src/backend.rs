@@ -163,9 +163,10 @@ pub fn select_for(
         model.label()
     );
     match choice {
-        BackendChoice::Gpu => anyhow::bail!(
-            "--backend gpu cannot run {why}; use --backend cpu or auto (the CPU engine takes it)"
-        ),
+        BackendChoice::Gpu => anyhow::bail!(crate::remedy::Refusal::new(
+            format!("the GPU engine cannot run {why}"),
+            crate::remedy::Remedy::CpuEngine,
+        )),
         BackendChoice::Cpu => select(BackendChoice::Cpu),
         BackendChoice::Auto => {
             let mut s = select_with(BackendChoice::Cpu, GpuOptions::default())?;

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::backend::BackendChoice;
@@ -478,7 +479,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         } => {
             let sc = scenario(&common, true, "")?;
             let shard = match shard {
-                Some(s) => crate::sweep::Shard::parse(&s)?,
+                Some(s) => crate::sweep::Shard::parse(&s).context("--shard")?,
                 None => crate::sweep::Shard::ALL,
             };
             commands::sweep::run(

@@ -86,7 +86,7 @@ fn rows_npy(rows: &[&[f64]]) -> Vec<u8> {
 /// squares of realizations 0..`runs` of `run.seed` into `out` (see the module docs for the layout).
 pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<crate::engine::TimeGrid> {
     if runs == 0 {
-        anyhow::bail!("--runs 0: an export needs at least one run (realizations 0..N of run.seed)");
+        anyhow::bail!("0 runs: an export needs at least one run (realizations 0..N of run.seed)");
     }
     if sc.run.model == crate::model::ModelKind::Dof20 && sc.track.cross_level_ratio > 0.0 {
         anyhow::bail!(
@@ -174,12 +174,8 @@ pub fn export(sc: &Scenario, runs: usize, out: &Path) -> anyhow::Result<crate::e
         }
         Ok(grid)
     })();
-    let grid = written.map_err(|e| {
-        e.context(format!(
-            "--out {}: the export was not written",
-            out.display()
-        ))
-    })?;
+    let grid =
+        written.map_err(|e| e.context(format!("{}: the export was not written", out.display())))?;
     set.commit()?;
     Ok(grid)
 }

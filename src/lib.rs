@@ -24,7 +24,8 @@
 //! 4. core — [`scenario`], [`model`], [`track`], [`engine`] (discretisation, the reference
 //!    and batched CPU engines, the spectral method), [`gpu`] (the WGSL engine), [`runs_csv`]
 //!    (the runs.csv schema), [`paper`] (the paper's printed numbers), [`findings`] (what the
-//!    services found, as typed data for the reports) and [`files`] (atomic writes, folder
+//!    services found, as typed data for the reports), [`remedy`] (what a user can do about a
+//!    refusal, which the command line words as its flag) and [`files`] (atomic writes, folder
 //!    locks, output sets).
 //!
 //! Units are SI unless a name says otherwise (`speed_kmh`, `sigma_mm`).
@@ -44,6 +45,7 @@ pub mod gpu;
 pub mod jobs;
 pub mod model;
 pub mod paper;
+pub mod remedy;
 pub mod report;
 pub mod reproduce;
 pub mod runs_csv;

@@ -16,6 +16,9 @@ fn main() -> ExitCode {
             for cause in e.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
+            if let Some(hint) = railfault::commands::hint(&e) {
+                eprintln!("hint: {hint}");
+            }
             ExitCode::from(railfault::commands::exit_code(&e))
         }
     }

@@ -143,6 +143,9 @@ fn time_backend(b: &dyn Backend, jobs: &[RunJob]) -> anyhow::Result<(f64, Vec<Ru
     Ok((t0.elapsed().as_secs_f64(), out))
 }
 
+/// Most runs a bench takes.
+pub const MAX_RUNS: usize = 100_000;
+
 /// Runs the benchmark and returns the markdown table; with `gpu_only`, only the GPU kernel
 /// section ([`gpu_kernels`]).
 ///
@@ -155,15 +158,15 @@ pub fn run(
     gpu_only: bool,
     gpu: &GpuOptions,
 ) -> anyhow::Result<String> {
-    if runs == 0 || runs > 100_000 {
-        anyhow::bail!("--runs {runs}: allowed 1..=100000");
+    if !(1..=MAX_RUNS).contains(&runs) {
+        anyhow::bail!("{runs} runs: a bench takes 1 to {MAX_RUNS}");
     }
     let mut sc = sc.clone();
     sc.track.jitter = false;
     sc.run.window_s = 0.0;
     if gpu_only {
         if b == BackendChoice::Cpu {
-            anyhow::bail!("--gpu-only measures the GPU engine: use --backend gpu or auto");
+            anyhow::bail!("the GPU kernels' bench needs the GPU engine, not the CPU one");
         }
         return gpu_kernels(&sc, runs, gpu);
     }

@@ -40,6 +40,12 @@ pub fn run(
     gpu_only: bool,
     out: Option<&Path>,
 ) -> anyhow::Result<()> {
+    if !(1..=crate::bench::MAX_RUNS).contains(&runs) {
+        anyhow::bail!("--runs {runs}: allowed 1..={}", crate::bench::MAX_RUNS);
+    }
+    if gpu_only && b == BackendChoice::Cpu {
+        anyhow::bail!("--gpu-only measures the GPU engine: use --backend gpu or auto");
+    }
     let gpu = match b {
         BackendChoice::Cpu => crate::gpu::GpuOptions::default(),
         _ => crate::backend::gpu_options(b)?,

@@ -21,6 +21,7 @@ use anyhow::Context;
 
 use crate::backend::{self, BackendChoice};
 use crate::engine::{self, EngineError};
+use crate::remedy::{Refusal, Remedy};
 use crate::sweep::SweepError;
 
 /// Output format of `rms` and `modes`.
@@ -73,6 +74,45 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
         Some(false) => 1,
         _ => 2,
     }
+}
+
+/// The first remedy in `e`'s chain ([`Remedy`]) as the command line applies it: the flag.
+pub fn hint(e: &anyhow::Error) -> Option<String> {
+    let gpu = |c: &(dyn std::error::Error + 'static)| {
+        c.downcast_ref::<crate::gpu::GpuError>()
+            .and_then(crate::gpu::GpuError::remedy)
+    };
+    let remedy = e.chain().find_map(|c| {
+        if let Some(r) = c.downcast_ref::<Refusal>() {
+            return Some(r.remedy);
+        }
+        match c.downcast_ref::<SweepError>() {
+            Some(SweepError::Engine(EngineError::Gpu(g))) => return gpu(g.as_ref()),
+            Some(s) => return s.remedy(),
+            None => {}
+        }
+        if let Some(EngineError::Gpu(g)) = c.downcast_ref::<EngineError>() {
+            return gpu(g.as_ref());
+        }
+        gpu(c)
+    })?;
+    Some(match remedy {
+        Remedy::Resume => "rerun the same command with --resume".into(),
+        Remedy::ResumeOrElsewhere => {
+            "rerun with --resume to complete it, or choose another --out folder".into()
+        }
+        Remedy::Elsewhere => "choose another --out folder".into(),
+        Remedy::CpuEngine => {
+            "use --backend cpu (or auto, which takes the CPU engine for it)".into()
+        }
+        Remedy::FinishOrPartial { sharded: false } => {
+            "finish it with `railfault sweep --resume`, or pass --allow-partial".into()
+        }
+        Remedy::FinishOrPartial { sharded: true } => {
+            "merge its shards with `railfault merge`, or pass --allow-partial".into()
+        }
+        Remedy::Model(n) => format!("use --model {n} (run.model = {n} in a scenario file)"),
+    })
 }
 
 /// SIGINT, SIGTERM and SIGHUP: the first asks every engine to stop at its next chunk (a sweep

@@ -71,7 +71,10 @@ fn band_backend(sc: &Scenario, b: BackendChoice, quiet: bool) -> anyhow::Result<
         return Ok(b);
     };
     match b {
-        BackendChoice::Gpu => anyhow::bail!("features: {why}"),
+        BackendChoice::Gpu => anyhow::bail!(crate::remedy::Refusal::new(
+            format!("features: {why}"),
+            crate::remedy::Remedy::CpuEngine
+        )),
         BackendChoice::Auto => {
             if !quiet {
                 eprintln!("backend: auto takes the CPU engine: {why}");

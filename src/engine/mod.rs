@@ -261,7 +261,7 @@ pub trait Backend: Send + Sync {
         Err(EngineError::Unsupported {
             run: 0,
             why: format!(
-                "{} has no band-pass filters (band-limited features need --backend cpu)",
+                "{} has no band-pass filters (band-limited features need the CPU engine)",
                 self.describe()
             ),
         })

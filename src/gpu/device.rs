@@ -203,13 +203,8 @@ pub(super) fn open(choice: AdapterChoice) -> Result<Device, GpuError> {
             return Err(GpuError::SoftwareAdapter { adapters: listing });
         }
         let (wanted, hint) = match choice {
-            AdapterChoice::RequireHardware => {
-                ("hardware", "; or use the CPU engine (--backend cpu)")
-            }
-            AdapterChoice::AllowSoftware => (
-                "hardware or software",
-                "; or use the CPU engine (--backend cpu)",
-            ),
+            AdapterChoice::RequireHardware => ("hardware", "; or use the CPU engine"),
+            AdapterChoice::AllowSoftware => ("hardware or software", "; or use the CPU engine"),
         };
         return Err(GpuError::NoAdapter {
             wanted,

@@ -24,7 +24,7 @@ pub enum GpuError {
     #[error(
         "no hardware GPU: the only Vulkan device is a software adapter ({adapters}), which runs \
          the GPU engine at CPU speed; set RAILFAULT_ALLOW_SOFTWARE_GPU=1 to use it anyway (tests, \
-         CI), or use the CPU engine (--backend cpu)"
+         CI), or use the CPU engine"
     )]
     SoftwareAdapter {
         /// The adapters found, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) [Cpu, ...]`.
@@ -33,7 +33,7 @@ pub enum GpuError {
     /// This railfault was built without the GPU engine (the cargo feature `gpu`).
     #[error(
         "this railfault was built without its GPU engine (cargo feature `gpu`): rebuild with \
-         the default features, or use the CPU engine (--backend cpu)"
+         the default features, or use the CPU engine"
     )]
     NotBuilt,
     /// The adapter refused to open a device.
@@ -87,7 +87,7 @@ pub enum GpuError {
     #[error(
         "run {run}: this adapter's subgroups are not runs of consecutive invocations aligned to \
          the fleet kernel's lanes ({sizes} runs per workgroup); rerun with \
-         GpuOptions::dense_only or the CPU engine (--backend cpu)"
+         GpuOptions::dense_only or the CPU engine"
     )]
     SubgroupLayout { run: usize, sizes: String },
     /// A window's sum was never written (still the NaN poison) although every step ran.
@@ -112,6 +112,19 @@ pub struct PartialRun {
 }
 
 impl GpuError {
+    /// What the user can do about it: the CPU engine, for a missing or software device, a
+    /// build without the engine, a subgroup layout it cannot use, or a job it cannot run.
+    pub fn remedy(&self) -> Option<crate::remedy::Remedy> {
+        match self {
+            GpuError::NoAdapter { .. }
+            | GpuError::SoftwareAdapter { .. }
+            | GpuError::NotBuilt
+            | GpuError::SubgroupLayout { .. }
+            | GpuError::Unsupported { .. } => Some(crate::remedy::Remedy::CpuEngine),
+            _ => None,
+        }
+    }
+
     /// Run `run` is not supported by the GPU engine, for the reason `why` (a
     /// [`super::layout::KernelLimit`] or a message).
     pub fn unsupported(run: usize, why: impl std::fmt::Display) -> Self {

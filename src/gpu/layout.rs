@@ -93,7 +93,7 @@ pub enum KernelLimit {
     #[error(
         "the band plan ({sets}) filters {channels} channels with {pairs} pairs; the GPU kernels \
          take at most {BAND_CHANNELS_MAX} channels and {BAND_PAIRS_MAX} pairs over all band \
-         sets (a point counts with its mirror partner); use --backend cpu"
+         sets (a point counts with its mirror partner); the CPU engine takes any band plan"
     )]
     BandChannels {
         sets: String,

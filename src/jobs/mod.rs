@@ -16,6 +16,7 @@ use std::sync::Arc;
 
 use crate::engine::{self, EngineError, GridSpec, RunJob, TimeGrid};
 use crate::model::{self, modes::spectral_radius, ModelKind, StateSpace};
+use crate::remedy::{Refusal, Remedy};
 use crate::scenario::Scenario;
 use crate::track;
 
@@ -48,25 +49,28 @@ pub fn grid(
 fn check_model_damping(sc: &Scenario, kind: ModelKind) -> anyhow::Result<()> {
     let d = &sc.damping;
     if kind != ModelKind::Dof25 && d.rear_differs() {
-        anyhow::bail!(
-            "--model {} has one rear-bogie damping factor: damping c31 = {}, c32 = {}, c41 = {}, \
-             c42 = {} needs every rear damper at 1; use --model 25 for a rear-bogie fault",
-            kind.label(),
-            d.c31,
-            d.c32,
-            d.c41,
-            d.c42
-        );
+        anyhow::bail!(Refusal::new(
+            format!(
+                "the {}-DOF model has one rear-bogie damping factor: damping c31 = {}, c32 = {}, \
+                 c41 = {}, c42 = {} needs every rear damper at 1",
+                kind.label(),
+                d.c31,
+                d.c32,
+                d.c41,
+                d.c42
+            ),
+            Remedy::Model(25),
+        ));
     }
     if kind == ModelKind::Dof15 && (d.c11 != d.c12 || d.c21 != d.c22) {
-        anyhow::bail!(
-            "--model 15 has one damper pair per wheelset: damping c11 = {}, c12 = {}, c21 = {}, \
-             c22 = {} needs c11 = c12 and c21 = c22; use --model 20 for a single-damper fault",
-            d.c11,
-            d.c12,
-            d.c21,
-            d.c22
-        );
+        anyhow::bail!(Refusal::new(
+            format!(
+                "the 15-DOF model has one damper pair per wheelset: damping c11 = {}, c12 = {}, \
+                 c21 = {}, c22 = {} needs c11 = c12 and c21 = c22",
+                d.c11, d.c12, d.c21, d.c22
+            ),
+            Remedy::Model(20),
+        ));
     }
     Ok(())
 }

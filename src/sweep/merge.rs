@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use super::store::{read_manifest, scenario_hash, Manifest};
 use super::{Shard, SweepError, SweepSummary, Windows};
 use crate::files::{OutputSet, LOCK_FILE};
+use crate::remedy::{Refusal, Remedy};
 use crate::runs_csv;
 use crate::scenario::Scenario;
 
@@ -48,11 +49,15 @@ fn locate(input: &Path) -> Result<Input, SweepError> {
         message: format!("shard {:?} is not K/N", manifest.shard),
     })?;
     if manifest.complete == Some(false) {
-        return Err(SweepError::Conflict(format!(
-            "{}: shard {} is not complete; finish it with --resume first",
-            csv.display(),
-            manifest.shard
-        )));
+        return Err(Refusal::new(
+            format!(
+                "{}: shard {} is not complete",
+                csv.display(),
+                manifest.shard
+            ),
+            Remedy::Resume,
+        )
+        .into());
     }
     Ok(Input {
         csv,
@@ -229,12 +234,15 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     if old_manifest.exists() {
         if let Ok(m) = read_manifest(&old_manifest) {
             if m.scenario_hash != first.manifest.scenario_hash {
-                return Err(SweepError::Conflict(format!(
-                    "--out {} holds a sweep of another scenario (hash {}); choose another \
-                     --out folder",
-                    out_dir.display(),
-                    m.scenario_hash
-                )));
+                return Err(Refusal::new(
+                    format!(
+                        "{} holds a sweep of another scenario (hash {})",
+                        out_dir.display(),
+                        m.scenario_hash
+                    ),
+                    Remedy::Elsewhere,
+                )
+                .into());
             }
         }
     }
@@ -363,9 +371,14 @@ fn read_rows(
             let (line, fields) = (record.line, record.fields);
             let bad = |message: String| bad_at(line, message);
             if !record.terminated {
-                return Err(bad(
-                    "the last row is truncated; finish the shard with --resume first".into(),
-                ));
+                return Err(Refusal::new(
+                    format!(
+                        "{} line {line}: the last row is truncated (an unfinished shard)",
+                        path.display()
+                    ),
+                    Remedy::Resume,
+                )
+                .into());
             }
             let k = key(&fields).map_err(|e| bad(e.describe(&short, &fields)))?;
             let (config, realization, window) = (k.config, k.realization, k.window);
@@ -412,15 +425,19 @@ fn read_rows(
             .flat_map(|r| (0..windows.of_run(r)).map(move |w| (r, w)))
             .find(|k| !rows.contains_key(k))
             .expect("fewer rows than planned, so one is missing");
-        return Err(SweepError::Conflict(format!(
-            "merge: {} of {expected} planned rows of {file} present; e.g. config {} realization \
-             {} window {} is missing (shard {}/{n}): finish that shard with --resume first",
-            rows.len(),
-            missing.0 / nr,
-            missing.0 % nr,
-            missing.1,
-            missing.0 % n + 1
-        )));
+        return Err(Refusal::new(
+            format!(
+                "merge: {} of {expected} planned rows of {file} present; e.g. config {} \
+                 realization {} window {} is missing (shard {}/{n} is unfinished)",
+                rows.len(),
+                missing.0 / nr,
+                missing.0 % nr,
+                missing.1,
+                missing.0 % n + 1
+            ),
+            Remedy::Resume,
+        )
+        .into());
     }
     Ok(rows)
 }

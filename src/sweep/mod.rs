@@ -8,6 +8,7 @@
 //! thread count, batch size, backend or shard split. Knows nothing of ROC statistics.
 
 pub mod features;
+mod manifest;
 mod merge;
 pub mod store;
 pub mod tables;
@@ -20,6 +21,7 @@ pub use store::{analysable, is_sweep_of, missing, retire, Manifest, RunsFile};
 use crate::engine::{self, Backend, EngineError};
 use crate::files::FileError;
 use crate::jobs::{self, draw, PlannedRun, SweepJobs};
+use crate::remedy::{Refusal, Remedy};
 use crate::scenario::Scenario;
 
 /// Errors of sweeps and merges, naming the file or the conflict.
@@ -34,7 +36,7 @@ pub enum SweepError {
     /// back to the last whole batch.
     #[error(
         "{path}: {source}; runs.csv and covariance.csv are cut back to the last whole batch \
-         ({runs} runs kept): make room (or raise the file-size limit) and finish with --resume"
+         ({runs} runs kept): make room (or raise the file-size limit) and resume the sweep"
     )]
     Write {
         path: PathBuf,
@@ -49,15 +51,18 @@ pub enum SweepError {
     },
     #[error("{0}")]
     Conflict(String),
+    /// A refusal with what to do about it ([`Remedy`]).
+    #[error(transparent)]
+    Refused(#[from] Refusal),
     #[error(transparent)]
     File(#[from] FileError),
-    #[error("--shard {0}: expected K/N with 1 <= K <= N (e.g. 3/8)")]
+    #[error("shard {0}: expected K/N with 1 <= K <= N (e.g. 3/8)")]
     Shard(String),
     #[error(transparent)]
     Engine(#[from] EngineError),
     #[error(
         "stopped by signal {signal}: {done} of {total} runs are complete in {path} (every \
-         finished row kept); rerun with --resume to finish"
+         finished row kept); resume the sweep to finish it"
     )]
     Interrupted {
         done: u64,
@@ -65,6 +70,17 @@ pub enum SweepError {
         path: PathBuf,
         signal: i32,
     },
+}
+
+impl SweepError {
+    /// What the user can do about it, where the sweep knows.
+    pub fn remedy(&self) -> Option<Remedy> {
+        match self {
+            SweepError::Refused(r) => Some(r.remedy),
+            SweepError::Write { .. } | SweepError::Interrupted { .. } => Some(Remedy::Resume),
+            _ => None,
+        }
+    }
 }
 
 /// Which share of the runs this process does: runs with index % n == k − 1.
@@ -143,7 +159,7 @@ pub fn run_sweep(
     };
     if mine.len() == 0 {
         return Err(SweepError::Conflict(format!(
-            "--shard {}/{}: the plan has only {total} runs, so this shard would have none; use \
+            "shard {}/{}: the plan has only {total} runs, so this shard would have none; use \
              at most {total} shards",
             opts.shard.k, opts.shard.n
         )));
@@ -166,12 +182,15 @@ pub fn run_sweep(
             .iter()
             .find(|f| f.band_hz.is_some() && sc.has_own_features())
         {
-            return Err(SweepError::Conflict(format!(
-                "features.{}: {} has no band-pass filters for a band-limited feature; use \
-                 --backend cpu",
-                f.name,
-                backend.describe()
-            )));
+            return Err(Refusal::new(
+                format!(
+                    "features.{}: {} has no band-pass filters for a band-limited feature",
+                    f.name,
+                    backend.describe()
+                ),
+                Remedy::CpuEngine,
+            )
+            .into());
         } else {
             // The built-in band-limited features are left out, as the built-in features are by
             // an engine without the covariance.
@@ -179,7 +198,7 @@ pub fn run_sweep(
             if !left.is_empty() {
                 band_note = Some(format!(
                     "{} has no band-pass filters: the built-in band-limited features ({}) are \
-                     left out; --backend cpu writes them",
+                     left out; the CPU engine writes them",
                     backend.describe(),
                     left.iter()
                         .map(|f| f.name.as_str())
@@ -190,11 +209,15 @@ pub fn run_sweep(
             kept
         }
     } else if sc.has_own_features() {
-        return Err(SweepError::Conflict(format!(
-            "{}: the engine does not accumulate the window covariance that the scenario's \
-             [features] need; use --backend cpu",
-            backend.describe()
-        )));
+        return Err(Refusal::new(
+            format!(
+                "{}: the engine does not accumulate the window covariance that the scenario's \
+                 [features] need",
+                backend.describe()
+            ),
+            Remedy::CpuEngine,
+        )
+        .into());
     } else {
         Vec::new()
     };

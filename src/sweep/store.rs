@@ -9,183 +9,29 @@
 //! numbers, plan order) and both are cut back to the last valid complete run they share, which
 //! the summary reports.
 
-use std::collections::BTreeMap;
 use std::fs::{self, File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use super::features::FeaturePlan;
-use super::{Shard, ShardRuns, SweepError, SweepOptions, Windows};
+use super::{ShardRuns, SweepError, SweepOptions, Windows};
 use crate::engine::RunOutput;
 use crate::files::{is_within, write_atomic, DirLock, LOCK_FILE};
 use crate::jobs::{configurations, PlannedRun, SweepJobs};
+use crate::remedy::{Refusal, Remedy};
 use crate::runs_csv::{self, CovarianceRow, RunRow, COVARIANCE_FILE};
-use crate::scenario::features::{Feature, Kind};
+use crate::scenario::features::Feature;
 use crate::scenario::Scenario;
 
+pub use super::manifest::{manifest_beside, scenario_hash, Manifest, MAX_MANIFEST_BYTES};
+pub(crate) use super::manifest::{merged_backends, read_manifest};
 pub use super::tables::{sections_csv, vehicles_csv, SECTIONS_FILE, VEHICLES_FILE};
-
-/// `manifest.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    pub railfault_version: String,
-    pub scenario_hash: String,
-    pub seed: u64,
-    pub model: String,
-    pub points: Vec<String>,
-    /// The named features, the runs.csv columns after the points (absent in folders of earlier
-    /// versions: none).
-    #[serde(default)]
-    pub features: Vec<String>,
-    /// Whether covariance.csv is written beside runs.csv (by every engine of this version, unless
-    /// told not to; false in folders of earlier GPU sweeps).
-    #[serde(default)]
-    pub covariance: bool,
-    /// The features that are correlations (in [−1, 1]; absent: none): every other column after
-    /// the leading ones is a non-negative RMS (m/s²) or, for those in `ratios`, a ratio of two.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub correlations: Vec<String>,
-    /// The features that are ratios of two RMS values (dimensionless; absent: none).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub ratios: Vec<String>,
-    /// The features that are band-limited (absent: none), with their band in Hz.
-    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
-    pub bands_hz: BTreeMap<String, [f64; 2]>,
-    pub configs: u64,
-    pub realizations: u64,
-    /// "K/N".
-    pub shard: String,
-    pub runs_expected: u64,
-    pub rows_expected: u64,
-    /// The engines that wrote its rows (their one-line descriptions), in the order they first
-    /// did: one for a sweep run in one go, more where a resume or a merge of shards brought in
-    /// another (absent in folders of earlier versions).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub backends: Vec<String>,
-    /// Set when the last row is in (absent in folders of earlier versions).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub complete: Option<bool>,
-}
-
-/// The engines of several lists, each once, in the order they first appear.
-pub(crate) fn merged_backends<'a>(lists: impl IntoIterator<Item = &'a Vec<String>>) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for b in lists.into_iter().flatten() {
-        if !out.contains(b) {
-            out.push(b.clone());
-        }
-    }
-    out
-}
-
-/// FNV-1a 64 of the resolved scenario (batch size excluded: it does not change any row).
-pub fn scenario_hash(sc: &Scenario) -> String {
-    let mut s = sc.clone();
-    s.sweep.batch = crate::scenario::SweepSection::default().batch;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in s.to_toml().bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
-
-impl Manifest {
-    /// The manifest of `sc`'s sweep (or one shard of it).
-    /// With `features` written after the points, and covariance.csv if `covariance`.
-    pub(crate) fn new(
-        sc: &Scenario,
-        shard: Shard,
-        runs: ShardRuns,
-        windows: &Windows,
-        features: &[Feature],
-        covariance: bool,
-        backend: &str,
-    ) -> Self {
-        let named = |k: Kind| -> Vec<String> {
-            features
-                .iter()
-                .filter(|f| f.kind == k)
-                .map(|f| f.name.clone())
-                .collect()
-        };
-        Self {
-            railfault_version: env!("CARGO_PKG_VERSION").to_string(),
-            scenario_hash: scenario_hash(sc),
-            seed: sc.sweep.seed,
-            model: sc.sweep.model.label().to_string(),
-            points: sc
-                .sweep
-                .model
-                .point_names()
-                .iter()
-                .map(|s| s.to_string())
-                .collect(),
-            features: features.iter().map(|f| f.name.clone()).collect(),
-            covariance,
-            correlations: named(Kind::Correlation),
-            ratios: named(Kind::Ratio),
-            bands_hz: features
-                .iter()
-                .filter_map(|f| Some((f.name.clone(), f.band_hz?)))
-                .collect(),
-            configs: configurations(sc).len() as u64,
-            realizations: sc.sweep.realizations as u64,
-            shard: format!("{}/{}", shard.k, shard.n),
-            runs_expected: runs.len(),
-            rows_expected: (0..runs.len()).map(|j| windows.of_run(runs.get(j))).sum(),
-            backends: vec![backend.to_string()],
-            complete: Some(false),
-        }
-    }
-
-    /// The runs.csv columns after the leading ones: the points, then the features.
-    pub fn columns(&self) -> Vec<String> {
-        self.points.iter().chain(&self.features).cloned().collect()
-    }
-
-    /// Per column of [`Self::columns`]: whether it may be negative (a correlation).
-    pub fn signed_columns(&self) -> Vec<bool> {
-        self.columns()
-            .iter()
-            .map(|c| self.correlations.contains(c))
-            .collect()
-    }
-
-    /// The shard count N of "K/N".
-    pub fn shard_count(&self) -> Option<u64> {
-        self.shard.split_once('/').and_then(|(_, n)| n.parse().ok())
-    }
-
-    pub(crate) fn to_json(&self) -> Vec<u8> {
-        (serde_json::to_string_pretty(self).expect("a manifest serialises") + "\n").into_bytes()
-    }
-}
 
 pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
     move |source| SweepError::Io {
         path: path.to_path_buf(),
         source,
     }
-}
-
-/// Largest manifest.json read (bytes): a manifest is a small JSON file.
-pub const MAX_MANIFEST_BYTES: u64 = 1 << 20;
-
-pub(crate) fn read_manifest(path: &Path) -> Result<Manifest, SweepError> {
-    let bytes = crate::files::read_capped(path, MAX_MANIFEST_BYTES, "a manifest.json")?;
-    let text = String::from_utf8(bytes).map_err(|_| SweepError::Parse {
-        path: path.to_path_buf(),
-        line: 1,
-        message: "not a railfault manifest: not UTF-8 text".into(),
-    })?;
-    serde_json::from_str(&text).map_err(|e| SweepError::Parse {
-        path: path.to_path_buf(),
-        line: e.line() as u64,
-        message: format!("not a railfault manifest: {e}"),
-    })
 }
 
 /// Whether `dir` holds a sweep (complete or not) of exactly this scenario, unsharded.
@@ -273,16 +119,14 @@ pub fn analysable(runs_csv: &Path, allow_partial: bool) -> Result<Option<String>
     let dir = runs_csv.parent().unwrap_or(Path::new("."));
     let sharded = read_manifest(&dir.join("manifest.json"))?.shard != "1/1";
     if !allow_partial {
-        let finish = if sharded {
-            "merge its shards with `railfault merge`"
-        } else {
-            "finish it with `railfault sweep --resume`"
-        };
-        return Err(SweepError::Conflict(format!(
-            "{}: the sweep is incomplete ({missing}); {finish}, or analyse what is there with \
-             --allow-partial",
-            runs_csv.display()
-        )));
+        return Err(Refusal::new(
+            format!(
+                "{}: the sweep is incomplete ({missing})",
+                runs_csv.display()
+            ),
+            Remedy::FinishOrPartial { sharded },
+        )
+        .into());
     }
     Ok(Some(format!(
         "{}: analysing an incomplete sweep ({missing})",
@@ -370,12 +214,15 @@ impl RunsFile {
         let ours = mpath.exists();
         for input in opts.inputs {
             if is_within(input, dir) && !ours {
-                return Err(SweepError::Conflict(format!(
-                    "--out {} holds the input {}; the sweep writes its own scenario.toml there: \
-                     choose another --out folder",
-                    dir.display(),
-                    input.display()
-                )));
+                return Err(Refusal::new(
+                    format!(
+                        "{} holds the input {}, and the sweep writes its own scenario.toml there",
+                        dir.display(),
+                        input.display()
+                    ),
+                    Remedy::Elsewhere,
+                )
+                .into());
             }
         }
         let old = if ours {
@@ -385,22 +232,26 @@ impl RunsFile {
         };
         if let Some(old) = &old {
             if old.scenario_hash != manifest.scenario_hash || old.shard != manifest.shard {
-                return Err(SweepError::Conflict(format!(
-                    "{} holds the results of another scenario or shard (scenario hash {}, shard \
-                     {}; this sweep: {}, shard {}); choose another --out folder",
-                    dir.display(),
-                    old.scenario_hash,
-                    old.shard,
-                    manifest.scenario_hash,
-                    manifest.shard
-                )));
+                return Err(Refusal::new(
+                    format!(
+                        "{} holds the results of another scenario or shard (scenario hash {}, \
+                         shard {}; this sweep: {}, shard {})",
+                        dir.display(),
+                        old.scenario_hash,
+                        old.shard,
+                        manifest.scenario_hash,
+                        manifest.shard
+                    ),
+                    Remedy::Elsewhere,
+                )
+                .into());
             }
             if !opts.resume && path.exists() {
-                return Err(SweepError::Conflict(format!(
-                    "{} already holds this sweep's results; use --resume to complete it, or \
-                     another --out folder",
-                    dir.display()
-                )));
+                return Err(Refusal::new(
+                    format!("{} already holds this sweep's results", dir.display()),
+                    Remedy::ResumeOrElsewhere,
+                )
+                .into());
             }
             if path.exists() && old.covariance != manifest.covariance {
                 let (had, has) = if old.covariance {
@@ -411,19 +262,26 @@ impl RunsFile {
                         "an engine with it (every engine of this version has it)",
                     )
                 };
-                return Err(SweepError::Conflict(format!(
-                    "{} was started {had} the window covariance (covariance.csv and the feature \
-                     columns); this resume runs on {has}, whose rows would not match: run the \
-                     sweep again into another --out folder",
-                    dir.display(),
-                )));
+                return Err(Refusal::new(
+                    format!(
+                        "{} was started {had} the window covariance (covariance.csv and the \
+                         feature columns); this resume runs on {has}, whose rows would not \
+                         match: run the sweep again",
+                        dir.display(),
+                    ),
+                    Remedy::Elsewhere,
+                )
+                .into());
             }
         } else if path.exists() {
-            return Err(SweepError::Conflict(format!(
-                "{} has a runs.csv without manifest.json (not written by this sweep); choose \
-                 another --out folder",
-                dir.display()
-            )));
+            return Err(Refusal::new(
+                format!(
+                    "{} has a runs.csv without manifest.json (not written by this sweep)",
+                    dir.display()
+                ),
+                Remedy::Elsewhere,
+            )
+            .into());
         }
         let mut manifest = manifest.clone();
         manifest.complete = Some(false);

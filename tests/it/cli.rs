@@ -334,9 +334,18 @@ fn sweep_refuses_another_scenarios_folder() {
     let o = sweep(&d, &["--set", "sweep.seed=99", "--resume"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("another scenario"), "{}", text(&o));
+    // The sweep says what to do in its own words; the command line gives the flag.
     let o = sweep(&d, &[]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("--resume"), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("already holds this sweep's results; resume the sweep in its folder"),
+        "{t}"
+    );
+    assert!(
+        t.contains("hint: rerun with --resume to complete it, or choose another --out folder"),
+        "{t}"
+    );
 }
 
 pub(crate) fn rows(p: &Path) -> String {

@@ -577,13 +577,14 @@ fn an_engine_without_the_covariance_writes_no_features_and_is_not_mixed_in() {
     let own = sets(&["features.zz=B11 - B12"]);
     let e = run_sweep(&own, &plain, &opts("own", false)).unwrap_err();
     assert!(
-        matches!(&e, SweepError::Conflict(m) if m.contains("window covariance")),
+        matches!(&e, SweepError::Refused(r) if r.message.contains("window covariance")
+            && r.remedy == railfault::remedy::Remedy::CpuEngine),
         "{e}"
     );
     for (dir, engine) in [("full", &plain), ("plain", &full)] {
         let e = run_sweep(&sc, engine, &opts(dir, true)).unwrap_err();
         assert!(
-            matches!(&e, SweepError::Conflict(m) if m.contains("would not match")),
+            matches!(&e, SweepError::Refused(r) if r.message.contains("would not match")),
             "{dir}: {e}"
         );
     }

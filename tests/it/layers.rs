@@ -33,6 +33,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("runs_csv", 1),
     ("paper", 1),
     ("findings", 1),
+    ("remedy", 1),
     ("files", 1),
 ];
 
@@ -766,5 +767,62 @@ fn no_file_of_src_is_over_a_thousand_lines() {
     assert!(
         long.is_empty(),
         "files of src/ over {MAX_FILE_LINES} lines: {long:?}"
+    );
+}
+
+/// The flags of the command line, which only it names (`cli`, `commands`, and the binary):
+/// a service or core module refuses with a `remedy::Refusal` in the domain's words and the
+/// command line adds the flag (`commands::hint`). The report, which tells its reader the
+/// commands that reproduce it, may name them; `--set` is the scenario's own override syntax.
+const CLI_FLAGS: &[&str] = &[
+    "--resume",
+    "--out",
+    "--backend",
+    "--model",
+    "--shard",
+    "--allow-partial",
+    "--gpu-only",
+    "--pfa",
+    "--max-sensors",
+];
+
+#[test]
+fn only_the_command_line_names_its_flags() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let mut found = Vec::new();
+    for f in &files {
+        let rel = f
+            .strip_prefix(&src)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
+        if ["cli.rs", "main.rs"].contains(&rel.as_str())
+            || rel.starts_with("commands/")
+            || rel.starts_with("report/")
+        {
+            continue;
+        }
+        for (i, line) in std::fs::read_to_string(f).unwrap().lines().enumerate() {
+            let code = line.trim_start();
+            if code.starts_with("//") {
+                continue;
+            }
+            for flag in CLI_FLAGS {
+                let named = line.match_indices(flag).any(|(at, _)| {
+                    let next = line[at + flag.len()..].chars().next();
+                    !next.is_some_and(|c| c.is_ascii_alphanumeric() || c == '-')
+                });
+                if named {
+                    found.push(format!("src/{rel}:{}: {flag}", i + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "services and core name command-line flags (refuse with remedy::Refusal instead): \
+         {found:#?}"
     );
 }
