@@ -37,22 +37,34 @@ pub fn sweep_scenario(runs: &Path) -> anyhow::Result<Option<Scenario>> {
 }
 
 /// The per-vehicle baseline's history for `runs`: earlier sections only where the sweep's
-/// sensors or dampers drift between sections, else every other section (measured rows too).
+/// sensors or dampers drift between sections (its manifest says so; a folder of an earlier
+/// version, its scenario.toml), else every other section (measured rows too).
 pub fn baseline_history(runs: &Path) -> anyhow::Result<History> {
-    Ok(match sweep_scenario(runs)? {
-        Some(sc) if sc.drifts() => History::EarlierSections,
-        _ => History::OtherSections,
+    let drifts = match crate::sweep::store::manifest_beside(runs)?.and_then(|m| m.drifts) {
+        Some(d) => d,
+        None => sweep_scenario(runs)?.is_some_and(|sc| sc.drifts()),
+    };
+    Ok(if drifts {
+        History::EarlierSections
+    } else {
+        History::OtherSections
     })
 }
 
-/// The table's sensors (its columns that are model points) and named features of `family` (the
-/// columns the sweep's scenario, next to `runs`, or the model's built-in features define), with
-/// the sensors each needs. A column that is neither is a sensor of its own (measured data).
+/// The table's sensors (its columns that are model points) and named features of `family`, with
+/// the sensors each needs: as the sweep's manifest.json states their roles, or (a folder of an
+/// earlier version, measured rows) as the scenario next to `runs` or the model's built-in
+/// features define them. A column that is neither is a sensor of its own (measured data).
 pub fn columns(
     table: &RunTable,
     runs: &Path,
     family: FeatureFamily,
 ) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
+    if let Some(m) = crate::sweep::store::manifest_beside(runs)? {
+        if m.features.iter().all(|f| m.feature_points.contains_key(f)) {
+            return Ok(manifest_columns(table, &m, family));
+        }
+    }
     let sc = sweep_scenario(runs)?;
     let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
         if table.points.iter().any(|p| p == "B42") {
@@ -105,6 +117,46 @@ pub fn columns(
         }
     }
     Ok((sensors, named))
+}
+
+/// [`columns`] from the roles a sweep's manifest states.
+fn manifest_columns(
+    table: &RunTable,
+    m: &crate::sweep::Manifest,
+    family: FeatureFamily,
+) -> (Vec<usize>, Vec<Column>) {
+    let sensors: Vec<usize> = (0..table.points.len())
+        .filter(|&c| {
+            let name = &table.points[c];
+            m.points.contains(name) || !m.features.contains(name)
+        })
+        .collect();
+    let offered = |f: &String| match family {
+        FeatureFamily::All => true,
+        FeatureFamily::Broadband => {
+            !m.correlations.contains(f) && !m.ratios.contains(f) && !m.bands_hz.contains_key(f)
+        }
+    };
+    let mut named = Vec::new();
+    for f in m.features.iter().filter(|f| table.points.contains(f)) {
+        if !offered(f) {
+            continue;
+        }
+        let needs: Option<Vec<usize>> = m.feature_points[f]
+            .iter()
+            .map(|point| {
+                let col = table.points.iter().position(|x| x == point)?;
+                sensors.iter().position(|&s| s == col)
+            })
+            .collect();
+        if let Some(needs) = needs {
+            named.push(Column {
+                name: f.clone(),
+                needs,
+            });
+        }
+    }
+    (sensors, named)
 }
 
 /// Explores `table` (read from `runs`) with sets of up to `max_sensors`.

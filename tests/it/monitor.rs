@@ -331,21 +331,25 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
         .contains("## Which sensors to buy"));
     // `--features broadband` offers the sets no band-passed, correlation or ratio feature of
     // the model's built-in ones (their kinds as the scenario resolves them), and every point.
+    let broadband = |out: &std::path::Path| {
+        let o = run(&[
+            "explore",
+            "--runs",
+            runs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--max-sensors",
+            "1",
+            "--replicates",
+            "0",
+            "--features",
+            "broadband",
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        std::fs::read(out.join("sensor_sets.csv")).unwrap()
+    };
     let narrow = d.join("ex_broadband");
-    let o = run(&[
-        "explore",
-        "--runs",
-        runs.to_str().unwrap(),
-        "--out",
-        narrow.to_str().unwrap(),
-        "--max-sensors",
-        "1",
-        "--replicates",
-        "0",
-        "--features",
-        "broadband",
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
+    let from_manifest = broadband(&narrow);
     let kind = railfault::model::ModelKind::Dof20;
     let new_kind: Vec<String> = railfault::scenario::features::builtin(kind, None)
         .unwrap()
@@ -367,6 +371,45 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
     for p in kind.point_names() {
         assert!(broad.iter().any(|c| c == p), "{p}");
     }
+    // The column roles travel with the data: the manifest names the points each feature reads
+    // (and whether the sweep drifts), and explore reads the same roles from it alone, without
+    // the scenario.toml beside runs.csv.
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s.join("manifest.json")).unwrap()).unwrap();
+    let names = kind.point_names();
+    let mut checked = 0;
+    for f in railfault::scenario::features::builtin(kind, None).unwrap() {
+        let Some(got) = manifest["feature_points"][&f.name].as_array() else {
+            continue;
+        };
+        let got: Vec<&str> = got.iter().map(|v| v.as_str().unwrap()).collect();
+        let want: Vec<&str> = f.points().into_iter().map(|p| names[p]).collect();
+        assert_eq!(got, want, "{}", f.name);
+        checked += 1;
+    }
+    assert!(
+        checked > 10,
+        "the built-in features are in the manifest: {checked}"
+    );
+    assert!(manifest["drifts"].is_boolean(), "{manifest}");
+    // Without the scenario.toml: the manifest alone.
+    let toml = s.join("scenario.toml");
+    std::fs::rename(&toml, d.join("scenario.toml.away")).unwrap();
+    let alone = broadband(&d.join("ex_manifest_alone"));
+    std::fs::rename(d.join("scenario.toml.away"), &toml).unwrap();
+    assert_eq!(alone, from_manifest, "the manifest alone gives the roles");
+    // A manifest without the roles (an earlier version's): read off the scenario, the same.
+    let mpath = s.join("manifest.json");
+    let full = std::fs::read(&mpath).unwrap();
+    let mut old = manifest.clone();
+    old.as_object_mut().unwrap().remove("feature_points");
+    std::fs::write(&mpath, serde_json::to_vec_pretty(&old).unwrap()).unwrap();
+    let from_scenario = broadband(&d.join("ex_scenario_roles"));
+    std::fs::write(&mpath, full).unwrap();
+    assert_eq!(
+        from_scenario, from_manifest,
+        "the scenario gives the same roles"
+    );
     for bad in ["0", "7"] {
         let o = run(&[
             "explore",
