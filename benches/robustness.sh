@@ -15,7 +15,8 @@
 #                                           on an idle 2-core machine)
 #   RENDER_ONLY=1 benches/robustness.sh    (rewrites robustness.md from robustness.csv)
 #   ROBUSTNESS_WORK=DIR                    (keeps each variant's outputs there and resumes)
-#   ROBUSTNESS_VARIANTS="0 3 6"            (runs only these variants, by index)
+#   ROBUSTNESS_VARIANTS="0 3 6"            (runs only these variants, by index; the others keep
+#                                           their rows of the tables already in OUT_DIR)
 #
 # A bench, not a test. Writes OUT_DIR/robustness.md, OUT_DIR/robustness.csv (detectors) and
 # OUT_DIR/robustness_sets.csv (the explorer's best sets).
@@ -62,16 +63,31 @@ done
 python3 - "$WORK" "$OUT_DIR" "${variants[@]}" <<'PY'
 import csv, os, sys
 work, out_dir, variants = sys.argv[1], sys.argv[2], sys.argv[3:]
-det = csv.writer(open(os.path.join(out_dir, "robustness.csv"), "w"), lineterminator="\n")
+det_path = os.path.join(out_dir, "robustness.csv")
+sets_path = os.path.join(out_dir, "robustness_sets.csv")
+# A variant this pass did not run keeps its rows (and its commit) from the tables already there.
+ran = {v.split("|", 1)[0] for i, v in enumerate(variants) if os.path.exists(os.path.join(work, f"t{i}"))}
+def kept(path):
+    if not os.path.exists(path):
+        return {}
+    out = {}
+    for r in csv.reader(open(path)):
+        if r and r[0] != "variant" and r[0] not in ran:
+            out.setdefault(r[0], []).append(r)
+    return out
+old_det, old_sets = kept(det_path), kept(sets_path)
+det = csv.writer(open(det_path, "w"), lineterminator="\n")
 det.writerow(["variant", "mode", "damper", "feature", "pfa", "pfa_lo", "pfa_hi", "min_loss",
               "min_loss_lo", "min_loss_hi", "seconds", "commit"])
-best = csv.writer(open(os.path.join(out_dir, "robustness_sets.csv"), "w"), lineterminator="\n")
+best = csv.writer(open(sets_path, "w"), lineterminator="\n")
 best.writerow(["variant", "mode", "size", "sensors", "reached", "reached_lo", "reached_hi",
                "mean_reached_loss", "mean_reached_loss_lo", "mean_reached_loss_hi"])
 for i, v in enumerate(variants):
     name = v.split("|", 1)[0]
     t = os.path.join(work, f"t{i}")
     if not os.path.exists(t):
+        det.writerows(old_det.get(name, []))
+        best.writerows(old_sets.get(name, []))
         continue
     secs, commit = open(t).read().split()
     seen = set()
