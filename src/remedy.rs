@@ -9,6 +9,8 @@
 pub enum Remedy {
     /// Complete the sweep in the folder that holds it.
     Resume,
+    /// Complete a shard's sweep in its folder before its rows are merged.
+    ResumeShard,
     /// Complete the sweep in the folder that holds it, or write into another folder.
     ResumeOrElsewhere,
     /// Write into another folder.
@@ -26,6 +28,7 @@ impl Remedy {
     pub fn words(self) -> String {
         match self {
             Remedy::Resume => "resume the sweep in its folder".into(),
+            Remedy::ResumeShard => "resume that shard's sweep in its folder first".into(),
             Remedy::ResumeOrElsewhere => {
                 "resume the sweep in its folder, or write into another folder".into()
             }

@@ -98,6 +98,9 @@ pub fn hint(e: &anyhow::Error) -> Option<String> {
     })?;
     Some(match remedy {
         Remedy::Resume => "rerun the same command with --resume".into(),
+        Remedy::ResumeShard => {
+            "finish the shard with `railfault sweep … --shard K/N --resume` into its folder".into()
+        }
         Remedy::ResumeOrElsewhere => {
             "rerun with --resume to complete it, or choose another --out folder".into()
         }

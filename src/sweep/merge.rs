@@ -55,7 +55,7 @@ fn locate(input: &Path) -> Result<Input, SweepError> {
                 csv.display(),
                 manifest.shard
             ),
-            Remedy::Resume,
+            Remedy::ResumeShard,
         )
         .into());
     }
@@ -376,7 +376,7 @@ fn read_rows(
                         "{} line {line}: the last row is truncated (an unfinished shard)",
                         path.display()
                     ),
-                    Remedy::Resume,
+                    Remedy::ResumeShard,
                 )
                 .into());
             }
@@ -435,7 +435,7 @@ fn read_rows(
                 missing.1,
                 missing.0 % n + 1
             ),
-            Remedy::Resume,
+            Remedy::ResumeShard,
         )
         .into());
     }

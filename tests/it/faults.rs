@@ -214,6 +214,12 @@ fn merge_refuses_foreign_folders_inputs_mixed_shard_counts_and_gaps() {
     let o = merge(&[&s1, &cut], &out);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("missing"), "{}", text(&o));
+    assert!(
+        text(&o).contains("resume that shard's sweep in its folder first")
+            && text(&o).contains("hint: finish the shard with `railfault sweep"),
+        "the merge says what to do, and the command line how: {}",
+        text(&o)
+    );
     assert!(!out.exists());
     // The good merge equals the one-shot sweep, and a second merge replaces its own output.
     let out = d.join("merged");
