@@ -266,7 +266,7 @@ impl RunsFile {
                     format!(
                         "{} was started {had} the window covariance (covariance.csv and the \
                          feature columns); this resume runs on {has}, whose rows would not \
-                         match: run the sweep again",
+                         match",
                         dir.display(),
                     ),
                     Remedy::Elsewhere,
