@@ -59,11 +59,17 @@ impl Serialize for Iv {
 
 /// The header of row struct `T`: its field names in order, an [`Iv`] field expanded to three.
 pub(super) fn header_of<T: Serialize + Default>() -> Vec<String> {
+    columns_of(&T::default()).expect("an output row is a struct of cells")
+}
+
+/// The columns `row` writes, or why it is not a row (not a struct of cells and intervals).
+fn columns_of<T: Serialize>(row: &T) -> Result<Vec<String>, ProbeError> {
     let mut names = Vec::new();
-    T::default()
-        .serialize(HeaderProbe(&mut names))
-        .expect("an output row is a struct of cells");
-    names
+    row.serialize(Columns {
+        out: &mut names,
+        at: At::Row,
+    })?;
+    Ok(names)
 }
 
 #[derive(Debug)]
@@ -87,13 +93,42 @@ fn not_a_row() -> ProbeError {
     ProbeError("an output row must be a struct of cells".into())
 }
 
-/// Collects a struct's field names.
-struct HeaderProbe<'a>(&'a mut Vec<String>);
+/// Where the serializer is in a row.
+enum At {
+    /// The row itself: a struct.
+    Row,
+    /// A field: one cell, or the three of an interval.
+    Field(&'static str),
+    /// One cell of an interval, by its column name.
+    Cell(String),
+}
 
-/// Counts the cells a field's value writes (1, or 3 for an [`Iv`]).
-struct CellCount<'a>(&'a mut usize);
+/// Writes the column names of what it serializes into `out`.
+struct Columns<'a> {
+    out: &'a mut Vec<String>,
+    at: At,
+}
 
-impl SerializeStruct for HeaderProbe<'_> {
+impl Columns<'_> {
+    /// A cell: its column's name.
+    fn cell(self) -> Result<(), ProbeError> {
+        match self.at {
+            At::Field(key) => self.out.push(key.to_string()),
+            At::Cell(name) => self.out.push(name),
+            At::Row => return Err(not_a_row()),
+        }
+        Ok(())
+    }
+}
+
+/// An interval's cells: `key`, `key_lo`, `key_hi`.
+struct IntervalColumns<'a> {
+    out: &'a mut Vec<String>,
+    key: &'static str,
+    cells: usize,
+}
+
+impl SerializeStruct for Columns<'_> {
     type Ok = ();
     type Error = ProbeError;
     fn serialize_field<V: Serialize + ?Sized>(
@@ -101,59 +136,52 @@ impl SerializeStruct for HeaderProbe<'_> {
         key: &'static str,
         value: &V,
     ) -> Result<(), ProbeError> {
-        let mut n = 0;
-        value.serialize(CellCount(&mut n))?;
-        match n {
-            1 => self.0.push(key.to_string()),
-            3 => self
-                .0
-                .extend([key.to_string(), format!("{key}_lo"), format!("{key}_hi")]),
-            _ => return Err(not_a_row()),
-        }
-        Ok(())
+        value.serialize(Columns {
+            out: self.out,
+            at: At::Field(key),
+        })
     }
     fn end(self) -> Result<(), ProbeError> {
         Ok(())
     }
 }
 
-impl SerializeTuple for CellCount<'_> {
+impl SerializeTuple for IntervalColumns<'_> {
     type Ok = ();
     type Error = ProbeError;
     fn serialize_element<V: Serialize + ?Sized>(&mut self, value: &V) -> Result<(), ProbeError> {
-        let mut n = 0;
-        value.serialize(CellCount(&mut n))?;
-        *self.0 += n;
-        Ok(())
+        let suffix = ["", "_lo", "_hi"].get(self.cells).ok_or_else(not_a_row)?;
+        self.cells += 1;
+        value.serialize(Columns {
+            out: self.out,
+            at: At::Cell(format!("{}{suffix}", self.key)),
+        })
     }
     fn end(self) -> Result<(), ProbeError> {
-        Ok(())
+        if self.cells == 3 {
+            Ok(())
+        } else {
+            Err(not_a_row())
+        }
     }
 }
 
-/// The serializer methods a probe refuses: everything but what a row is made of.
-macro_rules! refuse {
-    ($($name:ident($($t:ty),*)),* $(,)?) => {
-        $(fn $name(self, $(_: $t),*) -> Result<Self::Ok, ProbeError> { Err(not_a_row()) })*
-    };
-}
-
-/// The serializer methods of a cell: each writes one.
+/// The serializer methods of a cell: each names one column.
 macro_rules! one_cell {
     ($($name:ident($t:ty)),* $(,)?) => {
-        $(fn $name(self, _: $t) -> Result<(), ProbeError> { *self.0 += 1; Ok(()) })*
+        $(fn $name(self, _: $t) -> Result<(), ProbeError> { self.cell() })*
     };
 }
 
-impl<'a> Serializer for CellCount<'a> {
+impl<'a> Serializer for Columns<'a> {
     type Ok = ();
     type Error = ProbeError;
     type SerializeSeq = Impossible<(), ProbeError>;
-    type SerializeTuple = Self;
+    type SerializeTuple = IntervalColumns<'a>;
     type SerializeTupleStruct = Impossible<(), ProbeError>;
     type SerializeTupleVariant = Impossible<(), ProbeError>;
     type SerializeMap = Impossible<(), ProbeError>;
-    type SerializeStruct = Impossible<(), ProbeError>;
+    type SerializeStruct = Self;
     type SerializeStructVariant = Impossible<(), ProbeError>;
     one_cell!(
         serialize_bool(bool),
@@ -171,11 +199,15 @@ impl<'a> Serializer for CellCount<'a> {
         serialize_str(&str),
         serialize_bytes(&[u8]),
     );
-    refuse!(
-        serialize_none(),
-        serialize_unit(),
-        serialize_unit_struct(&'static str)
-    );
+    fn serialize_none(self) -> Result<(), ProbeError> {
+        Err(not_a_row())
+    }
+    fn serialize_unit(self) -> Result<(), ProbeError> {
+        Err(not_a_row())
+    }
+    fn serialize_unit_struct(self, _: &'static str) -> Result<(), ProbeError> {
+        Err(not_a_row())
+    }
     fn serialize_some<V: Serialize + ?Sized>(self, _: &V) -> Result<(), ProbeError> {
         Err(not_a_row())
     }
@@ -206,8 +238,16 @@ impl<'a> Serializer for CellCount<'a> {
     fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, ProbeError> {
         Err(not_a_row())
     }
-    fn serialize_tuple(self, _: usize) -> Result<Self, ProbeError> {
-        Ok(self)
+    /// An interval, in a field of the row.
+    fn serialize_tuple(self, _: usize) -> Result<IntervalColumns<'a>, ProbeError> {
+        match self.at {
+            At::Field(key) => Ok(IntervalColumns {
+                out: self.out,
+                key,
+                cells: 0,
+            }),
+            _ => Err(not_a_row()),
+        }
     }
     fn serialize_tuple_struct(
         self,
@@ -228,100 +268,12 @@ impl<'a> Serializer for CellCount<'a> {
     fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, ProbeError> {
         Err(not_a_row())
     }
-    fn serialize_struct(
-        self,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeStruct, ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_struct_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeStructVariant, ProbeError> {
-        Err(not_a_row())
-    }
-}
-
-impl<'a> Serializer for HeaderProbe<'a> {
-    type Ok = ();
-    type Error = ProbeError;
-    type SerializeSeq = Impossible<(), ProbeError>;
-    type SerializeTuple = Impossible<(), ProbeError>;
-    type SerializeTupleStruct = Impossible<(), ProbeError>;
-    type SerializeTupleVariant = Impossible<(), ProbeError>;
-    type SerializeMap = Impossible<(), ProbeError>;
-    type SerializeStruct = Self;
-    type SerializeStructVariant = Impossible<(), ProbeError>;
-    refuse!(
-        serialize_bool(bool),
-        serialize_i8(i8),
-        serialize_i16(i16),
-        serialize_i32(i32),
-        serialize_i64(i64),
-        serialize_u8(u8),
-        serialize_u16(u16),
-        serialize_u32(u32),
-        serialize_u64(u64),
-        serialize_f32(f32),
-        serialize_f64(f64),
-        serialize_char(char),
-        serialize_str(&str),
-        serialize_bytes(&[u8]),
-        serialize_none(),
-        serialize_unit(),
-        serialize_unit_struct(&'static str),
-        serialize_unit_variant(&'static str, u32, &'static str),
-    );
-    fn serialize_some<V: Serialize + ?Sized>(self, _: &V) -> Result<(), ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_newtype_struct<V: Serialize + ?Sized>(
-        self,
-        _: &'static str,
-        _: &V,
-    ) -> Result<(), ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_newtype_variant<V: Serialize + ?Sized>(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: &V,
-    ) -> Result<(), ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_tuple_struct(
-        self,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleStruct, ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_tuple_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleVariant, ProbeError> {
-        Err(not_a_row())
-    }
-    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, ProbeError> {
-        Err(not_a_row())
-    }
+    /// The row itself.
     fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self, ProbeError> {
-        Ok(self)
+        match self.at {
+            At::Row => Ok(self),
+            _ => Err(not_a_row()),
+        }
     }
     fn serialize_struct_variant(
         self,
@@ -365,5 +317,26 @@ mod tests {
         .unwrap();
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(text, "fleet,3,0.1,0.5,NaN,inf\n");
+    }
+
+    #[test]
+    fn what_is_not_a_struct_of_cells_and_intervals_has_no_header() {
+        #[derive(Serialize)]
+        struct Pair {
+            x: (Num, Num),
+        }
+        #[derive(Serialize)]
+        struct Nested {
+            row: Row,
+        }
+        assert!(columns_of(&Pair {
+            x: (Num(1.0), Num(2.0))
+        })
+        .is_err());
+        assert!(columns_of(&Nested {
+            row: Row::default()
+        })
+        .is_err());
+        assert!(columns_of(&Num(1.0)).is_err());
     }
 }
