@@ -60,103 +60,106 @@ pub fn columns(
     runs: &Path,
     family: FeatureFamily,
 ) -> anyhow::Result<(Vec<usize>, Vec<Column>)> {
-    if let Some(m) = crate::sweep::store::manifest_beside(runs)? {
-        if m.features.iter().all(|f| m.feature_points.contains_key(f)) {
-            return Ok(manifest_columns(table, &m, family));
+    let roles = match crate::sweep::store::manifest_beside(runs)? {
+        Some(m) if m.features.iter().all(|f| m.feature_points.contains_key(f)) => {
+            Roles::of_manifest(&m)
         }
-    }
-    let sc = sweep_scenario(runs)?;
-    let model = sc.as_ref().map(|s| s.sweep.model).unwrap_or_else(|| {
-        if table.points.iter().any(|p| p == "B42") {
-            ModelKind::Dof25
-        } else if table.points.iter().any(|p| p == "B11") {
-            ModelKind::Dof20
-        } else {
-            ModelKind::Dof15
-        }
-    });
-    let points = model.point_names();
-    let features = match &sc {
-        Some(s) => s.features()?,
-        None => crate::scenario::features::builtin(model, None)
-            .map_err(|(k, v, why)| anyhow::anyhow!("{k} = {v}: {why}"))?,
+        _ => Roles::of_scenario(table, sweep_scenario(runs)?.as_ref())?,
     };
-    let mut sensors = Vec::new();
-    let mut named = Vec::new();
-    for (c, name) in table.points.iter().enumerate() {
-        // A model point, or a column no feature defines (a measured channel of its own).
-        if points.contains(&name.as_str()) || !features.iter().any(|f| f.name == *name) {
-            sensors.push(c);
-        }
-    }
-    let offered = |f: &&crate::scenario::features::Feature| match family {
-        FeatureFamily::All => true,
-        FeatureFamily::Broadband => {
-            f.kind == crate::scenario::features::Kind::Rms && f.band_hz.is_none()
-        }
-    };
-    for f in features
-        .iter()
-        .filter(|f| table.points.contains(&f.name))
-        .filter(offered)
-    {
-        let needs: Option<Vec<usize>> = f
-            .points()
-            .into_iter()
-            .map(|p| {
-                let point = points.get(p)?;
-                let col = table.points.iter().position(|x| x == point)?;
-                sensors.iter().position(|&s| s == col)
-            })
-            .collect();
-        if let Some(needs) = needs {
-            named.push(Column {
-                name: f.name.clone(),
-                needs,
-            });
-        }
-    }
-    Ok((sensors, named))
+    Ok(roles.columns(table, family))
 }
 
-/// [`columns`] from the roles a sweep's manifest states.
-fn manifest_columns(
-    table: &RunTable,
-    m: &crate::sweep::Manifest,
-    family: FeatureFamily,
-) -> (Vec<usize>, Vec<Column>) {
-    let sensors: Vec<usize> = (0..table.points.len())
-        .filter(|&c| {
-            let name = &table.points[c];
-            m.points.contains(name) || !m.features.contains(name)
-        })
-        .collect();
-    let offered = |f: &String| match family {
-        FeatureFamily::All => true,
-        FeatureFamily::Broadband => {
+/// What a table's value columns are: the model's points, and each named feature with the
+/// points it reads and whether it is broadband (an RMS without a band-pass).
+struct Roles {
+    points: Vec<String>,
+    /// (name, the points it reads, broadband), in the table's order.
+    features: Vec<(String, Vec<String>, bool)>,
+}
+
+impl Roles {
+    /// As a sweep's manifest states them.
+    fn of_manifest(m: &crate::sweep::Manifest) -> Self {
+        let broadband = |f: &String| {
             !m.correlations.contains(f) && !m.ratios.contains(f) && !m.bands_hz.contains_key(f)
-        }
-    };
-    let mut named = Vec::new();
-    for f in m.features.iter().filter(|f| table.points.contains(f)) {
-        if !offered(f) {
-            continue;
-        }
-        let needs: Option<Vec<usize>> = m.feature_points[f]
-            .iter()
-            .map(|point| {
-                let col = table.points.iter().position(|x| x == point)?;
-                sensors.iter().position(|&s| s == col)
-            })
-            .collect();
-        if let Some(needs) = needs {
-            named.push(Column {
-                name: f.clone(),
-                needs,
-            });
+        };
+        Roles {
+            points: m.points.clone(),
+            features: m
+                .features
+                .iter()
+                .map(|f| (f.clone(), m.feature_points[f].clone(), broadband(f)))
+                .collect(),
         }
     }
-    (sensors, named)
+
+    /// As the sweep's scenario (where there is one) or the model's built-in features define
+    /// them; the model of measured rows is told by their points.
+    fn of_scenario(table: &RunTable, sc: Option<&Scenario>) -> anyhow::Result<Self> {
+        let model = sc.map(|s| s.sweep.model).unwrap_or_else(|| {
+            if table.points.iter().any(|p| p == "B42") {
+                ModelKind::Dof25
+            } else if table.points.iter().any(|p| p == "B11") {
+                ModelKind::Dof20
+            } else {
+                ModelKind::Dof15
+            }
+        });
+        let points = model.point_names();
+        let features = match sc {
+            Some(s) => s.features()?,
+            None => crate::scenario::features::builtin(model, None)
+                .map_err(|(k, v, why)| anyhow::anyhow!("{k} = {v}: {why}"))?,
+        };
+        Ok(Roles {
+            points: points.iter().map(|p| p.to_string()).collect(),
+            features: features
+                .into_iter()
+                .map(|f| {
+                    let reads = f.points().into_iter().map(|p| points[p].to_string());
+                    let broadband =
+                        f.kind == crate::scenario::features::Kind::Rms && f.band_hz.is_none();
+                    (f.name, reads.collect(), broadband)
+                })
+                .collect(),
+        })
+    }
+
+    /// The sensors (model points, and columns no feature defines) and the named features of
+    /// `family` present in `table`, with the sensors each needs (a feature that reads a point
+    /// the table lacks is left out).
+    fn columns(&self, table: &RunTable, family: FeatureFamily) -> (Vec<usize>, Vec<Column>) {
+        let sensors: Vec<usize> = (0..table.points.len())
+            .filter(|&c| {
+                let name = &table.points[c];
+                self.points.contains(name) || !self.features.iter().any(|f| f.0 == *name)
+            })
+            .collect();
+        let offered = |broadband: bool| match family {
+            FeatureFamily::All => true,
+            FeatureFamily::Broadband => broadband,
+        };
+        let mut named = Vec::new();
+        for (name, reads, broadband) in &self.features {
+            if !table.points.contains(name) || !offered(*broadband) {
+                continue;
+            }
+            let needs: Option<Vec<usize>> = reads
+                .iter()
+                .map(|point| {
+                    let col = table.points.iter().position(|x| x == point)?;
+                    sensors.iter().position(|&s| s == col)
+                })
+                .collect();
+            if let Some(needs) = needs {
+                named.push(Column {
+                    name: name.clone(),
+                    needs,
+                });
+            }
+        }
+        (sensors, named)
+    }
 }
 
 /// Explores `table` (read from `runs`) with sets of up to `max_sensors`.
