@@ -195,45 +195,26 @@ impl GpuContext {
             .dev
             .device
             .push_error_scope(wgpu::ErrorFilter::Validation);
-        let (label, layout, module, constants) = match (kernel, &self.fleet_module) {
+        let (kind, layout, module, constants) = match (kernel, &self.fleet_module) {
             (Kernel::Modal, Some(module)) => {
                 let (lanes, wg) = self.fleet_layout().expect("a fleet layout with the module");
                 (
-                    format!(
-                        "railfault fleet pipeline MODAL_BLOCKS={} OUTPUT_BLOCKS={} \
-                         INPUT_BLOCKS={} OUTPUTS={} PAIR_BLOCKS={} BAND_CHANNELS={} \
-                         BAND_PAIRS={} LANES={lanes} WORKGROUP_SIZE={wg}",
-                        c.state_blocks,
-                        c.output_blocks,
-                        c.input_blocks,
-                        c.outputs,
-                        c.pair_blocks,
-                        c.band_channels,
-                        c.band_pairs
-                    ),
+                    "fleet",
                     &self.fleet_pipeline_layout,
                     module,
                     super::loops::fleet_constants(c, lanes, wg).to_vec(),
                 )
             }
             _ => (
-                format!(
-                    "railfault step pipeline STATE_BLOCKS={} OUTPUT_BLOCKS={} INPUT_BLOCKS={} \
-                     OUTPUTS={} PAIR_BLOCKS={} BAND_CHANNELS={} BAND_PAIRS={} WORKGROUP_SIZE={}",
-                    c.state_blocks,
-                    c.output_blocks,
-                    c.input_blocks,
-                    c.outputs,
-                    c.pair_blocks,
-                    c.band_channels,
-                    c.band_pairs,
-                    self.step_workgroup()
-                ),
+                "step",
                 &self.step_pipeline_layout,
                 &self.step_module,
                 super::loops::dense_constants(c, self.step_workgroup()).to_vec(),
             ),
         };
+        // Named by the override constants it is built with.
+        let set: Vec<String> = constants.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let label = format!("railfault {kind} pipeline {}", set.join(" "));
         let p = self
             .dev
             .device
