@@ -216,21 +216,30 @@ pub fn is_user_error(e: &anyhow::Error) -> Option<bool> {
         )
     };
     for cause in e.chain() {
-        if let Some(g) = cause.downcast_ref::<GpuError>() {
+        if let Some(g) = gpu_error_of(cause) {
             return Some(users(g));
         }
         match cause.downcast_ref::<EngineError>() {
-            Some(EngineError::Gpu(g)) => {
-                let gpu = g
-                    .downcast_ref::<GpuError>()
-                    .or_else(|| g.downcast_ref::<gpu::PartialRun>().map(|p| &*p.error));
-                return Some(gpu.is_some_and(users));
-            }
+            Some(EngineError::Gpu(_)) => return Some(false),
             Some(EngineError::Unsupported { .. }) => return Some(true),
             _ => {}
         }
     }
     None
+}
+
+/// The GPU engine's own error in `cause`: the cause itself, or the one an engine error carries
+/// (a partial run's too).
+pub fn gpu_error_of<'a>(cause: &'a (dyn std::error::Error + 'static)) -> Option<&'a GpuError> {
+    if let Some(g) = cause.downcast_ref::<GpuError>() {
+        return Some(g);
+    }
+    match cause.downcast_ref::<EngineError>() {
+        Some(EngineError::Gpu(g)) => g
+            .downcast_ref::<GpuError>()
+            .or_else(|| g.downcast_ref::<gpu::PartialRun>().map(|p| &*p.error)),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

@@ -79,22 +79,18 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
 /// The first remedy in `e`'s chain ([`Remedy`]) as the command line applies it: the flag.
 pub fn hint(e: &anyhow::Error) -> Option<String> {
     let gpu = |c: &(dyn std::error::Error + 'static)| {
-        c.downcast_ref::<crate::gpu::GpuError>()
-            .and_then(crate::gpu::GpuError::remedy)
+        backend::gpu_error_of(c).and_then(crate::gpu::GpuError::remedy)
     };
     let remedy = e.chain().find_map(|c| {
         if let Some(r) = c.downcast_ref::<Refusal>() {
             return Some(r.remedy);
         }
         match c.downcast_ref::<SweepError>() {
-            Some(SweepError::Engine(EngineError::Gpu(g))) => return gpu(g.as_ref()),
-            Some(s) => return s.remedy(),
-            None => {}
+            // Transparent: the engine's error is not a cause of its own in the chain.
+            Some(SweepError::Engine(engine)) => gpu(engine),
+            Some(s) => s.remedy(),
+            None => gpu(c),
         }
-        if let Some(EngineError::Gpu(g)) = c.downcast_ref::<EngineError>() {
-            return gpu(g.as_ref());
-        }
-        gpu(c)
     })?;
     Some(match remedy {
         Remedy::Resume => "rerun the same command with --resume".into(),
