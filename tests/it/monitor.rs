@@ -295,17 +295,18 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
     assert!(o.status.success(), "{}", text(&o));
     let out = d.join("ex");
     let runs = s.join("runs.csv");
-    let o = run(&[
-        "explore",
-        "--runs",
-        runs.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--max-sensors",
-        "1",
-        "--replicates",
-        "20",
-    ]);
+    let explore = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "explore",
+            "--runs",
+            runs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    let o = explore(&out, &["--max-sensors", "1", "--replicates", "20"]);
     assert!(o.status.success(), "{}", text(&o));
     let (h, rows) = csv_rows(&out.join("sensor_sets.csv"));
     // Every point of the 20-DOF model is a sensor; one set each, plus the paper's four, in two
@@ -332,19 +333,17 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
     // `--features broadband` offers the sets no band-passed, correlation or ratio feature of
     // the model's built-in ones (their kinds as the scenario resolves them), and every point.
     let broadband = |out: &std::path::Path| {
-        let o = run(&[
-            "explore",
-            "--runs",
-            runs.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--max-sensors",
-            "1",
-            "--replicates",
-            "0",
-            "--features",
-            "broadband",
-        ]);
+        let o = explore(
+            out,
+            &[
+                "--max-sensors",
+                "1",
+                "--replicates",
+                "0",
+                "--features",
+                "broadband",
+            ],
+        );
         assert!(o.status.success(), "{}", text(&o));
         std::fs::read(out.join("sensor_sets.csv")).unwrap()
     };
@@ -411,15 +410,7 @@ fn explore_scores_every_sensor_set_with_intervals_and_refuses_bad_sizes() {
         "the scenario gives the same roles"
     );
     for bad in ["0", "7"] {
-        let o = run(&[
-            "explore",
-            "--runs",
-            runs.to_str().unwrap(),
-            "--out",
-            d.join("bad").to_str().unwrap(),
-            "--max-sensors",
-            bad,
-        ]);
+        let o = explore(&d.join("bad"), &["--max-sensors", bad]);
         assert_eq!(o.status.code(), Some(2), "{}", text(&o));
         assert!(text(&o).contains("--max-sensors"), "{}", text(&o));
     }
