@@ -173,10 +173,15 @@ pub fn probit_fit(obs: &[(f64, f64, f64)]) -> Option<Probit> {
         return None;
     }
     let max_loss = o.last().map_or(0.0, |t| t.0);
-    let loglik = |a: f64, b: f64| -> f64 {
+    // The log-likelihood at (a, b), leaving Φ(a + b x) of each observation in `cdf` (the next
+    // step's score and information start from the accepted point's values).
+    let loglik = |a: f64, b: f64, cdf: &mut Vec<f64>| -> f64 {
+        cdf.clear();
         o.iter()
             .map(|&(x, y, w)| {
-                let p = normal_cdf(a + b * x).clamp(1e-300, 1.0 - 1e-16);
+                let c = normal_cdf(a + b * x);
+                cdf.push(c);
+                let p = c.clamp(1e-300, 1.0 - 1e-16);
                 w * (y * p.ln() + (1.0 - y) * (1.0 - p).ln())
             })
             .sum()
@@ -187,13 +192,14 @@ pub fn probit_fit(obs: &[(f64, f64, f64)]) -> Option<Probit> {
         .fold((0.0, 0.0), |(s, n), t| (s + t.1 * t.2, n + t.2));
     let mut a = normal_quantile((sy / sw).clamp(1e-6, 1.0 - 1e-6));
     let mut b = 0.0;
-    let mut ll = loglik(a, b);
+    let (mut cdf, mut trial) = (Vec::with_capacity(o.len()), Vec::with_capacity(o.len()));
+    let mut ll = loglik(a, b, &mut cdf);
     for _ in 0..200 {
         // Score and Fisher information of (a, b).
         let (mut ga, mut gb, mut iaa, mut iab, mut ibb) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for &(x, y, w) in &o {
+        for (&(x, y, w), &c) in o.iter().zip(&cdf) {
             let eta = a + b * x;
-            let p = normal_cdf(eta).clamp(1e-12, 1.0 - 1e-12);
+            let p = c.clamp(1e-12, 1.0 - 1e-12);
             let phi = (-0.5 * eta * eta).exp() / (2.0 * std::f64::consts::PI).sqrt();
             let phi = phi.max(1e-300);
             let s = w * (y - p) * phi / (p * (1.0 - p));
@@ -228,8 +234,9 @@ pub fn probit_fit(obs: &[(f64, f64, f64)]) -> Option<Probit> {
         let mut improved = false;
         for _ in 0..40 {
             let (na, nb) = (a + step * da, (b + step * db).max(0.0));
-            let nl = loglik(na, nb);
+            let nl = loglik(na, nb, &mut trial);
             if nl >= ll - 1e-12 {
+                std::mem::swap(&mut cdf, &mut trial);
                 let done = (na - a).abs() < 1e-10 && (nb - b).abs() < 1e-10;
                 a = na;
                 b = nb;

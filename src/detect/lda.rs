@@ -23,26 +23,50 @@ impl Lda {
         if dim == 0 || x.len() != dim * labels.len() || labels.iter().any(|&l| l >= n_classes) {
             return None;
         }
-        let mut sums = vec![DVector::<f64>::zeros(dim); n_classes];
+        // The class sums and the centred cross-products in flat buffers, row by row (no vector
+        // per row): the same operations in the same order as the vector form, so the same bits.
+        let mut sums = vec![0.0; n_classes * dim];
         let mut counts = vec![0usize; n_classes];
         for (row, &l) in x.chunks_exact(dim).zip(labels) {
-            sums[l] += DVector::from_column_slice(row);
+            for (s, &v) in sums[l * dim..(l + 1) * dim].iter_mut().zip(row) {
+                *s += v;
+            }
             counts[l] += 1;
         }
         if counts.contains(&0) {
             return None;
         }
-        let means: Vec<DVector<f64>> = sums
-            .into_iter()
-            .zip(&counts)
-            .map(|(s, &n)| s / n as f64)
-            .collect();
-        let mut cov = DMatrix::<f64>::zeros(dim, dim);
-        for (row, &l) in x.chunks_exact(dim).zip(labels) {
-            let d = DVector::from_column_slice(row) - &means[l];
-            cov.ger(1.0, &d, &d, 1.0);
+        for (s, &n) in sums.chunks_exact_mut(dim).zip(&counts) {
+            for v in s.iter_mut() {
+                *v /= n as f64;
+            }
         }
+        let means = sums;
+        // Column-major, as DMatrix stores it: cov[i + j·dim] = Σ d_i d_j.
+        let mut cov = vec![0.0; dim * dim];
+        let mut d = vec![0.0; dim];
+        for (row, &l) in x.chunks_exact(dim).zip(labels) {
+            for ((d, &v), &m) in d.iter_mut().zip(row).zip(&means[l * dim..(l + 1) * dim]) {
+                *d = v - m;
+            }
+            for (j, &dj) in d.iter().enumerate() {
+                for (c, &di) in cov[j * dim..(j + 1) * dim].iter_mut().zip(&d) {
+                    *c += dj * di;
+                }
+            }
+        }
+        let means: Vec<DVector<f64>> = means
+            .chunks_exact(dim)
+            .map(DVector::from_column_slice)
+            .collect();
         let dof = labels.len().saturating_sub(n_classes).max(1);
+        Self::from_moments(means, DMatrix::from_vec(dim, dim, cov), dof)
+    }
+
+    /// The classifier of the class means and the pooled sum of centred cross-products `cov`
+    /// (divided here by `dof`), regularised as [`Lda::fit`] says.
+    fn from_moments(means: Vec<DVector<f64>>, mut cov: DMatrix<f64>, dof: usize) -> Option<Lda> {
+        let dim = cov.nrows();
         cov /= dof as f64;
         let mut lambda = 1e-6 * cov.trace() / dim as f64 + 1e-12;
         // λ dominates rounding in Σ, so the first try succeeds for finite data; the retries only
@@ -162,6 +186,49 @@ pub(crate) mod tests {
             .filter(|(r, &l)| model.predict(r) == l)
             .count();
         right as f64 / labels.len() as f64
+    }
+
+    /// The flat accumulation of [`Lda::fit`] against the textbook vector form (a vector per
+    /// row, the mean subtracted, a rank-one update of Σ): the same classifier to the bit.
+    #[test]
+    fn flat_moments_are_the_vector_forms_bit_for_bit() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let means = [
+            [0.3, -1.0, 2.0, 0.0],
+            [1.3, 0.1, -0.4, 0.7],
+            [0.0, 0.0, 5.0, -2.0],
+        ];
+        let (x, labels) = sample(&mut rng, &means, 57);
+        for (dim, cols) in [(4usize, vec![0, 1, 2, 3]), (2, vec![1, 3]), (1, vec![2])] {
+            let xs: Vec<f64> = x
+                .chunks_exact(4)
+                .flat_map(|r| cols.iter().map(|&c| r[c]).collect::<Vec<_>>())
+                .collect();
+            let mut sums = vec![DVector::<f64>::zeros(dim); 3];
+            let mut counts = [0usize; 3];
+            for (row, &l) in xs.chunks_exact(dim).zip(&labels) {
+                sums[l] += DVector::from_column_slice(row);
+                counts[l] += 1;
+            }
+            let mu: Vec<DVector<f64>> = sums
+                .into_iter()
+                .zip(counts)
+                .map(|(s, n)| s / n as f64)
+                .collect();
+            let mut cov = DMatrix::<f64>::zeros(dim, dim);
+            for (row, &l) in xs.chunks_exact(dim).zip(&labels) {
+                let d = DVector::from_column_slice(row) - &mu[l];
+                cov.ger(1.0, &d, &d, 1.0);
+            }
+            let reference = Lda::from_moments(mu, cov, labels.len() - 3).unwrap();
+            let fitted = Lda::fit(dim, &xs, &labels, 3).unwrap();
+            let bits = |m: &Lda| {
+                let mut b: Vec<u64> = m.offsets.iter().map(|v| v.to_bits()).collect();
+                b.extend(m.weights.iter().flat_map(|w| w.iter().map(|v| v.to_bits())));
+                b
+            };
+            assert_eq!(bits(&fitted), bits(&reference), "dim {dim}");
+        }
     }
 
     #[test]

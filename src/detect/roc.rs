@@ -80,6 +80,93 @@ pub(crate) fn auc_sorted(neg: &[f64], pos: &[f64]) -> f64 {
     auc_merge(neg, pos, |&x| x, |_| 1)
 }
 
+/// Ascending-sorted negative scores indexed by value, for the AUC of many unsorted positives
+/// against them ([`SortedNegatives::auc`]): the integers [`auc_merge`] counts, so the same AUC to
+/// the bit, without sorting the positives.
+///
+/// The index is a table of buckets uniform in value between the smallest and the largest
+/// negative: `start[b]` counts the negatives whose bucket is below b. The bucket of a value is
+/// monotone in it, so a negative in a lower bucket than x is below x and one in a higher bucket
+/// above it; only x's own bucket (about one negative) is compared.
+pub(crate) struct SortedNegatives {
+    neg: Vec<f64>,
+    lo: f64,
+    scale: f64,
+    start: Vec<u32>,
+}
+
+impl SortedNegatives {
+    /// Indexes `neg`, sorted ascending (`-0.0` already made `0.0`).
+    pub(crate) fn new(neg: Vec<f64>) -> Self {
+        let n = neg.len();
+        let (lo, hi) = (
+            neg.first().copied().unwrap_or(0.0),
+            neg.last().copied().unwrap_or(0.0),
+        );
+        let buckets = (2 * n).max(1);
+        let scale = if hi > lo && (hi - lo).is_finite() {
+            buckets as f64 / (hi - lo)
+        } else {
+            0.0
+        };
+        let mut idx = Self {
+            neg,
+            lo,
+            scale,
+            start: vec![0; buckets + 1],
+        };
+        for &v in &idx.neg {
+            let b = idx.bucket(v);
+            idx.start[b + 1] += 1;
+        }
+        for b in 0..buckets {
+            idx.start[b + 1] += idx.start[b];
+        }
+        idx
+    }
+
+    fn bucket(&self, v: f64) -> usize {
+        if self.scale == 0.0 {
+            return 0;
+        }
+        (((v - self.lo) * self.scale) as usize).min(self.start.len() - 2)
+    }
+
+    /// 2·(negatives below x) + (negatives equal to x).
+    fn twice_count(&self, x: f64) -> u64 {
+        let n = self.neg.len();
+        match (self.neg.first(), self.neg.last()) {
+            (None, _) | (_, None) => 0,
+            (Some(&lo), _) if x < lo => 0,
+            (_, Some(&hi)) if x > hi => 2 * n as u64,
+            _ => {
+                let b = self.bucket(x);
+                let (from, to) = (self.start[b] as usize, self.start[b + 1] as usize);
+                let (mut below, mut equal) = (from as u64, 0u64);
+                for &v in &self.neg[from..to] {
+                    below += u64::from(v < x);
+                    equal += u64::from(v == x);
+                }
+                2 * below + equal
+            }
+        }
+    }
+
+    /// The AUC of the finite positive scores `pos` against these negatives; NaN if a class is
+    /// empty.
+    pub(crate) fn auc(&self, pos: impl IntoIterator<Item = f64>) -> f64 {
+        let (mut twice_u, mut n_pos) = (0u64, 0u64);
+        for x in pos {
+            twice_u += self.twice_count(x + 0.0);
+            n_pos += 1;
+        }
+        if self.neg.is_empty() || n_pos == 0 {
+            return f64::NAN;
+        }
+        twice_u as f64 / (2.0 * self.neg.len() as f64 * n_pos as f64)
+    }
+}
+
 /// The one AUC kernel: Mann–Whitney U with integer weights, ties counting half, of
 /// ascending-sorted `neg` and `pos` (`score` reads an item's score, `weight` its weight):
 /// 2U = Σ over positive items w_p · (2·W(neg below) + W(neg equal)), exact in integers.
@@ -195,6 +282,41 @@ mod tests {
             // Exact rationals with the same denominator: equal up to one rounding.
             assert!((auc(&neg, &pos) - brute_auc(&neg, &pos)).abs() < 1e-15);
         }
+    }
+
+    /// The indexed count of unsorted positives: the merge's AUC to the bit, with many ties,
+    /// signed zeros, positives outside the negatives' range, one distinct negative value, an
+    /// infinite negative, and an empty class.
+    #[test]
+    fn indexed_negatives_give_the_merges_auc_bit_for_bit() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(12);
+        let sorted = |v: &[f64]| {
+            let mut s: Vec<f64> = v.iter().map(|&x| x + 0.0).collect();
+            s.sort_unstable_by(f64::total_cmp);
+            s
+        };
+        for trial in 0..80 {
+            let (n, m) = (rng.gen_range(1..80), rng.gen_range(1..80));
+            let grid = [1, 3, 40, 100_000][trial % 4];
+            let draw = |rng: &mut rand::rngs::StdRng, spread: i64| {
+                let v = rng.gen_range(-spread..grid + spread) as f64 - (grid / 2) as f64;
+                if v == 0.0 && rng.gen::<bool>() {
+                    -0.0
+                } else {
+                    v * 0.37
+                }
+            };
+            let mut neg: Vec<f64> = (0..n).map(|_| draw(&mut rng, 0)).collect();
+            if trial % 10 == 9 {
+                neg.push(f64::INFINITY);
+            }
+            let pos: Vec<f64> = (0..m).map(|_| draw(&mut rng, 5)).collect();
+            let got = SortedNegatives::new(sorted(&neg)).auc(pos.iter().copied());
+            assert_eq!(got.to_bits(), auc(&neg, &pos).to_bits(), "trial {trial}");
+            assert!((got - brute_auc(&neg, &pos)).abs() < 1e-15);
+        }
+        assert!(SortedNegatives::new(Vec::new()).auc([1.0]).is_nan());
+        assert!(SortedNegatives::new(vec![1.0]).auc([]).is_nan());
     }
 
     #[test]

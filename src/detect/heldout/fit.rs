@@ -12,6 +12,7 @@ use crate::detect::score::{plain_scores, ScoreDef, Scorer};
 pub(super) type RowFilter<'a> = &'a dyn Fn(usize) -> bool;
 
 pub(crate) use crate::detect::roc::auc_sorted;
+use crate::detect::roc::SortedNegatives;
 
 /// The sorted scores of `rows`.
 fn sorted(view: &SideRows, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
@@ -23,13 +24,14 @@ fn sorted(view: &SideRows, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
     v
 }
 
-/// Mean AUC of `score` (direction +1) over the fault groups.
+/// Mean AUC of `score` (direction +1) over the fault groups, each against the sorted, indexed
+/// healthy scores without sorting the group ([`SortedNegatives`]).
 fn mean_auc(view: &SideRows, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> f64 {
-    let n = sorted(view, score, neg);
+    let n = SortedNegatives::new(sorted(view, score, neg));
     let aucs: Vec<f64> = pos
         .iter()
         .filter(|r| !r.is_empty())
-        .map(|r| auc_sorted(&n, &sorted(view, score, r)))
+        .map(|r| n.auc(r.iter().map(|&i| score.eval(view.row(i)))))
         .collect();
     aucs.iter().sum::<f64>() / aucs.len().max(1) as f64
 }
