@@ -84,6 +84,7 @@ pub fn run(
     };
     // Which sensors to buy, on this population's every sensor (sets of up to two; larger sets
     // are for `railfault explore`).
+    let t_explore = std::time::Instant::now();
     let table = crate::detect::read_runs(&summary.runs_csv)?;
     use crate::detect::explore::{ExploreOptions, FeatureFamily};
     let opts = ExploreOptions {
@@ -131,6 +132,7 @@ pub fn run(
         ideal,
         exploration,
         broadband,
+        explore_seconds: t_explore.elapsed().as_secs_f64(),
         calibration: crate::jobs::calibration::study_calibration(sc)?,
     };
     let analysis = super::roc::Analysis {

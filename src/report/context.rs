@@ -22,6 +22,8 @@ pub struct StudyContext {
     pub exploration: Option<crate::detect::explore::Exploration>,
     /// The same with broadband features only (none where the sweep has no other features).
     pub broadband: Option<crate::detect::explore::Exploration>,
+    /// Seconds the explorer took, both explorations together.
+    pub explore_seconds: f64,
     /// The track calibration against the paper's measurements (none for the idealized
     /// scenario or a 15-DOF sweep).
     pub calibration: Option<crate::findings::Calibration>,
