@@ -22,7 +22,12 @@ const FRAME_POINTS: [&str; 4] = ["B11", "B21", "B1", "B2"];
 #[derive(Debug, Clone, PartialEq)]
 pub struct BestFeature {
     pub damper: Damper,
+    /// Its name, oriented so that it rises with the fault where a ratio allows (b/a for a ratio
+    /// a/b that falls with it).
     pub feature: String,
+    /// Whether it falls with the fault (a point whose training direction is negative: its AUC
+    /// on "higher = fault" reads below ½).
+    pub falls_with_fault: bool,
     /// Its mean AUC on the training units it was chosen on.
     pub train_auc: f64,
     /// Its held-out smallest detectable loss (fleet threshold); none for a discriminant fitted
@@ -201,11 +206,23 @@ fn best_features(res: &DetectResults) -> Vec<BestFeature> {
                     f.damper == d && res.features.iter().any(|x| x.kind.name() == f.feature)
                 })
                 .max_by(|a, b| a.train_auc.total_cmp(&b.train_auc))?;
+            // A ratio that falls with the fault is its reciprocal rising with it (the descriptive
+            // AUC is on "higher = fault"), where the table has it.
+            let reversed = f
+                .feature
+                .split_once('/')
+                .map(|(a, b)| format!("{b}/{a}"))
+                .filter(|r| res.features.iter().any(|x| x.kind.name() == *r));
+            let (feature, falls_with_fault) = match reversed {
+                Some(r) if f.direction < 0.0 => (r, false),
+                _ => (f.feature.clone(), f.direction < 0.0),
+            };
             Some(BestFeature {
                 damper: d,
-                feature: f.feature.clone(),
+                min_loss: min_detectable(res, d, &feature),
+                feature,
+                falls_with_fault,
                 train_auc: f.train_auc,
-                min_loss: min_detectable(res, d, &f.feature),
             })
         })
         .collect()

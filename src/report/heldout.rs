@@ -411,9 +411,11 @@ pub fn section(md: &mut String, h: &HeldOut, windows_per_day: f64) {
             md,
             "\n**Decisions from N windows** (the mean score of a vehicle's N consecutive windows \
              under one configuration, each threshold calibrated for N; smallest loss on the tested \
-             levels, read off the isotonic fit, linear between them). Averaging removes window noise, so with larger N the slow nuisances — the \
-             vehicle's own tolerances, the track section, and what this model leaves out (drift, \
-             temperature, speed) — set the limit, not the window noise.\n"
+             levels, read off the isotonic fit, linear between them). Averaging removes window \
+             noise, so with larger N the slow nuisances — the vehicle's own tolerances, the track \
+             section, and what changes between sections (sensor-gain drift, the dampers' common \
+             temperature factor, where the scenario draws them) — set the limit, not the window \
+             noise.\n"
         );
         aggregation_table(md, m);
         if !m.history.is_empty() {

@@ -433,13 +433,15 @@ fn report(
         "The AUC of a feature on all rows chooses nothing (no threshold, no direction: higher = \
          fault), so it describes each feature with its 95 % interval ({}). The smallest \
          detectable loss beside it is that feature as a held-out detector (direction and \
-         threshold set on the training units, fleet threshold); the ranking by AUC is \
-         exploratory, the held-out section above is what to act on.\n",
+         threshold set on the training units, fleet threshold). Each damper's feature is the one \
+         with the best AUC on the training units in the direction chosen there (a ratio shown \
+         the way up that rises with the fault); the ranking is exploratory, the held-out \
+         section above is what to act on.\n",
         res.interval_method
     );
     let _ = writeln!(
         md,
-        "| failed damper | best feature by AUC | AUC at each tested loss | held-out smallest loss with Pd ≥ {} at Pfa {} |\n|---|---|---|---|",
+        "| failed damper | best feature on the training units | AUC at each tested loss | held-out smallest loss with Pd ≥ {} at Pfa {} |\n|---|---|---|---|",
         pct(res.options.pd_target),
         pct(res.options.sensitivity_pfa)
     );
@@ -461,7 +463,16 @@ fn report(
                 "– (a discriminant, fitted per level: see the held-out section)".into()
             });
         let pair = pairs_of(res, d, f);
-        let _ = writeln!(md, "| {d} | {f}{pair} | {} | {ml} |", aucs.join("; "));
+        let falls = if best.falls_with_fault {
+            " (falls with the fault: AUC below ½)"
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            md,
+            "| {d} | {f}{pair}{falls} | {} | {ml} |",
+            aucs.join("; ")
+        );
     }
     let _ = writeln!(
         md,

@@ -172,6 +172,16 @@ fn study_report_prints_the_aucs_and_intervals_of_auc_csv() {
         for (p, (_, a)) in printed.iter().zip(&want) {
             assert_eq!(p.split(": ").nth(1).unwrap(), a, "{d} {f}: {line}");
         }
+        // The feature is shown the way up that rises with the fault (a ratio that falls with it
+        // as its reciprocal), or marked as falling: unmarked, its AUC at the largest loss is
+        // above ½.
+        if !cells[2].contains("falls with the fault") {
+            let last = want.last().map(|w| num(w.1.split(' ').next().unwrap()));
+            assert!(
+                last.is_some_and(|a| a > 0.5),
+                "{d} {f} falls with the fault: {line}"
+            );
+        }
         // And the AUC itself, recomputed from runs.csv by counting pairs: healthy rows against
         // the rows of this damper at each loss, on the feature's column (or the log ratio of two
         // columns).
@@ -204,6 +214,19 @@ fn study_report_prints_the_aucs_and_intervals_of_auc_csv() {
         checked += 1;
     }
     assert_eq!(checked, 4, "one headline row per damper:\n{md}");
+    // A loss lies in [0, not reached], and so does its interval, even from the few-unit t
+    // interval this small study gets.
+    let held = std::fs::read_to_string(out.join("heldout.csv")).unwrap();
+    for col in ["min_loss", "monitor_min_loss", "min_loss_isotonic"] {
+        for (k, v) in column(&held, &format!("{col}_lo")).iter().enumerate() {
+            let v: f64 = v.parse().unwrap_or(f64::NAN);
+            assert!(
+                v.is_nan() || v >= 0.0,
+                "heldout.csv row {}: {col}_lo {v}",
+                k + 2
+            );
+        }
+    }
     assert!(
         recomputed > 0,
         "no headline feature is a column of runs.csv:\n{md}"

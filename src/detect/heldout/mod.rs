@@ -396,13 +396,32 @@ struct Intervals<'a> {
 }
 
 impl Intervals<'_> {
-    fn real(&self, f: impl Fn(&ModeEval) -> Option<f64>) -> Interval {
+    /// A quantity that cannot fall below `floor` nor rise above `ceiling` (a loss: 0 and "not
+    /// reached"; a count of dampers: 0 and their number) with its interval, clipped to that range
+    /// (the few-unit t interval can cross it; the percentile interval cannot).
+    fn bounded(&self, f: impl Fn(&ModeEval) -> Option<f64>, floor: f64, ceiling: f64) -> Interval {
         let value = f(self.point).unwrap_or(f64::NAN);
-        interval_of(
+        let iv = interval_of(
             value,
             self.reps.iter().filter_map(|e| f(e)).collect(),
             self.units,
-        )
+        );
+        let clip = |x: f64| {
+            if x.is_nan() {
+                x
+            } else {
+                x.clamp(floor, ceiling)
+            }
+        };
+        Interval {
+            value: iv.value,
+            lo: clip(iv.lo),
+            hi: clip(iv.hi),
+        }
+    }
+    /// A smallest detectable loss (a fraction, or +∞ where never reached) with its interval.
+    fn loss(&self, f: impl Fn(&ModeEval) -> Option<f64>) -> Interval {
+        self.bounded(f, 0.0, f64::INFINITY)
     }
     /// A probability (an AUC, a point of a fitted Pd curve) with its interval.
     fn prob(&self, f: impl Fn(&ModeEval) -> Option<f64>) -> Interval {
@@ -589,9 +608,9 @@ fn mode_result(
             n_drawn_test: test.drawn[d].len(),
             curve: curve(false),
             curve_isotonic: curve(true),
-            min_loss: iv.real(|e| det(e).map(|x| x.min_loss)),
-            min_loss_isotonic: iv.real(|e| det(e).map(|x| x.min_loss_isotonic)),
-            monitor_min_loss: iv.real(|e| det(e).map(|x| x.monitor_min_loss)),
+            min_loss: iv.loss(|e| det(e).map(|x| x.min_loss)),
+            min_loss_isotonic: iv.loss(|e| det(e).map(|x| x.min_loss_isotonic)),
+            monitor_min_loss: iv.loss(|e| det(e).map(|x| x.monitor_min_loss)),
         });
         for (k, fc) in fitted.features[d].iter().enumerate() {
             let Some(fc) = fc else { continue };
@@ -614,7 +633,7 @@ fn mode_result(
                     .enumerate()
                     .map(|(l, &r)| (r, iv.rate(|e| fe(e).and_then(|x| x.pd.get(l).copied()))))
                     .collect(),
-                min_loss: iv.real(|e| fe(e).map(|x| x.min_loss)),
+                min_loss: iv.loss(|e| fe(e).map(|x| x.min_loss)),
             });
         }
     }
@@ -652,7 +671,7 @@ fn mode_result(
                                 )
                             })
                             .collect(),
-                        min_loss: iv.real(|e| ag(e).map(|x| x.min_loss[d])),
+                        min_loss: iv.loss(|e| ag(e).map(|x| x.min_loss[d])),
                     })
                     .collect(),
             }
@@ -676,7 +695,7 @@ fn mode_result(
                             (
                                 prep.dampers[d],
                                 iv.rate(|e| hi(e).map(|x| x.pfa[d])),
-                                iv.real(|e| hi(e).map(|x| x.min_loss[d])),
+                                iv.loss(|e| hi(e).map(|x| x.min_loss[d])),
                             )
                         })
                         .collect(),
@@ -690,8 +709,8 @@ fn mode_result(
         mode,
         detectors,
         features,
-        reached: iv.real(|e| Some(e.reached)),
-        mean_reached_loss: iv.real(|e| Some(e.mean_reached_loss)),
+        reached: iv.bounded(|e| Some(e.reached), 0.0, prep.dampers.len() as f64),
+        mean_reached_loss: iv.loss(|e| Some(e.mean_reached_loss)),
         monitor_content: content,
         monitor_pfa: iv.rate(|e| Some(e.monitor_pfa)),
         monitor_alarm: iv.point.monitor_alarm.clone(),
