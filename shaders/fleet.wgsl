@@ -274,6 +274,15 @@ fn main(
         }
     }
 
+    // The place among the nodes of each owned channel's wheelset, divided out once and carried
+    // step by step (every step, active or not, so it stays at n).
+    var cur: array<Cursor, INPUT_CHANNELS_PER_LANE_MAX>;
+    for (var kk = 0u; kk < INPUT_CHANNELS_PER_LANE; kk++) {
+        let c = lane + kk * LANES;
+        if (live && c < n_ch) {
+            cur[kk] = cursor_at(ti, n0, select(c, c - 4u, c >= 4u));
+        }
+    }
     var done = 0u;
     for (var n = n0; n < disp.step1; n++) {
         let act = live && n < run.eval_end;
@@ -281,9 +290,12 @@ fn main(
         var e: array<vec2<f32>, INPUT_CHANNELS_PER_LANE_MAX>;
         for (var kk = 0u; kk < INPUT_CHANNELS_PER_LANE; kk++) {
             let c = lane + kk * LANES;
-            if (act && c < n_ch) {
+            if (live && c < n_ch) {
                 let cross = c >= 4u;
-                e[kk] = wheel_input(ti, ring_base, n, select(c, c - 4u, cross), u32(cross));
+                if (act) {
+                    e[kk] = wheel_input(ti, ring_base, cur[kk], n, select(c, c - 4u, cross), u32(cross));
+                }
+                cur[kk] = advance(ti, cur[kk]);
             }
         }
         var w0 = vec4<f32>(0.0);

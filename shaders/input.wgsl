@@ -20,22 +20,58 @@ fn eccentricity(ti: TrackInput, n: u32, j: u32, ch: u32) -> vec2<f32> {
     return vec2<f32>(a * sc.y, -(a * ti.ecc_wavenumber) * sc.x);
 }
 
-// (u, u̇) of process `ch` (0: centreline, 1: cross-level) under wheelset j at step n.
-fn wheel_input(ti: TrackInput, ring_base: u32, n: u32, j: u32, ch: u32) -> vec2<f32> {
+// Where wheelset j's contact point lies among the nodes at step n: its sample along the track
+// m = n − delay_steps[j] (negative before it reaches the track), the remainder r = m mod node_g
+// and node ⌊m / node_g⌋'s slot in the ring. `cursor_at` divides once, at a dispatch's first step;
+// `advance` carries it to the next step with additions and compares only (no integer division per
+// step: each costs ~20 instructions on a GPU), so the nodes read are those of the division.
+struct Cursor {
+    m: i32,
+    r: u32,
+    slot: u32,
+}
+
+fn cursor_at(ti: TrackInput, n: u32, j: u32) -> Cursor {
     let m = i32(n) - ti.delay_steps[j];
     if (m < 0) {
-        return vec2<f32>(0.0);
+        return Cursor(m, 0u, 0u);
     }
     let mu = u32(m);
+    let i = mu / ti.node_g;
+    return Cursor(m, mu - i * ti.node_g, i % disp.node_ring);
+}
+
+// The cursor of the next step: before the track only m moves (r and the slot are 0 when m reaches
+// 0); on it r counts to node_g, then the slot moves on round the ring.
+fn advance(ti: TrackInput, c: Cursor) -> Cursor {
+    var k = c;
+    k.m = c.m + 1;
+    if (c.m >= 0) {
+        k.r = c.r + 1u;
+        if (k.r == ti.node_g) {
+            k.r = 0u;
+            k.slot = select(c.slot + 1u, 0u, c.slot + 1u == disp.node_ring);
+        }
+    }
+    return k;
+}
+
+// (u, u̇) of process `ch` (0: centreline, 1: cross-level) under wheelset j at step n, `cur` its
+// cursor at n.
+fn wheel_input(ti: TrackInput, ring_base: u32, cur: Cursor, n: u32, j: u32, ch: u32) -> vec2<f32> {
+    if (cur.m < 0) {
+        return vec2<f32>(0.0);
+    }
+    let mu = u32(cur.m);
     let frac = ti.delay_frac[j];
     let x_m = (f32(mu) + frac) * ti.step_m;
     if (x_m <= 0.0) {
         return vec2<f32>(0.0);
     }
-    let i = mu / ti.node_g;
-    let r = mu - i * ti.node_g;
-    let a = nodes[2u * (ring_base + i % disp.node_ring) + ch];
-    let b = nodes[2u * (ring_base + (i + 1u) % disp.node_ring) + ch];
+    let r = cur.r;
+    let next = select(cur.slot + 1u, 0u, cur.slot + 1u == disp.node_ring);
+    let a = nodes[2u * (ring_base + cur.slot) + ch];
+    let b = nodes[2u * (ring_base + next) + ch];
     let t = (f32(r) + frac) * ti.inv_g;
     // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
     let dp = b.x - a.x;

@@ -180,22 +180,30 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
         }
     }
 
+    // Each wheelset's place among the nodes, divided out once and carried step by step.
+    var cur: array<Cursor, 4>;
+    for (var j = 0u; j < 4u; j++) {
+        cur[j] = cursor_at(ti, n0, j);
+    }
     var done = 0u;
     for (var n = n0; n < n1; n++) {
         var w0 = vec4<f32>(0.0);
         var w1 = vec4<f32>(0.0);
         var w2 = vec4<f32>(0.0);
         for (var j = 0u; j < 4u; j++) {
-            let e = wheel_input(ti, ring_base, n, j, 0u);
+            let e = wheel_input(ti, ring_base, cur[j], n, j, 0u);
             w0[j] = e.x;
             w1[j] = e.y;
         }
         if (INPUT_BLOCKS > 2u) {
             for (var j = 0u; j < 2u; j++) {
-                let e = wheel_input(ti, ring_base, n, j, 1u);
+                let e = wheel_input(ti, ring_base, cur[j], n, j, 1u);
                 w2[j] = e.x;
                 w2[j + 2u] = e.y;
             }
+        }
+        for (var j = 0u; j < 4u; j++) {
+            cur[j] = advance(ti, cur[j]);
         }
         // With band filters the outputs are formed at every step, inside the windows or not.
         let in_eval = n >= run.eval_start;

@@ -407,6 +407,9 @@ struct SpirvCounts {
     /// Instructions of the functions the step loop calls, once per call site, their own calls
     /// included (`wheel_input`, and with the checks naga's guarded-division helpers).
     called: usize,
+    /// Integer divisions and remainders in those functions (`wheel_input` carries its node index
+    /// across steps instead of dividing), once per call site.
+    called_divisions: usize,
     /// In the step loop: integer divisions and remainders, selects, min/max/clamp calls (the
     /// index clamps of naga's Restrict policy are UMin), loops (inner ones, rolled in SPIR-V),
     /// subgroup shuffles.
@@ -611,7 +614,9 @@ fn count_spirv(words: &[u32]) -> SpirvCounts {
     }
     let body = &main[step.0..step.1];
     // Every function's instructions and the functions it calls, to size the calls.
-    let mut funcs: std::collections::HashMap<u32, (usize, Vec<u32>)> = Default::default();
+    // Per function: (instructions, divisions, the functions it calls).
+    type Funcs = std::collections::HashMap<u32, (usize, usize, Vec<u32>)>;
+    let mut funcs: Funcs = Default::default();
     let mut current = None;
     for &(op, a) in &insts {
         match op {
@@ -622,25 +627,31 @@ fn count_spirv(words: &[u32]) -> SpirvCounts {
         if let Some(f) = current {
             let e = funcs.entry(f).or_default();
             e.0 += 1;
+            e.1 += usize::from(DIVISIONS.contains(&op));
             if op == OP_FUNCTION_CALL {
-                e.1.push(a[2]);
+                e.2.push(a[2]);
             }
         }
     }
-    fn size(f: u32, funcs: &std::collections::HashMap<u32, (usize, Vec<u32>)>) -> usize {
-        let (n, calls) = &funcs[&f];
-        n + calls.iter().map(|&g| size(g, funcs)).sum::<usize>()
+    // (instructions, divisions) of a call of `f`, its own calls included.
+    fn size(f: u32, funcs: &Funcs) -> (usize, usize) {
+        let (n, d, calls) = &funcs[&f];
+        calls.iter().fold((*n, *d), |(n, d), &g| {
+            let (gn, gd) = size(g, funcs);
+            (n + gn, d + gd)
+        })
     }
-    let called = body
+    let (called, called_divisions) = body
         .iter()
         .filter(|&&(op, _)| op == OP_FUNCTION_CALL)
         .map(|&(_, a)| size(a[2], &funcs))
-        .sum();
+        .fold((0, 0), |(n, d), (gn, gd)| (n + gn, d + gd));
     let count = |f: &dyn Fn(u32, &[u32]) -> bool| body.iter().filter(|&&(op, a)| f(op, a)).count();
     SpirvCounts {
         main: main.len(),
         step_loop: body.len(),
         called,
+        called_divisions,
         divisions: count(&|op, _| DIVISIONS.contains(&op)),
         selects: count(&|op, _| op == OP_SELECT),
         clamps: count(&|op, a| op == OP_EXT_INST && MIN_MAX.contains(&a[3])),
@@ -681,4 +692,16 @@ fn fleet_kernel_spirv_counts_with_and_without_runtime_checks() {
     // The checked module adds only the loop-bounding counters (a vec2<u32> per loop).
     assert!(checked.local_words > trusted.local_words);
     assert!(checked.shuffles > 0 && trusted.step_loop > 0);
+    // The track input under a wheelset divides nothing per step: its node index and remainder
+    // are carried from the dispatch's first step (shaders/input.wgsl `Cursor`). With the checks,
+    // the divisions under calls are naga's guarded helpers for the loop's own divisions (by
+    // override constants), and only those.
+    assert_eq!(
+        trusted.called_divisions, 0,
+        "divisions in the step loop's calls: {trusted:?}"
+    );
+    assert_eq!(
+        checked.called_divisions, trusted.divisions,
+        "divisions under the checked loop's calls: {checked:?} {trusted:?}"
+    );
 }
