@@ -96,8 +96,11 @@ pub(crate) struct SortedNegatives {
 }
 
 impl SortedNegatives {
-    /// Indexes `neg`, sorted ascending (`-0.0` already made `0.0`).
-    pub(crate) fn new(neg: Vec<f64>) -> Self {
+    /// Sorts and indexes the negative scores `neg` (`-0.0` made `0.0`, so that ties group as
+    /// NumPy's `==` does).
+    pub(crate) fn new(neg: impl IntoIterator<Item = f64>) -> Self {
+        let mut neg: Vec<f64> = neg.into_iter().map(|s| s + 0.0).collect();
+        neg.sort_unstable_by(f64::total_cmp);
         let n = neg.len();
         let (lo, hi) = (
             neg.first().copied().unwrap_or(0.0),
@@ -290,11 +293,6 @@ mod tests {
     #[test]
     fn indexed_negatives_give_the_merges_auc_bit_for_bit() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(12);
-        let sorted = |v: &[f64]| {
-            let mut s: Vec<f64> = v.iter().map(|&x| x + 0.0).collect();
-            s.sort_unstable_by(f64::total_cmp);
-            s
-        };
         for trial in 0..80 {
             let (n, m) = (rng.gen_range(1..80), rng.gen_range(1..80));
             let grid = [1, 3, 40, 100_000][trial % 4];
@@ -311,12 +309,12 @@ mod tests {
                 neg.push(f64::INFINITY);
             }
             let pos: Vec<f64> = (0..m).map(|_| draw(&mut rng, 5)).collect();
-            let got = SortedNegatives::new(sorted(&neg)).auc(pos.iter().copied());
+            let got = SortedNegatives::new(neg.iter().copied()).auc(pos.iter().copied());
             assert_eq!(got.to_bits(), auc(&neg, &pos).to_bits(), "trial {trial}");
             assert!((got - brute_auc(&neg, &pos)).abs() < 1e-15);
         }
-        assert!(SortedNegatives::new(Vec::new()).auc([1.0]).is_nan());
-        assert!(SortedNegatives::new(vec![1.0]).auc([]).is_nan());
+        assert!(SortedNegatives::new([]).auc([1.0]).is_nan());
+        assert!(SortedNegatives::new([1.0]).auc([]).is_nan());
     }
 
     #[test]

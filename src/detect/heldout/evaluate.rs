@@ -4,12 +4,13 @@
 
 use std::collections::BTreeMap;
 
-use super::fit::{auc_sorted, choose, cross_fit, orient, Calibrated};
+use super::fit::{choose, cross_fit, orient, Calibrated};
 use super::rows::{AnalysisTable, Role, SideRows};
 use super::{HeldOutOptions, History, Mode};
 use crate::detect::calibrate::{correlation, joint_content, Components};
 use crate::detect::curve::{crossing, curve_at, isotonic_curve, probit_fit, CURVE_LOSSES};
 use crate::detect::isolation::Isolator;
+use crate::detect::roc::SortedNegatives;
 use crate::detect::score::plain_scores;
 
 /// Decision lengths (windows averaged per decision) of the aggregation table.
@@ -260,21 +261,14 @@ pub(super) fn evaluate(
     );
     eval.detectors = vec![None; nd];
     for (j, &(d, _)) in deployed.iter().enumerate() {
-        let mut h: Vec<f64> = test.healthy.iter().map(|&i| scored[j][i]).collect();
-        h.sort_unstable_by(f64::total_cmp);
+        let h = SortedNegatives::new(test.healthy.iter().map(|&i| scored[j][i]));
         let pfa = rate(test.healthy.iter().map(|&i| alone_alarm[j][i]));
         let mut obs = vec![(0.0, pfa, test.healthy.len() as f64)];
         let mut mon_obs = vec![(0.0, eval.monitor_pfa, test.healthy.len() as f64)];
         let mut levels = Vec::new();
         for (l, &r) in prep.levels[d].iter().enumerate() {
             let rows = &test.faulty[d][l];
-            let mut pos: Vec<f64> = rows.iter().map(|&i| scored[j][i]).collect();
-            pos.sort_unstable_by(f64::total_cmp);
-            let auc = if pos.is_empty() || h.is_empty() {
-                f64::NAN
-            } else {
-                auc_sorted(&h, &pos)
-            };
+            let auc = h.auc(rows.iter().map(|&i| scored[j][i]));
             let pd = rate(rows.iter().map(|&i| alone_alarm[j][i]));
             let monitor_pd = rate(rows.iter().map(|&i| monitor_alarm[i]));
             obs.push((r, pd, rows.len() as f64));

@@ -6,28 +6,16 @@ use super::rows::SideRows;
 use super::Mode;
 use crate::detect::calibrate::{calibrated_threshold, Components};
 use crate::detect::lda;
+use crate::detect::roc::SortedNegatives;
 use crate::detect::score::{plain_scores, ScoreDef, Scorer};
 
 /// Which rows of a view a fit may use.
 pub(super) type RowFilter<'a> = &'a dyn Fn(usize) -> bool;
 
-pub(crate) use crate::detect::roc::auc_sorted;
-use crate::detect::roc::SortedNegatives;
-
-/// The sorted scores of `rows`.
-fn sorted(view: &SideRows, score: &ScoreDef, rows: &[usize]) -> Vec<f64> {
-    let mut v: Vec<f64> = rows
-        .iter()
-        .map(|&i| score.eval(view.row(i)) + 0.0)
-        .collect();
-    v.sort_unstable_by(f64::total_cmp);
-    v
-}
-
-/// Mean AUC of `score` (direction +1) over the fault groups, each against the sorted, indexed
-/// healthy scores without sorting the group ([`SortedNegatives`]).
+/// Mean AUC of `score` (direction +1) over the fault groups, each against the indexed healthy
+/// scores without sorting the group ([`SortedNegatives`]).
 fn mean_auc(view: &SideRows, score: &ScoreDef, neg: &[usize], pos: &[Vec<usize>]) -> f64 {
-    let n = SortedNegatives::new(sorted(view, score, neg));
+    let n = SortedNegatives::new(neg.iter().map(|&i| score.eval(view.row(i))));
     let aucs: Vec<f64> = pos
         .iter()
         .filter(|r| !r.is_empty())
