@@ -208,11 +208,8 @@ fn best_features(res: &DetectResults) -> Vec<BestFeature> {
                 .max_by(|a, b| a.train_auc.total_cmp(&b.train_auc))?;
             // A ratio that falls with the fault is its reciprocal rising with it (the descriptive
             // AUC is on "higher = fault"), where the table has it.
-            let reversed = f
-                .feature
-                .split_once('/')
-                .map(|(a, b)| format!("{b}/{a}"))
-                .filter(|r| res.features.iter().any(|x| x.kind.name() == *r));
+            let reversed =
+                reciprocal(&f.feature).filter(|r| res.features.iter().any(|x| x.kind.name() == *r));
             let (feature, falls_with_fault) = match reversed {
                 Some(r) if f.direction < 0.0 => (r, false),
                 _ => (f.feature.clone(), f.direction < 0.0),
@@ -250,16 +247,18 @@ fn ratio_beats_points(res: &DetectResults) -> Vec<Damper> {
         .collect()
 }
 
+/// b/a of a ratio feature a/b (`None` for any other).
+fn reciprocal(feature: &str) -> Option<String> {
+    feature.split_once('/').map(|(a, b)| format!("{b}/{a}"))
+}
+
 /// The held-out smallest detectable loss of plain feature `feature` for damper `d` (fleet
 /// threshold).
 fn min_detectable(res: &DetectResults, d: Damper, feature: &str) -> Option<Interval> {
     let m = res.heldout.as_ref()?.modes.first()?;
     // The held-out ratios are a/b in table order with a direction chosen on training units, so
     // b/a is the same detector.
-    let reversed = feature
-        .split_once('/')
-        .map(|(a, b)| format!("{b}/{a}"))
-        .unwrap_or_default();
+    let reversed = reciprocal(feature).unwrap_or_default();
     m.features
         .iter()
         .find(|f| f.damper == d && (f.feature == feature || f.feature == reversed))

@@ -406,17 +406,11 @@ impl Intervals<'_> {
             self.reps.iter().filter_map(|e| f(e)).collect(),
             self.units,
         );
-        let clip = |x: f64| {
-            if x.is_nan() {
-                x
-            } else {
-                x.clamp(floor, ceiling)
-            }
-        };
+        // `clamp` keeps a NaN end (no interval) NaN.
         Interval {
             value: iv.value,
-            lo: clip(iv.lo),
-            hi: clip(iv.hi),
+            lo: iv.lo.clamp(floor, ceiling),
+            hi: iv.hi.clamp(floor, ceiling),
         }
     }
     /// A smallest detectable loss (a fraction, or +∞ where never reached) with its interval.
