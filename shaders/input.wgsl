@@ -41,6 +41,11 @@ fn cursor_at(ti: TrackInput, n: u32, j: u32) -> Cursor {
     return Cursor(m, mu - i * ti.node_g, i % disp.node_ring);
 }
 
+// The ring slot after `slot`.
+fn next_slot(slot: u32) -> u32 {
+    return select(slot + 1u, 0u, slot + 1u == disp.node_ring);
+}
+
 // The cursor of the next step: before the track only m moves (r and the slot are 0 when m reaches
 // 0); on it r counts to node_g, then the slot moves on round the ring.
 fn advance(ti: TrackInput, c: Cursor) -> Cursor {
@@ -50,7 +55,7 @@ fn advance(ti: TrackInput, c: Cursor) -> Cursor {
         k.r = c.r + 1u;
         if (k.r == ti.node_g) {
             k.r = 0u;
-            k.slot = select(c.slot + 1u, 0u, c.slot + 1u == disp.node_ring);
+            k.slot = next_slot(c.slot);
         }
     }
     return k;
@@ -68,11 +73,9 @@ fn wheel_input(ti: TrackInput, ring_base: u32, cur: Cursor, n: u32, j: u32, ch: 
     if (x_m <= 0.0) {
         return vec2<f32>(0.0);
     }
-    let r = cur.r;
-    let next = select(cur.slot + 1u, 0u, cur.slot + 1u == disp.node_ring);
     let a = nodes[2u * (ring_base + cur.slot) + ch];
-    let b = nodes[2u * (ring_base + next) + ch];
-    let t = (f32(r) + frac) * ti.inv_g;
+    let b = nodes[2u * (ring_base + next_slot(cur.slot)) + ch];
+    let t = (f32(cur.r) + frac) * ti.inv_g;
     // Quintic Hermite on [0, 1] through (value, d/dt, d²/dt²) at both nodes.
     let dp = b.x - a.x;
     let c3 = 10.0 * dp - 6.0 * a.y - 4.0 * b.y - 1.5 * a.z + 0.5 * b.z;
