@@ -8,10 +8,12 @@
 //
 // Per step: the lanes that own an input channel (c ≡ lane mod LANES; 4 channels, or 6 with the
 // cross-level) interpolate it (shaders/input.wgsl) and the cluster broadcasts the 2m entries of
-// w with subgroupShuffle; each lane forms its blocks' share of y = Ĉ z, the cluster sums it with
-// a subgroupShuffleXor butterfly (every lane gets the same bits), and the lane owning output q
-// (q ≡ lane mod LANES) adds its share D̃_q w to the cluster sum before the butterfly, so every
-// lane ends with all of y, and keeps output q's Kahan sums of y_q². For the window covariance
+// w with subgroupShuffle; each lane forms its blocks' share of y = Ĉ z plus its channels' share
+// of D̃ w (the two columns of D̃ its channel drives, so no lane picks out an output), the
+// cluster sums it with a subgroupShuffleXor butterfly (every lane gets the same bits), so every
+// lane ends with all of y. Lane ℓ owns the output pairs (2j, 2j + 1) with j ≡ ℓ mod LANES and
+// keeps their Kahan sums of y²: an owned pair is read from y by its index, so the pair loop
+// selects nothing, and more output pairs than lanes only add owned pairs. For the window covariance
 // the cluster shares out the pairs (i, j), i < j < OUTPUTS (pair k to lane k mod LANES), each
 // lane keeping the Kahan sums of (y_i − y_j)² of its pairs; the host forms E[y_i y_j] from them
 // in f64 (shaders/step.wgsl says why). Finally each lane advances its blocks. LANES is the same
@@ -27,7 +29,8 @@
 // BS = 1 + 2·INPUT_BLOCKS + 2·OUTPUT_BLOCKS vec4: (Λ_b − I) as (b00, b01, b10, b11); Ĝ row 2b
 // (INPUT_BLOCKS vec4); Ĝ row 2b+1; Ĉ as (C[2j][2b], C[2j+1][2b], C[2j][2b+1], C[2j+1][2b+1])
 // for j < 2·OUTPUT_BLOCKS. After MODAL_BLOCKS blocks, D̃ rows q < 4·OUTPUT_BLOCKS, INPUT_BLOCKS
-// vec4 each.
+// vec4 each. Channel c's two inputs (its sample's v.x and v.y, below) are the entries c and
+// 4 + c of w for c < 4, 8 + (c − 4) and 10 + (c − 4) for the cross-level channels c = 4, 5.
 //
 // Sums (per run and window, 2·(OUTPUT_BLOCKS + PAIR_BLOCKS) vec4, as in shaders/step.wgsl): per
 // output block the Kahan sums of y² and their compensations, then per pair block those of
@@ -66,9 +69,9 @@ override INPUT_BLOCKS: u32 = 2u;
 override LANES: u32 = 8u;
 override BLOCKS_PER_LANE: u32 = 3u;
 override WORKGROUP_SIZE: u32 = 64u;
-// Owned outputs per lane (⌈4·OUTPUT_BLOCKS / LANES⌉) and owned input channels per lane
+// Owned output pairs per lane (⌈2·OUTPUT_BLOCKS / LANES⌉) and owned input channels per lane
 // (⌈2·INPUT_BLOCKS / LANES⌉).
-override OUTPUTS_PER_LANE: u32 = 1u;
+override OUTPUT_PAIRS_PER_LANE: u32 = 1u;
 override INPUT_CHANNELS_PER_LANE: u32 = 1u;
 // The outputs themselves (≤ 4·OUTPUT_BLOCKS), the pair blocks per window (0: no covariance) and
 // the pairs each lane owns (⌈OUTPUTS(OUTPUTS − 1)/2 / LANES⌉, 0 without covariance).
@@ -88,7 +91,7 @@ override BAND_PAIRS_PER_LANE: u32 = 0u;
 // Register array bounds: LANES ≥ 4 (WebGPU's smallest subgroup), MODAL_BLOCKS ≤ 20,
 // outputs ≤ 16, m ≤ 6.
 const BLOCKS_PER_LANE_MAX: u32 = 5u;
-const OUTPUTS_PER_LANE_MAX: u32 = 4u;
+const OUTPUT_PAIRS_PER_LANE_MAX: u32 = 2u;
 const INPUT_CHANNELS_PER_LANE_MAX: u32 = 2u;
 const PAIRS_PER_LANE_MAX: u32 = 30u;
 const OUTPUTS_MAX: u32 = 16u;
@@ -157,13 +160,28 @@ fn main(
             }
         }
     }
-    // The D̃ rows of the outputs this lane owns.
-    var dq: array<vec4<f32>, 12>; // [ko][i] at ko·3 + i
-    for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-        let q = lane + ko * LANES;
-        if (q < n_out) {
-            for (var i = 0u; i < INPUT_BLOCKS; i++) {
-                dq[ko * 3u + i] = coefs[mb + MODAL_BLOCKS * bs + q * INPUT_BLOCKS + i];
+    // The columns of D̃ that the channels this lane owns drive, per output pair j as
+    // (D̃[2j][x], D̃[2j+1][x], D̃[2j][y], D̃[2j+1][y]) for the channel's inputs x and y (zero for
+    // a lane without a channel, so its share of D̃ w is 0).
+    var dc: array<vec4<f32>, 16>; // [kk][j] at kk·8 + j
+    let d0 = mb + MODAL_BLOCKS * bs;
+    for (var kk = 0u; kk < INPUT_CHANNELS_PER_LANE; kk++) {
+        let c = lane + kk * LANES;
+        if (c < n_ch) {
+            let cross = c >= 4u;
+            let xb = select(0u, 2u, cross);
+            let xi = select(c, c - 4u, cross);
+            let yb = select(1u, 2u, cross);
+            let yi = select(c, c - 2u, cross);
+            for (var j = 0u; j < (OUTPUTS + 1u) / 2u; j++) {
+                let r0 = d0 + 2u * j * INPUT_BLOCKS;
+                let r1 = r0 + INPUT_BLOCKS;
+                dc[kk * 8u + j] = vec4<f32>(
+                    coefs[r0 + xb][xi],
+                    coefs[r1 + xb][xi],
+                    coefs[r0 + yb][yi],
+                    coefs[r1 + yb][yi],
+                );
             }
         }
     }
@@ -215,8 +233,9 @@ fn main(
         }
     }
 
-    // Window bookkeeping (the same in every lane of the cluster), the owned outputs' sums and
-    // the owned pairs' sums. Output q's sums sit at vec4 `ws·win + 2·(q / 4)` of the run's, pair
+    // Window bookkeeping (the same in every lane of the cluster), the owned output pairs' sums
+    // and the owned pairs' sums. Output q's sums sit at vec4 `ws·win + 2·(q / 4)` of the run's
+    // (so output pair j's at `ws·win + 2·(j / 2)`, components 2·(j % 2) and 2·(j % 2) + 1), pair
     // k's at `ws·win + 2·(OUTPUT_BLOCKS + k / 4)`, component q % 4 or k % 4; band channel c's at
     // `ws·win + 2·(OUTPUT_BLOCKS + PAIR_BLOCKS + c / 4)`, band pair k's at
     // `ws·win + 2·(OUTPUT_BLOCKS + PAIR_BLOCKS + BAND_CHANNEL_BLOCKS + k / 4)`.
@@ -225,8 +244,8 @@ fn main(
     let zq0 = zs0 + 2u * BAND_CHANNEL_BLOCKS;
     var win = 0u;
     var pos = 0u;
-    var ks: array<f32, OUTPUTS_PER_LANE_MAX>;
-    var kc: array<f32, OUTPUTS_PER_LANE_MAX>;
+    var ks: array<vec2<f32>, OUTPUT_PAIRS_PER_LANE_MAX>;
+    var kc: array<vec2<f32>, OUTPUT_PAIRS_PER_LANE_MAX>;
     var kps: array<f32, PAIRS_PER_LANE_MAX>;
     var kpc: array<f32, PAIRS_PER_LANE_MAX>;
     var zks: array<f32, BAND_CHANNELS_PER_LANE_MAX>;
@@ -239,12 +258,13 @@ fn main(
         pos = off - win * run.window_steps;
         if (pos != 0u && win < run.n_windows) {
             let b0 = run.sums_offset + win * ws;
-            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-                let q = lane + ko * LANES;
-                if (q < n_out) {
-                    let b = b0 + (q / 4u) * 2u;
-                    ks[ko] = sums[b][q % 4u];
-                    kc[ko] = sums[b + 1u][q % 4u];
+            for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
+                let j = lane + ko * LANES;
+                if (j < n_out / 2u) {
+                    let b = b0 + (j / 2u) * 2u;
+                    let h = 2u * (j % 2u);
+                    ks[ko] = vec2<f32>(sums[b][h], sums[b][h + 1u]);
+                    kc[ko] = vec2<f32>(sums[b + 1u][h], sums[b + 1u][h + 1u]);
                 }
             }
             for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
@@ -311,19 +331,11 @@ fn main(
                 w2[c - 2u] = v.y;
             }
         }
-        // y = Ĉ z + D̃ w summed over the cluster (each owner adds its outputs' D̃ w to its
-        // share), so every lane holds all of y; each keeps its owned outputs.
-        var dw: array<f32, OUTPUTS_PER_LANE_MAX>;
-        for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-            dw[ko] = dot(dq[ko * 3u], w0) + dot(dq[ko * 3u + 1u], w1);
-            if (INPUT_BLOCKS > 2u) {
-                dw[ko] += dot(dq[ko * 3u + 2u], w2);
-            }
-        }
-        // Over the ⌈OUTPUTS / 2⌉ output pairs that hold an output, not the 2·OUTPUT_BLOCKS of the
-        // padded blocks: a padded output's Ĉ and D̃ rows are zero, so its y (0) and its sums are
+        // y = Ĉ z + D̃ w summed over the cluster (each lane's share: its blocks' Ĉ z and its
+        // channels' D̃ columns times their inputs), so every lane holds all of y. Over the
+        // ⌈OUTPUTS / 2⌉ output pairs that hold an output, not the 2·OUTPUT_BLOCKS of the padded
+        // blocks: a padded output's Ĉ and D̃ rows are zero, so its y (0) and its sums are
         // unchanged by skipping it, and yall's padding entries stay 0.
-        var ymine: array<f32, OUTPUTS_PER_LANE_MAX>;
         var yall: array<f32, OUTPUTS_MAX>;
         for (var j = 0u; j < (OUTPUTS + 1u) / 2u; j++) {
             var part = vec2<f32>(0.0);
@@ -331,18 +343,15 @@ fn main(
                 let cj = cc[k * 8u + j];
                 part += cj.xy * z[k].x + cj.zw * z[k].y;
             }
-            let q0 = 2u * j;
-            part.x += select(0.0, dw[q0 / LANES], q0 % LANES == lane);
-            part.y += select(0.0, dw[(q0 + 1u) / LANES], (q0 + 1u) % LANES == lane);
+            for (var kk = 0u; kk < INPUT_CHANNELS_PER_LANE; kk++) {
+                let dj = dc[kk * 8u + j];
+                part += dj.xy * e[kk].x + dj.zw * e[kk].y;
+            }
             for (var mask = 1u; mask < LANES; mask = mask << 1u) {
                 part += subgroupShuffleXor(part, mask);
             }
-            yall[q0] = part.x;
-            yall[q0 + 1u] = part.y;
-            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-                let q = lane + ko * LANES;
-                ymine[ko] += select(0.0, part.x, q == q0) + select(0.0, part.y, q == q0 + 1u);
-            }
+            yall[2u * j] = part.x;
+            yall[2u * j + 1u] = part.y;
         }
         // The owned band channels through their filters (from the run's first step), then the
         // filtered samples broadcast to the cluster (every lane, for the subgroup operation).
@@ -375,8 +384,10 @@ fn main(
                 zkpc[kp] = (t - zkps[kp]) - v;
                 zkps[kp] = t;
             }
-            for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-                let y = ymine[ko];
+            // The owned output pairs (a lane past the last pair repeats it, never stored).
+            for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
+                let j = min(lane + ko * LANES, n_out / 2u - 1u);
+                let y = vec2<f32>(yall[2u * j], yall[2u * j + 1u]);
                 let v = y * y - kc[ko];
                 let t = ks[ko] + v;
                 kc[ko] = (t - ks[ko]) - v;
@@ -393,15 +404,18 @@ fn main(
             pos += 1u;
             if (pos == run.window_steps) {
                 let b0 = run.sums_offset + win * ws;
-                for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-                    let q = lane + ko * LANES;
-                    if (q < n_out) {
-                        let b = b0 + (q / 4u) * 2u;
-                        sums[b][q % 4u] = ks[ko];
-                        sums[b + 1u][q % 4u] = kc[ko];
+                for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
+                    let j = lane + ko * LANES;
+                    if (j < n_out / 2u) {
+                        let b = b0 + (j / 2u) * 2u;
+                        let h = 2u * (j % 2u);
+                        sums[b][h] = ks[ko].x;
+                        sums[b][h + 1u] = ks[ko].y;
+                        sums[b + 1u][h] = kc[ko].x;
+                        sums[b + 1u][h + 1u] = kc[ko].y;
                     }
-                    ks[ko] = 0.0;
-                    kc[ko] = 0.0;
+                    ks[ko] = vec2<f32>(0.0);
+                    kc[ko] = vec2<f32>(0.0);
                 }
                 for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
                     let k = lane + kp * LANES;
@@ -482,12 +496,15 @@ fn main(
     // sums must not land on the next run's first window.
     if (pos != 0u && win < run.n_windows) {
         let b0 = run.sums_offset + win * ws;
-        for (var ko = 0u; ko < OUTPUTS_PER_LANE; ko++) {
-            let q = lane + ko * LANES;
-            if (q < n_out) {
-                let b = b0 + (q / 4u) * 2u;
-                sums[b][q % 4u] = ks[ko];
-                sums[b + 1u][q % 4u] = kc[ko];
+        for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
+            let j = lane + ko * LANES;
+            if (j < n_out / 2u) {
+                let b = b0 + (j / 2u) * 2u;
+                let h = 2u * (j % 2u);
+                sums[b][h] = ks[ko].x;
+                sums[b][h + 1u] = ks[ko].y;
+                sums[b + 1u][h] = kc[ko].x;
+                sums[b + 1u][h + 1u] = kc[ko].y;
             }
         }
         for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {

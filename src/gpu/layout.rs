@@ -820,11 +820,11 @@ mod tests {
             state_blocks: 20,
             ..c
         };
-        assert_eq!(fleet_steps_per_dispatch(modal(dof20()), 8), 420);
-        assert_eq!(fleet_steps_per_dispatch(modal(cov), 8), 357);
+        assert_eq!(fleet_steps_per_dispatch(modal(dof20()), 8), 463);
+        assert_eq!(fleet_steps_per_dispatch(modal(cov), 8), 388);
         assert_eq!(
             fleet_steps_per_dispatch(modal(cov.with_bands(8, 28)), 8),
-            300
+            321
         );
     }
 }

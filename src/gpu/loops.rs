@@ -77,12 +77,11 @@ pub fn steps_per_dispatch(c: SystemClass, wg: u32) -> u32 {
 }
 
 /// Loop iterations one step of the fleet kernel costs at most under llvmpipe's budget, every
-/// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels (2), the
-/// broadcast of 2·`INPUT_BLOCKS`·2 entries, the owned outputs' D̃ w, per output pair
-/// (⌈`OUTPUTS` / 2⌉) the blocks, the butterfly (log₂ `LANES`) and the owned outputs (2), the
-/// Kahan loops over the owned outputs and
-/// pairs, the window's stores (counted every step) and the block update; with band filters
-/// their loops ([`fleet_band_step_iterations`]).
+/// loop counted as rolled (trip count + 2 per entry): the step loop, the owned channels, the
+/// broadcast of 2·`INPUT_BLOCKS` entries, per output pair (⌈`OUTPUTS` / 2⌉) the blocks, the
+/// owned channels' D̃ columns and the butterfly (log₂ `LANES`), the Kahan loops over the owned
+/// output pairs and pairs, the window's stores (counted every step) and the block update; with
+/// band filters their loops ([`fleet_band_step_iterations`]).
 pub fn fleet_step_iterations(c: SystemClass, lanes: u32) -> u32 {
     fleet_band_step_iterations(c, lanes) + fleet_step_iterations_without_bands(c, lanes)
 }
@@ -105,14 +104,13 @@ fn fleet_step_iterations_without_bands(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.state_blocks.div_ceil(lanes);
     let log = lanes.trailing_zeros();
     let pairs = c.outputs.div_ceil(2);
-    let ko = (4 * c.output_blocks).div_ceil(lanes) + 2;
+    let ko = fleet_output_pairs_per_lane(c, lanes) + 2;
     let kc = (2 * c.input_blocks).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes) + 2;
     1 + kc
         + (2 * c.input_blocks + 2)
-        + ko
         + (pairs + 2)
-        + pairs * ((kb + 2) + (log + 2) + ko)
+        + pairs * ((kb + 2) + kc + (log + 2))
         + 2 * ko
         + 2 * kp
         + (kb + 2)
@@ -129,8 +127,8 @@ pub fn fleet_constants(c: SystemClass, lanes: u32, wg: u32) -> [(&'static str, f
         ("LANES", lanes as f64),
         ("BLOCKS_PER_LANE", c.state_blocks.div_ceil(lanes) as f64),
         (
-            "OUTPUTS_PER_LANE",
-            (4 * c.output_blocks).div_ceil(lanes) as f64,
+            "OUTPUT_PAIRS_PER_LANE",
+            fleet_output_pairs_per_lane(c, lanes) as f64,
         ),
         (
             "INPUT_CHANNELS_PER_LANE",
@@ -168,6 +166,12 @@ pub fn dense_constants(c: SystemClass, wg: u32) -> [(&'static str, f64); 9] {
     ]
 }
 
+/// Output pairs (2j, 2j + 1) of the padded outputs each lane of the fleet kernel owns
+/// (`OUTPUT_PAIRS_PER_LANE`): ⌈2·`output_blocks` / L⌉, lane ℓ those with j ≡ ℓ mod L.
+pub fn fleet_output_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
+    (2 * c.output_blocks).div_ceil(lanes)
+}
+
 /// Pairs of outputs each lane of the fleet kernel owns (`PAIRS_PER_LANE`): ⌈p(p − 1)/2 / L⌉ for
 /// p outputs and L lanes, 0 without the covariance.
 pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
@@ -179,11 +183,12 @@ pub fn fleet_pairs_per_lane(c: SystemClass, lanes: u32) -> u32 {
 }
 
 /// Loop iterations of one fleet dispatch outside the step loop, counted as rolled: the
-/// coefficient and state loads, the D̃ rows, the owned pairs' indices, the sums, the sentinel,
-/// the stores, plus slack.
+/// coefficient and state loads, the owned channels' D̃ columns, the owned pairs' indices, the
+/// sums, the sentinel, the stores, plus slack.
 pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
     let kb = c.state_blocks.div_ceil(lanes);
-    let ko = (4 * c.output_blocks).div_ceil(lanes) + 2;
+    let ko = fleet_output_pairs_per_lane(c, lanes) + 2;
+    let kc = (2 * c.input_blocks).div_ceil(lanes) + 2;
     let kp = fleet_pairs_per_lane(c, lanes);
     // The owned channels' coefficients (3 vec4) and states, the owned pairs' table entries,
     // their sums' loads and stores, the states' store.
@@ -198,7 +203,7 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
     };
     band + (kb + 2)
         + kb * ((c.input_blocks + 2) + (2 * c.output_blocks + 2))
-        + ko * (c.input_blocks + 2)
+        + kc * (c.outputs.div_ceil(2) + 2)
         + (kp + 2) * (4 * OUTPUT_BLOCKS_MAX as u32 + 2)
         + 2 * (ko + kp + 4)
         + 4
@@ -207,8 +212,8 @@ pub fn fleet_setup_iterations(c: SystemClass, lanes: u32) -> u32 {
         + 16
 }
 
-/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 420 for
-/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 357 with it.
+/// Steps per dispatch of the fleet kernel under llvmpipe's loop budget (10 % margin): 463 for
+/// 40 states, 14 outputs, m = 6 and L = 8 without the covariance, 388 with it.
 pub fn fleet_steps_per_dispatch(c: SystemClass, lanes: u32) -> u32 {
     let usable = LOOP_BUDGET.saturating_sub(fleet_setup_iterations(c, lanes)) as u64 * 9 / 10;
     (usable / fleet_step_iterations(c, lanes) as u64).max(1) as u32

@@ -72,7 +72,7 @@
 //! # Accuracy
 //! Against the f64 CPU engine the RMS agrees to ~1e-4 relative at every point (f32 rounding
 //! of the blocks and of the state; measured on 15- and 20-DOF models, dampers at 0 included,
-//! and on fleets of per-vehicle systems with cross-level input: 1.5e-4); the tests hold it to
+//! and on fleets of per-vehicle systems with cross-level input: 2.1e-4); the tests hold it to
 //! 1e-3.
 //! Against its CPU mirror ([`mirror`]: the dense kernel's arithmetic in the same order) a GPU differs
 //! only by its compiler's contraction into FMAs, which the response amplifies: on llvmpipe 1.6e-5

@@ -375,7 +375,7 @@ fn wgsl_size_constants_match_the_host() {
         layout::STATE_BLOCKS_MAX
     );
     assert_eq!(const_u32(&fleet, "OUTPUTS_MAX"), 4 * pb);
-    assert!(const_u32(&fleet, "OUTPUTS_PER_LANE_MAX") >= (4 * pb).div_ceil(4));
+    assert!(const_u32(&fleet, "OUTPUT_PAIRS_PER_LANE_MAX") >= (2 * pb).div_ceil(4));
     assert!(const_u32(&fleet, "BLOCKS_PER_LANE_MAX") >= layout::MODAL_BLOCKS_MAX.div_ceil(4));
     assert!(const_u32(&fleet, "PAIRS_PER_LANE_MAX") >= layout::pair_count(4 * pb).div_ceil(4));
     assert_eq!(
@@ -703,5 +703,13 @@ fn fleet_kernel_spirv_counts_with_and_without_runtime_checks() {
     assert_eq!(
         checked.called_divisions, trusted.divisions,
         "divisions under the checked loop's calls: {checked:?} {trusted:?}"
+    );
+    // No lane picks out its outputs: a lane's share of D̃ w is its channels' columns (no select
+    // of an owner's share before the butterfly) and its output pairs are read from y by index
+    // (none after it). The two selects left are the owned channel's wheelset index and its
+    // cross-level flag (`u32(bool)` is a select in SPIR-V).
+    assert_eq!(
+        trusted.selects, 2,
+        "selects in the trusted step loop: {trusted:?}"
     );
 }
