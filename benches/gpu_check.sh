@@ -15,8 +15,8 @@
 #              (keys exactly, points and features within 1e-3) and of covariance.csv (within
 #              2e-3 of √(C_ii C_jj)) compared: shared systems, and a fleet with cross-level input.
 #   bench      `bench --backend gpu --gpu-only`: the kernel table, end to end and kernel only.
-#   ab         the kernel table again under each toggle (trusted shaders, 16 lanes, a long
-#              chunk) at fewer runs, against the same baseline.
+#   ab         the kernel table again under each toggle (trusted shaders, 16 lanes, fixed
+#              2048-step chunks instead of paced ones) at fewer runs, against the same baseline.
 # Knobs: RAILFAULT_CHECK_STAGES (default "sweeps bench ab"), RAILFAULT_CHECK_REALIZATIONS (64),
 # RAILFAULT_BENCH_RUNS (32768), RAILFAULT_AB_RUNS (8192), RAILFAULT_CHECK_TIMEOUT_S (per stage
 # step, 300); RAILFAULT_CHECK_SOFTWARE=1 rehearses the stages on a software adapter. Exit: 0 all passed, 1 a check failed or timed out, 3 no hardware GPU (or the binary
@@ -199,7 +199,7 @@ if [[ " $STAGES " == *" ab "* ]]; then
   bench_table "baseline" "$AB_RUNS"
   bench_table "trusted shaders (RAILFAULT_GPU_TRUSTED=1)" "$AB_RUNS" RAILFAULT_GPU_TRUSTED=1
   bench_table "16 lanes per run (RAILFAULT_GPU_LANES=16)" "$AB_RUNS" RAILFAULT_GPU_LANES=16
-  bench_table "chunk of 8192 steps (RAILFAULT_GPU_CHUNK_STEPS=8192)" "$AB_RUNS" RAILFAULT_GPU_CHUNK_STEPS=8192
+  bench_table "fixed 2048-step chunks, not paced (RAILFAULT_GPU_CHUNK_STEPS=2048)" "$AB_RUNS" RAILFAULT_GPU_CHUNK_STEPS=2048
 fi
 say "Done in $(elapsed), status $status."
 exit $status

@@ -8,7 +8,7 @@
 //! Must not: print (the selection's messages are returned to the command).
 
 use crate::engine::{batched::BatchedBackend, Backend, EngineError};
-use crate::gpu::{self, AdapterChoice, GpuError, GpuOptions};
+use crate::gpu::{self, AdapterChoice, Chunks, GpuError, GpuOptions};
 
 /// `1`: `--backend gpu` and `railfault bench` may run on a software adapter (llvmpipe: CPU
 /// speed); without it they refuse one (exit 2). `auto` never picks a software adapter.
@@ -17,10 +17,17 @@ pub const ALLOW_SOFTWARE_GPU: &str = "RAILFAULT_ALLOW_SOFTWARE_GPU";
 pub const GPU_TRUSTED: &str = "RAILFAULT_GPU_TRUSTED";
 /// `8` or `16`: lanes per run of the fleet kernel ([`GpuOptions::fleet_lanes`]).
 pub const GPU_LANES: &str = "RAILFAULT_GPU_LANES";
-/// Steps per dispatch ([`GpuOptions::steps_per_dispatch`]), 1 to [`MAX_CHUNK_STEPS`].
+/// Steps per dispatch ([`Chunks::Steps`]), 1 to [`MAX_CHUNK_STEPS`].
 pub const GPU_CHUNK_STEPS: &str = "RAILFAULT_GPU_CHUNK_STEPS";
 /// The longest chunk [`GPU_CHUNK_STEPS`] may ask for.
 pub const MAX_CHUNK_STEPS: u32 = 1 << 20;
+/// Milliseconds of device time a chunk is paced to ([`Chunks::PacedMs`]), 1 to
+/// [`MAX_CHUNK_MS`]; on hardware the default is 50 ([`gpu::pacing::CHUNK_TARGET_MS`]).
+/// [`GPU_CHUNK_STEPS`] and this exclude each other.
+pub const GPU_CHUNK_MS: &str = "RAILFAULT_GPU_CHUNK_MS";
+/// The longest pacing target [`GPU_CHUNK_MS`] may ask for (a display GPU's watchdog fires at
+/// ~2 s).
+pub const MAX_CHUNK_MS: f64 = 1000.0;
 
 /// A GPU environment variable with a value the engine does not take.
 #[derive(Debug, thiserror::Error)]
@@ -33,7 +40,7 @@ pub struct GpuEnvError {
 
 /// The GPU options for `choice` from the environment, read once: the adapter
 /// ([`ALLOW_SOFTWARE_GPU`]: a software adapter only for `--backend gpu` with the variable set)
-/// and the toggles ([`GPU_TRUSTED`], [`GPU_LANES`], [`GPU_CHUNK_STEPS`]).
+/// and the toggles ([`GPU_TRUSTED`], [`GPU_LANES`], [`GPU_CHUNK_STEPS`], [`GPU_CHUNK_MS`]).
 pub fn gpu_options(choice: BackendChoice) -> Result<GpuOptions, GpuEnvError> {
     gpu_options_from(choice, |k| std::env::var(k).ok())
 }
@@ -67,7 +74,7 @@ pub fn gpu_options_from(
             })
         }
     };
-    let steps_per_dispatch = match get(GPU_CHUNK_STEPS) {
+    let steps = match get(GPU_CHUNK_STEPS) {
         None => None,
         Some(v) => match v.parse::<u32>() {
             Ok(n) if (1..=MAX_CHUNK_STEPS).contains(&n) => Some(n),
@@ -80,6 +87,31 @@ pub fn gpu_options_from(
             }
         },
     };
+    let paced_ms = match get(GPU_CHUNK_MS) {
+        None => None,
+        Some(v) => match v.parse::<f64>() {
+            Ok(ms) if (1.0..=MAX_CHUNK_MS).contains(&ms) => Some(ms),
+            _ => {
+                return Err(GpuEnvError {
+                    name: GPU_CHUNK_MS,
+                    value: v,
+                    allowed: "1 to 1000 milliseconds",
+                })
+            }
+        },
+    };
+    let chunks = match (steps, paced_ms) {
+        (Some(_), Some(ms)) => {
+            return Err(GpuEnvError {
+                name: GPU_CHUNK_MS,
+                value: ms.to_string(),
+                allowed: "unset while RAILFAULT_GPU_CHUNK_STEPS is set",
+            })
+        }
+        (Some(n), None) => Chunks::Steps(n),
+        (None, Some(ms)) => Chunks::PacedMs(ms),
+        (None, None) => Chunks::Auto,
+    };
     Ok(GpuOptions {
         adapter: if allow_software && choice == BackendChoice::Gpu {
             AdapterChoice::AllowSoftware
@@ -88,7 +120,7 @@ pub fn gpu_options_from(
         },
         trusted_shaders,
         fleet_lanes,
-        steps_per_dispatch,
+        chunks,
         ..GpuOptions::default()
     })
 }
@@ -245,6 +277,55 @@ pub fn gpu_error_of<'a>(cause: &'a (dyn std::error::Error + 'static)) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The toggles read into the options, and a value outside the allowed ones names the
+    /// variable and what it takes.
+    #[test]
+    fn gpu_toggles_parse_into_options_or_name_the_variable() {
+        let with = |vars: &'static [(&'static str, &'static str)]| {
+            gpu_options_from(BackendChoice::Gpu, move |k| {
+                vars.iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            })
+        };
+        let none = with(&[]).unwrap();
+        assert_eq!(none.chunks, Chunks::Auto);
+        assert!(!none.trusted_shaders);
+        let o = with(&[
+            (GPU_TRUSTED, "1"),
+            (GPU_LANES, "16"),
+            (GPU_CHUNK_STEPS, "300"),
+        ])
+        .unwrap();
+        assert!(o.trusted_shaders);
+        assert_eq!(o.fleet_lanes, Some(16));
+        assert_eq!(o.chunks, Chunks::Steps(300));
+        assert_eq!(
+            with(&[(GPU_CHUNK_MS, "20")]).unwrap().chunks,
+            Chunks::PacedMs(20.0)
+        );
+        for (vars, name, allowed) in [
+            (&[(GPU_CHUNK_MS, "0.5")][..], GPU_CHUNK_MS, "1 to 1000"),
+            (&[(GPU_CHUNK_MS, "2000")][..], GPU_CHUNK_MS, "1 to 1000"),
+            (&[(GPU_CHUNK_MS, "fast")][..], GPU_CHUNK_MS, "1 to 1000"),
+            (
+                &[(GPU_CHUNK_STEPS, "0")][..],
+                GPU_CHUNK_STEPS,
+                "1 to 1048576",
+            ),
+            (
+                &[(GPU_CHUNK_STEPS, "300"), (GPU_CHUNK_MS, "20")][..],
+                GPU_CHUNK_MS,
+                "unset while",
+            ),
+            (&[(GPU_LANES, "12")][..], GPU_LANES, "8 or 16"),
+        ] {
+            let vars: &'static [(&'static str, &'static str)] = vars;
+            let e = with(vars).unwrap_err().to_string();
+            assert!(e.contains(name) && e.contains(allowed), "{vars:?}: {e}");
+        }
+    }
 
     /// A GPU error that reaches the command through the engine keeps its type: a device lost
     /// or out of memory mid-run is the machine's (exit 1), a missing adapter the user's (exit

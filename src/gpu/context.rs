@@ -11,16 +11,14 @@ use std::time::Instant;
 use super::buffers::{bind_layout, BatchSizes, Buffers};
 use super::device::{self, scope_error, AdapterSummary};
 use super::layout::SystemClass;
+use super::options::Chunks;
+use super::pacing::Pacer;
 use super::readback::collect_outputs;
 use super::schedule::{self, Kernel, KernelLayout, Op, Schedule};
 use super::shaders::{shader_source, Shader};
 use super::{GpuError, GpuOptions, PartialRun};
 use crate::engine::band::BandSet;
 use crate::engine::{RunJob, RunOutput};
-
-/// Dispatches per queue submission; between submissions the batch checks for a cancellation
-/// request (on llvmpipe a group of 64 dispatches of a 64-run batch takes well under a second).
-const OPS_PER_SUBMISSION: usize = 64;
 
 /// Device, queue, pipelines and reusable buffers; create once, run many batches.
 pub struct GpuContext {
@@ -38,6 +36,8 @@ pub struct GpuContext {
     buffers: Mutex<Buffers>,
     /// Σ of the batches' dispatch time (see [`GpuContext::kernel_seconds`]).
     kernel_ns: AtomicU64,
+    /// The chunk lengths of the last batch (see [`GpuContext::last_batch_chunks`]).
+    last_chunks: Mutex<Vec<u32>>,
 }
 
 impl GpuContext {
@@ -113,6 +113,7 @@ impl GpuContext {
             step_pipelines: Mutex::new(HashMap::new()),
             buffers: Mutex::new(Buffers::new()),
             kernel_ns: AtomicU64::new(0),
+            last_chunks: Mutex::new(Vec::new()),
             dev,
         })
     }
@@ -176,7 +177,11 @@ impl GpuContext {
             step_wg: self.step_workgroup(),
             fleet: self.fleet_layout(),
             loop_budget: self.dev.summary.is_software,
-            chunk_steps: self.options.steps_per_dispatch,
+            chunk_steps: match &self.options.chunks {
+                Chunks::Steps(n) => Some(*n),
+                Chunks::Cycle(v) => v.iter().copied().max(),
+                Chunks::Auto | Chunks::PacedMs(_) => None,
+            },
             force_dense: self.options.dense_only,
             covariance: !self.options.skip_covariance,
         }
@@ -310,7 +315,8 @@ impl GpuContext {
         }
     }
 
-    /// One batch: upload, every chunk in one submission, one readback.
+    /// One batch: upload, a submission per chunk (each waited for, its length from the
+    /// [`Pacer`]), one readback.
     fn run_batch(
         &self,
         jobs: &[RunJob],
@@ -331,8 +337,8 @@ impl GpuContext {
             .map(|c| self.step_pipeline(c.kernel, c.class))
             .collect::<Result<Vec<_>, _>>()?;
         let stride = schedule::dispatch_stride(self.dev.limits.min_uniform_buffer_offset_alignment);
-        let dispatch_bytes = plan.dispatch_bytes(stride);
-        let sizes = BatchSizes::of(&plan, dispatch_bytes.len());
+        let first_chunk = plan.dispatch_bytes(stride, 0, 0);
+        let sizes = BatchSizes::of(&plan, first_chunk.len());
 
         let dev = &self.dev.device;
         let oom = dev.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
@@ -343,7 +349,7 @@ impl GpuContext {
         bufs.upload(
             &self.dev.queue,
             &plan,
-            &dispatch_bytes,
+            &first_chunk,
             &sizes,
             self.options.poison_outputs,
         );
@@ -355,28 +361,44 @@ impl GpuContext {
             .map(|_| bufs.step_bind_group(dev, &self.fleet_layout, &sizes, Shader::Fleet));
 
         // The upload (and the status clear) is submitted and waited for on its own, so the
-        // kernel time below covers the dispatches alone. The chunks go in groups of
-        // submissions, each waited for, so a cancellation request (a signal) stops the batch
-        // within one group's time instead of the whole batch's.
+        // kernel time below covers the dispatches alone. Each chunk goes in its own submission,
+        // waited for: a cancellation request (a signal) stops the batch within one chunk, and
+        // the chunk's time sizes the next one when the pacer is paced. The chunk's steps are
+        // written to the dispatch constants before it (the previous chunk has finished).
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("railfault batch upload"),
         });
         enc.clear_buffer(&bufs.status, 0, Some(sizes.status));
         self.dev.queue.submit([enc.finish()]);
         self.wait("uploading a batch")?;
+        let mut pacer = Pacer::new(
+            &self.options.chunks,
+            plan.chunk_steps,
+            self.dev.summary.is_software,
+        );
+        let mut chunks = Vec::new();
         let t_kernels = Instant::now();
-        for group in plan.ops.chunks(OPS_PER_SUBMISSION) {
+        let mut step0 = 0;
+        while step0 < plan.total_steps {
             if let Some(signal) = crate::engine::cancel::requested() {
                 return Err(GpuError::Cancelled { signal });
             }
+            let step1 = step0
+                .saturating_add(pacer.next_steps())
+                .min(plan.total_steps);
+            self.dev.queue.write_buffer(
+                &bufs.dispatch,
+                0,
+                &plan.dispatch_bytes(stride, step0, step1),
+            );
             let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("railfault batch"),
+                label: Some("railfault chunk"),
             });
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("railfault chunks"),
+                label: Some("railfault chunk"),
                 timestamp_writes: None,
             });
-            for op in group {
+            for op in &plan.ops {
                 match *op {
                     Op::Nodes { entry, workgroups } => {
                         pass.set_pipeline(&self.node_pipeline);
@@ -399,11 +421,16 @@ impl GpuContext {
                 }
             }
             drop(pass);
+            let t_chunk = Instant::now();
             self.dev.queue.submit([enc.finish()]);
             self.wait("running a batch")?;
+            pacer.observe(step1 - step0, t_chunk.elapsed().as_secs_f64());
+            chunks.push(step1 - step0);
+            step0 = step1;
         }
         let kernel_ns = t_kernels.elapsed().as_nanos() as u64;
         self.kernel_ns.fetch_add(kernel_ns, Ordering::Relaxed);
+        *self.last_chunks.lock().unwrap_or_else(|e| e.into_inner()) = chunks;
         let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("railfault batch readback"),
         });
@@ -449,6 +476,15 @@ impl GpuContext {
     /// conversion). Take differences to time one call.
     pub fn kernel_seconds(&self) -> f64 {
         self.kernel_ns.load(Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    /// The steps of each chunk of the last batch this context ran, in order (empty before the
+    /// first).
+    pub fn last_batch_chunks(&self) -> Vec<u32> {
+        self.last_chunks
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
 
     fn read_back(&self, staging: &wgpu::Buffer, bytes: u64) -> Result<Vec<u32>, GpuError> {

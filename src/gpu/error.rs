@@ -73,7 +73,7 @@ pub enum GpuError {
     /// budget) or it never ran. Its numbers would be wrong, so none are returned.
     #[error(
         "run {run}: the GPU executed {done} of {expected} steps{budget} — the shader's loops were \
-         cut short; lower GpuOptions::steps_per_dispatch"
+         cut short; lower RAILFAULT_GPU_CHUNK_STEPS (GpuOptions::chunks)"
     )]
     Truncated {
         run: usize,

@@ -704,10 +704,13 @@ pub fn job_steps(job: &RunJob) -> usize {
 pub const MODAL_BLOCKS_MAX: u32 = 20;
 /// Invocations per workgroup of the fleet kernel at least (a multiple of the largest subgroup).
 pub const FLEET_WORKGROUP: u32 = 64;
-/// Steps per dispatch on an adapter without a loop budget (hardware GPUs): long enough that a
-/// dispatch's launch (~5–10 µs) is < 1 % of its work at ~1e10 system-steps/s over ≥ 64k runs,
-/// short enough that a dispatch stays far below any watchdog and a cancellation is prompt.
-pub const HARDWARE_CHUNK_STEPS: u32 = 2048;
+/// The longest chunk on an adapter without a loop budget (hardware GPUs), what its node ring is
+/// sized for; each chunk is paced within it to ~50 ms of device time ([`super::pacing`]), so a
+/// dispatch stays far below any watchdog and a cancellation is prompt. At the estimated
+/// 2.5–5e9 system-steps/s a full batch of 65,536 runs takes ~2,000–4,000 steps in 50 ms; the
+/// headroom lets a small batch amortise its launches and waits (~20–100 µs a chunk) over more
+/// steps. The ring then holds ~(8,192 + D_max − D_min)/G nodes of 32 B a track input.
+pub const HARDWARE_MAX_CHUNK_STEPS: u32 = 8192;
 
 /// Lanes per run of the fleet kernel on an adapter whose subgroups are at least `min_subgroup`
 /// wide: 8 (so 20 modal blocks take 3 per lane and 16 outputs two per lane), or the subgroup when

@@ -41,9 +41,11 @@
 //!   (shaders/input.wgsl) and apply the ramp; the input costs 10–13 % of a sweep (llvmpipe).
 //! * Time is cut into dispatches: on a software adapter sized so that even with no loop
 //!   unrolled a kernel stays inside llvmpipe's 65,535-iteration loop budget
-//!   ([`loops::steps_per_dispatch`], [`loops::fleet_steps_per_dispatch`]), on hardware
-//!   [`layout::HARDWARE_CHUNK_STEPS`]; each invocation counts the steps it executed and runs a
-//!   sentinel loop, so a truncated loop is reported ([`GpuError::Truncated`]), never silent.
+//!   ([`loops::steps_per_dispatch`], [`loops::fleet_steps_per_dispatch`]), on hardware paced
+//!   to ~50 ms of device time a chunk from the last chunk's measured time, up to
+//!   [`layout::HARDWARE_MAX_CHUNK_STEPS`] ([`pacing`]); no chunking changes a run's arithmetic.
+//!   Each invocation counts the steps it executed and runs a sentinel loop, so a truncated loop
+//!   is reported ([`GpuError::Truncated`]), never silent.
 //! * Per run and window the sums of y² and, for the window covariance, of (y_i − y_j)² for
 //!   every pair of outputs are accumulated on the GPU (Kahan in f32) and read back once per
 //!   batch; the host forms (sum − compensation) / samples and `E[y_i y_j]` = (`E[y_i²]` + `E[y_j²]` −
@@ -99,6 +101,7 @@ pub mod loops;
 pub mod mirror;
 pub mod modal;
 pub mod options;
+pub mod pacing;
 pub mod readback;
 pub mod schedule;
 pub mod shaders;
@@ -110,5 +113,5 @@ pub use context::GpuContext;
 #[cfg(feature = "gpu")]
 pub use device::{adapters_present, probe, AdapterSummary};
 pub use error::{GpuError, PartialRun};
-pub use options::{AdapterChoice, GpuOptions};
+pub use options::{AdapterChoice, Chunks, GpuOptions};
 pub use shaders::{shader_source, Shader};

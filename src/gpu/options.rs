@@ -11,6 +11,27 @@ pub enum AdapterChoice {
     AllowSoftware,
 }
 
+/// How many steps each chunk of a batch (one dispatch of every kernel) covers
+/// ([`super::pacing`]). No choice changes a run's arithmetic.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Chunks {
+    /// A software adapter's loop budget ([`steps_per_dispatch`](super::loops::steps_per_dispatch));
+    /// on hardware, paced to [`CHUNK_TARGET_MS`](super::pacing::CHUNK_TARGET_MS) of device time
+    /// a chunk, up to [`HARDWARE_MAX_CHUNK_STEPS`](super::layout::HARDWARE_MAX_CHUNK_STEPS).
+    #[default]
+    Auto,
+    /// Every chunk this many steps (`RAILFAULT_GPU_CHUNK_STEPS`). Only for experiments: too
+    /// many steps make a software device cut its loops short, which the runner then reports as
+    /// [`GpuError::Truncated`](super::GpuError::Truncated).
+    Steps(u32),
+    /// Paced to this many milliseconds of device time a chunk (`RAILFAULT_GPU_CHUNK_MS`), on
+    /// any adapter (a software one within its loop budget).
+    PacedMs(f64),
+    /// Chunks of these lengths in turn, the longest sizing the node ring (for tests: it moves
+    /// every chunk boundary of a batch).
+    Cycle(Vec<u32>),
+}
+
 /// Options of [`GpuContext::new`](super::GpuContext::new).
 #[derive(Debug, Clone, Default)]
 pub struct GpuOptions {
@@ -19,11 +40,9 @@ pub struct GpuOptions {
     /// at most the batch in flight. Default: 65,536 on hardware, 2,048 on a software adapter;
     /// always further limited by the device's buffer and dispatch limits.
     pub max_runs_per_batch: Option<usize>,
-    /// Steps per dispatch; default from llvmpipe's loop budget
-    /// ([`steps_per_dispatch`](super::loops::steps_per_dispatch)).
-    /// Only for experiments: too many steps make a software device cut its loops short, which
-    /// the runner then reports as [`GpuError::Truncated`](super::GpuError::Truncated).
-    pub steps_per_dispatch: Option<u32>,
+    /// How many steps each dispatch covers ([`Chunks`]; default: llvmpipe's loop budget on a
+    /// software adapter, paced to ~50 ms of device time on hardware).
+    pub chunks: Chunks,
     /// Runs per dense step-kernel workgroup; default 64 on hardware, 16 on a software adapter
     /// (which spreads workgroups over CPU cores, so small batches want small workgroups).
     pub runs_per_workgroup: Option<u32>,

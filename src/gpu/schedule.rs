@@ -54,10 +54,10 @@ pub struct KernelLayout {
     /// The fleet kernel's lanes per run and invocations per workgroup; `None` without subgroup
     /// operations (every system then runs dense).
     pub fleet: Option<(u32, u32)>,
-    /// Whether the adapter has llvmpipe's loop budget (a software Vulkan device): the chunk then
-    /// comes from the budget, else [`layout::HARDWARE_CHUNK_STEPS`].
+    /// Whether the adapter has llvmpipe's loop budget (a software Vulkan device): the longest
+    /// chunk then comes from the budget, else [`layout::HARDWARE_MAX_CHUNK_STEPS`].
     pub loop_budget: bool,
-    /// Overrides the chunk length.
+    /// Overrides the longest chunk (what the node ring is sized for).
     pub chunk_steps: Option<u32>,
     /// Runs every system dense (for comparisons).
     pub force_dense: bool,
@@ -83,10 +83,10 @@ impl KernelLayout {
         self.fleet.map_or(1, |(l, wg)| wg / l)
     }
 
-    /// The chunk for a class of `kernel`.
+    /// The longest chunk for a class of `kernel`.
     fn chunk_for(&self, kernel: Kernel, c: SystemClass) -> u32 {
         if !self.loop_budget {
-            return layout::HARDWARE_CHUNK_STEPS;
+            return layout::HARDWARE_MAX_CHUNK_STEPS;
         }
         match (kernel, self.fleet) {
             (Kernel::Modal, Some((l, _))) => loops::fleet_steps_per_dispatch(c, l),
@@ -94,7 +94,7 @@ impl KernelLayout {
         }
     }
 
-    /// A chunk length that suits every class (the budget's for the costliest).
+    /// A longest chunk that suits every class (the budget's for the costliest).
     pub fn planning_chunk(&self) -> u32 {
         self.chunk_steps.unwrap_or_else(|| {
             if self.loop_budget {
@@ -112,7 +112,7 @@ impl KernelLayout {
                     self.step_wg,
                 )
             } else {
-                layout::HARDWARE_CHUNK_STEPS
+                layout::HARDWARE_MAX_CHUNK_STEPS
             }
         })
     }
@@ -154,10 +154,14 @@ pub struct Schedule {
     pub covariance: bool,
     /// The band sets every run filters (their sums follow the covariance's in each window).
     pub bands: Vec<BandSet>,
+    /// The longest chunk: the node ring holds every node a chunk of up to this many steps reads,
+    /// and `node_new` the most it adds ([`super::pacing::Pacer`] picks each chunk's length).
     pub chunk_steps: u32,
     pub total_steps: u32,
     pub node_ring: u32,
     pub node_new: u32,
+    /// One chunk's dispatches in encode order (their steps set by [`Schedule::chunk_dispatches`]);
+    /// `ops` names them by their index here.
     pub dispatches: Vec<Dispatch>,
     pub ops: Vec<Op>,
 }
@@ -631,14 +635,11 @@ impl Schedule {
         let node_wgs =
             (track_inputs.len() as u32 * (node_new / layout::NODE_BLOCK + 2)).div_ceil(WORKGROUP);
         let max_wg = max_workgroups.max(1);
+        // One chunk's dispatches; every chunk has the same ones, only its steps differ.
         let mut dispatches = Vec::new();
         let mut ops = Vec::new();
-        let mut step0 = 0;
-        while step0 < total_steps {
-            let step1 = (step0 + chunk).min(total_steps);
+        {
             let base = Dispatch {
-                step0,
-                step1,
                 node_ring,
                 node_new,
                 two: 2,
@@ -672,7 +673,6 @@ impl Schedule {
                     first += n;
                 }
             }
-            step0 = step1;
         }
         Ok(Self {
             track_inputs,
@@ -697,10 +697,18 @@ impl Schedule {
         })
     }
 
-    /// The uniform buffer image: one `Dispatch` per `stride` bytes.
-    pub fn dispatch_bytes(&self, stride: u32) -> Vec<u8> {
+    /// The dispatches of the chunk of steps `[step0, step1)`, in the order `ops` names them.
+    pub fn chunk_dispatches(&self, step0: u32, step1: u32) -> Vec<Dispatch> {
+        self.dispatches
+            .iter()
+            .map(|d| Dispatch { step0, step1, ..*d })
+            .collect()
+    }
+
+    /// The uniform buffer image of the chunk `[step0, step1)`: one `Dispatch` per `stride` bytes.
+    pub fn dispatch_bytes(&self, stride: u32, step0: u32, step1: u32) -> Vec<u8> {
         let mut out = vec![0u8; self.dispatches.len() * stride as usize];
-        for (i, d) in self.dispatches.iter().enumerate() {
+        for (i, d) in self.chunk_dispatches(step0, step1).iter().enumerate() {
             let at = i * stride as usize;
             out[at..at + std::mem::size_of::<Dispatch>()].copy_from_slice(bytemuck::bytes_of(d));
         }

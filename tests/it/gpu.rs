@@ -20,9 +20,9 @@ use std::sync::{Arc, OnceLock};
 use railfault::engine::input::InputGen;
 use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::{Backend, EngineError, RunJob, RunOutput};
-use railfault::gpu::schedule::{Kernel, KernelLayout, Schedule};
+use railfault::gpu::schedule::{Kernel, KernelLayout, Op, Schedule};
 use railfault::gpu::{
-    self, layout, mirror, AdapterChoice, GpuBackend, GpuContext, GpuError, GpuOptions,
+    self, layout, mirror, AdapterChoice, Chunks, GpuBackend, GpuContext, GpuError, GpuOptions,
 };
 use railfault::model::{Inputs, ModelKind, VehicleParams};
 use railfault::track::{self, TrackSpec};
@@ -286,18 +286,28 @@ fn batch_groups_runs_by_system_and_track() {
         plan.runs[slot(4)].track_input
     );
     assert_eq!(plan.runs.iter().filter(|r| r.live == 1).count(), 5);
-    // Every chunk is covered, once, in order.
-    let mut next = 0;
-    for d in plan
-        .dispatches
-        .iter()
-        .filter(|d| d.wg_first == plan.classes[1].wg_first)
-    {
-        if d.step0 == next {
-            next = d.step1;
+    // A chunk's dispatches: all at the chunk's steps, and every workgroup of each class once,
+    // in order.
+    let d = plan.chunk_dispatches(7, 300);
+    assert_eq!(d.len(), plan.ops.len());
+    assert!(d.iter().all(|d| (d.step0, d.step1) == (7, 300)));
+    for (ci, c) in plan.classes.iter().enumerate() {
+        let mut next = c.wg_first;
+        for op in &plan.ops {
+            if let Op::Step {
+                entry,
+                class,
+                workgroups,
+            } = *op
+            {
+                if class as usize == ci {
+                    assert_eq!(d[entry as usize].wg_first, next, "class {ci}");
+                    next += workgroups;
+                }
+            }
         }
+        assert_eq!(next, c.wg_first + c.wg_count, "class {ci}");
     }
-    assert_eq!(next, plan.total_steps);
 }
 
 /// Guards the node ring: for every chunk of a run, the nodes its steps read were computed by
@@ -519,7 +529,7 @@ fn gpu_keeps_finished_batches_when_a_later_run_diverges() {
 #[test]
 fn gpu_reports_loops_cut_short_by_the_budget() {
     let Some(ctx) = own_context(GpuOptions {
-        steps_per_dispatch: Some(100_000),
+        chunks: Chunks::Steps(100_000),
         ..GpuOptions::default()
     }) else {
         return;
@@ -1264,22 +1274,29 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
     assert_eq!(layout::fleet_lanes_up_to(16, 32), 16);
     assert_eq!(layout::fleet_lanes_up_to(16, 8), 8);
     assert_eq!(layout::fleet_lanes_up_to(12, 32), 8);
-    // The toggles: lanes, chunk, and the trusted modules (no runtime checks) agree alike.
-    for (lanes, chunk, trusted) in [
-        (None, None, false),
-        (Some(4), None, false),
-        (None, Some(300), false),
-        (Some(16), None, true),
+    // The toggles: lanes, chunk, and the trusted modules (no runtime checks) agree alike. The
+    // chunking changes no run's arithmetic: 300-step chunks, chunks of 1, 37, 300, 5 and 250
+    // steps in turn (every boundary of the default's moved, one-step chunks included) and chunks
+    // paced to 2 ms of device time give the default's results bit for bit.
+    let mut default: Option<Vec<RunOutput>> = None;
+    for (lanes, chunks, trusted) in [
+        (None, Chunks::Auto, false),
+        (Some(4), Chunks::Auto, false),
+        (None, Chunks::Steps(300), false),
+        (None, Chunks::Cycle(vec![1, 37, 300, 5, 250]), false),
+        (None, Chunks::PacedMs(2.0), false),
+        (Some(16), Chunks::Auto, true),
     ] {
         let Some(ctx) = own_context(GpuOptions {
             poison_outputs: true,
             fleet_lanes: lanes,
-            steps_per_dispatch: chunk,
+            chunks: chunks.clone(),
             trusted_shaders: trusted,
             ..GpuOptions::default()
         }) else {
             return;
         };
+        let chunk = &chunks;
         let kl = ctx.kernel_layout();
         let Some((l, _)) = kl.fleet else {
             eprintln!(
@@ -1301,6 +1318,26 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
         let got = ctx
             .run(&jobs)
             .unwrap_or_else(|e| panic!("GPU, {l} lanes per run: {e}"));
+        let ran = ctx.last_batch_chunks();
+        assert_eq!(
+            ran.iter().map(|&n| n as u64).sum::<u64>(),
+            plan.total_steps as u64,
+            "{chunk:?}: the chunks cover the batch"
+        );
+        if let Chunks::Cycle(c) = chunk {
+            let want: Vec<u32> = c.iter().cycle().take(ran.len() - 1).copied().collect();
+            assert_eq!(&ran[..ran.len() - 1], &want[..], "the cycle's lengths");
+        }
+        if lanes.is_none() && !trusted {
+            match &default {
+                None => default = Some(got.clone()),
+                Some(d) => assert!(
+                    got == *d,
+                    "{chunk:?} ({} chunks) changed a run's bits",
+                    ran.len()
+                ),
+            }
+        }
         let (mut worst, mut worst_cov) = (0.0f64, 0.0f64);
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
             let what =
@@ -1309,8 +1346,12 @@ fn gpu_fleet_of_per_vehicle_systems_matches_cpu() {
             worst_cov = worst_cov.max(assert_cov_close(g, w, &what));
         }
         eprintln!(
-            "fleet GPU ({l} lanes per run, chunk {chunk:?}, trusted {trusted}, {}) vs CPU f64: worst relative RMS \
-             difference {worst:.2e}, covariance {worst_cov:.2e} of √(C_ii C_jj)",
+            "fleet GPU ({l} lanes per run, chunks {chunk:?}: {} of {} to {} steps, trusted {trusted}, {}) vs \
+             CPU f64: worst relative RMS difference {worst:.2e}, covariance {worst_cov:.2e} of \
+             √(C_ii C_jj)",
+            ran.len(),
+            ran.iter().min().unwrap_or(&0),
+            ran.iter().max().unwrap_or(&0),
             ctx.adapter_info()
         );
     }

@@ -30,7 +30,7 @@ use std::sync::Arc;
 use railfault::engine::band::BandSet;
 use railfault::engine::reference::ReferenceBackend;
 use railfault::engine::{combination_mean_square, Backend, DiscreteSystem, RunJob, RunOutput};
-use railfault::gpu::{mirror, GpuError, GpuOptions};
+use railfault::gpu::{mirror, Chunks, GpuError, GpuOptions};
 use railfault::model::{ModelKind, VehicleParams};
 use railfault::scenario::features;
 use railfault::sweep::features::FeaturePlan;
@@ -228,7 +228,8 @@ fn mirror_band_covariance_matches_the_f64_engine() {
 /// across chunk boundaries), outputs poisoned: the dense kernel against its CPU mirror within
 /// [`MIRROR_BAND_RTOL`] per window, both kernels against the f64 reference engine within
 /// [`BAND_RTOL`], and the broadband mean squares and covariance bit for bit those of the same
-/// batch without band sets (the bands add work, they change none of the recursion's).
+/// batch without band sets (the bands add work, they change none of the recursion's); and
+/// both kernels' results bit for bit the same in irregular chunks.
 #[test]
 fn gpu_band_covariance_matches_the_mirror_and_the_cpu() {
     let Some(dense) = own_context(GpuOptions {
@@ -259,6 +260,7 @@ fn gpu_band_covariance_matches_the_mirror_and_the_cpu() {
         .unwrap_or_else(|e| panic!("GPU dense: {e}"));
     let vs_mirror = assert_bands_close(&got, &mirrored, &sets, MIRROR_BAND_RTOL, "dense vs mirror");
     let dense_cpu = assert_bands_close(&got, &want, &sets, BAND_RTOL, "dense GPU vs CPU f64");
+    let dense_got = got.clone();
     let plain = dense
         .run(&jobs)
         .unwrap_or_else(|e| panic!("GPU dense: {e}"));
@@ -282,6 +284,25 @@ fn gpu_band_covariance_matches_the_mirror_and_the_cpu() {
         .run_with_bands(&jobs, &sets)
         .unwrap_or_else(|e| panic!("GPU {kernel:?}: {e}"));
     let modal_cpu = assert_bands_close(&got, &want, &sets, BAND_RTOL, "modal GPU vs CPU f64");
+    // The band states cross chunk boundaries exactly: chunks of 1, 29, 122, 3 and 90 steps in
+    // turn give both kernels' results bit for bit.
+    for (dense_only, default) in [(false, &got), (true, &dense_got)] {
+        let Some(cycled) = own_context(GpuOptions {
+            poison_outputs: true,
+            dense_only,
+            chunks: Chunks::Cycle(vec![1, 29, 122, 3, 90]),
+            ..GpuOptions::default()
+        }) else {
+            return;
+        };
+        let again = cycled
+            .run_with_bands(&jobs, &sets)
+            .unwrap_or_else(|e| panic!("GPU, cycled chunks: {e}"));
+        assert!(
+            again == *default,
+            "dense only {dense_only}: cycled chunks changed a run's bits"
+        );
+    }
     eprintln!(
         "band RMS, worst relative difference: dense GPU vs mirror {vs_mirror:.2e}, dense GPU vs \
          CPU f64 {dense_cpu:.2e}, {kernel:?} kernel GPU vs CPU f64 {modal_cpu:.2e}"
