@@ -17,8 +17,9 @@ struct Dispatch {
     node_ring: u32,
     node_new: u32,
     two: u32,
-    // Three u32 rather than an array: a uniform array's stride would be 16 bytes.
-    pad0: u32,
+    // Always 0: the Kahan sums' opaque zero (`kahan1` below).
+    zero: u32,
+    // Two u32 rather than an array: a uniform array's stride would be 16 bytes.
     pad1: u32,
     pad2: u32,
 }
@@ -64,6 +65,32 @@ struct Run {
     sums_offset: u32,
     mat_offset: u32,
     live: u32,
+}
+
+// One Kahan step: (sum, compensation) after adding v, for f32, vec2 and vec4 (functions of
+// values rather than of pointers to arrays' elements, which naga's SPIR-V writer mishandles).
+// `zero` must be 0 at run time (`Dispatch::zero`, always written 0 by the host): the new sum
+// passes through an XOR with it, so a compiler that reassociates float additions cannot prove
+// (t − sum) − y = 0 and drop the compensation. naga's SPIR-V carries no NoContraction (GLSL's
+// `precise`), and Mesa's NIR may rewrite an inexact (sum + y) − sum to y; llvmpipe dropped the
+// compensation of these sums with a literal zero (tests/it/gpu.rs,
+// `kahan_sums_keep_their_compensation_on_the_device`). One integer op per component.
+fn kahan1(sum: f32, comp: f32, v: f32, zero: u32) -> vec2<f32> {
+    let y = v - comp;
+    let t = bitcast<f32>(bitcast<u32>(sum + y) ^ zero);
+    return vec2<f32>(t, (t - sum) - y);
+}
+
+fn kahan2(sum: vec2<f32>, comp: vec2<f32>, v: vec2<f32>, zero: u32) -> mat2x2<f32> {
+    let y = v - comp;
+    let t = bitcast<vec2<f32>>(bitcast<vec2<u32>>(sum + y) ^ vec2<u32>(zero));
+    return mat2x2<f32>(t, (t - sum) - y);
+}
+
+fn kahan4(sum: vec4<f32>, comp: vec4<f32>, v: vec4<f32>, zero: u32) -> mat2x4<f32> {
+    let y = v - comp;
+    let t = bitcast<vec4<f32>>(bitcast<vec4<u32>>(sum + y) ^ vec4<u32>(zero));
+    return mat2x4<f32>(t, (t - sum) - y);
 }
 
 // Fixed-point angles: u32 turns (2^32 = one turn), so sums and products wrap exactly; CPU mirrors

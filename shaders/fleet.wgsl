@@ -134,6 +134,7 @@ fn main(
     let mb = run.mat_offset * 4u;
     let st = slot * STATE_BLOCKS_MAX;
     let n0 = disp.step0;
+    let zero = disp.zero;
     let n_ch = 2u * INPUT_BLOCKS;
     let n_out = 4u * OUTPUT_BLOCKS;
 
@@ -371,35 +372,31 @@ fn main(
         }
         if (act && n >= run.eval_start) {
             for (var kz = 0u; kz < BAND_CHANNELS_PER_LANE; kz++) {
-                let v = zmine[kz] * zmine[kz] - zkc[kz];
-                let t = zks[kz] + v;
-                zkc[kz] = (t - zks[kz]) - v;
-                zks[kz] = t;
+                let k = kahan1(zks[kz], zkc[kz], zmine[kz] * zmine[kz], zero);
+                zks[kz] = k.x;
+                zkc[kz] = k.y;
             }
             for (var kp = 0u; kp < BAND_PAIRS_PER_LANE; kp++) {
                 let ij = zpij[kp];
                 let d = zall[ij % 16u] - zall[ij / 16u];
-                let v = d * d - zkpc[kp];
-                let t = zkps[kp] + v;
-                zkpc[kp] = (t - zkps[kp]) - v;
-                zkps[kp] = t;
+                let k = kahan1(zkps[kp], zkpc[kp], d * d, zero);
+                zkps[kp] = k.x;
+                zkpc[kp] = k.y;
             }
             // The owned output pairs (a lane past the last pair repeats it, never stored).
             for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
                 let j = min(lane + ko * LANES, n_out / 2u - 1u);
                 let y = vec2<f32>(yall[2u * j], yall[2u * j + 1u]);
-                let v = y * y - kc[ko];
-                let t = ks[ko] + v;
-                kc[ko] = (t - ks[ko]) - v;
-                ks[ko] = t;
+                let k = kahan2(ks[ko], kc[ko], y * y, zero);
+                ks[ko] = k[0];
+                kc[ko] = k[1];
             }
             for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
                 let ij = pij[kp];
                 let d = yall[ij & 0xffffu] - yall[ij >> 16u];
-                let v = d * d - kpc[kp];
-                let t = kps[kp] + v;
-                kpc[kp] = (t - kps[kp]) - v;
-                kps[kp] = t;
+                let k = kahan1(kps[kp], kpc[kp], d * d, zero);
+                kps[kp] = k.x;
+                kpc[kp] = k.y;
             }
             pos += 1u;
             if (pos == run.window_steps) {

@@ -90,14 +90,6 @@ const MAT_MAX: u32 = 206u;
 
 var<workgroup> mats: array<mat4x4<f32>, MAT_MAX>;
 
-// One Kahan step: (sum, compensation) after adding v. (A function of values rather than of
-// pointers to the arrays' elements, which naga's SPIR-V writer mishandles.)
-fn kahan(sum: vec4<f32>, comp: vec4<f32>, v: vec4<f32>) -> mat2x4<f32> {
-    let y = v - comp;
-    let t = sum + y;
-    return mat2x4<f32>(t, (t - sum) - y);
-}
-
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let wg = disp.wg_first + wid.x;
@@ -219,7 +211,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
                 }
                 y[ob] = v;
                 if (in_eval) {
-                    let k = kahan(s[ob], c[ob], v * v);
+                    let k = kahan4(s[ob], c[ob], v * v, disp.zero);
                     s[ob] = k[0];
                     c[ob] = k[1];
                 }
@@ -250,13 +242,13 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
                             }
                         }
                     }
-                    let k = kahan(ps[qb], pc[qb], dv);
+                    let k = kahan4(ps[qb], pc[qb], dv, disp.zero);
                     ps[qb] = k[0];
                     pc[qb] = k[1];
                 }
                 // The band channels' z², and the band pairs' (z_i − z_j)² from the pair table.
                 for (var zb = 0u; zb < BAND_CHANNEL_BLOCKS; zb++) {
-                    let k = kahan(zs[zb], zc[zb], z[zb] * z[zb]);
+                    let k = kahan4(zs[zb], zc[zb], z[zb] * z[zb], disp.zero);
                     zs[zb] = k[0];
                     zc[zb] = k[1];
                 }
@@ -270,7 +262,7 @@ fn main(@builtin(local_invocation_index) li: u32, @builtin(workgroup_id) wid: ve
                         let d = z[i / 4u][i % 4u] - z[j / 4u][j % 4u];
                         dv[e] = d * d;
                     }
-                    let k = kahan(zps[qb], zpc[qb], dv);
+                    let k = kahan4(zps[qb], zpc[qb], dv, disp.zero);
                     zps[qb] = k[0];
                     zpc[qb] = k[1];
                 }

@@ -124,8 +124,10 @@ pub struct Dispatch {
     pub node_new: u32,
     /// Always 2: the trip count of the step kernel's budget sentinel.
     pub two: u32,
-    /// Three fields, as in WGSL (where a uniform array would have a 16-byte stride).
-    pub pad0: u32,
+    /// Always 0: the Kahan sums' opaque zero (`kahan1` in shaders/common.wgsl), a value the
+    /// kernels' compilers cannot see through.
+    pub zero: u32,
+    /// Two fields, as in WGSL (where a uniform array would have a 16-byte stride).
     pub pad1: u32,
     pub pad2: u32,
 }

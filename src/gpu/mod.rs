@@ -100,6 +100,8 @@ pub mod layout;
 pub mod loops;
 pub mod mirror;
 pub mod modal;
+#[cfg(feature = "gpu")]
+pub mod numerics;
 pub mod options;
 pub mod pacing;
 pub mod readback;

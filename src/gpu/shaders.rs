@@ -26,6 +26,8 @@ pub enum Shader {
     Fleet,
     /// shaders/peak_fma.wgsl: the FP32 ceiling for `railfault bench`.
     PeakFma,
+    /// shaders/kahan_check.wgsl: the kernels' Kahan sums on the device ([`super::numerics`]).
+    KahanCheck,
 }
 
 /// How a binding is declared, and so how the host lays it out.
@@ -89,12 +91,20 @@ const FLEET_BINDINGS: [Binding; 9] = [
 /// shaders/peak_fma.wgsl (its pipeline derives the layout from the shader).
 const PEAK_FMA_BINDINGS: [Binding; 1] = [b("out", Access::ReadWrite)];
 
+/// shaders/kahan_check.wgsl (its pipeline derives the layout from the shader).
+const KAHAN_CHECK_BINDINGS: [Binding; 3] = [
+    b("kahan_values", Access::Read),
+    b("kahan_params", Access::Read),
+    b("kahan_out", Access::ReadWrite),
+];
+
 impl Shader {
-    pub const ALL: [Shader; 4] = [
+    pub const ALL: [Shader; 5] = [
         Shader::TrackNodes,
         Shader::Step,
         Shader::Fleet,
         Shader::PeakFma,
+        Shader::KahanCheck,
     ];
 
     /// Its file under shaders/.
@@ -104,6 +114,7 @@ impl Shader {
             Shader::Step => "step.wgsl",
             Shader::Fleet => "fleet.wgsl",
             Shader::PeakFma => "peak_fma.wgsl",
+            Shader::KahanCheck => "kahan_check.wgsl",
         }
     }
 
@@ -114,6 +125,7 @@ impl Shader {
             Shader::Step => include_str!("../../shaders/step.wgsl"),
             Shader::Fleet => include_str!("../../shaders/fleet.wgsl"),
             Shader::PeakFma => include_str!("../../shaders/peak_fma.wgsl"),
+            Shader::KahanCheck => include_str!("../../shaders/kahan_check.wgsl"),
         }
     }
 
@@ -125,6 +137,7 @@ impl Shader {
             Shader::Step => &STEP_BINDINGS,
             Shader::Fleet => &FLEET_BINDINGS,
             Shader::PeakFma => &PEAK_FMA_BINDINGS,
+            Shader::KahanCheck => &KAHAN_CHECK_BINDINGS,
         }
     }
 

@@ -987,6 +987,66 @@ fn a_device_lost_mid_sweep_keeps_finished_rows_and_resumes_on_the_cpu() {
 pub(crate) const MIRROR_FRAME_RTOL: f64 = 2e-4;
 pub(crate) const MIRROR_AXLE_BOX_RTOL: f64 = 1e-3;
 
+/// Guards the window sums' Kahan compensation on the device: its shader compiler may
+/// reassociate float additions (naga's SPIR-V has no NoContraction) and drop the compensation
+/// as (t − s) − y = 0. The kernels' own `kahan1`, `kahan2` and `kahan4` (shaders/common.wgsl,
+/// the new sum through an XOR with a zero read at run time) sum 60,000 values of 0.1 to 0.16 in
+/// one invocation; sum − compensation must be within 4u·Σx of the exact sum (u = 2⁻²⁴: the
+/// compensated sum's bound 2u·Σx plus the O(n u²) term), where the plain f32 sum, rounded on
+/// the host, is off by more than 100 times that (so a dropped compensation fails). The same
+/// sum with a literal zero, which the compiler can see through, is reported, not asserted.
+#[test]
+fn kahan_sums_keep_their_compensation_on_the_device() {
+    let Some(ctx) = shared_context() else {
+        return;
+    };
+    let values: Vec<f32> = (0..gpu::numerics::KAHAN_CHECK_MAX)
+        .map(|i| 0.1 + 0.01 * (i % 7) as f32)
+        .collect();
+    let exact: f64 = values.iter().map(|&v| v as f64).sum();
+    let bound = 4.0 * f64::powi(2.0, -24) * exact;
+    let host_plain = values.iter().fold(0.0f32, |s, &v| s + v) as f64;
+    assert!(
+        (host_plain - exact).abs() > 100.0 * bound,
+        "the plain f32 sum is off by {:.3e}, not > 100 × {bound:.3e}: the case cannot tell",
+        host_plain - exact
+    );
+    let got = gpu::numerics::kahan_sums(ctx, &values).unwrap_or_else(|e| panic!("GPU: {e}"));
+    let err = |(s, c): (f32, f32)| (s as f64 - c as f64) - exact;
+    for (name, k) in [
+        ("kahan1", got.kahan1),
+        ("kahan2", got.kahan2),
+        ("kahan4", got.kahan4),
+    ] {
+        assert!(
+            err(k).abs() <= bound,
+            "{name} on {}: sum − compensation off by {:.3e} (bound {bound:.3e}; the plain f32 sum \
+             is off by {:.3e}): the compiler dropped the compensation",
+            ctx.adapter_info(),
+            err(k),
+            got.plain as f64 - exact
+        );
+    }
+    eprintln!(
+        "Kahan sums on {}: exact {exact:.6}; plain f32 off by {:.3e} (host {:.3e}); kahan1/2/4 \
+         off by {:.1e}/{:.1e}/{:.1e} (bound {bound:.1e}); with a literal zero off by {:.3e} \
+         (compensation {:.3e}{})",
+        ctx.adapter_info(),
+        got.plain as f64 - exact,
+        host_plain - exact,
+        err(got.kahan1),
+        err(got.kahan2),
+        err(got.kahan4),
+        err(got.literal_zero),
+        got.literal_zero.1,
+        if got.literal_zero.1 == 0.0 {
+            ": dropped by the compiler"
+        } else {
+            ""
+        }
+    );
+}
+
 /// Guards the GPU against its CPU mirror at f32 rounding. The mirror does the kernels'
 /// arithmetic in the same order (the same f32 blocks, fixed-point phases, polynomial sin/cos —
 /// no transcendental built-ins —, node interpolation, state recursion and Kahan sums), so the

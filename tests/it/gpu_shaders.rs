@@ -118,7 +118,7 @@ fn host_structs() -> Vec<(&'static str, usize, Vec<HostField>)> {
             node_ring,
             node_new,
             two,
-            pad0,
+            zero,
             pad1,
             pad2,
         }),
@@ -252,6 +252,7 @@ fn host_element_bytes(name: &str) -> Option<usize> {
         "line_phase" => size_of::<[u32; 4]>(),
         "line_amp" | "nodes" | "state" | "band_state" | "sums" | "out" => size_of::<[f32; 4]>(),
         "status" => size_of::<[u32; 2]>(),
+        "kahan_values" | "kahan_params" | "kahan_out" => size_of::<f32>(),
         _ => return None,
     })
 }
