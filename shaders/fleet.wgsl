@@ -113,6 +113,15 @@ const BAND_PAIRS_PER_LANE_MAX: u32 = 30u;
 @group(0) @binding(7) var<storage, read_write> status: array<vec2<u32>>;
 @group(0) @binding(8) var<storage, read_write> band_state: array<vec4<f32>>;
 
+// An output pair's Kahan sums (s, c) into its window's vec4 at `b` (sums) and `b + 1`
+// (compensations), components h and h + 1.
+fn store_output_pair(b: u32, h: u32, s: vec2<f32>, c: vec2<f32>) {
+    sums[b][h] = s.x;
+    sums[b][h + 1u] = s.y;
+    sums[b + 1u][h] = c.x;
+    sums[b + 1u][h + 1u] = c.y;
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn main(
     @builtin(local_invocation_index) li: u32,
@@ -404,12 +413,7 @@ fn main(
                 for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
                     let j = lane + ko * LANES;
                     if (j < n_out / 2u) {
-                        let b = b0 + (j / 2u) * 2u;
-                        let h = 2u * (j % 2u);
-                        sums[b][h] = ks[ko].x;
-                        sums[b][h + 1u] = ks[ko].y;
-                        sums[b + 1u][h] = kc[ko].x;
-                        sums[b + 1u][h + 1u] = kc[ko].y;
+                        store_output_pair(b0 + (j / 2u) * 2u, 2u * (j % 2u), ks[ko], kc[ko]);
                     }
                     ks[ko] = vec2<f32>(0.0);
                     kc[ko] = vec2<f32>(0.0);
@@ -496,12 +500,7 @@ fn main(
         for (var ko = 0u; ko < OUTPUT_PAIRS_PER_LANE; ko++) {
             let j = lane + ko * LANES;
             if (j < n_out / 2u) {
-                let b = b0 + (j / 2u) * 2u;
-                let h = 2u * (j % 2u);
-                sums[b][h] = ks[ko].x;
-                sums[b][h + 1u] = ks[ko].y;
-                sums[b + 1u][h] = kc[ko].x;
-                sums[b + 1u][h + 1u] = kc[ko].y;
+                store_output_pair(b0 + (j / 2u) * 2u, 2u * (j % 2u), ks[ko], kc[ko]);
             }
         }
         for (var kp = 0u; kp < PAIRS_PER_LANE; kp++) {
