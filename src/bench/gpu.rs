@@ -27,6 +27,37 @@ struct GpuRow {
 pub const GPU_TRIALS: usize = 3;
 
 /// Flops the dense kernel executes per system-step: the padded 4×4 blocks of Φ − I, Γ, C̃, D̃.
+/// Whether the device's compiler keeps the kernels' Kahan compensation
+/// ([`crate::gpu::numerics::kahan_sums`] over 60,000 values of 0.1–0.16), as one sentence.
+fn kahan_line(ctx: &crate::gpu::GpuContext) -> String {
+    let values = crate::gpu::numerics::check_values();
+    let exact: f64 = values.iter().map(|&v| v as f64).sum();
+    match crate::gpu::numerics::kahan_sums(ctx, &values) {
+        Ok(k) => {
+            let off = (k.kahan1.0 as f64 - k.kahan1.1 as f64) - exact;
+            let kept = off.abs() <= 4.0 * f64::powi(2.0, -24) * exact;
+            format!(
+                "Kahan sums on the device ({} values, exact sum {exact:.2}): the kernels' sum − \
+                 compensation off by {off:.1e}, the plain f32 sum by {:.3} ({}); the idiom with \
+                 a literal zero {}.",
+                values.len(),
+                k.plain as f64 - exact,
+                if kept {
+                    "the compensation is kept"
+                } else {
+                    "THE COMPENSATION IS LOST: the window sums are plain f32 sums"
+                },
+                if k.literal_zero.1 == 0.0 {
+                    "loses its compensation (the compiler reassociates)"
+                } else {
+                    "keeps it"
+                }
+            )
+        }
+        Err(e) => format!("Kahan sums on the device: not checked ({e})."),
+    }
+}
+
 fn dense_kernel_flops(sys: &DiscreteSystem) -> f64 {
     let n4 = 4.0 * sys.n_states().div_ceil(4) as f64;
     let p4 = 4.0 * sys.n_outputs().div_ceil(4) as f64;
@@ -77,6 +108,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
     })?;
     let info = modal_ctx.adapter_info().clone();
     let peak = crate::gpu::ceiling::fma_ceiling_gflops(&modal_ctx).ok();
+    let kahan = kahan_line(&modal_ctx);
     let lanes = modal_ctx.fleet_layout().map(|(l, _)| l as usize);
     let inputs = if sc.run.model == ModelKind::Dof20 {
         Inputs::PerWheel
@@ -246,7 +278,7 @@ pub fn gpu_kernels(sc: &Scenario, runs: usize, gpu: &GpuOptions) -> anyhow::Resu
          (assembly, discretisation, in parallel) to the results read back (end to end), and \
          the device's time on the dispatches alone (kernel only: fences around them, the \
          upload done before), each the best of \
-         {GPU_TRIALS} interleaved trials. Measured FP32 FMA peak: {}.\n",
+         {GPU_TRIALS} interleaved trials. Measured FP32 FMA peak: {}. {kahan}\n",
         sc.run.model.label(),
         inputs_label(inputs),
         sc.track.length_m,

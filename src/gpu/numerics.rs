@@ -29,6 +29,14 @@ pub struct KahanSums {
 /// Most values one check sums (one loop under llvmpipe's 65,535-iteration budget).
 pub const KAHAN_CHECK_MAX: usize = 60_000;
 
+/// The check's values: [`KAHAN_CHECK_MAX`] of 0.1 to 0.16 (none exact in f32), whose plain f32
+/// sum is off by ~0.46 of 7,799.94 (~2,000 times the compensated sum's bound).
+pub fn check_values() -> Vec<f32> {
+    (0..KAHAN_CHECK_MAX)
+        .map(|i| 0.1 + 0.01 * (i % 7) as f32)
+        .collect()
+}
+
 /// Sums `values` (at most [`KAHAN_CHECK_MAX`]) on `ctx`'s device, one invocation.
 pub fn kahan_sums(ctx: &GpuContext, values: &[f32]) -> Result<KahanSums, GpuError> {
     let values = &values[..values.len().min(KAHAN_CHECK_MAX)];

@@ -1000,9 +1000,8 @@ fn kahan_sums_keep_their_compensation_on_the_device() {
     let Some(ctx) = shared_context() else {
         return;
     };
-    let values: Vec<f32> = (0..gpu::numerics::KAHAN_CHECK_MAX)
-        .map(|i| 0.1 + 0.01 * (i % 7) as f32)
-        .collect();
+    let values = gpu::numerics::check_values();
+    assert_eq!(values.len(), 60_000);
     let exact: f64 = values.iter().map(|&v| v as f64).sum();
     let bound = 4.0 * f64::powi(2.0, -24) * exact;
     let host_plain = values.iter().fold(0.0f32, |s, &v| s + v) as f64;
