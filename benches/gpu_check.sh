@@ -19,8 +19,9 @@
 #              2048-step chunks instead of paced ones) at fewer runs, against the same baseline.
 # Knobs: RAILFAULT_CHECK_STAGES (default "sweeps bench ab"), RAILFAULT_CHECK_REALIZATIONS (64),
 # RAILFAULT_BENCH_RUNS (32768), RAILFAULT_AB_RUNS (8192), RAILFAULT_CHECK_TIMEOUT_S (per stage
-# step, 300); RAILFAULT_CHECK_SOFTWARE=1 rehearses the stages on a software adapter. Exit: 0 all passed, 1 a check failed or timed out, 3 no hardware GPU (or the binary
-# cannot run here).
+# step, 300); RAILFAULT_CHECK_SOFTWARE=1 rehearses the stages on a software adapter (whose loop
+# budget the fixed 2048-step A/B row exceeds: that row fails there). Exit: 0 all passed, 1 a
+# check failed or timed out, 3 no hardware GPU (or the binary cannot run here).
 set -uo pipefail
 HERE="$(cd "$(dirname "$0")" && pwd)"
 BIN="${1:-${RAILFAULT_BIN:-$HERE/railfault}}"
