@@ -74,32 +74,18 @@ pub fn gpu_options_from(
             })
         }
     };
-    let steps = match get(GPU_CHUNK_STEPS) {
-        None => None,
-        Some(v) => match v.parse::<u32>() {
-            Ok(n) if (1..=MAX_CHUNK_STEPS).contains(&n) => Some(n),
-            _ => {
-                return Err(GpuEnvError {
-                    name: GPU_CHUNK_STEPS,
-                    value: v,
-                    allowed: "1 to 1048576 steps",
-                })
-            }
-        },
-    };
-    let paced_ms = match get(GPU_CHUNK_MS) {
-        None => None,
-        Some(v) => match v.parse::<f64>() {
-            Ok(ms) if (1.0..=MAX_CHUNK_MS).contains(&ms) => Some(ms),
-            _ => {
-                return Err(GpuEnvError {
-                    name: GPU_CHUNK_MS,
-                    value: v,
-                    allowed: "1 to 1000 milliseconds",
-                })
-            }
-        },
-    };
+    let steps = ranged(
+        get(GPU_CHUNK_STEPS),
+        GPU_CHUNK_STEPS,
+        1..=MAX_CHUNK_STEPS,
+        "1 to 1048576 steps",
+    )?;
+    let paced_ms = ranged(
+        get(GPU_CHUNK_MS),
+        GPU_CHUNK_MS,
+        1.0..=MAX_CHUNK_MS,
+        "1 to 1000 milliseconds",
+    )?;
     let chunks = match (steps, paced_ms) {
         (Some(_), Some(ms)) => {
             return Err(GpuEnvError {
@@ -123,6 +109,25 @@ pub fn gpu_options_from(
         chunks,
         ..GpuOptions::default()
     })
+}
+
+/// The value of variable `name` (`value`, unset: `None`) parsed and within `range`, or the
+/// error naming it and what it `allowed`.
+fn ranged<T: std::str::FromStr + PartialOrd>(
+    value: Option<String>,
+    name: &'static str,
+    range: std::ops::RangeInclusive<T>,
+    allowed: &'static str,
+) -> Result<Option<T>, GpuEnvError> {
+    let Some(v) = value else { return Ok(None) };
+    match v.parse::<T>() {
+        Ok(x) if range.contains(&x) => Ok(Some(x)),
+        _ => Err(GpuEnvError {
+            name,
+            value: v,
+            allowed,
+        }),
+    }
 }
 
 /// Which engine integrates time-domain runs.
