@@ -186,17 +186,10 @@ impl Buffers {
 }
 
 impl BatchBuffers {
-    /// Writes the plan's inputs; with `poison`, fills the outputs with [`POISON_BITS`] so that
-    /// anything the shaders fail to write is caught at readback.
-    pub fn upload(
-        &self,
-        q: &wgpu::Queue,
-        plan: &Schedule,
-        dispatch_bytes: &[u8],
-        sizes: &BatchSizes,
-        poison: bool,
-    ) {
-        q.write_buffer(&self.dispatch, 0, dispatch_bytes);
+    /// Writes the plan's inputs (each chunk's dispatch constants are written before it); with
+    /// `poison`, fills the outputs with [`POISON_BITS`] so that anything the shaders fail to
+    /// write is caught at readback.
+    pub fn upload(&self, q: &wgpu::Queue, plan: &Schedule, sizes: &BatchSizes, poison: bool) {
         q.write_buffer(
             &self.track_inputs,
             0,

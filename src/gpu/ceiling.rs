@@ -7,6 +7,31 @@ use super::device::scope_error;
 use super::shaders::{shader_source, Shader};
 use super::{GpuContext, GpuError};
 
+/// A pipeline of `shader` (outside the engine's kernels: its layout derived from the shader),
+/// entry `main`, with its override `constants`.
+pub(super) fn standalone_pipeline(
+    device: &wgpu::Device,
+    shader: Shader,
+    constants: &[(&str, f64)],
+) -> wgpu::ComputePipeline {
+    let label = Some(shader.file_name());
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label,
+        source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(shader))),
+    });
+    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label,
+        layout: None,
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants,
+            zero_initialize_workgroup_memory: false,
+        },
+        cache: None,
+    })
+}
+
 /// The device's measured FP32 ceiling \[GFLOP/s\]: the best of five dispatches of
 /// shaders/peak_fma.wgsl (independent vec4 FMA chains), timed from submission to completion.
 pub fn fma_ceiling_gflops(ctx: &GpuContext) -> Result<f64, GpuError> {
@@ -19,21 +44,7 @@ pub fn fma_ceiling_gflops(ctx: &GpuContext) -> Result<f64, GpuError> {
     let bytes = threads * 16;
     let device = &ctx.device().device;
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("railfault peak_fma"),
-        source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::PeakFma))),
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("railfault peak_fma"),
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: wgpu::PipelineCompilationOptions {
-            constants: &[("ITER", iter as f64)],
-            zero_initialize_workgroup_memory: false,
-        },
-        cache: None,
-    });
+    let pipeline = standalone_pipeline(device, Shader::PeakFma, &[("ITER", iter as f64)]);
     let out = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("railfault peak_fma out"),
         size: bytes,

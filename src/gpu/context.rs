@@ -337,8 +337,7 @@ impl GpuContext {
             .map(|c| self.step_pipeline(c.kernel, c.class))
             .collect::<Result<Vec<_>, _>>()?;
         let stride = schedule::dispatch_stride(self.dev.limits.min_uniform_buffer_offset_alignment);
-        let first_chunk = plan.dispatch_bytes(stride, 0, 0);
-        let sizes = BatchSizes::of(&plan, first_chunk.len());
+        let sizes = BatchSizes::of(&plan, plan.dispatches.len() * stride as usize);
 
         let dev = &self.dev.device;
         let oom = dev.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
@@ -346,13 +345,7 @@ impl GpuContext {
         // Held until the readback (see `Buffers`).
         let mut held = self.buffers.lock().unwrap_or_else(|e| e.into_inner());
         let bufs = held.for_batch(dev, &sizes);
-        bufs.upload(
-            &self.dev.queue,
-            &plan,
-            &first_chunk,
-            &sizes,
-            self.options.poison_outputs,
-        );
+        bufs.upload(&self.dev.queue, &plan, &sizes, self.options.poison_outputs);
         let node_bg = bufs.node_bind_group(dev, &self.node_layout, &sizes);
         let step_bg = bufs.step_bind_group(dev, &self.step_layout, &sizes, Shader::Step);
         let fleet_bg = self

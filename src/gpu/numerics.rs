@@ -2,13 +2,13 @@
 //! compensation of the window sums survives the device's shader compiler
 //! (shaders/kahan_check.wgsl runs the kernels' own `kahan1`, `kahan2`, `kahan4`).
 
-use std::borrow::Cow;
 use std::sync::mpsc;
 
 use wgpu::util::DeviceExt;
 
+use super::ceiling::standalone_pipeline;
 use super::device::scope_error;
-use super::shaders::{shader_source, Shader};
+use super::shaders::Shader;
 use super::{GpuContext, GpuError};
 
 /// Sums of one sequence on the device, each as f32 (sum, compensation); the value a kernel's
@@ -43,18 +43,7 @@ pub fn kahan_sums(ctx: &GpuContext, values: &[f32]) -> Result<KahanSums, GpuErro
     let device = &ctx.device().device;
     let queue = &ctx.device().queue;
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("railfault kahan_check"),
-        source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader_source(Shader::KahanCheck))),
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("railfault kahan_check"),
-        layout: None,
-        module: &module,
-        entry_point: Some("main"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
+    let pipeline = standalone_pipeline(device, Shader::KahanCheck, &[]);
     let input: Vec<f32> = if values.is_empty() {
         vec![0.0]
     } else {
