@@ -199,7 +199,7 @@ fn sweep_job(sc: &Scenario, config: usize, realization: u64) -> anyhow::Result<R
             nr - 1
         );
     }
-    Ok(plan.run(config as u64 * nr + realization)?.job)
+    Ok(plan.run(jobs::run_index(config, realization, configs))?.job)
 }
 
 /// Keeps, per bucket of samples and point, the samples where the minimum and the maximum

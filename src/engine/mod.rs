@@ -168,6 +168,73 @@ pub struct RunJob {
     pub eccentricity: Option<Eccentricity>,
 }
 
+impl RunJob {
+    /// Whether `self` and `other` see the same track input w_n, bit for bit: the same track (one
+    /// `Arc`, or lines, phases and ramp equal bit for bit), speed, wheelset delays, eccentricity
+    /// and step. The runs of one realization under different damping configurations do (common
+    /// random tracks), so an engine may synthesise their input once.
+    pub fn same_input(&self, other: &RunJob) -> bool {
+        fn bits(a: &[f64], b: &[f64]) -> bool {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        }
+        let lines = |a: &crate::track::LineSet, b: &crate::track::LineSet| {
+            bits(&a.omega_rad_m, &b.omega_rad_m)
+                && bits(&a.amp_m, &b.amp_m)
+                && bits(&a.phase_rad, &b.phase_rad)
+        };
+        let (s, t) = (&*self.track, &*other.track);
+        let track = Arc::ptr_eq(&self.track, &other.track)
+            || (bits(&s.omega_rad_m, &t.omega_rad_m)
+                && bits(&s.amp_m, &t.amp_m)
+                && bits(&s.phase_rad, &t.phase_rad)
+                && s.ramp_m.to_bits() == t.ramp_m.to_bits()
+                && match (&s.cross_level, &t.cross_level) {
+                    (None, None) => true,
+                    (Some(a), Some(b)) => lines(a, b),
+                    _ => false,
+                });
+        let eccentricity = match (&self.eccentricity, &other.eccentricity) {
+            (None, None) => true,
+            (Some(a), Some(b)) => {
+                bits(
+                    &[a.wavenumber_rad_m, a.centre_m, a.cross_m],
+                    &[b.wavenumber_rad_m, b.centre_m, b.cross_m],
+                ) && bits(&a.phase_rad, &b.phase_rad)
+            }
+            _ => false,
+        };
+        track
+            && eccentricity
+            && self.speed_mps.to_bits() == other.speed_mps.to_bits()
+            && bits(&self.delays_m, &other.delays_m)
+            && self.system.dt_s.to_bits() == other.system.dt_s.to_bits()
+    }
+
+    /// A hash of what [`Self::same_input`] compares but the track's lines (their count, ramp and
+    /// first line stand for them): equal inputs hash alike.
+    pub fn input_hash(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        let t = &*self.track;
+        t.omega_rad_m.len().hash(&mut h);
+        for v in [
+            t.ramp_m,
+            t.omega_rad_m.first().copied().unwrap_or(0.0),
+            t.phase_rad.first().copied().unwrap_or(0.0),
+            self.speed_mps,
+            self.system.dt_s,
+        ]
+        .iter()
+        .chain(&self.delays_m)
+        {
+            v.to_bits().hash(&mut h);
+        }
+        t.cross_level.is_some().hash(&mut h);
+        self.eccentricity.map(|e| e.centre_m.to_bits()).hash(&mut h);
+        h.finish()
+    }
+}
+
 /// The reduced result of a run: mean square of every output point per window, in (m/s²)², and
 /// where the engine accumulates it, the window covariance (mean of y_i·y_j).
 #[derive(Debug, Clone, PartialEq)]

@@ -21,8 +21,8 @@ use crate::scenario::Scenario;
 use crate::track;
 
 pub use plan::{
-    configurations, direction_of, draw, section_draw, Config, Draw, PlannedRun, SectionDraw,
-    SweepJobs,
+    configurations, direction_of, draw, run_index, run_parts, section_draw, Config, Draw,
+    PlannedRun, SectionDraw, SweepJobs, RUN_ORDER,
 };
 
 /// The time grid of one run of `sc` at `speed_mps` for a vehicle with wheelset `delays_m`,

@@ -61,6 +61,26 @@ impl Config {
     }
 }
 
+/// How a sweep orders its runs (manifest.json's `run_order`): realization-major, every
+/// configuration of realization 0, then of realization 1, …, so that a batch of consecutive
+/// runs holds the configurations of a few realizations, which see the same track (common random
+/// numbers) and whose input an engine synthesises once. Sweeps of railfault before this order
+/// were configuration-major and have no `run_order`.
+pub const RUN_ORDER: &str = "realization-major";
+
+/// The canonical index of run (`config`, `realization`) of a plan of `n_configs`
+/// configurations ([`RUN_ORDER`]).
+pub fn run_index(config: usize, realization: u64, n_configs: usize) -> u64 {
+    realization * n_configs as u64 + config as u64
+}
+
+/// The (configuration, realization) of canonical index `i` of a plan of `n_configs`
+/// configurations ([`RUN_ORDER`]).
+pub fn run_parts(i: u64, n_configs: usize) -> (usize, u64) {
+    let nc = n_configs.max(1) as u64;
+    ((i % nc) as usize, i / nc)
+}
+
 /// The configurations of `[sweep]`: healthy, then each damper × reduction, then each damper
 /// with a drawn reduction, then explicit configs, then random degradations.
 pub fn configurations(sc: &Scenario) -> Vec<Config> {
@@ -362,18 +382,15 @@ impl<'a> SweepJobs<'a> {
         discretize(&ss, self.sc.run.dt_s)
     }
 
-    /// The run at canonical index `i` = config × realizations + realization.
+    /// The run at canonical index `i` ([`run_index`]).
     pub fn run(&mut self, i: u64) -> Result<PlannedRun, crate::engine::EngineError> {
         Ok(self.runs(&[i])?.pop().expect("one run asked"))
     }
 
     /// The runs at canonical indices `indices`, their new systems built in parallel.
     pub fn runs(&mut self, indices: &[u64]) -> Result<Vec<PlannedRun>, crate::engine::EngineError> {
-        let nr = self.sc.sweep.realizations as u64;
-        let ids: Vec<(usize, u64)> = indices
-            .iter()
-            .map(|&i| ((i / nr) as usize, i % nr))
-            .collect();
+        let nc = self.configs.len();
+        let ids: Vec<(usize, u64)> = indices.iter().map(|&i| run_parts(i, nc)).collect();
         let draws: Vec<Draw> = ids.iter().map(|&(_, r)| draw(self.sc, r)).collect();
         let mut missing: Vec<(SystemKey, usize)> = Vec::new();
         let mut seen = std::collections::HashSet::new();
@@ -392,10 +409,17 @@ impl<'a> SweepJobs<'a> {
             .collect();
         self.cache.extend(built);
         let mut out = Vec::with_capacity(ids.len());
+        // One track per realization, shared by its runs (the engines see one input).
+        let mut tracks: HashMap<u64, Arc<track::Realization>> = HashMap::new();
         for (&(config, realization), draw) in ids.iter().zip(draws) {
             let system = self.cache[&self.key(config, realization)].clone();
-            let spec = draw.track_spec(self.sc);
-            let realization_track = track::realization(&spec, self.sc.sweep.seed, realization);
+            let track = tracks
+                .entry(realization)
+                .or_insert_with(|| {
+                    let spec = draw.track_spec(self.sc);
+                    Arc::new(track::realization(&spec, self.sc.sweep.seed, realization))
+                })
+                .clone();
             let speed_mps = draw.speed_kmh / 3.6;
             let delays = draw.delays_m();
             let grid = super::grid(self.sc, speed_mps, &delays, self.sc.sweep.window_s)?;
@@ -413,7 +437,7 @@ impl<'a> SweepJobs<'a> {
                 draw,
                 job: RunJob {
                     system,
-                    track: Arc::new(realization_track),
+                    track,
                     speed_mps,
                     delays_m: delays,
                     grid,
@@ -425,5 +449,24 @@ impl<'a> SweepJobs<'a> {
         self.cache
             .retain(|k, _| matches!(k, SystemKey::Vehicle { .. }));
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{run_index, run_parts};
+
+    /// Guards: the canonical index is realization-major and `run_parts` inverts `run_index`.
+    #[test]
+    fn run_indices_are_realization_major_and_invert() {
+        let nc = 21;
+        let mut next = 0;
+        for r in 0..5u64 {
+            for c in 0..nc {
+                assert_eq!(run_index(c, r, nc), next);
+                assert_eq!(run_parts(next, nc), (c, r));
+                next += 1;
+            }
+        }
     }
 }

@@ -50,6 +50,10 @@ pub struct Manifest {
     pub drifts: Option<bool>,
     pub configs: u64,
     pub realizations: u64,
+    /// How runs.csv orders its runs ([`crate::jobs::RUN_ORDER`]; absent in folders of earlier
+    /// versions, which were configuration-major).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_order: Option<String>,
     /// "K/N".
     pub shard: String,
     pub runs_expected: u64,
@@ -62,6 +66,20 @@ pub struct Manifest {
     /// Set when the last row is in (absent in folders of earlier versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub complete: Option<bool>,
+}
+
+impl Manifest {
+    /// Why rows of this sweep cannot be extended or merged by this version: they are in another
+    /// run order ([`crate::jobs::RUN_ORDER`]); `None` if they can.
+    pub fn order_mismatch(&self) -> Option<String> {
+        let order = self.run_order.as_deref().unwrap_or("configuration-major");
+        (order != crate::jobs::RUN_ORDER).then(|| {
+            format!(
+                "its rows are in {order} run order (an earlier railfault); this version writes                  them {} and cannot add to them",
+                crate::jobs::RUN_ORDER
+            )
+        })
+    }
 }
 
 /// The engines of several lists, each once, in the order they first appear.
@@ -131,6 +149,7 @@ impl Manifest {
             drifts: Some(sc.drifts()),
             configs: configurations(sc).len() as u64,
             realizations: sc.sweep.realizations as u64,
+            run_order: Some(crate::jobs::RUN_ORDER.to_string()),
             shard: format!("{}/{}", shard.k, shard.n),
             runs_expected: runs.len(),
             rows_expected: (0..runs.len()).map(|j| windows.of_run(runs.get(j))).sum(),

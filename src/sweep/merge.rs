@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use super::store::{read_manifest, scenario_hash, Manifest};
 use super::{Shard, SweepError, SweepSummary, Windows};
 use crate::files::{OutputSet, LOCK_FILE};
+use crate::jobs::{run_index, run_parts};
 use crate::remedy::{Refusal, Remedy};
 use crate::runs_csv;
 use crate::scenario::Scenario;
@@ -48,6 +49,12 @@ fn locate(input: &Path) -> Result<Input, SweepError> {
         line: 1,
         message: format!("shard {:?} is not K/N", manifest.shard),
     })?;
+    if let Some(why) = manifest.order_mismatch() {
+        return Err(SweepError::Conflict(format!(
+            "{}: {why}; run its shard again with this version",
+            csv.display()
+        )));
+    }
     if manifest.complete == Some(false) {
         return Err(Refusal::new(
             format!(
@@ -140,7 +147,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     }
     let total = first.manifest.configs * first.manifest.realizations;
     let windows = Windows::of(&sc)?;
-    let nr = first.manifest.realizations;
+    let (nr, nc) = (first.manifest.realizations, first.manifest.configs);
     for s in &shards {
         if s.manifest.features != first.manifest.features
             || s.manifest.covariance != first.manifest.covariance
@@ -183,6 +190,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
     let plan = Plan {
         total,
         nr,
+        nc,
         n,
         windows: &windows,
     };
@@ -217,8 +225,8 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
                      runs.csv's point columns on the same row (a covariance.csv of another \
                      scenario or seed)",
                     shards[*si].dir.join(cfile).display(),
-                    k.0 / nr,
-                    k.0 % nr,
+                    run_parts(k.0, nc as usize).0,
+                    run_parts(k.0, nc as usize).1,
                     k.1
                 )));
             }
@@ -297,6 +305,7 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
 struct Plan<'a> {
     total: u64,
     nr: u64,
+    nc: u64,
     n: u64,
     windows: &'a Windows,
 }
@@ -331,7 +340,7 @@ fn read_rows(
     plan: &Plan,
     key: &KeyOf,
 ) -> Result<Rows, SweepError> {
-    let (total, nr, n, windows) = (plan.total, plan.nr, plan.n, plan.windows);
+    let (total, nr, nc, n, windows) = (plan.total, plan.nr, plan.nc, plan.n, plan.windows);
     let mut rows: Rows = HashMap::new();
     for (si, s) in shards.iter().enumerate() {
         let path = s.dir.join(file);
@@ -382,8 +391,12 @@ fn read_rows(
             }
             let k = key(&fields).map_err(|e| bad(e.describe(&short, &fields)))?;
             let (config, realization, window) = (k.config, k.realization, k.window);
-            let run = config as u64 * nr + realization;
-            if realization >= nr || run >= total || window as u64 >= windows.of_run(run) {
+            let run = run_index(config as usize, realization, nc as usize);
+            if u64::from(config) >= nc
+                || realization >= nr
+                || run >= total
+                || window as u64 >= windows.of_run(run)
+            {
                 return Err(bad(format!(
                     "config {config} realization {realization} window {window} is not in the \
                      sweep's plan"
@@ -430,8 +443,8 @@ fn read_rows(
                 "merge: {} of {expected} planned rows of {file} present; e.g. config {} \
                  realization {} window {} is missing (shard {}/{n} is unfinished)",
                 rows.len(),
-                missing.0 / nr,
-                missing.0 % nr,
+                run_parts(missing.0, nc as usize).0,
+                run_parts(missing.0, nc as usize).1,
                 missing.1,
                 missing.0 % n + 1
             ),

@@ -342,6 +342,7 @@ impl Drawn {
 /// not O(runs).
 pub(crate) struct Windows {
     per_realization: Vec<(u64, Drawn)>,
+    configs: usize,
 }
 
 impl Windows {
@@ -364,14 +365,20 @@ impl Windows {
                     .map_err(SweepError::from)
             })
             .collect::<Result<_, _>>()?;
-        Ok(Self { per_realization })
+        Ok(Self {
+            per_realization,
+            configs: jobs::configurations(sc).len(),
+        })
     }
     /// Rows of run `i` (canonical index).
     pub fn of_run(&self, i: u64) -> u64 {
-        self.per_realization[(i % self.per_realization.len() as u64) as usize].0
+        self.per_realization[self.realization(i)].0
     }
     /// What run `i` (canonical index) draws.
     pub fn drawn(&self, i: u64) -> &Drawn {
-        &self.per_realization[(i % self.per_realization.len() as u64) as usize].1
+        &self.per_realization[self.realization(i)].1
+    }
+    fn realization(&self, i: u64) -> usize {
+        jobs::run_parts(i, self.configs).1 as usize
     }
 }

@@ -246,6 +246,16 @@ impl RunsFile {
                 )
                 .into());
             }
+            if let Some(why) = old.order_mismatch().filter(|_| opts.resume) {
+                return Err(Refusal::new(
+                    format!(
+                        "{}: {why}; run the sweep again from the start",
+                        dir.display()
+                    ),
+                    Remedy::Elsewhere,
+                )
+                .into());
+            }
             if !opts.resume && path.exists() {
                 return Err(Refusal::new(
                     format!("{} already holds this sweep's results", dir.display()),
@@ -720,7 +730,6 @@ fn scan_existing(
     }
     let (sc, mine, windows) = (plan.sc, plan.mine, plan.windows);
     let configs = configurations(sc);
-    let nr = sc.sweep.realizations as u64;
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
     let mut scan = Scan {
         runs: 0,
@@ -763,7 +772,8 @@ fn scan_existing(
                 break;
             }
         };
-        let (config, realization) = ((i / nr) as u32, i % nr);
+        let (config, realization) = crate::jobs::run_parts(i, configs.len());
+        let config = config as u32;
         let want_damping = configs[config as usize].damping_of(realization).all();
         if (row.config, row.realization, row.window) != (config, realization, in_run as u32) {
             problem = Some((

@@ -619,6 +619,63 @@ fn runs_of_different_systems_share_blocks_bit_identically() {
     }
 }
 
+/// Guards: the runs of one realization under several dampings (one track, speed, delays and
+/// eccentricity: a sweep's common random numbers) share their blocks' track input, synthesised
+/// once per block and input. Given in configuration-major order (the realizations
+/// interleaved), 16 runs of two realizations get 4 syntheses, not 16 (one a run) nor 8 (blocks
+/// in job order); every run is bit for bit its result alone and within 1e-9 of the reference.
+/// Which inputs count as the same: a value-equal track in another `Arc` does; one ulp of speed
+/// or another wheel phase does not.
+#[test]
+fn runs_of_one_realization_share_their_blocks_input() {
+    let eccentric =
+        railfault::engine::Eccentricity::from_wheels(0.1e-3, 0.2, 0.92, [0.3, 1.1, 2.0, -0.7]);
+    let mut jobs = Vec::new();
+    for k in 0..8 {
+        let sys = per_wheel_system([1.0 - 0.1 * k as f64, 1.0, 1.0, 1.0], 1.0);
+        for r in 0..2u64 {
+            let mut j = cross_job(&sys, 120.0 + 10.0 * r as f64, true, 0.0, 40 + r, 300.0);
+            j.eccentricity = eccentric;
+            jobs.push(j);
+        }
+    }
+    // One Arc per realization, as the sweep's plan hands them out.
+    let (ta, tb) = (jobs[0].track.clone(), jobs[1].track.clone());
+    for (i, j) in jobs.iter_mut().enumerate() {
+        j.track = if i % 2 == 0 { ta.clone() } else { tb.clone() };
+    }
+    assert!(jobs[0].same_input(&jobs[2]) && !jobs[0].same_input(&jobs[1]));
+    let mut copy = jobs[0].clone();
+    copy.track = Arc::new((*ta).clone());
+    assert!(
+        copy.same_input(&jobs[0]),
+        "a value-equal track in another Arc"
+    );
+    let mut faster = jobs[0].clone();
+    faster.speed_mps = f64::from_bits(faster.speed_mps.to_bits() + 1);
+    assert!(!faster.same_input(&jobs[0]), "one ulp of speed");
+    let mut turned = jobs[0].clone();
+    turned.eccentricity.as_mut().expect("eccentric").phase_rad[2] += 1e-9;
+    assert!(!turned.same_input(&jobs[0]), "another wheel phase");
+    assert_eq!(batched::input_syntheses(&jobs, 4), 4);
+    assert_eq!(batched::input_syntheses(&jobs, 8), 2);
+
+    let want = ReferenceBackend.run(&jobs).unwrap();
+    for b in [
+        BatchedBackend::new(),
+        BatchedBackend::new().with_isa(Isa::Portable).with_lanes(8),
+    ] {
+        let what = b.describe();
+        let together = b.run(&jobs).unwrap();
+        assert_close(&together, &want, RTOL, &what);
+        let base = bits(&together);
+        for (i, j) in jobs.iter().enumerate() {
+            let alone = bits(&b.run(std::slice::from_ref(j)).unwrap());
+            assert_eq!(alone[0], base[i], "{what}: run {i} alone");
+        }
+    }
+}
+
 /// Guards: a system whose input count is neither 4 nor 6 is refused with the run named.
 #[test]
 fn other_input_counts_are_refused() {

@@ -569,10 +569,18 @@ fn sweep_into(out: &Path, extra: &[&str]) {
 /// The bit-identity test: a sweep without eccentricity (none given, or an amplitude of
 /// 0 with an offset) writes the runs.csv the code wrote before eccentricity existed, byte for
 /// byte (tests/data/no_eccentricity_runs.csv, written by commit a4d7936 on the CPU engine: a
-/// fleet with cross-level, rough rails, Rayleigh amplitudes, payload and sensor drift).
+/// fleet with cross-level, rough rails, Rayleigh amplitudes, payload and sensor drift), its
+/// rows taken in today's realization-major order (that commit wrote them configuration-major).
 #[test]
 fn a_sweep_without_eccentricity_writes_the_rows_it_wrote_before() {
-    let want = std::fs::read(data("no_eccentricity_runs.csv")).unwrap();
+    let stored = std::fs::read_to_string(data("no_eccentricity_runs.csv")).unwrap();
+    let mut lines: Vec<&str> = stored.lines().collect();
+    let key = |l: &str| -> (u64, u64, u64) {
+        let f: Vec<u64> = l.split(',').take(4).map(|v| v.parse().unwrap()).collect();
+        (f[1], f[0], f[3])
+    };
+    lines[1..].sort_by_key(|l| key(l));
+    let want = (lines.join("\n") + "\n").into_bytes();
     let dir = scratch("eccentricity_absent");
     for (name, extra) in [
         ("absent", &[][..]),
@@ -640,10 +648,13 @@ fn a_fleets_eccentricity_is_recorded_and_shared_by_the_configurations() {
         .collect();
     let sc = Scenario::from_toml(&scenario, "no_eccentricity.toml", &sets).unwrap();
     let mut plan = jobs::SweepJobs::new(&sc);
-    let nr = sc.sweep.realizations as u64;
+    let (nr, nc) = (sc.sweep.realizations as u64, plan.configs().len());
     for r in 0..nr {
-        let e: Vec<Eccentricity> = (0..plan.configs().len() as u64)
-            .map(|c| plan.run(c * nr + r).unwrap().job.eccentricity.unwrap())
+        let e: Vec<Eccentricity> = (0..nc)
+            .map(|c| {
+                let i = jobs::run_index(c, r, nc);
+                plan.run(i).unwrap().job.eccentricity.unwrap()
+            })
             .collect();
         assert!(e.iter().all(|x| *x == e[0]), "realization {r}");
         assert_eq!(e[0].phase_rad, track::wheel_phases(sc.sweep.seed, r));

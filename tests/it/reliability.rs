@@ -103,7 +103,7 @@ fn resume_and_merge_refuse_rows_that_contradict_the_plan() {
     let d = scratch("plan_rows");
     let reference = d.join("ref");
     assert!(sweep(&reference, &[]).status.success());
-    // A row whose σ is not its realization's draw (line 9: run 1 of config 0) is cut by resume.
+    // A row whose σ is not its realization's draw (the first row of run 1) is cut by resume.
     let edited = d.join("edited");
     assert!(sweep(&edited, &[]).status.success());
     let first_run_rows = rows(&reference)
@@ -156,6 +156,91 @@ fn resume_and_merge_refuse_rows_that_contradict_the_plan() {
     let o = run(&["merge", s(&s1), s(&s2), "--out", s(&d.join("merged"))]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("diagonal"), "{}", text(&o));
+    assert!(!d.join("merged").exists());
+}
+
+/// Guards: runs.csv lists runs realization-major (every configuration of realization 0, then
+/// of 1, …), the order its manifest names; a folder of the earlier configuration-major order
+/// (a manifest without `run_order`) is neither resumed nor merged (exit 2, naming the order,
+/// its rows untouched), and a run of it is regenerated in the new order by a plain sweep.
+#[test]
+fn sweeps_of_the_earlier_run_order_are_refused_by_resume_and_merge() {
+    let d = scratch("run_order");
+    let full = d.join("full");
+    assert!(sweep(&full, &[]).status.success());
+    assert!(manifest(&full).contains("\"run_order\": \"realization-major\""));
+    let keys: Vec<(u64, u64, u64)> = rows(&full)
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<u64> = l.split(',').take(4).map(|v| v.parse().unwrap()).collect();
+            (f[1], f[0], f[3])
+        })
+        .collect();
+    let mut sorted = keys.clone();
+    sorted.sort_unstable();
+    assert_eq!(keys, sorted, "rows by (realization, config, window)");
+    assert!(keys.iter().any(|k| k.1 > 0) && keys.iter().any(|k| k.0 > 0));
+    // The same folder as an earlier version wrote it (no run_order in its manifest).
+    let strip = |dir: &Path| {
+        let m = manifest(dir);
+        let kept: Vec<&str> = m.lines().filter(|l| !l.contains("run_order")).collect();
+        std::fs::write(dir.join("manifest.json"), kept.join("\n")).unwrap();
+    };
+    let old = d.join("old");
+    assert!(sweep(&old, &[]).status.success());
+    strip(&old);
+    // ... with its rows configuration-major, as those versions wrote them.
+    for f in ["runs.csv", "covariance.csv"] {
+        let t = std::fs::read_to_string(old.join(f)).unwrap();
+        let mut lines: Vec<&str> = t.lines().collect();
+        let key = |l: &str| -> Vec<u64> {
+            let v: Vec<u64> = l.split(',').take(4).map(|x| x.parse().unwrap()).collect();
+            vec![v[0], v[1], v[3]]
+        };
+        lines[1..].sort_by_key(|l| key(l));
+        std::fs::write(old.join(f), lines.join("\n") + "\n").unwrap();
+    }
+    assert_ne!(rows(&old), rows(&full));
+    // Its analysis is the same, file for file: no statistic depends on the row order.
+    let (roc_new, roc_old) = (d.join("roc_new"), d.join("roc_old"));
+    for (dir, out) in [(&full, &roc_new), (&old, &roc_old)] {
+        let o = run(&["roc", "--runs", s(&dir.join("runs.csv")), "--out", s(out)]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    for f in [
+        "roc.csv",
+        "auc.csv",
+        "heldout.csv",
+        "min_detectable.csv",
+        "detector.json",
+    ] {
+        assert_eq!(
+            std::fs::read(roc_new.join(f)).unwrap(),
+            std::fs::read(roc_old.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let before = rows(&old);
+    let o = run_owned(&resume_args(&old, &[]));
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("configuration-major run order"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(rows(&old), before);
+    let (s1, s2) = (d.join("s1"), d.join("s2"));
+    assert!(sweep(&s1, &["--shard", "1/2"]).status.success());
+    assert!(sweep(&s2, &["--shard", "2/2"]).status.success());
+    strip(&s2);
+    let o = run(&["merge", s(&s1), s(&s2), "--out", s(&d.join("merged"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("configuration-major run order"),
+        "{}",
+        text(&o)
+    );
     assert!(!d.join("merged").exists());
 }
 

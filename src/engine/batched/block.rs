@@ -47,11 +47,22 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     let lane_job: [&RunJob; L] = std::array::from_fn(|l| &jobs[idx[l.min(idx.len() - 1)]]);
     let dt = lane_job[0].system.dt_s;
     let inputs_of = Inputs::from_count(W / 2).expect("4, 6 or 8 inputs");
-    let mut inputs: Vec<NodeInput> = lane_job
+    // Lanes that see the same input (the runs of one realization under other dampings, and the
+    // padding) take it from the first lane that has it: the input is synthesised once per
+    // block and input, with the arithmetic each lane would have done alone.
+    let source: [usize; L] = std::array::from_fn(|l| {
+        (0..l)
+            .find(|&e| lane_job[e].same_input(lane_job[l]))
+            .unwrap_or(l)
+    });
+    let mut inputs: Vec<Option<NodeInput>> = lane_job
         .iter()
-        .map(|j| {
-            NodeInput::with_inputs(&j.track, j.speed_mps, dt, j.delays_m, inputs_of)
-                .with_eccentricity(j.eccentricity.as_ref())
+        .enumerate()
+        .map(|(l, j)| {
+            (source[l] == l).then(|| {
+                NodeInput::with_inputs(&j.track, j.speed_mps, dt, j.delays_m, inputs_of)
+                    .with_eccentricity(j.eccentricity.as_ref())
+            })
         })
         .collect();
     let end: [usize; L] = std::array::from_fn(|l| {
@@ -167,7 +178,18 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
         let n1 = (n0 + CHUNK_STEPS).min(n_max);
         let wb = &mut wbuf[..n1 - n0];
         for (l, inp) in inputs.iter_mut().enumerate() {
-            fill_chunk::<A, L, W>(simd, inp, n0, wb, l);
+            if let Some(inp) = inp {
+                fill_chunk::<A, L, W>(simd, inp, n0, wb, l);
+            }
+        }
+        for (l, &from) in source.iter().enumerate() {
+            if from != l {
+                for w in wb.iter_mut() {
+                    for v in w.iter_mut() {
+                        v[l] = v[from];
+                    }
+                }
+            }
         }
         let mut s = n0;
         while s < n1 {

@@ -333,6 +333,25 @@ impl BatchedBackend {
     }
 }
 
+/// How many track inputs a call of [`BatchedBackend`] with `lanes` runs per block synthesises
+/// for `jobs`: one per block and distinct input ([`RunJob::same_input`]) among its lanes, so
+/// fewer than `jobs.len()` where runs of one realization under other dampings share blocks.
+pub fn input_syntheses(jobs: &[RunJob], lanes: usize) -> usize {
+    let groups = group_by_system(jobs);
+    let kernels: Vec<GroupKernel> = groups
+        .iter()
+        .map(|g| GroupKernel::new(&jobs[g[0]].system, KernelChoice::Auto))
+        .collect();
+    plan_blocks(&groups, &kernels, jobs, lanes)
+        .iter()
+        .map(|b| {
+            (0..b.runs.len())
+                .filter(|&l| !(0..l).any(|e| jobs[b.runs[e]].same_input(&jobs[b.runs[l]])))
+                .count()
+        })
+        .sum()
+}
+
 /// Blocks of `lanes` runs: each group's runs in whole blocks of their own (coefficients
 /// broadcast), then the rest of every group pooled by kernel [`Shape`] into blocks of several
 /// systems (per-lane coefficients). Which block a run lands in does not change its result.
@@ -362,7 +381,8 @@ fn plan_blocks(
             pools[p].1.extend(g[full..].iter().map(|&r| (gi, r)));
         }
     }
-    for (_, pool) in &pools {
+    for (_, pool) in &mut pools {
+        by_input(pool, jobs);
         for c in pool.chunks(lanes) {
             blocks.push(Block {
                 groups: c.iter().map(|&(g, _)| g).collect(),
@@ -371,6 +391,34 @@ fn plan_blocks(
         }
     }
     blocks
+}
+
+/// Orders `pool` (group, run) so that runs of the same input ([`RunJob::same_input`]) are
+/// adjacent, in the order each input first appears (stable within one): blocks of several
+/// systems then share their lanes' input where they can.
+fn by_input(pool: &mut [(usize, usize)], jobs: &[RunJob]) {
+    let mut classes: HashMap<u64, Vec<(usize, usize)>> = HashMap::new();
+    let mut n_classes = 0;
+    let mut class_of = Vec::with_capacity(pool.len());
+    for &(_, r) in pool.iter() {
+        let bucket = classes.entry(jobs[r].input_hash()).or_default();
+        let c = match bucket
+            .iter()
+            .find(|&&(first, _)| jobs[first].same_input(&jobs[r]))
+        {
+            Some(&(_, c)) => c,
+            None => {
+                bucket.push((r, n_classes));
+                n_classes += 1;
+                n_classes - 1
+            }
+        };
+        class_of.push(c);
+    }
+    let mut order: Vec<usize> = (0..pool.len()).collect();
+    order.sort_by_key(|&i| class_of[i]);
+    let sorted: Vec<(usize, usize)> = order.iter().map(|&i| pool[i]).collect();
+    pool.copy_from_slice(&sorted);
 }
 
 /// A hash of a system's step and matrices (−0 and +0 alike, as `==` has them).
