@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::detect::explore::{explore, Column, Exploration, ExploreOptions, FeatureFamily};
+use crate::detect::explore::{explore_reusing, Column, Exploration, ExploreOptions, FeatureFamily};
 use crate::detect::{History, RunTable};
 use crate::files::{write_atomic, OutputSet};
 use crate::model::ModelKind;
@@ -162,11 +162,14 @@ impl Roles {
     }
 }
 
-/// Explores `table` (read from `runs`) with sets of up to `max_sensors`.
+/// Explores `table` (read from `runs`) with sets of up to `max_sensors`, taking from `earlier`
+/// (an exploration of the same table, e.g. with another feature family) every set it holds
+/// with the same columns ([`crate::detect::explore::explore_reusing`]).
 pub fn exploration(
     table: &RunTable,
     runs: &Path,
     opts: &ExploreOptions,
+    earlier: Option<&Exploration>,
 ) -> anyhow::Result<Exploration> {
     let (sensors, features) = columns(table, runs, opts.family)?;
     if sensors.is_empty() {
@@ -176,7 +179,7 @@ pub fn exploration(
         .iter()
         .filter_map(|p| table.points.iter().position(|x| x == p))
         .collect();
-    explore(table, &sensors, &features, &reference, opts).ok_or_else(|| {
+    explore_reusing(table, &sensors, &features, &reference, opts, earlier).ok_or_else(|| {
         anyhow::anyhow!(
             "{}: the held-out analysis needs at least two units (vehicles or realizations) with \
              healthy and faulty rows",
@@ -239,7 +242,7 @@ pub fn run(runs: &Path, out: &Path, req: &Request) -> anyhow::Result<()> {
         crate::detect::explore::subsets(s.len(), max_sensors).len()
     };
     eprintln!("explore: {n_sets} sensor sets of up to {max_sensors}, {replicates} bootstrap replicates each");
-    let e = exploration(&table, runs, &opts)?;
+    let e = exploration(&table, runs, &opts, None)?;
     let set = OutputSet::begin(out, "explore", &[runs], &[])?;
     let md = write(&e, set.dir())?;
     set.commit()?;

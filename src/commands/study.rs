@@ -94,7 +94,7 @@ pub fn run(
         history: sc.drifts().into(),
         ..Default::default()
     };
-    let exploration = match super::explore::exploration(&table, &summary.runs_csv, &opts) {
+    let exploration = match super::explore::exploration(&table, &summary.runs_csv, &opts, None) {
         Ok(e) => Some(e),
         Err(e) => {
             eprintln!("study: no sensor-set exploration: {e:#}");
@@ -119,7 +119,19 @@ pub fn run(
                 family: broadband,
                 ..opts.clone()
             };
-            super::explore::exploration(&table, &summary.runs_csv, &opts).ok()
+            // The sets no other feature reaches are the same analysis: taken, not redone.
+            let e =
+                super::explore::exploration(&table, &summary.runs_csv, &opts, exploration.as_ref())
+                    .ok();
+            if let (Some(e), false) = (&e, mode.quiet) {
+                eprintln!(
+                    "study: {} of the {} sets have the same columns with every feature (taken \
+                     from the first exploration)",
+                    e.reused_sets,
+                    e.sets.len()
+                );
+            }
+            e
         }
         _ => None,
     };

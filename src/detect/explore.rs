@@ -136,6 +136,9 @@ pub struct Exploration {
     /// How the intervals were formed.
     pub method: String,
     pub options: ExploreOptions,
+    /// Sets whose results were taken from an earlier exploration ([`explore_reusing`]).
+    #[serde(skip)]
+    pub reused_sets: usize,
 }
 
 /// A total order key of a finite f64.
@@ -194,6 +197,31 @@ pub fn explore(
     reference: &[usize],
     opts: &ExploreOptions,
 ) -> Option<Exploration> {
+    explore_reusing(table, sensors, features, reference, opts, None)
+}
+
+/// [`explore`], taking from `earlier` (an exploration of the same table and sensors with the
+/// same options but, at most, another feature family) the result of every set whose columns are
+/// the same there: the held-out analysis of the same columns of the same rows with the same
+/// options and seed, which would be computed again bit for bit. The study's broadband-only
+/// exploration reuses in this way every set that no band-limited, correlation or
+/// transmissibility feature reaches.
+pub fn explore_reusing(
+    table: &RunTable,
+    sensors: &[usize],
+    features: &[Column],
+    reference: &[usize],
+    opts: &ExploreOptions,
+    earlier: Option<&Exploration>,
+) -> Option<Exploration> {
+    let earlier = earlier.filter(|e| {
+        let same_options = ExploreOptions {
+            family: e.options.family,
+            ..opts.clone()
+        } == e.options;
+        let names: Vec<&String> = sensors.iter().map(|&c| &table.points[c]).collect();
+        same_options && e.sensors.iter().collect::<Vec<_>>() == names
+    });
     let held = |t: &RunTable, replicates: usize| {
         held_out(
             t,
@@ -241,6 +269,7 @@ pub fn explore(
     };
     let mut method = String::new();
     let mut results = Vec::with_capacity(sets.len());
+    let mut reused_sets = 0;
     for set in &sets {
         let mut cols: Vec<usize> = set.iter().map(|&k| sensors[k]).collect();
         for f in features {
@@ -249,6 +278,17 @@ pub fn explore(
                     cols.push(c);
                 }
             }
+        }
+        let names: Vec<String> = cols.iter().map(|&c| table.points[c].clone()).collect();
+        if let Some(r) = earlier.and_then(|e| {
+            e.sets
+                .iter()
+                .find(|r| r.sensors == *set && r.columns == names)
+        }) {
+            results.push(r.clone());
+            method.clone_from(&earlier.expect("found in it").method);
+            reused_sets += 1;
+            continue;
         }
         let inner = held(&columns_of(&train, &cols), 0);
         let inner_mode = inner
@@ -294,7 +334,7 @@ pub fn explore(
             .collect();
         results.push(SetResult {
             sensors: set.clone(),
-            columns: cols.iter().map(|&c| table.points[c].clone()).collect(),
+            columns: names,
             selection_reached,
             selection_score,
             selection_auc,
@@ -332,6 +372,7 @@ pub fn explore(
         selection_mode,
         method,
         options: opts.clone(),
+        reused_sets,
     })
 }
 
@@ -438,6 +479,65 @@ mod tests {
                 "{s:?}"
             );
         }
+    }
+
+    /// Guards: an exploration with fewer features, reusing one with more, gets what it gets on
+    /// its own (every set, the chosen ones, the method), and takes exactly the sets whose
+    /// columns are the same in both: here those without B11 (the band feature's point).
+    #[test]
+    fn an_exploration_reuses_the_sets_whose_columns_another_had() {
+        let mut t = table();
+        t.points.extend(["roll", "band"].map(String::from));
+        for r in &mut t.rows {
+            let (roll, band) = (
+                (r.rms[0] - r.rms[1]).abs(),
+                0.7 * r.rms[0] + 0.01 * r.rms[2],
+            );
+            r.rms.extend([roll, band]);
+        }
+        let roll = Column {
+            name: "roll".into(),
+            needs: vec![0, 1],
+        };
+        let band = Column {
+            name: "band".into(),
+            needs: vec![0],
+        };
+        let all = ExploreOptions {
+            replicates: 8,
+            ..ExploreOptions::default()
+        };
+        let narrow = ExploreOptions {
+            family: FeatureFamily::Broadband,
+            ..all.clone()
+        };
+        let sensors = [0, 1, 2];
+        let e_all = explore(&t, &sensors, &[roll.clone(), band], &[0, 1, 2], &all).unwrap();
+        let alone = explore(
+            &t,
+            &sensors,
+            std::slice::from_ref(&roll),
+            &[0, 1, 2],
+            &narrow,
+        )
+        .unwrap();
+        let reused =
+            explore_reusing(&t, &sensors, &[roll], &[0, 1, 2], &narrow, Some(&e_all)).unwrap();
+        assert_eq!(alone.reused_sets, 0);
+        // {B12}, {Bw11}, {B12, Bw11} lack B11.
+        assert_eq!(reused.reused_sets, 3);
+        // Compared as printed (every f64 to its last bit; an unreached loss is NaN, which `==`
+        // would never call equal).
+        let text = |e: &Exploration| format!("{:?} {:?} {}", e.sets, e.best, e.method);
+        assert_eq!(text(&reused), text(&alone));
+        assert_ne!(text(&e_all), text(&alone));
+        // Other options: nothing is taken.
+        let other = ExploreOptions {
+            pfa: 0.1,
+            ..narrow.clone()
+        };
+        let e = explore_reusing(&t, &sensors, &[], &[], &other, Some(&e_all)).unwrap();
+        assert_eq!(e.reused_sets, 0);
     }
 
     #[test]

@@ -445,7 +445,7 @@ fn the_rear_bogie_findings_score_each_dampers_own_rows_and_the_front_sensors_mis
         replicates: 20,
         ..Default::default()
     };
-    let e = railfault::commands::explore::exploration(&table, &runs, &opts).unwrap();
+    let e = railfault::commands::explore::exploration(&table, &runs, &opts, None).unwrap();
     let b = bogies::bogie_sight(&res, &e).expect("a rear damper fails");
     let got: Vec<(Damper, bool)> = b.dampers.iter().map(|d| (d.damper, d.rear)).collect();
     assert_eq!(got, [(Damper::C11, false), (Damper::C31, true)]);
