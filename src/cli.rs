@@ -214,6 +214,11 @@ pub enum Command {
         /// around the kernels, with a backend that returns at once).
         #[arg(long)]
         host_share: bool,
+        /// Only the default study's time by stage (its sweeps, explorer, analysis) against its
+        /// two-minute budget: a whole `study` on the embedded scenario (or --scenario, with
+        /// --set) into a temporary folder, removed afterwards; ~4 minutes on 2 cores.
+        #[arg(long, conflicts_with_all = ["gpu_only", "host_share", "adapters"])]
+        study: bool,
     },
 }
 
@@ -549,11 +554,24 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             commands::RunMode { resume, quiet },
             &inputs(&common),
             &targets.targets()?,
-        ),
+        )
+        .map(|_| ()),
         Command::Export { common, runs, out } => {
             commands::export::run(&scenario(&common, false, "")?, runs, &out)
         }
         Command::Bench { adapters: true, .. } => commands::bench::adapters(),
+        Command::Bench {
+            common,
+            backend: b,
+            out,
+            study: true,
+            ..
+        } => commands::bench::study_time(
+            &scenario(&common, true, STUDY_TOML)?,
+            backend(&b),
+            &inputs(&common),
+            out.as_deref(),
+        ),
         Command::Bench {
             common,
             runs,

@@ -21,6 +21,7 @@
 //! # Rooms
 //! * `peers.rs`: the peer scripts in benches/peers/ (NumPy, scipy, the GEMM ceiling).
 //! * `rss.rs`: the default study's peak RSS.
+//! * `study.rs`: the default study's time by stage against its budget ([`StudyTimes`]).
 //! * `sharing.rs`: the batched engine on runs of many systems ([`sharing`]).
 //! * `render.rs`: the main table's markdown.
 //! * `gpu.rs`: the GPU kernel section ([`gpu_kernels`]).
@@ -36,6 +37,7 @@ mod peers;
 mod render;
 mod rss;
 mod sharing;
+mod study;
 
 pub use gpu::gpu_kernels;
 #[cfg(feature = "gpu")]
@@ -44,6 +46,7 @@ pub use host::{host_share, render_host_share, HostShare, HostStage};
 pub use sharing::{
     render_sharing, sharing, SetupRow, Sharing, SharingRow, RUNS_PER_SYSTEM, SHARING_TRIALS,
 };
+pub use study::{render_study_time, StudyTimes, STUDY_BUDGET_S};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

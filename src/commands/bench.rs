@@ -67,3 +67,42 @@ pub fn host_share(sc: &Scenario, runs: usize, out: Option<&Path>) -> anyhow::Res
     }
     Ok(())
 }
+
+/// Runs the study of `sc` into a temporary folder (removed afterwards, whatever the outcome) and
+/// prints its time by stage against the budget (and writes the table to `out`).
+pub fn study_time(
+    sc: &Scenario,
+    b: BackendChoice,
+    inputs: &[&Path],
+    out: Option<&Path>,
+) -> anyhow::Result<()> {
+    let tmp = std::env::temp_dir().join(format!("railfault-bench-study-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    eprintln!(
+        "bench: the study into {} (removed afterwards; ~4 minutes on 2 cores)",
+        tmp.display()
+    );
+    let times = super::study::run(
+        sc,
+        &tmp.join("study"),
+        b,
+        super::RunMode {
+            resume: false,
+            quiet: true,
+        },
+        inputs,
+        &crate::detect::Targets::default(),
+    );
+    let backend = crate::sweep::store::manifest_beside(&tmp.join("study/sweep/runs.csv"))
+        .ok()
+        .flatten()
+        .and_then(|m| m.backends.first().cloned())
+        .unwrap_or_else(|| "unknown".into());
+    let _ = std::fs::remove_dir_all(&tmp);
+    let table = crate::bench::render_study_time(&times?, rayon::current_num_threads(), &backend);
+    print_stdout(&table)?;
+    if let Some(p) = out {
+        crate::files::write_atomic(p, table.as_bytes())?;
+    }
+    Ok(())
+}

@@ -40,6 +40,7 @@ fn study_sweep(
 
 /// Runs the study of `sc` into `out`. Unless `mode` resumes, an earlier study of the same
 /// scenario in `out` is run again from the start and replaced; resumed, its sweep is completed.
+/// Returns where its time went.
 pub fn run(
     sc: &Scenario,
     out: &Path,
@@ -47,7 +48,7 @@ pub fn run(
     mode: RunMode,
     inputs: &[&Path],
     targets: &crate::detect::Targets,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<crate::bench::StudyTimes> {
     let t0 = std::time::Instant::now();
     let keep = ["sweep", IDEAL_SWEEP, crate::files::LOCK_FILE];
     // Put back what a study killed mid-swap left, before looking for its sweep.
@@ -135,6 +136,8 @@ pub fn run(
         }
         _ => None,
     };
+    let explore_seconds = t_explore.elapsed().as_secs_f64();
+    let ideal_seconds = ideal.as_ref().map(|i| i.seconds);
     let ctx = StudyContext {
         scenario: sc.clone(),
         sweep_seconds,
@@ -144,7 +147,7 @@ pub fn run(
         ideal,
         exploration,
         broadband,
-        explore_seconds: t_explore.elapsed().as_secs_f64(),
+        explore_seconds,
         calibration: crate::jobs::calibration::study_calibration(sc)?,
     };
     let analysis = super::roc::Analysis {
@@ -163,5 +166,11 @@ pub fn run(
             t0.elapsed().as_secs_f64()
         );
     }
-    Ok(())
+    Ok(crate::bench::StudyTimes {
+        runs: summary.runs,
+        sweep_s: sweep_seconds,
+        ideal_s: ideal_seconds,
+        explore_s: explore_seconds,
+        total_s: t0.elapsed().as_secs_f64(),
+    })
 }

@@ -739,3 +739,48 @@ fn export_refuses_zero_runs_and_foreign_folders_and_replaces_its_own() {
         "left behind: {left:?}"
     );
 }
+
+/// Guards `bench --study`: a whole study (here SMALL's) runs into a temporary folder that is
+/// gone afterwards, and the table's stages add up to its total (each to 0.1 s); combined with
+/// another bench mode it is refused (exit 2).
+#[test]
+fn bench_study_times_a_whole_study_and_leaves_nothing_behind() {
+    let d = scratch("bench_study");
+    let table = d.join("study_time.md");
+    let mut args = vec![
+        "bench",
+        "--study",
+        "--backend",
+        "cpu",
+        "--out",
+        table.to_str().unwrap(),
+    ];
+    args.extend_from_slice(SMALL);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(&table).unwrap();
+    let seconds: Vec<f64> = md
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| stage"))
+        .map(|l| {
+            let cell = l.split('|').nth(2).unwrap().trim().trim_matches('*');
+            cell.parse().unwrap()
+        })
+        .collect();
+    let (total, stages) = seconds.split_last().unwrap();
+    assert_eq!(stages.len(), 4, "{md}");
+    assert!((stages.iter().sum::<f64>() - total).abs() <= 0.25, "{md}");
+    // SMALL on the study: 9 configurations (healthy, 4 × 100 %, 4 with a drawn loss) × 6.
+    assert!(md.contains("realistic sweep (54 runs)"), "{md}");
+    let left: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.starts_with("railfault-bench-study-")
+        })
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    let o = run(&["bench", "--study", "--gpu-only"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+}
