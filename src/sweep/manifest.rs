@@ -75,7 +75,8 @@ impl Manifest {
         let order = self.run_order.as_deref().unwrap_or("configuration-major");
         (order != crate::jobs::RUN_ORDER).then(|| {
             format!(
-                "its rows are in {order} run order (an earlier railfault); this version writes                  them {} and cannot add to them",
+                "its rows are in {order} run order (an earlier railfault); this version writes \
+                 them {} and cannot add to them",
                 crate::jobs::RUN_ORDER
             )
         })

@@ -224,11 +224,9 @@ fn sweeps_of_the_earlier_run_order_are_refused_by_resume_and_merge() {
     let before = rows(&old);
     let o = run_owned(&resume_args(&old, &[]));
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        text(&o).contains("configuration-major run order"),
-        "{}",
-        text(&o)
-    );
+    let want = "configuration-major run order (an earlier railfault); this version writes them \
+                realization-major";
+    assert!(text(&o).contains(want), "{}", text(&o));
     assert_eq!(rows(&old), before);
     let (s1, s2) = (d.join("s1"), d.join("s2"));
     assert!(sweep(&s1, &["--shard", "1/2"]).status.success());
