@@ -217,7 +217,7 @@ pub enum Command {
         /// Only the default study's time by stage (its sweeps, explorer, analysis) against its
         /// two-minute budget: a whole `study` on the embedded scenario (or --scenario, with
         /// --set) into a temporary folder, removed afterwards; ~4 minutes on 2 cores.
-        #[arg(long, conflicts_with_all = ["gpu_only", "host_share", "adapters"])]
+        #[arg(long, conflicts_with_all = ["gpu_only", "host_share", "adapters", "runs"])]
         study: bool,
     },
 }

@@ -742,7 +742,7 @@ fn export_refuses_zero_runs_and_foreign_folders_and_replaces_its_own() {
 
 /// Guards `bench --study`: a whole study (here SMALL's) runs into a temporary folder that is
 /// gone afterwards, and the table's stages add up to its total (each to 0.1 s); combined with
-/// another bench mode it is refused (exit 2).
+/// another bench mode or --runs it is refused (exit 2).
 #[test]
 fn bench_study_times_a_whole_study_and_leaves_nothing_behind() {
     let d = scratch("bench_study");
@@ -781,6 +781,9 @@ fn bench_study_times_a_whole_study_and_leaves_nothing_behind() {
         })
         .collect();
     assert!(left.is_empty(), "{left:?}");
-    let o = run(&["bench", "--study", "--gpu-only"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    for other in ["--gpu-only", "--host-share", "--runs=5"] {
+        let o = run(&["bench", "--study", other]);
+        assert_eq!(o.status.code(), Some(2), "{other}: {}", text(&o));
+        assert!(text(&o).contains("cannot be used with"), "{other}: {}", text(&o));
+    }
 }
