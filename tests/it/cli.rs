@@ -784,6 +784,10 @@ fn bench_study_times_a_whole_study_and_leaves_nothing_behind() {
     for other in ["--gpu-only", "--host-share", "--runs=5"] {
         let o = run(&["bench", "--study", other]);
         assert_eq!(o.status.code(), Some(2), "{other}: {}", text(&o));
-        assert!(text(&o).contains("cannot be used with"), "{other}: {}", text(&o));
+        assert!(
+            text(&o).contains("cannot be used with"),
+            "{other}: {}",
+            text(&o)
+        );
     }
 }
