@@ -7,10 +7,12 @@ use super::render::cpu_model;
 pub const STUDY_BUDGET_S: f64 = 120.0;
 
 /// Where a study's wall time went (s).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StudyTimes {
     /// Runs of the realistic sweep.
     pub runs: u64,
+    /// The engine that ran the sweeps (its one-line description).
+    pub backend: String,
     /// The realistic sweep.
     pub sweep_s: f64,
     /// The idealized population: its sweep and its held-out analysis (`None` where the
@@ -30,13 +32,14 @@ impl StudyTimes {
     }
 }
 
-/// The markdown table of `t`, measured with `threads` threads on the engine `backend`.
-pub fn render_study_time(t: &StudyTimes, threads: usize, backend: &str) -> String {
+/// The markdown table of `t`, measured with `threads` threads.
+pub fn render_study_time(t: &StudyTimes, threads: usize) -> String {
     let mut s = String::from("# railfault bench --study\n\n");
     s.push_str(&format!(
         "Machine: {} ({threads} threads). The default study (`railfault study` on the embedded \
-         scenario), run into a temporary folder and removed; engine: {backend}.\n\n",
-        cpu_model()
+         scenario), run into a temporary folder and removed; engine: {}.\n\n",
+        cpu_model(),
+        t.backend
     ));
     s.push_str("| stage | s | share |\n|---|---:|---:|\n");
     let share = |x: f64| 100.0 * x / t.total_s.max(f64::MIN_POSITIVE);
@@ -85,13 +88,14 @@ mod tests {
     fn the_table_adds_up_and_judges_the_total() {
         let t = StudyTimes {
             runs: 5376,
+            backend: "CPU".into(),
             sweep_s: 62.0,
             ideal_s: Some(46.3),
             explore_s: 100.5,
             total_s: 225.6,
         };
         assert!((t.rest_s() - (225.6 - 62.0 - 46.3 - 100.5)).abs() < 1e-9);
-        let md = render_study_time(&t, 2, "CPU");
+        let md = render_study_time(&t, 2);
         assert!(
             md.contains("| calibration, ROC and held-out analysis, figures, report | 16.8 | 7 % |"),
             "{md}"
@@ -104,7 +108,7 @@ mod tests {
             explore_s: 60.0,
             ..t
         };
-        let md = render_study_time(&fast, 2, "CPU");
+        let md = render_study_time(&fast, 2);
         assert!(
             md.contains("within the budget of 120 s") && !md.contains("idealized"),
             "{md}"

@@ -93,13 +93,8 @@ pub fn study_time(
         inputs,
         &crate::detect::Targets::default(),
     );
-    let backend = crate::sweep::store::manifest_beside(&tmp.join("study/sweep/runs.csv"))
-        .ok()
-        .flatten()
-        .and_then(|m| m.backends.first().cloned())
-        .unwrap_or_else(|| "unknown".into());
     let _ = std::fs::remove_dir_all(&tmp);
-    let table = crate::bench::render_study_time(&times?, rayon::current_num_threads(), &backend);
+    let table = crate::bench::render_study_time(&times?, rayon::current_num_threads());
     print_stdout(&table)?;
     if let Some(p) = out {
         crate::files::write_atomic(p, table.as_bytes())?;

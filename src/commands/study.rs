@@ -168,6 +168,7 @@ pub fn run(
     }
     Ok(crate::bench::StudyTimes {
         runs: summary.runs,
+        backend: summary.backend.clone(),
         sweep_s: sweep_seconds,
         ideal_s: ideal_seconds,
         explore_s: explore_seconds,

@@ -177,20 +177,21 @@ impl RunJob {
         fn bits(a: &[f64], b: &[f64]) -> bool {
             a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
         }
-        let lines = |a: &crate::track::LineSet, b: &crate::track::LineSet| {
-            bits(&a.omega_rad_m, &b.omega_rad_m)
-                && bits(&a.amp_m, &b.amp_m)
-                && bits(&a.phase_rad, &b.phase_rad)
-        };
+        // A process's lines: (Ω, U, φ).
+        type Lines<'a> = (&'a [f64], &'a [f64], &'a [f64]);
+        let lines = |a: Lines, b: Lines| bits(a.0, b.0) && bits(a.1, b.1) && bits(a.2, b.2);
         let (s, t) = (&*self.track, &*other.track);
         let track = Arc::ptr_eq(&self.track, &other.track)
-            || (bits(&s.omega_rad_m, &t.omega_rad_m)
-                && bits(&s.amp_m, &t.amp_m)
-                && bits(&s.phase_rad, &t.phase_rad)
-                && s.ramp_m.to_bits() == t.ramp_m.to_bits()
+            || (lines(
+                (&s.omega_rad_m, &s.amp_m, &s.phase_rad),
+                (&t.omega_rad_m, &t.amp_m, &t.phase_rad),
+            ) && s.ramp_m.to_bits() == t.ramp_m.to_bits()
                 && match (&s.cross_level, &t.cross_level) {
                     (None, None) => true,
-                    (Some(a), Some(b)) => lines(a, b),
+                    (Some(a), Some(b)) => lines(
+                        (&a.omega_rad_m, &a.amp_m, &a.phase_rad),
+                        (&b.omega_rad_m, &b.amp_m, &b.phase_rad),
+                    ),
                     _ => false,
                 });
         let eccentricity = match (&self.eccentricity, &other.eccentricity) {

@@ -220,13 +220,14 @@ pub fn merge(inputs: &[PathBuf], out_dir: &Path) -> Result<SweepSummary, SweepEr
             let (_, _, runs_rms) = &rows[k];
             let cov_rms: Vec<f64> = cov_rms.iter().map(|&x| f64::from(x)).collect();
             if !super::store::diagonal_agrees(runs_rms.iter().map(|&x| f64::from(x)), &cov_rms) {
+                let (config, realization) = run_parts(k.0, nc as usize);
                 return Err(SweepError::Conflict(format!(
                     "{}: config {} realization {} window {}: the diagonal is not the square of \
                      runs.csv's point columns on the same row (a covariance.csv of another \
                      scenario or seed)",
                     shards[*si].dir.join(cfile).display(),
-                    run_parts(k.0, nc as usize).0,
-                    run_parts(k.0, nc as usize).1,
+                    config,
+                    realization,
                     k.1
                 )));
             }
@@ -392,10 +393,8 @@ fn read_rows(
             let k = key(&fields).map_err(|e| bad(e.describe(&short, &fields)))?;
             let (config, realization, window) = (k.config, k.realization, k.window);
             let run = run_index(config as usize, realization, nc as usize);
-            if u64::from(config) >= nc
-                || realization >= nr
-                || run >= total
-                || window as u64 >= windows.of_run(run)
+            // Within the plan's configurations and realizations, the run is within its total.
+            if u64::from(config) >= nc || realization >= nr || window as u64 >= windows.of_run(run)
             {
                 return Err(bad(format!(
                     "config {config} realization {realization} window {window} is not in the \
@@ -438,13 +437,14 @@ fn read_rows(
             .flat_map(|r| (0..windows.of_run(r)).map(move |w| (r, w)))
             .find(|k| !rows.contains_key(k))
             .expect("fewer rows than planned, so one is missing");
+        let (missing_config, missing_realization) = run_parts(missing.0, nc as usize);
         return Err(Refusal::new(
             format!(
                 "merge: {} of {expected} planned rows of {file} present; e.g. config {} \
                  realization {} window {} is missing (shard {}/{n} is unfinished)",
                 rows.len(),
-                run_parts(missing.0, nc as usize).0,
-                run_parts(missing.0, nc as usize).1,
+                missing_config,
+                missing_realization,
                 missing.1,
                 missing.0 % n + 1
             ),

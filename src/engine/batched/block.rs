@@ -32,6 +32,12 @@ pub(super) struct Accumulate<'a> {
     pub bands: &'a [BandSet],
 }
 
+/// The lane whose input lane `l` of `lanes` takes: the first with the same input
+/// ([`RunJob::same_input`]), `l` itself where none before it has.
+pub(super) fn input_source(lanes: &[&RunJob], l: usize) -> usize {
+    (0..l).find(|&e| lanes[e].same_input(lanes[l])).unwrap_or(l)
+}
+
 /// Integrates up to L runs (`idx` into `jobs`) with kernel `k` (lane l steps run `idx[l]`);
 /// one lane each, the rest padded with copies of the last. Returns (job index, result) for the
 /// real runs.
@@ -50,11 +56,7 @@ fn run_block<K: Kern<W>, A: Simd, const L: usize, const P: usize, const W: usize
     // Lanes that see the same input (the runs of one realization under other dampings, and the
     // padding) take it from the first lane that has it: the input is synthesised once per
     // block and input, with the arithmetic each lane would have done alone.
-    let source: [usize; L] = std::array::from_fn(|l| {
-        (0..l)
-            .find(|&e| lane_job[e].same_input(lane_job[l]))
-            .unwrap_or(l)
-    });
+    let source: [usize; L] = std::array::from_fn(|l| input_source(&lane_job, l));
     let mut inputs: Vec<Option<NodeInput>> = lane_job
         .iter()
         .enumerate()

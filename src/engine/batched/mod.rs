@@ -345,8 +345,9 @@ pub fn input_syntheses(jobs: &[RunJob], lanes: usize) -> usize {
     plan_blocks(&groups, &kernels, jobs, lanes)
         .iter()
         .map(|b| {
-            (0..b.runs.len())
-                .filter(|&l| !(0..l).any(|e| jobs[b.runs[e]].same_input(&jobs[b.runs[l]])))
+            let lanes: Vec<&RunJob> = b.runs.iter().map(|&r| &jobs[r]).collect();
+            (0..lanes.len())
+                .filter(|&l| block::input_source(&lanes, l) == l)
                 .count()
         })
         .sum()
